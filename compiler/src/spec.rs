@@ -1,0 +1,188 @@
+//! The controller spec (`pmsmc.toml`): its validated, unit-converted form.
+//!
+//! Owns: parsing the TOML, checking every key (unknown, missing, wrong type, impossible
+//! value) with the line and column of the offending key, resolving paths relative to the
+//! spec file, converting units (rpm to electrical rad/s, deg to rad) and resolving the target
+//! profile. Must not: read the tables (that is `ingest`), or know about the IR.
+//!
+//! The TOML layout is documented in `docs/spec.md`; `examples/pm270l8/pmsmc.toml` is a
+//! complete example.
+
+use std::path::PathBuf;
+
+/// Which controllers the step function contains.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Emit {
+    pub torque_ripple: bool,
+    pub current: bool,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TableFormat {
+    Csv,
+}
+
+/// What to do when an operating point appears more than once in the tables.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DuplicateRule {
+    /// Keep the first occurrence in file order.
+    First,
+    /// Keep the last occurrence in file order.
+    Last,
+    /// Average the occurrences, position by position.
+    Mean,
+    /// Refuse the file.
+    Error,
+}
+
+/// The frame the angle column is given in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AngleFrame {
+    Electrical,
+    /// Multiplied by the pole pairs.
+    Mechanical,
+}
+
+/// One mapped column: its header name and the factor to SI (A, Vs, Nm, rad).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Column {
+    pub name: String,
+    /// The unit as written in the spec (`"A"`, `"mVs"`, `"deg"`...).
+    pub unit: String,
+    /// Multiply the file's value by this to get SI.
+    pub to_si: f64,
+    /// Line of this column's entry in the spec, for errors about it.
+    pub spec_line: usize,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Columns {
+    pub id: Column,
+    pub iq: Column,
+    /// `None`: a 2-D map without rotor position.
+    pub theta: Option<Column>,
+    pub theta_frame: AngleFrame,
+    /// Electrical angle added to every angle after the frame conversion, rad.
+    pub theta_offset: f64,
+    pub psi_d: Column,
+    pub psi_q: Column,
+    pub torque: Option<Column>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct TableSource {
+    /// Resolved path (relative paths are relative to the spec's folder).
+    pub file: PathBuf,
+    pub format: TableFormat,
+    pub point_column: Option<String>,
+    pub columns: Columns,
+    /// Current jitter snapped to the grid, A.
+    pub snap_current: f64,
+    /// Angle jitter snapped to the grid, electrical rad.
+    pub snap_angle: f64,
+    pub duplicates: DuplicateRule,
+    /// Allowed mismatch of a repeated period-end position, relative to the table's max |value|.
+    pub periodicity_tolerance: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VoltageLimit {
+    /// |v| <= Vdc / sqrt(3), direction kept.
+    Circle,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FeedForward {
+    /// Exact inverse of the flux-map model: R i* + dpsi/di di*/dt + w (dpsi/dtheta + J psi).
+    FluxMap,
+    /// BRIEF eq. (4): apparent Ld, Lq and Psi.
+    Inductance,
+}
+
+/// A closed interval in SI units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Range {
+    pub lo: f64,
+    pub hi: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ranges {
+    pub id: Range,
+    pub iq: Range,
+    /// Electrical angular speed, rad/s (from `speed_rpm`, mechanical).
+    pub omega: Range,
+    pub torque: Range,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TorqueController {
+    /// A/Nm
+    pub kp: f64,
+    /// A/(Nm s)
+    pub ki: f64,
+    /// The d-axis current command, A.
+    pub id_ref: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CurrentController {
+    pub feedforward: FeedForward,
+    pub compensation: bool,
+    /// V/A
+    pub kp_d: f64,
+    pub kp_q: f64,
+    /// V/(A s)
+    pub ki_d: f64,
+    pub ki_q: f64,
+}
+
+/// The numeric target: from a profile in `targets/`, or from `word_bits` alone.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Target {
+    /// Profile name, or `"generic"`.
+    pub name: String,
+    /// Signal word length: 16 or 32.
+    pub word_bits: u32,
+    /// Table value storage: 8, 16 or 32 (at most `word_bits`).
+    pub table_bits: u32,
+    /// The CPU has a 32x32 -> 64 multiply instruction.
+    pub mul_64: bool,
+    pub hardware_divide: bool,
+    pub fpu: bool,
+}
+
+/// The validated spec, in SI units.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Spec {
+    /// The spec file as given.
+    pub path: PathBuf,
+    pub name: String,
+    /// A C identifier prefix, also the Rust module name.
+    pub prefix: String,
+    pub emit: Emit,
+    pub tables: TableSource,
+    pub pole_pairs: u32,
+    /// Phase resistance, ohm.
+    pub resistance: f64,
+    /// Sampling period, s.
+    pub ts: f64,
+    /// DC-link voltage, V.
+    pub vdc: f64,
+    pub limit: VoltageLimit,
+    pub ranges: Ranges,
+    pub torque_controller: Option<TorqueController>,
+    pub current_controller: Option<CurrentController>,
+    pub target: Target,
+}
+
+impl Spec {
+    /// Peak phase voltage the inverter can apply in the linear range, V.
+    pub fn vmax(&self) -> f64 {
+        self.vdc / 3f64.sqrt()
+    }
+    /// Every input file the spec depends on (spec itself, tables), for rebuild tracking.
+    pub fn inputs(&self) -> Vec<PathBuf> {
+        vec![self.path.clone(), self.tables.file.clone()]
+    }
+}
