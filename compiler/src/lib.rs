@@ -1,1 +1,45 @@
+//! pmsmc: compiles a PMSM finite-element behavior model and a controller spec into
+//! fixed-point controllers (C, Rust), bit-exact against an exact interpreter.
+//!
+//! Pipeline: `spec` + `ingest` (front ends) -> `model` (f64 tables) -> `build` (IR) ->
+//! `quantize` (ranges, formats, error bounds) -> `back` (C, Rust). `interp` is the oracle;
+//! `reference` is the independent f64 controller and plant. See ARCHITECTURE.md.
 
+pub mod build;
+pub mod error;
+pub mod ingest;
+pub mod interp;
+pub mod ir;
+pub mod model;
+pub mod quantize;
+pub mod reference;
+pub mod report;
+pub mod spec;
+pub mod back;
+
+use std::path::Path;
+
+/// Everything compiled from one spec: the spec, the behavior model, the quantized program
+/// and the notes the front end reported.
+#[derive(Clone, Debug)]
+pub struct Compiled {
+    pub spec: spec::Spec,
+    pub model: model::BehaviorModel,
+    pub program: ir::Program,
+    pub notes: Vec<error::Note>,
+}
+
+/// Load a spec, ingest its tables, build and quantize the controller program.
+pub fn compile(spec_path: &Path) -> error::Result<Compiled> {
+    let spec = spec::load(spec_path)?;
+    let (map, notes) = ingest::load_flux_map(&spec.tables, spec.pole_pairs)?;
+    let model = model::BehaviorModel::derive(&map, spec.pole_pairs)?;
+    let mut program = build::build(&spec, &model);
+    quantize::quantize(&mut program)?;
+    Ok(Compiled {
+        spec,
+        model,
+        program,
+        notes,
+    })
+}

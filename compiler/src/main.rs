@@ -1,1 +1,111 @@
-fn main(){}
+//! The `pmsmc` command line: `check` and `compile`.
+//!
+//! Exit codes: 0 success, 2 bad input (spec or tables), 1 any other failure.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use pmsmc::error::Diagnostic;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(name = "pmsmc", version, about = "Compile a PMSM behavior model and a controller spec into fixed-point controllers")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Check a spec and its tables; print the grid, ranges, formats, table bytes and error bounds.
+    Check {
+        /// The controller spec (pmsmc.toml).
+        spec: PathBuf,
+    },
+    /// Compile a spec to C or Rust source.
+    Compile {
+        spec: PathBuf,
+        /// The back end.
+        #[arg(long, value_enum)]
+        target: Target,
+        /// Output folder (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Target {
+    C,
+    Rust,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{e}");
+            ExitCode::from(e.exit_code() as u8)
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<(), Diagnostic> {
+    match cli.cmd {
+        Cmd::Check { spec } => {
+            let t0 = Instant::now();
+            let c = pmsmc::compile(&spec)?;
+            let dt = t0.elapsed();
+            print!("{}", pmsmc::report::check_summary(&c));
+            println!("         compiled in {:.1} ms", dt.as_secs_f64() * 1e3);
+            Ok(())
+        }
+        Cmd::Compile { spec, target, out } => {
+            let t0 = Instant::now();
+            let c = pmsmc::compile(&spec)?;
+            for n in &c.notes {
+                eprintln!("{n}");
+            }
+            let files: Vec<(String, String)> = match target {
+                Target::C => {
+                    // BACKEND-PENDING: the C back end lands next.
+                    return Err(Diagnostic::internal("C back end not built yet"));
+                }
+                Target::Rust => {
+                    // BACKEND-PENDING: the Rust back end lands next.
+                    return Err(Diagnostic::internal("Rust back end not built yet"));
+                }
+            };
+            write_all(&out, &files)?;
+            for (name, _) in &files {
+                println!("wrote {}", out.join(name).display());
+            }
+            println!("compiled in {:.1} ms", t0.elapsed().as_secs_f64() * 1e3);
+            Ok(())
+        }
+    }
+}
+
+/// Write every file to a temporary name first, then rename them all: an error leaves no
+/// half-written output.
+fn write_all(dir: &Path, files: &[(String, String)]) -> Result<(), Diagnostic> {
+    let io = |e: std::io::Error, p: &Path| Diagnostic::internal(format!("cannot write: {e}")).file(p);
+    std::fs::create_dir_all(dir).map_err(|e| io(e, dir))?;
+    let mut tmps = vec![];
+    for (name, text) in files {
+        let tmp = dir.join(format!(".{name}.pmsmc-tmp"));
+        if let Err(e) = std::fs::write(&tmp, text) {
+            for t in &tmps {
+                let _ = std::fs::remove_file(t);
+            }
+            return Err(io(e, &tmp));
+        }
+        tmps.push(tmp);
+    }
+    for ((name, _), tmp) in files.iter().zip(&tmps) {
+        let dst = dir.join(name);
+        std::fs::rename(tmp, &dst).map_err(|e| io(e, &dst))?;
+    }
+    Ok(())
+}

@@ -219,7 +219,7 @@ impl BehaviorModel {
         let (hd, hq, ht) = (map.id.step, map.iq.step, map.theta.step());
         let pd = &map.psi_d;
         let pq = &map.psi_q;
-        let mut m = |n: &str, u: &'static str| Grid3::zeros(n, u, dims);
+        let m = |n: &str, u: &'static str| Grid3::zeros(n, u, dims);
         let (mut l_dd, mut l_dq, mut l_qd, mut l_qq) =
             (m("L_dd", "H"), m("L_dq", "H"), m("L_qd", "H"), m("L_qq", "H"));
         let (mut g_dd, mut g_dq, mut g_qd, mut g_qq) = (

@@ -1,1 +1,138 @@
+//! Shared pieces of the cross-crate differential tests: the example program compiled three
+//! ways (interpreter, C through FFI, Rust through the proc-macro), random vectors over the
+//! declared ranges, and the mapping to the f64 reference.
 
+use pmsmc::ir::{binary_angle, angle_rad, Program, Ty};
+use pmsmc::reference::{RefInputs, RefOutputs, RefState};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::path::PathBuf;
+
+pmsmc_macros::controller!("../examples/pm270l8/pmsmc.toml");
+
+/// The emitted C, linked by build.rs. The structs are layout-compatible with the Rust ones.
+pub mod c {
+    use super::pm270::{Inputs, Outputs, State};
+    extern "C" {
+        pub fn pm270_reset(s: *mut State);
+        pub fn pm270_step(s: *mut State, i: *const Inputs, o: *mut Outputs);
+    }
+    pub fn reset() -> State {
+        let mut s = State::default();
+        unsafe { pm270_reset(&mut s) };
+        s
+    }
+    pub fn step(s: &mut State, i: &Inputs) -> Outputs {
+        let mut o = Outputs::default();
+        unsafe { pm270_step(s, i, &mut o) };
+        o
+    }
+}
+
+pub fn spec_path() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/pm270l8/pmsmc.toml")
+}
+
+pub fn compiled() -> pmsmc::Compiled {
+    pmsmc::compile(&spec_path()).expect("the example compiles")
+}
+
+/// A deterministic RNG for the vector generators.
+pub fn rng(seed: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed)
+}
+
+/// A raw value for an input port or state: mostly uniform over the declared range, with
+/// range corners (and, for inputs, raw values outside the declared range) mixed in.
+fn raw_value(p: &Program, node: usize, lo: f64, hi: f64, outside: bool, r: &mut ChaCha8Rng) -> i64 {
+    match p.nodes[node].ty {
+        Ty::Angle => match r.gen_range(0..10) {
+            0 => [0u32, u32::MAX, 1 << 31, binary_angle(std::f64::consts::FRAC_PI_3)][r.gen_range(0..4)] as i64,
+            _ => r.gen::<u32>() as i64,
+        },
+        _ => {
+            let f = p.fmt(node);
+            let (l, h) = (f.quantize(lo).max(f.min_raw()), f.quantize(hi).min(f.max_raw()));
+            match r.gen_range(0..20) {
+                0 => l,
+                1 => h,
+                2 => f.quantize(0.0),
+                3 if outside => [f.min_raw(), f.max_raw()][r.gen_range(0..2)],
+                _ => r.gen_range(l..=h),
+            }
+        }
+    }
+}
+
+/// Random raw inputs (port order) and state (state order).
+pub fn random_vector(p: &Program, r: &mut ChaCha8Rng) -> (Vec<i64>, Vec<i64>) {
+    let inputs = p.inputs.iter().map(|port| raw_value(p, port.node, port.lo, port.hi, true, r)).collect();
+    let state = p.states.iter().map(|s| raw_value(p, s.node, s.lo, s.hi, false, r)).collect();
+    (inputs, state)
+}
+
+/// Engineering value of raw input `k`.
+pub fn input_value(p: &Program, k: usize, raw: i64) -> f64 {
+    let port = &p.inputs[k];
+    match port.ty {
+        Ty::Angle => angle_rad(raw as u32),
+        _ => p.fmt(port.node).to_f64(raw),
+    }
+}
+
+/// The reference's inputs for raw IR inputs (by port name).
+pub fn ref_inputs(p: &Program, raw: &[i64]) -> RefInputs {
+    let mut i = RefInputs { id: 0.0, iq: 0.0, theta: 0.0, omega: 0.0, torque_ref: 0.0, id_ref: 0.0, iq_ref: 0.0, vd_applied: 0.0, vq_applied: 0.0 };
+    for (k, port) in p.inputs.iter().enumerate() {
+        let v = input_value(p, k, raw[k]);
+        match port.name.as_str() {
+            "id" => i.id = v,
+            "iq" => i.iq = v,
+            "theta" => i.theta = v,
+            "omega" => i.omega = v,
+            "torque_ref" => i.torque_ref = v,
+            "id_ref" => i.id_ref = v,
+            "iq_ref" => i.iq_ref = v,
+            "vd_applied" => i.vd_applied = v,
+            "vq_applied" => i.vq_applied = v,
+            other => panic!("unknown input {other}"),
+        }
+    }
+    i
+}
+
+/// The reference's state for a raw IR state.
+pub fn ref_state(p: &Program, raw: &[i64]) -> RefState {
+    let mut s = RefState { id_model: 0.0, iq_model: 0.0, torque_integ: 0.0, vd_integ: 0.0, vq_integ: 0.0, id_ref_prev: 0.0, iq_ref_prev: 0.0 };
+    for (k, st) in p.states.iter().enumerate() {
+        let v = p.state_fmt(k).to_f64(raw[k]);
+        *state_field(&mut s, &st.name) = v;
+    }
+    s
+}
+
+pub fn state_field<'a>(s: &'a mut RefState, name: &str) -> &'a mut f64 {
+    match name {
+        "id_model" => &mut s.id_model,
+        "iq_model" => &mut s.iq_model,
+        "torque_integ" => &mut s.torque_integ,
+        "vd_integ" => &mut s.vd_integ,
+        "vq_integ" => &mut s.vq_integ,
+        "id_ref_prev" => &mut s.id_ref_prev,
+        "iq_ref_prev" => &mut s.iq_ref_prev,
+        other => panic!("unknown state {other}"),
+    }
+}
+
+pub fn ref_output(o: &RefOutputs, name: &str) -> f64 {
+    match name {
+        "vd" => o.vd,
+        "vq" => o.vq,
+        "id_ref" => o.id_ref,
+        "iq_ref" => o.iq_ref,
+        "torque_est" => o.torque_est,
+        "id_model" => o.id_model,
+        "iq_model" => o.iq_model,
+        other => panic!("unknown output {other}"),
+    }
+}

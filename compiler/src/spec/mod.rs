@@ -10,6 +10,13 @@
 
 use std::path::PathBuf;
 
+mod load;
+mod locate;
+mod target;
+
+pub use load::{load, parse};
+pub use target::{profile as target_profile, profile_names as target_profile_names, Profile};
+
 /// Which controllers the step function contains.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Emit {

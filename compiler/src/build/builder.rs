@@ -1,0 +1,202 @@
+//! Helpers to append typed nodes to a program under construction.
+
+use crate::ir::*;
+
+/// A program under construction: formats unset, every node appended after its operands.
+pub struct Builder {
+    pub p: Program,
+}
+
+impl Builder {
+    pub fn new(name: &str, prefix: &str, word_bits: u32, table_bits: u32) -> Builder {
+        Builder {
+            p: Program {
+                name: name.to_string(),
+                prefix: prefix.to_string(),
+                word_bits,
+                table_bits,
+                weight_bits: 20,
+                provenance: vec![],
+                inputs: vec![],
+                states: vec![],
+                outputs: vec![],
+                nodes: vec![],
+                axes: vec![],
+                tables: vec![],
+            },
+        }
+    }
+
+    pub fn node(&mut self, op: Op, ty: Ty, unit: &'static str) -> V {
+        self.p.nodes.push(Node {
+            op,
+            ty,
+            fmt: None,
+            name: None,
+            unit,
+            doc: None,
+            info: None,
+        });
+        self.p.nodes.len() - 1
+    }
+
+    fn unit(&self, v: V) -> &'static str {
+        self.p.nodes[v].unit
+    }
+
+    /// Give node `v` a name (for emitted code and reports).
+    pub fn name(&mut self, v: V, name: &str) -> V {
+        self.p.nodes[v].name = Some(name.to_string());
+        v
+    }
+
+    pub fn input(&mut self, name: &str, unit: &'static str, ty: Ty, lo: f64, hi: f64, doc: &str) -> V {
+        let k = self.p.inputs.len();
+        let v = self.node(Op::Input(k), ty, unit);
+        self.name(v, name);
+        self.p.inputs.push(Port {
+            name: name.to_string(),
+            unit,
+            ty,
+            lo,
+            hi,
+            doc: doc.to_string(),
+            node: v,
+        });
+        v
+    }
+
+    /// Declare a state variable; returns its index and the node that reads it. Its next
+    /// value is set with [`Builder::set_next`].
+    pub fn state(&mut self, name: &str, unit: &'static str, lo: f64, hi: f64, init: f64, doc: &str) -> (usize, V) {
+        let k = self.p.states.len();
+        let v = self.node(Op::State(k), Ty::Fixed, unit);
+        self.name(v, name);
+        self.p.states.push(StateVar {
+            name: name.to_string(),
+            unit,
+            lo,
+            hi,
+            init,
+            doc: doc.to_string(),
+            node: v,
+            next: v,
+        });
+        (k, v)
+    }
+
+    pub fn set_next(&mut self, k: usize, v: V) {
+        self.p.states[k].next = v;
+    }
+
+    pub fn output(&mut self, name: &str, doc: &str, v: V) {
+        self.p.outputs.push(Output {
+            name: name.to_string(),
+            doc: doc.to_string(),
+            value: v,
+        });
+    }
+
+    /// A constant with its provenance (`"R = machine.resistance_ohm"`).
+    pub fn c(&mut self, value: f64, unit: &'static str, doc: &str) -> V {
+        let v = self.node(Op::Const(value), Ty::Fixed, unit);
+        self.p.nodes[v].doc = Some(doc.to_string());
+        v
+    }
+
+    fn is_zero(&self, v: V) -> bool {
+        matches!(self.p.nodes[v].op, Op::Const(c) if c == 0.0)
+    }
+
+    /// Sum; an exact zero operand is folded away (no run-time work for it).
+    pub fn add(&mut self, a: V, b: V) -> V {
+        if self.is_zero(b) {
+            return a;
+        }
+        if self.is_zero(a) {
+            return b;
+        }
+        let u = self.unit(a);
+        self.node(Op::Add(a, b), Ty::Fixed, u)
+    }
+    pub fn sub(&mut self, a: V, b: V) -> V {
+        if self.is_zero(b) {
+            return a;
+        }
+        if self.is_zero(a) {
+            return self.neg(b);
+        }
+        let u = self.unit(a);
+        self.node(Op::Sub(a, b), Ty::Fixed, u)
+    }
+    pub fn neg(&mut self, a: V) -> V {
+        let u = self.unit(a);
+        self.node(Op::Neg(a), Ty::Fixed, u)
+    }
+    /// Product; the unit of the result is given (units are documentation only).
+    pub fn mul(&mut self, a: V, b: V, unit: &'static str) -> V {
+        if self.is_zero(a) || self.is_zero(b) {
+            return self.c(0.0, unit, "product with an exact zero, folded at compile time");
+        }
+        self.node(Op::Mul(a, b), Ty::Fixed, unit)
+    }
+    pub fn clamp(&mut self, x: V, lo: f64, hi: f64) -> V {
+        let u = self.unit(x);
+        self.node(Op::Clamp { x, lo, hi }, Ty::Fixed, u)
+    }
+    pub fn select(&mut self, a: V, b: V, then: V, otherwise: V) -> V {
+        let u = self.unit(then);
+        self.node(Op::Select { a, b, then, otherwise }, Ty::Fixed, u)
+    }
+    pub fn rsqrt(&mut self, x: V, unit: &'static str) -> V {
+        self.node(Op::Rsqrt(x), Ty::Fixed, unit)
+    }
+
+    pub fn axis(&mut self, name: &str, unit: &'static str, kind: AxisKind, len: usize) -> AxisId {
+        self.p.axes.push(Axis {
+            name: name.to_string(),
+            unit,
+            kind,
+            len,
+        });
+        self.p.axes.len() - 1
+    }
+
+    pub fn table(&mut self, name: &str, unit: &'static str, doc: String, axes: Vec<AxisId>, values: Vec<f64>) -> TableId {
+        self.p.tables.push(Table {
+            name: name.to_string(),
+            unit,
+            doc,
+            axes,
+            repr: TableRepr::Grid {
+                values,
+                fmt: None,
+                raw: vec![],
+            },
+        });
+        self.p.tables.len() - 1
+    }
+
+    pub fn locate(&mut self, axis: AxisId, x: V) -> V {
+        self.node(Op::Locate { axis, x, params: None }, Ty::Loc, "")
+    }
+
+    pub fn interp(&mut self, table: TableId, locs: Vec<V>) -> V {
+        let u = self.p.tables[table].unit;
+        self.node(Op::Interp { table, locs }, Ty::Fixed, u)
+    }
+
+    /// `(x, y)` limited to the disk of radius `r`, direction kept.
+    pub fn disk_limit(&mut self, x: V, y: V, r: f64) -> (V, V) {
+        let u = self.unit(x);
+        let pair = self.node(Op::DiskLimit { x, y, r, params: None }, Ty::Pair, u);
+        (self.node(Op::Part(pair, 0), Ty::Fixed, u), self.node(Op::Part(pair, 1), Ty::Fixed, u))
+    }
+
+    /// `a*b + c*d`.
+    pub fn dot2(&mut self, a: V, b: V, c: V, d: V, unit: &'static str) -> V {
+        let x = self.mul(a, b, unit);
+        let y = self.mul(c, d, unit);
+        self.add(x, y)
+    }
+}

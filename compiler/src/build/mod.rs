@@ -1,0 +1,333 @@
+//! Builds the controller step as an IR program from the spec and the behavior model.
+//!
+//! Owns: the structure of the two controllers (docs/controllers.md, step by step), the
+//! tables they need (scaled at compile time: `Ts * Gamma`, `Linc / Ts`) and their
+//! provenance. Must not: choose fixed-point formats (that is `quantize`), or evaluate
+//! anything at run time that can be folded now.
+
+mod builder;
+
+pub use builder::Builder;
+
+use crate::ir::*;
+use crate::model::{BehaviorModel, Grid3};
+use crate::spec::{FeedForward, Spec};
+
+/// The table lookups at one operating point share their axis locations.
+struct Point {
+    locs: Vec<V>,
+}
+
+struct Ctx<'a> {
+    b: Builder,
+    spec: &'a Spec,
+    model: &'a BehaviorModel,
+    ax: [AxisId; 3],
+    /// Table cache by name, so each table is stored once however often it is read.
+    tables: Vec<(String, TableId)>,
+}
+
+impl Ctx<'_> {
+    fn table(&mut self, name: &str, grid: &Grid3, scale: f64, unit: &'static str, how: &str) -> TableId {
+        if let Some((_, t)) = self.tables.iter().find(|(n, _)| n == name) {
+            return *t;
+        }
+        let m = self.model;
+        let doc = format!(
+            "{how}; from {} ({} rows, fnv64 {:016x}), grid id {}..{} A step {} ({}), iq {}..{} A step {} ({}), theta {} positions from {:.3} deg el",
+            m.source.file.display(),
+            m.source.rows,
+            m.source.fnv64,
+            m.id.start,
+            m.id.end(),
+            m.id.step,
+            m.id.len,
+            m.iq.start,
+            m.iq.end(),
+            m.iq.step,
+            m.iq.len,
+            m.theta.len,
+            m.theta.offset.to_degrees()
+        );
+        let values = grid.data.iter().map(|v| v * scale).collect();
+        let t = self.b.table(name, unit, doc, self.ax.to_vec(), values);
+        self.tables.push((name.to_string(), t));
+        t
+    }
+
+    fn at(&mut self, id: V, iq: V, theta_loc: V) -> Point {
+        let a = self.b.locate(self.ax[0], id);
+        let b = self.b.locate(self.ax[1], iq);
+        Point { locs: vec![a, b, theta_loc] }
+    }
+
+    fn look(&mut self, t: TableId, pt: &Point, name: &str) -> V {
+        let v = self.b.interp(t, pt.locs.clone());
+        self.b.name(v, name)
+    }
+}
+
+/// Build the step program (formats not chosen yet; run `quantize::quantize` next).
+pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
+    let mut b = Builder::new(&spec.name, &spec.prefix, spec.target.word_bits, spec.target.table_bits);
+    b.p.provenance = vec![
+        format!("spec: {}", spec.path.display()),
+        format!(
+            "tables: {} ({} rows, fnv64 {:016x})",
+            model.source.file.display(),
+            model.source.rows,
+            model.source.fnv64
+        ),
+    ];
+    let ax = [
+        b.axis("id", "A", AxisKind::Linear { start: model.id.start, step: model.id.step }, model.id.len),
+        b.axis("iq", "A", AxisKind::Linear { start: model.iq.start, step: model.iq.step }, model.iq.len),
+        b.axis("theta", "rad", AxisKind::Angle { offset: model.theta.offset }, model.theta.len),
+    ];
+    let mut cx = Ctx { b, spec, model, ax, tables: vec![] };
+    let r = &spec.ranges;
+    let vmax = spec.vmax();
+    let ts = spec.ts;
+    let emit = spec.emit;
+
+    // Inputs, clamped to their declared ranges.
+    let b = &mut cx.b;
+    let id_in = b.input("id", "A", Ty::Fixed, r.id.lo, r.id.hi, "measured d-axis current");
+    let iq_in = b.input("iq", "A", Ty::Fixed, r.iq.lo, r.iq.hi, "measured q-axis current");
+    let theta = b.input("theta", "rad", Ty::Angle, 0.0, std::f64::consts::TAU, "electrical rotor angle, binary angle (2^32 = one revolution), frame of the tables");
+    let omega_in = b.input("omega", "rad/s", Ty::Fixed, r.omega.lo, r.omega.hi, "electrical angular speed");
+    let id_m = b.clamp(id_in, r.id.lo, r.id.hi);
+    let iq_m = b.clamp(iq_in, r.iq.lo, r.iq.hi);
+    let omega = b.clamp(omega_in, r.omega.lo, r.omega.hi);
+    b.name(omega, "omega_c");
+    let torque_ref = emit.torque_ripple.then(|| {
+        let t = b.input("torque_ref", "Nm", Ty::Fixed, r.torque.lo, r.torque.hi, "torque command");
+        b.clamp(t, r.torque.lo, r.torque.hi)
+    });
+    let refs_in = (!emit.torque_ripple).then(|| {
+        let d = b.input("id_ref", "A", Ty::Fixed, r.id.lo, r.id.hi, "d-axis current command");
+        let q = b.input("iq_ref", "A", Ty::Fixed, r.iq.lo, r.iq.hi, "q-axis current command");
+        (b.clamp(d, r.id.lo, r.id.hi), b.clamp(q, r.iq.lo, r.iq.hi))
+    });
+    let v_applied = (!emit.current).then(|| {
+        let d = b.input("vd_applied", "V", Ty::Fixed, -vmax, vmax, "d-axis voltage applied by the inverter in this sample");
+        let q = b.input("vq_applied", "V", Ty::Fixed, -vmax, vmax, "q-axis voltage applied by the inverter in this sample");
+        (b.clamp(d, -vmax, vmax), b.clamp(q, -vmax, vmax))
+    });
+
+    // State.
+    let (gid, giq) = (&model.id, &model.iq);
+    let nearest = |a: &crate::model::Axis| a.node(a.position(0.0).round() as usize);
+    let (k_xd, x_d) = b.state("id_model", "A", gid.start, gid.end(), nearest(gid), "behavior-model current i_MB, d axis");
+    let (k_xq, x_q) = b.state("iq_model", "A", giq.start, giq.end(), nearest(giq), "behavior-model current i_MB, q axis");
+    let torque_integ = emit
+        .torque_ripple
+        .then(|| b.state("torque_integ", "A", r.iq.lo, r.iq.hi, 0.0, "torque PI integrator"));
+    let current_state = emit.current.then(|| {
+        (
+            b.state("vd_integ", "V", -vmax, vmax, 0.0, "current PI integrator, d axis"),
+            b.state("vq_integ", "V", -vmax, vmax, 0.0, "current PI integrator, q axis"),
+            b.state("id_ref_prev", "A", r.id.lo, r.id.hi, 0.0, "previous d-axis command (due now)"),
+            b.state("iq_ref_prev", "A", r.iq.lo, r.iq.hi, 0.0, "previous q-axis command (due now)"),
+        )
+    });
+
+    // 1. Torque estimate at the model current.
+    let th = cx.b.locate(ax[2], theta);
+    let m = cx.at(x_d, x_q, th);
+    let t_tab = cx.table("torque", &model.torque, 1.0, "Nm", "FEA torque");
+    let t_est = cx.look(t_tab, &m, "torque_est");
+
+    // 2. Torque-ripple controller.
+    let (id_ref, iq_ref) = if let (Some(tr), Some((k_it, it)), Some(tc)) = (torque_ref, torque_integ, spec.torque_controller) {
+        let b = &mut cx.b;
+        let e = b.sub(tr, t_est);
+        b.name(e, "torque_err");
+        let ki = b.c(tc.ki * ts, "A/Nm", "Ki_T * Ts = torque_controller.ki_a_per_nm_s * sampling.period_s");
+        let kp = b.c(tc.kp, "A/Nm", "Kp_T = torque_controller.kp_a_per_nm");
+        let di = b.mul(ki, e, "A");
+        let it_sum = b.add(it, di);
+        let it_next = b.clamp(it_sum, r.iq.lo, r.iq.hi);
+        b.name(it_next, "torque_integ_next");
+        b.set_next(k_it, it_next);
+        let p = b.mul(kp, e, "A");
+        let u = b.add(p, it_next);
+        let iq = b.clamp(u, r.iq.lo, r.iq.hi);
+        let id = b.c(tc.id_ref, "A", "id* = torque_controller.id_ref_a");
+        (b.name(id, "id_ref"), b.name(iq, "iq_ref"))
+    } else {
+        let (d, q) = refs_in.expect("spec: current commands are inputs without the torque controller");
+        (cx.b.name(d, "id_ref"), cx.b.name(q, "iq_ref"))
+    };
+
+    // 3. Inverse-model current controller.
+    let r_ohm = spec.resistance;
+    let v_app = if let (Some(((k_vi_d, vi_d), (k_vi_q, vi_q), (k_rd, r_d), (k_rq, r_q))), Some(cc)) =
+        (current_state, spec.current_controller)
+    {
+        let c = cx.at(id_ref, iq_ref, th);
+        let ke_d = cx.table("ke_d", &model.ke_d, 1.0, "Vs", "ke_d = dpsi_d/dtheta - psi_q (central differences)");
+        let ke_q = cx.table("ke_q", &model.ke_q, 1.0, "Vs", "ke_q = dpsi_q/dtheta + psi_d (central differences)");
+        let b = &mut cx.b;
+        let rc = b.c(r_ohm, "ohm", "R = machine.resistance_ohm");
+        let did = b.sub(id_ref, r_d);
+        let diq = b.sub(iq_ref, r_q);
+        let cd = b.sub(r_d, x_d);
+        let cq = b.sub(r_q, x_q);
+        let rid = b.mul(rc, id_ref, "V");
+        let riq = b.mul(rc, iq_ref, "V");
+        let (ff_d, ff_q, comp_d, comp_q) = match cc.feedforward {
+            FeedForward::FluxMap => {
+                let k = 1.0 / ts;
+                let how = |n: &str| format!("{n} / Ts: incremental inductance (central differences of psi) divided by sampling.period_s");
+                let g_dd = cx.table("linc_dd_per_ts", &model.l_dd, k, "V/A", &how("L_dd"));
+                let g_dq = cx.table("linc_dq_per_ts", &model.l_dq, k, "V/A", &how("L_dq"));
+                let g_qd = cx.table("linc_qd_per_ts", &model.l_qd, k, "V/A", &how("L_qd"));
+                let g_qq = cx.table("linc_qq_per_ts", &model.l_qq, k, "V/A", &how("L_qq"));
+                let l_dd = cx.look(g_dd, &c, "g_dd");
+                let l_dq = cx.look(g_dq, &c, "g_dq");
+                let l_qd = cx.look(g_qd, &c, "g_qd");
+                let l_qq = cx.look(g_qq, &c, "g_qq");
+                let e_d = cx.look(ke_d, &c, "ke_d_ref");
+                let e_q = cx.look(ke_q, &c, "ke_q_ref");
+                let b = &mut cx.b;
+                let ld = b.dot2(l_dd, did, l_dq, diq, "V");
+                let lq = b.dot2(l_qd, did, l_qq, diq, "V");
+                let wd = b.mul(omega, e_d, "V");
+                let wq = b.mul(omega, e_q, "V");
+                let s_d = b.add(rid, ld);
+                let s_q = b.add(riq, lq);
+                let ff_d = b.add(s_d, wd);
+                let ff_q = b.add(s_q, wq);
+                let comp = cc.compensation.then(|| (b.dot2(l_dd, cd, l_dq, cq, "V"), b.dot2(l_qd, cd, l_qq, cq, "V")));
+                (ff_d, ff_q, comp.map(|c| c.0), comp.map(|c| c.1))
+            }
+            FeedForward::Inductance => {
+                let ld_t = cx.table("ld", &model.ld_app, 1.0, "H", "apparent Ld = (psi_d - Psi) / id");
+                let lq_t = cx.table("lq", &model.lq_app, 1.0, "H", "apparent Lq = psi_q / iq");
+                let psi_t = cx.table("psi_m", &model.psi_m, 1.0, "Vs", "Psi = psi_d at id = 0 (interpolated along id)");
+                let ld = cx.look(ld_t, &c, "ld");
+                let lq = cx.look(lq_t, &c, "lq");
+                let psi = cx.look(psi_t, &c, "psi_m");
+                let b = &mut cx.b;
+                let inv_ts = b.c(1.0 / ts, "1/s", "1/Ts = 1 / sampling.period_s");
+                let did_dt = b.mul(did, inv_ts, "A/s");
+                let diq_dt = b.mul(diq, inv_ts, "A/s");
+                let ld_di = b.mul(ld, did_dt, "V");
+                let lq_di = b.mul(lq, diq_dt, "V");
+                let lq_iq = b.mul(lq, iq_ref, "Vs");
+                let w_lq_iq = b.mul(omega, lq_iq, "V");
+                let ld_id = b.mul(ld, id_ref, "Vs");
+                let psi_d = b.add(ld_id, psi);
+                let w_psi_d = b.mul(omega, psi_d, "V");
+                let s_d = b.add(rid, ld_di);
+                let ff_d = b.sub(s_d, w_lq_iq);
+                let s_q = b.add(riq, lq_di);
+                let ff_q = b.add(s_q, w_psi_d);
+                let comp = cc.compensation.then(|| {
+                    let cdt = b.mul(cd, inv_ts, "A/s");
+                    let cqt = b.mul(cq, inv_ts, "A/s");
+                    (b.mul(ld, cdt, "V"), b.mul(lq, cqt, "V"))
+                });
+                (ff_d, ff_q, comp.map(|c| c.0), comp.map(|c| c.1))
+            }
+        };
+        let b = &mut cx.b;
+        b.name(ff_d, "v_ff_d");
+        b.name(ff_q, "v_ff_q");
+        // PI feedback on the command due now.
+        let e_d = b.sub(r_d, id_m);
+        let e_q = b.sub(r_q, iq_m);
+        let kp_d = b.c(cc.kp_d, "V/A", "Kp_d = current_controller.kp_d_v_per_a");
+        let kp_q = b.c(cc.kp_q, "V/A", "Kp_q = current_controller.kp_q_v_per_a");
+        let pd = b.mul(kp_d, e_d, "V");
+        let pq = b.mul(kp_q, e_q, "V");
+        let fb_d = b.add(pd, vi_d);
+        let fb_q = b.add(pq, vi_q);
+        b.name(fb_d, "v_fb_d");
+        b.name(fb_q, "v_fb_q");
+        let mut u_d = b.add(ff_d, fb_d);
+        let mut u_q = b.add(ff_q, fb_q);
+        if let (Some(c_d), Some(c_q)) = (comp_d, comp_q) {
+            b.name(c_d, "v_comp_d");
+            b.name(c_q, "v_comp_q");
+            u_d = b.add(u_d, c_d);
+            u_q = b.add(u_q, c_q);
+        }
+        b.name(u_d, "v_sum_d");
+        b.name(u_q, "v_sum_q");
+        // Circle limit: (vd, vq) = v * min(1, Vmax / |v|), without division.
+        let (vd, vq) = b.disk_limit(u_d, u_q, vmax);
+        b.name(vd, "vd");
+        b.name(vq, "vq");
+        // Anti-windup: integrate only while the voltage is not limited.
+        let v2 = b.dot2(u_d, u_d, u_q, u_q, "V^2");
+        b.name(v2, "v_sq");
+        let vmax2 = b.c(vmax * vmax, "V^2", "Vmax^2 = (inverter.dc_link_v / sqrt(3))^2");
+        let ki_d = b.c(cc.ki_d * ts, "V/A", "Ki_d * Ts = current_controller.ki_d_v_per_a_s * sampling.period_s");
+        let ki_q = b.c(cc.ki_q * ts, "V/A", "Ki_q * Ts = current_controller.ki_q_v_per_a_s * sampling.period_s");
+        let inc_d = b.mul(ki_d, e_d, "V");
+        let inc_q = b.mul(ki_q, e_q, "V");
+        let zero = b.c(0.0, "V", "no integration while the voltage is limited");
+        let gd = b.select(v2, vmax2, zero, inc_d);
+        let gq = b.select(v2, vmax2, zero, inc_q);
+        let sd = b.add(vi_d, gd);
+        let sq = b.add(vi_q, gq);
+        let nd = b.clamp(sd, -vmax, vmax);
+        let nq = b.clamp(sq, -vmax, vmax);
+        b.name(nd, "vd_integ_next");
+        b.name(nq, "vq_integ_next");
+        b.set_next(k_vi_d, nd);
+        b.set_next(k_vi_q, nq);
+        b.set_next(k_rd, id_ref);
+        b.set_next(k_rq, iq_ref);
+        b.output("vd", "d-axis voltage command, limited to the inverter's circle", vd);
+        b.output("vq", "q-axis voltage command, limited to the inverter's circle", vq);
+        (vd, vq)
+    } else {
+        v_applied.expect("spec: applied voltage is an input without the current controller")
+    };
+
+    // 4. Behavior-model step, driven by the applied voltage.
+    let ts_how = |n: &str| format!("Ts * {n}: inverse incremental inductance matrix, inverted at each node, times sampling.period_s");
+    let tg_dd = cx.table("ts_gamma_dd", &model.g_dd, ts, "A/V", &ts_how("Gamma_dd"));
+    let tg_dq = cx.table("ts_gamma_dq", &model.g_dq, ts, "A/V", &ts_how("Gamma_dq"));
+    let tg_qd = cx.table("ts_gamma_qd", &model.g_qd, ts, "A/V", &ts_how("Gamma_qd"));
+    let tg_qq = cx.table("ts_gamma_qq", &model.g_qq, ts, "A/V", &ts_how("Gamma_qq"));
+    let ke_d = cx.table("ke_d", &model.ke_d, 1.0, "Vs", "ke_d = dpsi_d/dtheta - psi_q (central differences)");
+    let ke_q = cx.table("ke_q", &model.ke_q, 1.0, "Vs", "ke_q = dpsi_q/dtheta + psi_d (central differences)");
+    let g_dd = cx.look(tg_dd, &m, "ts_gamma_dd");
+    let g_dq = cx.look(tg_dq, &m, "ts_gamma_dq");
+    let g_qd = cx.look(tg_qd, &m, "ts_gamma_qd");
+    let g_qq = cx.look(tg_qq, &m, "ts_gamma_qq");
+    let e_d = cx.look(ke_d, &m, "ke_d_model");
+    let e_q = cx.look(ke_q, &m, "ke_q_model");
+    let b = &mut cx.b;
+    let rc = b.c(r_ohm, "ohm", "R = machine.resistance_ohm");
+    let rx_d = b.mul(rc, x_d, "V");
+    let rx_q = b.mul(rc, x_q, "V");
+    let wx_d = b.mul(omega, e_d, "V");
+    let wx_q = b.mul(omega, e_q, "V");
+    let a_d = b.sub(v_app.0, rx_d);
+    let a_q = b.sub(v_app.1, rx_q);
+    let u_d = b.sub(a_d, wx_d);
+    let u_q = b.sub(a_q, wx_q);
+    b.name(u_d, "v_ind_d");
+    b.name(u_q, "v_ind_q");
+    let dx_d = b.dot2(g_dd, u_d, g_dq, u_q, "A");
+    let dx_q = b.dot2(g_qd, u_d, g_qq, u_q, "A");
+    let nx_d = b.add(x_d, dx_d);
+    let nx_q = b.add(x_q, dx_q);
+    let nx_d = b.clamp(nx_d, gid.start, gid.end());
+    let nx_q = b.clamp(nx_q, giq.start, giq.end());
+    b.name(nx_d, "id_model_next");
+    b.name(nx_q, "iq_model_next");
+    b.set_next(k_xd, nx_d);
+    b.set_next(k_xq, nx_q);
+    b.output("id_ref", "d-axis current command", id_ref);
+    b.output("iq_ref", "q-axis current command (pulsating with the torque-ripple controller)", iq_ref);
+    b.output("torque_est", "torque estimated from the behavior model at i_MB", t_est);
+    b.output("id_model", "behavior-model current i_MB, d axis (before this step's update)", x_d);
+    b.output("iq_model", "behavior-model current i_MB, q axis (before this step's update)", x_q);
+    cx.b.p
+}

@@ -1,0 +1,670 @@
+//! The f64 reference controller: the control step of `docs/controllers.md`, written directly
+//! in double precision from that page and BRIEF §1.
+//!
+//! Owns: one control step in exact-as-f64 arithmetic ([`Reference`]), a float plant for
+//! closed-loop traces ([`plant`]) and the closed loop of the two ([`closed_loop`]).
+//! Must not: use the IR, the quantizer or any fixed-point code. The reference is the
+//! independent second implementation that the compiled controller is compared against; its
+//! difference from the interpreted IR is quantization only. It reads the f64 tables of
+//! [`BehaviorModel`] (multilinear, currents clamped to the grid, theta periodic) and the
+//! [`Spec`] constants, nothing else.
+//!
+//! Choices where `docs/controllers.md` leaves room (each also marked `CHOICE` below):
+//! - `theta` is not clamped (it is periodic, a binary angle at run time): it is reduced to
+//!   `[0, 2pi)`; the tables treat any real angle the same way.
+//! - `id_ref = id_ref_a` of the torque controller is clamped to `ranges.id_a` like every other
+//!   current command (a no-op for a valid spec).
+//! - A controller named in `spec.emit` whose spec section is missing is treated as not
+//!   emitted (the spec loader refuses such a spec; `Reference::new` does not panic).
+//! - When the current controller is not emitted, the outputs `vd`, `vq` are the applied
+//!   voltage (`vd/vq_applied` after clamping), the voltage the model step used.
+//! - "Grid point nearest (0, 0)": per axis the node with the smallest |value|; on a tie the
+//!   lower index (the more negative current).
+//! - The model step is clamped to the grid per axis, `[start, end]` of the id and iq axes.
+//! - Vector quantities `L (a - b) / Ts` are evaluated as `L * (a - b)`, then divided by `Ts`
+//!   (the order matters only at the rounding level).
+
+pub mod closed_loop;
+pub mod plant;
+
+use crate::model::BehaviorModel;
+use crate::spec::{CurrentController, FeedForward, Range, Ranges, Spec, TorqueController};
+use std::f64::consts::TAU;
+
+/// The inputs of one control step, SI units, theta in electrical rad. Inputs a configuration
+/// does not use are ignored (see `docs/controllers.md`, "Inputs").
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RefInputs {
+    /// Measured d-axis current, A.
+    pub id: f64,
+    /// Measured q-axis current, A.
+    pub iq: f64,
+    /// Electrical rotor angle in the frame of the tables, rad.
+    pub theta: f64,
+    /// Electrical angular speed, rad/s.
+    pub omega: f64,
+    /// Torque command, Nm (torque-ripple controller emitted).
+    pub torque_ref: f64,
+    /// Current commands, A (torque-ripple controller not emitted).
+    pub id_ref: f64,
+    pub iq_ref: f64,
+    /// The voltage the user's own current loop applies, V (current controller not emitted).
+    pub vd_applied: f64,
+    pub vq_applied: f64,
+}
+
+/// The state carried from step k to k+1 (`docs/controllers.md`, "State").
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RefState {
+    /// Behavior-model current `i_MB[k]`, A.
+    pub id_model: f64,
+    pub iq_model: f64,
+    /// Torque PI integrator, A.
+    pub torque_integ: f64,
+    /// Current PI integrators, V.
+    pub vd_integ: f64,
+    pub vq_integ: f64,
+    /// `i*[k-1]`, the command due at this instant, A.
+    pub id_ref_prev: f64,
+    pub iq_ref_prev: f64,
+}
+
+/// The outputs of one control step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RefOutputs {
+    /// The limited voltage command, V (the applied voltage when the current controller is not
+    /// emitted).
+    pub vd: f64,
+    pub vq: f64,
+    /// The current command of this step, A.
+    pub id_ref: f64,
+    pub iq_ref: f64,
+    /// Torque estimate T(`i_MB[k]`, theta), Nm.
+    pub torque_est: f64,
+    /// `i_MB[k]`, the model current the torque estimate was taken at, A.
+    pub id_model: f64,
+    pub iq_model: f64,
+}
+
+/// The f64 reference controller: spec constants and the behavior model.
+#[derive(Clone, Debug)]
+pub struct Reference {
+    model: BehaviorModel,
+    /// Phase resistance, ohm.
+    r: f64,
+    /// Sampling period, s.
+    ts: f64,
+    /// Vdc / sqrt(3), V.
+    vmax: f64,
+    ranges: Ranges,
+    /// `Some` iff the torque-ripple controller is emitted.
+    torque: Option<TorqueController>,
+    /// `Some` iff the inverse-model current controller is emitted.
+    current: Option<CurrentController>,
+}
+
+fn clamp_to(x: f64, r: Range) -> f64 {
+    x.clamp(r.lo, r.hi)
+}
+
+/// 2x2 matrix times vector.
+fn mul(m: [[f64; 2]; 2], v: [f64; 2]) -> [f64; 2] {
+    [
+        m[0][0] * v[0] + m[0][1] * v[1],
+        m[1][0] * v[0] + m[1][1] * v[1],
+    ]
+}
+
+/// Index of the node of a uniform axis with the smallest |value|, the lower index on a tie.
+fn nearest_zero(start: f64, step: f64, len: usize) -> usize {
+    let mut best = 0;
+    for k in 1..len {
+        if (start + step * k as f64).abs() < (start + step * best as f64).abs() {
+            best = k;
+        }
+    }
+    best
+}
+
+impl Reference {
+    pub fn new(spec: &Spec, model: &BehaviorModel) -> Reference {
+        // CHOICE: a controller in `emit` without its spec section counts as not emitted.
+        let torque = if spec.emit.torque_ripple {
+            spec.torque_controller
+        } else {
+            None
+        };
+        let current = if spec.emit.current {
+            spec.current_controller
+        } else {
+            None
+        };
+        Reference {
+            model: model.clone(),
+            r: spec.resistance,
+            ts: spec.ts,
+            vmax: spec.vmax(),
+            ranges: spec.ranges,
+            torque,
+            current,
+        }
+    }
+
+    pub fn model(&self) -> &BehaviorModel {
+        &self.model
+    }
+    /// Sampling period, s.
+    pub fn ts(&self) -> f64 {
+        self.ts
+    }
+    /// Voltage limit Vdc / sqrt(3), V.
+    pub fn vmax(&self) -> f64 {
+        self.vmax
+    }
+    pub fn emits_torque_ripple(&self) -> bool {
+        self.torque.is_some()
+    }
+    pub fn emits_current(&self) -> bool {
+        self.current.is_some()
+    }
+
+    /// The state at reset: all zero, except the model current, which starts at the grid
+    /// node nearest (0, 0).
+    pub fn reset_state(&self) -> RefState {
+        let m = &self.model;
+        // CHOICE: per axis the node with the smallest |value|, lower index on a tie.
+        let kd = nearest_zero(m.id.start, m.id.step, m.id.len);
+        let kq = nearest_zero(m.iq.start, m.iq.step, m.iq.len);
+        RefState {
+            id_model: m.id.node(kd),
+            iq_model: m.iq.node(kq),
+            ..RefState::default()
+        }
+    }
+
+    /// One control step: returns the outputs of step k and replaces `st` by the state k+1.
+    pub fn step(&self, st: &mut RefState, inp: &RefInputs) -> RefOutputs {
+        let m = &self.model;
+        let rg = &self.ranges;
+        let (r, ts, vmax) = (self.r, self.ts, self.vmax);
+
+        // Inputs, clamped to their declared ranges. CHOICE: theta is reduced, not clamped.
+        let id = clamp_to(inp.id, rg.id);
+        let iq = clamp_to(inp.iq, rg.iq);
+        let theta = inp.theta.rem_euclid(TAU);
+        let omega = clamp_to(inp.omega, rg.omega);
+
+        // 1. Torque estimate at the model current.
+        let x = [st.id_model, st.iq_model];
+        let pm = m.position(x[0], x[1], theta);
+        let torque_est = m.torque.interp_pos(pm);
+
+        // 2. Torque-ripple controller: PI with clamping anti-windup.
+        let mut next = *st;
+        let (id_ref, iq_ref) = match &self.torque {
+            Some(tc) => {
+                let torque_ref = clamp_to(inp.torque_ref, rg.torque);
+                let e_t = torque_ref - torque_est;
+                let integ = (st.torque_integ + tc.ki * ts * e_t).clamp(rg.iq.lo, rg.iq.hi);
+                next.torque_integ = integ;
+                let iq_ref = (tc.kp * e_t + integ).clamp(rg.iq.lo, rg.iq.hi);
+                // CHOICE: the spec's id_ref_a is clamped like any current command.
+                (clamp_to(tc.id_ref, rg.id), iq_ref)
+            }
+            None => (clamp_to(inp.id_ref, rg.id), clamp_to(inp.iq_ref, rg.iq)),
+        };
+
+        // 3. Inverse-model current controller.
+        let v_app = match &self.current {
+            Some(cc) => {
+                let pc = m.position(id_ref, iq_ref, theta);
+                let at = |g: &crate::model::Grid3| g.interp_pos(pc);
+                let istar = [id_ref, iq_ref];
+                let rr = [st.id_ref_prev, st.iq_ref_prev];
+                let di = [istar[0] - rr[0], istar[1] - rr[1]];
+                let (v_ff, l) = match cc.feedforward {
+                    FeedForward::FluxMap => {
+                        let l = [[at(&m.l_dd), at(&m.l_dq)], [at(&m.l_qd), at(&m.l_qq)]];
+                        let ke = [at(&m.ke_d), at(&m.ke_q)];
+                        let ld = mul(l, di);
+                        (
+                            [
+                                r * istar[0] + ld[0] / ts + omega * ke[0],
+                                r * istar[1] + ld[1] / ts + omega * ke[1],
+                            ],
+                            l,
+                        )
+                    }
+                    FeedForward::Inductance => {
+                        let (ld, lq, psi) = (at(&m.ld_app), at(&m.lq_app), at(&m.psi_m));
+                        (
+                            [
+                                r * istar[0] + ld * di[0] / ts - omega * lq * istar[1],
+                                r * istar[1] + lq * di[1] / ts + omega * (ld * istar[0] + psi),
+                            ],
+                            [[ld, 0.0], [0.0, lq]],
+                        )
+                    }
+                };
+                let v_comp = if cc.compensation {
+                    let c = mul(l, [rr[0] - x[0], rr[1] - x[1]]);
+                    [c[0] / ts, c[1] / ts]
+                } else {
+                    [0.0, 0.0]
+                };
+                let e = [rr[0] - id, rr[1] - iq];
+                let v_fb = [cc.kp_d * e[0] + st.vd_integ, cc.kp_q * e[1] + st.vq_integ];
+                let v = [v_ff[0] + v_comp[0] + v_fb[0], v_ff[1] + v_comp[1] + v_fb[1]];
+                let mag2 = v[0] * v[0] + v[1] * v[1];
+                let limited = mag2 > vmax * vmax;
+                // s = min(1, Vmax/|v|), s = 1 at |v| = 0 (|v| <= Vmax there).
+                let s = if limited { vmax / mag2.sqrt() } else { 1.0 };
+                if !limited {
+                    next.vd_integ = (st.vd_integ + cc.ki_d * ts * e[0]).clamp(-vmax, vmax);
+                    next.vq_integ = (st.vq_integ + cc.ki_q * ts * e[1]).clamp(-vmax, vmax);
+                }
+                next.id_ref_prev = id_ref;
+                next.iq_ref_prev = iq_ref;
+                [s * v[0], s * v[1]]
+            }
+            None => [
+                inp.vd_applied.clamp(-vmax, vmax),
+                inp.vq_applied.clamp(-vmax, vmax),
+            ],
+        };
+
+        // 4. Behavior-model step: forward Euler with Gamma(m), driven by the applied voltage.
+        let g = [
+            [m.g_dd.interp_pos(pm), m.g_dq.interp_pos(pm)],
+            [m.g_qd.interp_pos(pm), m.g_qq.interp_pos(pm)],
+        ];
+        let ke = [m.ke_d.interp_pos(pm), m.ke_q.interp_pos(pm)];
+        let u = [
+            v_app[0] - r * x[0] - omega * ke[0],
+            v_app[1] - r * x[1] - omega * ke[1],
+        ];
+        let dx = mul(g, u);
+        next.id_model = (x[0] + ts * dx[0]).clamp(m.id.start, m.id.end());
+        next.iq_model = (x[1] + ts * dx[1]).clamp(m.iq.start, m.iq.end());
+        *st = next;
+
+        RefOutputs {
+            vd: v_app[0],
+            vq: v_app[1],
+            id_ref,
+            iq_ref,
+            torque_est,
+            id_model: x[0],
+            iq_model: x[1],
+        }
+    }
+}
+
+/// Test fixtures shared by the reference, plant and closed-loop tests: a synthetic linear
+/// motor and a hand-built spec.
+#[cfg(test)]
+pub(crate) mod fixtures {
+    use crate::model::{AngleAxis, Axis, BehaviorModel, FluxMap, Grid3, Source};
+    use crate::spec::*;
+    use std::path::PathBuf;
+
+    pub const PSI: f64 = 0.1;
+    pub const LD: f64 = 0.5e-3;
+    pub const LQ: f64 = 1.0e-3;
+    pub const POLE_PAIRS: u32 = 4;
+    pub const R: f64 = 0.05;
+
+    /// psi_d = Psi + Ld id, psi_q = Lq iq, constant over theta; id, iq in -40..40 A step 20,
+    /// 12 positions. No torque column (derived from the fluxes).
+    pub fn linear_model() -> BehaviorModel {
+        let id = Axis {
+            name: "id".into(),
+            unit: "A",
+            start: -40.0,
+            step: 20.0,
+            len: 5,
+        };
+        let iq = Axis {
+            name: "iq".into(),
+            ..id.clone()
+        };
+        let theta = AngleAxis {
+            offset: 0.0,
+            len: 12,
+        };
+        let dims = [5, 5, 12];
+        let mut psi_d = Grid3::zeros("psi_d", "Vs", dims);
+        let mut psi_q = Grid3::zeros("psi_q", "Vs", dims);
+        for a in 0..5 {
+            for b in 0..5 {
+                for c in 0..12 {
+                    psi_d.set(a, b, c, PSI + LD * id.node(a));
+                    psi_q.set(a, b, c, LQ * iq.node(b));
+                }
+            }
+        }
+        let map = FluxMap {
+            source: Source {
+                file: PathBuf::from("linear.csv"),
+                rows: 300,
+                fnv64: 0,
+            },
+            id,
+            iq,
+            theta,
+            psi_d,
+            psi_q,
+            torque: None,
+        };
+        BehaviorModel::derive(&map, POLE_PAIRS).expect("the linear motor is consistent")
+    }
+
+    fn col(name: &str, unit: &str) -> Column {
+        Column {
+            name: name.into(),
+            unit: unit.into(),
+            to_si: 1.0,
+            spec_line: 0,
+        }
+    }
+
+    /// Both controllers, flux-map feed-forward, compensation on; Ts = 100 us, Vdc = 600 V.
+    pub fn spec() -> Spec {
+        Spec {
+            path: PathBuf::from("pmsmc.toml"),
+            name: "linear test motor".into(),
+            prefix: "lin".into(),
+            emit: Emit {
+                torque_ripple: true,
+                current: true,
+            },
+            tables: TableSource {
+                file: PathBuf::from("linear.csv"),
+                format: TableFormat::Csv,
+                point_column: None,
+                columns: Columns {
+                    id: col("id", "A"),
+                    iq: col("iq", "A"),
+                    theta: Some(col("theta", "rad")),
+                    theta_frame: AngleFrame::Electrical,
+                    theta_offset: 0.0,
+                    psi_d: col("psi_d", "Vs"),
+                    psi_q: col("psi_q", "Vs"),
+                    torque: None,
+                },
+                snap_current: 0.0,
+                snap_angle: 0.0,
+                duplicates: DuplicateRule::Error,
+                periodicity_tolerance: 0.0,
+            },
+            pole_pairs: POLE_PAIRS,
+            resistance: R,
+            ts: 100e-6,
+            vdc: 600.0,
+            limit: VoltageLimit::Circle,
+            ranges: Ranges {
+                id: Range {
+                    lo: -40.0,
+                    hi: 40.0,
+                },
+                iq: Range {
+                    lo: -40.0,
+                    hi: 40.0,
+                },
+                omega: Range {
+                    lo: -3000.0,
+                    hi: 3000.0,
+                },
+                torque: Range {
+                    lo: -30.0,
+                    hi: 30.0,
+                },
+            },
+            torque_controller: Some(TorqueController {
+                kp: 0.5,
+                ki: 2000.0,
+                id_ref: 0.0,
+            }),
+            current_controller: Some(CurrentController {
+                feedforward: FeedForward::FluxMap,
+                compensation: true,
+                kp_d: 1.0,
+                kp_q: 1.0,
+                ki_d: 100.0,
+                ki_q: 100.0,
+            }),
+            target: Target {
+                name: "generic".into(),
+                word_bits: 32,
+                table_bits: 16,
+                mul_64: true,
+                hardware_divide: true,
+                fpu: false,
+            },
+        }
+    }
+
+    /// Current control only.
+    pub fn current_only_spec() -> Spec {
+        let mut s = spec();
+        s.emit.torque_ripple = false;
+        s
+    }
+
+    /// Textbook linear-dq steady-state voltages, R i + omega J psi.
+    pub fn textbook_voltage(id: f64, iq: f64, omega: f64) -> [f64; 2] {
+        [R * id - omega * LQ * iq, R * iq + omega * (PSI + LD * id)]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fixtures::*;
+    use super::*;
+
+    fn rel(a: f64, b: f64) -> f64 {
+        (a - b).abs() / b.abs().max(1e-300)
+    }
+
+    /// A steady state at (id, iq): model, command and measurement all at the same current.
+    fn steady(id: f64, iq: f64) -> RefState {
+        RefState {
+            id_model: id,
+            iq_model: iq,
+            id_ref_prev: id,
+            iq_ref_prev: iq,
+            ..RefState::default()
+        }
+    }
+
+    fn inputs(id: f64, iq: f64, theta: f64, omega: f64) -> RefInputs {
+        RefInputs {
+            id,
+            iq,
+            theta,
+            omega,
+            id_ref: id,
+            iq_ref: iq,
+            ..RefInputs::default()
+        }
+    }
+
+    #[test]
+    fn reset_state_is_zero_with_model_at_nearest_node() {
+        let model = linear_model();
+        let r = Reference::new(&current_only_spec(), &model);
+        let st = r.reset_state();
+        assert_eq!(st, RefState::default());
+        // A grid without a node at 0: id -30, -10, 10, 30 -> -10 (lower on the tie), iq from 5.
+        let mut m2 = model.clone();
+        m2.id.start = -30.0;
+        m2.id.len = 4;
+        m2.iq.start = 5.0;
+        let st2 = Reference::new(&current_only_spec(), &m2).reset_state();
+        assert_eq!((st2.id_model, st2.iq_model), (-10.0, 5.0));
+    }
+
+    #[test]
+    fn steady_state_flux_map_ff_is_textbook_voltage() {
+        let model = linear_model();
+        let spec = current_only_spec();
+        let r = Reference::new(&spec, &model);
+        for &(id, iq, theta, omega) in &[
+            (-13.7, 27.3, 1.234, 1200.0),
+            (0.0, 20.0, 0.0, 419.0),
+            (-35.0, -12.5, 5.9, -800.0),
+            (7.5, 33.3, 3.3, 2500.0),
+        ] {
+            let mut st = steady(id, iq);
+            let out = r.step(&mut st, &inputs(id, iq, theta, omega));
+            let want = textbook_voltage(id, iq, omega);
+            assert!(rel(out.vd, want[0]) < 1e-9, "vd {} vs {}", out.vd, want[0]);
+            assert!(rel(out.vq, want[1]) < 1e-9, "vq {} vs {}", out.vq, want[1]);
+            assert_eq!((out.id_ref, out.iq_ref), (id, iq));
+            assert_eq!((out.id_model, out.iq_model), (id, iq));
+            // The integrators see zero error.
+            assert_eq!((st.vd_integ, st.vq_integ), (0.0, 0.0));
+            // Compensation is zero: the same step without it gives the same voltage.
+            let mut s2 = spec.clone();
+            s2.current_controller.as_mut().unwrap().compensation = false;
+            let out2 = Reference::new(&s2, &model)
+                .step(&mut steady(id, iq), &inputs(id, iq, theta, omega));
+            assert_eq!((out.vd, out.vq), (out2.vd, out2.vq));
+            // The inductance form gives the same voltages for the linear motor.
+            let mut s3 = spec.clone();
+            s3.current_controller.as_mut().unwrap().feedforward = FeedForward::Inductance;
+            let out3 = Reference::new(&s3, &model)
+                .step(&mut steady(id, iq), &inputs(id, iq, theta, omega));
+            assert!(
+                rel(out3.vd, want[0]) < 1e-9,
+                "inductance vd {} vs {}",
+                out3.vd,
+                want[0]
+            );
+            assert!(
+                rel(out3.vq, want[1]) < 1e-9,
+                "inductance vq {} vs {}",
+                out3.vq,
+                want[1]
+            );
+            // The model stays where it is, up to the Euler step's R (x - i*) = 0 residual.
+            assert!((st.id_model - id).abs() < 1e-9 && (st.iq_model - iq).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn feedforward_and_compensation_are_dead_beat_for_the_model() {
+        // Linear motor at standstill: the model reaches the new command in one step except
+        // for the Euler resistance term Ts R/L (i* - x).
+        let model = linear_model();
+        let mut spec = current_only_spec();
+        spec.vdc = 1e6;
+        let r = Reference::new(&spec, &model);
+        let mut st = steady(0.0, 0.0);
+        st.id_model = -2.0; // the model lags the command: compensation acts
+        let mut inp = inputs(0.0, 0.0, 0.7, 0.0);
+        inp.iq_ref = 10.0;
+        r.step(&mut st, &inp);
+        assert!((st.iq_model - 10.0).abs() < 1e-9 + spec.ts * R / LQ * 10.0);
+        assert!((st.id_model - 0.0).abs() < 1e-9 + spec.ts * R / LD * 2.0);
+        assert_eq!((st.id_ref_prev, st.iq_ref_prev), (0.0, 10.0));
+    }
+
+    #[test]
+    fn voltage_limit_keeps_direction_and_holds_integrators() {
+        let model = linear_model();
+        let mut big = current_only_spec();
+        big.vdc = 1e9; // no limit: the raw sum
+        let small = current_only_spec();
+        let vmax = small.vmax();
+        let (rb, rs) = (Reference::new(&big, &model), Reference::new(&small, &model));
+        let mut st0 = steady(0.0, 0.0);
+        st0.vd_integ = 3.0;
+        st0.vq_integ = -2.0;
+        st0.id_model = 5.0;
+        let mut inp = inputs(1.0, -1.0, 2.0, 1500.0);
+        inp.id_ref = -30.0;
+        inp.iq_ref = 35.0;
+        let (mut sb, mut ss) = (st0, st0);
+        let vb = rb.step(&mut sb, &inp);
+        let vs = rs.step(&mut ss, &inp);
+        let mb = vb.vd.hypot(vb.vq);
+        assert!(mb > 1.5 * vmax, "the command must be large: {mb}");
+        let ms = vs.vd.hypot(vs.vq);
+        assert!(rel(ms, vmax) < 1e-9, "|v| = {ms}, Vmax = {vmax}");
+        assert!(rel(vs.vd, vb.vd * vmax / mb) < 1e-9);
+        assert!(rel(vs.vq, vb.vq * vmax / mb) < 1e-9);
+        // Limited: the integrators hold. Unlimited: they integrate.
+        assert_eq!((ss.vd_integ, ss.vq_integ), (3.0, -2.0));
+        assert_ne!((sb.vd_integ, sb.vq_integ), (3.0, -2.0));
+        // The model was driven by the limited voltage.
+        assert_ne!(ss.iq_model, sb.iq_model);
+        // A small command is not limited.
+        let mut st = steady(0.0, 0.0);
+        let out = rs.step(&mut st, &inputs(0.0, 0.0, 0.0, 0.0));
+        assert_eq!((out.vd, out.vq), (0.0, 0.0));
+    }
+
+    #[test]
+    fn inputs_are_clamped_to_the_declared_ranges() {
+        let model = linear_model();
+        let spec = current_only_spec();
+        let r = Reference::new(&spec, &model);
+        let mut a = steady(0.0, 0.0);
+        let mut b = steady(0.0, 0.0);
+        let mut inp = inputs(0.0, 0.0, 0.0, 9000.0);
+        inp.iq_ref = 100.0;
+        inp.id_ref = -100.0;
+        let oa = r.step(&mut a, &inp);
+        inp.omega = 3000.0;
+        inp.iq_ref = 40.0;
+        inp.id_ref = -40.0;
+        let ob = r.step(&mut b, &inp);
+        assert_eq!(oa, ob);
+        assert_eq!(a, b);
+        assert_eq!((oa.id_ref, oa.iq_ref), (-40.0, 40.0));
+    }
+
+    #[test]
+    fn torque_pi_clamps_its_integrator() {
+        let model = linear_model();
+        let spec = fixtures::spec();
+        let r = Reference::new(&spec, &model);
+        let mut st = r.reset_state();
+        let mut inp = inputs(0.0, 0.0, 0.0, 0.0);
+        inp.torque_ref = 1e6; // clamped to 30 Nm
+        inp.id_ref = 7.0; // ignored: the torque controller sets id_ref
+        let out = r.step(&mut st, &inp);
+        let e = 30.0;
+        assert!(rel(st.torque_integ, 2000.0 * spec.ts * e) < 1e-12);
+        assert!(rel(out.iq_ref, 0.5 * e + st.torque_integ) < 1e-12);
+        assert_eq!(out.id_ref, 0.0);
+        // Held far from the command (the model at 0 A), the integrator stops at iq_hi.
+        for _ in 0..1000 {
+            st.id_model = 0.0;
+            st.iq_model = 0.0;
+            let o = r.step(&mut st, &inp);
+            assert!(o.iq_ref <= 40.0);
+        }
+        assert_eq!(st.torque_integ, 40.0);
+    }
+
+    #[test]
+    fn without_current_controller_the_applied_voltage_drives_the_model() {
+        let model = linear_model();
+        let mut spec = fixtures::spec();
+        spec.emit.current = false;
+        let r = Reference::new(&spec, &model);
+        let mut st = r.reset_state();
+        let mut inp = inputs(0.0, 0.0, 0.0, 0.0);
+        inp.vd_applied = 0.0;
+        inp.vq_applied = 1e4; // clamped to Vmax
+        let out = r.step(&mut st, &inp);
+        assert_eq!(out.vq, spec.vmax());
+        assert!(rel(st.iq_model, spec.ts / LQ * spec.vmax()) < 1e-9);
+        assert_eq!(
+            (st.vd_integ, st.vq_integ, st.id_ref_prev, st.iq_ref_prev),
+            (0.0, 0.0, 0.0, 0.0)
+        );
+    }
+}

@@ -1,0 +1,33 @@
+//! Compiles the bundled example spec to C with pmsmc and builds it with `cc`, so the
+//! differential tests can call the emitted C through FFI.
+
+use std::path::PathBuf;
+
+fn main() {
+    let root = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap()).join("..");
+    let spec = root.join("examples/pm270l8/pmsmc.toml");
+    let out = PathBuf::from(std::env::var("OUT_DIR").unwrap());
+    let c = match pmsmc::compile(&spec) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("{e}");
+            std::process::exit(1);
+        }
+    };
+    for f in c.spec.inputs() {
+        println!("cargo:rerun-if-changed={}", f.display());
+    }
+    let files = pmsmc::back::c::write(&c.program, &Default::default()).unwrap_or_else(|e| {
+        eprintln!("{e}");
+        std::process::exit(1);
+    });
+    std::fs::write(out.join(&files.header_name), &files.header).unwrap();
+    std::fs::write(out.join(&files.source_name), &files.source).unwrap();
+    cc::Build::new()
+        .file(out.join(&files.source_name))
+        .include(&out)
+        .flag_if_supported("-std=c99")
+        .warnings(true)
+        .opt_level(2)
+        .compile("pm270_c");
+}
