@@ -16,6 +16,9 @@ pub mod reference;
 pub mod report;
 pub mod spec;
 pub mod back;
+pub mod build_api;
+
+pub use build_api::Build;
 
 use std::path::Path;
 

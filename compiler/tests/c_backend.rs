@@ -57,8 +57,18 @@ impl Rng {
 /// angle passed through to an output.
 fn synthetic(word_bits: u32, table_bits: u32) -> Program {
     let mut b = Builder::new("c back-end test program", "cbt", word_bits, table_bits);
-    b.p.provenance = vec![format!("synthetic program of compiler/tests/c_backend.rs ({word_bits}-bit words, {table_bits}-bit tables)")];
-    let ax_a = b.axis("a", "A", AxisKind::Linear { start: -10.0, step: 2.5 }, 9);
+    b.p.provenance = vec![format!(
+        "synthetic program of compiler/tests/c_backend.rs ({word_bits}-bit words, {table_bits}-bit tables)"
+    )];
+    let ax_a = b.axis(
+        "a",
+        "A",
+        AxisKind::Linear {
+            start: -10.0,
+            step: 2.5,
+        },
+        9,
+    );
     let ax_b = b.axis("b", "A", AxisKind::Linear { start: -4.0, step: 1.0 }, 9);
     let ax_th = b.axis("theta", "rad", AxisKind::Angle { offset: 0.3 }, 12);
     let ax_u = b.axis("u", "V", AxisKind::Linear { start: 0.0, step: 0.5 }, 17);
@@ -95,7 +105,13 @@ fn synthetic(word_bits: u32, table_bits: u32) -> Program {
             0.05 * a * th.sin() + 0.2 * (th + 0.3 * b).cos() + 0.01 * a * b
         })
         .collect();
-    let t3 = b.table("flux", "Vs", "synthetic smooth function of (a, b, theta)".into(), vec![ax_a, ax_b, ax_th], grid3);
+    let t3 = b.table(
+        "flux",
+        "Vs",
+        "synthetic smooth function of (a, b, theta)".into(),
+        vec![ax_a, ax_b, ax_th],
+        grid3,
+    );
     let t1 = b.table(
         "gain",
         "1",
@@ -152,7 +168,12 @@ fn root() -> PathBuf {
 }
 
 fn on_path(tool: &str) -> bool {
-    Command::new(tool).arg("--version").stdout(Stdio::null()).stderr(Stdio::null()).status().is_ok()
+    Command::new(tool)
+        .arg("--version")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok()
 }
 
 fn run(cmd: &mut Command, what: &str) {
@@ -198,7 +219,12 @@ fn raw_fixed(p: &Program, node: usize, lo: f64, hi: f64, outside: bool, r: &mut 
     let (l, h) = (f.quantize(lo), f.quantize(hi));
     match r.below(16) {
         0 | 1 => r.pick(&[l, h, f.quantize(0.0), 1, -1]),
-        2 if outside => r.pick(&[f.min_raw(), f.max_raw(), (l - 1).max(f.min_raw()), (h + 1).min(f.max_raw())]),
+        2 if outside => r.pick(&[
+            f.min_raw(),
+            f.max_raw(),
+            (l - 1).max(f.min_raw()),
+            (h + 1).min(f.max_raw()),
+        ]),
         3 | 4 if outside => r.range(f.min_raw(), f.max_raw()),
         _ => r.range(l, h),
     }
@@ -279,13 +305,30 @@ fn run_harness(exe: &Path, cmds: &str, expect: &[String], what: &str) {
     }
 }
 
+/// C source without its `/* */` comments.
+fn strip_comments(c: &str) -> String {
+    let mut out = String::new();
+    let mut rest = c;
+    while let Some(k) = rest.find("/*") {
+        out.push_str(&rest[..k]);
+        rest = rest[k..].find("*/").map_or("", |e| &rest[k + e + 2..]);
+    }
+    out.push_str(rest);
+    out
+}
+
 /// Emit, compile (gcc strict; clang sanitized when available) and compare.
 fn check(p: &Program, tag: &str, vectors: usize) {
     let files = c::write(p, &Options::default()).expect("the C back end accepts the program");
-    assert_eq!(files, c::write(p, &Options::default()).unwrap(), "output is deterministic");
+    assert_eq!(
+        files,
+        c::write(p, &Options::default()).unwrap(),
+        "output is deterministic"
+    );
     for text in [&files.header, &files.source] {
-        for bad in ["float", "double", "malloc", "math.h"] {
-            assert!(!text.contains(bad), "{tag}: the emitted C mentions `{bad}`");
+        let code = strip_comments(text);
+        for bad in ["float", "double", "malloc", "math.h", "stdlib.h"] {
+            assert!(!code.contains(bad), "{tag}: the emitted C uses `{bad}`");
         }
     }
     let (cmds, expect) = script(p, vectors, 0x9E37_79B9_7F4A_7C15 ^ vectors as u64);
@@ -343,11 +386,22 @@ fn emitted_api_is_documented() {
     }
     assert!(!h.contains("CBT_IN_THETA_FRAC"), "angles have no FRAC");
     let s = &f.source;
-    for text in ["k = test gain: 0.731 1 as ", "static const int16_t cbt_tab_flux[972]", "locate n", "axis theta"] {
+    for text in [
+        "k = test gain: 0.731 1 as ",
+        "static const int16_t cbt_tab_flux[972]",
+        "locate n",
+        "axis theta",
+    ] {
         assert!(s.contains(text), "source lacks `{text}`");
     }
     // Another prefix renames every symbol and the files.
-    let g = c::write(&p, &Options { prefix: Some("other".into()) }).unwrap();
+    let g = c::write(
+        &p,
+        &Options {
+            prefix: Some("other".into()),
+        },
+    )
+    .unwrap();
     assert_eq!(g.source_name, "other.c");
     assert!(g.source.contains("void other_step(other_state_t *s") && !g.source.contains("cbt_"));
 }

@@ -59,7 +59,16 @@ fn load_text(
     let mut src = example_source();
     src.file = temp_file(tag, text);
     edit(&mut src);
-    load_flux_map(&src, 4)
+    let out = load_flux_map(&src, 4);
+    remove_temp(&src.file);
+    out
+}
+
+/// Remove the folder `temp_file` made (best effort).
+fn remove_temp(file: &Path) {
+    if let Some(dir) = file.parent() {
+        let _ = std::fs::remove_dir_all(dir);
+    }
 }
 
 fn expect_err(tag: &str, text: &str, edit: impl FnOnce(&mut TableSource)) -> (Diagnostic, PathBuf) {
@@ -67,7 +76,9 @@ fn expect_err(tag: &str, text: &str, edit: impl FnOnce(&mut TableSource)) -> (Di
     src.file = temp_file(tag, text);
     let file = src.file.clone();
     edit(&mut src);
-    match load_flux_map(&src, 4) {
+    let out = load_flux_map(&src, 4);
+    remove_temp(&file);
+    match out {
         Ok(_) => panic!("{tag}: expected an error"),
         Err(d) => {
             assert_eq!(d.kind, Kind::Input, "{tag}: {d}");
@@ -135,6 +146,9 @@ fn real_file_grid() {
         (map.iq.start, map.iq.step, map.iq.end()),
         (0.0, 40.0, 200.0)
     );
+    // Exactly +0 (not -0 from rounding -0.009), so reports print "0".
+    assert!(map.iq.start.is_sign_positive() && map.id.end().is_sign_positive());
+    assert!(map.theta.offset.is_sign_positive());
     assert_eq!(map.id.unit, "A");
     assert_eq!(map.id.name, "id");
     assert_eq!(map.iq.name, "iq");

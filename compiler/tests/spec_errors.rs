@@ -45,7 +45,17 @@ fn write_spec(tag: &str, text: &str) -> PathBuf {
 }
 
 fn load(tag: &str, text: &str) -> Result<Spec, Diagnostic> {
-    spec::load(&write_spec(tag, text))
+    let path = write_spec(tag, text);
+    let out = spec::load(&path);
+    remove_temp(&path);
+    out
+}
+
+/// Remove the folder `write_spec` made (best effort).
+fn remove_temp(file: &Path) {
+    if let Some(dir) = file.parent() {
+        let _ = std::fs::remove_dir_all(dir);
+    }
 }
 
 /// 1-based line of the first line containing `needle`.
@@ -101,7 +111,9 @@ fn remove_section(text: &str, header: &str) -> String {
 /// Load `text`, expect an input error at `line` with `field`; return it for more checks.
 fn expect(tag: &str, text: &str, line: usize, field: &str) -> Diagnostic {
     let path = write_spec(tag, text);
-    match spec::load(&path) {
+    let out = spec::load(&path);
+    remove_temp(&path);
+    match out {
         Ok(_) => panic!("{tag}: expected an error"),
         Err(d) => {
             assert_eq!(d.kind, Kind::Input, "{tag}: {d}");
@@ -153,9 +165,17 @@ fn example_loads_in_si() {
     let tc = s.torque_controller.expect("torque controller");
     assert_eq!((tc.kp, tc.ki, tc.id_ref), (0.2, 6000.0, 0.0));
     let t = &s.target;
+    // table_bits as written in the example (it is tuned there, not fixed here).
+    let table_bits: u32 = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("table_bits"))
+        .and_then(|l| l.split('=').nth(1))
+        .and_then(|v| v.split('#').next())
+        .and_then(|v| v.trim().parse().ok())
+        .expect("table_bits in the example");
     assert_eq!(
         (t.name.as_str(), t.word_bits, t.table_bits),
-        ("cortex-m4", 32, 16)
+        ("cortex-m4", 32, table_bits)
     );
     assert!(t.mul_64 && t.hardware_divide && t.fpu);
     assert_eq!(s.inputs().len(), 2);
@@ -663,6 +683,7 @@ fn syntax_error_and_unreadable_file() {
     let t = replace_line(&base(), "period_s", "period_s = = 1");
     let path = write_spec("syntax", &t);
     let d = spec::load(&path).expect_err("syntax");
+    remove_temp(&path);
     assert_eq!(d.line, Some(line_of(&t, "period_s")), "{d}");
     assert!(d.message.starts_with("invalid TOML"), "{d}");
     assert!(!d.message.contains('\n'));

@@ -97,12 +97,13 @@ fn deg(x: f64) -> String {
 /// Round `x` to a multiple of `q`, cleaning the binary residue when `q` is a short decimal
 /// (so that -200.009 with q = 0.05 gives exactly -200.0).
 fn round_to(x: f64, q: f64) -> f64 {
-    let v = (x / q).round() * q;
+    // `+ 0.0` turns -0.0 (from rounding a small negative value) into 0.0.
+    let v = (x / q).round() * q + 0.0;
     for d in 0..=12 {
         let scale = 10f64.powi(d);
         let qs = q * scale;
         if (qs - qs.round()).abs() <= 1e-9 * qs.max(1.0) {
-            return (v * scale).round() / scale;
+            return (v * scale).round() / scale + 0.0;
         }
     }
     v
@@ -939,5 +940,6 @@ mod tests {
         assert_eq!(round_to(39.991, 0.05), 40.0);
         assert_eq!(round_to(12.49, 0.025), 12.5);
         assert_eq!(round_to(0.3, 0.1), 0.3);
+        assert!(round_to(-0.009, 0.05).is_sign_positive());
     }
 }

@@ -157,8 +157,7 @@ typedef struct {
  * format; r2: the squared radius, raw with fsq = 2f fraction bits; w = 1/|(xf, yf)| with fw
  * fraction bits; r_raw: the radius, so that round_shr(r_raw * w, rs) is the scale factor in
  * Q30 (at most 1); sh = 30 + f - fo. */
-static {{ pf }}_pair_t {{ pf }}_disk_limit(int64_t xf, int64_t yf, int64_t xo, int64_t yo, uint64_t r2, int fsq, int fw,
-                                   int64_t r_raw, int rs, int sh)
+static {{ pf }}_pair_t {{ pf }}_disk_limit(int64_t xf, int64_t yf, int64_t xo, int64_t yo, uint64_t r2, int fsq, int fw, int64_t r_raw, int rs, int sh)
 {
     /* |xf|, |yf| <= 2^{{ word_bits - 1 }}: each square fits int64_t, their sum uint64_t */
     const uint64_t sq = (uint64_t)(xf * xf) + (uint64_t)(yf * yf);

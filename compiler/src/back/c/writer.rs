@@ -112,7 +112,9 @@ impl<'p> Writer<'p> {
     pub(super) fn new(p: &'p Program, opts: &Options) -> Result<Writer<'p>> {
         let pf = sanitize(opts.prefix.as_deref().unwrap_or(&p.prefix));
         if pf.is_empty() || pf.starts_with(|c: char| c.is_ascii_digit()) {
-            return Err(Diagnostic::internal(format!("C back end: prefix `{pf}` is not a C identifier")));
+            return Err(Diagnostic::internal(format!(
+                "C back end: prefix `{pf}` is not a C identifier"
+            )));
         }
         let wt = match p.word_bits {
             16 => "int16_t",
@@ -123,10 +125,17 @@ impl<'p> Writer<'p> {
             8 => "int8_t",
             16 => "int16_t",
             32 => "int32_t",
-            w => return Err(Diagnostic::internal(format!("C back end: no C type for {w}-bit tables"))),
+            w => {
+                return Err(Diagnostic::internal(format!(
+                    "C back end: no C type for {w}-bit tables"
+                )))
+            }
         };
         if p.weight_bits == 0 || p.weight_bits > 30 {
-            return Err(Diagnostic::internal(format!("C back end: weight_bits {} not in 1..=30", p.weight_bits)));
+            return Err(Diagnostic::internal(format!(
+                "C back end: weight_bits {} not in 1..=30",
+                p.weight_bits
+            )));
         }
         for (v, n) in p.nodes.iter().enumerate() {
             let ok = match n.ty {
@@ -150,7 +159,10 @@ impl<'p> Writer<'p> {
         for (k, t) in p.tables.iter().enumerate() {
             let TableRepr::Grid { fmt, raw, values } = &t.repr;
             if fmt.map(|f| f.width) != Some(p.table_bits) || raw.len() != values.len() {
-                return Err(Diagnostic::internal(format!("C back end: table {} is not quantized", t.name)));
+                return Err(Diagnostic::internal(format!(
+                    "C back end: table {} is not quantized",
+                    t.name
+                )));
             }
             let mut n = format!("{pf}_tab_{}", sanitize(&t.name));
             if tab_names.contains(&n) {
@@ -160,7 +172,10 @@ impl<'p> Writer<'p> {
         }
         for o in &p.outputs {
             if !matches!(p.nodes[o.value].ty, Ty::Fixed | Ty::Angle) {
-                return Err(Diagnostic::internal(format!("C back end: output {} is not a number", o.name)));
+                return Err(Diagnostic::internal(format!(
+                    "C back end: output {} is not a number",
+                    o.name
+                )));
             }
         }
         let names = (0..p.nodes.len()).map(|v| local_name(p, v)).collect();
@@ -191,8 +206,16 @@ impl<'p> Writer<'p> {
         let mut defines = vec![];
         for (kind, list) in [("IN", &inputs), ("OUT", &outputs), ("STATE", &states)] {
             for f in list.iter().filter(|f| f.ctype != "uint32_t") {
-                let frac = if f.frac < 0 { format!("({})", f.frac) } else { f.frac.to_string() };
-                defines.push(format!("#define {}_{kind}_{}_FRAC {frac}", self.uc, f.name.to_ascii_uppercase()));
+                let frac = if f.frac < 0 {
+                    format!("({})", f.frac)
+                } else {
+                    f.frac.to_string()
+                };
+                defines.push(format!(
+                    "#define {}_{kind}_{}_FRAC {frac}",
+                    self.uc,
+                    f.name.to_ascii_uppercase()
+                ));
             }
         }
         let header = Header {
@@ -214,7 +237,11 @@ impl<'p> Writer<'p> {
 
         let source_banner = self.banner(&source_name, "the step");
         let wb = p.weight_bits;
-        let (wmin, wmax) = if p.word_bits == 16 { ("INT16_MIN", "INT16_MAX") } else { ("INT32_MIN", "INT32_MAX") };
+        let (wmin, wmax) = if p.word_bits == 16 {
+            ("INT16_MIN", "INT16_MAX")
+        } else {
+            ("INT32_MIN", "INT32_MAX")
+        };
         let source = Source {
             banner: &source_banner,
             header_name: &header_name,
@@ -261,7 +288,7 @@ impl<'p> Writer<'p> {
         ));
         let mut s = String::from("/*\n");
         for l in lines {
-            for w in wrap(&l, WRAP - 3) {
+            for w in wrap(&l.replace("*/", "* /"), WRAP - 3) {
                 s.push_str(&format!(" * {w}\n").replace(" \n", "\n"));
             }
         }
@@ -285,7 +312,11 @@ impl<'p> Writer<'p> {
 
     fn fields(&self) -> (Vec<Field>, Vec<Field>, Vec<Field>) {
         let p = self.p;
-        let inputs = p.inputs.iter().map(|i| self.field(&i.name, i.node, i.lo, i.hi, &i.doc)).collect();
+        let inputs = p
+            .inputs
+            .iter()
+            .map(|i| self.field(&i.name, i.node, i.lo, i.hi, &i.doc))
+            .collect();
         let outputs = p
             .outputs
             .iter()
@@ -297,7 +328,11 @@ impl<'p> Writer<'p> {
                 self.field(&o.name, o.value, lo, hi, &o.doc)
             })
             .collect();
-        let states = p.states.iter().map(|s| self.field(&s.name, s.node, s.lo, s.hi, &s.doc)).collect();
+        let states = p
+            .states
+            .iter()
+            .map(|s| self.field(&s.name, s.node, s.lo, s.hi, &s.doc))
+            .collect();
         (inputs, outputs, states)
     }
 
@@ -328,7 +363,10 @@ impl<'p> Writer<'p> {
         for (k, s) in p.states.iter().enumerate() {
             let f = p.state_fmt(k);
             let raw = f.quantize(s.init);
-            out.push(comment(&format!("{}: reset value {} {} as {}", s.name, s.init, s.unit, f.q()), "    "));
+            out.push(comment(
+                &format!("{}: reset value {} {} as {}", s.name, s.init, s.unit, f.q()),
+                "    ",
+            ));
             out.push(format!("    s->{} = {};", sanitize(&s.name), c_int(raw)));
         }
         out
@@ -363,14 +401,23 @@ impl<'p> Writer<'p> {
         self.p.fmt(v).frac
     }
 
-    /// A short description of a fixed-point node: unit, format, proven range.
+    /// A short description of a fixed-point node: op, unit, format, proven range.
     fn describe(&self, v: V) -> String {
+        format!("{} {}", self.p.nodes[v].op.mnemonic(), self.value(v))
+    }
+
+    /// Unit, format and proven range of a fixed-point node.
+    fn value(&self, v: V) -> String {
         let p = self.p;
         let n = &p.nodes[v];
         let f = p.fmt(v);
         let i = p.info(v);
-        let unit = if n.unit.is_empty() { String::new() } else { format!(" {}", n.unit) };
-        format!("{}{unit} as {}, range [{:.6e}, {:.6e}]", n.op.mnemonic(), f.q(), i.lo, i.hi)
+        let unit = if n.unit.is_empty() {
+            String::new()
+        } else {
+            format!("{} ", n.unit)
+        };
+        format!("{unit}as {}, range [{:.6e}, {:.6e}]", f.q(), i.lo, i.hi)
     }
 
     fn step_body(&mut self) -> Vec<String> {
@@ -397,11 +444,11 @@ impl<'p> Writer<'p> {
         if p.states.is_empty() {
             out.push("    (void)s;".into());
         }
-        for v in 0..p.nodes.len() {
+        for (v, &is_used) in used.iter().enumerate() {
             let (what, stmt) = self.node(v);
             out.extend(comment(&what, "    ").lines().map(String::from));
             out.push(format!("    {stmt}"));
-            if !used[v] {
+            if !is_used {
                 out.push(format!("    (void){};", self.names[v]));
             }
         }
@@ -435,13 +482,16 @@ impl<'p> Writer<'p> {
                 let what = if n.ty == Ty::Angle {
                     format!("input {}: binary angle", port.name)
                 } else {
-                    format!("input {}: {}", port.name, self.describe(v))
+                    format!("input {}: {}", port.name, self.value(v))
                 };
                 (what, format!("const {ty} {name} = in->{};", sanitize(&port.name)))
             }
             Op::State(k) => {
                 let s = &p.states[*k];
-                (format!("state {}: {}", s.name, self.describe(v)), format!("const {wt} {name} = s->{};", sanitize(&s.name)))
+                (
+                    format!("state {}: {}", s.name, self.value(v)),
+                    format!("const {wt} {name} = s->{};", sanitize(&s.name)),
+                )
             }
             Op::Const(c) => {
                 let raw = p.fmt(v).quantize(*c);
@@ -477,7 +527,10 @@ impl<'p> Writer<'p> {
                     l,
                     h
                 );
-                (what, format!("const {wt} {name} = ({wt}){pf}_clamp({r}, {}, {});", c_int(l), c_int(h)))
+                (
+                    what,
+                    format!("const {wt} {name} = ({wt}){pf}_clamp({r}, {}, {});", c_int(l), c_int(h)),
+                )
             }
             Op::Select { a, b, then, otherwise } => {
                 let (fa, fb, fo) = (self.frac(*a), self.frac(*b), self.frac(v));
@@ -507,7 +560,10 @@ impl<'p> Writer<'p> {
                     self.frac(*x),
                     self.frac(v)
                 );
-                (format!("{} = 1/sqrt({xn})", self.describe(v)), format!("const {wt} {name} = {};", self.sat(&r)))
+                (
+                    format!("{} = 1/sqrt({xn}), operand as {}", self.describe(v), p.fmt(*x).q()),
+                    format!("const {wt} {name} = {};", self.sat(&r)),
+                )
             }
             Op::DiskLimit { x, y, r, params } => {
                 let d = params.expect("checked in Writer::new");
@@ -548,7 +604,10 @@ impl<'p> Writer<'p> {
                 );
                 (what, stmt)
             }
-            Op::Part(a, k) => (format!("component {k} of {}: {}", self.names[*a], self.describe(v)), format!("const {wt} {name} = {}.v[{k}];", self.names[*a])),
+            Op::Part(a, k) => (
+                format!("component {k} of {}: {}", self.names[*a], self.value(v)),
+                format!("const {wt} {name} = {}.v[{k}];", self.names[*a]),
+            ),
             Op::Locate { axis, x, params } => {
                 self.uses.loc = true;
                 let ax = &p.axes[*axis];
@@ -594,8 +653,7 @@ impl<'p> Writer<'p> {
                         );
                         let stmt = format!(
                             "const {pf}_loc_t {name} = {pf}_locate_angle({}, 0x{offset:08X}u, {}u);",
-                            self.names[*x],
-                            ax.len
+                            self.names[*x], ax.len
                         );
                         (what, stmt)
                     }
@@ -608,7 +666,11 @@ impl<'p> Writer<'p> {
                 let ft = fmt.expect("checked in Writer::new");
                 let fo = p.fmt(v);
                 let up = fo.frac - ft.frac;
-                let scale = if up > 0 { format!("(int64_t)1 << {up}") } else { "1".to_string() };
+                let scale = if up > 0 {
+                    format!("(int64_t)1 << {up}")
+                } else {
+                    "1".to_string()
+                };
                 self.uses.interp.insert(locs.len());
                 self.uses.round_shr = true;
                 self.uses.floor_shr = true;
@@ -641,19 +703,30 @@ impl<'p> Writer<'p> {
         params.extend((1..n).map(|k| format!("int32_t d{k}")));
         params.extend((0..n).map(|k| format!("{pf}_loc_t l{k}")));
         params.push("int64_t scale".into());
-        let mut s = format!(
-            "/* Multilinear interpolation over {n} axis/axes: the {} corner values (bit k of the\n \
-             * corner index selects node j instead of i on axis k) rescaled by `scale`, then reduced\n \
-             * axis 0 first (row-major table, last axis fastest). */\n",
-            1usize << n
+        let mut s = comment(
+            &format!(
+                "Multilinear interpolation over {n} {}: the {} corner values (bit k of the corner index \
+                 selects node j instead of i on axis k) rescaled by `scale`, then reduced axis 0 first \
+                 (row-major table, last axis fastest; d_k is the length of axis k).",
+                if n == 1 { "axis" } else { "axes" },
+                1usize << n
+            ),
+            "",
         );
+        s.push('\n');
         s.push_str(&format!("static int64_t {pf}_interp{n}({})\n{{\n", params.join(", ")));
         s.push_str(&format!("    int64_t c[{}];\n", 1usize << n));
         for mask in 0..1usize << n {
             let mut idx = String::new();
             for k in 0..n {
                 let node = format!("l{k}.{}", if mask >> k & 1 == 1 { 'j' } else { 'i' });
-                idx = if k == 0 { node } else if k == 1 { format!("{idx} * d{k} + {node}") } else { format!("({idx}) * d{k} + {node}") };
+                idx = if k == 0 {
+                    node
+                } else if k == 1 {
+                    format!("{idx} * d{k} + {node}")
+                } else {
+                    format!("({idx}) * d{k} + {node}")
+                };
             }
             s.push_str(&format!("    c[{mask}] = (int64_t)tab[{idx}] * scale;\n"));
         }
@@ -662,7 +735,11 @@ impl<'p> Writer<'p> {
             s.push_str(&format!("    /* axis {k} */\n"));
             m /= 2;
             for i in 0..m {
-                s.push_str(&format!("    c[{i}] = {pf}_lerp(c[{}], c[{}], l{k}.w);\n", 2 * i, 2 * i + 1));
+                s.push_str(&format!(
+                    "    c[{i}] = {pf}_lerp(c[{}], c[{}], l{k}.w);\n",
+                    2 * i,
+                    2 * i + 1
+                ));
             }
         }
         s.push_str("    return c[0];\n}");

@@ -75,6 +75,46 @@ pub fn source(p: &Program, opts: &Options) -> Result<String> {
         out.push_str(&format!("// {line}\n"));
     }
     out.push('\n');
-    out.push_str(&prettyplease::unparse(&file));
+    out.push_str(&reflow_tables(&prettyplease::unparse(&file)));
     Ok(out)
+}
+
+/// prettyplease puts every element of a long array on a line of its own; for the tables
+/// (thousands of values) fill the lines up to 100 columns instead.
+fn reflow_tables(src: &str) -> String {
+    const WIDTH: usize = 100;
+    let mut out = String::with_capacity(src.len());
+    let mut in_table = false;
+    let mut row = String::new();
+    let mut indent = String::new();
+    for line in src.lines() {
+        let t = line.trim_start();
+        let element = t.strip_suffix(',').is_some_and(|n| {
+            let n = n.strip_prefix('-').unwrap_or(n);
+            !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit())
+        });
+        if in_table && element {
+            if row.is_empty() {
+                indent = line[..line.len() - t.len()].to_string();
+                row.push_str(&indent);
+            } else if row.len() + 1 + t.len() > WIDTH {
+                out.push_str(&row);
+                out.push('\n');
+                row = indent.clone();
+            } else {
+                row.push(' ');
+            }
+            row.push_str(t);
+            continue;
+        }
+        if !row.is_empty() {
+            out.push_str(&row);
+            out.push('\n');
+            row.clear();
+        }
+        in_table = t.starts_with("pub static ") && t.ends_with("= [");
+        out.push_str(line);
+        out.push('\n');
+    }
+    out
 }

@@ -17,7 +17,9 @@ use quote::{format_ident, quote};
 pub(super) struct Writer<'p> {
     p: &'p Program,
     module: Ident,
-    /// Path of the runtime crate.
+    /// Path of the runtime crate (imported as `rt` in the module).
+    runtime: TokenStream,
+    /// `rt`: how the emitted code names the runtime.
     rt: TokenStream,
     /// The word type (`i32` or `i16`) and its saturation function.
     word: TokenStream,
@@ -126,7 +128,8 @@ impl<'p> Writer<'p> {
         Ok(Writer {
             p,
             module,
-            rt: quote!(#rt),
+            runtime: quote!(#rt),
+            rt: quote!(rt),
             word,
             sat,
             sample,
@@ -170,10 +173,13 @@ impl<'p> Writer<'p> {
         let tables = self.tables();
         let wb = Literal::u32_unsuffixed(p.weight_bits);
         let word_bits = Literal::u32_unsuffixed(p.word_bits);
+        let runtime = &self.runtime;
         quote! {
             #doc
             #[allow(clippy::unreadable_literal, clippy::excessive_precision)]
             pub mod #module {
+                #[allow(unused_imports)]
+                use #runtime as rt;
                 /// Signal word length in bits.
                 pub const WORD_BITS: u32 = #word_bits;
                 /// Fraction bits of interpolation weights: a location's weight is in `[0, 2^WEIGHT_BITS]`.

@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# The whole test suite. Installs what it needs on a fresh machine (Debian: clang and the
+# UBSan runtime; the thumbv7em Rust target), then runs every test.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+ubsan_rt() { ls /usr/lib/llvm-*/lib/clang/*/lib/linux/libclang_rt.ubsan_standalone-x86_64.a >/dev/null 2>&1; }
+if ! command -v clang >/dev/null 2>&1 || ! ubsan_rt; then
+  echo "== installing clang and the UBSan runtime (apt)"
+  if [ "$(id -u)" = 0 ]; then sudo=""; else sudo="sudo"; fi
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq clang libclang-rt-14-dev >/dev/null
+fi
+command -v clang >/dev/null 2>&1 || { echo "error: clang is required (UBSan run of the emitted C)"; exit 1; }
+
+echo "== rust target thumbv7em-none-eabihf"
+if ! rustup target list --installed | grep -qx thumbv7em-none-eabihf; then
+  rustup target add thumbv7em-none-eabihf || { echo "error: 'rustup target add thumbv7em-none-eabihf' failed; the no_std build check needs it"; exit 1; }
+fi
+
+export PMSMC_REQUIRE_CLANG=1
+echo "== cargo test --workspace"
+cargo test --workspace --all-targets
+
+echo "== no_std builds for Cortex-M4 (runtime and the build.rs firmware example)"
+cargo build -q -p pmsmc-runtime --target thumbv7em-none-eabihf
+cargo build -q -p pm270l8-firmware --target thumbv7em-none-eabihf
+
+echo "== CLI output, strict C99 build"
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+cargo run -q --release -p pmsmc -- compile examples/pm270l8/pmsmc.toml --target c --out "$tmp/c" >/dev/null
+gcc -std=c99 -Wall -Wextra -Wconversion -Werror -pedantic -c "$tmp/c/pm270.c" -I "$tmp/c" -o "$tmp/pm270.o"
+cargo run -q --release -p pmsmc -- compile examples/pm270l8/pmsmc.toml --target rust --out "$tmp/rust" >/dev/null
+
+echo "== CLI output, Rust against pmsmc-runtime (host and thumbv7em)"
+mkdir -p "$tmp/user/src"
+cat > "$tmp/user/Cargo.toml" <<TOML
+[package]
+name = "cli-output-check"
+version = "0.0.0"
+edition = "2021"
+[dependencies]
+pmsmc-runtime = { path = "$PWD/runtime" }
+[workspace]
+TOML
+printf '#![no_std]\ninclude!("../../rust/pm270.rs");\n' > "$tmp/user/src/lib.rs"
+(cd "$tmp/user" && CARGO_TARGET_DIR="$tmp/target" cargo build -q --offline \
+  && CARGO_TARGET_DIR="$tmp/target" cargo build -q --offline --target thumbv7em-none-eabihf)
+echo "all checks passed"
