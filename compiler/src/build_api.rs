@@ -1,14 +1,12 @@
 //! The `build.rs` API: compile a spec into `OUT_DIR`, the way prost-build and cc do.
 //!
 //! ```no_run
-//! // build.rs
-//! fn main() {
-//!     if let Err(e) = pmsmc::Build::new("pmsmc.toml").compile() {
-//!         eprintln!("{e}");
-//!         std::process::exit(1);
-//!     }
+//! // In build.rs's `main` (`pmsmc` is a build-dependency):
+//! if let Err(e) = pmsmc::Build::new("pmsmc.toml").compile() {
+//!     eprintln!("{e}");
+//!     std::process::exit(1);
 //! }
-//! // src/lib.rs: include!(concat!(env!("OUT_DIR"), "/<prefix>.rs"));
+//! // In src/lib.rs: include!(concat!(env!("OUT_DIR"), "/<prefix>.rs"));
 //! ```
 //!
 //! Owns: resolving the spec path, writing the emitted files and telling cargo what they
@@ -19,7 +17,7 @@
 //! [`crate::compile`] and the back ends).
 
 use crate::back;
-use crate::error::{Diagnostic, Result};
+use crate::error::{Diagnostic, Note, Result};
 use crate::ir::Program;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -46,6 +44,9 @@ pub struct Output {
     pub inputs: Vec<PathBuf>,
     /// The quantized program.
     pub program: Program,
+    /// What the front end noted without failing (duplicates resolved, grids snapped); a
+    /// build script may pass them on as `cargo:warning=` lines.
+    pub notes: Vec<Note>,
 }
 
 impl Build {
@@ -106,7 +107,9 @@ impl Build {
     /// [`Build::compile`], with the cargo directives written to `cargo` instead of stdout.
     pub fn compile_with(&self, cargo: &mut dyn Write) -> Result<Output> {
         let c = crate::compile(&self.spec)?;
-        self.emit(c.program, c.spec.inputs(), cargo)
+        let mut out = self.emit(c.program, c.spec.inputs(), cargo)?;
+        out.notes = c.notes;
+        Ok(out)
     }
 
     /// Write the outputs of a compiled program depending on `inputs`.
@@ -131,6 +134,7 @@ impl Build {
             written: vec![],
             inputs,
             program,
+            notes: vec![],
         };
         for (name, text) in &files {
             let path = out_dir.join(name);

@@ -69,12 +69,12 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
             }
             let files: Vec<(String, String)> = match target {
                 Target::C => {
-                    // BACKEND-PENDING: the C back end lands next.
-                    return Err(Diagnostic::internal("C back end not built yet"));
+                    let f = pmsmc::back::c::write(&c.program, &Default::default())?;
+                    vec![(f.header_name, f.header), (f.source_name, f.source)]
                 }
                 Target::Rust => {
-                    // BACKEND-PENDING: the Rust back end lands next.
-                    return Err(Diagnostic::internal("Rust back end not built yet"));
+                    let src = pmsmc::back::rust::source(&c.program, &Default::default())?;
+                    vec![(format!("{}.rs", c.program.prefix), src)]
                 }
             };
             write_all(&out, &files)?;

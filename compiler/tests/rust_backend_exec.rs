@@ -81,11 +81,13 @@ fn rust_32_bit_matches_interpreter() {
         let (inp, mut st) = vector(&p, &mut r);
         let mut s = synth::State { acc: st[0] as i32 };
         let i = synth::Inputs { x: inp[0] as i32, y: inp[1] as i32, theta: inp[2] as u32 };
+        assert_eq!((synth::Inputs::from_raw(&inp), synth::State::from_raw(&st)), (i, s));
         let want = it.step(&mut st, &inp);
         let o = synth::step(&mut s, &i);
         let got = [o.a as i64, o.neg as i64, o.r as i64, o.sel as i64, o.dx as i64, o.dy as i64, o.theta_out as i64, o.acc as i64];
+        assert_eq!(got, o.to_raw());
         assert_eq!(got.to_vec(), want, "outputs, vector {n}: {i:?}");
-        assert_eq!(s.acc as i64, st[0], "next state, vector {n}: {i:?}");
+        assert_eq!(s.to_raw().to_vec(), st, "next state, vector {n}: {i:?}");
     }
     assert_eq!(it.saturations, 0);
 }
@@ -99,13 +101,12 @@ fn rust_16_bit_matches_interpreter() {
     let mut r = Rng(0x0fed_cba9_8765_4321);
     for n in 0..200_000 {
         let (inp, mut st) = vector(&p, &mut r);
-        let mut s = synth16::State { acc: st[0] as i16 };
-        let i = synth16::Inputs { x: inp[0] as i16, y: inp[1] as i16, theta: inp[2] as u32 };
+        let mut s = synth16::State::from_raw(&st);
+        let i = synth16::Inputs::from_raw(&inp);
         let want = it.step(&mut st, &inp);
         let o = synth16::step(&mut s, &i);
-        let got = [o.a as i64, o.neg as i64, o.r as i64, o.sel as i64, o.dx as i64, o.dy as i64, o.theta_out as i64, o.acc as i64];
-        assert_eq!(got.to_vec(), want, "outputs, vector {n}: {i:?}");
-        assert_eq!(s.acc as i64, st[0], "next state, vector {n}: {i:?}");
+        assert_eq!(o.to_raw().to_vec(), want, "outputs, vector {n}: {i:?}");
+        assert_eq!(s.to_raw().to_vec(), st, "next state, vector {n}: {i:?}");
     }
 }
 

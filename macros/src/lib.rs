@@ -61,3 +61,28 @@ fn expand(input: TokenStream) -> TokenStream {
 fn error(span: Span, msg: &str) -> TokenStream {
     quote::quote_spanned! { span => ::core::compile_error!(#msg); }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn expands_the_example_with_rebuild_tracking() {
+        let t = expand(quote!("../examples/pm270l8/pmsmc.toml")).to_string();
+        assert!(t.contains("pub mod pm270"), "{}", &t[..t.len().min(500)]);
+        assert!(!t.contains("compile_error"));
+        let tracked: Vec<&str> = t.match_indices("include_bytes").map(|(i, _)| &t[i..]).collect();
+        assert_eq!(tracked.len(), 2);
+        assert!(tracked[0].contains("pmsmc.toml") && tracked[1].contains("psidq_theta.csv"));
+    }
+
+    #[test]
+    fn errors_become_compile_errors() {
+        let t = expand(quote!("no/such/spec.toml")).to_string();
+        assert!(t.contains("compile_error") && t.contains("spec.toml"), "{t}");
+        let t = expand(quote!(42)).to_string();
+        assert!(t.contains("compile_error") && t.contains("expected the spec path"), "{t}");
+        let t = expand(quote!()).to_string();
+        assert!(t.contains("compile_error"), "{t}");
+    }
+}

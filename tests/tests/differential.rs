@@ -4,7 +4,7 @@
 
 use pmsmc::interp::Interpreter;
 use pmsmc::ir::binary_angle;
-use pmsmc::reference::Plant;
+use pmsmc::reference::plant::Plant;
 use pmsmc_tests::{c, compiled, pm270, random_vector, rng};
 
 #[test]

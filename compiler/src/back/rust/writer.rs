@@ -165,7 +165,8 @@ impl<'p> Writer<'p> {
                 text.push_str(&format!("\n- {l}"));
             }
         }
-        let doc = doc(&text);
+        let lines = text.lines().map(|l| if l.is_empty() { String::new() } else { format!(" {l}") });
+        let doc = quote! { #(#![doc = #lines])* };
         let structs = self.structs();
         let format = self.format();
         let step = self.step();
@@ -175,9 +176,9 @@ impl<'p> Writer<'p> {
         let word_bits = Literal::u32_unsuffixed(p.word_bits);
         let runtime = &self.runtime;
         quote! {
-            #doc
             #[allow(clippy::unreadable_literal, clippy::excessive_precision)]
             pub mod #module {
+                #doc
                 #[allow(unused_imports)]
                 use #runtime as rt;
                 /// Signal word length in bits.
@@ -239,13 +240,18 @@ impl<'p> Writer<'p> {
                     .join(", ")
             }
         ));
+        let inputs_raw = self.raw_impl(quote!(Inputs), &self.in_field, p.inputs.iter().map(|x| x.ty).collect());
+        let outputs_raw = self.raw_impl(quote!(Outputs), &self.out_field, p.outputs.iter().map(|o| p.nodes[o.value].ty).collect());
+        let state_raw = self.raw_impl(quote!(State), &self.state_field, vec![Ty::Fixed; p.states.len()]);
         quote! {
             /// The inputs of one step, raw in their formats.
             #derive
             pub struct Inputs { #(#inputs)* }
+            #inputs_raw
             /// The outputs of one step, raw in their formats.
             #derive
             pub struct Outputs { #(#outputs)* }
+            #outputs_raw
             /// The controller state carried from one step to the next, raw in its formats.
             /// `Default` is [`State::reset`].
             #[repr(C)]
@@ -257,9 +263,45 @@ impl<'p> Writer<'p> {
                     State { #(#resets)* }
                 }
             }
+            #state_raw
             impl Default for State {
                 fn default() -> State {
                     State::reset()
+                }
+            }
+        }
+    }
+
+    /// `LEN`, `to_raw` and `from_raw` of a struct: its fields as `i64` in IR order, the
+    /// interpreter's representation (for harnesses, logging and tests).
+    fn raw_impl(&self, name: TokenStream, fields: &[Ident], tys: Vec<Ty>) -> TokenStream {
+        let n = Literal::usize_unsuffixed(fields.len());
+        let to = fields.iter().map(|f| quote!(self.#f as i64));
+        let from = fields.iter().zip(&tys).enumerate().map(|(k, (f, &ty))| {
+            let ty = self.fixed_ty(ty);
+            let k = Literal::usize_unsuffixed(k);
+            quote!(#f: at(#k) as #ty)
+        });
+        let at = if fields.is_empty() {
+            quote!(let _ = raw;)
+        } else {
+            quote!(let at = |k: usize| match raw.get(k) { Some(&x) => x, None => 0 };)
+        };
+        quote! {
+            impl #name {
+                /// Number of fields.
+                pub const LEN: usize = #n;
+                /// The fields in declaration (IR) order as `i64`, angles as their `u32`
+                /// value: the interpreter's representation.
+                pub const fn to_raw(&self) -> [i64; #n] {
+                    [#(#to),*]
+                }
+                /// From raw values in declaration (IR) order, each truncated to its field
+                /// type (the caller passes in-range values); missing values are 0.
+                pub fn from_raw(raw: &[i64]) -> #name {
+                    debug_assert!(raw.len() == Self::LEN);
+                    #at
+                    #name { #(#from),* }
                 }
             }
         }
@@ -306,9 +348,8 @@ impl<'p> Writer<'p> {
             let len = Literal::usize_unsuffixed(a.len);
             let d = match &a.kind {
                 AxisKind::Linear { start, step } => format!(
-                    "Axis `{}` [{}]: {} nodes from {} {} in steps of {} {}, clamped at both ends.",
+                    "Axis `{}`: {} nodes from {} {} in steps of {} {}, clamped at both ends.",
                     a.name,
-                    a.unit,
                     a.len,
                     start,
                     a.unit,
@@ -602,10 +643,38 @@ impl<'p> Writer<'p> {
     }
 }
 
-/// `#[doc = " line"]` for every line of `text`.
+/// `#[doc = " line"]` for every line of `text`. Text is Markdown, except that a bracketed
+/// unit or name (`[Nm]`) is escaped so rustdoc does not take it for an intra-doc link.
 fn doc(text: &str) -> TokenStream {
-    let lines = text.lines().map(|l| if l.is_empty() { String::new() } else { format!(" {l}") });
+    let lines = text.lines().map(|l| if l.is_empty() { String::new() } else { format!(" {}", escape_links(l)) });
     quote! { #(#[doc = #lines])* }
+}
+
+/// `[Word]` -> `\[Word\]` unless it is a code link (`` [`step`] ``) or followed by `(`.
+fn escape_links(line: &str) -> String {
+    let mut out = String::with_capacity(line.len());
+    let mut rest = line;
+    while let Some(open) = rest.find('[') {
+        out.push_str(&rest[..open]);
+        let after = &rest[open + 1..];
+        let close = after.find(']');
+        let word = close.map(|c| &after[..c]);
+        let is_path = word.is_some_and(|w| {
+            !w.is_empty() && w.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == ':')
+        });
+        match (word, close) {
+            (Some(w), Some(c)) if is_path && !after[c + 1..].starts_with('(') => {
+                out.push_str(&format!("\\[{w}\\]"));
+                rest = &after[c + 1..];
+            }
+            _ => {
+                out.push('[');
+                rest = after;
+            }
+        }
+    }
+    out.push_str(rest);
+    out
 }
 
 /// An integer literal, with a separate minus sign (negative literals do not round-trip
