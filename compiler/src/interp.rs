@@ -11,7 +11,8 @@ use crate::ir::*;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Val {
     Raw(i64),
-    Pair(i64, i64),
+    /// Limited vector and the Q30 scale factor.
+    Pair(i64, i64, i64),
     Loc { i: usize, j: usize, w: i64 },
 }
 
@@ -118,16 +119,23 @@ impl<'p> Interpreter<'p> {
                 }
                 Op::DiskLimit { x, y, params, .. } => {
                     let fo = p.fmt(v);
-                    let (a, b) = disk_limit_exact(
+                    let (a, b, s) = disk_limit_exact(
                         (self.vals[*x].raw(), p.fmt(*x).frac),
                         (self.vals[*y].raw(), p.fmt(*y).frac),
                         params.expect("quantized"),
                         fo.frac,
                     );
-                    Val::Pair(self.sat(a, fo), self.sat(b, fo))
+                    Val::Pair(self.sat(a, fo), self.sat(b, fo), s as i64)
                 }
                 Op::Part(a, k) => match self.vals[*a] {
-                    Val::Pair(x, y) => Val::Raw(if *k == 0 { x } else { y }),
+                    Val::Pair(x, y, s) => Val::Raw(match *k {
+                        0 => x,
+                        1 => y,
+                        _ => {
+                            let fo = p.fmt(v);
+                            self.sat(rescale(s as i128, 30, fo.frac), fo)
+                        }
+                    }),
                     _ => unreachable!("quantize checked operand types"),
                 },
             };
@@ -217,18 +225,18 @@ pub fn locate_exact(x: i128, len: usize, params: LocateParams, fb: u32) -> Val {
 }
 
 /// `Op::DiskLimit` by the contract, exactly: operands `(raw, frac)`, result raws with `fo`
-/// fraction bits (not saturated).
-pub fn disk_limit_exact(x: (i128, i32), y: (i128, i32), d: DiskParams, fo: i32) -> (i128, i128) {
+/// fraction bits (not saturated), and the scale factor in Q30 (`2^30` when not limited).
+pub fn disk_limit_exact(x: (i128, i32), y: (i128, i32), d: DiskParams, fo: i32) -> (i128, i128, i128) {
     let xf = rescale(x.0, x.1, d.f);
     let yf = rescale(y.0, y.1, d.f);
     let sq = xf * xf + yf * yf;
     if sq <= d.r2 as i128 {
-        return (rescale(x.0, x.1, fo), rescale(y.0, y.1, fo));
+        return (rescale(x.0, x.1, fo), rescale(y.0, y.1, fo), 1i128 << 30);
     }
     let w = rsqrt_exact(sq, 2 * d.f, d.fw);
     let s = round_shr(d.r_raw as i128 * w, (d.fr + d.fw - 30) as u32).min(1i128 << 30);
     let sh = (30 + d.f - fo) as u32;
-    (round_shr(xf * s, sh), round_shr(yf * s, sh))
+    (round_shr(xf * s, sh), round_shr(yf * s, sh), s)
 }
 
 /// `Op::Rsqrt` by the contract, exactly: `x` raw with `fx` fraction bits, result raw with

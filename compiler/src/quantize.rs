@@ -317,16 +317,26 @@ pub fn quantize(p: &mut Program) -> Result<()> {
                 (Some(f), i, Some(d))
             }
             Op::Part(a, k) => {
-                if ty(p, *a) != Ty::Pair || *k > 1 {
+                if ty(p, *a) != Ty::Pair || *k > 2 {
                     return Err(Diagnostic::internal(format!("node {v}: part of a non-pair")));
                 }
                 let Op::DiskLimit { x, y, .. } = p.nodes[*a].op else {
                     return Err(Diagnostic::internal(format!("node {v}: part of an unknown pair")));
                 };
-                let src = info(p, if *k == 0 { x } else { y });
                 let pi = info(p, *a);
-                let i = Info { lo: src.lo.max(pi.lo).min(pi.hi), hi: src.hi.min(pi.hi).max(pi.lo), err: pi.err };
-                (Some(fmt_of(p, *a)), i, None)
+                if *k == 2 {
+                    // s = min(1, r/|v|): |ds/dv| <= 1/r, plus the algorithm's relative error.
+                    let (ix, iy) = (info(p, x), info(p, y));
+                    let Op::DiskLimit { r, .. } = p.nodes[*a].op else { unreachable!() };
+                    let f = Format::new(cx.word, cx.word as i32 - 2);
+                    let rnd = if f.frac < 30 { 0.5 * f.lsb() } else { 0.0 };
+                    let e = (ix.err * ix.err + iy.err * iy.err).sqrt() / r + 4.0 * RSQRT_REL_ERR + rnd;
+                    (Some(f), Info { lo: 0.0, hi: 1.0, err: e }, None)
+                } else {
+                    let src = info(p, if *k == 0 { x } else { y });
+                    let i = Info { lo: src.lo.max(pi.lo).min(pi.hi), hi: src.hi.min(pi.hi).max(pi.lo), err: pi.err };
+                    (Some(fmt_of(p, *a)), i, None)
+                }
             }
             _ => (fmt, inf, None),
         };

@@ -127,9 +127,10 @@ fn synthetic(word_bits: u32, table_bits: u32) -> Program {
     b.name(f, "flux");
     let g = b.interp(t1, vec![lu]);
     b.name(g, "gain");
-    let (vx, vy) = b.disk_limit(s, d, 5.0);
+    let (vx, vy, vs) = b.disk_limit(s, d, 5.0);
     b.name(vx, "lim_x");
     b.name(vy, "lim_y");
+    b.name(vs, "lim_scale");
 
     let half = b.c(0.5, "1", "one half");
     let hs = b.mul(half, s, "A");

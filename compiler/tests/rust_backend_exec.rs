@@ -84,7 +84,7 @@ fn rust_32_bit_matches_interpreter() {
         assert_eq!((synth::Inputs::from_raw(&inp), synth::State::from_raw(&st)), (i, s));
         let want = it.step(&mut st, &inp);
         let o = synth::step(&mut s, &i);
-        let got = [o.a as i64, o.neg as i64, o.r as i64, o.sel as i64, o.dx as i64, o.dy as i64, o.theta_out as i64, o.acc as i64];
+        let got = [o.a as i64, o.neg as i64, o.r as i64, o.sel as i64, o.dx as i64, o.dy as i64, o.ds as i64, o.theta_out as i64, o.acc as i64];
         assert_eq!(got, o.to_raw());
         assert_eq!(got.to_vec(), want, "outputs, vector {n}: {i:?}");
         assert_eq!(s.to_raw().to_vec(), st, "next state, vector {n}: {i:?}");

@@ -163,7 +163,7 @@ fn example_loads_in_si() {
     assert_eq!(cc.feedforward, FeedForward::FluxMap);
     assert!(cc.compensation);
     let tc = s.torque_controller.expect("torque controller");
-    assert_eq!((tc.kp, tc.ki, tc.id_ref), (0.2, 6000.0, 0.0));
+    assert_eq!((tc.kp, tc.ki, tc.id_ref), (0.3, 20000.0, 0.0));
     let t = &s.target;
     // table_bits as written in the example (it is tuned there, not fixed here).
     let table_bits: u32 = text

@@ -351,7 +351,8 @@ pub struct Disk {
 
 /// Limit the vector `(x, y)` (raw with `fx`, `fy` fraction bits) to the disk of radius
 /// `r`, keeping its direction (`Op::DiskLimit`). Both results have `fo` fraction bits and
-/// are not saturated:
+/// are not saturated; the third is the scale factor applied, in Q30 (`2^30` when the vector
+/// is inside the disk):
 ///
 /// ```text
 /// X = rescale(x, fx, f);  Y = rescale(y, fy, f);  sq = X*X + Y*Y   (u64)
@@ -361,19 +362,19 @@ pub struct Disk {
 ///            (round_shr(X * s, 30 + f - fo), round_shr(Y * s, 30 + f - fo))
 /// ```
 #[inline]
-pub const fn disk_limit(x: i64, fx: i32, y: i64, fy: i32, fo: i32, d: &Disk) -> (i64, i64) {
+pub const fn disk_limit(x: i64, fx: i32, y: i64, fy: i32, fo: i32, d: &Disk) -> (i64, i64, i64) {
     let xf = rescale(x, fx, d.f);
     let yf = rescale(y, fy, d.f);
     let (ax, ay) = (xf.unsigned_abs(), yf.unsigned_abs());
     let sq = ax * ax + ay * ay;
     if sq <= d.r2 {
-        return (rescale(x, fx, fo), rescale(y, fy, fo));
+        return (rescale(x, fx, fo), rescale(y, fy, fo), 1i64 << 30);
     }
     let w = rsqrt_u64(sq, 2 * d.f, d.fw);
     let s = round_shr(d.r_raw * w, (d.fr + d.fw - 30) as u32);
     let s = if s > 1i64 << 30 { 1i64 << 30 } else { s };
     let sh = (30 + d.f - fo) as u32;
-    (round_shr(xf * s, sh), round_shr(yf * s, sh))
+    (round_shr(xf * s, sh), round_shr(yf * s, sh), s)
 }
 
 #[cfg(test)]
@@ -564,15 +565,15 @@ mod tests {
         let d = Disk { f: 16, r2: 1 << 32, fw: 30, r_raw: 1 << 30, fr: 30 };
         let one = 1i64 << 16;
         // Inside: unchanged (rescaled to fo).
-        assert_eq!(disk_limit(one / 2, 16, -one / 2, 16, 16, &d), (one / 2, -one / 2));
-        assert_eq!(disk_limit(one / 2, 16, -one / 2, 16, 14, &d), (one / 8, -one / 8));
+        assert_eq!(disk_limit(one / 2, 16, -one / 2, 16, 16, &d), (one / 2, -one / 2, 1 << 30));
+        assert_eq!(disk_limit(one / 2, 16, -one / 2, 16, 14, &d), (one / 8, -one / 8, 1 << 30));
         // On the circle: unchanged.
-        assert_eq!(disk_limit(one, 16, 0, 16, 16, &d), (one, 0));
+        assert_eq!(disk_limit(one, 16, 0, 16, 16, &d), (one, 0, 1 << 30));
         // Outside: scaled back to radius 1, direction kept.
-        let (a, b) = disk_limit(3 * one, 16, -4 * one, 16, 16, &d);
+        let (a, b, _) = disk_limit(3 * one, 16, -4 * one, 16, 16, &d);
         assert!((a - 3 * one / 5).abs() <= 1 && (b + 4 * one / 5).abs() <= 1, "{a} {b}");
         // The largest operands do not overflow.
-        let (a, b) = disk_limit(i32::MIN as i64, 16, i32::MIN as i64, 16, 16, &d);
+        let (a, b, _) = disk_limit(i32::MIN as i64, 16, i32::MIN as i64, 16, 16, &d);
         let h = (one as f64 / 2f64.sqrt()) as i64;
         assert!((a + h).abs() <= 1 && (b + h).abs() <= 1, "{a} {b}");
     }

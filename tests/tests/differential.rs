@@ -57,9 +57,10 @@ fn closed_loop_trace_bit_exact() {
     let mut trace = vec![];
     let mut outs = vec![];
     let n = 10_000;
-    let mut last_t = 0.0;
+    let mut tail = (0.0, 0.0, 0usize);
     for k in 0..n {
-        let t_ref = if k < 1000 { 0.0 } else if k < 5000 { 150.0 } else { 300.0 };
+        // Below the 176 Nm the grid reaches at id = 0 (the example runs id* = 0).
+        let t_ref = if k < 1000 { 0.0 } else if k < 5000 { 80.0 } else { 150.0 };
         let theta = omega * spec.ts * k as f64;
         let st = plant.state();
         let inp: Vec<i64> = p
@@ -77,13 +78,19 @@ fn closed_loop_trace_bit_exact() {
         let o = it.step(&mut s, &inp);
         let vd = p.fmt(p.outputs[k_vd].value).to_f64(o[k_vd]);
         let vq = p.fmt(p.outputs[k_vq].value).to_f64(o[k_vq]);
-        last_t = p.fmt(p.outputs[k_t].value).to_f64(o[k_t]);
-        plant.step(vd, vq, theta, omega);
+        let t_est = p.fmt(p.outputs[k_t].value).to_f64(o[k_t]);
+        let ps = plant.step(vd, vq, theta, omega);
+        if k >= n - 2000 {
+            tail = (tail.0 + t_est, tail.1 + ps.torque, tail.2 + 1);
+        }
         trace.push(inp);
         outs.push((o, s.clone()));
     }
-    // The loop does what it should: the model torque settles on the command.
-    assert!((last_t - 300.0).abs() < 10.0, "torque estimate {last_t} Nm at the end, command 300 Nm");
+    // The loop does what it should: over the last 0.1 s the estimated and the plant's torque
+    // settle on the command.
+    let (t_est, t_plant) = (tail.0 / tail.2 as f64, tail.1 / tail.2 as f64);
+    assert!((t_est - 150.0).abs() < 0.5, "mean torque estimate {t_est} Nm, command 150 Nm");
+    assert!((t_plant - 150.0).abs() < 1.5, "mean plant torque {t_plant} Nm, command 150 Nm");
     let mut s_r = pm270::State::reset();
     let mut s_c = c::reset();
     for (k, inp) in trace.iter().enumerate() {

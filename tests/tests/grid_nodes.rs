@@ -1,5 +1,8 @@
 //! (c) Every table lookup of the step, evaluated at every FEA grid node, gives back the
-//! table's value there within one quantization step of the table's storage format.
+//! table's value there within the quantization steps: one LSB of the table's storage, one
+//! LSB of the result, and one step of the interpolation weight (2^-WB of a cell) on each
+//! axis, which is what a node that is not exactly representable (the angle nodes are at
+//! multiples of 2^32/36) costs. A wrong index or weight would miss by a whole cell.
 
 use pmsmc::interp::eval_interp;
 use pmsmc::ir::{binary_angle, AxisKind, Op, Ty};
@@ -14,9 +17,12 @@ fn lookups_at_grid_nodes_return_fea_values() {
         let Op::Interp { table, locs } = &node.op else { continue };
         let t = &p.tables[*table];
         let pmsmc::ir::TableRepr::Grid { values, fmt, .. } = &t.repr;
-        let lsb = fmt.unwrap().lsb();
         let axes: Vec<_> = t.axes.iter().map(|&a| &p.axes[a]).collect();
         let dims: Vec<usize> = axes.iter().map(|a| a.len).collect();
+        let weight_step = (-(p.weight_bits as f64)).exp2();
+        let lsb = fmt.unwrap().lsb()
+            + p.fmt(v).lsb()
+            + (0..dims.len()).map(|k| max_neighbour_diff(values, &dims, k) * weight_step).sum::<f64>();
         let total: usize = dims.iter().product();
         for flat in 0..total {
             let mut rem = flat;
@@ -46,13 +52,25 @@ fn lookups_at_grid_nodes_return_fea_values() {
             let want = values[flat];
             assert!(
                 (got - want).abs() <= lsb,
-                "table {} at node {idx:?}: lookup {got} vs FEA-derived {want} (LSB {lsb:.3e})",
+                "table {} at node {idx:?}: lookup {got} vs FEA-derived {want} (tolerance {lsb:.3e})",
                 t.name
             );
             checked += 1;
         }
     }
     assert!(checked > 10_000, "checked {checked} node lookups");
+}
+
+fn max_neighbour_diff(values: &[f64], dims: &[usize], k: usize) -> f64 {
+    let stride: usize = dims[k + 1..].iter().product();
+    let n = dims[k];
+    let mut m: f64 = 0.0;
+    for (i, &a) in values.iter().enumerate() {
+        let pos = (i / stride) % n;
+        let j = if pos + 1 < n { i + stride } else { i - pos * stride };
+        m = m.max((values[j] - a).abs());
+    }
+    m
 }
 
 /// The torque table holds the FEA torque column itself: check against the model directly.

@@ -186,11 +186,16 @@ impl Builder {
         self.node(Op::Interp { table, locs }, Ty::Fixed, u)
     }
 
-    /// `(x, y)` limited to the disk of radius `r`, direction kept.
-    pub fn disk_limit(&mut self, x: V, y: V, r: f64) -> (V, V) {
+    /// `(x, y)` limited to the disk of radius `r`, direction kept, and the scale factor
+    /// `min(1, r/|(x, y)|)` that was applied.
+    pub fn disk_limit(&mut self, x: V, y: V, r: f64) -> (V, V, V) {
         let u = self.unit(x);
         let pair = self.node(Op::DiskLimit { x, y, r, params: None }, Ty::Pair, u);
-        (self.node(Op::Part(pair, 0), Ty::Fixed, u), self.node(Op::Part(pair, 1), Ty::Fixed, u))
+        (
+            self.node(Op::Part(pair, 0), Ty::Fixed, u),
+            self.node(Op::Part(pair, 1), Ty::Fixed, u),
+            self.node(Op::Part(pair, 2), Ty::Fixed, "1"),
+        )
     }
 
     /// `a*b + c*d`.

@@ -257,7 +257,8 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         b.name(u_d, "v_sum_d");
         b.name(u_q, "v_sum_q");
         // Circle limit: (vd, vq) = v * min(1, Vmax / |v|), without division.
-        let (vd, vq) = b.disk_limit(u_d, u_q, vmax);
+        let (vd, vq, scale) = b.disk_limit(u_d, u_q, vmax);
+        b.name(scale, "v_scale");
         b.name(vd, "vd");
         b.name(vq, "vq");
         // Anti-windup: integrate only while the voltage is not limited.
@@ -283,7 +284,17 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         b.set_next(k_rq, iq_ref);
         b.output("vd", "d-axis voltage command, limited to the inverter's circle", vd);
         b.output("vq", "q-axis voltage command, limited to the inverter's circle", vq);
-        (vd, vq)
+        // The model is driven by the model-based share of the applied voltage: the applied
+        // voltage less the PI's (limited) share. Driving it with the PI's share as well would
+        // move i_MB by Ts Gamma v_fb, and the compensation would take that voltage back one
+        // sample later: the PI would degenerate into a derivative action (docs/controllers.md).
+        let sfd = b.mul(scale, fb_d, "V");
+        let sfq = b.mul(scale, fb_q, "V");
+        let md = b.sub(vd, sfd);
+        let mq = b.sub(vq, sfq);
+        b.name(md, "v_model_d");
+        b.name(mq, "v_model_q");
+        (md, mq)
     } else {
         v_applied.expect("spec: applied voltage is an input without the current controller")
     };

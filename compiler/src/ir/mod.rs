@@ -33,7 +33,8 @@ pub enum Ty {
     Angle,
     /// A location on an axis: segment index and interpolation weight.
     Loc,
-    /// Two fixed-point values of one format (the result of `DiskLimit`); read with `Part`.
+    /// The result of a `DiskLimit`: the limited vector (two values of the node's format)
+    /// and the scale factor applied to it; read with `Part`.
     Pair,
 }
 
@@ -64,7 +65,8 @@ pub enum Op {
     /// Limit the vector `(x, y)` to the disk of radius `r` (engineering units), keeping its
     /// direction: `(x, y) * min(1, r / |(x, y)|)`. Result: a `Pair` in the node's format.
     DiskLimit { x: V, y: V, r: f64, params: Option<DiskParams> },
-    /// Component `k` (0 or 1) of a `Pair`, in the pair's format.
+    /// Component `k` of a `Pair`: 0 and 1 the limited vector, in the pair's format; 2 the
+    /// scale factor `min(1, r/|v|)` in `Q1.(word_bits-2)`.
     Part(V, u8),
 }
 

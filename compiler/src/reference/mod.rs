@@ -214,8 +214,9 @@ impl Reference {
             None => (clamp_to(inp.id_ref, rg.id), clamp_to(inp.iq_ref, rg.iq)),
         };
 
-        // 3. Inverse-model current controller.
-        let v_app = match &self.current {
+        // 3. Inverse-model current controller. `v_app` is what the inverter applies, `v_model`
+        // what drives the model: the applied voltage less the PI's share of it.
+        let (v_app, v_model) = match &self.current {
             Some(cc) => {
                 let pc = m.position(id_ref, iq_ref, theta);
                 let at = |g: &crate::model::Grid3| g.interp_pos(pc);
@@ -265,23 +266,24 @@ impl Reference {
                 }
                 next.id_ref_prev = id_ref;
                 next.iq_ref_prev = iq_ref;
-                [s * v[0], s * v[1]]
+                let applied = [s * v[0], s * v[1]];
+                (applied, [applied[0] - s * v_fb[0], applied[1] - s * v_fb[1]])
             }
-            None => [
-                inp.vd_applied.clamp(-vmax, vmax),
-                inp.vq_applied.clamp(-vmax, vmax),
-            ],
+            None => {
+                let a = [inp.vd_applied.clamp(-vmax, vmax), inp.vq_applied.clamp(-vmax, vmax)];
+                (a, a)
+            }
         };
 
-        // 4. Behavior-model step: forward Euler with Gamma(m), driven by the applied voltage.
+        // 4. Behavior-model step: forward Euler with Gamma(m), driven by `v_model`.
         let g = [
             [m.g_dd.interp_pos(pm), m.g_dq.interp_pos(pm)],
             [m.g_qd.interp_pos(pm), m.g_qq.interp_pos(pm)],
         ];
         let ke = [m.ke_d.interp_pos(pm), m.ke_q.interp_pos(pm)];
         let u = [
-            v_app[0] - r * x[0] - omega * ke[0],
-            v_app[1] - r * x[1] - omega * ke[1],
+            v_model[0] - r * x[0] - omega * ke[0],
+            v_model[1] - r * x[1] - omega * ke[1],
         ];
         let dx = mul(g, u);
         next.id_model = (x[0] + ts * dx[0]).clamp(m.id.start, m.id.end());

@@ -98,26 +98,60 @@ impl Plant {
         self.iq = iq;
     }
 
-    /// Torque from the table at (id, iq, theta), Nm.
+    /// Torque at (id, iq, theta), Nm: the table inside the grid; outside, the table at the
+    /// nearest grid point plus the change of `1.5 p (psi_d iq - psi_q id)` with the
+    /// linearly extrapolated fluxes.
     pub fn torque_at(&self, id: f64, iq: f64, theta: f64) -> f64 {
-        self.model.eval(&self.model.torque, id, iq, theta)
+        let m = &self.model;
+        let t = m.eval(&m.torque, id, iq, theta);
+        let (c, d) = self.edge(id, iq);
+        if d == [0.0, 0.0] {
+            return t;
+        }
+        let k = 1.5 * m.pole_pairs as f64;
+        let (pd0, pq0) = (m.eval(&m.psi_d, c[0], c[1], theta), m.eval(&m.psi_q, c[0], c[1], theta));
+        let (pd, pq) = self.flux_extrapolated(c, d, theta);
+        t + k * ((pd * iq - pq * id) - (pd0 * c[1] - pq0 * c[0]))
     }
 
-    /// di/dt at current `i`, angle `theta`, voltage `v`, speed `omega`.
+    /// The nearest grid point and the offset from it (zero inside the grid).
+    fn edge(&self, id: f64, iq: f64) -> ([f64; 2], [f64; 2]) {
+        let m = &self.model;
+        let c = [id.clamp(m.id.start, m.id.end()), iq.clamp(m.iq.start, m.iq.end())];
+        (c, [id - c[0], iq - c[1]])
+    }
+
+    /// Fluxes at `c + d` (c on the grid's boundary), extrapolated with the incremental
+    /// inductances at `c`.
+    fn flux_extrapolated(&self, c: [f64; 2], d: [f64; 2], theta: f64) -> (f64, f64) {
+        let m = &self.model;
+        let e = |g: &crate::model::Grid3| m.eval(g, c[0], c[1], theta);
+        (
+            e(&m.psi_d) + e(&m.l_dd) * d[0] + e(&m.l_dq) * d[1],
+            e(&m.psi_q) + e(&m.l_qd) * d[0] + e(&m.l_qq) * d[1],
+        )
+    }
+
+    /// di/dt at current `i`, angle `theta`, voltage `v`, speed `omega`. Outside the FEA grid
+    /// the machine is continued linearly: the fluxes are extrapolated with the incremental
+    /// inductances of the nearest grid point (clamping the fluxes instead would make the
+    /// flux independent of the current there, an unphysical machine with spurious
+    /// equilibria).
     fn derivative(&self, i: [f64; 2], theta: f64, v: [f64; 2], omega: f64) -> [f64; 2] {
         let m = &self.model;
-        let p = m.position(i[0], i[1], theta);
+        let (c, d) = self.edge(i[0], i[1]);
+        let p = m.position(c[0], c[1], theta);
         let (ldd, ldq, lqd, lqq) = (
             m.l_dd.interp_pos(p),
             m.l_dq.interp_pos(p),
             m.l_qd.interp_pos(p),
             m.l_qq.interp_pos(p),
         );
+        // ke = dpsi/dtheta + J psi; outside the grid psi moves with Linc * d.
+        let ke_d = m.ke_d.interp_pos(p) - (lqd * d[0] + lqq * d[1]);
+        let ke_q = m.ke_q.interp_pos(p) + (ldd * d[0] + ldq * d[1]);
         let r = self.resistance * self.resistance_scale;
-        let u = [
-            v[0] - r * i[0] - omega * m.ke_d.interp_pos(p),
-            v[1] - r * i[1] - omega * m.ke_q.interp_pos(p),
-        ];
+        let u = [v[0] - r * i[0] - omega * ke_d, v[1] - r * i[1] - omega * ke_q];
         let det = ldd * lqq - ldq * lqd;
         // The interpolated matrix is a convex combination of node matrices that are each
         // positive definite in the sense of `BehaviorModel::derive`; it is not guaranteed

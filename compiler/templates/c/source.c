@@ -147,9 +147,10 @@ static int64_t {{ pf }}_rsqrt(uint64_t x, int fx, int fo)
 {%- endif %}
 {%- if uses.disk_limit %}
 
-/* Two values of one format (the result of a disk limit). */
+/* The result of a disk limit: the limited vector, and the scale factor applied in Q30. */
 typedef struct {
     {{ wt }} v[2];
+    int64_t s;
 } {{ pf }}_pair_t;
 
 /* Limit the vector (x, y) to a disk, keeping its direction (contract, "disklimit"). xf, yf:
@@ -166,6 +167,7 @@ static {{ pf }}_pair_t {{ pf }}_disk_limit(int64_t xf, int64_t yf, int64_t xo, i
     if (sq <= r2) {
         o.v[0] = ({{ wt }}){{ pf }}_sat(xo);
         o.v[1] = ({{ wt }}){{ pf }}_sat(yo);
+        o.s = (int64_t)1 << 30;
         return o;
     }
     w = {{ pf }}_rsqrt(sq, fsq, fw);
@@ -175,6 +177,7 @@ static {{ pf }}_pair_t {{ pf }}_disk_limit(int64_t xf, int64_t yf, int64_t xo, i
     }
     o.v[0] = ({{ wt }}){{ pf }}_sat(sh > 0 ? {{ pf }}_round_shr(xf * s, sh) : xf * s);
     o.v[1] = ({{ wt }}){{ pf }}_sat(sh > 0 ? {{ pf }}_round_shr(yf * s, sh) : yf * s);
+    o.s = s;
     return o;
 }
 {%- endif %}

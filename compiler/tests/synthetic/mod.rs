@@ -66,7 +66,7 @@ pub fn program(word_bits: u32) -> Program {
     b.name(r, "r");
     let sel = b.select(x, y, n, s);
     b.name(sel, "sel");
-    let (dx, dy) = b.disk_limit(a, s, 1.5);
+    let (dx, dy, ds) = b.disk_limit(a, s, 1.5);
     let eighth = b.c(0.125, "1", "1/8 = test.leak");
     let step = b.mul(eighth, sel, "A");
     let sum = b.add(acc, step);
@@ -80,6 +80,7 @@ pub fn program(word_bits: u32) -> Program {
     b.output("sel", "x > y ? neg : surface", sel);
     b.output("dx", "(a, surface) limited to radius 1.5, first", dx);
     b.output("dy", "(a, surface) limited to radius 1.5, second", dy);
+    b.output("ds", "the scale factor of that limit", ds);
     b.output("theta_out", "the angle, passed through", theta);
     b.output("acc", "the accumulator before the step", acc);
     let mut p = b.p;

@@ -604,6 +604,13 @@ impl<'p> Writer<'p> {
                 );
                 (what, stmt)
             }
+            Op::Part(a, 2) => {
+                let s = self.rescale(&format!("{}.s", self.names[*a]), 30, self.frac(v));
+                (
+                    format!("scale factor of {}: {}", self.names[*a], self.value(v)),
+                    format!("const {wt} {name} = {};", self.sat(&s)),
+                )
+            }
             Op::Part(a, k) => (
                 format!("component {k} of {}: {}", self.names[*a], self.value(v)),
                 format!("const {wt} {name} = {}.v[{k}];", self.names[*a]),

@@ -70,7 +70,7 @@ impl<'p> Writer<'p> {
                 return Err(bad(format!("{} node {v} has no parameters (program not quantized)", n.op.mnemonic())));
             }
             if let Op::Part(a, k) = n.op {
-                if p.nodes[a].ty != Ty::Pair || k > 1 {
+                if p.nodes[a].ty != Ty::Pair || k > 2 {
                     return Err(bad(format!("node {v}: part {k} of a value that is not a pair")));
                 }
             }
@@ -604,10 +604,16 @@ impl<'p> Writer<'p> {
                 let (a, b) = (self.saturate(quote!(a)), self.saturate(quote!(b)));
                 let word = &self.word;
                 let expr = quote! {{
-                    let (a, b) = #rt::disk_limit(#x, #fx, #y, #fy, #fo, &#d);
-                    (#a, #b)
+                    let (a, b, s) = #rt::disk_limit(#x, #fx, #y, #fy, #fo, &#d);
+                    (#a, #b, s)
                 }};
-                (quote!((#word, #word)), expr)
+                (quote!((#word, #word, i64)), expr)
+            }
+            Op::Part(a, 2) => {
+                let a = &self.val[*a];
+                let fo = int(fo as i64);
+                let s = self.saturate(quote!(#rt::rescale(#a.2, 30, #fo)));
+                (self.word.clone(), s)
             }
             Op::Part(a, k) => {
                 let a = &self.val[*a];
