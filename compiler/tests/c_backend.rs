@@ -338,6 +338,8 @@ fn check(p: &Program, tag: &str, vectors: usize) {
     if on_path("clang") {
         let clang = build(&files, tag, "clang", &[&["-O1", "-g"], SANITIZE].concat());
         run_harness(&clang, &cmds, &expect, &format!("{tag} (clang, sanitized)"));
+    } else if std::env::var_os("PMSMC_REQUIRE_CLANG").is_some() || std::env::var_os("CI").is_some() {
+        panic!("clang not found, but the sanitizer run is required here (PMSMC_REQUIRE_CLANG or CI is set)");
     } else {
         eprintln!("clang not found: the sanitizer run of {tag} is skipped");
     }

@@ -119,9 +119,14 @@ static int64_t {{ pf }}_rsqrt(uint64_t x, int fx, int fo)
     int s, q, k, n, sh;
     uint64_t u;
     int64_t m, d, r, y;
-    for (u = x; u > 1u; u >>= 1) {
-        e++; /* e = floor(log2 x) */
-    }
+    /* e = floor(log2 x), by a fixed six-step binary search (constant time) */
+    u = x;
+    if (u >> 32) { u >>= 32; e += 32; }
+    if (u >> 16) { u >>= 16; e += 16; }
+    if (u >> 8) { u >>= 8; e += 8; }
+    if (u >> 4) { u >>= 4; e += 4; }
+    if (u >> 2) { u >>= 2; e += 2; }
+    if (u >> 1) { e += 1; }
     s = (e - 30 - fx) % 2 == 0 ? e - 30 : e - 31;
     m = (int64_t)(s >= 0 ? x >> s : x * ((uint64_t)1 << -s)); /* in [2^30, 2^32) */
     q = s + 30 - fx; /* even: x = M * 2^q */
