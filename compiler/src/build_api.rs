@@ -113,7 +113,12 @@ impl Build {
     }
 
     /// Write the outputs of a compiled program depending on `inputs`.
-    fn emit(&self, program: Program, inputs: Vec<PathBuf>, cargo: &mut dyn Write) -> Result<Output> {
+    fn emit(
+        &self,
+        program: Program,
+        inputs: Vec<PathBuf>,
+        cargo: &mut dyn Write,
+    ) -> Result<Output> {
         let out_dir = match &self.out_dir {
             Some(d) => d.clone(),
             None => std::env::var_os("OUT_DIR").map(PathBuf::from).ok_or_else(|| {
@@ -121,14 +126,22 @@ impl Build {
             })?,
         };
         // Generate everything first, so an error leaves every output as it was.
-        let module = self.rust.module.clone().unwrap_or_else(|| program.prefix.clone());
-        let mut files = vec![(format!("{module}.rs"), back::rust::source(&program, &self.rust)?)];
+        let module = self
+            .rust
+            .module
+            .clone()
+            .unwrap_or_else(|| program.prefix.clone());
+        let mut files = vec![(
+            format!("{module}.rs"),
+            back::rust::source(&program, &self.rust)?,
+        )];
         if self.emit_c {
             let c = back::c::write(&program, &Default::default())?;
             files.push((c.header_name, c.header));
             files.push((c.source_name, c.source));
         }
-        std::fs::create_dir_all(&out_dir).map_err(|e| io_error(&out_dir, "cannot create the output directory", e))?;
+        std::fs::create_dir_all(&out_dir)
+            .map_err(|e| io_error(&out_dir, "cannot create the output directory", e))?;
         let mut out = Output {
             files: vec![],
             written: vec![],
@@ -143,11 +156,14 @@ impl Build {
             }
             out.files.push(path);
         }
-        let rerun = self.rerun.unwrap_or_else(|| std::env::var_os("OUT_DIR").is_some());
+        let rerun = self
+            .rerun
+            .unwrap_or_else(|| std::env::var_os("OUT_DIR").is_some());
         if rerun {
             for f in &out.inputs {
-                writeln!(cargo, "cargo:rerun-if-changed={}", f.display())
-                    .map_err(|e| Diagnostic::internal(format!("cannot write the cargo directives: {e}")))?;
+                writeln!(cargo, "cargo:rerun-if-changed={}", f.display()).map_err(|e| {
+                    Diagnostic::internal(format!("cannot write the cargo directives: {e}"))
+                })?;
             }
         }
         Ok(out)
@@ -165,7 +181,10 @@ fn write_if_changed(path: &Path, data: &[u8]) -> Result<bool> {
     if std::fs::read(path).is_ok_and(|old| old == data) {
         return Ok(false);
     }
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
@@ -213,7 +232,10 @@ mod tests {
     #[test]
     fn unchanged_output_is_not_rewritten() {
         let dir = temp_dir("mtime");
-        let inputs = vec![PathBuf::from("/specs/a.toml"), PathBuf::from("/specs/data/t.csv")];
+        let inputs = vec![
+            PathBuf::from("/specs/a.toml"),
+            PathBuf::from("/specs/data/t.csv"),
+        ];
         let mut b = Build::new("/specs/a.toml");
         b.out_dir(&dir).emit_rerun_if_changed(false);
         let mut cargo = vec![];
@@ -226,7 +248,12 @@ mod tests {
         assert!(first.contains("pub mod bapi {"));
         // Back-date the file: an unchanged rebuild must leave it (and its mtime) alone.
         let old = SystemTime::UNIX_EPOCH + Duration::from_secs(1_000_000);
-        std::fs::File::options().write(true).open(&rs).unwrap().set_modified(old).unwrap();
+        std::fs::File::options()
+            .write(true)
+            .open(&rs)
+            .unwrap()
+            .set_modified(old)
+            .unwrap();
         let o = b.emit(program(0.5), inputs.clone(), &mut cargo).unwrap();
         assert!(o.written.is_empty());
         assert_eq!(mtime(&rs), old);
@@ -236,7 +263,10 @@ mod tests {
         assert_ne!(mtime(&rs), old);
         assert_ne!(std::fs::read_to_string(&rs).unwrap(), first);
         // No temporary file is left behind.
-        let names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
+        let names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
         assert_eq!(names, vec![std::ffi::OsString::from("bapi.rs")]);
         std::fs::remove_dir_all(&dir).unwrap();
     }
@@ -244,7 +274,10 @@ mod tests {
     #[test]
     fn rerun_if_changed_for_every_input() {
         let dir = temp_dir("rerun");
-        let inputs = vec![PathBuf::from("/specs/a.toml"), PathBuf::from("/specs/data/t.csv")];
+        let inputs = vec![
+            PathBuf::from("/specs/a.toml"),
+            PathBuf::from("/specs/data/t.csv"),
+        ];
         let mut cargo = vec![];
         Build::new("/specs/a.toml")
             .out_dir(&dir)
@@ -262,10 +295,12 @@ mod tests {
     fn module_option_names_the_file() {
         let dir = temp_dir("module");
         let mut b = Build::new("/specs/a.toml");
-        b.out_dir(&dir).emit_rerun_if_changed(false).rust_options(back::rust::Options {
-            module: Some("ctl".to_string()),
-            ..Default::default()
-        });
+        b.out_dir(&dir)
+            .emit_rerun_if_changed(false)
+            .rust_options(back::rust::Options {
+                module: Some("ctl".to_string()),
+                ..Default::default()
+            });
         let o = b.emit(program(0.5), vec![], &mut std::io::sink()).unwrap();
         assert_eq!(o.files, vec![dir.join("ctl.rs")]);
         std::fs::remove_dir_all(&dir).unwrap();
@@ -283,7 +318,10 @@ mod tests {
             .emit(program(0.5), vec![], &mut std::io::sink())
             .unwrap_err();
         assert!(e.to_string().contains("cannot write the output"), "{e}");
-        let names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
+        let names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
         assert_eq!(names, vec![std::ffi::OsString::from("bapi.rs")]);
         std::fs::remove_dir_all(&dir).unwrap();
     }
@@ -292,8 +330,12 @@ mod tests {
     fn relative_spec_is_relative_to_the_manifest_dir() {
         // `cargo test` sets CARGO_MANIFEST_DIR for the test process too.
         let b = Build::new("x/pmsmc.toml");
-        let want = PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").unwrap()).join("x/pmsmc.toml");
+        let want =
+            PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").unwrap()).join("x/pmsmc.toml");
         assert_eq!(b.spec(), want);
-        assert_eq!(Build::new("/abs/pmsmc.toml").spec(), Path::new("/abs/pmsmc.toml"));
+        assert_eq!(
+            Build::new("/abs/pmsmc.toml").spec(),
+            Path::new("/abs/pmsmc.toml")
+        );
     }
 }

@@ -13,7 +13,11 @@ pub enum Val {
     Raw(i64),
     /// Limited vector and the Q30 scale factor.
     Pair(i64, i64, i64),
-    Loc { i: usize, j: usize, w: i64 },
+    Loc {
+        i: usize,
+        j: usize,
+        w: i64,
+    },
 }
 
 impl Val {
@@ -74,7 +78,11 @@ impl<'p> Interpreter<'p> {
                     let f = fa.max(fbb);
                     let x = rescale(self.vals[*a].raw(), fa, f);
                     let y = rescale(self.vals[*b].raw(), fbb, f);
-                    let s = if matches!(node.op, Op::Add(..)) { x + y } else { x - y };
+                    let s = if matches!(node.op, Op::Add(..)) {
+                        x + y
+                    } else {
+                        x - y
+                    };
                     Val::Raw(self.sat(rescale(s, f, fo.frac), fo))
                 }
                 Op::Neg(a) => {
@@ -94,10 +102,16 @@ impl<'p> Interpreter<'p> {
                     let (l, h) = clamp_bounds(*lo, *hi, fo);
                     Val::Raw(r.clamp(l as i128, h as i128) as i64)
                 }
-                Op::Select { a, b, then, otherwise } => {
+                Op::Select {
+                    a,
+                    b,
+                    then,
+                    otherwise,
+                } => {
                     let (fa, fbb) = (p.fmt(*a).frac, p.fmt(*b).frac);
                     let f = fa.max(fbb);
-                    let gt = rescale(self.vals[*a].raw(), fa, f) > rescale(self.vals[*b].raw(), fbb, f);
+                    let gt =
+                        rescale(self.vals[*a].raw(), fa, f) > rescale(self.vals[*b].raw(), fbb, f);
                     let c = if gt { *then } else { *otherwise };
                     let fo = p.fmt(v);
                     Val::Raw(self.sat(rescale(self.vals[c].raw(), p.fmt(c).frac, fo.frac), fo))
@@ -184,8 +198,8 @@ impl<'p> Interpreter<'p> {
             })
             .collect();
         // Reduce axis 0 first, then axis 1, ...: pairs differ in the lowest remaining bit.
-        for k in 0..n {
-            let w = loc[k].2 as i128;
+        for &(_, _, w) in &loc {
+            let w = w as i128;
             let half = c.len() / 2;
             let next: Vec<i128> = (0..half)
                 .map(|m| {
@@ -206,27 +220,49 @@ pub fn locate_exact(x: i128, len: usize, params: LocateParams, fb: u32) -> Val {
     }
     let one = 1i128 << fb;
     match params {
-        LocateParams::Linear { x0, t_max, k, shift } => {
+        LocateParams::Linear {
+            x0,
+            t_max,
+            k,
+            shift,
+        } => {
             let t = (x - x0 as i128).clamp(0, t_max as i128);
             let pos = ((t * k as i128) >> shift).min((len as i128 - 1) * one);
             let i = (pos / one).min(len as i128 - 2);
             let w = pos - i * one;
-            Val::Loc { i: i as usize, j: i as usize + 1, w: w as i64 }
+            Val::Loc {
+                i: i as usize,
+                j: i as usize + 1,
+                w: w as i64,
+            }
         }
         LocateParams::Angle { offset } => {
             let t = (x - offset as i128).rem_euclid(1i128 << 32);
             let pos = (t * len as i128) >> (32 - fb);
             let i = pos / one;
             let w = pos % one;
-            let j = if i as usize + 1 == len { 0 } else { i as usize + 1 };
-            Val::Loc { i: i as usize, j, w: w as i64 }
+            let j = if i as usize + 1 == len {
+                0
+            } else {
+                i as usize + 1
+            };
+            Val::Loc {
+                i: i as usize,
+                j,
+                w: w as i64,
+            }
         }
     }
 }
 
 /// `Op::DiskLimit` by the contract, exactly: operands `(raw, frac)`, result raws with `fo`
 /// fraction bits (not saturated), and the scale factor in Q30 (`2^30` when not limited).
-pub fn disk_limit_exact(x: (i128, i32), y: (i128, i32), d: DiskParams, fo: i32) -> (i128, i128, i128) {
+pub fn disk_limit_exact(
+    x: (i128, i32),
+    y: (i128, i32),
+    d: DiskParams,
+    fo: i32,
+) -> (i128, i128, i128) {
     let xf = rescale(x.0, x.1, d.f);
     let yf = rescale(y.0, y.1, d.f);
     let sq = xf * xf + yf * yf;
@@ -246,7 +282,11 @@ pub fn rsqrt_exact(x: i128, fx: i32, fo: i32) -> i128 {
         return i128::MAX;
     }
     let e = 127 - x.leading_zeros() as i32; // floor(log2 x)
-    let s = if (e - 30 - fx).rem_euclid(2) == 0 { e - 30 } else { e - 31 };
+    let s = if (e - 30 - fx).rem_euclid(2) == 0 {
+        e - 30
+    } else {
+        e - 31
+    };
     let m = if s >= 0 { x >> s } else { x << (-s) };
     let q = s + 30 - fx;
     debug_assert!(q % 2 == 0 && ((1i128 << 30)..(1i128 << 32)).contains(&m));
@@ -275,9 +315,16 @@ pub fn eval_interp(p: &Program, v: V, xs: &[i64]) -> i64 {
         let Op::Locate { axis, params, .. } = &p.nodes[l].op else {
             unreachable!("quantize checked locations")
         };
-        it.vals[l] = locate_exact(xs[k] as i128, p.axes[*axis].len, params.expect("quantized"), p.weight_bits);
+        it.vals[l] = locate_exact(
+            xs[k] as i128,
+            p.axes[*axis].len,
+            params.expect("quantized"),
+            p.weight_bits,
+        );
     }
-    let Op::Interp { table, locs } = &p.nodes[v].op else { unreachable!() };
+    let Op::Interp { table, locs } = &p.nodes[v].op else {
+        unreachable!()
+    };
     let fo = p.fmt(v);
     let r = it.interp(&p.tables[*table], locs, fo, p.weight_bits);
     saturate(r, fo)

@@ -5,7 +5,9 @@
 //! `quantize` (ranges, formats, error bounds) -> `back` (C, Rust). `interp` is the oracle;
 //! `reference` is the independent f64 controller and plant. See ARCHITECTURE.md.
 
+pub mod back;
 pub mod build;
+pub mod build_api;
 pub mod error;
 pub mod ingest;
 pub mod interp;
@@ -15,8 +17,6 @@ pub mod quantize;
 pub mod reference;
 pub mod report;
 pub mod spec;
-pub mod back;
-pub mod build_api;
 
 pub use build_api::Build;
 

@@ -9,7 +9,11 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 #[derive(Parser)]
-#[command(name = "pmsmc", version, about = "Compile a PMSM behavior model and a controller spec into fixed-point controllers")]
+#[command(
+    name = "pmsmc",
+    version,
+    about = "Compile a PMSM behavior model and a controller spec into fixed-point controllers"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -90,7 +94,8 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
 /// Write every file to a temporary name first, then rename them all: an error leaves no
 /// half-written output.
 fn write_all(dir: &Path, files: &[(String, String)]) -> Result<(), Diagnostic> {
-    let io = |e: std::io::Error, p: &Path| Diagnostic::internal(format!("cannot write: {e}")).file(p);
+    let io =
+        |e: std::io::Error, p: &Path| Diagnostic::internal(format!("cannot write: {e}")).file(p);
     std::fs::create_dir_all(dir).map_err(|e| io(e, dir))?;
     let mut tmps = vec![];
     for (name, text) in files {

@@ -220,8 +220,12 @@ impl BehaviorModel {
         let pd = &map.psi_d;
         let pq = &map.psi_q;
         let m = |n: &str, u: &'static str| Grid3::zeros(n, u, dims);
-        let (mut l_dd, mut l_dq, mut l_qd, mut l_qq) =
-            (m("L_dd", "H"), m("L_dq", "H"), m("L_qd", "H"), m("L_qq", "H"));
+        let (mut l_dd, mut l_dq, mut l_qd, mut l_qq) = (
+            m("L_dd", "H"),
+            m("L_dq", "H"),
+            m("L_qd", "H"),
+            m("L_qq", "H"),
+        );
         let (mut g_dd, mut g_dq, mut g_qd, mut g_qq) = (
             m("Gamma_dd", "1/H"),
             m("Gamma_dq", "1/H"),
@@ -279,7 +283,8 @@ impl BehaviorModel {
                         match &map.torque {
                             Some(t) => t.at(a, b, c),
                             None => {
-                                1.5 * pole_pairs as f64 * (pd.at(a, b, c) * iq - pq.at(a, b, c) * id)
+                                1.5 * pole_pairs as f64
+                                    * (pd.at(a, b, c) * iq - pq.at(a, b, c) * id)
                             }
                         },
                     );

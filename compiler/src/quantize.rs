@@ -39,7 +39,13 @@ impl Ctx {
             Ok(Format::new(self.word, f.frac.min(cap)))
         };
         let f0 = fit(e_in)?;
-        let rnd = |f: Format| if f.frac < exact_frac { 0.5 * f.lsb() } else { 0.0 };
+        let rnd = |f: Format| {
+            if f.frac < exact_frac {
+                0.5 * f.lsb()
+            } else {
+                0.0
+            }
+        };
         let mut f = f0;
         let mut err = e_in + rnd(f);
         for _ in 0..4 {
@@ -102,9 +108,25 @@ pub fn quantize(p: &mut Program) -> Result<()> {
                         let f = Format::fitting(cx.word, port.lo, port.hi)
                             .ok_or_else(|| Diagnostic::internal("input range"))?;
                         let f = Format::new(cx.word, f.frac.min(max_frac(cx.word)));
-                        (Some(f), Info { lo: f.min_value(), hi: f.max_value(), err: 0.0 }, None)
+                        (
+                            Some(f),
+                            Info {
+                                lo: f.min_value(),
+                                hi: f.max_value(),
+                                err: 0.0,
+                            },
+                            None,
+                        )
                     }
-                    _ => (None, Info { lo: 0.0, hi: std::f64::consts::TAU, err: 0.0 }, None),
+                    _ => (
+                        None,
+                        Info {
+                            lo: 0.0,
+                            hi: std::f64::consts::TAU,
+                            err: 0.0,
+                        },
+                        None,
+                    ),
                 }
             }
             Op::State(k) => {
@@ -112,13 +134,29 @@ pub fn quantize(p: &mut Program) -> Result<()> {
                 let f = Format::fitting(cx.word, s.lo, s.hi)
                     .ok_or_else(|| Diagnostic::internal("state range"))?;
                 let f = Format::new(cx.word, f.frac.min(max_frac(cx.word)));
-                (Some(f), Info { lo: s.lo, hi: s.hi, err: 0.0 }, None)
+                (
+                    Some(f),
+                    Info {
+                        lo: s.lo,
+                        hi: s.hi,
+                        err: 0.0,
+                    },
+                    None,
+                )
             }
             Op::Const(c) => {
                 let f = Format::fitting(cx.word, *c, *c).expect("finite constant");
                 let f = Format::new(cx.word, f.frac.min(max_frac(cx.word)));
                 let e = (f.to_f64(f.quantize(*c)) - c).abs();
-                (Some(f), Info { lo: *c, hi: *c, err: e }, None)
+                (
+                    Some(f),
+                    Info {
+                        lo: *c,
+                        hi: *c,
+                        err: e,
+                    },
+                    None,
+                )
             }
             Op::Add(a, b) | Op::Sub(a, b) => {
                 want(p, *a, Ty::Fixed)?;
@@ -138,7 +176,15 @@ pub fn quantize(p: &mut Program) -> Result<()> {
                 want(p, *a, Ty::Fixed)?;
                 let ia = info(p, *a);
                 let (f, e) = cx.choose(-ia.hi, -ia.lo, ia.err, fmt_of(p, *a).frac)?;
-                (Some(f), Info { lo: -ia.hi, hi: -ia.lo, err: e }, None)
+                (
+                    Some(f),
+                    Info {
+                        lo: -ia.hi,
+                        hi: -ia.lo,
+                        err: e,
+                    },
+                    None,
+                )
             }
             Op::Mul(a, b) => {
                 want(p, *a, Ty::Fixed)?;
@@ -150,7 +196,11 @@ pub fn quantize(p: &mut Program) -> Result<()> {
                 // A square is never negative.
                 let (lo, hi) = if a == b {
                     let m = ia.lo.abs().max(ia.hi.abs());
-                    let l = if ia.lo <= 0.0 && ia.hi >= 0.0 { 0.0 } else { ia.lo.abs().min(ia.hi.abs()).powi(2) };
+                    let l = if ia.lo <= 0.0 && ia.hi >= 0.0 {
+                        0.0
+                    } else {
+                        ia.lo.abs().min(ia.hi.abs()).powi(2)
+                    };
                     (l, m * m)
                 } else {
                     (lo, hi)
@@ -175,16 +225,31 @@ pub fn quantize(p: &mut Program) -> Result<()> {
                 let rnd = if f.frac < fx { 0.5 * f.lsb() } else { 0.0 };
                 // Clamping is non-expansive; the inward-rounded bounds add at most one LSB.
                 let err = ix.err + rnd + f.lsb();
-                if h + err > f.max_value() && hi.is_infinite() || l - err < f.min_value() && lo.is_infinite() {
-                    return Err(Diagnostic::internal(format!("clamp {}: range does not fit", p.value_name(v))));
+                if h + err > f.max_value() && hi.is_infinite()
+                    || l - err < f.min_value() && lo.is_infinite()
+                {
+                    return Err(Diagnostic::internal(format!(
+                        "clamp {}: range does not fit",
+                        p.value_name(v)
+                    )));
                 }
                 (Some(f), Info { lo: l, hi: h, err }, None)
             }
-            Op::Select { a, b, then, otherwise } => {
+            Op::Select {
+                a,
+                b,
+                then,
+                otherwise,
+            } => {
                 for o in [a, b, then, otherwise] {
                     want(p, *o, Ty::Fixed)?;
                 }
-                let (ia, ib, it, io) = (info(p, *a), info(p, *b), info(p, *then), info(p, *otherwise));
+                let (ia, ib, it, io) = (
+                    info(p, *a),
+                    info(p, *b),
+                    info(p, *then),
+                    info(p, *otherwise),
+                );
                 check_align(p, v, fmt_of(p, *a).frac, fmt_of(p, *b).frac)?;
                 let lo = it.lo.min(io.lo);
                 let hi = it.hi.max(io.hi);
@@ -221,7 +286,15 @@ pub fn quantize(p: &mut Program) -> Result<()> {
                 let xl = fixed_lo.min(ix.lo);
                 let e_in = hi * RSQRT_REL_ERR + 0.5 * xl.powf(-1.5) * ix.err;
                 let (f, e) = cx.choose(lo, hi, e_in, max_frac(cx.word))?;
-                (Some(f), Info { lo, hi, err: e + 0.5 * f.lsb() }, None)
+                (
+                    Some(f),
+                    Info {
+                        lo,
+                        hi,
+                        err: e + 0.5 * f.lsb(),
+                    },
+                    None,
+                )
             }
             Op::Locate { axis, x, .. } => {
                 let ax = &p.axes[*axis];
@@ -250,8 +323,21 @@ pub fn quantize(p: &mut Program) -> Result<()> {
                             + (t_max as f64 / scale - (len - 1) as f64 * step).abs() / step
                             + (len - 1) as f64 * dk
                             + (-(fb as f64)).exp2();
-                        let params = LocateParams::Linear { x0, t_max, k, shift };
-                        (None, Info { lo: 0.0, hi: (len - 1) as f64, err }, Some(params))
+                        let params = LocateParams::Linear {
+                            x0,
+                            t_max,
+                            k,
+                            shift,
+                        };
+                        (
+                            None,
+                            Info {
+                                lo: 0.0,
+                                hi: (len - 1) as f64,
+                                err,
+                            },
+                            Some(params),
+                        )
                     }
                     AxisKind::Angle { offset } => {
                         want(p, *x, Ty::Angle)?;
@@ -260,7 +346,15 @@ pub fn quantize(p: &mut Program) -> Result<()> {
                         let d = (angle_rad(off) - offset.rem_euclid(std::f64::consts::TAU)).abs();
                         let err = (-(fb as f64)).exp2() + d.min(std::f64::consts::TAU - d) / step;
                         let params = LocateParams::Angle { offset: off };
-                        (None, Info { lo: 0.0, hi: len as f64, err }, Some(params))
+                        (
+                            None,
+                            Info {
+                                lo: 0.0,
+                                hi: len as f64,
+                                err,
+                            },
+                            Some(params),
+                        )
                     }
                 }
             }
@@ -307,34 +401,66 @@ pub fn quantize(p: &mut Program) -> Result<()> {
                 }
                 (Some(f), Info { lo, hi, err: e }, None)
             }
-            Op::DiskLimit { .. } | Op::Part(..) => (None, Info { lo: 0.0, hi: 0.0, err: 0.0 }, None),
+            Op::DiskLimit { .. } | Op::Part(..) => (
+                None,
+                Info {
+                    lo: 0.0,
+                    hi: 0.0,
+                    err: 0.0,
+                },
+                None,
+            ),
         };
         let (fmt, inf, disk) = match &op {
             Op::DiskLimit { x, y, r, .. } => {
                 want(p, *x, Ty::Fixed)?;
                 want(p, *y, Ty::Fixed)?;
-                let (d, f, i) = disk_params(&cx, (fmt_of(p, *x), info(p, *x)), (fmt_of(p, *y), info(p, *y)), *r)?;
+                let (d, f, i) = disk_params(
+                    &cx,
+                    (fmt_of(p, *x), info(p, *x)),
+                    (fmt_of(p, *y), info(p, *y)),
+                    *r,
+                )?;
                 (Some(f), i, Some(d))
             }
             Op::Part(a, k) => {
                 if ty(p, *a) != Ty::Pair || *k > 2 {
-                    return Err(Diagnostic::internal(format!("node {v}: part of a non-pair")));
+                    return Err(Diagnostic::internal(format!(
+                        "node {v}: part of a non-pair"
+                    )));
                 }
                 let Op::DiskLimit { x, y, .. } = p.nodes[*a].op else {
-                    return Err(Diagnostic::internal(format!("node {v}: part of an unknown pair")));
+                    return Err(Diagnostic::internal(format!(
+                        "node {v}: part of an unknown pair"
+                    )));
                 };
                 let pi = info(p, *a);
                 if *k == 2 {
                     // s = min(1, r/|v|): |ds/dv| <= 1/r, plus the algorithm's relative error.
                     let (ix, iy) = (info(p, x), info(p, y));
-                    let Op::DiskLimit { r, .. } = p.nodes[*a].op else { unreachable!() };
+                    let Op::DiskLimit { r, .. } = p.nodes[*a].op else {
+                        unreachable!()
+                    };
                     let f = Format::new(cx.word, cx.word as i32 - 2);
                     let rnd = if f.frac < 30 { 0.5 * f.lsb() } else { 0.0 };
-                    let e = (ix.err * ix.err + iy.err * iy.err).sqrt() / r + 4.0 * RSQRT_REL_ERR + rnd;
-                    (Some(f), Info { lo: 0.0, hi: 1.0, err: e }, None)
+                    let e =
+                        (ix.err * ix.err + iy.err * iy.err).sqrt() / r + 4.0 * RSQRT_REL_ERR + rnd;
+                    (
+                        Some(f),
+                        Info {
+                            lo: 0.0,
+                            hi: 1.0,
+                            err: e,
+                        },
+                        None,
+                    )
                 } else {
                     let src = info(p, if *k == 0 { x } else { y });
-                    let i = Info { lo: src.lo.max(pi.lo).min(pi.hi), hi: src.hi.min(pi.hi).max(pi.lo), err: pi.err };
+                    let i = Info {
+                        lo: src.lo.max(pi.lo).min(pi.hi),
+                        hi: src.hi.min(pi.hi).max(pi.lo),
+                        err: pi.err,
+                    };
                     (Some(fmt_of(p, *a)), i, None)
                 }
             }
@@ -364,26 +490,49 @@ pub fn quantize(p: &mut Program) -> Result<()> {
 }
 
 /// Constants, format and bound of a `DiskLimit` of radius `r`.
-fn disk_params(cx: &Ctx, x: (Format, Info), y: (Format, Info), r: f64) -> Result<(DiskParams, Format, Info)> {
+fn disk_params(
+    cx: &Ctx,
+    x: (Format, Info),
+    y: (Format, Info),
+    r: f64,
+) -> Result<(DiskParams, Format, Info)> {
     let w = cx.word;
     let f = x.0.frac.min(y.0.frac);
     let r2 = (r * r * (2.0 * f as f64).exp2()).floor();
-    let fw = Format::fitting(32, 0.0, (1.0 + 1e-6) / r).ok_or_else(|| Diagnostic::internal("disk radius"))?.frac;
-    let fr = Format::fitting(32, 0.0, r).ok_or_else(|| Diagnostic::internal("disk radius"))?.frac;
+    let fw = Format::fitting(32, 0.0, (1.0 + 1e-6) / r)
+        .ok_or_else(|| Diagnostic::internal("disk radius"))?
+        .frac;
+    let fr = Format::fitting(32, 0.0, r)
+        .ok_or_else(|| Diagnostic::internal("disk radius"))?
+        .frac;
     let r_raw = (r * (fr as f64).exp2()).round() as i64;
     let mx = x.1.lo.abs().max(x.1.hi.abs());
     let my = y.1.lo.abs().max(y.1.hi.abs());
     let vmax = (mx * mx + my * my).sqrt();
     // Non-expansive projection + the algorithm's relative error + roundings.
-    let rel = RSQRT_REL_ERR + (r_raw as f64 * (-(fr as f64)).exp2() - r).abs() / r + 2.0 * (-30f64).exp2();
-    let e_in = (x.1.err * x.1.err + y.1.err * y.1.err).sqrt() + r * rel + vmax * (-30f64).exp2() + (-(f as f64)).exp2();
-    let fo = Format::fitting(w, -(r + 2.0 * e_in), r + 2.0 * e_in).ok_or_else(|| Diagnostic::internal("disk range"))?;
+    let rel = RSQRT_REL_ERR
+        + (r_raw as f64 * (-(fr as f64)).exp2() - r).abs() / r
+        + 2.0 * (-30f64).exp2();
+    let e_in = (x.1.err * x.1.err + y.1.err * y.1.err).sqrt()
+        + r * rel
+        + vmax * (-30f64).exp2()
+        + (-(f as f64)).exp2();
+    let fo = Format::fitting(w, -(r + 2.0 * e_in), r + 2.0 * e_in)
+        .ok_or_else(|| Diagnostic::internal("disk range"))?;
     let fo = Format::new(w, fo.frac.min(30 + f).min(max_frac(w)));
     let err = e_in + 0.5 * fo.lsb();
     if r2 >= 2f64.powi(63) || fr + fw - 30 < 1 || r2 < 1.0 {
-        return Err(Diagnostic::internal(format!("disk limit of radius {r}: constants out of range")));
+        return Err(Diagnostic::internal(format!(
+            "disk limit of radius {r}: constants out of range"
+        )));
     }
-    let d = DiskParams { f, r2: r2 as u64, fw, r_raw, fr };
+    let d = DiskParams {
+        f,
+        r2: r2 as u64,
+        fw,
+        r_raw,
+        fr,
+    };
     Ok((d, fo, Info { lo: -r, hi: r, err }))
 }
 
@@ -401,7 +550,9 @@ fn check_align(p: &Program, v: V, fa: i32, fb: i32) -> Result<()> {
 
 fn min_max(v: &[f64]) -> (f64, f64) {
     v.iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| (l.min(x), h.max(x)))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| {
+            (l.min(x), h.max(x))
+        })
 }
 
 /// Largest difference between neighbours along axis `k` of a row-major grid (including the
@@ -437,7 +588,11 @@ pub fn bounds(p: &Program) -> Vec<(String, &'static str, f64)> {
     for (k, s) in p.states.iter().enumerate() {
         let sf = p.state_fmt(k);
         let nf = p.fmt(s.next);
-        let rnd = if sf.frac < nf.frac { 0.5 * sf.lsb() } else { 0.0 };
+        let rnd = if sf.frac < nf.frac {
+            0.5 * sf.lsb()
+        } else {
+            0.0
+        };
         b.push((format!("{}'", s.name), s.unit, p.info(s.next).err + rnd));
     }
     b

@@ -58,8 +58,22 @@ pub fn check_summary(c: &Compiled) -> String {
         let _ = writeln!(o, "  {n}");
     }
     let _ = writeln!(o, "\ngrid");
-    let _ = writeln!(o, "  id     {} .. {} A, step {} A, {} nodes", m.id.start, m.id.end(), m.id.step, m.id.len);
-    let _ = writeln!(o, "  iq     {} .. {} A, step {} A, {} nodes", m.iq.start, m.iq.end(), m.iq.step, m.iq.len);
+    let _ = writeln!(
+        o,
+        "  id     {} .. {} A, step {} A, {} nodes",
+        m.id.start,
+        m.id.end(),
+        m.id.step,
+        m.id.len
+    );
+    let _ = writeln!(
+        o,
+        "  iq     {} .. {} A, step {} A, {} nodes",
+        m.iq.start,
+        m.iq.end(),
+        m.iq.step,
+        m.iq.len
+    );
     let _ = writeln!(
         o,
         "  theta  {} positions per electrical revolution, step {:.3} deg, first at {:.3} deg",
@@ -106,7 +120,10 @@ pub fn check_summary(c: &Compiled) -> String {
         );
     }
     let bounds = crate::quantize::bounds(p);
-    let _ = writeln!(o, "\noutputs and next state: format, proven range, error bound against the f64 reference");
+    let _ = writeln!(
+        o,
+        "\noutputs and next state: format, proven range, error bound against the f64 reference"
+    );
     for (k, out) in p.outputs.iter().enumerate() {
         let i = p.info(out.value);
         let (_, unit, e) = &bounds[k];
@@ -156,10 +173,21 @@ pub fn check_summary(c: &Compiled) -> String {
             t.unit
         );
     }
-    let _ = writeln!(o, "  total            {} bytes in {} tables", p.table_bytes(), p.tables.len());
-    let ops: Vec<String> = op_counts(p).iter().map(|(n, c)| format!("{c} {n}")).collect();
+    let _ = writeln!(
+        o,
+        "  total            {} bytes in {} tables",
+        p.table_bytes(),
+        p.tables.len()
+    );
+    let ops: Vec<String> = op_counts(p)
+        .iter()
+        .map(|(n, c)| format!("{c} {n}"))
+        .collect();
     let _ = writeln!(o, "\nstep     {} nodes: {}", p.nodes.len(), ops.join(", "));
-    let _ = writeln!(o, "         no division; no saturation can occur (formats from range analysis)");
+    let _ = writeln!(
+        o,
+        "         no division; no saturation can occur (formats from range analysis)"
+    );
     o
 }
 

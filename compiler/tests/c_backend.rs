@@ -69,14 +69,37 @@ fn synthetic(word_bits: u32, table_bits: u32) -> Program {
         },
         9,
     );
-    let ax_b = b.axis("b", "A", AxisKind::Linear { start: -4.0, step: 1.0 }, 9);
+    let ax_b = b.axis(
+        "b",
+        "A",
+        AxisKind::Linear {
+            start: -4.0,
+            step: 1.0,
+        },
+        9,
+    );
     let ax_th = b.axis("theta", "rad", AxisKind::Angle { offset: 0.3 }, 12);
-    let ax_u = b.axis("u", "V", AxisKind::Linear { start: 0.0, step: 0.5 }, 17);
+    let ax_u = b.axis(
+        "u",
+        "V",
+        AxisKind::Linear {
+            start: 0.0,
+            step: 0.5,
+        },
+        17,
+    );
 
     let a_in = b.input("a", "A", Ty::Fixed, -10.0, 10.0, "current a");
     let b_in = b.input("b", "A", Ty::Fixed, -4.0, 4.0, "current b");
     let theta = b.input("theta", "rad", Ty::Angle, 0.0, TAU, "electrical angle");
-    let u_in = b.input("u", "V", Ty::Fixed, -1.0, 9.0, "voltage u, partly outside its axis");
+    let u_in = b.input(
+        "u",
+        "V",
+        Ty::Fixed,
+        -1.0,
+        9.0,
+        "voltage u, partly outside its axis",
+    );
     let (kx, x) = b.state("x", "A", -12.0, 12.0, 0.3, "state x");
     let (ky, y) = b.state("y", "V", -3.0, 3.0, -0.7, "state y");
 
@@ -101,7 +124,11 @@ fn synthetic(word_bits: u32, table_bits: u32) -> Program {
     let grid3: Vec<f64> = (0..9)
         .flat_map(|i| (0..9).flat_map(move |j| (0..12).map(move |t| (i, j, t))))
         .map(|(i, j, t)| {
-            let (a, b, th) = (-10.0 + 2.5 * i as f64, -4.0 + j as f64, 0.3 + TAU * t as f64 / 12.0);
+            let (a, b, th) = (
+                -10.0 + 2.5 * i as f64,
+                -4.0 + j as f64,
+                0.3 + TAU * t as f64 / 12.0,
+            );
             0.05 * a * th.sin() + 0.2 * (th + 0.3 * b).cos() + 0.01 * a * b
         })
         .collect();
@@ -117,7 +144,9 @@ fn synthetic(word_bits: u32, table_bits: u32) -> Program {
         "1",
         "synthetic: 1 + u^2 / 20".into(),
         vec![ax_u],
-        (0..17).map(|i| 1.0 + (0.5 * i as f64).powi(2) / 20.0).collect(),
+        (0..17)
+            .map(|i| 1.0 + (0.5 * i as f64).powi(2) / 20.0)
+            .collect(),
     );
     let la = b.locate(ax_a, a);
     let lb = b.locate(ax_b, bc);
@@ -178,7 +207,9 @@ fn on_path(tool: &str) -> bool {
 }
 
 fn run(cmd: &mut Command, what: &str) {
-    let out = cmd.output().unwrap_or_else(|e| panic!("{what}: cannot run: {e}"));
+    let out = cmd
+        .output()
+        .unwrap_or_else(|e| panic!("{what}: cannot run: {e}"));
     assert!(
         out.status.success(),
         "{what} failed:\n{}{}",
@@ -244,11 +275,21 @@ fn script(p: &Program, n: usize, seed: u64) -> (String, Vec<String>) {
     let mut it = Interpreter::new(p);
     let mut state = it.reset_state();
     let join = |v: &[i64]| v.iter().map(|x| format!(" {x}")).collect::<String>();
-    let mut special = vec![0i64, u32::MAX as i64, 1 << 31, 1, binary_angle(TAU / 3.0) as i64];
+    let mut special = vec![
+        0i64,
+        u32::MAX as i64,
+        1 << 31,
+        1,
+        binary_angle(TAU / 3.0) as i64,
+    ];
     for a in &p.axes {
         if let AxisKind::Angle { offset } = a.kind {
             let off = binary_angle(offset) as i64;
-            special.extend([off, (off + 1) % (1 << 32), (off + (1 << 32) - 1) % (1 << 32)]);
+            special.extend([
+                off,
+                (off + 1) % (1 << 32),
+                (off + (1 << 32) - 1) % (1 << 32),
+            ]);
             for k in 0..a.len as i64 {
                 special.push((off + k * (1i64 << 32) / a.len as i64) % (1 << 32));
             }
@@ -302,7 +343,11 @@ fn run_harness(exe: &Path, cmds: &str, expect: &[String], what: &str) {
     let got: Vec<&str> = got.lines().collect();
     assert_eq!(got.len(), expect.len(), "{what}: number of answers");
     for (k, (g, e)) in got.iter().zip(expect).enumerate() {
-        assert_eq!(*g, e.as_str(), "{what}: answer {k} differs (C, then interpreter)");
+        assert_eq!(
+            *g,
+            e.as_str(),
+            "{what}: answer {k} differs (C, then interpreter)"
+        );
     }
 }
 
@@ -338,7 +383,8 @@ fn check(p: &Program, tag: &str, vectors: usize) {
     if on_path("clang") {
         let clang = build(&files, tag, "clang", &[&["-O1", "-g"], SANITIZE].concat());
         run_harness(&clang, &cmds, &expect, &format!("{tag} (clang, sanitized)"));
-    } else if std::env::var_os("PMSMC_REQUIRE_CLANG").is_some() || std::env::var_os("CI").is_some() {
+    } else if std::env::var_os("PMSMC_REQUIRE_CLANG").is_some() || std::env::var_os("CI").is_some()
+    {
         panic!("clang not found, but the sanitizer run is required here (PMSMC_REQUIRE_CLANG or CI is set)");
     } else {
         eprintln!("clang not found: the sanitizer run of {tag} is skipped");
@@ -369,7 +415,10 @@ fn synthetic_16_bit_words_8_bit_tables() {
 fn emitted_api_is_documented() {
     let p = synthetic(32, 16);
     let f = c::write(&p, &Options::default()).unwrap();
-    assert_eq!((f.header_name.as_str(), f.source_name.as_str()), ("cbt.h", "cbt.c"));
+    assert_eq!(
+        (f.header_name.as_str(), f.source_name.as_str()),
+        ("cbt.h", "cbt.c")
+    );
     let h = &f.header;
     for decl in [
         "} cbt_inputs_t;",
@@ -415,4 +464,59 @@ fn example_pm270l8() {
     let spec = root().join("examples/pm270l8/pmsmc.toml");
     let c = pmsmc::compile(&spec).unwrap_or_else(|e| panic!("the example does not compile: {e}"));
     check(&c.program, "pm270l8", VECTORS);
+}
+
+/// The example spec with whole-line edits (`key = value` replaces the line of `key`), in a
+/// temporary folder, its table path made absolute.
+fn example_variant(tag: &str, edits: &[(&str, &str)]) -> pmsmc::Compiled {
+    let dir = std::env::temp_dir().join(format!("pmsmc-cvariant-{}-{tag}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let data = root().join("examples/pm270l8/data/psidq_theta.csv");
+    let mut text = std::fs::read_to_string(root().join("examples/pm270l8/pmsmc.toml"))
+        .unwrap()
+        .replace(
+            "\"data/psidq_theta.csv\"",
+            &format!("{:?}", data.display().to_string()),
+        );
+    for (key, line) in edits {
+        let old = text
+            .lines()
+            .find(|l| l.split('=').next().map(str::trim) == Some(*key))
+            .unwrap_or_else(|| panic!("no key {key} in the example"))
+            .to_string();
+        text = text.replacen(&old, line, 1);
+    }
+    let spec = dir.join("pmsmc.toml");
+    std::fs::write(&spec, text).unwrap();
+    pmsmc::compile(&spec).unwrap_or_else(|e| panic!("variant {tag}: {e}"))
+}
+
+/// Every controller configuration of the example, emitted and run against the interpreter.
+#[test]
+fn example_variants() {
+    let variants: &[(&str, &[(&str, &str)])] = &[
+        ("tables16", &[("table_bits", "table_bits = 16")]),
+        (
+            "inductance_ff",
+            &[("feedforward", "feedforward = \"inductance\"")],
+        ),
+        (
+            "no_compensation",
+            &[("compensation", "compensation = false")],
+        ),
+        ("current_only", &[("emit", "emit = [\"current\"]")]),
+        ("torque_only", &[("emit", "emit = [\"torque-ripple\"]")]),
+        (
+            "word16",
+            &[
+                ("profile", "word_bits = 16"),
+                ("table_bits", "table_bits = 16"),
+            ],
+        ),
+        ("cortex_m0", &[("profile", "profile = \"cortex-m0\"")]),
+    ];
+    for (tag, edits) in variants {
+        let c = example_variant(tag, edits);
+        check(&c.program, &format!("pm270l8-{tag}"), 3_000);
+    }
 }

@@ -4,7 +4,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn pmsmc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pmsmc")).args(args).output().expect("run pmsmc")
+    Command::new(env!("CARGO_BIN_EXE_pmsmc"))
+        .args(args)
+        .output()
+        .expect("run pmsmc")
 }
 
 fn example() -> PathBuf {
@@ -22,8 +25,12 @@ fn tmp(name: &str) -> PathBuf {
 fn broken_spec(dir: &Path, from: &str, to: &str) -> PathBuf {
     let text = std::fs::read_to_string(example()).unwrap();
     assert!(text.contains(from), "example spec lacks {from:?}");
-    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/pm270l8/data/psidq_theta.csv");
-    let text = text.replacen(from, to, 1).replace("\"data/psidq_theta.csv\"", &format!("{:?}", data.display().to_string()));
+    let data =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/pm270l8/data/psidq_theta.csv");
+    let text = text.replacen(from, to, 1).replace(
+        "\"data/psidq_theta.csv\"",
+        &format!("{:?}", data.display().to_string()),
+    );
     let p = dir.join("pmsmc.toml");
     std::fs::write(&p, text).unwrap();
     p
@@ -34,7 +41,13 @@ fn check_prints_the_summary() {
     let o = pmsmc(&["check", example().to_str().unwrap()]);
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    for want in ["grid", "36 positions", "|err| <=", "bytes in 11 tables", "compiled in"] {
+    for want in [
+        "grid",
+        "36 positions",
+        "|err| <=",
+        "bytes in 11 tables",
+        "compiled in",
+    ] {
         assert!(out.contains(want), "check output lacks {want:?}:\n{out}");
     }
 }
@@ -43,11 +56,25 @@ fn check_prints_the_summary() {
 fn compile_writes_c_and_rust() {
     let d = tmp("ok");
     let spec = example();
-    let o = pmsmc(&["compile", spec.to_str().unwrap(), "--target", "c", "--out", d.join("c").to_str().unwrap()]);
+    let o = pmsmc(&[
+        "compile",
+        spec.to_str().unwrap(),
+        "--target",
+        "c",
+        "--out",
+        d.join("c").to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let c = std::fs::read_to_string(d.join("c/pm270.c")).unwrap();
     assert!(c.contains("void pm270_step(") && d.join("c/pm270.h").exists());
-    let o = pmsmc(&["compile", spec.to_str().unwrap(), "--target", "rust", "--out", d.join("rs").to_str().unwrap()]);
+    let o = pmsmc(&[
+        "compile",
+        spec.to_str().unwrap(),
+        "--target",
+        "rust",
+        "--out",
+        d.join("rs").to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let rs = std::fs::read_to_string(d.join("rs/pm270.rs")).unwrap();
     assert!(rs.contains("pub fn step("));
@@ -62,7 +89,14 @@ fn compile_writes_c_and_rust() {
 
 /// Bad input: exit code 2, one short message with file and line, and nothing written.
 fn assert_input_error(spec: &Path, out: &Path, want: &[&str]) {
-    let o = pmsmc(&["compile", spec.to_str().unwrap(), "--target", "c", "--out", out.to_str().unwrap()]);
+    let o = pmsmc(&[
+        "compile",
+        spec.to_str().unwrap(),
+        "--target",
+        "c",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "stderr: {err}");
     assert!(err.lines().count() <= 5, "not one screen: {err}");
@@ -70,7 +104,10 @@ fn assert_input_error(spec: &Path, out: &Path, want: &[&str]) {
         assert!(err.contains(w), "message lacks {w:?}: {err}");
     }
     assert!(!err.contains("panicked"), "{err}");
-    assert!(!out.exists() || std::fs::read_dir(out).unwrap().next().is_none(), "output was written");
+    assert!(
+        !out.exists() || std::fs::read_dir(out).unwrap().next().is_none(),
+        "output was written"
+    );
 }
 
 #[test]
@@ -90,13 +127,17 @@ fn impossible_value_exits_2_with_location() {
 #[test]
 fn bad_table_value_exits_2_with_csv_location() {
     let d = tmp("nan");
-    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/pm270l8/data/psidq_theta.csv");
+    let data =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/pm270l8/data/psidq_theta.csv");
     let csv = std::fs::read_to_string(data).unwrap();
     let mut lines: Vec<String> = csv.lines().map(String::from).collect();
     lines[9] = lines[9].replacen("0.16", "nan", 1);
     let bad = d.join("bad.csv");
     std::fs::write(&bad, lines.join("\n")).unwrap();
-    let text = std::fs::read_to_string(example()).unwrap().replace("\"data/psidq_theta.csv\"", &format!("{:?}", bad.display().to_string()));
+    let text = std::fs::read_to_string(example()).unwrap().replace(
+        "\"data/psidq_theta.csv\"",
+        &format!("{:?}", bad.display().to_string()),
+    );
     let spec = d.join("pmsmc.toml");
     std::fs::write(&spec, text).unwrap();
     assert_input_error(&spec, &d.join("out"), &["bad.csv:10:"]);
@@ -113,6 +154,18 @@ fn unwritable_output_exits_1() {
     let d = tmp("unwritable");
     let file = d.join("a-file");
     std::fs::write(&file, "x").unwrap();
-    let o = pmsmc(&["compile", example().to_str().unwrap(), "--target", "c", "--out", file.to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = pmsmc(&[
+        "compile",
+        example().to_str().unwrap(),
+        "--target",
+        "c",
+        "--out",
+        file.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 }

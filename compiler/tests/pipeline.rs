@@ -13,7 +13,15 @@ fn example_compiles_and_reports() {
     let c = example();
     let s = pmsmc::report::check_summary(&c);
     println!("{s}");
-    for want in ["grid", "id     -200 .. 0 A", "iq     0 .. 200 A", "36 positions", "|err| <=", "total", "bytes"] {
+    for want in [
+        "grid",
+        "id     -200 .. 0 A",
+        "iq     0 .. 200 A",
+        "36 positions",
+        "|err| <=",
+        "total",
+        "bytes",
+    ] {
         assert!(s.contains(want), "summary lacks {want:?}");
     }
 }

@@ -19,7 +19,11 @@ fn check_snapshot(word_bits: u32) {
     }
     let want = std::fs::read_to_string(&path).unwrap_or_default();
     if want != src {
-        let line = want.lines().zip(src.lines()).position(|(a, b)| a != b).unwrap_or(want.lines().count().min(src.lines().count()));
+        let line = want
+            .lines()
+            .zip(src.lines())
+            .position(|(a, b)| a != b)
+            .unwrap_or(want.lines().count().min(src.lines().count()));
         panic!(
             "{} differs from the emitted source (first at line {}): {:?} vs {:?}\n\
              If the change is intended: PMSMC_BLESS=1 cargo test -p pmsmc --test rust_backend",
@@ -60,7 +64,11 @@ fn output_is_deterministic_and_documented() {
     assert!(src.contains("pub const STATE_ACC_FRAC: i32"));
     assert!(src.contains("pub static SURFACE: [i16; 216]"));
     // No floating point in the code (the doc comments may show engineering values).
-    let code: String = src.lines().filter(|l| !l.trim_start().starts_with("//")).collect::<Vec<_>>().join("\n");
+    let code: String = src
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("//"))
+        .collect::<Vec<_>>()
+        .join("\n");
     for f in ["f32", "f64"] {
         assert!(!code.contains(f), "emitted code uses {f}");
     }
@@ -68,9 +76,15 @@ fn output_is_deterministic_and_documented() {
     let lines: Vec<&str> = src.lines().collect();
     for (k, l) in lines.iter().enumerate() {
         let t = l.trim_start();
-        let item = t.starts_with("pub const ") || t.starts_with("pub static ") || (t.starts_with("pub ") && t.ends_with(',') && t.contains(':'));
+        let item = t.starts_with("pub const ")
+            || t.starts_with("pub static ")
+            || (t.starts_with("pub ") && t.ends_with(',') && t.contains(':'));
         if item {
-            let prev = lines[..k].iter().rev().find(|l| !l.trim_start().starts_with("#[")).unwrap();
+            let prev = lines[..k]
+                .iter()
+                .rev()
+                .find(|l| !l.trim_start().starts_with("#["))
+                .unwrap();
             assert!(prev.trim_start().starts_with("///"), "undocumented: {t}");
         }
     }
@@ -79,7 +93,10 @@ fn output_is_deterministic_and_documented() {
 #[test]
 fn module_and_runtime_path_options() {
     let p = synthetic::program(32);
-    let opts = Options { module: Some("ctl".to_string()), runtime: "crate::rt".to_string() };
+    let opts = Options {
+        module: Some("ctl".to_string()),
+        runtime: "crate::rt".to_string(),
+    };
     let src = source(&p, &opts).unwrap();
     assert!(src.contains("pub mod ctl {"));
     assert!(src.contains("use crate::rt as rt;"));
@@ -93,6 +110,11 @@ fn inexpressible_program_is_a_compile_error_not_a_panic() {
     let t = tokens(&p, &Options::default()).to_string();
     assert!(t.contains("compile_error"), "{t}");
     assert!(source(&p, &Options::default()).is_err());
-    let bad = Options { module: Some("not an ident".to_string()), ..Options::default() };
-    assert!(tokens(&synthetic::program(32), &bad).to_string().contains("compile_error"));
+    let bad = Options {
+        module: Some("not an ident".to_string()),
+        ..Options::default()
+    };
+    assert!(tokens(&synthetic::program(32), &bad)
+        .to_string()
+        .contains("compile_error"));
 }

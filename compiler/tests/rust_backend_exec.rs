@@ -80,11 +80,28 @@ fn rust_32_bit_matches_interpreter() {
     for n in 0..200_000 {
         let (inp, mut st) = vector(&p, &mut r);
         let mut s = synth::State { acc: st[0] as i32 };
-        let i = synth::Inputs { x: inp[0] as i32, y: inp[1] as i32, theta: inp[2] as u32 };
-        assert_eq!((synth::Inputs::from_raw(&inp), synth::State::from_raw(&st)), (i, s));
+        let i = synth::Inputs {
+            x: inp[0] as i32,
+            y: inp[1] as i32,
+            theta: inp[2] as u32,
+        };
+        assert_eq!(
+            (synth::Inputs::from_raw(&inp), synth::State::from_raw(&st)),
+            (i, s)
+        );
         let want = it.step(&mut st, &inp);
         let o = synth::step(&mut s, &i);
-        let got = [o.a as i64, o.neg as i64, o.r as i64, o.sel as i64, o.dx as i64, o.dy as i64, o.ds as i64, o.theta_out as i64, o.acc as i64];
+        let got = [
+            o.a as i64,
+            o.neg as i64,
+            o.r as i64,
+            o.sel as i64,
+            o.dx as i64,
+            o.dy as i64,
+            o.ds as i64,
+            o.theta_out as i64,
+            o.acc as i64,
+        ];
         assert_eq!(got, o.to_raw());
         assert_eq!(got.to_vec(), want, "outputs, vector {n}: {i:?}");
         assert_eq!(s.to_raw().to_vec(), st, "next state, vector {n}: {i:?}");
@@ -120,7 +137,11 @@ fn closed_loop_trace_matches_interpreter() {
     let mut r = Rng(7);
     for n in 0..10_000 {
         let (inp, _) = vector(&p, &mut r);
-        let i = synth::Inputs { x: inp[0] as i32, y: inp[1] as i32, theta: inp[2] as u32 };
+        let i = synth::Inputs {
+            x: inp[0] as i32,
+            y: inp[1] as i32,
+            theta: inp[2] as u32,
+        };
         let want = it.step(&mut st, &inp);
         let o = synth::step(&mut s, &i);
         assert_eq!(o.sel as i64, want[3], "step {n}");
@@ -161,12 +182,36 @@ fn runtime_primitives_match_interpreter() {
         let t_max = r.range(1, (1i64 << 61) / k);
         let x0 = r.range(-(1 << 31), 1 << 31);
         let x = r.range(-(1 << 32), 1 << 32);
-        let lin = locate_exact(x as i128, len, LocateParams::Linear { x0, t_max, k, shift }, 20);
+        let lin = locate_exact(
+            x as i128,
+            len,
+            LocateParams::Linear {
+                x0,
+                t_max,
+                k,
+                shift,
+            },
+            20,
+        );
         let got = pmsmc_runtime::locate_linear(x, x0, t_max, k, shift, len, 20);
-        assert_eq!(lin, Val::Loc { i: got.i, j: got.j, w: got.w as i64 });
+        assert_eq!(
+            lin,
+            Val::Loc {
+                i: got.i,
+                j: got.j,
+                w: got.w as i64
+            }
+        );
         let (theta, offset) = (r.next() as u32, r.next() as u32);
         let ang = locate_exact(theta as i128, len, LocateParams::Angle { offset }, 20);
         let got = pmsmc_runtime::locate_angle(theta, offset, len, 20);
-        assert_eq!(ang, Val::Loc { i: got.i, j: got.j, w: got.w as i64 });
+        assert_eq!(
+            ang,
+            Val::Loc {
+                i: got.i,
+                j: got.j,
+                w: got.w as i64
+            }
+        );
     }
 }

@@ -30,7 +30,12 @@ pub fn controller(input: proc_macro::TokenStream) -> proc_macro::TokenStream {
 fn expand(input: TokenStream) -> TokenStream {
     let lit: syn::LitStr = match syn::parse2(input) {
         Ok(l) => l,
-        Err(e) => return error(e.span(), &format!("{e}: expected the spec path, e.g. `controller!(\"pmsmc.toml\")`")),
+        Err(e) => {
+            return error(
+                e.span(),
+                &format!("{e}: expected the spec path, e.g. `controller!(\"pmsmc.toml\")`"),
+            )
+        }
     };
     let span = lit.span();
     let rel = PathBuf::from(lit.value());
@@ -44,7 +49,15 @@ fn expand(input: TokenStream) -> TokenStream {
     let c = match compiled {
         Ok(Ok(c)) => c,
         Ok(Err(d)) => return error(span, &d.to_string()),
-        Err(_) => return error(span, &format!("internal error: pmsmc panicked compiling {}", path.display())),
+        Err(_) => {
+            return error(
+                span,
+                &format!(
+                    "internal error: pmsmc panicked compiling {}",
+                    path.display()
+                ),
+            )
+        }
     };
     let module = pmsmc::back::rust::tokens(&c.program, &Default::default());
     let tracked = c.spec.inputs().into_iter().map(|f| {
@@ -71,7 +84,10 @@ mod tests {
         let t = expand(quote!("../examples/pm270l8/pmsmc.toml")).to_string();
         assert!(t.contains("pub mod pm270"), "{}", &t[..t.len().min(500)]);
         assert!(!t.contains("compile_error"));
-        let tracked: Vec<&str> = t.match_indices("include_bytes").map(|(i, _)| &t[i..]).collect();
+        let tracked: Vec<&str> = t
+            .match_indices("include_bytes")
+            .map(|(i, _)| &t[i..])
+            .collect();
         assert_eq!(tracked.len(), 2);
         assert!(tracked[0].contains("pmsmc.toml") && tracked[1].contains("psidq_theta.csv"));
     }
@@ -79,9 +95,15 @@ mod tests {
     #[test]
     fn errors_become_compile_errors() {
         let t = expand(quote!("no/such/spec.toml")).to_string();
-        assert!(t.contains("compile_error") && t.contains("spec.toml"), "{t}");
+        assert!(
+            t.contains("compile_error") && t.contains("spec.toml"),
+            "{t}"
+        );
         let t = expand(quote!(42)).to_string();
-        assert!(t.contains("compile_error") && t.contains("expected the spec path"), "{t}");
+        assert!(
+            t.contains("compile_error") && t.contains("expected the spec path"),
+            "{t}"
+        );
         let t = expand(quote!()).to_string();
         assert!(t.contains("compile_error"), "{t}");
     }

@@ -127,7 +127,15 @@ pub struct Loc {
 ///
 /// An axis of one node gives `(0, 0, 0)`. `quantize` guarantees `t_max * k < 2^62`.
 #[inline]
-pub const fn locate_linear(x: i64, x0: i64, t_max: i64, k: i64, shift: u32, len: usize, wb: u32) -> Loc {
+pub const fn locate_linear(
+    x: i64,
+    x0: i64,
+    t_max: i64,
+    k: i64,
+    shift: u32,
+    len: usize,
+    wb: u32,
+) -> Loc {
     if len < 2 {
         return Loc { i: 0, j: 0, w: 0 };
     }
@@ -136,7 +144,11 @@ pub const fn locate_linear(x: i64, x0: i64, t_max: i64, k: i64, shift: u32, len:
     let pos = floor_shr(t * k, shift);
     let pos = if pos > end { end } else { pos };
     let i = pos >> wb;
-    let i = if i > (len - 2) as i64 { (len - 2) as i64 } else { i };
+    let i = if i > (len - 2) as i64 {
+        (len - 2) as i64
+    } else {
+        i
+    };
     Loc {
         i: i as usize,
         j: i as usize + 1,
@@ -204,7 +216,14 @@ pub const fn lerp(a: i64, b: i64, w: u32, wb: u32) -> i64 {
 /// fraction bits; the corners are rescaled exactly to `fo` (`fo >= ft`) and the result has
 /// `fo` fraction bits (not saturated: it lies in the hull of the stored values).
 #[inline]
-pub fn interp1<T: Sample>(t: &[T], dims: [usize; 1], ft: i32, fo: i32, wb: u32, l: [Loc; 1]) -> i64 {
+pub fn interp1<T: Sample>(
+    t: &[T],
+    dims: [usize; 1],
+    ft: i32,
+    fo: i32,
+    wb: u32,
+    l: [Loc; 1],
+) -> i64 {
     debug_assert!(t.len() == dims[0]);
     let c = |a: usize| rescale(t[a].raw(), ft, fo);
     lerp(c(l[0].i), c(l[0].j), l[0].w, wb)
@@ -213,7 +232,14 @@ pub fn interp1<T: Sample>(t: &[T], dims: [usize; 1], ft: i32, fo: i32, wb: u32, 
 /// Interpolate a table over two axes, row-major (axis 1 fastest), reducing axis 0 first.
 /// See [`interp1`] for the formats.
 #[inline]
-pub fn interp2<T: Sample>(t: &[T], dims: [usize; 2], ft: i32, fo: i32, wb: u32, l: [Loc; 2]) -> i64 {
+pub fn interp2<T: Sample>(
+    t: &[T],
+    dims: [usize; 2],
+    ft: i32,
+    fo: i32,
+    wb: u32,
+    l: [Loc; 2],
+) -> i64 {
     debug_assert!(t.len() == dims[0] * dims[1]);
     let c = |a: usize, b: usize| rescale(t[a * dims[1] + b].raw(), ft, fo);
     let [l0, l1] = l;
@@ -225,9 +251,17 @@ pub fn interp2<T: Sample>(t: &[T], dims: [usize; 2], ft: i32, fo: i32, wb: u32, 
 /// Interpolate a table over three axes, row-major (axis 2 fastest), reducing axis 0
 /// first, then axis 1, then axis 2. See [`interp1`] for the formats.
 #[inline]
-pub fn interp3<T: Sample>(t: &[T], dims: [usize; 3], ft: i32, fo: i32, wb: u32, l: [Loc; 3]) -> i64 {
+pub fn interp3<T: Sample>(
+    t: &[T],
+    dims: [usize; 3],
+    ft: i32,
+    fo: i32,
+    wb: u32,
+    l: [Loc; 3],
+) -> i64 {
     debug_assert!(t.len() == dims[0] * dims[1] * dims[2]);
-    let c = |a: usize, b: usize, d: usize| rescale(t[(a * dims[1] + b) * dims[2] + d].raw(), ft, fo);
+    let c =
+        |a: usize, b: usize, d: usize| rescale(t[(a * dims[1] + b) * dims[2] + d].raw(), ft, fo);
     let [l0, l1, l2] = l;
     // Axis 0: the four pairs that differ in node of axis 0 only.
     let a00 = lerp(c(l0.i, l1.i, l2.i), c(l0.j, l1.i, l2.i), l0.w, wb);
@@ -244,12 +278,28 @@ pub fn interp3<T: Sample>(t: &[T], dims: [usize; 3], ft: i32, fo: i32, wb: u32, 
 /// same reduction order as [`interp3`]. Recursive (depth = number of axes), so the
 /// generated code uses it only for tables of more than three axes.
 #[inline]
-pub fn interp_n<T: Sample>(t: &[T], dims: &[usize], ft: i32, fo: i32, wb: u32, locs: &[Loc]) -> i64 {
+pub fn interp_n<T: Sample>(
+    t: &[T],
+    dims: &[usize],
+    ft: i32,
+    fo: i32,
+    wb: u32,
+    locs: &[Loc],
+) -> i64 {
     debug_assert!(dims.len() == locs.len());
     // The value over axes 0..k with the nodes of axes k.. fixed (their offset is `base`):
     // lerp along axis k-1 of the two values over axes 0..k-1. `stride` = stride of axis k-1.
     #[allow(clippy::too_many_arguments)]
-    fn rec<T: Sample>(t: &[T], dims: &[usize], locs: &[Loc], k: usize, base: usize, ft: i32, fo: i32, wb: u32) -> i64 {
+    fn rec<T: Sample>(
+        t: &[T],
+        dims: &[usize],
+        locs: &[Loc],
+        k: usize,
+        base: usize,
+        ft: i32,
+        fo: i32,
+        wb: u32,
+    ) -> i64 {
         if k == 0 {
             return rescale(t[base].raw(), ft, fo);
         }
@@ -305,7 +355,11 @@ pub const fn rsqrt_u64(x: u64, fx: i32, fo: i32) -> i64 {
         return i64::MAX;
     }
     let e = 63 - x.leading_zeros() as i32; // floor(log2 x)
-    let s = if (e - 30 - fx) & 1 == 0 { e - 30 } else { e - 31 };
+    let s = if (e - 30 - fx) & 1 == 0 {
+        e - 30
+    } else {
+        e - 31
+    };
     // e - 31 <= s <= e - 30, so m < 2^32 either way.
     let m = (if s >= 0 { x >> s } else { x << (-s) as u32 }) as i64;
     let q = s + 30 - fx;
@@ -388,9 +442,29 @@ mod tests {
 
     #[test]
     fn floor_shr_is_floor_division() {
-        for x in [-1025i64, -1024, -1023, -3, -2, -1, 0, 1, 2, 3, 1023, 1024, 1025, i64::MIN, i64::MAX] {
+        for x in [
+            -1025i64,
+            -1024,
+            -1023,
+            -3,
+            -2,
+            -1,
+            0,
+            1,
+            2,
+            3,
+            1023,
+            1024,
+            1025,
+            i64::MIN,
+            i64::MAX,
+        ] {
             for s in 0..70u32 {
-                assert_eq!(floor_shr(x, s) as i128, floor_div(x as i128, s), "x={x} s={s}");
+                assert_eq!(
+                    floor_shr(x, s) as i128,
+                    floor_div(x as i128, s),
+                    "x={x} s={s}"
+                );
             }
         }
     }
@@ -447,12 +521,43 @@ mod tests {
         let loc = |x: i64| locate_linear(x, 0, 48, 1 << 16, 0, 4, wb);
         assert_eq!(loc(-5), Loc { i: 0, j: 1, w: 0 });
         assert_eq!(loc(0), Loc { i: 0, j: 1, w: 0 });
-        assert_eq!(loc(8), Loc { i: 0, j: 1, w: 1 << 19 });
+        assert_eq!(
+            loc(8),
+            Loc {
+                i: 0,
+                j: 1,
+                w: 1 << 19
+            }
+        );
         assert_eq!(loc(16), Loc { i: 1, j: 2, w: 0 });
-        assert_eq!(loc(47), Loc { i: 2, j: 3, w: 15 << 16 });
-        assert_eq!(loc(48), Loc { i: 2, j: 3, w: 1 << 20 });
-        assert_eq!(loc(1000), Loc { i: 2, j: 3, w: 1 << 20 });
-        assert_eq!(locate_linear(123, 0, 48, 1 << 16, 0, 1, wb), Loc { i: 0, j: 0, w: 0 });
+        assert_eq!(
+            loc(47),
+            Loc {
+                i: 2,
+                j: 3,
+                w: 15 << 16
+            }
+        );
+        assert_eq!(
+            loc(48),
+            Loc {
+                i: 2,
+                j: 3,
+                w: 1 << 20
+            }
+        );
+        assert_eq!(
+            loc(1000),
+            Loc {
+                i: 2,
+                j: 3,
+                w: 1 << 20
+            }
+        );
+        assert_eq!(
+            locate_linear(123, 0, 48, 1 << 16, 0, 1, wb),
+            Loc { i: 0, j: 0, w: 0 }
+        );
     }
 
     #[test]
@@ -461,9 +566,23 @@ mod tests {
         // 4 positions per revolution, node 0 at a quarter turn.
         let off = 1u32 << 30;
         assert_eq!(locate_angle(off, off, 4, wb), Loc { i: 0, j: 1, w: 0 });
-        assert_eq!(locate_angle(off + (1 << 29), off, 4, wb), Loc { i: 0, j: 1, w: 1 << 19 });
+        assert_eq!(
+            locate_angle(off + (1 << 29), off, 4, wb),
+            Loc {
+                i: 0,
+                j: 1,
+                w: 1 << 19
+            }
+        );
         assert_eq!(locate_angle(0, off, 4, wb), Loc { i: 3, j: 0, w: 0 });
-        assert_eq!(locate_angle(off - 1, off, 4, wb), Loc { i: 3, j: 0, w: (1 << 20) - 1 });
+        assert_eq!(
+            locate_angle(off - 1, off, 4, wb),
+            Loc {
+                i: 3,
+                j: 0,
+                w: (1 << 20) - 1
+            }
+        );
         assert_eq!(locate_angle(u32::MAX, 0, 1, wb), Loc { i: 0, j: 0, w: 0 });
     }
 
@@ -505,8 +624,16 @@ mod tests {
             let mut l = [Loc::default(); 3];
             for (k, loc) in l.iter_mut().enumerate() {
                 let i = (next() % dims[k] as u64) as usize;
-                let j = if k == 2 { (i + 1) % dims[k] } else { (i + 1).min(dims[k] - 1) };
-                *loc = Loc { i, j, w: (next() % ((1 << wb) + 1)) as u32 };
+                let j = if k == 2 {
+                    (i + 1) % dims[k]
+                } else {
+                    (i + 1).min(dims[k] - 1)
+                };
+                *loc = Loc {
+                    i,
+                    j,
+                    w: (next() % ((1 << wb) + 1)) as u32,
+                };
             }
             let (ft, fo) = (3, 7);
             let want = interp_corners(&t, &dims, ft, fo, wb, &l);
@@ -524,7 +651,11 @@ mod tests {
         // i8 and i32 storage.
         let t8: [i8; 2] = [-128, 127];
         let t32: [i32; 2] = [i32::MIN, i32::MAX];
-        let half = Loc { i: 0, j: 1, w: 1 << 19 };
+        let half = Loc {
+            i: 0,
+            j: 1,
+            w: 1 << 19,
+        };
         assert_eq!(interp1(&t8, [2], 0, 1, wb, [half]), -1); // -256 + 510 / 2
         assert_eq!(interp1(&t32, [2], 0, 0, wb, [half]), 0);
     }
@@ -544,7 +675,10 @@ mod tests {
             // ideal = 2^40 / sqrt(x / 2^16) = 2^48 / sqrt(x)
             let ideal = (1u128 << 48) as f64 / (x as f64).sqrt();
             let rel = ((r as f64) - ideal).abs() / ideal;
-            assert!(rel < 1.0 / (1u64 << 26) as f64, "x={x} r={r} ideal={ideal} rel={rel}");
+            assert!(
+                rel < 1.0 / (1u64 << 26) as f64,
+                "x={x} r={r} ideal={ideal} rel={rel}"
+            );
             x = x + x / 7 + 1;
         }
         assert_eq!(rsqrt(0, 10, 10), i64::MAX);
@@ -562,16 +696,31 @@ mod tests {
     #[test]
     fn disk_limit_inside_and_outside() {
         // Radius 1 with everything in Q.16: f = 16, r2 = 2^32, fw: 1/r in Q.30, r in Q.30.
-        let d = Disk { f: 16, r2: 1 << 32, fw: 30, r_raw: 1 << 30, fr: 30 };
+        let d = Disk {
+            f: 16,
+            r2: 1 << 32,
+            fw: 30,
+            r_raw: 1 << 30,
+            fr: 30,
+        };
         let one = 1i64 << 16;
         // Inside: unchanged (rescaled to fo).
-        assert_eq!(disk_limit(one / 2, 16, -one / 2, 16, 16, &d), (one / 2, -one / 2, 1 << 30));
-        assert_eq!(disk_limit(one / 2, 16, -one / 2, 16, 14, &d), (one / 8, -one / 8, 1 << 30));
+        assert_eq!(
+            disk_limit(one / 2, 16, -one / 2, 16, 16, &d),
+            (one / 2, -one / 2, 1 << 30)
+        );
+        assert_eq!(
+            disk_limit(one / 2, 16, -one / 2, 16, 14, &d),
+            (one / 8, -one / 8, 1 << 30)
+        );
         // On the circle: unchanged.
         assert_eq!(disk_limit(one, 16, 0, 16, 16, &d), (one, 0, 1 << 30));
         // Outside: scaled back to radius 1, direction kept.
         let (a, b, _) = disk_limit(3 * one, 16, -4 * one, 16, 16, &d);
-        assert!((a - 3 * one / 5).abs() <= 1 && (b + 4 * one / 5).abs() <= 1, "{a} {b}");
+        assert!(
+            (a - 3 * one / 5).abs() <= 1 && (b + 4 * one / 5).abs() <= 1,
+            "{a} {b}"
+        );
         // The largest operands do not overflow.
         let (a, b, _) = disk_limit(i32::MIN as i64, 16, i32::MIN as i64, 16, 16, &d);
         let h = (one as f64 / 2f64.sqrt()) as i64;

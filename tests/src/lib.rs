@@ -2,7 +2,7 @@
 //! ways (interpreter, C through FFI, Rust through the proc-macro), random vectors over the
 //! declared ranges, and the mapping to the f64 reference.
 
-use pmsmc::ir::{binary_angle, angle_rad, Program, Ty};
+use pmsmc::ir::{angle_rad, binary_angle, Program, Ty};
 use pmsmc::reference::{RefInputs, RefOutputs, RefState};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -47,12 +47,20 @@ pub fn rng(seed: u64) -> ChaCha8Rng {
 fn raw_value(p: &Program, node: usize, lo: f64, hi: f64, outside: bool, r: &mut ChaCha8Rng) -> i64 {
     match p.nodes[node].ty {
         Ty::Angle => match r.gen_range(0..10) {
-            0 => [0u32, u32::MAX, 1 << 31, binary_angle(std::f64::consts::FRAC_PI_3)][r.gen_range(0..4)] as i64,
+            0 => [
+                0u32,
+                u32::MAX,
+                1 << 31,
+                binary_angle(std::f64::consts::FRAC_PI_3),
+            ][r.gen_range(0..4)] as i64,
             _ => r.gen::<u32>() as i64,
         },
         _ => {
             let f = p.fmt(node);
-            let (l, h) = (f.quantize(lo).max(f.min_raw()), f.quantize(hi).min(f.max_raw()));
+            let (l, h) = (
+                f.quantize(lo).max(f.min_raw()),
+                f.quantize(hi).min(f.max_raw()),
+            );
             match r.gen_range(0..20) {
                 0 => l,
                 1 => h,
@@ -66,8 +74,16 @@ fn raw_value(p: &Program, node: usize, lo: f64, hi: f64, outside: bool, r: &mut 
 
 /// Random raw inputs (port order) and state (state order).
 pub fn random_vector(p: &Program, r: &mut ChaCha8Rng) -> (Vec<i64>, Vec<i64>) {
-    let inputs = p.inputs.iter().map(|port| raw_value(p, port.node, port.lo, port.hi, true, r)).collect();
-    let state = p.states.iter().map(|s| raw_value(p, s.node, s.lo, s.hi, false, r)).collect();
+    let inputs = p
+        .inputs
+        .iter()
+        .map(|port| raw_value(p, port.node, port.lo, port.hi, true, r))
+        .collect();
+    let state = p
+        .states
+        .iter()
+        .map(|s| raw_value(p, s.node, s.lo, s.hi, false, r))
+        .collect();
     (inputs, state)
 }
 
@@ -82,7 +98,17 @@ pub fn input_value(p: &Program, k: usize, raw: i64) -> f64 {
 
 /// The reference's inputs for raw IR inputs (by port name).
 pub fn ref_inputs(p: &Program, raw: &[i64]) -> RefInputs {
-    let mut i = RefInputs { id: 0.0, iq: 0.0, theta: 0.0, omega: 0.0, torque_ref: 0.0, id_ref: 0.0, iq_ref: 0.0, vd_applied: 0.0, vq_applied: 0.0 };
+    let mut i = RefInputs {
+        id: 0.0,
+        iq: 0.0,
+        theta: 0.0,
+        omega: 0.0,
+        torque_ref: 0.0,
+        id_ref: 0.0,
+        iq_ref: 0.0,
+        vd_applied: 0.0,
+        vq_applied: 0.0,
+    };
     for (k, port) in p.inputs.iter().enumerate() {
         let v = input_value(p, k, raw[k]);
         match port.name.as_str() {
@@ -103,7 +129,15 @@ pub fn ref_inputs(p: &Program, raw: &[i64]) -> RefInputs {
 
 /// The reference's state for a raw IR state.
 pub fn ref_state(p: &Program, raw: &[i64]) -> RefState {
-    let mut s = RefState { id_model: 0.0, iq_model: 0.0, torque_integ: 0.0, vd_integ: 0.0, vq_integ: 0.0, id_ref_prev: 0.0, iq_ref_prev: 0.0 };
+    let mut s = RefState {
+        id_model: 0.0,
+        iq_model: 0.0,
+        torque_integ: 0.0,
+        vd_integ: 0.0,
+        vq_integ: 0.0,
+        id_ref_prev: 0.0,
+        iq_ref_prev: 0.0,
+    };
     for (k, st) in p.states.iter().enumerate() {
         let v = p.state_fmt(k).to_f64(raw[k]);
         *state_field(&mut s, &st.name) = v;
@@ -135,4 +169,76 @@ pub fn ref_output(o: &RefOutputs, name: &str) -> f64 {
         "iq_model" => o.iq_model,
         other => panic!("unknown output {other}"),
     }
+}
+
+/// The example spec with whole-line edits (`(key, new line)` replaces the line of `key`),
+/// written to a temporary folder with the table path made absolute; compiled.
+pub fn variant(tag: &str, edits: &[(&str, &str)]) -> pmsmc::Compiled {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let dir = std::env::temp_dir().join(format!("pmsmc-variant-{}-{tag}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let data = root.join("examples/pm270l8/data/psidq_theta.csv");
+    let mut text = std::fs::read_to_string(spec_path()).unwrap().replace(
+        "\"data/psidq_theta.csv\"",
+        &format!("{:?}", data.display().to_string()),
+    );
+    for (key, line) in edits {
+        let old = text
+            .lines()
+            .find(|l| l.split('=').next().map(str::trim) == Some(*key))
+            .unwrap_or_else(|| panic!("no key {key} in the example"))
+            .to_string();
+        text = text.replacen(&old, line, 1);
+    }
+    let spec = dir.join("pmsmc.toml");
+    std::fs::write(&spec, text).unwrap();
+    pmsmc::compile(&spec).unwrap_or_else(|e| panic!("variant {tag}: {e}"))
+}
+
+/// Run `n` random vectors through the interpreter and the f64 reference; assert every
+/// output and next state within the computed bound. Returns the largest |fixed - f64| per
+/// bound entry.
+pub fn check_against_reference(cmp: &pmsmc::Compiled, n: usize, seed: u64) -> Vec<f64> {
+    use pmsmc::interp::Interpreter;
+    let p = &cmp.program;
+    let b = pmsmc::quantize::bounds(p);
+    let reference = pmsmc::reference::Reference::new(&cmp.spec, &cmp.model);
+    let mut it = Interpreter::new(p);
+    let mut r = rng(seed);
+    let mut worst = vec![0.0f64; b.len()];
+    for case in 0..n {
+        let (inp, st) = random_vector(p, &mut r);
+        let mut s_fix = st.clone();
+        let o_fix = it.step(&mut s_fix, &inp);
+        let mut s_ref = ref_state(p, &st);
+        let o_ref = reference.step(&mut s_ref, &ref_inputs(p, &inp));
+        let mut check = |j: usize, name: &str, fixed: f64, want: f64| {
+            let d = (fixed - want).abs();
+            worst[j] = worst[j].max(d);
+            assert!(
+                d <= b[j].2 * (1.0 + 1e-9) + 1e-12 * want.abs(),
+                "{}: case {case}: {name} = {fixed} vs reference {want}: |diff| {d:.3e} > bound {:.3e} {}; inputs {inp:?} state {st:?}",
+                p.name, b[j].2, b[j].1
+            );
+        };
+        for (k, out) in p.outputs.iter().enumerate() {
+            check(
+                k,
+                &out.name,
+                p.fmt(out.value).to_f64(o_fix[k]),
+                ref_output(&o_ref, &out.name),
+            );
+        }
+        for (k, sv) in p.states.iter().enumerate() {
+            let want = *state_field(&mut s_ref, &sv.name);
+            check(
+                p.outputs.len() + k,
+                &format!("next {}", sv.name),
+                p.state_fmt(k).to_f64(s_fix[k]),
+                want,
+            );
+        }
+    }
+    assert_eq!(it.saturations, 0, "range analysis promises no saturation");
+    worst
 }

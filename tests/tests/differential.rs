@@ -23,10 +23,26 @@ fn random_vectors_bit_exact() {
         let o_r = pm270::step(&mut s_r, &i);
         let mut s_c = pm270::State::from_raw(&st);
         let o_c = c::step(&mut s_c, &i);
-        assert_eq!(o_r.to_raw()[..], o_i[..], "Rust vs interpreter outputs, case {case}, inputs {inp:?}, state {st:?}");
-        assert_eq!(o_c.to_raw()[..], o_i[..], "C vs interpreter outputs, case {case}, inputs {inp:?}, state {st:?}");
-        assert_eq!(s_r.to_raw()[..], s_i[..], "Rust vs interpreter next state, case {case}");
-        assert_eq!(s_c.to_raw()[..], s_i[..], "C vs interpreter next state, case {case}");
+        assert_eq!(
+            o_r.to_raw()[..],
+            o_i[..],
+            "Rust vs interpreter outputs, case {case}, inputs {inp:?}, state {st:?}"
+        );
+        assert_eq!(
+            o_c.to_raw()[..],
+            o_i[..],
+            "C vs interpreter outputs, case {case}, inputs {inp:?}, state {st:?}"
+        );
+        assert_eq!(
+            s_r.to_raw()[..],
+            s_i[..],
+            "Rust vs interpreter next state, case {case}"
+        );
+        assert_eq!(
+            s_c.to_raw()[..],
+            s_i[..],
+            "C vs interpreter next state, case {case}"
+        );
     }
     assert_eq!(it.saturations, 0, "range analysis promises no saturation");
 }
@@ -60,7 +76,13 @@ fn closed_loop_trace_bit_exact() {
     let mut tail = (0.0, 0.0, 0usize);
     for k in 0..n {
         // Below the 176 Nm the grid reaches at id = 0 (the example runs id* = 0).
-        let t_ref = if k < 1000 { 0.0 } else if k < 5000 { 80.0 } else { 150.0 };
+        let t_ref = if k < 1000 {
+            0.0
+        } else if k < 5000 {
+            80.0
+        } else {
+            150.0
+        };
         let theta = omega * spec.ts * k as f64;
         let st = plant.state();
         let inp: Vec<i64> = p
@@ -89,18 +111,40 @@ fn closed_loop_trace_bit_exact() {
     // The loop does what it should: over the last 0.1 s the estimated and the plant's torque
     // settle on the command.
     let (t_est, t_plant) = (tail.0 / tail.2 as f64, tail.1 / tail.2 as f64);
-    assert!((t_est - 150.0).abs() < 0.5, "mean torque estimate {t_est} Nm, command 150 Nm");
-    assert!((t_plant - 150.0).abs() < 1.5, "mean plant torque {t_plant} Nm, command 150 Nm");
+    assert!(
+        (t_est - 150.0).abs() < 0.5,
+        "mean torque estimate {t_est} Nm, command 150 Nm"
+    );
+    assert!(
+        (t_plant - 150.0).abs() < 1.5,
+        "mean plant torque {t_plant} Nm, command 150 Nm"
+    );
     let mut s_r = pm270::State::reset();
     let mut s_c = c::reset();
     for (k, inp) in trace.iter().enumerate() {
         let i = pm270::Inputs::from_raw(inp);
         let o_r = pm270::step(&mut s_r, &i);
         let o_c = c::step(&mut s_c, &i);
-        assert_eq!(o_r.to_raw()[..], outs[k].0[..], "Rust output differs at step {k}");
-        assert_eq!(o_c.to_raw()[..], outs[k].0[..], "C output differs at step {k}");
-        assert_eq!(s_r.to_raw()[..], outs[k].1[..], "Rust state differs at step {k}");
-        assert_eq!(s_c.to_raw()[..], outs[k].1[..], "C state differs at step {k}");
+        assert_eq!(
+            o_r.to_raw()[..],
+            outs[k].0[..],
+            "Rust output differs at step {k}"
+        );
+        assert_eq!(
+            o_c.to_raw()[..],
+            outs[k].0[..],
+            "C output differs at step {k}"
+        );
+        assert_eq!(
+            s_r.to_raw()[..],
+            outs[k].1[..],
+            "Rust state differs at step {k}"
+        );
+        assert_eq!(
+            s_c.to_raw()[..],
+            outs[k].1[..],
+            "C state differs at step {k}"
+        );
     }
     assert_eq!(it.saturations, 0);
 }

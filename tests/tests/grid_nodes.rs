@@ -14,7 +14,9 @@ fn lookups_at_grid_nodes_return_fea_values() {
     let p = &cmp.program;
     let mut checked = 0usize;
     for (v, node) in p.nodes.iter().enumerate() {
-        let Op::Interp { table, locs } = &node.op else { continue };
+        let Op::Interp { table, locs } = &node.op else {
+            continue;
+        };
         let t = &p.tables[*table];
         let pmsmc::ir::TableRepr::Grid { values, fmt, .. } = &t.repr;
         let axes: Vec<_> = t.axes.iter().map(|&a| &p.axes[a]).collect();
@@ -22,9 +24,10 @@ fn lookups_at_grid_nodes_return_fea_values() {
         let weight_step = (-(p.weight_bits as f64)).exp2();
         let lsb = fmt.unwrap().lsb()
             + p.fmt(v).lsb()
-            + (0..dims.len()).map(|k| max_neighbour_diff(values, &dims, k) * weight_step).sum::<f64>();
-        let total: usize = dims.iter().product();
-        for flat in 0..total {
+            + (0..dims.len())
+                .map(|k| max_neighbour_diff(values, &dims, k) * weight_step)
+                .sum::<f64>();
+        for (flat, &want) in values.iter().enumerate() {
             let mut rem = flat;
             let mut idx = vec![0usize; dims.len()];
             for k in (0..dims.len()).rev() {
@@ -35,21 +38,23 @@ fn lookups_at_grid_nodes_return_fea_values() {
                 .iter()
                 .enumerate()
                 .map(|(k, &l)| {
-                    let Op::Locate { x, .. } = p.nodes[l].op else { unreachable!() };
+                    let Op::Locate { x, .. } = p.nodes[l].op else {
+                        unreachable!()
+                    };
                     match &axes[k].kind {
                         AxisKind::Linear { start, step } => {
                             assert_eq!(p.nodes[x].ty, Ty::Fixed);
                             p.fmt(x).quantize(start + step * idx[k] as f64)
                         }
                         AxisKind::Angle { offset } => {
-                            let a = offset + std::f64::consts::TAU * idx[k] as f64 / axes[k].len as f64;
+                            let a =
+                                offset + std::f64::consts::TAU * idx[k] as f64 / axes[k].len as f64;
                             binary_angle(a) as i64
                         }
                     }
                 })
                 .collect();
             let got = p.fmt(v).to_f64(eval_interp(p, v, &xs));
-            let want = values[flat];
             assert!(
                 (got - want).abs() <= lsb,
                 "table {} at node {idx:?}: lookup {got} vs FEA-derived {want} (tolerance {lsb:.3e})",
@@ -67,7 +72,11 @@ fn max_neighbour_diff(values: &[f64], dims: &[usize], k: usize) -> f64 {
     let mut m: f64 = 0.0;
     for (i, &a) in values.iter().enumerate() {
         let pos = (i / stride) % n;
-        let j = if pos + 1 < n { i + stride } else { i - pos * stride };
+        let j = if pos + 1 < n {
+            i + stride
+        } else {
+            i - pos * stride
+        };
         m = m.max((values[j] - a).abs());
     }
     m
@@ -77,7 +86,12 @@ fn max_neighbour_diff(values: &[f64], dims: &[usize], k: usize) -> f64 {
 #[test]
 fn torque_table_is_the_fea_column() {
     let cmp = compiled();
-    let t = cmp.program.tables.iter().find(|t| t.name == "torque").unwrap();
+    let t = cmp
+        .program
+        .tables
+        .iter()
+        .find(|t| t.name == "torque")
+        .unwrap();
     let pmsmc::ir::TableRepr::Grid { values, .. } = &t.repr;
     assert_eq!(values, &cmp.model.torque.data);
 }

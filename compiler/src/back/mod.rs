@@ -20,7 +20,13 @@ pub fn local_name(p: &Program, v: V) -> String {
 /// Lower-case identifier characters only.
 pub fn sanitize(s: &str) -> String {
     s.chars()
-        .map(|c| if c.is_ascii_alphanumeric() { c.to_ascii_lowercase() } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() {
+                c.to_ascii_lowercase()
+            } else {
+                '_'
+            }
+        })
         .collect()
 }
 
@@ -34,7 +40,11 @@ pub fn const_comment(p: &Program, v: V) -> String {
     };
     let f = p.fmt(v);
     let raw = f.quantize(c);
-    let rel = if c != 0.0 { (f.to_f64(raw) - c) / c * 100.0 } else { 0.0 };
+    let rel = if c != 0.0 {
+        (f.to_f64(raw) - c) / c * 100.0
+    } else {
+        0.0
+    };
     format!(
         "{}: {} {} as {} = {} ({:+.2e} %)",
         n.doc.as_deref().unwrap_or("constant"),
@@ -55,7 +65,11 @@ pub fn table_comment(p: &Program, t: &Table) -> String {
         .zip(raw)
         .map(|(&v, &r)| (f.to_f64(r) - v).abs())
         .fold(0.0, f64::max);
-    let dims: Vec<String> = t.axes.iter().map(|&a| format!("{} {}", p.axes[a].len, p.axes[a].name)).collect();
+    let dims: Vec<String> = t
+        .axes
+        .iter()
+        .map(|&a| format!("{} {}", p.axes[a].len, p.axes[a].name))
+        .collect();
     format!(
         "{} [{}], {} x {} = {} values as {} ({} bytes); max quantization error {:.3e} {}. {}",
         t.name,
@@ -79,7 +93,15 @@ pub fn field_comment(p: &Program, v: V, lo: f64, hi: f64, doc: &str) -> String {
         Ty::Angle => format!("{doc}; binary angle, 2^32 = one electrical revolution"),
         _ => {
             let f = p.fmt(v);
-            format!("{doc}; {} as {} (LSB {:.3e} {}), range [{}, {}]", n.unit, f.q(), f.lsb(), n.unit, lo, hi)
+            format!(
+                "{doc}; {} as {} (LSB {:.3e} {}), range [{}, {}]",
+                n.unit,
+                f.q(),
+                f.lsb(),
+                n.unit,
+                lo,
+                hi
+            )
         }
     }
 }

@@ -50,7 +50,15 @@ impl Builder {
         v
     }
 
-    pub fn input(&mut self, name: &str, unit: &'static str, ty: Ty, lo: f64, hi: f64, doc: &str) -> V {
+    pub fn input(
+        &mut self,
+        name: &str,
+        unit: &'static str,
+        ty: Ty,
+        lo: f64,
+        hi: f64,
+        doc: &str,
+    ) -> V {
         let k = self.p.inputs.len();
         let v = self.node(Op::Input(k), ty, unit);
         self.name(v, name);
@@ -68,7 +76,15 @@ impl Builder {
 
     /// Declare a state variable; returns its index and the node that reads it. Its next
     /// value is set with [`Builder::set_next`].
-    pub fn state(&mut self, name: &str, unit: &'static str, lo: f64, hi: f64, init: f64, doc: &str) -> (usize, V) {
+    pub fn state(
+        &mut self,
+        name: &str,
+        unit: &'static str,
+        lo: f64,
+        hi: f64,
+        init: f64,
+        doc: &str,
+    ) -> (usize, V) {
         let k = self.p.states.len();
         let v = self.node(Op::State(k), Ty::Fixed, unit);
         self.name(v, name);
@@ -136,7 +152,11 @@ impl Builder {
     /// Product; the unit of the result is given (units are documentation only).
     pub fn mul(&mut self, a: V, b: V, unit: &'static str) -> V {
         if self.is_zero(a) || self.is_zero(b) {
-            return self.c(0.0, unit, "product with an exact zero, folded at compile time");
+            return self.c(
+                0.0,
+                unit,
+                "product with an exact zero, folded at compile time",
+            );
         }
         self.node(Op::Mul(a, b), Ty::Fixed, unit)
     }
@@ -146,7 +166,16 @@ impl Builder {
     }
     pub fn select(&mut self, a: V, b: V, then: V, otherwise: V) -> V {
         let u = self.unit(then);
-        self.node(Op::Select { a, b, then, otherwise }, Ty::Fixed, u)
+        self.node(
+            Op::Select {
+                a,
+                b,
+                then,
+                otherwise,
+            },
+            Ty::Fixed,
+            u,
+        )
     }
     pub fn rsqrt(&mut self, x: V, unit: &'static str) -> V {
         self.node(Op::Rsqrt(x), Ty::Fixed, unit)
@@ -162,7 +191,14 @@ impl Builder {
         self.p.axes.len() - 1
     }
 
-    pub fn table(&mut self, name: &str, unit: &'static str, doc: String, axes: Vec<AxisId>, values: Vec<f64>) -> TableId {
+    pub fn table(
+        &mut self,
+        name: &str,
+        unit: &'static str,
+        doc: String,
+        axes: Vec<AxisId>,
+        values: Vec<f64>,
+    ) -> TableId {
         self.p.tables.push(Table {
             name: name.to_string(),
             unit,
@@ -178,7 +214,15 @@ impl Builder {
     }
 
     pub fn locate(&mut self, axis: AxisId, x: V) -> V {
-        self.node(Op::Locate { axis, x, params: None }, Ty::Loc, "")
+        self.node(
+            Op::Locate {
+                axis,
+                x,
+                params: None,
+            },
+            Ty::Loc,
+            "",
+        )
     }
 
     pub fn interp(&mut self, table: TableId, locs: Vec<V>) -> V {
@@ -190,7 +234,16 @@ impl Builder {
     /// `min(1, r/|(x, y)|)` that was applied.
     pub fn disk_limit(&mut self, x: V, y: V, r: f64) -> (V, V, V) {
         let u = self.unit(x);
-        let pair = self.node(Op::DiskLimit { x, y, r, params: None }, Ty::Pair, u);
+        let pair = self.node(
+            Op::DiskLimit {
+                x,
+                y,
+                r,
+                params: None,
+            },
+            Ty::Pair,
+            u,
+        );
         (
             self.node(Op::Part(pair, 0), Ty::Fixed, u),
             self.node(Op::Part(pair, 1), Ty::Fixed, u),

@@ -20,7 +20,6 @@ struct Point {
 
 struct Ctx<'a> {
     b: Builder,
-    spec: &'a Spec,
     model: &'a BehaviorModel,
     ax: [AxisId; 3],
     /// Table cache by name, so each table is stored once however often it is read.
@@ -28,7 +27,14 @@ struct Ctx<'a> {
 }
 
 impl Ctx<'_> {
-    fn table(&mut self, name: &str, grid: &Grid3, scale: f64, unit: &'static str, how: &str) -> TableId {
+    fn table(
+        &mut self,
+        name: &str,
+        grid: &Grid3,
+        scale: f64,
+        unit: &'static str,
+        how: &str,
+    ) -> TableId {
         if let Some((_, t)) = self.tables.iter().find(|(n, _)| n == name) {
             return *t;
         }
@@ -58,7 +64,9 @@ impl Ctx<'_> {
     fn at(&mut self, id: V, iq: V, theta_loc: V) -> Point {
         let a = self.b.locate(self.ax[0], id);
         let b = self.b.locate(self.ax[1], iq);
-        Point { locs: vec![a, b, theta_loc] }
+        Point {
+            locs: vec![a, b, theta_loc],
+        }
     }
 
     fn look(&mut self, t: TableId, pt: &Point, name: &str) -> V {
@@ -69,7 +77,12 @@ impl Ctx<'_> {
 
 /// Build the step program (formats not chosen yet; run `quantize::quantize` next).
 pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
-    let mut b = Builder::new(&spec.name, &spec.prefix, spec.target.word_bits, spec.target.table_bits);
+    let mut b = Builder::new(
+        &spec.name,
+        &spec.prefix,
+        spec.target.word_bits,
+        spec.target.table_bits,
+    );
     b.p.provenance = vec![
         format!("spec: {}", spec.path.display()),
         format!(
@@ -80,11 +93,39 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         ),
     ];
     let ax = [
-        b.axis("id", "A", AxisKind::Linear { start: model.id.start, step: model.id.step }, model.id.len),
-        b.axis("iq", "A", AxisKind::Linear { start: model.iq.start, step: model.iq.step }, model.iq.len),
-        b.axis("theta", "rad", AxisKind::Angle { offset: model.theta.offset }, model.theta.len),
+        b.axis(
+            "id",
+            "A",
+            AxisKind::Linear {
+                start: model.id.start,
+                step: model.id.step,
+            },
+            model.id.len,
+        ),
+        b.axis(
+            "iq",
+            "A",
+            AxisKind::Linear {
+                start: model.iq.start,
+                step: model.iq.step,
+            },
+            model.iq.len,
+        ),
+        b.axis(
+            "theta",
+            "rad",
+            AxisKind::Angle {
+                offset: model.theta.offset,
+            },
+            model.theta.len,
+        ),
     ];
-    let mut cx = Ctx { b, spec, model, ax, tables: vec![] };
+    let mut cx = Ctx {
+        b,
+        model,
+        ax,
+        tables: vec![],
+    };
     let r = &spec.ranges;
     let vmax = spec.vmax();
     let ts = spec.ts;
@@ -92,43 +133,155 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
 
     // Inputs, clamped to their declared ranges.
     let b = &mut cx.b;
-    let id_in = b.input("id", "A", Ty::Fixed, r.id.lo, r.id.hi, "measured d-axis current");
-    let iq_in = b.input("iq", "A", Ty::Fixed, r.iq.lo, r.iq.hi, "measured q-axis current");
-    let theta = b.input("theta", "rad", Ty::Angle, 0.0, std::f64::consts::TAU, "electrical rotor angle, binary angle (2^32 = one revolution), frame of the tables");
-    let omega_in = b.input("omega", "rad/s", Ty::Fixed, r.omega.lo, r.omega.hi, "electrical angular speed");
+    let id_in = b.input(
+        "id",
+        "A",
+        Ty::Fixed,
+        r.id.lo,
+        r.id.hi,
+        "measured d-axis current",
+    );
+    let iq_in = b.input(
+        "iq",
+        "A",
+        Ty::Fixed,
+        r.iq.lo,
+        r.iq.hi,
+        "measured q-axis current",
+    );
+    let theta = b.input(
+        "theta",
+        "rad",
+        Ty::Angle,
+        0.0,
+        std::f64::consts::TAU,
+        "electrical rotor angle, binary angle (2^32 = one revolution), frame of the tables",
+    );
+    let omega_in = b.input(
+        "omega",
+        "rad/s",
+        Ty::Fixed,
+        r.omega.lo,
+        r.omega.hi,
+        "electrical angular speed",
+    );
     let id_m = b.clamp(id_in, r.id.lo, r.id.hi);
     let iq_m = b.clamp(iq_in, r.iq.lo, r.iq.hi);
     let omega = b.clamp(omega_in, r.omega.lo, r.omega.hi);
     b.name(omega, "omega_c");
     let torque_ref = emit.torque_ripple.then(|| {
-        let t = b.input("torque_ref", "Nm", Ty::Fixed, r.torque.lo, r.torque.hi, "torque command");
+        let t = b.input(
+            "torque_ref",
+            "Nm",
+            Ty::Fixed,
+            r.torque.lo,
+            r.torque.hi,
+            "torque command",
+        );
         b.clamp(t, r.torque.lo, r.torque.hi)
     });
     let refs_in = (!emit.torque_ripple).then(|| {
-        let d = b.input("id_ref", "A", Ty::Fixed, r.id.lo, r.id.hi, "d-axis current command");
-        let q = b.input("iq_ref", "A", Ty::Fixed, r.iq.lo, r.iq.hi, "q-axis current command");
+        let d = b.input(
+            "id_ref",
+            "A",
+            Ty::Fixed,
+            r.id.lo,
+            r.id.hi,
+            "d-axis current command",
+        );
+        let q = b.input(
+            "iq_ref",
+            "A",
+            Ty::Fixed,
+            r.iq.lo,
+            r.iq.hi,
+            "q-axis current command",
+        );
         (b.clamp(d, r.id.lo, r.id.hi), b.clamp(q, r.iq.lo, r.iq.hi))
     });
     let v_applied = (!emit.current).then(|| {
-        let d = b.input("vd_applied", "V", Ty::Fixed, -vmax, vmax, "d-axis voltage applied by the inverter in this sample");
-        let q = b.input("vq_applied", "V", Ty::Fixed, -vmax, vmax, "q-axis voltage applied by the inverter in this sample");
+        let d = b.input(
+            "vd_applied",
+            "V",
+            Ty::Fixed,
+            -vmax,
+            vmax,
+            "d-axis voltage applied by the inverter in this sample",
+        );
+        let q = b.input(
+            "vq_applied",
+            "V",
+            Ty::Fixed,
+            -vmax,
+            vmax,
+            "q-axis voltage applied by the inverter in this sample",
+        );
         (b.clamp(d, -vmax, vmax), b.clamp(q, -vmax, vmax))
     });
 
     // State.
     let (gid, giq) = (&model.id, &model.iq);
     let nearest = |a: &crate::model::Axis| a.node(a.position(0.0).round() as usize);
-    let (k_xd, x_d) = b.state("id_model", "A", gid.start, gid.end(), nearest(gid), "behavior-model current i_MB, d axis");
-    let (k_xq, x_q) = b.state("iq_model", "A", giq.start, giq.end(), nearest(giq), "behavior-model current i_MB, q axis");
-    let torque_integ = emit
-        .torque_ripple
-        .then(|| b.state("torque_integ", "A", r.iq.lo, r.iq.hi, 0.0, "torque PI integrator"));
+    let (k_xd, x_d) = b.state(
+        "id_model",
+        "A",
+        gid.start,
+        gid.end(),
+        nearest(gid),
+        "behavior-model current i_MB, d axis",
+    );
+    let (k_xq, x_q) = b.state(
+        "iq_model",
+        "A",
+        giq.start,
+        giq.end(),
+        nearest(giq),
+        "behavior-model current i_MB, q axis",
+    );
+    let torque_integ = emit.torque_ripple.then(|| {
+        b.state(
+            "torque_integ",
+            "A",
+            r.iq.lo,
+            r.iq.hi,
+            0.0,
+            "torque PI integrator",
+        )
+    });
     let current_state = emit.current.then(|| {
         (
-            b.state("vd_integ", "V", -vmax, vmax, 0.0, "current PI integrator, d axis"),
-            b.state("vq_integ", "V", -vmax, vmax, 0.0, "current PI integrator, q axis"),
-            b.state("id_ref_prev", "A", r.id.lo, r.id.hi, 0.0, "previous d-axis command (due now)"),
-            b.state("iq_ref_prev", "A", r.iq.lo, r.iq.hi, 0.0, "previous q-axis command (due now)"),
+            b.state(
+                "vd_integ",
+                "V",
+                -vmax,
+                vmax,
+                0.0,
+                "current PI integrator, d axis",
+            ),
+            b.state(
+                "vq_integ",
+                "V",
+                -vmax,
+                vmax,
+                0.0,
+                "current PI integrator, q axis",
+            ),
+            b.state(
+                "id_ref_prev",
+                "A",
+                r.id.lo,
+                r.id.hi,
+                0.0,
+                "previous d-axis command (due now)",
+            ),
+            b.state(
+                "iq_ref_prev",
+                "A",
+                r.iq.lo,
+                r.iq.hi,
+                0.0,
+                "previous q-axis command (due now)",
+            ),
         )
     });
 
@@ -139,11 +292,17 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
     let t_est = cx.look(t_tab, &m, "torque_est");
 
     // 2. Torque-ripple controller.
-    let (id_ref, iq_ref) = if let (Some(tr), Some((k_it, it)), Some(tc)) = (torque_ref, torque_integ, spec.torque_controller) {
+    let (id_ref, iq_ref) = if let (Some(tr), Some((k_it, it)), Some(tc)) =
+        (torque_ref, torque_integ, spec.torque_controller)
+    {
         let b = &mut cx.b;
         let e = b.sub(tr, t_est);
         b.name(e, "torque_err");
-        let ki = b.c(tc.ki * ts, "A/Nm", "Ki_T * Ts = torque_controller.ki_a_per_nm_s * sampling.period_s");
+        let ki = b.c(
+            tc.ki * ts,
+            "A/Nm",
+            "Ki_T * Ts = torque_controller.ki_a_per_nm_s * sampling.period_s",
+        );
         let kp = b.c(tc.kp, "A/Nm", "Kp_T = torque_controller.kp_a_per_nm");
         let di = b.mul(ki, e, "A");
         let it_sum = b.add(it, di);
@@ -156,18 +315,33 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         let id = b.c(tc.id_ref, "A", "id* = torque_controller.id_ref_a");
         (b.name(id, "id_ref"), b.name(iq, "iq_ref"))
     } else {
-        let (d, q) = refs_in.expect("spec: current commands are inputs without the torque controller");
+        let (d, q) =
+            refs_in.expect("spec: current commands are inputs without the torque controller");
         (cx.b.name(d, "id_ref"), cx.b.name(q, "iq_ref"))
     };
 
     // 3. Inverse-model current controller.
     let r_ohm = spec.resistance;
-    let v_app = if let (Some(((k_vi_d, vi_d), (k_vi_q, vi_q), (k_rd, r_d), (k_rq, r_q))), Some(cc)) =
-        (current_state, spec.current_controller)
+    let v_app = if let (
+        Some(((k_vi_d, vi_d), (k_vi_q, vi_q), (k_rd, r_d), (k_rq, r_q))),
+        Some(cc),
+    ) = (current_state, spec.current_controller)
     {
         let c = cx.at(id_ref, iq_ref, th);
-        let ke_d = cx.table("ke_d", &model.ke_d, 1.0, "Vs", "ke_d = dpsi_d/dtheta - psi_q (central differences)");
-        let ke_q = cx.table("ke_q", &model.ke_q, 1.0, "Vs", "ke_q = dpsi_q/dtheta + psi_d (central differences)");
+        let ke_d = cx.table(
+            "ke_d",
+            &model.ke_d,
+            1.0,
+            "Vs",
+            "ke_d = dpsi_d/dtheta - psi_q (central differences)",
+        );
+        let ke_q = cx.table(
+            "ke_q",
+            &model.ke_q,
+            1.0,
+            "Vs",
+            "ke_q = dpsi_q/dtheta + psi_d (central differences)",
+        );
         let b = &mut cx.b;
         let rc = b.c(r_ohm, "ohm", "R = machine.resistance_ohm");
         let did = b.sub(id_ref, r_d);
@@ -179,7 +353,9 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         let (ff_d, ff_q, comp_d, comp_q) = match cc.feedforward {
             FeedForward::FluxMap => {
                 let k = 1.0 / ts;
-                let how = |n: &str| format!("{n} / Ts: incremental inductance (central differences of psi) divided by sampling.period_s");
+                let how = |n: &str| {
+                    format!("{n} / Ts: incremental inductance (central differences of psi) divided by sampling.period_s")
+                };
                 let g_dd = cx.table("linc_dd_per_ts", &model.l_dd, k, "V/A", &how("L_dd"));
                 let g_dq = cx.table("linc_dq_per_ts", &model.l_dq, k, "V/A", &how("L_dq"));
                 let g_qd = cx.table("linc_qd_per_ts", &model.l_qd, k, "V/A", &how("L_qd"));
@@ -199,13 +375,30 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
                 let s_q = b.add(riq, lq);
                 let ff_d = b.add(s_d, wd);
                 let ff_q = b.add(s_q, wq);
-                let comp = cc.compensation.then(|| (b.dot2(l_dd, cd, l_dq, cq, "V"), b.dot2(l_qd, cd, l_qq, cq, "V")));
+                let comp = cc.compensation.then(|| {
+                    (
+                        b.dot2(l_dd, cd, l_dq, cq, "V"),
+                        b.dot2(l_qd, cd, l_qq, cq, "V"),
+                    )
+                });
                 (ff_d, ff_q, comp.map(|c| c.0), comp.map(|c| c.1))
             }
             FeedForward::Inductance => {
-                let ld_t = cx.table("ld", &model.ld_app, 1.0, "H", "apparent Ld = (psi_d - Psi) / id");
+                let ld_t = cx.table(
+                    "ld",
+                    &model.ld_app,
+                    1.0,
+                    "H",
+                    "apparent Ld = (psi_d - Psi) / id",
+                );
                 let lq_t = cx.table("lq", &model.lq_app, 1.0, "H", "apparent Lq = psi_q / iq");
-                let psi_t = cx.table("psi_m", &model.psi_m, 1.0, "Vs", "Psi = psi_d at id = 0 (interpolated along id)");
+                let psi_t = cx.table(
+                    "psi_m",
+                    &model.psi_m,
+                    1.0,
+                    "Vs",
+                    "Psi = psi_d at id = 0 (interpolated along id)",
+                );
                 let ld = cx.look(ld_t, &c, "ld");
                 let lq = cx.look(lq_t, &c, "lq");
                 let psi = cx.look(psi_t, &c, "psi_m");
@@ -264,9 +457,21 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         // Anti-windup: integrate only while the voltage is not limited.
         let v2 = b.dot2(u_d, u_d, u_q, u_q, "V^2");
         b.name(v2, "v_sq");
-        let vmax2 = b.c(vmax * vmax, "V^2", "Vmax^2 = (inverter.dc_link_v / sqrt(3))^2");
-        let ki_d = b.c(cc.ki_d * ts, "V/A", "Ki_d * Ts = current_controller.ki_d_v_per_a_s * sampling.period_s");
-        let ki_q = b.c(cc.ki_q * ts, "V/A", "Ki_q * Ts = current_controller.ki_q_v_per_a_s * sampling.period_s");
+        let vmax2 = b.c(
+            vmax * vmax,
+            "V^2",
+            "Vmax^2 = (inverter.dc_link_v / sqrt(3))^2",
+        );
+        let ki_d = b.c(
+            cc.ki_d * ts,
+            "V/A",
+            "Ki_d * Ts = current_controller.ki_d_v_per_a_s * sampling.period_s",
+        );
+        let ki_q = b.c(
+            cc.ki_q * ts,
+            "V/A",
+            "Ki_q * Ts = current_controller.ki_q_v_per_a_s * sampling.period_s",
+        );
         let inc_d = b.mul(ki_d, e_d, "V");
         let inc_q = b.mul(ki_q, e_q, "V");
         let zero = b.c(0.0, "V", "no integration while the voltage is limited");
@@ -282,8 +487,16 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         b.set_next(k_vi_q, nq);
         b.set_next(k_rd, id_ref);
         b.set_next(k_rq, iq_ref);
-        b.output("vd", "d-axis voltage command, limited to the inverter's circle", vd);
-        b.output("vq", "q-axis voltage command, limited to the inverter's circle", vq);
+        b.output(
+            "vd",
+            "d-axis voltage command, limited to the inverter's circle",
+            vd,
+        );
+        b.output(
+            "vq",
+            "q-axis voltage command, limited to the inverter's circle",
+            vq,
+        );
         // The model is driven by the model-based share of the applied voltage: the applied
         // voltage less the PI's (limited) share. Driving it with the PI's share as well would
         // move i_MB by Ts Gamma v_fb, and the compensation would take that voltage back one
@@ -300,13 +513,27 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
     };
 
     // 4. Behavior-model step, driven by the applied voltage.
-    let ts_how = |n: &str| format!("Ts * {n}: inverse incremental inductance matrix, inverted at each node, times sampling.period_s");
+    let ts_how = |n: &str| {
+        format!("Ts * {n}: inverse incremental inductance matrix, inverted at each node, times sampling.period_s")
+    };
     let tg_dd = cx.table("ts_gamma_dd", &model.g_dd, ts, "A/V", &ts_how("Gamma_dd"));
     let tg_dq = cx.table("ts_gamma_dq", &model.g_dq, ts, "A/V", &ts_how("Gamma_dq"));
     let tg_qd = cx.table("ts_gamma_qd", &model.g_qd, ts, "A/V", &ts_how("Gamma_qd"));
     let tg_qq = cx.table("ts_gamma_qq", &model.g_qq, ts, "A/V", &ts_how("Gamma_qq"));
-    let ke_d = cx.table("ke_d", &model.ke_d, 1.0, "Vs", "ke_d = dpsi_d/dtheta - psi_q (central differences)");
-    let ke_q = cx.table("ke_q", &model.ke_q, 1.0, "Vs", "ke_q = dpsi_q/dtheta + psi_d (central differences)");
+    let ke_d = cx.table(
+        "ke_d",
+        &model.ke_d,
+        1.0,
+        "Vs",
+        "ke_d = dpsi_d/dtheta - psi_q (central differences)",
+    );
+    let ke_q = cx.table(
+        "ke_q",
+        &model.ke_q,
+        1.0,
+        "Vs",
+        "ke_q = dpsi_q/dtheta + psi_d (central differences)",
+    );
     let g_dd = cx.look(tg_dd, &m, "ts_gamma_dd");
     let g_dq = cx.look(tg_dq, &m, "ts_gamma_dq");
     let g_qd = cx.look(tg_qd, &m, "ts_gamma_qd");
@@ -336,9 +563,25 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
     b.set_next(k_xd, nx_d);
     b.set_next(k_xq, nx_q);
     b.output("id_ref", "d-axis current command", id_ref);
-    b.output("iq_ref", "q-axis current command (pulsating with the torque-ripple controller)", iq_ref);
-    b.output("torque_est", "torque estimated from the behavior model at i_MB", t_est);
-    b.output("id_model", "behavior-model current i_MB, d axis (before this step's update)", x_d);
-    b.output("iq_model", "behavior-model current i_MB, q axis (before this step's update)", x_q);
+    b.output(
+        "iq_ref",
+        "q-axis current command (pulsating with the torque-ripple controller)",
+        iq_ref,
+    );
+    b.output(
+        "torque_est",
+        "torque estimated from the behavior model at i_MB",
+        t_est,
+    );
+    b.output(
+        "id_model",
+        "behavior-model current i_MB, d axis (before this step's update)",
+        x_d,
+    );
+    b.output(
+        "iq_model",
+        "behavior-model current i_MB, q axis (before this step's update)",
+        x_q,
+    );
     cx.b.p
 }

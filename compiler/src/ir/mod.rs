@@ -53,18 +53,39 @@ pub enum Op {
     /// Product with a rounding shift to the node's format.
     Mul(V, V),
     /// Clamp to constant bounds (engineering units; quantized inwards).
-    Clamp { x: V, lo: f64, hi: f64 },
+    Clamp {
+        x: V,
+        lo: f64,
+        hi: f64,
+    },
     /// `if a > b { then } else { otherwise }`, exact comparison.
-    Select { a: V, b: V, then: V, otherwise: V },
+    Select {
+        a: V,
+        b: V,
+        then: V,
+        otherwise: V,
+    },
     /// `1 / sqrt(x)` for `x > 0`, by the contract's normalize-seed-Newton algorithm.
     Rsqrt(V),
     /// Locate a value on an axis: `Fixed` input for a linear axis, `Angle` for an angle axis.
-    Locate { axis: AxisId, x: V, params: Option<LocateParams> },
+    Locate {
+        axis: AxisId,
+        x: V,
+        params: Option<LocateParams>,
+    },
     /// Multilinear interpolation of a table; one `Loc` per table axis, in the table's order.
-    Interp { table: TableId, locs: Vec<V> },
+    Interp {
+        table: TableId,
+        locs: Vec<V>,
+    },
     /// Limit the vector `(x, y)` to the disk of radius `r` (engineering units), keeping its
     /// direction: `(x, y) * min(1, r / |(x, y)|)`. Result: a `Pair` in the node's format.
-    DiskLimit { x: V, y: V, r: f64, params: Option<DiskParams> },
+    DiskLimit {
+        x: V,
+        y: V,
+        r: f64,
+        params: Option<DiskParams>,
+    },
     /// Component `k` of a `Pair`: 0 and 1 the limited vector, in the pair's format; 2 the
     /// scale factor `min(1, r/|v|)` in `Q1.(word_bits-2)`.
     Part(V, u8),
@@ -77,7 +98,12 @@ impl Op {
             Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) => vec![*a, *b],
             Op::Neg(a) | Op::Rsqrt(a) => vec![*a],
             Op::Clamp { x, .. } => vec![*x],
-            Op::Select { a, b, then, otherwise } => vec![*a, *b, *then, *otherwise],
+            Op::Select {
+                a,
+                b,
+                then,
+                otherwise,
+            } => vec![*a, *b, *then, *otherwise],
             Op::Locate { x, .. } => vec![*x],
             Op::Interp { locs, .. } => locs.clone(),
             Op::DiskLimit { x, y, .. } => vec![*x, *y],

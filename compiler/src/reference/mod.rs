@@ -267,10 +267,16 @@ impl Reference {
                 next.id_ref_prev = id_ref;
                 next.iq_ref_prev = iq_ref;
                 let applied = [s * v[0], s * v[1]];
-                (applied, [applied[0] - s * v_fb[0], applied[1] - s * v_fb[1]])
+                (
+                    applied,
+                    [applied[0] - s * v_fb[0], applied[1] - s * v_fb[1]],
+                )
             }
             None => {
-                let a = [inp.vd_applied.clamp(-vmax, vmax), inp.vq_applied.clamp(-vmax, vmax)];
+                let a = [
+                    inp.vd_applied.clamp(-vmax, vmax),
+                    inp.vq_applied.clamp(-vmax, vmax),
+                ];
                 (a, a)
             }
         };

@@ -109,7 +109,10 @@ impl Plant {
             return t;
         }
         let k = 1.5 * m.pole_pairs as f64;
-        let (pd0, pq0) = (m.eval(&m.psi_d, c[0], c[1], theta), m.eval(&m.psi_q, c[0], c[1], theta));
+        let (pd0, pq0) = (
+            m.eval(&m.psi_d, c[0], c[1], theta),
+            m.eval(&m.psi_q, c[0], c[1], theta),
+        );
         let (pd, pq) = self.flux_extrapolated(c, d, theta);
         t + k * ((pd * iq - pq * id) - (pd0 * c[1] - pq0 * c[0]))
     }
@@ -117,7 +120,10 @@ impl Plant {
     /// The nearest grid point and the offset from it (zero inside the grid).
     fn edge(&self, id: f64, iq: f64) -> ([f64; 2], [f64; 2]) {
         let m = &self.model;
-        let c = [id.clamp(m.id.start, m.id.end()), iq.clamp(m.iq.start, m.iq.end())];
+        let c = [
+            id.clamp(m.id.start, m.id.end()),
+            iq.clamp(m.iq.start, m.iq.end()),
+        ];
         (c, [id - c[0], iq - c[1]])
     }
 
@@ -151,7 +157,10 @@ impl Plant {
         let ke_d = m.ke_d.interp_pos(p) - (lqd * d[0] + lqq * d[1]);
         let ke_q = m.ke_q.interp_pos(p) + (ldd * d[0] + ldq * d[1]);
         let r = self.resistance * self.resistance_scale;
-        let u = [v[0] - r * i[0] - omega * ke_d, v[1] - r * i[1] - omega * ke_q];
+        let u = [
+            v[0] - r * i[0] - omega * ke_d,
+            v[1] - r * i[1] - omega * ke_q,
+        ];
         let det = ldd * lqq - ldq * lqd;
         // The interpolated matrix is a convex combination of node matrices that are each
         // positive definite in the sense of `BehaviorModel::derive`; it is not guaranteed

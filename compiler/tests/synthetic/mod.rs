@@ -16,14 +16,38 @@ pub fn program(word_bits: u32) -> Program {
         _ => ("synth16", 8),
     };
     let mut b = Builder::new("synthetic test program", prefix, word_bits, table_bits);
-    b.p.provenance = vec!["built by compiler/tests/synthetic/mod.rs (no spec, no FEA file)".to_string()];
-    let ax_x = b.axis("x", "A", AxisKind::Linear { start: -2.0, step: 0.5 }, 9);
-    let ax_y = b.axis("y", "A", AxisKind::Linear { start: 0.0, step: 1.0 }, 4);
+    b.p.provenance =
+        vec!["built by compiler/tests/synthetic/mod.rs (no spec, no FEA file)".to_string()];
+    let ax_x = b.axis(
+        "x",
+        "A",
+        AxisKind::Linear {
+            start: -2.0,
+            step: 0.5,
+        },
+        9,
+    );
+    let ax_y = b.axis(
+        "y",
+        "A",
+        AxisKind::Linear {
+            start: 0.0,
+            step: 1.0,
+        },
+        4,
+    );
     let ax_t = b.axis("theta", "rad", AxisKind::Angle { offset: 0.1 }, 6);
 
     let x_in = b.input("x", "A", Ty::Fixed, -2.5, 2.5, "test input x");
     let y_in = b.input("y", "A", Ty::Fixed, -1.0, 4.0, "test input y");
-    let theta = b.input("theta", "rad", Ty::Angle, 0.0, std::f64::consts::TAU, "test angle");
+    let theta = b.input(
+        "theta",
+        "rad",
+        Ty::Angle,
+        0.0,
+        std::f64::consts::TAU,
+        "test angle",
+    );
     let x = b.clamp(x_in, -2.5, 2.5);
     b.name(x, "x_c");
     let y = b.clamp(y_in, -1.0, 4.0);
@@ -33,8 +57,16 @@ pub fn program(word_bits: u32) -> Program {
     let lx = b.locate(ax_x, x);
     let ly = b.locate(ax_y, y);
     let lt = b.locate(ax_t, theta);
-    let gain_vals: Vec<f64> = (0..9).map(|k| 1.0 + 0.1 * k as f64 - 0.02 * (k * k) as f64).collect();
-    let gain = b.table("gain", "1", "gain(x) = 1 + 0.1 k - 0.02 k^2 at node k".to_string(), vec![ax_x], gain_vals);
+    let gain_vals: Vec<f64> = (0..9)
+        .map(|k| 1.0 + 0.1 * k as f64 - 0.02 * (k * k) as f64)
+        .collect();
+    let gain = b.table(
+        "gain",
+        "1",
+        "gain(x) = 1 + 0.1 k - 0.02 k^2 at node k".to_string(),
+        vec![ax_x],
+        gain_vals,
+    );
     let mut sv = vec![];
     for i in 0..9 {
         for j in 0..4 {
@@ -46,7 +78,13 @@ pub fn program(word_bits: u32) -> Program {
             }
         }
     }
-    let surf = b.table("surface", "V", "surface(x, y, theta) = 0.3 x - 0.2 y + 0.5 sin(theta)".to_string(), vec![ax_x, ax_y, ax_t], sv);
+    let surf = b.table(
+        "surface",
+        "V",
+        "surface(x, y, theta) = 0.3 x - 0.2 y + 0.5 sin(theta)".to_string(),
+        vec![ax_x, ax_y, ax_t],
+        sv,
+    );
     let g = b.interp(gain, vec![lx]);
     b.name(g, "gain");
     let s = b.interp(surf, vec![lx, ly, lt]);
@@ -94,5 +132,7 @@ pub fn fixture(word_bits: u32) -> PathBuf {
         32 => "_expected_synthetic.rs",
         _ => "_expected_synthetic16.rs",
     };
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(name)
 }

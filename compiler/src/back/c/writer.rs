@@ -119,7 +119,11 @@ impl<'p> Writer<'p> {
         let wt = match p.word_bits {
             16 => "int16_t",
             32 => "int32_t",
-            w => return Err(Diagnostic::internal(format!("C back end: no C type for {w}-bit words"))),
+            w => {
+                return Err(Diagnostic::internal(format!(
+                    "C back end: no C type for {w}-bit words"
+                )))
+            }
         };
         let tt = match p.table_bits {
             8 => "int8_t",
@@ -140,10 +144,21 @@ impl<'p> Writer<'p> {
         for (v, n) in p.nodes.iter().enumerate() {
             let ok = match n.ty {
                 Ty::Fixed => n.fmt.is_some_and(|f| f.width == p.word_bits) && n.info.is_some(),
-                Ty::Loc => matches!(n.op, Op::Locate { params: Some(_), .. }),
+                Ty::Loc => matches!(
+                    n.op,
+                    Op::Locate {
+                        params: Some(_),
+                        ..
+                    }
+                ),
                 Ty::Pair => {
-                    matches!(n.op, Op::DiskLimit { params: Some(_), .. })
-                        && n.fmt.is_some_and(|f| f.width == p.word_bits)
+                    matches!(
+                        n.op,
+                        Op::DiskLimit {
+                            params: Some(_),
+                            ..
+                        }
+                    ) && n.fmt.is_some_and(|f| f.width == p.word_bits)
                 }
                 Ty::Angle => true,
             };
@@ -198,8 +213,14 @@ impl<'p> Writer<'p> {
         let body = self.step_body();
         let reset = self.reset_body();
         let tables = self.tables();
-        let interp_helpers = self.uses.interp.iter().map(|&n| self.interp_helper(n)).collect();
-        let render_err = |e: askama::Error| Diagnostic::internal(format!("C back end: template: {e}"));
+        let interp_helpers = self
+            .uses
+            .interp
+            .iter()
+            .map(|&n| self.interp_helper(n))
+            .collect();
+        let render_err =
+            |e: askama::Error| Diagnostic::internal(format!("C back end: template: {e}"));
 
         let header_banner = self.banner(&header_name, "the API");
         let (inputs, outputs, states) = self.fields();
@@ -255,7 +276,13 @@ impl<'p> Writer<'p> {
             word_bits: p.word_bits,
             angle_shift: 32 - wb,
             uses: &self.uses,
-            seed: rows(&rsqrt_seed().iter().map(|v| v.to_string()).collect::<Vec<_>>(), 5),
+            seed: rows(
+                &rsqrt_seed()
+                    .iter()
+                    .map(|v| v.to_string())
+                    .collect::<Vec<_>>(),
+                5,
+            ),
             interp_helpers,
             tables,
             reset,
@@ -455,7 +482,11 @@ impl<'p> Writer<'p> {
         out.push(String::new());
         out.push("    /* outputs */".into());
         for o in &p.outputs {
-            out.push(format!("    out->{} = {};", sanitize(&o.name), self.names[o.value]));
+            out.push(format!(
+                "    out->{} = {};",
+                sanitize(&o.name),
+                self.names[o.value]
+            ));
         }
         out.push(String::new());
         out.push("    /* next state, in the state formats */".into());
@@ -484,7 +515,10 @@ impl<'p> Writer<'p> {
                 } else {
                     format!("input {}: {}", port.name, self.value(v))
                 };
-                (what, format!("const {ty} {name} = in->{};", sanitize(&port.name)))
+                (
+                    what,
+                    format!("const {ty} {name} = in->{};", sanitize(&port.name)),
+                )
             }
             Op::State(k) => {
                 let s = &p.states[*k];
@@ -495,25 +529,41 @@ impl<'p> Writer<'p> {
             }
             Op::Const(c) => {
                 let raw = p.fmt(v).quantize(*c);
-                (const_comment(p, v), format!("const {wt} {name} = {};", c_int(raw)))
+                (
+                    const_comment(p, v),
+                    format!("const {wt} {name} = {};", c_int(raw)),
+                )
             }
             Op::Add(a, b) | Op::Sub(a, b) => {
                 let (fa, fb, fo) = (self.frac(*a), self.frac(*b), self.frac(v));
                 let f = fa.max(fb);
                 let x = self.rescale(&self.val(*a), fa, f);
                 let y = self.rescale(&self.val(*b), fb, f);
-                let op = if matches!(n.op, Op::Add(..)) { "+" } else { "-" };
+                let op = if matches!(n.op, Op::Add(..)) {
+                    "+"
+                } else {
+                    "-"
+                };
                 let r = self.rescale(&format!("({x} {op} {y})"), f, fo);
-                (self.describe(v), format!("const {wt} {name} = {};", self.sat(&r)))
+                (
+                    self.describe(v),
+                    format!("const {wt} {name} = {};", self.sat(&r)),
+                )
             }
             Op::Neg(a) => {
                 let r = self.rescale(&format!("(-{})", self.val(*a)), self.frac(*a), self.frac(v));
-                (self.describe(v), format!("const {wt} {name} = {};", self.sat(&r)))
+                (
+                    self.describe(v),
+                    format!("const {wt} {name} = {};", self.sat(&r)),
+                )
             }
             Op::Mul(a, b) => {
                 let x = format!("({} * {})", self.val(*a), self.val(*b));
                 let r = self.rescale(&x, self.frac(*a) + self.frac(*b), self.frac(v));
-                (self.describe(v), format!("const {wt} {name} = {};", self.sat(&r)))
+                (
+                    self.describe(v),
+                    format!("const {wt} {name} = {};", self.sat(&r)),
+                )
             }
             Op::Clamp { x, lo, hi } => {
                 let fo = p.fmt(v);
@@ -529,10 +579,19 @@ impl<'p> Writer<'p> {
                 );
                 (
                     what,
-                    format!("const {wt} {name} = ({wt}){pf}_clamp({r}, {}, {});", c_int(l), c_int(h)),
+                    format!(
+                        "const {wt} {name} = ({wt}){pf}_clamp({r}, {}, {});",
+                        c_int(l),
+                        c_int(h)
+                    ),
                 )
             }
-            Op::Select { a, b, then, otherwise } => {
+            Op::Select {
+                a,
+                b,
+                then,
+                otherwise,
+            } => {
                 let (fa, fb, fo) = (self.frac(*a), self.frac(*b), self.frac(v));
                 let f = fa.max(fb);
                 let x = self.rescale(&self.val(*a), fa, f);
@@ -561,7 +620,11 @@ impl<'p> Writer<'p> {
                     self.frac(v)
                 );
                 (
-                    format!("{} = 1/sqrt({xn}), operand as {}", self.describe(v), p.fmt(*x).q()),
+                    format!(
+                        "{} = 1/sqrt({xn}), operand as {}",
+                        self.describe(v),
+                        p.fmt(*x).q()
+                    ),
                     format!("const {wt} {name} = {};", self.sat(&r)),
                 )
             }
@@ -626,7 +689,15 @@ impl<'p> Writer<'p> {
                     );
                 }
                 match (params, &ax.kind) {
-                    (LocateParams::Linear { x0, t_max, k, shift }, AxisKind::Linear { start, step }) => {
+                    (
+                        LocateParams::Linear {
+                            x0,
+                            t_max,
+                            k,
+                            shift,
+                        },
+                        AxisKind::Linear { start, step },
+                    ) => {
                         self.uses.locate_linear = true;
                         self.uses.clamp = true;
                         let fx = p.fmt(*x);
@@ -721,7 +792,10 @@ impl<'p> Writer<'p> {
             "",
         );
         s.push('\n');
-        s.push_str(&format!("static int64_t {pf}_interp{n}({})\n{{\n", params.join(", ")));
+        s.push_str(&format!(
+            "static int64_t {pf}_interp{n}({})\n{{\n",
+            params.join(", ")
+        ));
         s.push_str(&format!("    int64_t c[{}];\n", 1usize << n));
         for mask in 0..1usize << n {
             let mut idx = String::new();

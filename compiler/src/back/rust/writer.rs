@@ -52,7 +52,11 @@ impl<'p> Writer<'p> {
             8 => quote!(i8),
             16 => quote!(i16),
             32 => quote!(i32),
-            w => return Err(bad(format!("no Rust type for {w}-bit table values (8, 16 or 32)"))),
+            w => {
+                return Err(bad(format!(
+                    "no Rust type for {w}-bit table values (8, 16 or 32)"
+                )))
+            }
         };
         if !(1..=30).contains(&p.weight_bits) {
             return Err(bad(format!("weight_bits {} out of 1..=30", p.weight_bits)));
@@ -61,17 +65,29 @@ impl<'p> Writer<'p> {
             let fixed = matches!(n.ty, Ty::Fixed | Ty::Pair);
             match n.fmt {
                 Some(f) if fixed && f.width != p.word_bits => {
-                    return Err(bad(format!("node {v} is {} bits wide, the word is {}", f.width, p.word_bits)))
+                    return Err(bad(format!(
+                        "node {v} is {} bits wide, the word is {}",
+                        f.width, p.word_bits
+                    )))
                 }
-                None if fixed => return Err(bad(format!("node {v} has no format (program not quantized)"))),
+                None if fixed => {
+                    return Err(bad(format!(
+                        "node {v} has no format (program not quantized)"
+                    )))
+                }
                 _ => {}
             }
             if let Op::Locate { params: None, .. } | Op::DiskLimit { params: None, .. } = n.op {
-                return Err(bad(format!("{} node {v} has no parameters (program not quantized)", n.op.mnemonic())));
+                return Err(bad(format!(
+                    "{} node {v} has no parameters (program not quantized)",
+                    n.op.mnemonic()
+                )));
             }
             if let Op::Part(a, k) = n.op {
                 if p.nodes[a].ty != Ty::Pair || k > 2 {
-                    return Err(bad(format!("node {v}: part {k} of a value that is not a pair")));
+                    return Err(bad(format!(
+                        "node {v}: part {k} of a value that is not a pair"
+                    )));
                 }
             }
             if n.ty == Ty::Loc && !matches!(n.op, Op::Locate { .. }) {
@@ -82,28 +98,47 @@ impl<'p> Writer<'p> {
             let TableRepr::Grid { values, fmt, raw } = &t.repr;
             match fmt {
                 Some(f) if f.width == p.table_bits && raw.len() == values.len() => {}
-                _ => return Err(bad(format!("table {} is not quantized to {} bits", t.name, p.table_bits))),
+                _ => {
+                    return Err(bad(format!(
+                        "table {} is not quantized to {} bits",
+                        t.name, p.table_bits
+                    )))
+                }
             }
             let dims: usize = t.axes.iter().map(|&a| p.axes[a].len).product();
             if dims != raw.len() {
-                return Err(bad(format!("table {} has {} values for a {dims}-node grid", t.name, raw.len())));
+                return Err(bad(format!(
+                    "table {} has {} values for a {dims}-node grid",
+                    t.name,
+                    raw.len()
+                )));
             }
         }
         for o in &p.outputs {
             if matches!(p.nodes[o.value].ty, Ty::Loc | Ty::Pair) {
-                return Err(bad(format!("output {} is not a number or an angle", o.name)));
+                return Err(bad(format!(
+                    "output {} is not a number or an angle",
+                    o.name
+                )));
             }
         }
         for s in &p.states {
             if p.nodes[s.next].ty != Ty::Fixed {
-                return Err(bad(format!("the next value of state {} is not a fixed-point number", s.name)));
+                return Err(bad(format!(
+                    "the next value of state {} is not a fixed-point number",
+                    s.name
+                )));
             }
         }
         let module = opts.module.clone().unwrap_or_else(|| p.prefix.clone());
         let module = syn::parse_str::<Ident>(&module)
             .map_err(|_| bad(format!("module name `{module}` is not a Rust identifier")))?;
-        let rt: syn::Path = syn::parse_str(&opts.runtime)
-            .map_err(|_| bad(format!("runtime path `{}` is not a Rust path", opts.runtime)))?;
+        let rt: syn::Path = syn::parse_str(&opts.runtime).map_err(|_| {
+            bad(format!(
+                "runtime path `{}` is not a Rust path",
+                opts.runtime
+            ))
+        })?;
         let fields = |names: Vec<&str>, what: &str| -> Result<Vec<Ident>> {
             let ids: Vec<Ident> = names.iter().map(|n| field_ident(n)).collect();
             for (k, a) in ids.iter().enumerate() {
@@ -114,7 +149,10 @@ impl<'p> Writer<'p> {
             Ok(ids)
         };
         let in_field = fields(p.inputs.iter().map(|x| x.name.as_str()).collect(), "input")?;
-        let out_field = fields(p.outputs.iter().map(|x| x.name.as_str()).collect(), "output")?;
+        let out_field = fields(
+            p.outputs.iter().map(|x| x.name.as_str()).collect(),
+            "output",
+        )?;
         let state_field = fields(p.states.iter().map(|x| x.name.as_str()).collect(), "state")?;
         let mut used = vec![];
         let axis_len = p
@@ -123,7 +161,12 @@ impl<'p> Writer<'p> {
             .enumerate()
             .map(|(k, a)| unique(&mut used, format!("AXIS_{}_LEN", upper(&a.name)), k))
             .collect();
-        let table = p.tables.iter().enumerate().map(|(k, t)| unique(&mut used, upper(&t.name), k)).collect();
+        let table = p
+            .tables
+            .iter()
+            .enumerate()
+            .map(|(k, t)| unique(&mut used, upper(&t.name), k))
+            .collect();
         let val = (0..p.nodes.len()).map(|v| value_ident(p, v)).collect();
         Ok(Writer {
             p,
@@ -165,7 +208,13 @@ impl<'p> Writer<'p> {
                 text.push_str(&format!("\n- {l}"));
             }
         }
-        let lines = text.lines().map(|l| if l.is_empty() { String::new() } else { format!(" {l}") });
+        let lines = text.lines().map(|l| {
+            if l.is_empty() {
+                String::new()
+            } else {
+                format!(" {l}")
+            }
+        });
         let doc = quote! { #(#![doc = #lines])* };
         let structs = self.structs();
         let format = self.format();
@@ -224,10 +273,15 @@ impl<'p> Writer<'p> {
             let d = doc(&field_comment(p, s.node, s.lo, s.hi, &s.doc));
             quote! { #d pub #f: #word, }
         });
-        let resets = p.states.iter().enumerate().zip(&self.state_field).map(|((k, s), f)| {
-            let raw = int(p.state_fmt(k).quantize(s.init));
-            quote! { #f: #raw, }
-        });
+        let resets = p
+            .states
+            .iter()
+            .enumerate()
+            .zip(&self.state_field)
+            .map(|((k, s), f)| {
+                let raw = int(p.state_fmt(k).quantize(s.init));
+                quote! { #f: #raw, }
+            });
         let reset_doc = doc(&format!(
             "The state after reset: {}.",
             if p.states.is_empty() {
@@ -240,9 +294,21 @@ impl<'p> Writer<'p> {
                     .join(", ")
             }
         ));
-        let inputs_raw = self.raw_impl(quote!(Inputs), &self.in_field, p.inputs.iter().map(|x| x.ty).collect());
-        let outputs_raw = self.raw_impl(quote!(Outputs), &self.out_field, p.outputs.iter().map(|o| p.nodes[o.value].ty).collect());
-        let state_raw = self.raw_impl(quote!(State), &self.state_field, vec![Ty::Fixed; p.states.len()]);
+        let inputs_raw = self.raw_impl(
+            quote!(Inputs),
+            &self.in_field,
+            p.inputs.iter().map(|x| x.ty).collect(),
+        );
+        let outputs_raw = self.raw_impl(
+            quote!(Outputs),
+            &self.out_field,
+            p.outputs.iter().map(|o| p.nodes[o.value].ty).collect(),
+        );
+        let state_raw = self.raw_impl(
+            quote!(State),
+            &self.state_field,
+            vec![Ty::Fixed; p.states.len()],
+        );
         quote! {
             /// The inputs of one step, raw in their formats.
             #derive
@@ -315,16 +381,26 @@ impl<'p> Writer<'p> {
             if p.nodes[v].ty != Ty::Fixed {
                 return;
             }
-            let name = format_ident!("{}{}_FRAC", prefix, upper(&field.to_string().replace("r#", "")));
+            let name = format_ident!(
+                "{}{}_FRAC",
+                prefix,
+                upper(&field.to_string().replace("r#", ""))
+            );
             let frac = int(p.fmt(v).frac as i64);
-            let d = doc(&format!("Fraction bits of `{what}::{field}`: {}", field_comment(p, v, lo, hi, d)));
+            let d = doc(&format!(
+                "Fraction bits of `{what}::{field}`: {}",
+                field_comment(p, v, lo, hi, d)
+            ));
             items.push(quote! { #d pub const #name: i32 = #frac; });
         };
         for (port, f) in p.inputs.iter().zip(&self.in_field) {
             one("", "Inputs", f, port.node, port.lo, port.hi, &port.doc);
         }
         for (o, f) in p.outputs.iter().zip(&self.out_field) {
-            let (lo, hi) = p.nodes[o.value].info.map(|i| (i.lo, i.hi)).unwrap_or((f64::NAN, f64::NAN));
+            let (lo, hi) = p.nodes[o.value]
+                .info
+                .map(|i| (i.lo, i.hi))
+                .unwrap_or((f64::NAN, f64::NAN));
             one("OUT_", "Outputs", f, o.value, lo, hi, &o.doc);
         }
         for (s, f) in p.states.iter().zip(&self.state_field) {
@@ -381,7 +457,9 @@ impl<'p> Writer<'p> {
                 Op::Clamp { lo, hi, .. } => {
                     let f = p.fmt(v);
                     let (l, h) = clamp_bounds(*lo, *hi, f);
-                    for (suffix, raw, bound, which) in [("LO", l, lo, "Lower"), ("HI", h, hi, "Upper")] {
+                    for (suffix, raw, bound, which) in
+                        [("LO", l, lo, "Lower"), ("HI", h, hi, "Upper")]
+                    {
                         let id = format_ident!("{}_{}", base, suffix);
                         let d = doc(&format!(
                             "{which} clamp bound of `{what}`: {bound} {} as {}, rounded inwards and limited to the format = {raw}",
@@ -392,7 +470,12 @@ impl<'p> Writer<'p> {
                         items.push(quote! { #d pub const #id: i64 = #raw; });
                     }
                 }
-                Op::DiskLimit { x, y, r, params: Some(d) } => {
+                Op::DiskLimit {
+                    x,
+                    y,
+                    r,
+                    params: Some(d),
+                } => {
                     let id = format_ident!("{}_DISK", base);
                     let rt = &self.rt;
                     let text = format!(
@@ -411,17 +494,35 @@ impl<'p> Writer<'p> {
                         (d.r_raw as f64 * (-(d.fr as f64)).exp2() - r) / r * 100.0
                     );
                     let dc = doc(&text);
-                    let (f, r2, fw, r_raw, fr) = (int(d.f as i64), Literal::u64_unsuffixed(d.r2), int(d.fw as i64), int(d.r_raw), int(d.fr as i64));
+                    let (f, r2, fw, r_raw, fr) = (
+                        int(d.f as i64),
+                        Literal::u64_unsuffixed(d.r2),
+                        int(d.fw as i64),
+                        int(d.r_raw),
+                        int(d.fr as i64),
+                    );
                     items.push(quote! {
                         #dc
                         pub const #id: #rt::Disk = #rt::Disk { f: #f, r2: #r2, fw: #fw, r_raw: #r_raw, fr: #fr };
                     });
                 }
-                Op::Locate { axis, x, params: Some(params) } => {
+                Op::Locate {
+                    axis,
+                    x,
+                    params: Some(params),
+                } => {
                     let a = &p.axes[*axis];
                     let xn = p.value_name(*x);
                     match (params, &a.kind) {
-                        (LocateParams::Linear { x0, t_max, k, shift }, AxisKind::Linear { start, step }) => {
+                        (
+                            LocateParams::Linear {
+                                x0,
+                                t_max,
+                                k,
+                                shift,
+                            },
+                            AxisKind::Linear { start, step },
+                        ) => {
                             let q = p.fmt(*x).q();
                             let end = (a.len.max(1) - 1) as f64 * step;
                             let defs = [
@@ -431,18 +532,26 @@ impl<'p> Writer<'p> {
                             ];
                             for (suffix, value, text) in defs {
                                 let id = format_ident!("{}_{}", base, suffix);
-                                let d = doc(&format!("Locating `{xn}` on axis `{}`: {text}.", a.name));
+                                let d =
+                                    doc(&format!("Locating `{xn}` on axis `{}`: {text}.", a.name));
                                 let value = int(value);
                                 items.push(quote! { #d pub const #id: i64 = #value; });
                             }
                             let id = format_ident!("{}_SHIFT", base);
-                            let d = doc(&format!("Locating `{xn}` on axis `{}`: the shift of `{base}_K`.", a.name));
+                            let d = doc(&format!(
+                                "Locating `{xn}` on axis `{}`: the shift of `{base}_K`.",
+                                a.name
+                            ));
                             let s = Literal::u32_unsuffixed(*shift);
                             items.push(quote! { #d pub const #id: u32 = #s; });
                         }
                         (LocateParams::Angle { offset }, _) => {
                             let id = format_ident!("{}_OFFSET", base);
-                            let rad = if let AxisKind::Angle { offset } = a.kind { offset } else { f64::NAN };
+                            let rad = if let AxisKind::Angle { offset } = a.kind {
+                                offset
+                            } else {
+                                f64::NAN
+                            };
                             let d = doc(&format!(
                                 "Locating `{xn}` on axis `{}`: binary angle of node 0 ({rad} rad electrical, rounded to nearest).",
                                 a.name
@@ -453,7 +562,9 @@ impl<'p> Writer<'p> {
                         // `quantize` pairs linear parameters with linear axes; emit something
                         // that fails loudly rather than panic.
                         _ => {
-                            let msg = format!("pmsmc: locate node {v} has parameters of the wrong axis kind");
+                            let msg = format!(
+                                "pmsmc: locate node {v} has parameters of the wrong axis kind"
+                            );
                             items.push(quote! { ::core::compile_error!(#msg); });
                         }
                     }
@@ -532,17 +643,27 @@ impl<'p> Writer<'p> {
             Op::Add(a, b) | Op::Sub(a, b) => {
                 let f = p.fmt(*a).frac.max(p.fmt(*b).frac);
                 let (x, y) = (self.at(*a, f), self.at(*b, f));
-                let sum = if matches!(n.op, Op::Add(..)) { quote!(#x + #y) } else { quote!(#x - #y) };
+                let sum = if matches!(n.op, Op::Add(..)) {
+                    quote!(#x + #y)
+                } else {
+                    quote!(#x - #y)
+                };
                 (self.word.clone(), self.saturate(self.rescale(sum, f, fo)))
             }
             Op::Neg(a) => {
                 let x = self.wide(*a);
-                (self.word.clone(), self.saturate(self.rescale(quote!(-#x), p.fmt(*a).frac, fo)))
+                (
+                    self.word.clone(),
+                    self.saturate(self.rescale(quote!(-#x), p.fmt(*a).frac, fo)),
+                )
             }
             Op::Mul(a, b) => {
                 let (x, y) = (self.wide(*a), self.wide(*b));
                 let f = p.fmt(*a).frac + p.fmt(*b).frac;
-                (self.word.clone(), self.saturate(self.rescale(quote!(#x * #y), f, fo)))
+                (
+                    self.word.clone(),
+                    self.saturate(self.rescale(quote!(#x * #y), f, fo)),
+                )
             }
             Op::Clamp { x, .. } => {
                 let r = self.at(*x, fo);
@@ -550,7 +671,12 @@ impl<'p> Writer<'p> {
                 let word = &self.word;
                 (self.word.clone(), quote!(#rt::clamp(#r, #lo, #hi) as #word))
             }
-            Op::Select { a, b, then, otherwise } => {
+            Op::Select {
+                a,
+                b,
+                then,
+                otherwise,
+            } => {
                 let f = p.fmt(*a).frac.max(p.fmt(*b).frac);
                 let (x, y) = (self.at(*a, f), self.at(*b, f));
                 let t = self.saturate(self.at(*then, fo));
@@ -561,7 +687,10 @@ impl<'p> Writer<'p> {
                 let fx = int(p.fmt(*x).frac as i64);
                 let x = self.wide(*x);
                 let fo = int(fo as i64);
-                (self.word.clone(), self.saturate(quote!(#rt::rsqrt(#x, #fx, #fo))))
+                (
+                    self.word.clone(),
+                    self.saturate(quote!(#rt::rsqrt(#x, #fx, #fo))),
+                )
             }
             Op::Locate { axis, x, params } => {
                 let len = &self.axis_len[*axis];
@@ -631,10 +760,15 @@ impl<'p> Writer<'p> {
             let x = &self.val[o.value];
             quote!(#f: #x)
         });
-        let next = p.states.iter().enumerate().zip(&self.state_field).map(|((k, st), f)| {
-            let x = self.saturate(self.at(st.next, p.state_fmt(k).frac));
-            quote! { s.#f = #x; }
-        });
+        let next = p
+            .states
+            .iter()
+            .enumerate()
+            .zip(&self.state_field)
+            .map(|((k, st), f)| {
+                let x = self.saturate(self.at(st.next, p.state_fmt(k).frac));
+                quote! { s.#f = #x; }
+            });
         quote! {
             /// One controller step: reads the inputs and the state, returns the outputs and
             /// stores the next state. One statement per IR node, in the program's order.
@@ -652,7 +786,13 @@ impl<'p> Writer<'p> {
 /// `#[doc = " line"]` for every line of `text`. Text is Markdown, except that a bracketed
 /// unit or name (`[Nm]`) is escaped so rustdoc does not take it for an intra-doc link.
 fn doc(text: &str) -> TokenStream {
-    let lines = text.lines().map(|l| if l.is_empty() { String::new() } else { format!(" {}", escape_links(l)) });
+    let lines = text.lines().map(|l| {
+        if l.is_empty() {
+            String::new()
+        } else {
+            format!(" {}", escape_links(l))
+        }
+    });
     quote! { #(#[doc = #lines])* }
 }
 
@@ -666,7 +806,9 @@ fn escape_links(line: &str) -> String {
         let close = after.find(']');
         let word = close.map(|c| &after[..c]);
         let is_path = word.is_some_and(|w| {
-            !w.is_empty() && w.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == ':')
+            !w.is_empty()
+                && w.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == ':')
         });
         match (word, close) {
             (Some(w), Some(c)) if is_path && !after[c + 1..].starts_with('(') => {
@@ -714,7 +856,11 @@ fn upper(s: &str) -> String {
 
 /// `name`, or `name_<k>` when another item already took it.
 fn unique(used: &mut Vec<String>, name: String, k: usize) -> Ident {
-    let name = if used.contains(&name) { format!("{name}_{k}") } else { name };
+    let name = if used.contains(&name) {
+        format!("{name}_{k}")
+    } else {
+        name
+    };
     used.push(name.clone());
     Ident::new(&name, Span::call_site())
 }
@@ -744,11 +890,20 @@ fn value_ident(p: &Program, v: V) -> Ident {
     if let Op::Const(_) = n.op {
         let what = match (&n.name, &n.doc) {
             (Some(name), _) => upper(name),
-            (None, Some(d)) => d.split(" = ").next().filter(|_| d.contains(" = ")).map(upper).unwrap_or_default(),
+            (None, Some(d)) => d
+                .split(" = ")
+                .next()
+                .filter(|_| d.contains(" = "))
+                .map(upper)
+                .unwrap_or_default(),
             _ => String::new(),
         };
         let what = if what == "X" { String::new() } else { what };
-        let name = if what.is_empty() { format!("N{v}") } else { format!("N{v}_{what}") };
+        let name = if what.is_empty() {
+            format!("N{v}")
+        } else {
+            format!("N{v}_{what}")
+        };
         return Ident::new(&name, Span::call_site());
     }
     Ident::new(&local_name(p, v), Span::call_site())

@@ -50,7 +50,10 @@ const SCALE_BITS: u32 = 16;
 /// `round(num / den * 2^shift)` for `num, den > 0`, evaluated at compile time; fails the
 /// build (instead of overflowing) when a format change pushes it out of range.
 const fn factor(num: i64, den: i64, shift: i32) -> i64 {
-    assert!(shift >= 0 && shift < 63, "conversion factor: shift out of range");
+    assert!(
+        shift >= 0 && shift < 63,
+        "conversion factor: shift out of range"
+    );
     assert!(num < (1i64 << (62 - shift)), "conversion factor: overflow");
     ((num << shift) + den / 2) / den
 }
@@ -60,10 +63,22 @@ const PI_NUM: i64 = 103_993;
 const PI_DEN: i64 = 33_102;
 
 /// ADC count -> raw `Inputs::id` / `Inputs::iq`.
-const K_ID: i64 = factor(board::AMPS_PER_COUNT_NUM, board::AMPS_PER_COUNT_DEN, format::ID_FRAC + SCALE_BITS as i32);
-const K_IQ: i64 = factor(board::AMPS_PER_COUNT_NUM, board::AMPS_PER_COUNT_DEN, format::IQ_FRAC + SCALE_BITS as i32);
+const K_ID: i64 = factor(
+    board::AMPS_PER_COUNT_NUM,
+    board::AMPS_PER_COUNT_DEN,
+    format::ID_FRAC + SCALE_BITS as i32,
+);
+const K_IQ: i64 = factor(
+    board::AMPS_PER_COUNT_NUM,
+    board::AMPS_PER_COUNT_DEN,
+    format::IQ_FRAC + SCALE_BITS as i32,
+);
 /// Mechanical rpm -> raw electrical rad/s: `2 pi p / 60`.
-const K_OMEGA: i64 = factor(2 * PI_NUM * board::POLE_PAIRS as i64, 60 * PI_DEN, format::OMEGA_FRAC + SCALE_BITS as i32);
+const K_OMEGA: i64 = factor(
+    2 * PI_NUM * board::POLE_PAIRS as i64,
+    60 * PI_DEN,
+    format::OMEGA_FRAC + SCALE_BITS as i32,
+);
 /// mN m -> raw N m.
 const K_TORQUE: i64 = factor(1, 1000, format::TORQUE_REF_FRAC + SCALE_BITS as i32);
 
@@ -107,7 +122,9 @@ impl Measurements {
         pm270::Inputs {
             id: convert(self.id_counts, K_ID),
             iq: convert(self.iq_counts, K_IQ),
-            theta: mech.wrapping_mul(board::POLE_PAIRS).wrapping_add(board::ENCODER_OFFSET),
+            theta: mech
+                .wrapping_mul(board::POLE_PAIRS)
+                .wrapping_add(board::ENCODER_OFFSET),
             omega: convert(self.speed_rpm, K_OMEGA),
             torque_ref: convert(self.torque_cmd_mnm, K_TORQUE),
         }
@@ -129,7 +146,9 @@ impl Default for Controller {
 impl Controller {
     /// A controller in its reset state (usable in a `static`).
     pub const fn new() -> Controller {
-        Controller { state: pm270::State::reset() }
+        Controller {
+            state: pm270::State::reset(),
+        }
     }
 
     /// Back to the reset state (e.g. after a fault, before re-enabling the PWM).
@@ -159,17 +178,30 @@ mod tests {
 
     #[test]
     fn measurements_convert_to_the_input_formats() {
-        let m = Measurements { id_counts: -1024, iq_counts: 1024, encoder: 1 << 12, speed_rpm: 1000, torque_cmd_mnm: 100_000 };
+        let m = Measurements {
+            id_counts: -1024,
+            iq_counts: 1024,
+            encoder: 1 << 12,
+            speed_rpm: 1000,
+            torque_cmd_mnm: 100_000,
+        };
         let i = m.to_inputs();
         let value = |raw: i32, frac: i32| raw as i64 as f64 / (frac as f64).exp2();
         assert!((value(i.id, format::ID_FRAC) + 150.0).abs() < 1e-6);
         assert!((value(i.iq, format::IQ_FRAC) - 150.0).abs() < 1e-6);
         let omega = 1000.0 * 2.0 * std::f64::consts::PI / 60.0 * 4.0;
-        assert!((value(i.omega, format::OMEGA_FRAC) - omega).abs() < 1e-5, "{}", value(i.omega, format::OMEGA_FRAC));
+        assert!(
+            (value(i.omega, format::OMEGA_FRAC) - omega).abs() < 1e-5,
+            "{}",
+            value(i.omega, format::OMEGA_FRAC)
+        );
         assert!((value(i.torque_ref, format::TORQUE_REF_FRAC) - 100.0).abs() < 1e-6);
         // A quarter mechanical turn is one electrical turn with 4 pole pairs.
         assert_eq!(i.theta, 0);
-        let m = Measurements { encoder: 1 << 9, ..m };
+        let m = Measurements {
+            encoder: 1 << 9,
+            ..m
+        };
         assert_eq!(m.to_inputs().theta, 1 << 29); // 1/32 turn mechanical = 1/8 electrical
     }
 
@@ -178,7 +210,11 @@ mod tests {
         let mut c = Controller::new();
         let mut v = VoltageCommand::default();
         for _ in 0..100 {
-            v = c.on_sample(&Measurements { speed_rpm: 500, torque_cmd_mnm: 50_000, ..Default::default() });
+            v = c.on_sample(&Measurements {
+                speed_rpm: 500,
+                torque_cmd_mnm: 50_000,
+                ..Default::default()
+            });
         }
         // The voltage command stays inside the inverter's circle, 800 V / sqrt(3).
         let mag2 = (v.vd_mv as i64).pow(2) + (v.vq_mv as i64).pow(2);
