@@ -26,16 +26,18 @@ echo "== no_std builds for Cortex-M4 (runtime and the build.rs firmware example)
 cargo build -q -p pmsmc-runtime --target thumbv7em-none-eabihf
 cargo build -q -p pm270l8-firmware --target thumbv7em-none-eabihf
 
-echo "== CLI output, strict C99 build"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-cargo run -q --release -p pmsmc -- compile examples/pm270l8/pmsmc.toml --target c --out "$tmp/c" >/dev/null
-gcc -std=c99 -Wall -Wextra -Wconversion -Werror -pedantic -c "$tmp/c/pm270.c" -I "$tmp/c" -o "$tmp/pm270.o"
-cargo run -q --release -p pmsmc -- compile examples/pm270l8/pmsmc.toml --target rust --out "$tmp/rust" >/dev/null
-
-echo "== CLI output, Rust against pmsmc-runtime (host and thumbv7em)"
-mkdir -p "$tmp/user/src"
-cat > "$tmp/user/Cargo.toml" <<TOML
+for ex in pm270l8 baldor; do
+  spec=examples/$ex/pmsmc.toml
+  prefix=$(sed -n 's/^prefix *= *"\([A-Za-z0-9_]*\)".*/\1/p' "$spec")
+  echo "== CLI output for $ex: strict C99 build"
+  cargo run -q --release -p pmsmc -- compile "$spec" --target c --out "$tmp/$ex/c" >/dev/null 2>&1
+  gcc -std=c99 -Wall -Wextra -Wconversion -Werror -pedantic -c "$tmp/$ex/c/$prefix.c" -I "$tmp/$ex/c" -o "$tmp/$ex/$prefix.o"
+  echo "== CLI output for $ex: Rust against pmsmc-runtime, warnings denied (host and thumbv7em)"
+  cargo run -q --release -p pmsmc -- compile "$spec" --target rust --out "$tmp/$ex/rust" >/dev/null 2>&1
+  mkdir -p "$tmp/$ex/user/src"
+  cat > "$tmp/$ex/user/Cargo.toml" <<TOML
 [package]
 name = "cli-output-check"
 version = "0.0.0"
@@ -44,7 +46,8 @@ edition = "2021"
 pmsmc-runtime = { path = "$PWD/runtime" }
 [workspace]
 TOML
-printf '#![no_std]\ninclude!("../../rust/pm270.rs");\n' > "$tmp/user/src/lib.rs"
-(cd "$tmp/user" && CARGO_TARGET_DIR="$tmp/target" cargo build -q --offline \
-  && CARGO_TARGET_DIR="$tmp/target" cargo build -q --offline --target thumbv7em-none-eabihf)
+  printf '#![no_std]\n#![deny(warnings)]\ninclude!("../../rust/%s.rs");\n' "$prefix" > "$tmp/$ex/user/src/lib.rs"
+  (cd "$tmp/$ex/user" && CARGO_TARGET_DIR="$tmp/target" cargo build -q --offline \
+    && CARGO_TARGET_DIR="$tmp/target" cargo build -q --offline --target thumbv7em-none-eabihf)
+done
 echo "all checks passed"

@@ -308,7 +308,12 @@ pub fn quantize(p: &mut Program) -> Result<()> {
                         let x0 = (start * scale).round() as i64;
                         let t_max = ((len - 1) as f64 * step * scale).round() as i64;
                         let base = (fb as f64).exp2() / (step * scale);
-                        let shift = (29 - base.log2().floor() as i32).max(0) as u32;
+                        // As many bits in k as fit: at most 2^30, and t * k < 2^61.
+                        let kmax = 2f64.powi(30).min(2f64.powi(61) / (t_max.max(1) as f64));
+                        let mut shift = 0u32;
+                        while shift < 62 && base * ((shift + 1) as f64).exp2() <= kmax {
+                            shift += 1;
+                        }
                         let k = (base * (shift as f64).exp2()).ceil() as i64;
                         if (t_max as f64) * (k as f64) >= 2f64.powi(62) || t_max <= 0 {
                             return Err(Diagnostic::internal(format!(

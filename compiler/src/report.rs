@@ -74,13 +74,17 @@ pub fn check_summary(c: &Compiled) -> String {
         m.iq.step,
         m.iq.len
     );
-    let _ = writeln!(
-        o,
-        "  theta  {} positions per electrical revolution, step {:.3} deg, first at {:.3} deg",
-        m.theta.len,
-        m.theta.step().to_degrees(),
-        m.theta.offset.to_degrees()
-    );
+    if m.theta.len > 1 {
+        let _ = writeln!(
+            o,
+            "  theta  {} positions per electrical revolution, step {:.3} deg, first at {:.3} deg",
+            m.theta.len,
+            m.theta.step().to_degrees(),
+            m.theta.offset.to_degrees()
+        );
+    } else {
+        let _ = writeln!(o, "  theta  none: a 2-D map without position dependence");
+    }
     let _ = writeln!(
         o,
         "\ntarget   {} (word {} bits, tables {} bits, weights {} bits)",

@@ -520,3 +520,11 @@ fn example_variants() {
         check(&c.program, &format!("pm270l8-{tag}"), 3_000);
     }
 }
+
+/// The second example: a measured 2-D flux map (no rotor position), no torque column.
+#[test]
+fn example_baldor_2d_map() {
+    let c = pmsmc::compile(&root().join("examples/baldor/pmsmc.toml"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    check(&c.program, "baldor", 5_000);
+}

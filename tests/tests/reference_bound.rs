@@ -41,3 +41,12 @@ fn variants_within_computed_bound_of_f64_reference() {
         check_against_reference(&cmp, 20_000, 0xb0d + k as u64);
     }
 }
+
+/// The measured 2-D map of the Baldor motor (no rotor position, torque from the fluxes).
+#[test]
+fn baldor_2d_map_within_computed_bound_of_f64_reference() {
+    let spec =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/baldor/pmsmc.toml");
+    let cmp = pmsmc::compile(&spec).unwrap_or_else(|e| panic!("{e}"));
+    check_against_reference(&cmp, 20_000, 0xba1d);
+}

@@ -685,7 +685,10 @@ impl<'p> Writer<'p> {
                 if ax.len == 1 {
                     return (
                         format!("locate on axis {} (a single node)", ax.name),
-                        format!("const {pf}_loc_t {name} = {{ 0, 0, 0 }};"),
+                        format!(
+                            "const {pf}_loc_t {name} = {{ 0, 0, 0 }}; (void){};",
+                            self.names[*x]
+                        ),
                     );
                 }
                 match (params, &ax.kind) {
