@@ -16,6 +16,7 @@ pub mod model;
 pub mod quantize;
 pub mod reference;
 pub mod report;
+pub mod sim;
 pub mod spec;
 
 pub use build_api::Build;
