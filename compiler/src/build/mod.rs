@@ -454,14 +454,8 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         b.name(scale, "v_scale");
         b.name(vd, "vd");
         b.name(vq, "vq");
-        // Anti-windup: integrate only while the voltage is not limited.
-        let v2 = b.dot2(u_d, u_d, u_q, u_q, "V^2");
-        b.name(v2, "v_sq");
-        let vmax2 = b.c(
-            vmax * vmax,
-            "V^2",
-            "Vmax^2 = (inverter.dc_link_v / sqrt(3))^2",
-        );
+        // Anti-windup: integrate only while the voltage is not limited (scale = 1).
+        let one = b.c(1.0, "1", "the scale factor of an unlimited voltage");
         let ki_d = b.c(
             cc.ki_d * ts,
             "V/A",
@@ -475,8 +469,8 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         let inc_d = b.mul(ki_d, e_d, "V");
         let inc_q = b.mul(ki_q, e_q, "V");
         let zero = b.c(0.0, "V", "no integration while the voltage is limited");
-        let gd = b.select(v2, vmax2, zero, inc_d);
-        let gq = b.select(v2, vmax2, zero, inc_q);
+        let gd = b.select(one, scale, zero, inc_d);
+        let gq = b.select(one, scale, zero, inc_q);
         let sd = b.add(vi_d, gd);
         let sq = b.add(vi_q, gq);
         let nd = b.clamp(sd, -vmax, vmax);
