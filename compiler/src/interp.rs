@@ -75,7 +75,7 @@ impl<'p> Interpreter<'p> {
                 Op::Const(c) => Val::Raw(p.fmt(v).quantize(*c)),
                 Op::Add(a, b) | Op::Sub(a, b) => {
                     let (fa, fbb, fo) = (p.fmt(*a).frac, p.fmt(*b).frac, p.fmt(v));
-                    let f = fa.max(fbb);
+                    let f = align_frac(fa, fbb);
                     let x = rescale(self.vals[*a].raw(), fa, f);
                     let y = rescale(self.vals[*b].raw(), fbb, f);
                     let s = if matches!(node.op, Op::Add(..)) {
@@ -109,7 +109,7 @@ impl<'p> Interpreter<'p> {
                     otherwise,
                 } => {
                     let (fa, fbb) = (p.fmt(*a).frac, p.fmt(*b).frac);
-                    let f = fa.max(fbb);
+                    let f = align_frac(fa, fbb);
                     let gt =
                         rescale(self.vals[*a].raw(), fa, f) > rescale(self.vals[*b].raw(), fbb, f);
                     let c = if gt { *then } else { *otherwise };

@@ -145,7 +145,8 @@ pub fn quantize(p: &mut Program) -> Result<()> {
                 )
             }
             Op::Const(c) => {
-                let f = Format::fitting(cx.word, *c, *c).expect("finite constant");
+                let (l, h) = p.nodes[v].range_hint.unwrap_or((*c, *c));
+                let f = Format::fitting(cx.word, l, h).expect("finite constant");
                 let f = Format::new(cx.word, f.frac.min(max_frac(cx.word)));
                 let e = (f.to_f64(f.quantize(*c)) - c).abs();
                 (
@@ -168,8 +169,8 @@ pub fn quantize(p: &mut Program) -> Result<()> {
                     (ia.lo - ib.hi, ia.hi - ib.lo)
                 };
                 let (fa, fbb) = (fmt_of(p, *a).frac, fmt_of(p, *b).frac);
-                check_align(p, v, fa, fbb)?;
-                let (f, e) = cx.choose(lo, hi, ia.err + ib.err, fa.max(fbb))?;
+                let fal = align_frac(fa, fbb);
+                let (f, e) = cx.choose(lo, hi, ia.err + ib.err + align_err(fa, fbb), fal)?;
                 (Some(f), Info { lo, hi, err: e }, None)
             }
             Op::Neg(a) => {
@@ -250,12 +251,12 @@ pub fn quantize(p: &mut Program) -> Result<()> {
                     info(p, *then),
                     info(p, *otherwise),
                 );
-                check_align(p, v, fmt_of(p, *a).frac, fmt_of(p, *b).frac)?;
                 let lo = it.lo.min(io.lo);
                 let hi = it.hi.max(io.hi);
                 // A comparison of inexact values may go the other way than in exact
                 // arithmetic: then the result is the other branch.
-                let flip = if ia.err + ib.err > 0.0 {
+                let (fa, fbb) = (fmt_of(p, *a).frac, fmt_of(p, *b).frac);
+                let flip = if ia.err + ib.err + align_err(fa, fbb) > 0.0 {
                     (it.hi - io.lo).max(io.hi - it.lo).max(0.0)
                 } else {
                     0.0
@@ -541,16 +542,15 @@ fn disk_params(
     Ok((d, fo, Info { lo: -r, hi: r, err }))
 }
 
-fn check_align(p: &Program, v: V, fa: i32, fb: i32) -> Result<()> {
-    if (fa - fb).abs() > 30 {
-        return Err(Diagnostic::internal(format!(
-            "node {} ({}): operand scales differ by {} bits (more than 30)",
-            v,
-            p.value_name(v),
-            (fa - fb).abs()
-        )));
+/// Rounding error of bringing two operands to `align_frac` (half an LSB of the aligned
+/// scale when the finer operand has to be rounded).
+fn align_err(fa: i32, fb: i32) -> f64 {
+    let f = align_frac(fa, fb);
+    if fa.max(fb) > f {
+        0.5 * (-(f as f64)).exp2()
+    } else {
+        0.0
     }
-    Ok(())
 }
 
 fn min_max(v: &[f64]) -> (f64, f64) {

@@ -64,7 +64,7 @@ fn raw_value(p: &Program, node: usize, lo: f64, hi: f64, outside: bool, r: &mut 
             match r.gen_range(0..20) {
                 0 => l,
                 1 => h,
-                2 => f.quantize(0.0),
+                2 => f.quantize(0.0).clamp(l, h),
                 3 if outside => [f.min_raw(), f.max_raw()][r.gen_range(0..2)],
                 _ => r.gen_range(l..=h),
             }
@@ -72,18 +72,22 @@ fn raw_value(p: &Program, node: usize, lo: f64, hi: f64, outside: bool, r: &mut 
     }
 }
 
-/// Random raw inputs (port order) and state (state order).
+/// Random raw inputs (port order) and state (state order); one state in 16 is the reset
+/// state.
 pub fn random_vector(p: &Program, r: &mut ChaCha8Rng) -> (Vec<i64>, Vec<i64>) {
     let inputs = p
         .inputs
         .iter()
         .map(|port| raw_value(p, port.node, port.lo, port.hi, true, r))
         .collect();
-    let state = p
-        .states
-        .iter()
-        .map(|s| raw_value(p, s.node, s.lo, s.hi, false, r))
-        .collect();
+    let state = if r.gen_range(0..16) == 0 {
+        pmsmc::interp::Interpreter::new(p).reset_state()
+    } else {
+        p.states
+            .iter()
+            .map(|s| raw_value(p, s.node, s.lo, s.hi, false, r))
+            .collect()
+    };
     (inputs, state)
 }
 

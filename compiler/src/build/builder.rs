@@ -36,6 +36,7 @@ impl Builder {
             unit,
             doc: None,
             info: None,
+            range_hint: None,
         });
         self.p.nodes.len() - 1
     }
@@ -75,7 +76,8 @@ impl Builder {
     }
 
     /// Declare a state variable; returns its index and the node that reads it. Its next
-    /// value is set with [`Builder::set_next`].
+    /// value is set with [`Builder::set_next`]. The reset value is clamped into `[lo, hi]`
+    /// (the range analysis assumes every state value lies there).
     pub fn state(
         &mut self,
         name: &str,
@@ -93,7 +95,7 @@ impl Builder {
             unit,
             lo,
             hi,
-            init,
+            init: init.clamp(lo, hi),
             doc: doc.to_string(),
             node: v,
             next: v,
@@ -125,6 +127,13 @@ impl Builder {
     }
 
     /// Sum; an exact zero operand is folded away (no run-time work for it).
+    /// A constant that stands for a signal of range `[lo, hi]` (it gets that signal's format).
+    pub fn c_signal(&mut self, value: f64, unit: &'static str, doc: &str, lo: f64, hi: f64) -> V {
+        let v = self.c(value, unit, doc);
+        self.p.nodes[v].range_hint = Some((lo.min(value), hi.max(value)));
+        v
+    }
+
     pub fn add(&mut self, a: V, b: V) -> V {
         if self.is_zero(b) {
             return a;
@@ -157,6 +166,15 @@ impl Builder {
                 unit,
                 "product with an exact zero, folded at compile time",
             );
+        }
+        if let (Op::Const(x), Op::Const(y)) = (&self.p.nodes[a].op, &self.p.nodes[b].op) {
+            let (x, y) = (*x, *y);
+            let doc = format!(
+                "({}) * ({}), folded at compile time",
+                self.p.nodes[a].doc.clone().unwrap_or_default(),
+                self.p.nodes[b].doc.clone().unwrap_or_default()
+            );
+            return self.c(x * y, unit, &doc);
         }
         self.node(Op::Mul(a, b), Ty::Fixed, unit)
     }

@@ -312,7 +312,7 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         let p = b.mul(kp, e, "A");
         let u = b.add(p, it_next);
         let iq = b.clamp(u, r.iq.lo, r.iq.hi);
-        let id = b.c(tc.id_ref, "A", "id* = torque_controller.id_ref_a");
+        let id = b.c_signal(tc.id_ref, "A", "id* = torque_controller.id_ref_a", r.id.lo, r.id.hi);
         (b.name(id, "id_ref"), b.name(iq, "iq_ref"))
     } else {
         let (d, q) =

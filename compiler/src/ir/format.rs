@@ -97,12 +97,25 @@ pub fn saturate(x: i128, f: Format) -> i64 {
 }
 
 /// Raw clamp bounds of `Op::Clamp { lo, hi }` in format `f`: rounded inwards, so the clamped
-/// value never leaves `[lo, hi]`, and limited to the format's range.
+/// value never leaves `[lo, hi]`, and limited to the format's range. When no raw value lies
+/// inside `[lo, hi]` (an interval narrower than one LSB), both bounds are the raw value
+/// nearest to its middle, so `lo <= hi` always holds.
 pub fn clamp_bounds(lo: f64, hi: f64, f: Format) -> (i64, i64) {
     let scale = (f.frac as f64).exp2();
     let l = (lo * scale).ceil().max(f.min_raw() as f64) as i64;
     let h = (hi * scale).floor().min(f.max_raw() as f64) as i64;
+    if l > h {
+        let m = f.quantize(0.5 * (lo + hi));
+        return (m, m);
+    }
     (l, h)
+}
+
+/// The scale two operands are brought to before they are added, subtracted or compared:
+/// the finer of the two, but at most 30 bits finer than the coarser one (the finer operand
+/// is then rounded), so the aligned values stay below 2^62.
+pub fn align_frac(fa: i32, fb: i32) -> i32 {
+    fa.max(fb).min(fa.min(fb) + 30)
 }
 
 /// Fraction bits of the rsqrt mantissa and seed (contract, "rsqrt").

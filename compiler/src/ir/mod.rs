@@ -154,6 +154,10 @@ pub struct Node {
     /// Where a constant comes from (`R = machine.resistance_ohm`), for emitted comments.
     pub doc: Option<String>,
     pub info: Option<Info>,
+    /// For a `Const` that stands for a signal (a constant current command): the range whose
+    /// format it should have, so it meets the signals it is compared and located with at
+    /// their scale rather than at the finest scale its own magnitude allows.
+    pub range_hint: Option<(f64, f64)>,
 }
 
 /// The fixed-point parameters of a `Locate` on a linear axis, chosen by `quantize` for the

@@ -175,10 +175,16 @@ impl Reference {
         // CHOICE: per axis the node with the smallest |value|, lower index on a tie.
         let kd = nearest_zero(m.id.start, m.id.step, m.id.len);
         let kq = nearest_zero(m.iq.start, m.iq.step, m.iq.len);
+        // Zero, clamped into each state's range (a declared range need not contain 0).
+        let rg = &self.ranges;
         RefState {
             id_model: m.id.node(kd),
             iq_model: m.iq.node(kq),
-            ..RefState::default()
+            torque_integ: clamp_to(0.0, rg.iq),
+            vd_integ: 0.0,
+            vq_integ: 0.0,
+            id_ref_prev: clamp_to(0.0, rg.id),
+            iq_ref_prev: clamp_to(0.0, rg.iq),
         }
     }
 

@@ -464,6 +464,21 @@ impl Cx<'_> {
     fn range(&self, v: &S<Vec<f64>>, field: &str, unit: &str) -> Result<Range> {
         let xs = v.get_ref();
         match xs.as_slice() {
+            [lo, hi]
+                if lo.is_finite()
+                    && hi.is_finite()
+                    && lo < hi
+                    && (hi - lo) < 1e-6 * lo.abs().max(hi.abs()) =>
+            {
+                Err(self.err(
+                    v,
+                    field,
+                    format!(
+                        "the range [{lo}, {hi}] {unit} is narrower than a millionth of its magnitude; \
+                         a range that narrow is a constant: widen it"
+                    ),
+                ))
+            }
             [lo, hi] if lo.is_finite() && hi.is_finite() && lo < hi => {
                 Ok(Range { lo: *lo, hi: *hi })
             }

@@ -536,7 +536,7 @@ impl<'p> Writer<'p> {
             }
             Op::Add(a, b) | Op::Sub(a, b) => {
                 let (fa, fb, fo) = (self.frac(*a), self.frac(*b), self.frac(v));
-                let f = fa.max(fb);
+                let f = align_frac(fa, fb);
                 let x = self.rescale(&self.val(*a), fa, f);
                 let y = self.rescale(&self.val(*b), fb, f);
                 let op = if matches!(n.op, Op::Add(..)) {
@@ -593,7 +593,7 @@ impl<'p> Writer<'p> {
                 otherwise,
             } => {
                 let (fa, fb, fo) = (self.frac(*a), self.frac(*b), self.frac(v));
-                let f = fa.max(fb);
+                let f = align_frac(fa, fb);
                 let x = self.rescale(&self.val(*a), fa, f);
                 let y = self.rescale(&self.val(*b), fb, f);
                 let t = self.rescale(&self.val(*then), self.frac(*then), fo);

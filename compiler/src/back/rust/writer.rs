@@ -641,7 +641,7 @@ impl<'p> Writer<'p> {
                 (self.word.clone(), quote!(s.#f))
             }
             Op::Add(a, b) | Op::Sub(a, b) => {
-                let f = p.fmt(*a).frac.max(p.fmt(*b).frac);
+                let f = align_frac(p.fmt(*a).frac, p.fmt(*b).frac);
                 let (x, y) = (self.at(*a, f), self.at(*b, f));
                 let sum = if matches!(n.op, Op::Add(..)) {
                     quote!(#x + #y)
@@ -677,7 +677,7 @@ impl<'p> Writer<'p> {
                 then,
                 otherwise,
             } => {
-                let f = p.fmt(*a).frac.max(p.fmt(*b).frac);
+                let f = align_frac(p.fmt(*a).frac, p.fmt(*b).frac);
                 let (x, y) = (self.at(*a, f), self.at(*b, f));
                 let t = self.saturate(self.at(*then, fo));
                 let e = self.saturate(self.at(*otherwise, fo));
