@@ -190,7 +190,7 @@ pub fn check_summary(c: &Compiled) -> String {
     let _ = writeln!(o, "\nstep     {} nodes: {}", p.nodes.len(), ops.join(", "));
     let _ = writeln!(
         o,
-        "         no division; no saturation can occur (formats from range analysis)"
+        "         no division; no result saturates for states within their ranges (formats from range analysis)"
     );
     o
 }

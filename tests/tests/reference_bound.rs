@@ -38,7 +38,10 @@ fn variants_within_computed_bound_of_f64_reference() {
         // Ranges that exclude zero: the reset state is clamped into them.
         (
             "ranges_without_zero",
-            &[("iq_a", "iq_a = [20.0, 300.0]"), ("kp_q_v_per_a", "kp_q_v_per_a = 1.75")],
+            &[
+                ("iq_a", "iq_a = [20.0, 300.0]"),
+                ("kp_q_v_per_a", "kp_q_v_per_a = 1.75"),
+            ],
         ),
         ("constant_id_ref", &[("id_ref_a", "id_ref_a = -1e-6")]),
     ];

@@ -13,6 +13,13 @@ use crate::ir::*;
 use crate::model::{BehaviorModel, Grid3};
 use crate::spec::{FeedForward, Spec};
 
+/// A file's name without its folder: emitted code must not depend on where the build ran.
+fn file_name(p: &std::path::Path) -> String {
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| p.display().to_string())
+}
+
 /// The table lookups at one operating point share their axis locations.
 struct Point {
     locs: Vec<V>,
@@ -41,7 +48,7 @@ impl Ctx<'_> {
         let m = self.model;
         let doc = format!(
             "{how}; from {} ({} rows, fnv64 {:016x}), grid id {}..{} A step {} ({}), iq {}..{} A step {} ({}), theta {} positions from {:.3} deg el",
-            m.source.file.display(),
+            file_name(&m.source.file),
             m.source.rows,
             m.source.fnv64,
             m.id.start,
@@ -84,10 +91,10 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         spec.target.table_bits,
     );
     b.p.provenance = vec![
-        format!("spec: {}", spec.path.display()),
+        format!("spec: {}", file_name(&spec.path)),
         format!(
             "tables: {} ({} rows, fnv64 {:016x})",
-            model.source.file.display(),
+            file_name(&model.source.file),
             model.source.rows,
             model.source.fnv64
         ),
@@ -312,7 +319,13 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         let p = b.mul(kp, e, "A");
         let u = b.add(p, it_next);
         let iq = b.clamp(u, r.iq.lo, r.iq.hi);
-        let id = b.c_signal(tc.id_ref, "A", "id* = torque_controller.id_ref_a", r.id.lo, r.id.hi);
+        let id = b.c_signal(
+            tc.id_ref,
+            "A",
+            "id* = torque_controller.id_ref_a",
+            r.id.lo,
+            r.id.hi,
+        );
         (b.name(id, "id_ref"), b.name(iq, "iq_ref"))
     } else {
         let (d, q) =

@@ -169,6 +169,15 @@ impl<'p> Writer<'p> {
                     p.word_bits
                 )));
             }
+            // The interpolation helpers rescale table values upwards only (contract).
+            if let Op::Interp { table, .. } = n.op {
+                let TableRepr::Grid { fmt, .. } = &p.tables[table].repr;
+                if fmt.is_some_and(|ft| n.fmt.is_some_and(|fo| fo.frac < ft.frac)) {
+                    return Err(Diagnostic::internal(format!(
+                        "C back end: node {v} interpolates to fewer fraction bits than its table has"
+                    )));
+                }
+            }
         }
         let mut tab_names: Vec<String> = vec![];
         for (k, t) in p.tables.iter().enumerate() {
