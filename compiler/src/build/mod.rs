@@ -63,16 +63,29 @@ impl Ctx<'_> {
             m.theta.offset.to_degrees()
         );
         let values = grid.data.iter().map(|v| v * scale).collect();
-        let t = self.b.table(name, unit, doc, self.ax.to_vec(), values);
+        let t = self.b.table(name, unit, doc, self.table_axes(), values);
         self.tables.push((name.to_string(), t));
         t
     }
 
-    fn at(&mut self, id: V, iq: V, theta_loc: V) -> Point {
+    /// The tables' axes: a map without position dependence (one angle) has no angle axis,
+    /// so its lookups are 2-D.
+    fn table_axes(&self) -> Vec<AxisId> {
+        if self.model.theta.len > 1 {
+            self.ax.to_vec()
+        } else {
+            self.ax[..2].to_vec()
+        }
+    }
+
+    fn at(&mut self, id: V, iq: V, theta_loc: Option<V>) -> Point {
         let a = self.b.locate(self.ax[0], id);
         let b = self.b.locate(self.ax[1], iq);
         Point {
-            locs: vec![a, b, theta_loc],
+            locs: [Some(a), Some(b), theta_loc]
+                .into_iter()
+                .flatten()
+                .collect(),
         }
     }
 
@@ -293,7 +306,7 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
     });
 
     // 1. Torque estimate at the model current.
-    let th = cx.b.locate(ax[2], theta);
+    let th = (model.theta.len > 1).then(|| cx.b.locate(ax[2], theta));
     let m = cx.at(x_d, x_q, th);
     let t_tab = cx.table("torque", &model.torque, 1.0, "Nm", "FEA torque");
     let t_est = cx.look(t_tab, &m, "torque_est");
