@@ -89,6 +89,27 @@ impl Ctx<'_> {
         }
     }
 
+    /// The back-EMF tables, shared by the feed-forward and the model step.
+    fn ke_tables(&mut self) -> (TableId, TableId) {
+        let m = self.model;
+        (
+            self.table(
+                "ke_d",
+                &m.ke_d,
+                1.0,
+                "Vs",
+                "ke_d = dpsi_d/dtheta - psi_q (central differences)",
+            ),
+            self.table(
+                "ke_q",
+                &m.ke_q,
+                1.0,
+                "Vs",
+                "ke_q = dpsi_q/dtheta + psi_d (central differences)",
+            ),
+        )
+    }
+
     fn look(&mut self, t: TableId, pt: &Point, name: &str) -> V {
         let v = self.b.interp(t, pt.locs.clone());
         self.b.name(v, name)
@@ -354,20 +375,7 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
     ) = (current_state, spec.current_controller)
     {
         let c = cx.at(id_ref, iq_ref, th);
-        let ke_d = cx.table(
-            "ke_d",
-            &model.ke_d,
-            1.0,
-            "Vs",
-            "ke_d = dpsi_d/dtheta - psi_q (central differences)",
-        );
-        let ke_q = cx.table(
-            "ke_q",
-            &model.ke_q,
-            1.0,
-            "Vs",
-            "ke_q = dpsi_q/dtheta + psi_d (central differences)",
-        );
+        let (ke_d, ke_q) = cx.ke_tables();
         let b = &mut cx.b;
         let rc = b.c(r_ohm, "ohm", "R = machine.resistance_ohm");
         let did = b.sub(id_ref, r_d);
@@ -540,20 +548,7 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
     let tg_dq = cx.table("ts_gamma_dq", &model.g_dq, ts, "A/V", &ts_how("Gamma_dq"));
     let tg_qd = cx.table("ts_gamma_qd", &model.g_qd, ts, "A/V", &ts_how("Gamma_qd"));
     let tg_qq = cx.table("ts_gamma_qq", &model.g_qq, ts, "A/V", &ts_how("Gamma_qq"));
-    let ke_d = cx.table(
-        "ke_d",
-        &model.ke_d,
-        1.0,
-        "Vs",
-        "ke_d = dpsi_d/dtheta - psi_q (central differences)",
-    );
-    let ke_q = cx.table(
-        "ke_q",
-        &model.ke_q,
-        1.0,
-        "Vs",
-        "ke_q = dpsi_q/dtheta + psi_d (central differences)",
-    );
+    let (ke_d, ke_q) = cx.ke_tables();
     let g_dd = cx.look(tg_dd, &m, "ts_gamma_dd");
     let g_dq = cx.look(tg_dq, &m, "ts_gamma_dq");
     let g_qd = cx.look(tg_qd, &m, "ts_gamma_qd");
