@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The whole test suite. Installs what it needs on a fresh machine (Debian: clang and the
-# UBSan runtime; the thumbv7em Rust target), then runs every test.
+# UBSan runtime; the Arm cross compiler, newlib and QEMU; the thumbv7em Rust target), then
+# runs every test.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -13,12 +14,24 @@ if ! command -v clang >/dev/null 2>&1 || ! ubsan_rt; then
 fi
 command -v clang >/dev/null 2>&1 || { echo "error: clang is required (UBSan run of the emitted C)"; exit 1; }
 
+# The emitted C on Cortex-M4 and Cortex-M0 under QEMU (compiler/tests/qemu_m4.rs).
+newlib() { [ -f "$(arm-none-eabi-gcc --specs=nano.specs -print-file-name=libc_nano.a 2>/dev/null)" ]; }
+if ! command -v arm-none-eabi-gcc >/dev/null 2>&1 || ! command -v qemu-system-arm >/dev/null 2>&1 || ! newlib; then
+  echo "== installing the Arm cross compiler, newlib and QEMU (apt)"
+  if [ "$(id -u)" = 0 ]; then sudo=""; else sudo="sudo"; fi
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm >/dev/null
+fi
+{ command -v arm-none-eabi-gcc >/dev/null 2>&1 && command -v qemu-system-arm >/dev/null 2>&1 && newlib; } \
+  || { echo "error: arm-none-eabi-gcc, newlib and qemu-system-arm are required (the emitted C on Cortex-M under QEMU)"; exit 1; }
+
 echo "== rust target thumbv7em-none-eabihf"
 if ! rustup target list --installed | grep -qx thumbv7em-none-eabihf; then
   rustup target add thumbv7em-none-eabihf || { echo "error: 'rustup target add thumbv7em-none-eabihf' failed; the no_std build check needs it"; exit 1; }
 fi
 
 export PMSMC_REQUIRE_CLANG=1
+export PMSMC_REQUIRE_QEMU=1
 echo "== cargo test --workspace"
 cargo test --workspace --all-targets
 
