@@ -523,6 +523,13 @@ fn example_variants() {
             ],
         ),
         ("constant_id_ref", &[("id_ref_a", "id_ref_a = -1e-6")]),
+        (
+            "model_voltage_applied",
+            &[(
+                "compensation",
+                "compensation = true\nmodel_voltage = \"applied\"",
+            )],
+        ),
     ];
     for (tag, edits) in variants {
         let c = example_variant(tag, edits);

@@ -53,3 +53,28 @@ fn ripple_control_and_flux_map_feedforward_improve_on_their_baselines() {
         "the inductance form should be clearly worse: {e_ind:.3} vs {e_flux:.3} A rms"
     );
 }
+
+/// Driving the model with the whole applied voltage (the PI's share included) lets the
+/// compensation cancel the PI: at 2000 rpm the loop leaves the command, where the default
+/// holds it (docs/controllers.md, step 4).
+#[test]
+fn model_driven_by_the_whole_applied_voltage_loses_the_command() {
+    use pmsmc::sim::mean;
+    use pmsmc::spec::ModelVoltage;
+    let c = compiled();
+    let n = 10_000;
+    let good = simulate(&c, &c.program, 2000.0, [150.0, 0.0, 0.0], n);
+    let mut spec = c.spec.clone();
+    spec.current_controller.as_mut().unwrap().model_voltage = ModelVoltage::Applied;
+    let applied = program_for(&c, &spec).unwrap();
+    let bad = simulate(&c, &applied, 2000.0, [150.0, 0.0, 0.0], n);
+    let (tg, tb) = (mean(&good.torque), mean(&bad.torque));
+    println!(
+        "plant torque at 2000 rpm: model-based {tg:.2} Nm, applied {tb:.2} Nm (command 150 Nm)"
+    );
+    assert!((tg - 150.0).abs() < 1.5, "default: plant torque {tg:.2} Nm");
+    assert!(
+        (tb - 150.0).abs() > 50.0,
+        "applied: plant torque {tb:.2} Nm stays near the command"
+    );
+}

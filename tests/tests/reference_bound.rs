@@ -44,6 +44,13 @@ fn variants_within_computed_bound_of_f64_reference() {
             ],
         ),
         ("constant_id_ref", &[("id_ref_a", "id_ref_a = -1e-6")]),
+        (
+            "model_voltage_applied",
+            &[(
+                "compensation",
+                "compensation = true\nmodel_voltage = \"applied\"",
+            )],
+        ),
     ];
     for (k, (tag, edits)) in variants.iter().enumerate() {
         let cmp = variant(tag, edits);

@@ -11,7 +11,7 @@ pub use builder::Builder;
 
 use crate::ir::*;
 use crate::model::{BehaviorModel, Grid3};
-use crate::spec::{FeedForward, Spec};
+use crate::spec::{FeedForward, ModelVoltage, Spec};
 
 /// A file's name without its folder: emitted code must not depend on where the build ran.
 fn file_name(p: &std::path::Path) -> String {
@@ -529,13 +529,18 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         // voltage less the PI's (limited) share. Driving it with the PI's share as well would
         // move i_MB by Ts Gamma v_fb, and the compensation would take that voltage back one
         // sample later: the PI would degenerate into a derivative action (docs/controllers.md).
-        let sfd = b.mul(scale, fb_d, "V");
-        let sfq = b.mul(scale, fb_q, "V");
-        let md = b.sub(vd, sfd);
-        let mq = b.sub(vq, sfq);
-        b.name(md, "v_model_d");
-        b.name(mq, "v_model_q");
-        (md, mq)
+        match cc.model_voltage {
+            ModelVoltage::ModelBased => {
+                let sfd = b.mul(scale, fb_d, "V");
+                let sfq = b.mul(scale, fb_q, "V");
+                let md = b.sub(vd, sfd);
+                let mq = b.sub(vq, sfq);
+                b.name(md, "v_model_d");
+                b.name(mq, "v_model_q");
+                (md, mq)
+            }
+            ModelVoltage::Applied => (vd, vq),
+        }
     } else {
         v_applied.expect("spec: applied voltage is an input without the current controller")
     };

@@ -28,7 +28,9 @@ pub mod closed_loop;
 pub mod plant;
 
 use crate::model::BehaviorModel;
-use crate::spec::{CurrentController, FeedForward, Range, Ranges, Spec, TorqueController};
+use crate::spec::{
+    CurrentController, FeedForward, ModelVoltage, Range, Ranges, Spec, TorqueController,
+};
 use std::f64::consts::TAU;
 
 /// The inputs of one control step, SI units, theta in electrical rad. Inputs a configuration
@@ -273,10 +275,13 @@ impl Reference {
                 next.id_ref_prev = id_ref;
                 next.iq_ref_prev = iq_ref;
                 let applied = [s * v[0], s * v[1]];
-                (
-                    applied,
-                    [applied[0] - s * v_fb[0], applied[1] - s * v_fb[1]],
-                )
+                match cc.model_voltage {
+                    ModelVoltage::ModelBased => (
+                        applied,
+                        [applied[0] - s * v_fb[0], applied[1] - s * v_fb[1]],
+                    ),
+                    ModelVoltage::Applied => (applied, applied),
+                }
             }
             None => {
                 let a = [
@@ -442,6 +447,7 @@ pub(crate) mod fixtures {
             current_controller: Some(CurrentController {
                 feedforward: FeedForward::FluxMap,
                 compensation: true,
+                model_voltage: ModelVoltage::ModelBased,
                 kp_d: 1.0,
                 kp_q: 1.0,
                 ki_d: 100.0,

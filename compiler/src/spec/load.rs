@@ -117,6 +117,7 @@ struct RawTorque {
 struct RawCurrent {
     feedforward: Option<S<String>>,
     compensation: Option<S<bool>>,
+    model_voltage: Option<S<String>>,
     kp_d_v_per_a: S<f64>,
     kp_q_v_per_a: S<f64>,
     ki_d_v_per_a_s: S<f64>,
@@ -879,6 +880,15 @@ impl Cx<'_> {
                         Some(b) => *b.get_ref(),
                         None => true,
                     },
+                    model_voltage: self.choice(
+                        &cc.model_voltage,
+                        "current_controller.model_voltage",
+                        &[
+                            ("model-based", ModelVoltage::ModelBased),
+                            ("applied", ModelVoltage::Applied),
+                        ],
+                        ModelVoltage::ModelBased,
+                    )?,
                     kp_d: gain(&cc.kp_d_v_per_a, "kp_d_v_per_a", "V/A")?,
                     kp_q: gain(&cc.kp_q_v_per_a, "kp_q_v_per_a", "V/A")?,
                     ki_d: gain(&cc.ki_d_v_per_a_s, "ki_d_v_per_a_s", "V/(A s)")?,

@@ -106,6 +106,16 @@ pub enum FeedForward {
     Inductance,
 }
 
+/// The voltage the behavior model is advanced with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ModelVoltage {
+    /// The applied voltage less the PI's share of it: `s (v_ff + v_comp)` (the default).
+    ModelBased,
+    /// The whole applied voltage, PI included (the compensation then cancels the PI one
+    /// sample later; kept to show why the default differs).
+    Applied,
+}
+
 /// A closed interval in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Range {
@@ -136,6 +146,8 @@ pub struct TorqueController {
 pub struct CurrentController {
     pub feedforward: FeedForward,
     pub compensation: bool,
+    /// What drives the behavior model (docs/controllers.md, step 4).
+    pub model_voltage: ModelVoltage,
     /// V/A
     pub kp_d: f64,
     pub kp_q: f64,
