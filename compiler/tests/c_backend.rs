@@ -4,53 +4,25 @@
 //! for several word and table widths) and the bundled example are emitted as C, compiled
 //! with the system `gcc` under the strict warning set (and, where `clang` exists, with
 //! `-fsanitize=undefined,integer`), linked with the generic line-protocol harness
-//! `targets/host/harness.c`, and run on ~20,000 random raw vectors (range corners and raw
-//! values outside the declared ranges included). Every output and every next state must
-//! equal the interpreter's.
+//! `targets/host/harness.c`, and run on ~20,000 random raw vectors (range corners, raw
+//! values outside the declared ranges, special angles, reset states and states carried from
+//! step to step included; see `common::Script::random`). Every output and every next state
+//! must equal the interpreter's.
+
+mod common;
 
 use std::f64::consts::TAU;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
+use common::{example_spec, example_variant, root, Rng, Script};
 use pmsmc::back::c::{self, CFiles, Options};
 use pmsmc::build::Builder;
-use pmsmc::interp::Interpreter;
-use pmsmc::ir::{binary_angle, AxisKind, Program, Ty};
+use pmsmc::ir::{AxisKind, Program, Ty};
 
-const STRICT: &[&str] = &[
-    "-std=c99",
-    "-Wall",
-    "-Wextra",
-    "-Wconversion",
-    "-Wsign-conversion",
-    "-Werror",
-    "-pedantic",
-];
 const SANITIZE: &[&str] = &["-fsanitize=undefined,integer", "-fno-sanitize-recover=all"];
 const VECTORS: usize = 20_000;
-
-/// xorshift64*: a small deterministic generator for the vectors.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n
-    }
-    /// Uniform in `[lo, hi]`.
-    fn range(&mut self, lo: i64, hi: i64) -> i64 {
-        lo + (self.next() % ((hi - lo) as u64 + 1)) as i64
-    }
-    fn pick(&mut self, v: &[i64]) -> i64 {
-        v[self.below(v.len() as u64) as usize]
-    }
-}
 
 /// A program with every op: clamp, const, add, sub, neg, mul, select, rsqrt, a disk limit,
 /// a 3-axis table over (linear, linear, angle) axes and a 1-axis table, two states, and an
@@ -193,135 +165,28 @@ fn synthetic(word_bits: u32, table_bits: u32) -> Program {
     p
 }
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn on_path(tool: &str) -> bool {
-    Command::new(tool)
-        .arg("--version")
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok()
-}
-
-fn run(cmd: &mut Command, what: &str) {
-    let out = cmd
-        .output()
-        .unwrap_or_else(|e| panic!("{what}: cannot run: {e}"));
-    assert!(
-        out.status.success(),
-        "{what} failed:\n{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-/// Write the files to a fresh directory, compile the source alone under the strict flags
-/// with gcc, then build the harness with `cc` and `flags`. Returns the harness binary.
+/// Write the files to a fresh directory and build the harness with `cc`, the strict flags
+/// and `flags`. Returns the harness binary.
 fn build(files: &CFiles, tag: &str, cc: &str, flags: &[&str]) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("c_backend_{tag}_{cc}"));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(dir.join(&files.header_name), &files.header).unwrap();
-    std::fs::write(dir.join(&files.source_name), &files.source).unwrap();
-    let prefix = files.header_name.trim_end_matches(".h").to_string();
+    let defines = common::write_c(files, &dir);
     let exe = dir.join("harness");
     let mut c = Command::new(cc);
-    c.args(STRICT)
+    c.args(common::STRICT_C)
         .args(flags)
-        .arg(format!("-DPMSMC_PREFIX={prefix}"))
-        .arg(format!("-DPMSMC_PREFIX_UC={}", prefix.to_ascii_uppercase()))
-        .arg(format!("-DPMSMC_HEADER=\"{}\"", files.header_name))
+        .args(&defines)
         .arg("-I")
         .arg(&dir)
         .arg(root().join("targets/host/harness.c"))
         .arg(dir.join(&files.source_name))
         .arg("-o")
         .arg(&exe);
-    run(&mut c, &format!("{cc} {tag}"));
+    common::run(&mut c, &format!("{cc} {tag}"));
     exe
 }
 
-/// A raw value for a fixed-point port or state with declared range `[lo, hi]`: corners,
-/// values just outside the declared range, the format's extremes (`outside`), uniform.
-fn raw_fixed(p: &Program, node: usize, lo: f64, hi: f64, outside: bool, r: &mut Rng) -> i64 {
-    let f = p.fmt(node);
-    let (l, h) = (f.quantize(lo), f.quantize(hi));
-    match r.below(16) {
-        0 | 1 => r.pick(&[l, h, f.quantize(0.0), 1, -1]),
-        2 if outside => r.pick(&[
-            f.min_raw(),
-            f.max_raw(),
-            (l - 1).max(f.min_raw()),
-            (h + 1).min(f.max_raw()),
-        ]),
-        3 | 4 if outside => r.range(f.min_raw(), f.max_raw()),
-        _ => r.range(l, h),
-    }
-}
-
-fn raw_angle(r: &mut Rng, special: &[i64]) -> i64 {
-    match r.below(8) {
-        0 => r.pick(special),
-        _ => (r.next() >> 32) as i64,
-    }
-}
-
-/// The harness script and the interpreter's expected answers.
-fn script(p: &Program, n: usize, seed: u64) -> (String, Vec<String>) {
-    let mut r = Rng(seed);
-    let mut it = Interpreter::new(p);
-    let mut state = it.reset_state();
-    let join = |v: &[i64]| v.iter().map(|x| format!(" {x}")).collect::<String>();
-    let mut special = vec![
-        0i64,
-        u32::MAX as i64,
-        1 << 31,
-        1,
-        binary_angle(TAU / 3.0) as i64,
-    ];
-    for a in &p.axes {
-        if let AxisKind::Angle { offset } = a.kind {
-            let off = binary_angle(offset) as i64;
-            special.extend([
-                off,
-                (off + 1) % (1 << 32),
-                (off + (1 << 32) - 1) % (1 << 32),
-            ]);
-            for k in 0..a.len as i64 {
-                special.push((off + k * (1i64 << 32) / a.len as i64) % (1 << 32));
-            }
-        }
-    }
-    let mut cmds = String::from("r\n");
-    let mut expect = vec![format!("r{}", join(&state))];
-    for _ in 0..n {
-        if r.below(2) == 0 {
-            state = p
-                .states
-                .iter()
-                .map(|s| raw_fixed(p, s.node, s.lo, s.hi, r.below(8) == 0, &mut r))
-                .collect();
-            cmds.push_str(&format!("s{}\n", join(&state)));
-        }
-        let inputs: Vec<i64> = p
-            .inputs
-            .iter()
-            .map(|port| match port.ty {
-                Ty::Angle => raw_angle(&mut r, &special),
-                _ => raw_fixed(p, port.node, port.lo, port.hi, true, &mut r),
-            })
-            .collect();
-        cmds.push_str(&format!("i{}\n", join(&inputs)));
-        let out = it.step(&mut state, &inputs);
-        expect.push(format!("o{}{}", join(&out), join(&state)));
-    }
-    (cmds, expect)
-}
-
-fn run_harness(exe: &Path, cmds: &str, expect: &[String], what: &str) {
+/// Feed the commands to the harness on stdin and compare its answers.
+fn run_harness(exe: &Path, s: &Script, what: &str) {
     let mut child = Command::new(exe)
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
@@ -329,7 +194,7 @@ fn run_harness(exe: &Path, cmds: &str, expect: &[String], what: &str) {
         .spawn()
         .unwrap_or_else(|e| panic!("{what}: cannot start the harness: {e}"));
     let mut stdin = child.stdin.take().unwrap();
-    let input = cmds.to_string();
+    let input = s.stdin_text();
     let writer = std::thread::spawn(move || stdin.write_all(input.as_bytes()));
     let out = child.wait_with_output().unwrap();
     writer.join().unwrap().unwrap();
@@ -340,15 +205,7 @@ fn run_harness(exe: &Path, cmds: &str, expect: &[String], what: &str) {
         String::from_utf8_lossy(&out.stderr)
     );
     let got = String::from_utf8(out.stdout).unwrap();
-    let got: Vec<&str> = got.lines().collect();
-    assert_eq!(got.len(), expect.len(), "{what}: number of answers");
-    for (k, (g, e)) in got.iter().zip(expect).enumerate() {
-        assert_eq!(
-            *g,
-            e.as_str(),
-            "{what}: answer {k} differs (C, then interpreter)"
-        );
-    }
+    common::compare(&got, &s.expect, what, "C");
 }
 
 /// C source without its `/* */` comments.
@@ -377,17 +234,24 @@ fn check(p: &Program, tag: &str, vectors: usize) {
             assert!(!code.contains(bad), "{tag}: the emitted C uses `{bad}`");
         }
     }
-    let (cmds, expect) = script(p, vectors, 0x9E37_79B9_7F4A_7C15 ^ vectors as u64);
+    let mut s = Script::new(p);
+    // States outside their declared ranges too (the C must not rely on them).
+    s.random(
+        vectors,
+        true,
+        &mut Rng(0x9E37_79B9_7F4A_7C15 ^ vectors as u64),
+    );
     let gcc = build(&files, tag, "gcc", &["-O2"]);
-    run_harness(&gcc, &cmds, &expect, &format!("{tag} (gcc -O2)"));
-    if on_path("clang") {
+    run_harness(&gcc, &s, &format!("{tag} (gcc -O2)"));
+    let sanitizer_run = format!("the sanitizer run of {tag}");
+    if common::tools_available(
+        &["clang"],
+        "PMSMC_REQUIRE_CLANG",
+        &sanitizer_run,
+        "apt-get install clang libclang-rt-14-dev",
+    ) {
         let clang = build(&files, tag, "clang", &[&["-O1", "-g"], SANITIZE].concat());
-        run_harness(&clang, &cmds, &expect, &format!("{tag} (clang, sanitized)"));
-    } else if std::env::var_os("PMSMC_REQUIRE_CLANG").is_some() || std::env::var_os("CI").is_some()
-    {
-        panic!("clang not found, but the sanitizer run is required here (PMSMC_REQUIRE_CLANG or CI is set)");
-    } else {
-        eprintln!("clang not found: the sanitizer run of {tag} is skipped");
+        run_harness(&clang, &s, &format!("{tag} (clang, sanitized)"));
     }
 }
 
@@ -461,34 +325,9 @@ fn emitted_api_is_documented() {
 /// The bundled example (needs the spec loader and the table ingest).
 #[test]
 fn example_pm270l8() {
-    let spec = root().join("examples/pm270l8/pmsmc.toml");
-    let c = pmsmc::compile(&spec).unwrap_or_else(|e| panic!("the example does not compile: {e}"));
+    let c = pmsmc::compile(&example_spec())
+        .unwrap_or_else(|e| panic!("the example does not compile: {e}"));
     check(&c.program, "pm270l8", VECTORS);
-}
-
-/// The example spec with whole-line edits (`key = value` replaces the line of `key`), in a
-/// temporary folder, its table path made absolute.
-fn example_variant(tag: &str, edits: &[(&str, &str)]) -> pmsmc::Compiled {
-    let dir = std::env::temp_dir().join(format!("pmsmc-cvariant-{}-{tag}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let data = root().join("examples/pm270l8/data/psidq_theta.csv");
-    let mut text = std::fs::read_to_string(root().join("examples/pm270l8/pmsmc.toml"))
-        .unwrap()
-        .replace(
-            "\"data/psidq_theta.csv\"",
-            &format!("{:?}", data.display().to_string()),
-        );
-    for (key, line) in edits {
-        let old = text
-            .lines()
-            .find(|l| l.split('=').next().map(str::trim) == Some(*key))
-            .unwrap_or_else(|| panic!("no key {key} in the example"))
-            .to_string();
-        text = text.replacen(&old, line, 1);
-    }
-    let spec = dir.join("pmsmc.toml");
-    std::fs::write(&spec, text).unwrap();
-    pmsmc::compile(&spec).unwrap_or_else(|e| panic!("variant {tag}: {e}"))
 }
 
 /// Every controller configuration of the example, emitted and run against the interpreter.

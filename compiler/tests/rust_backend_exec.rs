@@ -3,60 +3,21 @@
 //! and states: every output and next state must agree bit for bit. Also checks that the
 //! runtime's rsqrt seed table is the compiler's.
 
+mod common;
 mod synthetic;
 
 include!("fixtures/_expected_synthetic.rs");
 include!("fixtures/_expected_synthetic16.rs");
 
+use common::{raw_inputs, raw_state, special_angles, Rng};
 use pmsmc::back::rust::{source, Options};
 use pmsmc::interp::Interpreter;
 use pmsmc::ir::Program;
 
-/// A small deterministic generator (xorshift64*).
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
-    }
-    /// Uniform in `[lo, hi]`.
-    fn range(&mut self, lo: i64, hi: i64) -> i64 {
-        lo + (self.next() % (hi - lo + 1) as u64) as i64
-    }
-}
-
-/// Raw inputs (mostly inside the declared ranges, sometimes anywhere in the word) and a
-/// raw state inside its declared range.
-fn vector(p: &Program, r: &mut Rng) -> (Vec<i64>, Vec<i64>) {
-    let inputs = p
-        .inputs
-        .iter()
-        .map(|port| match port.ty {
-            pmsmc::ir::Ty::Angle => r.next() as u32 as i64,
-            _ => {
-                let f = p.fmt(port.node);
-                match r.next() % 8 {
-                    0 => r.range(f.min_raw(), f.max_raw()),
-                    1 => f.quantize(port.lo),
-                    2 => f.quantize(port.hi),
-                    _ => r.range(f.quantize(port.lo), f.quantize(port.hi)),
-                }
-            }
-        })
-        .collect();
-    let state = p
-        .states
-        .iter()
-        .enumerate()
-        .map(|(k, s)| {
-            let f = p.state_fmt(k);
-            r.range(f.quantize(s.lo), f.quantize(s.hi))
-        })
-        .collect();
-    (inputs, state)
+/// Raw inputs (range corners, special angles, values outside the declared ranges included)
+/// and a raw state inside its declared range; `special` from `special_angles(p)`.
+fn vector(p: &Program, special: &[i64], r: &mut Rng) -> (Vec<i64>, Vec<i64>) {
+    (raw_inputs(p, special, r), raw_state(p, false, r))
 }
 
 fn check_fresh(word_bits: u32) {
@@ -76,9 +37,10 @@ fn rust_32_bit_matches_interpreter() {
     let mut it = Interpreter::new(&p);
     assert_eq!(it.reset_state(), vec![synth::State::reset().acc as i64]);
     assert_eq!(synth::State::default(), synth::State::reset());
+    let special = special_angles(&p);
     let mut r = Rng(0x1234_5678_9abc_def1);
     for n in 0..200_000 {
-        let (inp, mut st) = vector(&p, &mut r);
+        let (inp, mut st) = vector(&p, &special, &mut r);
         let mut s = synth::State { acc: st[0] as i32 };
         let i = synth::Inputs {
             x: inp[0] as i32,
@@ -115,9 +77,10 @@ fn rust_16_bit_matches_interpreter() {
     let p = synthetic::program(16);
     let mut it = Interpreter::new(&p);
     assert_eq!(it.reset_state(), vec![synth16::State::reset().acc as i64]);
+    let special = special_angles(&p);
     let mut r = Rng(0x0fed_cba9_8765_4321);
     for n in 0..200_000 {
-        let (inp, mut st) = vector(&p, &mut r);
+        let (inp, mut st) = vector(&p, &special, &mut r);
         let mut s = synth16::State::from_raw(&st);
         let i = synth16::Inputs::from_raw(&inp);
         let want = it.step(&mut st, &inp);
@@ -134,9 +97,10 @@ fn closed_loop_trace_matches_interpreter() {
     let mut it = Interpreter::new(&p);
     let mut st = it.reset_state();
     let mut s = synth::State::reset();
+    let special = special_angles(&p);
     let mut r = Rng(7);
     for n in 0..10_000 {
-        let (inp, _) = vector(&p, &mut r);
+        let (inp, _) = vector(&p, &special, &mut r);
         let i = synth::Inputs {
             x: inp[0] as i32,
             y: inp[1] as i32,
