@@ -5,12 +5,12 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-ubsan_rt() { ls /usr/lib/llvm-*/lib/clang/*/lib/linux/libclang_rt.ubsan_standalone-x86_64.a >/dev/null 2>&1; }
+ubsan_rt() { [ -f "$(clang -print-file-name="libclang_rt.ubsan_standalone-$(uname -m).a" 2>/dev/null)" ]; }
 if ! command -v clang >/dev/null 2>&1 || ! ubsan_rt; then
   echo "== installing clang and the UBSan runtime (apt)"
   if [ "$(id -u)" = 0 ]; then sudo=""; else sudo="sudo"; fi
   $sudo apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq clang libclang-rt-14-dev >/dev/null
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq clang libclang-rt-dev >/dev/null
 fi
 command -v clang >/dev/null 2>&1 || { echo "error: clang is required (UBSan run of the emitted C)"; exit 1; }
 

@@ -39,15 +39,16 @@ pub fn compile(spec_path: &Path) -> error::Result<Compiled> {
     let (map, notes) = ingest::load_flux_map(&spec.tables, spec.pole_pairs)?;
     let model = model::BehaviorModel::derive(&map, spec.pole_pairs)?;
     let mut program = build::build(&spec, &model);
-    // The builder's programs are well-typed, so what quantize refuses comes from the
-    // magnitudes in the spec: report it against the spec, as bad input.
-    quantize::quantize(&mut program).map_err(|e| {
-        error::Diagnostic::input(format!(
+    // What quantize refuses because of magnitudes (an input-kind error) comes from the
+    // spec: report it against the spec. Anything else is a bug of the builder (exit 1).
+    quantize::quantize(&mut program).map_err(|e| match e.kind {
+        error::Kind::Input => error::Diagnostic::input(format!(
             "{}; the spec's ranges, gains and machine constants are too far apart in magnitude \
              for {}-bit fixed point with 64-bit intermediates (check their units)",
             e.message, spec.target.word_bits
         ))
-        .file(&spec.path)
+        .file(&spec.path),
+        error::Kind::Internal => e,
     })?;
     Ok(Compiled {
         spec,

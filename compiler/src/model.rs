@@ -30,6 +30,18 @@ impl Axis {
     pub fn node(&self, k: usize) -> f64 {
         self.start + self.step * k as f64
     }
+    /// The index of the node nearest to zero (the lower index on a tie): where the behavior
+    /// model's current starts after a reset.
+    pub fn nearest_to_zero(&self) -> usize {
+        let mut best = 0;
+        for k in 1..self.len {
+            if self.node(k).abs() < self.node(best).abs() {
+                best = k;
+            }
+        }
+        best
+    }
+
     /// Fractional index of `x`, clamped to `[0, len-1]`.
     pub fn position(&self, x: f64) -> f64 {
         ((x - self.start) / self.step).clamp(0.0, (self.len - 1) as f64)

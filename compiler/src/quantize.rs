@@ -15,6 +15,13 @@
 use crate::error::{Diagnostic, Result};
 use crate::ir::*;
 
+/// A refusal caused by the magnitudes in the spec (a range, gain or constant that fixed point
+/// with 64-bit intermediates cannot hold): bad input, which `pmsmc::compile` reports
+/// against the spec. Structural problems of a program stay `Diagnostic::internal`.
+fn magnitude(message: impl Into<String>) -> Diagnostic {
+    Diagnostic::input(message)
+}
+
 /// Relative error bound of `Op::Rsqrt` (seed + two Newton steps in Q30, floor shifts).
 /// Checked densely by the `rsqrt_bound` test.
 pub const RSQRT_REL_ERR: f64 = 1.0 / (1u64 << 26) as f64;
@@ -35,7 +42,7 @@ impl Ctx {
         let cap = exact_frac.min(max_frac(self.word));
         let fit = |e: f64| -> Result<Format> {
             let f = Format::fitting(self.word, lo - e, hi + e)
-                .ok_or_else(|| Diagnostic::internal("unbounded value range"))?;
+                .ok_or_else(|| magnitude("unbounded value range"))?;
             Ok(Format::new(self.word, f.frac.min(cap)))
         };
         let f0 = fit(e_in)?;
@@ -71,7 +78,7 @@ pub fn quantize(p: &mut Program) -> Result<()> {
         let TableRepr::Grid { values, fmt, raw } = &mut t.repr;
         let (lo, hi) = min_max(values);
         let f = Format::fitting(tb, lo, hi)
-            .ok_or_else(|| Diagnostic::internal(format!("table {} has no finite range", t.name)))?;
+            .ok_or_else(|| magnitude(format!("table {} has no finite range", t.name)))?;
         let f = Format::new(tb, f.frac.min(max_frac(tb)));
         *raw = values.iter().map(|&v| f.quantize(v)).collect();
         *fmt = Some(f);
@@ -106,7 +113,7 @@ pub fn quantize(p: &mut Program) -> Result<()> {
                 match port.ty {
                     Ty::Fixed => {
                         let f = Format::fitting(cx.word, port.lo, port.hi)
-                            .ok_or_else(|| Diagnostic::internal("input range"))?;
+                            .ok_or_else(|| magnitude("input range"))?;
                         let f = Format::new(cx.word, f.frac.min(max_frac(cx.word)));
                         (
                             Some(f),
@@ -131,8 +138,8 @@ pub fn quantize(p: &mut Program) -> Result<()> {
             }
             Op::State(k) => {
                 let s = &p.states[*k];
-                let f = Format::fitting(cx.word, s.lo, s.hi)
-                    .ok_or_else(|| Diagnostic::internal("state range"))?;
+                let f =
+                    Format::fitting(cx.word, s.lo, s.hi).ok_or_else(|| magnitude("state range"))?;
                 let f = Format::new(cx.word, f.frac.min(max_frac(cx.word)));
                 (
                     Some(f),
@@ -221,7 +228,7 @@ pub fn quantize(p: &mut Program) -> Result<()> {
                 // The fixed value lies within err of [l, h] and always within [lo, hi].
                 let guess = ix.err + (-(fx as f64)).exp2();
                 let f = Format::fitting(cx.word, lo.max(l - 2.0 * guess), hi.min(h + 2.0 * guess))
-                    .ok_or_else(|| Diagnostic::internal("clamp bounds"))?;
+                    .ok_or_else(|| magnitude("clamp bounds"))?;
                 let f = Format::new(cx.word, f.frac.min(fx).min(max_frac(cx.word)));
                 let rnd = if f.frac < fx { 0.5 * f.lsb() } else { 0.0 };
                 // Clamping is non-expansive; the inward-rounded bounds add at most one LSB.
@@ -229,7 +236,7 @@ pub fn quantize(p: &mut Program) -> Result<()> {
                 if h + err > f.max_value() && hi.is_infinite()
                     || l - err < f.min_value() && lo.is_infinite()
                 {
-                    return Err(Diagnostic::internal(format!(
+                    return Err(magnitude(format!(
                         "clamp {}: range does not fit",
                         p.value_name(v)
                     )));
@@ -278,7 +285,7 @@ pub fn quantize(p: &mut Program) -> Result<()> {
                     _ => ix.lo - ix.err,
                 };
                 if fixed_lo <= 0.0 {
-                    return Err(Diagnostic::internal(format!(
+                    return Err(magnitude(format!(
                         "rsqrt operand {} may be <= 0",
                         p.value_name(*x)
                     )));
@@ -317,7 +324,7 @@ pub fn quantize(p: &mut Program) -> Result<()> {
                         }
                         let k = (base * (shift as f64).exp2()).ceil() as i64;
                         if (t_max as f64) * (k as f64) >= 2f64.powi(62) || t_max <= 0 {
-                            return Err(Diagnostic::internal(format!(
+                            return Err(magnitude(format!(
                                 "axis {}: locate constants out of range for {}",
                                 ax.name,
                                 fx.q()
@@ -396,8 +403,8 @@ pub fn quantize(p: &mut Program) -> Result<()> {
                     ft.to_f64(*raw.iter().max().unwrap_or(&0)),
                 );
                 // Interpolated raw values stay inside the hull of the stored ones.
-                let f = Format::fitting(cx.word, qlo, qhi)
-                    .ok_or_else(|| Diagnostic::internal("table range"))?;
+                let f =
+                    Format::fitting(cx.word, qlo, qhi).ok_or_else(|| magnitude("table range"))?;
                 let f = Format::new(cx.word, f.frac.min(ft.frac + 24).max(ft.frac));
                 let dims: Vec<usize> = t.axes.iter().map(|&a| p.axes[a].len).collect();
                 let mut e = qerr + t.axes.len() as f64 * 0.5 * f.lsb();
@@ -506,10 +513,10 @@ fn disk_params(
     let f = x.0.frac.min(y.0.frac);
     let r2 = (r * r * (2.0 * f as f64).exp2()).floor();
     let fw = Format::fitting(32, 0.0, (1.0 + 1e-6) / r)
-        .ok_or_else(|| Diagnostic::internal("disk radius"))?
+        .ok_or_else(|| magnitude("disk radius"))?
         .frac;
     let fr = Format::fitting(32, 0.0, r)
-        .ok_or_else(|| Diagnostic::internal("disk radius"))?
+        .ok_or_else(|| magnitude("disk radius"))?
         .frac;
     let r_raw = (r * (fr as f64).exp2()).round() as i64;
     let mx = x.1.lo.abs().max(x.1.hi.abs());
@@ -524,11 +531,11 @@ fn disk_params(
         + vmax * (-30f64).exp2()
         + (-(f as f64)).exp2();
     let fo = Format::fitting(w, -(r + 2.0 * e_in), r + 2.0 * e_in)
-        .ok_or_else(|| Diagnostic::internal("disk range"))?;
+        .ok_or_else(|| magnitude("disk range"))?;
     let fo = Format::new(w, fo.frac.min(30 + f).min(max_frac(w)));
     let err = e_in + 0.5 * fo.lsb();
     if r2 >= 2f64.powi(63) || fr + fw - 30 < 1 || r2 < 1.0 {
-        return Err(Diagnostic::internal(format!(
+        return Err(magnitude(format!(
             "disk limit of radius {r}: constants out of range"
         )));
     }

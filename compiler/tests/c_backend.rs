@@ -145,6 +145,15 @@ fn synthetic(word_bits: u32, table_bits: u32) -> Program {
     let yn = b.clamp(yn, -3.0, 3.0);
     b.set_next(ky, yn);
 
+    // Contract corner cases: operand scales more than 30 bits apart (`align` rounds the
+    // finer one) and a clamp narrower than one LSB (both bounds collapse onto one raw value).
+    let big_k = b.c(1.0e4, "1", "ten thousand");
+    let big = b.mul(big_k, s, "A");
+    b.name(big, "big");
+    let tiny = b.c(3.0e-13, "A", "a tiny offset");
+    b.name(tiny, "tiny");
+    let big_tiny = b.add(big, tiny);
+    let pinned = b.clamp(s, 0.1, 0.1 + 1e-12);
     for (name, v) in [
         ("ka", m),
         ("sum", s),
@@ -156,6 +165,9 @@ fn synthetic(word_bits: u32, table_bits: u32) -> Program {
         ("gain", g),
         ("lim_x", vx),
         ("lim_y", vy),
+        ("lim_scale", vs),
+        ("big_tiny", big_tiny),
+        ("pinned", pinned),
         ("theta_out", theta),
     ] {
         b.output(name, &format!("test output {name}"), v);
@@ -252,6 +264,34 @@ fn check(p: &Program, tag: &str, vectors: usize) {
     ) {
         let clang = build(&files, tag, "clang", &[&["-O1", "-g"], SANITIZE].concat());
         run_harness(&clang, &s, &format!("{tag} (clang, sanitized)"));
+    }
+}
+
+/// The synthetic programs really reach the contract's corner cases.
+#[test]
+fn synthetic_programs_reach_the_contract_corners() {
+    for w in [32, 16] {
+        let p = synthetic(w, 16);
+        let find = |name: &str| {
+            (0..p.nodes.len())
+                .find(|&v| p.nodes[v].name.as_deref() == Some(name))
+                .unwrap()
+        };
+        let (big, tiny) = (p.fmt(find("big")).frac, p.fmt(find("tiny")).frac);
+        assert!(
+            tiny - big > 30,
+            "{w}-bit: scales {big} and {tiny} are not more than 30 bits apart"
+        );
+        let narrow = p.nodes.iter().enumerate().any(|(v, n)| match n.op {
+            pmsmc::ir::Op::Clamp { lo, hi, .. } => {
+                let (l, h) = pmsmc::ir::clamp_bounds(lo, hi, p.fmt(v));
+                l == h
+                    && (lo * (p.fmt(v).frac as f64).exp2()).ceil()
+                        > (hi * (p.fmt(v).frac as f64).exp2()).floor()
+            }
+            _ => false,
+        });
+        assert!(narrow, "{w}-bit: no clamp narrower than an LSB");
     }
 }
 

@@ -169,3 +169,29 @@ fn unwritable_output_exits_1() {
         String::from_utf8_lossy(&o.stderr)
     );
 }
+
+#[test]
+fn too_narrow_range_exits_2_with_location() {
+    let d = tmp("narrow");
+    let spec = broken_spec(
+        &d,
+        "speed_rpm = [-2500.0, 2500.0]",
+        "speed_rpm = [1000.0, 1000.0000001]",
+    );
+    assert_input_error(
+        &spec,
+        &d.join("out"),
+        &["pmsmc.toml:", "speed_rpm", "narrower"],
+    );
+}
+
+#[test]
+fn magnitudes_fixed_point_cannot_hold_exit_2_naming_the_spec() {
+    let d = tmp("magnitude");
+    let spec = broken_spec(&d, "kp_d_v_per_a = 1.0", "kp_d_v_per_a = 1e12");
+    assert_input_error(
+        &spec,
+        &d.join("out"),
+        &["pmsmc.toml", "too far apart in magnitude"],
+    );
+}

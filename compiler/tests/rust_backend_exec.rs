@@ -61,6 +61,8 @@ fn rust_32_bit_matches_interpreter() {
             o.dx as i64,
             o.dy as i64,
             o.ds as i64,
+            o.big_tiny as i64,
+            o.pinned as i64,
             o.theta_out as i64,
             o.acc as i64,
         ];

@@ -66,3 +66,38 @@ fn baldor_2d_map_within_computed_bound_of_f64_reference() {
     let cmp = pmsmc::compile(&spec).unwrap_or_else(|e| panic!("{e}"));
     check_against_reference(&cmp, 20_000, 0xba1d);
 }
+
+/// The reference's reset state is the program's (dequantized): the differential tests feed
+/// the program's reset state to both, so this checks the reference's own reset code.
+#[test]
+fn reset_states_agree() {
+    use pmsmc::interp::Interpreter;
+    use pmsmc::reference::Reference;
+    let cases = [
+        compiled(),
+        variant(
+            "reset_ranges_without_zero",
+            &[("iq_a", "iq_a = [20.0, 300.0]")],
+        ),
+        pmsmc::compile(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/baldor/pmsmc.toml"),
+        )
+        .unwrap(),
+    ];
+    for cmp in &cases {
+        let p = &cmp.program;
+        let fixed = Interpreter::new(p).reset_state();
+        let mut want = Reference::new(&cmp.spec, &cmp.model).reset_state();
+        for (k, s) in p.states.iter().enumerate() {
+            let f = p.state_fmt(k);
+            let w = *pmsmc_tests::state_field(&mut want, &s.name);
+            assert!(
+                (f.to_f64(fixed[k]) - w).abs() <= f.lsb(),
+                "{}: reset {} = {} vs reference {w}",
+                p.name,
+                s.name,
+                f.to_f64(fixed[k])
+            );
+        }
+    }
+}

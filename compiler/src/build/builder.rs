@@ -126,7 +126,6 @@ impl Builder {
         matches!(self.p.nodes[v].op, Op::Const(c) if c == 0.0)
     }
 
-    /// Sum; an exact zero operand is folded away (no run-time work for it).
     /// A constant that stands for a signal of range `[lo, hi]` (it gets that signal's format).
     pub fn c_signal(&mut self, value: f64, unit: &'static str, doc: &str, lo: f64, hi: f64) -> V {
         let v = self.c(value, unit, doc);
@@ -134,6 +133,7 @@ impl Builder {
         v
     }
 
+    /// Sum; an exact zero operand is folded away (no run-time work for it).
     pub fn add(&mut self, a: V, b: V) -> V {
         if self.is_zero(b) {
             return a;

@@ -262,7 +262,7 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
 
     // State.
     let (gid, giq) = (&model.id, &model.iq);
-    let nearest = |a: &crate::model::Axis| a.node(a.position(0.0).round() as usize);
+    let nearest = |a: &crate::model::Axis| a.node(a.nearest_to_zero());
     let (k_xd, x_d) = b.state(
         "id_model",
         "A",

@@ -117,17 +117,6 @@ fn mul(m: [[f64; 2]; 2], v: [f64; 2]) -> [f64; 2] {
     ]
 }
 
-/// Index of the node of a uniform axis with the smallest |value|, the lower index on a tie.
-fn nearest_zero(start: f64, step: f64, len: usize) -> usize {
-    let mut best = 0;
-    for k in 1..len {
-        if (start + step * k as f64).abs() < (start + step * best as f64).abs() {
-            best = k;
-        }
-    }
-    best
-}
-
 impl Reference {
     pub fn new(spec: &Spec, model: &BehaviorModel) -> Reference {
         // CHOICE: a controller in `emit` without its spec section counts as not emitted.
@@ -175,8 +164,8 @@ impl Reference {
     pub fn reset_state(&self) -> RefState {
         let m = &self.model;
         // CHOICE: per axis the node with the smallest |value|, lower index on a tie.
-        let kd = nearest_zero(m.id.start, m.id.step, m.id.len);
-        let kq = nearest_zero(m.iq.start, m.iq.step, m.iq.len);
+        let kd = m.id.nearest_to_zero();
+        let kq = m.iq.nearest_to_zero();
         // Zero, clamped into each state's range (a declared range need not contain 0).
         let rg = &self.ranges;
         RefState {

@@ -105,6 +105,16 @@ pub fn program(word_bits: u32) -> Program {
     let sel = b.select(x, y, n, s);
     b.name(sel, "sel");
     let (dx, dy, ds) = b.disk_limit(a, s, 1.5);
+    // Contract corner cases: operand scales more than 30 bits apart (`align` rounds the
+    // finer one) and a clamp narrower than one LSB (both bounds collapse onto one raw value).
+    let big_k = b.c(1.0e4, "1", "ten thousand");
+    let big = b.mul(big_k, x, "A");
+    b.name(big, "big");
+    let tiny = b.c(3.0e-13, "A", "a tiny offset");
+    b.name(tiny, "tiny");
+    let big_tiny = b.add(big, tiny);
+    let pinned = b.clamp(x, 0.1, 0.1 + 1e-12);
+
     let eighth = b.c(0.125, "1", "1/8 = test.leak");
     let step = b.mul(eighth, sel, "A");
     let sum = b.add(acc, step);
@@ -119,6 +129,16 @@ pub fn program(word_bits: u32) -> Program {
     b.output("dx", "(a, surface) limited to radius 1.5, first", dx);
     b.output("dy", "(a, surface) limited to radius 1.5, second", dy);
     b.output("ds", "the scale factor of that limit", ds);
+    b.output(
+        "big_tiny",
+        "1e4 x + 3e-13: scales over 30 bits apart",
+        big_tiny,
+    );
+    b.output(
+        "pinned",
+        "x clamped to [0.1, 0.1 + 1e-12], narrower than an LSB",
+        pinned,
+    );
     b.output("theta_out", "the angle, passed through", theta);
     b.output("acc", "the accumulator before the step", acc);
     let mut p = b.p;
