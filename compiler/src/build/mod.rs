@@ -368,7 +368,7 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
     };
 
     // 3. Inverse-model current controller.
-    let r_ohm = spec.resistance;
+    let rc = cx.b.c(spec.resistance, "ohm", "R = machine.resistance_ohm");
     let v_app = if let (
         Some(((k_vi_d, vi_d), (k_vi_q, vi_q), (k_rd, r_d), (k_rq, r_q))),
         Some(cc),
@@ -377,7 +377,6 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         let c = cx.at(id_ref, iq_ref, th);
         let (ke_d, ke_q) = cx.ke_tables();
         let b = &mut cx.b;
-        let rc = b.c(r_ohm, "ohm", "R = machine.resistance_ohm");
         let did = b.sub(id_ref, r_d);
         let diq = b.sub(iq_ref, r_q);
         let cd = b.sub(r_d, x_d);
@@ -561,7 +560,6 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
     let e_d = cx.look(ke_d, &m, "ke_d_model");
     let e_q = cx.look(ke_q, &m, "ke_q_model");
     let b = &mut cx.b;
-    let rc = b.c(r_ohm, "ohm", "R = machine.resistance_ohm");
     let rx_d = b.mul(rc, x_d, "V");
     let rx_q = b.mul(rc, x_q, "V");
     let wx_d = b.mul(omega, e_d, "V");
