@@ -1,13 +1,13 @@
 //! Closed loops of the compiled program (run by the exact interpreter) with the float
 //! plant, at a constant speed: the experiments of BRIEF §1, with their statistics.
 //!
-//! Owns: driving the program's inputs from the plant and a command, collecting the signals
-//! of the last tenth of a run. Must not: know about any back end (the interpreter is bit
+//! Owns: driving the program's inputs from the plant and a command (`drive`), collecting
+//! the signals of the last tenth of a run (`simulate`). Must not: know about any back end (the interpreter is bit
 //! for bit what they run). The full simulator (scenarios, metrics, plots) grows here.
 
 use crate::interp::Interpreter;
 use crate::ir::{binary_angle, Program};
-use crate::reference::plant::Plant;
+use crate::reference::plant::{Plant, PlantState};
 use crate::Compiled;
 
 /// The signals of the last tenth of a run.
@@ -24,39 +24,53 @@ pub struct Run {
     pub mean_iq_ref: f64,
 }
 
+/// One sample of a closed loop: what the program was given and returned, and the plant
+/// at that instant (before the sample's voltage is applied).
+pub struct Sample<'a> {
+    pub k: usize,
+    pub inputs: &'a [i64],
+    pub outputs: &'a [i64],
+    /// The program's state after the step.
+    pub state: &'a [i64],
+    pub plant: PlantState,
+}
+
+/// The engineering value of output `name` in a raw output vector of `p`.
+pub fn output(p: &Program, name: &str, raw: &[i64]) -> f64 {
+    let k = p
+        .outputs
+        .iter()
+        .position(|o| o.name == name)
+        .unwrap_or_else(|| panic!("the program has no output {name}"));
+    p.fmt(p.outputs[k].value).to_f64(raw[k])
+}
+
 /// Run `p` (a quantized program of `c`'s model and spec, possibly of a variant of the spec)
-/// for `n` samples at `rpm` against the plant, with the commands `[torque_ref, id_ref,
-/// iq_ref]` held constant (each used when the program has that input). Panics if an
-/// arithmetic result saturates (range analysis promises none).
-pub fn simulate(c: &Compiled, p: &Program, rpm: f64, cmd: [f64; 3], n: usize) -> Run {
+/// for `n` samples at `rpm` against the plant, from reset. `cmd(k)` gives the commands
+/// `[torque_ref, id_ref, iq_ref]` of sample `k` (each used when the program has that
+/// input); `each` sees every sample. Panics if an arithmetic result saturates (range
+/// analysis promises none).
+pub fn drive(
+    c: &Compiled,
+    p: &Program,
+    rpm: f64,
+    n: usize,
+    cmd: impl Fn(usize) -> [f64; 3],
+    mut each: impl FnMut(&Sample),
+) {
     let spec = &c.spec;
     let mut plant = Plant::new(&c.model, spec.resistance, spec.ts);
     let mut it = Interpreter::new(p);
     let mut s = it.reset_state();
     let omega = rpm / 60.0 * std::f64::consts::TAU * spec.pole_pairs as f64;
     let fin = |name: &str| {
-        p.fmt(
-            p.inputs
-                .iter()
-                .find(|x| x.name == name)
-                .expect("input")
-                .node,
-        )
+        let port = p.inputs.iter().find(|x| x.name == name).expect("input");
+        p.fmt(port.node)
     };
-    let out = |name: &str, raw: &[i64]| {
-        let k = p
-            .outputs
-            .iter()
-            .position(|o| o.name == name)
-            .expect("output");
-        p.fmt(p.outputs[k].value).to_f64(raw[k])
-    };
-    let tail = (n / 10).max(1);
-    let mut r = Run::default();
-    let mut due = (0.0, 0.0);
     for k in 0..n {
         let theta = omega * spec.ts * k as f64;
         let st = plant.state();
+        let cm = cmd(k);
         let inp: Vec<i64> = p
             .inputs
             .iter()
@@ -65,26 +79,52 @@ pub fn simulate(c: &Compiled, p: &Program, rpm: f64, cmd: [f64; 3], n: usize) ->
                 "iq" => fin("iq").quantize(st.iq),
                 "theta" => binary_angle(theta) as i64,
                 "omega" => fin("omega").quantize(omega),
-                "torque_ref" => fin("torque_ref").quantize(cmd[0]),
-                "id_ref" => fin("id_ref").quantize(cmd[1]),
-                "iq_ref" => fin("iq_ref").quantize(cmd[2]),
+                "torque_ref" => fin("torque_ref").quantize(cm[0]),
+                "id_ref" => fin("id_ref").quantize(cm[1]),
+                "iq_ref" => fin("iq_ref").quantize(cm[2]),
                 other => panic!("input {other} is not driven by this experiment"),
             })
             .collect();
         let o = it.step(&mut s, &inp);
-        let (id_ref, iq_ref) = (out("id_ref", &o), out("iq_ref", &o));
-        if k >= n - tail {
-            r.torque.push(st.torque);
-            r.iq_ref.push(iq_ref);
-            r.iq_err.push(st.iq - due.1);
-            r.id_err.push(st.id - due.0);
-            r.mean_id_ref += id_ref / tail as f64;
-            r.mean_iq_ref += iq_ref / tail as f64;
-        }
-        due = (id_ref, iq_ref);
-        plant.step(out("vd", &o), out("vq", &o), theta, omega);
+        each(&Sample {
+            k,
+            inputs: &inp,
+            outputs: &o,
+            state: &s,
+            plant: st,
+        });
+        plant.step(output(p, "vd", &o), output(p, "vq", &o), theta, omega);
     }
     assert_eq!(it.saturations, 0, "range analysis promises no saturation");
+}
+
+/// [`drive`] with constant commands; the statistics of the last tenth of the run.
+pub fn simulate(c: &Compiled, p: &Program, rpm: f64, cmd: [f64; 3], n: usize) -> Run {
+    let tail = (n / 10).max(1);
+    let mut r = Run::default();
+    let mut due = (0.0, 0.0);
+    drive(
+        c,
+        p,
+        rpm,
+        n,
+        |_| cmd,
+        |smp| {
+            let (id_ref, iq_ref) = (
+                output(p, "id_ref", smp.outputs),
+                output(p, "iq_ref", smp.outputs),
+            );
+            if smp.k >= n - tail {
+                r.torque.push(smp.plant.torque);
+                r.iq_ref.push(iq_ref);
+                r.iq_err.push(smp.plant.iq - due.1);
+                r.id_err.push(smp.plant.id - due.0);
+                r.mean_id_ref += id_ref / tail as f64;
+                r.mean_iq_ref += iq_ref / tail as f64;
+            }
+            due = (id_ref, iq_ref);
+        },
+    );
     r
 }
 

@@ -3,6 +3,7 @@
 //! - torque-ripple control cuts the plant's torque ripple against a constant current;
 //! - the exact flux-map feed-forward tracks the current much better than the L/Psi form
 //!   (BRIEF eq. 4), which misses the harmonic back-EMF.
+//!
 //! `cargo run --release -p pmsmc --example closed_loop -- examples/pm270l8/pmsmc.toml 1000 150`
 //! prints the same figures.
 

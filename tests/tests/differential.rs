@@ -3,8 +3,7 @@
 //! inputs included) and on a 10,000-step closed-loop trace with the float plant.
 
 use pmsmc::interp::Interpreter;
-use pmsmc::ir::binary_angle;
-use pmsmc::reference::plant::Plant;
+use pmsmc::sim::{drive, output};
 use pmsmc_tests::{c, compiled, pm270, random_vector, rng};
 
 #[test]
@@ -62,52 +61,38 @@ fn reset_state_agrees() {
 fn closed_loop_trace_bit_exact() {
     let cmp = compiled();
     let p = &cmp.program;
-    let spec = &cmp.spec;
-    let mut plant = Plant::new(&cmp.model, spec.resistance, spec.ts);
-    let mut it = Interpreter::new(p);
-    let mut s = it.reset_state();
-    let omega = 1000.0 / 60.0 * std::f64::consts::TAU * spec.pole_pairs as f64;
-    let fmt_of = |name: &str| p.fmt(p.inputs.iter().find(|x| x.name == name).unwrap().node);
-    let out_idx = |name: &str| p.outputs.iter().position(|o| o.name == name).unwrap();
-    let (k_vd, k_vq, k_t) = (out_idx("vd"), out_idx("vq"), out_idx("torque_est"));
-    let mut trace = vec![];
-    let mut outs = vec![];
     let n = 10_000;
-    let mut tail = (0.0, 0.0, 0usize);
-    for k in 0..n {
-        // Below the 176 Nm the grid reaches at id = 0 (the example runs id* = 0).
-        let t_ref = if k < 1000 {
+    // Below the 176 Nm the grid reaches at id = 0 (the example runs id* = 0).
+    let t_ref = |k: usize| {
+        if k < 1000 {
             0.0
         } else if k < 5000 {
             80.0
         } else {
             150.0
-        };
-        let theta = omega * spec.ts * k as f64;
-        let st = plant.state();
-        let inp: Vec<i64> = p
-            .inputs
-            .iter()
-            .map(|port| match port.name.as_str() {
-                "id" => fmt_of("id").quantize(st.id),
-                "iq" => fmt_of("iq").quantize(st.iq),
-                "theta" => binary_angle(theta) as i64,
-                "omega" => fmt_of("omega").quantize(omega),
-                "torque_ref" => fmt_of("torque_ref").quantize(t_ref),
-                other => panic!("input {other} not driven"),
-            })
-            .collect();
-        let o = it.step(&mut s, &inp);
-        let vd = p.fmt(p.outputs[k_vd].value).to_f64(o[k_vd]);
-        let vq = p.fmt(p.outputs[k_vq].value).to_f64(o[k_vq]);
-        let t_est = p.fmt(p.outputs[k_t].value).to_f64(o[k_t]);
-        let ps = plant.step(vd, vq, theta, omega);
-        if k >= n - 2000 {
-            tail = (tail.0 + t_est, tail.1 + ps.torque, tail.2 + 1);
         }
-        trace.push(inp);
-        outs.push((o, s.clone()));
-    }
+    };
+    let mut trace = vec![];
+    let mut outs = vec![];
+    let mut tail = (0.0, 0.0, 0usize);
+    drive(
+        &cmp,
+        p,
+        1000.0,
+        n,
+        |k| [t_ref(k), 0.0, 0.0],
+        |smp| {
+            if smp.k >= n - 2000 {
+                tail = (
+                    tail.0 + output(p, "torque_est", smp.outputs),
+                    tail.1 + smp.plant.torque,
+                    tail.2 + 1,
+                );
+            }
+            trace.push(smp.inputs.to_vec());
+            outs.push((smp.outputs.to_vec(), smp.state.to_vec()));
+        },
+    );
     // The loop does what it should: over the last 0.1 s the estimated and the plant's torque
     // settle on the command.
     let (t_est, t_plant) = (tail.0 / tail.2 as f64, tail.1 / tail.2 as f64);
@@ -146,5 +131,4 @@ fn closed_loop_trace_bit_exact() {
             "C state differs at step {k}"
         );
     }
-    assert_eq!(it.saturations, 0);
 }
