@@ -2,28 +2,30 @@
 //!
 //! Owns: the reference semantics of every op, written from the numeric contract
 //! (`docs/numeric-contract.md`) in 128-bit integer arithmetic, deliberately without the
-//! shift-and-mask tricks the back ends use, so the two are independent implementations.
-//! Must not: choose formats or change the program. It runs a quantized program only.
+//! 32-bit forms and shift tricks the back ends use, so the two are independent
+//! implementations. It also checks, on every step, that every result fits its format (the
+//! overflow proof's promise) and counts the violations. Must not: choose formats or change
+//! the program. It runs a quantized program only.
 
 use crate::ir::*;
 
-/// A runtime value: a raw fixed-point or angle value, or a table location.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// A runtime value.
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Val {
     Raw(i64),
-    /// Limited vector and the Q30 scale factor.
+    /// A location: lower node, upper node, weight of the upper node.
+    Loc { i: usize, j: usize, w: i64 },
+    /// Corner weights (corner bit k selects the upper node on axis k) and the (lower, upper)
+    /// nodes per axis.
+    Weights { nodes: Vec<(usize, usize)>, w: Vec<i64> },
+    /// Limited vector and the scale factor (15 fraction bits).
     Pair(i64, i64, i64),
-    Loc {
-        i: usize,
-        j: usize,
-        w: i64,
-    },
 }
 
 impl Val {
-    fn raw(self) -> i128 {
+    fn raw(&self) -> i128 {
         match self {
-            Val::Raw(r) => r as i128,
+            Val::Raw(r) => *r as i128,
             _ => unreachable!("quantize checked operand types"),
         }
     }
@@ -33,9 +35,9 @@ impl Val {
 pub struct Interpreter<'p> {
     p: &'p Program,
     vals: Vec<Val>,
-    /// Number of arithmetic results that hit the saturation limits (not counting `Clamp`):
-    /// with formats from range analysis this stays zero.
-    pub saturations: u64,
+    /// Results that did not fit their format (the overflow proof says none does; the tests
+    /// require zero).
+    pub overflows: u64,
 }
 
 impl<'p> Interpreter<'p> {
@@ -43,7 +45,7 @@ impl<'p> Interpreter<'p> {
         Interpreter {
             p,
             vals: vec![Val::Raw(0); p.nodes.len()],
-            saturations: 0,
+            overflows: 0,
         }
     }
 
@@ -54,106 +56,20 @@ impl<'p> Interpreter<'p> {
             .collect()
     }
 
-    fn sat(&mut self, x: i128, f: Format) -> i64 {
-        let r = saturate(x, f);
-        if r as i128 != x {
-            self.saturations += 1;
+    /// `x` as a value of format `f`, counting it if it does not fit.
+    fn fit(&mut self, x: i128, f: Format) -> i64 {
+        if !f.holds(x) {
+            self.overflows += 1;
         }
-        r
+        x as i64
     }
 
     /// Run one step: `inputs` in port order (angles as their u32 value), `state` in state
     /// order, updated in place. Returns the outputs in output order.
     pub fn step(&mut self, state: &mut [i64], inputs: &[i64]) -> Vec<i64> {
         let p = self.p;
-        let fb = p.weight_bits;
         for v in 0..p.nodes.len() {
-            let node = &p.nodes[v];
-            let val = match &node.op {
-                Op::Input(k) => Val::Raw(inputs[*k]),
-                Op::State(k) => Val::Raw(state[*k]),
-                Op::Const(c) => Val::Raw(p.fmt(v).quantize(*c)),
-                Op::Add(a, b) | Op::Sub(a, b) => {
-                    let (fa, fbb, fo) = (p.fmt(*a).frac, p.fmt(*b).frac, p.fmt(v));
-                    let f = align_frac(fa, fbb);
-                    let x = rescale(self.vals[*a].raw(), fa, f);
-                    let y = rescale(self.vals[*b].raw(), fbb, f);
-                    let s = if matches!(node.op, Op::Add(..)) {
-                        x + y
-                    } else {
-                        x - y
-                    };
-                    Val::Raw(self.sat(rescale(s, f, fo.frac), fo))
-                }
-                Op::Neg(a) => {
-                    let fo = p.fmt(v);
-                    let x = -self.vals[*a].raw();
-                    Val::Raw(self.sat(rescale(x, p.fmt(*a).frac, fo.frac), fo))
-                }
-                Op::Mul(a, b) => {
-                    let fo = p.fmt(v);
-                    let x = self.vals[*a].raw() * self.vals[*b].raw();
-                    let f = p.fmt(*a).frac + p.fmt(*b).frac;
-                    Val::Raw(self.sat(rescale(x, f, fo.frac), fo))
-                }
-                Op::Clamp { x, lo, hi } => {
-                    let fo = p.fmt(v);
-                    let r = rescale(self.vals[*x].raw(), p.fmt(*x).frac, fo.frac);
-                    let (l, h) = clamp_bounds(*lo, *hi, fo);
-                    Val::Raw(r.clamp(l as i128, h as i128) as i64)
-                }
-                Op::Select {
-                    a,
-                    b,
-                    then,
-                    otherwise,
-                } => {
-                    let (fa, fbb) = (p.fmt(*a).frac, p.fmt(*b).frac);
-                    let f = align_frac(fa, fbb);
-                    let gt =
-                        rescale(self.vals[*a].raw(), fa, f) > rescale(self.vals[*b].raw(), fbb, f);
-                    let c = if gt { *then } else { *otherwise };
-                    let fo = p.fmt(v);
-                    Val::Raw(self.sat(rescale(self.vals[c].raw(), p.fmt(c).frac, fo.frac), fo))
-                }
-                Op::Rsqrt(x) => {
-                    let fo = p.fmt(v);
-                    let r = rsqrt_exact(self.vals[*x].raw(), p.fmt(*x).frac, fo.frac);
-                    Val::Raw(self.sat(r, fo))
-                }
-                Op::Locate { axis, x, params } => {
-                    let len = p.axes[*axis].len;
-                    locate_exact(self.vals[*x].raw(), len, params.expect("quantized"), fb)
-                }
-                Op::Interp { table, locs } => {
-                    let fo = p.fmt(v);
-                    let t = &p.tables[*table];
-                    let r = self.interp(t, locs, fo, fb);
-                    Val::Raw(self.sat(r, fo))
-                }
-                Op::DiskLimit { x, y, params, .. } => {
-                    let fo = p.fmt(v);
-                    let (a, b, s) = disk_limit_exact(
-                        (self.vals[*x].raw(), p.fmt(*x).frac),
-                        (self.vals[*y].raw(), p.fmt(*y).frac),
-                        params.expect("quantized"),
-                        fo.frac,
-                    );
-                    Val::Pair(self.sat(a, fo), self.sat(b, fo), s as i64)
-                }
-                Op::Part(a, k) => match self.vals[*a] {
-                    Val::Pair(x, y, s) => Val::Raw(match *k {
-                        0 => x,
-                        1 => y,
-                        _ => {
-                            let fo = p.fmt(v);
-                            self.sat(rescale(s as i128, 30, fo.frac), fo)
-                        }
-                    }),
-                    _ => unreachable!("quantize checked operand types"),
-                },
-            };
-            self.vals[v] = val;
+            self.eval_node(v, state, inputs);
         }
         let out = p
             .outputs
@@ -163,72 +79,164 @@ impl<'p> Interpreter<'p> {
         for (k, s) in p.states.iter().enumerate() {
             let sf = p.state_fmt(k);
             let nv = rescale(self.vals[s.next].raw(), p.fmt(s.next).frac, sf.frac);
-            state[k] = self.sat(nv, sf);
+            state[k] = self.fit(nv, sf);
         }
         out
     }
 
-    /// The raw value of node `v` from the last step (for probes and tests).
-    pub fn value(&self, v: V) -> Val {
-        self.vals[v]
+    /// Evaluate node `v` from its operands' values.
+    fn eval_node(&mut self, v: V, state: &[i64], inputs: &[i64]) {
+        let p = self.p;
+        {
+            let node = &p.nodes[v];
+            let fo = node.fmt;
+            let f = |o: V| p.fmt(o).frac;
+            let val = match &node.op {
+                Op::Input(k) => {
+                    if node.ty == Ty::Angle {
+                        Val::Raw(inputs[*k] & 0xffff_ffff)
+                    } else {
+                        // raw inputs of the port's width: wider values are wrapped as a C
+                        // caller's conversion would not be; the harnesses pass in-width values
+                        Val::Raw(inputs[*k])
+                    }
+                }
+                Op::State(k) => Val::Raw(state[*k]),
+                Op::Const(c) => Val::Raw(p.fmt(v).quantize(*c)),
+                Op::Add(a, b) | Op::Sub(a, b) => {
+                    let fo = p.fmt(v);
+                    let x = rescale(self.vals[*a].raw(), f(*a), fo.frac);
+                    let y = rescale(self.vals[*b].raw(), f(*b), fo.frac);
+                    let s = if matches!(node.op, Op::Add(..)) { x + y } else { x - y };
+                    Val::Raw(self.fit(s, fo))
+                }
+                Op::Neg(a) => {
+                    let fo = p.fmt(v);
+                    let x = rescale(self.vals[*a].raw(), f(*a), fo.frac);
+                    Val::Raw(self.fit(-x, fo))
+                }
+                Op::Mul(a, b) => {
+                    let fo = p.fmt(v);
+                    let x = self.vals[*a].raw() * self.vals[*b].raw();
+                    Val::Raw(self.fit(rescale(x, f(*a) + f(*b), fo.frac), fo))
+                }
+                Op::Rescale(a) => {
+                    let fo = p.fmt(v);
+                    Val::Raw(self.fit(rescale(self.vals[*a].raw(), f(*a), fo.frac), fo))
+                }
+                Op::Clamp { x, lo, hi } => {
+                    let fo = p.fmt(v);
+                    let fx = p.fmt(*x);
+                    let (l, h) = clamp_bounds(*lo, *hi, fx);
+                    let c = self.vals[*x].raw().clamp(l as i128, h as i128);
+                    Val::Raw(self.fit(rescale(c, fx.frac, fo.frac), fo))
+                }
+                Op::Select {
+                    a,
+                    b,
+                    then,
+                    otherwise,
+                } => {
+                    let fc = f(*a).min(f(*b));
+                    let gt = rescale(self.vals[*a].raw(), f(*a), fc)
+                        > rescale(self.vals[*b].raw(), f(*b), fc);
+                    let c = if gt { *then } else { *otherwise };
+                    let fo = p.fmt(v);
+                    Val::Raw(self.fit(rescale(self.vals[c].raw(), f(c), fo.frac), fo))
+                }
+                Op::Locate { axis, x, params } => {
+                    let len = p.axes[*axis].len;
+                    locate_exact(self.vals[*x].raw(), len, params.expect("quantized"), p.weight_bits)
+                }
+                Op::Trig(ph) => {
+                    let (c, s) = trig_exact(self.vals[*ph].raw() as u32, p.trig);
+                    Val::Pair(c as i64, s as i64, 0)
+                }
+                Op::Phase {
+                    theta, k, offset, ..
+                } => {
+                    let t = self.vals[*theta].raw();
+                    Val::Raw(((t * *k as i128 + *offset as i128).rem_euclid(1i128 << 32)) as i64)
+                }
+                Op::Weights(locs) => {
+                    let ls: Vec<(usize, usize, i64)> = locs
+                        .iter()
+                        .map(|&l| match self.vals[l] {
+                            Val::Loc { i, j, w } => (i, j, w),
+                            _ => unreachable!("quantize checked operand types"),
+                        })
+                        .collect();
+                    weights_exact(&ls, p.weight_bits)
+                }
+                Op::Interp {
+                    table,
+                    at,
+                    basis,
+                    params,
+                } => {
+                    let fo = fo.expect("quantized");
+                    let b: Vec<i128> = basis.iter().map(|&x| self.vals[x].raw()).collect();
+                    let r = interp_exact(
+                        p,
+                        &p.tables[*table],
+                        &self.vals[*at],
+                        &b,
+                        params.expect("quantized"),
+                        fo.frac,
+                    );
+                    Val::Raw(self.fit(r, fo))
+                }
+                Op::DiskLimit { x, y, params, .. } => {
+                    let fo = p.fmt(v);
+                    let (a, b, s) = disk_limit_exact(
+                        (self.vals[*x].raw(), f(*x)),
+                        (self.vals[*y].raw(), f(*y)),
+                        params.expect("quantized"),
+                        fo.frac,
+                    );
+                    Val::Pair(self.fit(a, fo), self.fit(b, fo), s as i64)
+                }
+                Op::Part(a, k) => match (&p.nodes[*a].op, self.vals[*a].clone()) {
+                    (Op::Trig(_), Val::Pair(c, s, _)) => {
+                        let fo = p.fmt(v);
+                        let x = if *k == 0 { c } else { s };
+                        Val::Raw(self.fit(rescale(x as i128, p.trig.frac(), fo.frac), fo))
+                    }
+                    (_, Val::Pair(x, y, s)) => Val::Raw(match *k {
+                        0 => x,
+                        1 => y,
+                        _ => {
+                            let fo = p.fmt(v);
+                            self.fit(rescale(s as i128, 15, fo.frac), fo)
+                        }
+                    }),
+                    _ => unreachable!("quantize checked operand types"),
+                },
+            };
+            self.vals[v] = val;
+        }
     }
 
-    fn interp(&self, t: &Table, locs: &[V], fo: Format, fb: u32) -> i128 {
-        let TableRepr::Grid { raw, fmt, .. } = &t.repr;
-        let ft = fmt.expect("quantized").frac;
-        let dims: Vec<usize> = t.axes.iter().map(|&a| self.p.axes[a].len).collect();
-        let n = dims.len();
-        let loc: Vec<(usize, usize, i64)> = locs
-            .iter()
-            .map(|&l| match self.vals[l] {
-                Val::Loc { i, j, w } => (i, j, w),
-                _ => unreachable!("quantize checked operand types"),
-            })
-            .collect();
-        // Corner values, indexed by a bit mask: bit k set = upper node on axis k.
-        let mut c: Vec<i128> = (0..1usize << n)
-            .map(|mask| {
-                let mut idx = 0usize;
-                for k in 0..n {
-                    let (i, j, _) = loc[k];
-                    let node = if mask >> k & 1 == 1 { j } else { i };
-                    idx = idx * dims[k] + node;
-                }
-                rescale(raw[idx] as i128, ft, fo.frac)
-            })
-            .collect();
-        // Reduce axis 0 first, then axis 1, ...: pairs differ in the lowest remaining bit.
-        for &(_, _, w) in &loc {
-            let w = w as i128;
-            let half = c.len() / 2;
-            let next: Vec<i128> = (0..half)
-                .map(|m| {
-                    let (a, b) = (c[2 * m], c[2 * m + 1]);
-                    a + round_shr((b - a) * w, fb)
-                })
-                .collect();
-            c = next;
-        }
-        c[0]
+    /// The raw value of node `v` from the last step (for probes and tests).
+    pub fn value(&self, v: V) -> Val {
+        self.vals[v].clone()
     }
 }
 
-/// `Op::Locate` by the contract, exactly.
-pub fn locate_exact(x: i128, len: usize, params: LocateParams, fb: u32) -> Val {
-    if len == 1 {
-        return Val::Loc { i: 0, j: 0, w: 0 };
-    }
-    let one = 1i128 << fb;
+/// `Op::Locate` by the contract, exactly, for weights of `wb` bits.
+pub fn locate_exact(x: i128, len: usize, params: LocateParams, wb: u32) -> Val {
+    let one = 1i128 << wb;
     match params {
         LocateParams::Linear {
             x0,
             t_max,
+            s1,
             k,
-            shift,
+            s2,
         } => {
-            let t = (x - x0 as i128).clamp(0, t_max as i128);
-            let pos = ((t * k as i128) >> shift).min((len as i128 - 1) * one);
-            let i = (pos / one).min(len as i128 - 2);
+            let t = x.clamp(x0 as i128, x0 as i128 + t_max as i128) - x0 as i128;
+            let pos = floor_shr(floor_shr(t, s1) * k as i128, s2);
+            let i = pos.div_euclid(one);
             let w = pos - i * one;
             Val::Loc {
                 i: i as usize,
@@ -236,16 +244,13 @@ pub fn locate_exact(x: i128, len: usize, params: LocateParams, fb: u32) -> Val {
                 w: w as i64,
             }
         }
-        LocateParams::Angle { offset } => {
+        LocateParams::Angle { offset, pre } => {
             let t = (x - offset as i128).rem_euclid(1i128 << 32);
-            let pos = (t * len as i128) >> (32 - fb);
-            let i = pos / one;
-            let w = pos % one;
-            let j = if i as usize + 1 == len {
-                0
-            } else {
-                i as usize + 1
-            };
+            let post = 32 - wb - pre;
+            let pos = floor_shr(floor_shr(t, pre) * len as i128, post);
+            let i = pos.div_euclid(one);
+            let w = pos - i * one;
+            let j = if i as usize + 1 == len { 0 } else { i as usize + 1 };
             Val::Loc {
                 i: i as usize,
                 j,
@@ -255,77 +260,153 @@ pub fn locate_exact(x: i128, len: usize, params: LocateParams, fb: u32) -> Val {
     }
 }
 
-/// `Op::DiskLimit` by the contract, exactly: operands `(raw, frac)`, result raws with `fo`
-/// fraction bits (not saturated), and the scale factor in Q30 (`2^30` when not limited).
-pub fn disk_limit_exact(
-    x: (i128, i32),
-    y: (i128, i32),
-    d: DiskParams,
-    fo: i32,
-) -> (i128, i128, i128) {
-    let xf = rescale(x.0, x.1, d.f);
-    let yf = rescale(y.0, y.1, d.f);
-    let sq = xf * xf + yf * yf;
-    if sq <= d.r2 as i128 {
-        return (rescale(x.0, x.1, fo), rescale(y.0, y.1, fo), 1i128 << 30);
+/// `Op::Weights` by the contract: axis by axis, each corner weight split between the lower
+/// and the upper node of the next axis.
+pub fn weights_exact(locs: &[(usize, usize, i64)], wb: u32) -> Val {
+    let one = 1i128 << wb;
+    let mut w: Vec<i128> = vec![one];
+    for &(_, _, wk) in locs {
+        let half = w.len();
+        let mut next = vec![0i128; 2 * half];
+        for (m, &x) in w.iter().enumerate() {
+            let u = floor_shr(x * wk as i128, wb);
+            next[m + half] = u;
+            next[m] = x - u;
+        }
+        w = next;
     }
-    let w = rsqrt_exact(sq, 2 * d.f, d.fw);
-    let s = round_shr(d.r_raw as i128 * w, (d.fr + d.fw - 30) as u32).min(1i128 << 30);
-    let sh = (30 + d.f - fo) as u32;
-    (round_shr(xf * s, sh), round_shr(yf * s, sh), s)
+    Val::Weights {
+        nodes: locs.iter().map(|&(i, j, _)| (i, j)).collect(),
+        w: w.into_iter().map(|x| x as i64).collect(),
+    }
 }
 
-/// `Op::Rsqrt` by the contract, exactly: `x` raw with `fx` fraction bits, result raw with
-/// `fo` fraction bits (not saturated). For `x <= 0` the result is `i128::MAX` (saturates).
-pub fn rsqrt_exact(x: i128, fx: i32, fo: i32) -> i128 {
-    if x <= 0 {
-        return i128::MAX;
-    }
-    let e = 127 - x.leading_zeros() as i32; // floor(log2 x)
-    let s = if (e - 30 - fx).rem_euclid(2) == 0 {
-        e - 30
-    } else {
-        e - 31
+/// `Op::Interp` by the contract, exactly: the raw result with `fo` fraction bits.
+pub fn interp_exact(p: &Program, t: &Table, at: &Val, basis: &[i128], prm: InterpParams, fo: i32) -> i128 {
+    let Val::Weights { nodes, w } = at else {
+        unreachable!("quantize checked operand types")
     };
-    let m = if s >= 0 { x >> s } else { x << (-s) };
-    let q = s + 30 - fx;
-    debug_assert!(q % 2 == 0 && ((1i128 << 30)..(1i128 << 32)).contains(&m));
-    let seed = rsqrt_seed();
-    let d = m - (1i128 << 30);
-    let idx = (d >> 27) as usize;
-    let fr = d & ((1i128 << 27) - 1);
-    let (s0, s1) = (seed[idx] as i128, seed[idx + 1] as i128);
-    let mut y = s0 + ((s1 - s0) * fr).div_euclid(1i128 << 27);
-    for _ in 0..2 {
-        let t = (y * y) >> 30;
-        let u = (m * t) >> 30;
-        y = (y * (3 * (1i128 << 30) - u)) >> 31;
+    let dims: Vec<usize> = t.axes.iter().map(|&a| p.axes[a].len).collect();
+    let n = dims.len();
+    let index = |corner: usize| -> usize {
+        let mut idx = 0usize;
+        for k in 0..n {
+            let (i, j) = nodes[k];
+            let node = if corner >> k & 1 == 1 { j } else { i };
+            idx = idx * dims[k] + node;
+        }
+        idx
+    };
+    match &t.repr {
+        TableRepr::Grid { fmt, raw } => {
+            let acc: i128 = (0..1usize << n)
+                .map(|c| w[c] as i128 * raw[index(c)] as i128)
+                .sum();
+            rescale(floor_shr(acc, p.weight_bits), fmt.frac, fo)
+        }
+        TableRepr::Fourier {
+            mean_fmt,
+            harm_fmt,
+            raw,
+            ..
+        } => {
+            let rec = t.repr.record();
+            let fb = p.trig.frac();
+            let shift = (harm_fmt.frac + fb - mean_fmt.frac) as u32;
+            let acc: i128 = (0..1usize << n)
+                .map(|c| {
+                    let r = &raw[index(c) * rec..(index(c) + 1) * rec];
+                    let mut a = (r[0] as i128) << shift;
+                    for (h, &b) in r[1..].iter().zip(basis) {
+                        a += *h as i128 * b;
+                    }
+                    w[c] as i128 * floor_shr(a, prm.pre)
+                })
+                .sum();
+            let fv = harm_fmt.frac + fb - prm.pre as i32;
+            rescale(floor_shr(acc, p.weight_bits), fv, fo)
+        }
     }
-    rescale(y, 30 + q / 2, fo)
+}
+
+/// `Op::DiskLimit` by the contract, exactly: operands `(raw, frac)`, result raws with `fo`
+/// fraction bits, and the scale factor with 15 fraction bits (`2^15` when not limited).
+pub fn disk_limit_exact(x: (i128, i32), y: (i128, i32), d: DiskParams, fo: i32) -> (i128, i128, i128) {
+    let xf = rescale(x.0, x.1, d.f);
+    let yf = rescale(y.0, y.1, d.f);
+    let m = xf.abs() | yf.abs();
+    let e: i32 = if m < 1 << 15 {
+        0
+    } else {
+        (127 - m.leading_zeros() as i32) - 14
+    };
+    let xs = floor_shr(xf, e as u32);
+    let ys = floor_shr(yf, e as u32);
+    let sq = xs * xs + ys * ys;
+    let full = 1i128 << 15;
+    let unlimited = (rescale(x.0, x.1, fo), rescale(y.0, y.1, fo), full);
+    if sq == 0 {
+        return unlimited;
+    }
+    let (g, h) = rsqrt16(sq);
+    let z = d.r_raw as i128 * g;
+    let sh = d.fr + h + e - d.f;
+    let s = if sh <= 13 {
+        full
+    } else if sh >= 31 {
+        0
+    } else {
+        floor_shr(z, sh as u32).min(full)
+    };
+    if s == full {
+        return unlimited;
+    }
+    // the limited vector from the scale's 15 leading bits, whatever its magnitude
+    let zm = z >> 15;
+    let from = d.fr + h;
+    (rescale(xs * zm, from, fo), rescale(ys * zm, from, fo), s)
 }
 
 /// Evaluate one `Interp` node alone, with the raw values of its locate inputs given (one per
-/// table axis, in the input formats the program chose): the lookup the step would do.
-pub fn eval_interp(p: &Program, v: V, xs: &[i64]) -> i64 {
-    let Op::Interp { locs, .. } = &p.nodes[v].op else {
+/// table axis, in the input formats the program chose) and, for Fourier tables, the rotor
+/// angle `theta` from which the step computes the basis values: the lookup the step would
+/// do. (It runs the nodes the lookup depends on with the interpreter.)
+pub fn eval_interp(p: &Program, v: V, xs: &[i64], theta: u32) -> i64 {
+    let Op::Interp { at, .. } = &p.nodes[v].op else {
         panic!("node {v} is not an interpolation");
     };
+    // the nodes v depends on, with the located values and the angle forced
+    let mut need = vec![false; v + 1];
+    need[v] = true;
+    for u in (0..=v).rev() {
+        if need[u] {
+            for o in p.nodes[u].op.operands() {
+                need[o] = true;
+            }
+        }
+    }
+    let locs = p.weight_locs(*at).to_vec();
     let mut it = Interpreter::new(p);
+    let mut forced: Vec<(V, i64)> = vec![];
     for (k, &l) in locs.iter().enumerate() {
-        let Op::Locate { axis, params, .. } = &p.nodes[l].op else {
+        let Op::Locate { x, .. } = p.nodes[l].op else {
             unreachable!("quantize checked locations")
         };
-        it.vals[l] = locate_exact(
-            xs[k] as i128,
-            p.axes[*axis].len,
-            params.expect("quantized"),
-            p.weight_bits,
-        );
+        forced.push((x, xs[k]));
     }
-    let Op::Interp { table, locs } = &p.nodes[v].op else {
-        unreachable!()
-    };
-    let fo = p.fmt(v);
-    let r = it.interp(&p.tables[*table], locs, fo, p.weight_bits);
-    saturate(r, fo)
+    for u in 0..=v {
+        if !need[u] {
+            continue;
+        }
+        if let Some(&(_, val)) = forced.iter().find(|(x, _)| *x == u) {
+            it.vals[u] = Val::Raw(val);
+            continue;
+        }
+        if p.nodes[u].ty == Ty::Angle && matches!(p.nodes[u].op, Op::Input(_)) {
+            it.vals[u] = Val::Raw(theta as i64);
+            continue;
+        }
+        it.eval_node(u, &[], &[]);
+    }
+    it.vals[v].raw() as i64
 }

@@ -7,19 +7,20 @@
 
 pub mod back;
 pub mod build;
-pub mod build_api;
+// TEMP pub mod build_api;
+pub mod compress;
 pub mod error;
 pub mod ingest;
 pub mod interp;
 pub mod ir;
 pub mod model;
 pub mod quantize;
-pub mod reference;
-pub mod report;
-pub mod sim;
+// TEMP pub mod reference;
+// TEMP pub mod report;
+// TEMP pub mod sim;
 pub mod spec;
 
-pub use build_api::Build;
+// TEMP pub use build_api::Build;
 
 use std::path::Path;
 
@@ -37,7 +38,13 @@ pub struct Compiled {
 pub fn compile(spec_path: &Path) -> error::Result<Compiled> {
     let spec = spec::load(spec_path)?;
     let (map, notes) = ingest::load_flux_map(&spec.tables, spec.pole_pairs)?;
-    let model = model::BehaviorModel::derive(&map, spec.pole_pairs)?;
+    let model = model::BehaviorModel::derive_with(
+        &map,
+        spec.pole_pairs,
+        &model::ModelOptions {
+            fit_tolerance: spec.model.fit_tolerance,
+        },
+    )?;
     let mut program = build::build(&spec, &model);
     // What quantize refuses because of magnitudes (an input-kind error) comes from the
     // spec: report it against the spec. Anything else is a bug of the builder (exit 1).

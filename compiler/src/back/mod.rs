@@ -5,7 +5,8 @@
 //! back ends share (names, the comments that make every constant traceable) is here.
 
 pub mod c;
-pub mod rust;
+pub mod lir;
+// TEMP pub mod rust;
 
 use crate::ir::*;
 
@@ -56,34 +57,77 @@ pub fn const_comment(p: &Program, v: V) -> String {
     )
 }
 
-/// The traceability comment of a table: provenance, format, size, quantization error.
-pub fn table_comment(p: &Program, t: &Table) -> String {
-    let TableRepr::Grid { values, fmt, raw } = &t.repr;
-    let f = fmt.expect("quantized");
-    let qerr = values
-        .iter()
-        .zip(raw)
-        .map(|(&v, &r)| (f.to_f64(r) - v).abs())
-        .fold(0.0, f64::max);
+/// The traceability comment of a stored table (or of one of its arrays): name, unit, axes,
+/// representation, storage formats, bytes, its error against the model, provenance.
+pub fn table_comment(p: &Program, t: &Table, part: &str) -> String {
     let dims: Vec<String> = t
         .axes
         .iter()
         .map(|&a| format!("{} {}", p.axes[a].len, p.axes[a].name))
         .collect();
+    let e = &t.error;
+    let rel = |x: f64| {
+        if e.max_abs > 0.0 {
+            format!("{:.3} %", 100.0 * x / e.max_abs)
+        } else {
+            "-".to_string()
+        }
+    };
+    let part = if part.is_empty() {
+        String::new()
+    } else {
+        format!(" ({part})")
+    };
     format!(
-        "{} [{}], {} x {} = {} values as {} ({} bytes); max quantization error {:.3e} {}. {}",
+        "{}{part} [{}] over {}: {}; {}, {} bytes. Against the model: {:.3e} {} ({}) at the FEA samples, bound {:.3e} {} anywhere. {}",
         t.name,
         t.unit,
         dims.join(" x "),
-        "",
-        values.len(),
-        f.q(),
+        t.choice,
+        crate::compress::storage_note(&t.repr),
         t.bytes(),
-        qerr,
+        e.node_max,
+        t.unit,
+        rel(e.node_max),
+        e.bound,
         t.unit,
         t.doc
     )
-    .replace(" x  = ", " = ")
+}
+
+/// What a node computes, for the comment above its statement: op, name, unit, format,
+/// proven range and error bound.
+pub fn describe(p: &Program, v: V) -> String {
+    let n = &p.nodes[v];
+    let head = format!("{} {}", n.op.mnemonic(), p.value_name(v));
+    match (n.ty, n.fmt, n.info) {
+        (Ty::Fixed, Some(f), Some(i)) => {
+            let unit = if n.unit.is_empty() || n.unit == "1" {
+                String::new()
+            } else {
+                format!(" {}", n.unit)
+            };
+            let c = match n.op {
+                Op::Const(_) => format!(": {}", const_comment(p, v)),
+                _ => String::new(),
+            };
+            format!(
+                "{head}{c}:{unit} as {}, range [{:.6e}, {:.6e}], |err| <= {:.3e}",
+                f.q(),
+                i.lo,
+                i.hi,
+                i.err
+            )
+        }
+        _ => match &n.op {
+            Op::Locate { axis, .. } => {
+                let a = &p.axes[*axis];
+                format!("{head}: on axis {} ({} nodes)", a.name, a.len)
+            }
+            Op::Interp { table, .. } => format!("{head}: table {}", p.tables[*table].name),
+            _ => head,
+        },
+    }
 }
 
 /// One-line description of a port or state field: unit, format, declared range, doc.

@@ -8,14 +8,15 @@ pub struct Builder {
 }
 
 impl Builder {
-    pub fn new(name: &str, prefix: &str, word_bits: u32, table_bits: u32) -> Builder {
+    pub fn new(name: &str, prefix: &str, costs: Costs, budget: Budget) -> Builder {
         Builder {
             p: Program {
                 name: name.to_string(),
                 prefix: prefix.to_string(),
-                word_bits,
-                table_bits,
-                weight_bits: 20,
+                costs,
+                budget,
+                weight_bits: 15,
+                trig: TrigMode::Lerp16,
                 provenance: vec![],
                 inputs: vec![],
                 states: vec![],
@@ -37,6 +38,9 @@ impl Builder {
             doc: None,
             info: None,
             range_hint: None,
+            pin: None,
+            width: None,
+            basis: false,
         });
         self.p.nodes.len() - 1
     }
@@ -99,6 +103,7 @@ impl Builder {
             doc: doc.to_string(),
             node: v,
             next: v,
+            budget: BudgetKind::None,
         });
         (k, v)
     }
@@ -107,12 +112,23 @@ impl Builder {
         self.p.states[k].next = v;
     }
 
-    pub fn output(&mut self, name: &str, doc: &str, v: V) {
+    /// The budget the next value of state `k` is held to.
+    pub fn state_budget(&mut self, k: usize, b: BudgetKind) {
+        self.p.states[k].budget = b;
+    }
+
+    pub fn output(&mut self, name: &str, doc: &str, v: V, budget: BudgetKind) {
         self.p.outputs.push(Output {
             name: name.to_string(),
             doc: doc.to_string(),
             value: v,
+            budget,
         });
+    }
+
+    /// Require node `v` to have format `f`.
+    pub fn pin(&mut self, v: V, f: Format) {
+        self.p.nodes[v].pin = Some(f);
     }
 
     /// A constant with its provenance (`"R = machine.resistance_ohm"`).
@@ -195,8 +211,9 @@ impl Builder {
             u,
         )
     }
-    pub fn rsqrt(&mut self, x: V, unit: &'static str) -> V {
-        self.node(Op::Rsqrt(x), Ty::Fixed, unit)
+    pub fn rescale(&mut self, x: V) -> V {
+        let u = self.unit(x);
+        self.node(Op::Rescale(x), Ty::Fixed, u)
     }
 
     pub fn axis(&mut self, name: &str, unit: &'static str, kind: AxisKind, len: usize) -> AxisId {
@@ -209,25 +226,8 @@ impl Builder {
         self.p.axes.len() - 1
     }
 
-    pub fn table(
-        &mut self,
-        name: &str,
-        unit: &'static str,
-        doc: String,
-        axes: Vec<AxisId>,
-        values: Vec<f64>,
-    ) -> TableId {
-        self.p.tables.push(Table {
-            name: name.to_string(),
-            unit,
-            doc,
-            axes,
-            repr: TableRepr::Grid {
-                values,
-                fmt: None,
-                raw: vec![],
-            },
-        });
+    pub fn table(&mut self, t: Table) -> TableId {
+        self.p.tables.push(t);
         self.p.tables.len() - 1
     }
 
@@ -243,9 +243,46 @@ impl Builder {
         )
     }
 
-    pub fn interp(&mut self, table: TableId, locs: Vec<V>) -> V {
+    /// The binary angle `k * theta + offset`; `exact` the offset it stands for, rad.
+    pub fn phase(&mut self, theta: V, k: u32, offset: u32, exact: f64) -> V {
+        self.node(
+            Op::Phase {
+                theta,
+                k,
+                offset,
+                exact,
+            },
+            Ty::Angle,
+            "rad",
+        )
+    }
+
+    /// The cosine and sine of a phase (basis values).
+    pub fn trig(&mut self, phase: V) -> (V, V) {
+        let t = self.node(Op::Trig(phase), Ty::Pair, "1");
+        let c = self.node(Op::Part(t, 0), Ty::Fixed, "1");
+        let s = self.node(Op::Part(t, 1), Ty::Fixed, "1");
+        self.p.nodes[c].basis = true;
+        self.p.nodes[s].basis = true;
+        (c, s)
+    }
+
+    pub fn weights(&mut self, locs: Vec<V>) -> V {
+        self.node(Op::Weights(locs), Ty::Weights, "")
+    }
+
+    pub fn interp(&mut self, table: TableId, at: V, basis: Vec<V>) -> V {
         let u = self.p.tables[table].unit;
-        self.node(Op::Interp { table, locs }, Ty::Fixed, u)
+        self.node(
+            Op::Interp {
+                table,
+                at,
+                basis,
+                params: None,
+            },
+            Ty::Fixed,
+            u,
+        )
     }
 
     /// `(x, y)` limited to the disk of radius `r`, direction kept, and the scale factor
@@ -262,11 +299,11 @@ impl Builder {
             Ty::Pair,
             u,
         );
-        (
-            self.node(Op::Part(pair, 0), Ty::Fixed, u),
-            self.node(Op::Part(pair, 1), Ty::Fixed, u),
-            self.node(Op::Part(pair, 2), Ty::Fixed, "1"),
-        )
+        let x = self.node(Op::Part(pair, 0), Ty::Fixed, u);
+        let y = self.node(Op::Part(pair, 1), Ty::Fixed, u);
+        let s = self.node(Op::Part(pair, 2), Ty::Fixed, "1");
+        self.pin(s, Format::new(32, 15));
+        (x, y, s)
     }
 
     /// `a*b + c*d`.

@@ -9,9 +9,13 @@ mod builder;
 
 pub use builder::Builder;
 
+mod lookup;
+
+use crate::compress;
 use crate::ir::*;
-use crate::model::{BehaviorModel, Grid3};
+use crate::model::{BehaviorModel, Quantity};
 use crate::spec::{FeedForward, ModelVoltage, Spec};
+use lookup::{Key, Lookups, Point};
 
 /// A file's name without its folder: emitted code must not depend on where the build ran.
 fn file_name(p: &std::path::Path) -> String {
@@ -20,77 +24,21 @@ fn file_name(p: &std::path::Path) -> String {
         .unwrap_or_else(|| p.display().to_string())
 }
 
-/// The table lookups at one operating point share their axis locations.
-struct Point {
-    locs: Vec<V>,
-}
-
 struct Ctx<'a> {
     b: Builder,
+    lk: Lookups<'a>,
     model: &'a BehaviorModel,
-    ax: [AxisId; 3],
-    /// Table cache by name, so each table is stored once however often it is read.
-    tables: Vec<(String, TableId)>,
 }
 
 impl Ctx<'_> {
-    fn table(
-        &mut self,
-        name: &str,
-        grid: &Grid3,
-        scale: f64,
-        unit: &'static str,
-        how: &str,
-    ) -> TableId {
-        if let Some((_, t)) = self.tables.iter().find(|(n, _)| n == name) {
-            return *t;
-        }
-        let m = self.model;
-        let doc = format!(
-            "{how}; from {} ({} rows, fnv64 {:016x}), grid id {}..{} A step {} ({}), iq {}..{} A step {} ({}), theta {} positions from {:.3} deg el",
-            file_name(&m.source.file),
-            m.source.rows,
-            m.source.fnv64,
-            m.id.start,
-            m.id.end(),
-            m.id.step,
-            m.id.len,
-            m.iq.start,
-            m.iq.end(),
-            m.iq.step,
-            m.iq.len,
-            m.theta.len,
-            m.theta.offset.to_degrees()
-        );
-        let values = grid.data.iter().map(|v| v * scale).collect();
-        let t = self.b.table(name, unit, doc, self.table_axes(), values);
-        self.tables.push((name.to_string(), t));
-        t
+    fn table(&mut self, name: &str, q: &Quantity, scale: f64, unit: &'static str, how: &str) -> Key {
+        self.lk.table(name, q, scale, unit, how)
     }
-
-    /// The tables' axes: a map without position dependence (one angle) has no angle axis,
-    /// so its lookups are 2-D.
-    fn table_axes(&self) -> Vec<AxisId> {
-        if self.model.theta.len > 1 {
-            self.ax.to_vec()
-        } else {
-            self.ax[..2].to_vec()
-        }
+    fn look(&mut self, t: Key, pt: &Point, name: &str) -> V {
+        self.lk.look(&mut self.b, t, pt, name)
     }
-
-    fn at(&mut self, id: V, iq: V, theta_loc: Option<V>) -> Point {
-        let a = self.b.locate(self.ax[0], id);
-        let b = self.b.locate(self.ax[1], iq);
-        Point {
-            locs: [Some(a), Some(b), theta_loc]
-                .into_iter()
-                .flatten()
-                .collect(),
-        }
-    }
-
     /// The back-EMF tables, shared by the feed-forward and the model step.
-    fn ke_tables(&mut self) -> (TableId, TableId) {
+    fn ke_tables(&mut self) -> (Key, Key) {
         let m = self.model;
         (
             self.table(
@@ -98,33 +46,34 @@ impl Ctx<'_> {
                 &m.ke_d,
                 1.0,
                 "Vs",
-                "ke_d = dpsi_d/dtheta - psi_q (central differences)",
+                "ke_d = dpsi_d/dtheta - psi_q (spectral derivative of the flux series)",
             ),
             self.table(
                 "ke_q",
                 &m.ke_q,
                 1.0,
                 "Vs",
-                "ke_q = dpsi_q/dtheta + psi_d (central differences)",
+                "ke_q = dpsi_q/dtheta + psi_d (spectral derivative of the flux series)",
             ),
         )
-    }
-
-    fn look(&mut self, t: TableId, pt: &Point, name: &str) -> V {
-        let v = self.b.interp(t, pt.locs.clone());
-        self.b.name(v, name)
     }
 }
 
 /// Build the step program (formats not chosen yet; run `quantize::quantize` next).
 pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
-    let mut b = Builder::new(
-        &spec.name,
-        &spec.prefix,
-        spec.target.word_bits,
-        spec.target.table_bits,
-    );
-    b.p.provenance = vec![
+    let costs = Costs {
+        target: spec.target.name.clone(),
+        word_bits: spec.target.word_bits,
+        mul_64: spec.target.mul_64,
+    };
+    let budget = Budget {
+        voltage: spec.budget.voltage_v,
+        torque: spec.budget.torque_nm,
+        current: spec.budget.current_a,
+        model_current: spec.budget.model_current_a,
+    };
+    let mut bld = Builder::new(&spec.name, &spec.prefix, costs, budget);
+    bld.p.provenance = vec![
         format!("spec: {}", file_name(&spec.path)),
         format!(
             "tables: {} ({} rows, fnv64 {:016x})",
@@ -133,39 +82,16 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
             model.source.fnv64
         ),
     ];
-    let ax = [
-        b.axis(
-            "id",
-            "A",
-            AxisKind::Linear {
-                start: model.id.start,
-                step: model.id.step,
-            },
-            model.id.len,
-        ),
-        b.axis(
-            "iq",
-            "A",
-            AxisKind::Linear {
-                start: model.iq.start,
-                step: model.iq.step,
-            },
-            model.iq.len,
-        ),
-        b.axis(
-            "theta",
-            "rad",
-            AxisKind::Angle {
-                offset: model.theta.offset,
-            },
-            model.theta.len,
-        ),
-    ];
-    let mut cx = Ctx {
-        b,
-        model,
-        ax,
-        tables: vec![],
+    let copts = compress::Options {
+        tolerance: spec.budget.tables,
+        prefer: match spec.target.optimize {
+            crate::spec::Optimize::Size => compress::Prefer::Size,
+            crate::spec::Optimize::Speed => compress::Prefer::Speed,
+        },
+        mul_64: spec.target.mul_64,
+        min_bits: spec.target.table_bits.min(8).max(8),
+        wide_tables: spec.target.table_bits > 16,
+        ..compress::Options::default()
     };
     let r = &spec.ranges;
     let vmax = spec.vmax();
@@ -173,7 +99,7 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
     let emit = spec.emit;
 
     // Inputs, clamped to their declared ranges.
-    let b = &mut cx.b;
+    let b = &mut bld;
     let id_in = b.input(
         "id",
         "A",
@@ -190,14 +116,17 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         r.iq.hi,
         "measured q-axis current",
     );
-    let theta = b.input(
-        "theta",
-        "rad",
-        Ty::Angle,
-        0.0,
-        std::f64::consts::TAU,
-        "electrical rotor angle, binary angle (2^32 = one revolution), frame of the tables",
-    );
+    // A map without position dependence has no angle input.
+    let theta = (model.theta.len > 1).then(|| {
+        b.input(
+            "theta",
+            "rad",
+            Ty::Angle,
+            0.0,
+            std::f64::consts::TAU,
+            "electrical rotor angle, binary angle (2^32 = one revolution), frame of the tables",
+        )
+    });
     let omega_in = b.input(
         "omega",
         "rad/s",
@@ -326,10 +255,21 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         )
     });
 
+    let mut cx = Ctx {
+        b: bld,
+        lk: Lookups::new(model, copts, theta),
+        model,
+    };
+
     // 1. Torque estimate at the model current.
-    let th = (model.theta.len > 1).then(|| cx.b.locate(ax[2], theta));
-    let m = cx.at(x_d, x_q, th);
-    let t_tab = cx.table("torque", &model.torque, 1.0, "Nm", "FEA torque");
+    let m = Point { id: x_d, iq: x_q };
+    let t_tab = cx.table(
+        "torque",
+        &model.torque,
+        1.0,
+        "Nm",
+        "FEA torque (its series in theta fitted to the samples)",
+    );
     let t_est = cx.look(t_tab, &m, "torque_est");
 
     // 2. Torque-ripple controller.
@@ -350,6 +290,7 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         let it_next = b.clamp(it_sum, r.iq.lo, r.iq.hi);
         b.name(it_next, "torque_integ_next");
         b.set_next(k_it, it_next);
+        b.state_budget(k_it, BudgetKind::Current);
         let p = b.mul(kp, e, "A");
         let u = b.add(p, it_next);
         let iq = b.clamp(u, r.iq.lo, r.iq.hi);
@@ -374,7 +315,10 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         Some(cc),
     ) = (current_state, spec.current_controller)
     {
-        let c = cx.at(id_ref, iq_ref, th);
+        let c = Point {
+            id: id_ref,
+            iq: iq_ref,
+        };
         let (ke_d, ke_q) = cx.ke_tables();
         let b = &mut cx.b;
         let did = b.sub(id_ref, r_d);
@@ -387,7 +331,7 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
             FeedForward::FluxMap => {
                 let k = 1.0 / ts;
                 let how = |n: &str| {
-                    format!("{n} / Ts: incremental inductance (central differences of psi) divided by sampling.period_s")
+                    format!("{n} / Ts: incremental inductance (cubic-spline derivative in current of the flux series) divided by sampling.period_s")
                 };
                 let g_dd = cx.table("linc_dd_per_ts", &model.l_dd, k, "V/A", &how("L_dd"));
                 let g_dq = cx.table("linc_dq_per_ts", &model.l_dq, k, "V/A", &how("L_dq"));
@@ -514,15 +458,21 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         b.set_next(k_vi_q, nq);
         b.set_next(k_rd, id_ref);
         b.set_next(k_rq, iq_ref);
+        b.state_budget(k_vi_d, BudgetKind::Voltage);
+        b.state_budget(k_vi_q, BudgetKind::Voltage);
+        b.state_budget(k_rd, BudgetKind::Current);
+        b.state_budget(k_rq, BudgetKind::Current);
         b.output(
             "vd",
             "d-axis voltage command, limited to the inverter's circle",
             vd,
+            BudgetKind::Voltage,
         );
         b.output(
             "vq",
             "q-axis voltage command, limited to the inverter's circle",
             vq,
+            BudgetKind::Voltage,
         );
         // The model is driven by the model-based share of the applied voltage: the applied
         // voltage less the PI's (limited) share. Driving it with the PI's share as well would
@@ -580,26 +530,37 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
     b.name(nx_q, "iq_model_next");
     b.set_next(k_xd, nx_d);
     b.set_next(k_xq, nx_q);
-    b.output("id_ref", "d-axis current command", id_ref);
+    b.state_budget(k_xd, BudgetKind::ModelCurrent);
+    b.state_budget(k_xq, BudgetKind::ModelCurrent);
+    b.output(
+        "id_ref",
+        "d-axis current command",
+        id_ref,
+        BudgetKind::Current,
+    );
     b.output(
         "iq_ref",
         "q-axis current command (pulsating with the torque-ripple controller)",
         iq_ref,
+        BudgetKind::Current,
     );
     b.output(
         "torque_est",
         "torque estimated from the behavior model at i_MB",
         t_est,
+        BudgetKind::Torque,
     );
     b.output(
         "id_model",
         "behavior-model current i_MB, d axis (before this step's update)",
         x_d,
+        BudgetKind::None,
     );
     b.output(
         "iq_model",
         "behavior-model current i_MB, q axis (before this step's update)",
         x_q,
+        BudgetKind::None,
     );
     cx.b.p
 }

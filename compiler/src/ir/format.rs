@@ -31,7 +31,8 @@ impl Format {
     pub fn to_f64(&self, raw: i64) -> f64 {
         raw as f64 * self.lsb()
     }
-    /// Round to nearest (ties away from zero), saturate.
+    /// Round to nearest (ties away from zero), saturate: how constants and table values
+    /// are quantized at compile time.
     pub fn quantize(&self, x: f64) -> i64 {
         let r = (x * (self.frac as f64).exp2()).round();
         if r >= self.max_raw() as f64 {
@@ -53,10 +54,10 @@ impl Format {
         }
         // need m <= (2^(w-1) - 1) * 2^-frac
         let mut frac = (width as i32 - 1) - m.log2().ceil() as i32;
-        while frac > -200 && m > Format::new(width, frac).max_value() {
+        while frac > -400 && m > Format::new(width, frac).max_value() {
             frac -= 1;
         }
-        while m <= Format::new(width, frac + 1).max_value() && frac < 200 {
+        while m <= Format::new(width, frac + 1).max_value() && frac < 400 {
             frac += 1;
         }
         Some(Format::new(width, frac))
@@ -65,35 +66,33 @@ impl Format {
     pub fn q(&self) -> String {
         format!("Q{}.{}", self.width as i32 - 1 - self.frac, self.frac)
     }
+    /// Whether `raw` is representable.
+    pub fn holds(&self, raw: i128) -> bool {
+        raw >= self.min_raw() as i128 && raw <= self.max_raw() as i128
+    }
 }
 
 /// `floor(x / 2^s)` for `s >= 0`.
 pub fn floor_shr(x: i128, s: u32) -> i128 {
-    x >> s
-}
-
-/// `floor(x / 2^s + 1/2)` for `s > 0` (round half up); `x` for `s == 0`.
-pub fn round_shr(x: i128, s: u32) -> i128 {
-    if s == 0 {
-        x
+    if s >= 127 {
+        if x < 0 {
+            -1
+        } else {
+            0
+        }
     } else {
-        (x + (1i128 << (s - 1))) >> s
+        x >> s
     }
 }
 
 /// Change the scale of a raw value from `from` fraction bits to `to`: exact when `to >= from`,
-/// round half up otherwise. No saturation.
+/// floor otherwise (the contract's only run-time rounding).
 pub fn rescale(x: i128, from: i32, to: i32) -> i128 {
     if to >= from {
         x << (to - from) as u32
     } else {
-        round_shr(x, (from - to) as u32)
+        floor_shr(x, (from - to) as u32)
     }
-}
-
-/// Saturate to a format's raw range.
-pub fn saturate(x: i128, f: Format) -> i64 {
-    x.clamp(f.min_raw() as i128, f.max_raw() as i128) as i64
 }
 
 /// Raw clamp bounds of `Op::Clamp { lo, hi }` in format `f`: rounded inwards, so the clamped
@@ -111,23 +110,112 @@ pub fn clamp_bounds(lo: f64, hi: f64, f: Format) -> (i64, i64) {
     (l, h)
 }
 
-/// The scale two operands are brought to before they are added, subtracted or compared:
-/// the finer of the two, but at most 30 bits finer than the coarser one (the finer operand
-/// is then rounded), so the aligned values stay below 2^62.
-pub fn align_frac(fa: i32, fb: i32) -> i32 {
-    fa.max(fb).min(fa.min(fb) + 30)
+/// The largest raw magnitude a basis value may have in the overflow proofs: the mode's one
+/// plus a 1/512 margin (a cosine or sine exceeds 1 only by the mode's error).
+pub fn basis_bound(fb: i32) -> i128 {
+    let one = 1i128 << fb;
+    one + (one >> 9)
 }
 
-/// Fraction bits of the rsqrt mantissa and seed (contract, "rsqrt").
-pub const RSQRT_FRAC: u32 = 30;
-/// The seed table of `Op::Rsqrt`: `S[k] = round(2^30 / sqrt(1 + k/8))`, `k = 0..=24`,
-/// i.e. 1/sqrt(m) at m = 1, 1.125, ..., 4.
-pub fn rsqrt_seed() -> [i64; 25] {
-    let mut s = [0i64; 25];
+/// Trig, `Lerp16`: `C16[i] = round(32767 cos(2 pi i / 256))`, `i = 0..=256`.
+pub fn trig_table16() -> Vec<i64> {
+    (0..=256)
+        .map(|i| (32767.0 * (std::f64::consts::TAU * i as f64 / 256.0).cos()).round() as i64)
+        .collect()
+}
+
+/// Trig, `Taylor32`: `(round(2^30 cos(2 pi i / 64)), round(2^30 sin(2 pi i / 64)))`,
+/// `i = 0..64`.
+pub fn trig_table32() -> Vec<(i64, i64)> {
+    (0..64)
+        .map(|i| {
+            let a = std::f64::consts::TAU * i as f64 / 64.0;
+            (
+                (a.cos() * 1073741824.0).round() as i64,
+                (a.sin() * 1073741824.0).round() as i64,
+            )
+        })
+        .collect()
+}
+
+/// `round(pi 2^29)`: binary-angle units to Q31 radians, times 2^-29.
+pub const TRIG_KPI: i64 = 1686629713;
+/// `round(2^32 / 6)`.
+pub const TRIG_K6: i64 = 715827883;
+
+/// The contract's sine and cosine of the binary angle `phi`: `(cos, sin)` raw with the
+/// mode's fraction bits.
+pub fn trig_exact(phi: u32, mode: super::TrigMode) -> (i128, i128) {
+    match mode {
+        super::TrigMode::Lerp16 => {
+            let t = trig_table16();
+            let one = |ph: u32| -> i128 {
+                let idx = (ph >> 24) as usize;
+                let w = ((ph >> 9) & 0x7fff) as i128;
+                let (a, b) = (t[idx] as i128, t[idx + 1] as i128);
+                a + floor_shr((b - a) * w, 15)
+            };
+            (one(phi), one(phi.wrapping_sub(1 << 30)))
+        }
+        super::TrigMode::Taylor32 => {
+            let t = trig_table32();
+            let idx = (phi.wrapping_add(1 << 25) >> 26) as usize;
+            let l = phi.wrapping_sub((idx as u32) << 26) as i32 as i128;
+            let big_l = floor_shr(l * TRIG_KPI as i128, 29);
+            let sq = floor_shr(big_l * big_l, 31);
+            let a = floor_shr(sq, 1);
+            let b = big_l - floor_shr(floor_shr(big_l * sq, 31) * TRIG_K6 as i128, 32);
+            let (c0, s0) = (t[idx].0 as i128, t[idx].1 as i128);
+            let c = c0 - floor_shr(c0 * a, 31) - floor_shr(s0 * b, 31);
+            let s = s0 - floor_shr(s0 * a, 31) + floor_shr(c0 * b, 31);
+            (c, s)
+        }
+    }
+}
+
+/// Relative error bound of the trig modes (measured by the tests in this module).
+pub fn trig_err(mode: super::TrigMode) -> f64 {
+    match mode {
+        super::TrigMode::Lerp16 => 1.6e-4,
+        super::TrigMode::Taylor32 => 2.6e-7,
+    }
+}
+
+/// Fraction bits of the reciprocal-square-root mantissa and seed (contract, "disklimit").
+pub const RSQRT_FRAC: u32 = 15;
+/// Entries of the reciprocal-square-root seed table: `S[i] = round(2^15 / sqrt(1 + i/32))`,
+/// `i = 0..=96`, i.e. 1/sqrt(M) at M = 1, 1 + 1/32, ..., 4.
+pub const RSQRT_SEED_LEN: usize = 97;
+pub fn rsqrt_seed() -> [i64; RSQRT_SEED_LEN] {
+    let mut s = [0i64; RSQRT_SEED_LEN];
     for (k, v) in s.iter_mut().enumerate() {
-        *v = ((1u64 << RSQRT_FRAC) as f64 / (1.0 + k as f64 / 8.0).sqrt()).round() as i64;
+        *v = ((1u64 << RSQRT_FRAC) as f64 / (1.0 + k as f64 / 32.0).sqrt()).round() as i64;
     }
     s
+}
+
+/// `1/sqrt(sq)` for `0 < sq < 2^31` by the contract's seed and one Newton step: returns
+/// `(y, h)` with `1/sqrt(sq) ~ y * 2^-(15 + h)`, `y` in `[2^14, 2^15]`.
+pub fn rsqrt16(sq: i128) -> (i128, i32) {
+    debug_assert!(sq > 0 && sq < (1i128 << 31));
+    let e = 127 - sq.leading_zeros() as i32; // floor(log2 sq)
+    let s = if (e - 14).rem_euclid(2) == 0 {
+        e - 14
+    } else {
+        e - 15
+    };
+    let m = if s >= 0 { sq >> s } else { sq << (-s) };
+    debug_assert!(((1i128 << 14)..(1i128 << 16)).contains(&m));
+    let seed = rsqrt_seed();
+    let d = m - (1i128 << 14);
+    let idx = (d >> 9) as usize;
+    let r = d & 511;
+    let (s0, s1) = (seed[idx] as i128, seed[idx + 1] as i128);
+    let y0 = s0 + floor_shr((s1 - s0) * r, 9);
+    let t = (y0 * y0) >> 15;
+    let u = (m * t) >> 14;
+    let y = (y0 * (3 * (1i128 << 15) - u)) >> 16;
+    (y, 7 + s / 2)
 }
 
 /// Binary angle (u32, 2^32 per revolution) of an electrical angle in rad, round to nearest.
@@ -139,4 +227,51 @@ pub fn binary_angle(theta: f64) -> u32 {
 /// Electrical angle in rad of a binary angle.
 pub fn angle_rad(raw: u32) -> f64 {
     raw as f64 * (std::f64::consts::TAU / 4294967296.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trig_modes_meet_their_bounds() {
+        for mode in [super::super::TrigMode::Lerp16, super::super::TrigMode::Taylor32] {
+            let sc = (mode.frac() as f64).exp2();
+            let mut worst: f64 = 0.0;
+            let mut ph: u64 = 0;
+            while ph < 1 << 32 {
+                let p = ph as u32;
+                let (c, s) = trig_exact(p, mode);
+                let a = angle_rad(p);
+                worst = worst
+                    .max((c as f64 / sc - a.cos()).abs())
+                    .max((s as f64 / sc - a.sin()).abs());
+                ph += 104729; // a prime stride through every sector and offset
+            }
+            let bound = trig_err(mode);
+            assert!(worst < bound, "{mode:?}: {worst:e} over {bound:e}");
+            assert!(worst > bound / 10.0, "{mode:?}: bound {bound:e} loose for {worst:e}");
+        }
+    }
+
+    #[test]
+    fn rsqrt16_is_accurate_over_its_whole_domain() {
+        let mut worst: f64 = 0.0;
+        let mut x: i128 = 1;
+        while x < (1i128 << 31) {
+            for dx in [0i128, 1, 3, 7] {
+                let v = x + dx * (x >> 3);
+                if v <= 0 || v >= 1 << 31 {
+                    continue;
+                }
+                let (y, h) = rsqrt16(v);
+                assert!(((1 << 14)..=(1 << 15)).contains(&y), "{v}: {y}");
+                let got = y as f64 * (-(15.0 + h as f64)).exp2();
+                let want = 1.0 / (v as f64).sqrt();
+                worst = worst.max((got / want - 1.0).abs());
+            }
+            x = x * 9 / 8 + 1;
+        }
+        assert!(worst < 1.5e-4, "relative error {worst}");
+    }
 }

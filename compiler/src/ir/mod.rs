@@ -3,14 +3,16 @@
 //! Owns: the program's types. A [`Program`] is a list of [`Node`]s in topological order
 //! (every operand refers to an earlier node), plus the ports (inputs, outputs, state), the
 //! interpolation axes and the tables. Each value carries its type: a fixed-point
-//! [`Format`], the binary angle, or a table location ([`Ty::Loc`]).
+//! [`Format`], the binary angle, a table location ([`Ty::Loc`]), the corner weights of an
+//! interpolation cell ([`Ty::Weights`]) or the result of a disk limit ([`Ty::Pair`]).
 //!
-//! Life cycle: `build` (front of the middle end) creates a program whose fixed-point formats
-//! are not chosen yet ([`Node::fmt`] is `None`); `quantize` propagates value ranges and
-//! error bounds from the declared input ranges, chooses every format and the derived
-//! constants (locate parameters, table storage) and fills [`Node::info`]. After that the
-//! program is final: the interpreter and the back ends only read it, and may trust it
-//! (`quantize` checks what they rely on).
+//! Life cycle: `build` creates a program whose formats are not chosen yet ([`Node::fmt`] is
+//! `None`), with its tables already in their stored representation (`compress`); `quantize`
+//! propagates value ranges and error bounds from the declared input ranges, chooses the word
+//! length and format of every node against the error budget and the target's costs, chooses
+//! the derived constants (locate, interpolation and disk-limit parameters) and proves that no
+//! result leaves its format, for any raw input and state. After that the program is final: the
+//! interpreter and the back ends only read it, and may trust it.
 //!
 //! The bit-level meaning of every op is the numeric contract, `docs/numeric-contract.md`.
 //! Must not: do I/O, or know about any back end.
@@ -24,15 +26,45 @@ pub type V = usize;
 pub type AxisId = usize;
 pub type TableId = usize;
 
+/// How the sine and cosine of a phase are computed (numeric contract, "trig").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TrigMode {
+    /// A 257-entry 16-bit cosine table, linear interpolation: 15 fraction bits, 16-bit
+    /// products (cores without a 32x32 -> 64 multiply).
+    Lerp16,
+    /// A 64-sector 32-bit table and a third-order Taylor step: 30 fraction bits, 32x32 -> 64
+    /// products.
+    Taylor32,
+}
+
+impl TrigMode {
+    /// Fraction bits of the results.
+    pub fn frac(self) -> i32 {
+        match self {
+            TrigMode::Lerp16 => 15,
+            TrigMode::Taylor32 => 30,
+        }
+    }
+    /// The format of a basis value (a cosine or sine, or a product of them).
+    pub fn basis_format(self) -> Format {
+        match self {
+            TrigMode::Lerp16 => Format::new(16, 15),
+            TrigMode::Taylor32 => Format::new(32, 30),
+        }
+    }
+}
+
 /// The type of a value.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Ty {
     /// A signed fixed-point number (format chosen by `quantize`).
     Fixed,
     /// A binary angle: `u32`, 2^32 = one electrical revolution.
     Angle,
-    /// A location on an axis: segment index and interpolation weight.
+    /// A location on an axis: lower node, upper node, weight of the upper node.
     Loc,
+    /// The `2^n` corner weights of a cell of `n` axes, and the cell's nodes.
+    Weights,
     /// The result of a `DiskLimit`: the limited vector (two values of the node's format)
     /// and the scale factor applied to it; read with `Part`.
     Pair,
@@ -50,33 +82,49 @@ pub enum Op {
     Add(V, V),
     Sub(V, V),
     Neg(V),
-    /// Product with a rounding shift to the node's format.
+    /// Product, floor-shifted to the node's format.
     Mul(V, V),
+    /// The operand in the node's format (floor when fraction bits are dropped): a change of
+    /// word length or scale, e.g. to 16 bits before a multiplication on a core without a
+    /// 32x32 -> 64 multiply.
+    Rescale(V),
     /// Clamp to constant bounds (engineering units; quantized inwards).
-    Clamp {
-        x: V,
-        lo: f64,
-        hi: f64,
-    },
-    /// `if a > b { then } else { otherwise }`, exact comparison.
+    Clamp { x: V, lo: f64, hi: f64 },
+    /// `if a > b { then } else { otherwise }`, compared at the coarser operand's scale.
     Select {
         a: V,
         b: V,
         then: V,
         otherwise: V,
     },
-    /// `1 / sqrt(x)` for `x > 0`, by the contract's normalize-seed-Newton algorithm.
-    Rsqrt(V),
     /// Locate a value on an axis: `Fixed` input for a linear axis, `Angle` for an angle axis.
     Locate {
         axis: AxisId,
         x: V,
         params: Option<LocateParams>,
     },
-    /// Multilinear interpolation of a table; one `Loc` per table axis, in the table's order.
+    /// The binary angle `k * theta + offset` (mod 2^32): the phase of harmonic `k`.
+    /// `exact` is the offset it stands for, in rad (its rounding enters the error bound).
+    Phase {
+        theta: V,
+        k: u32,
+        offset: u32,
+        exact: f64,
+    },
+    /// The corner weights of the cell given by one location per axis (the table's axes, in
+    /// order).
+    Weights(Vec<V>),
+    /// The cosine and sine of a phase (a `Pair`, read with `Part` 0 and 1), by the program's
+    /// [`TrigMode`].
+    Trig(V),
+    /// A table lookup at a cell (`at`, a `Weights` node on the table's axes). For a table in
+    /// Fourier form, `basis` holds the cosine and sine of each of the table's harmonics (all in
+    /// the program's basis format), in the table's order; empty for a grid.
     Interp {
         table: TableId,
-        locs: Vec<V>,
+        at: V,
+        basis: Vec<V>,
+        params: Option<InterpParams>,
     },
     /// Limit the vector `(x, y)` to the disk of radius `r` (engineering units), keeping its
     /// direction: `(x, y) * min(1, r / |(x, y)|)`. Result: a `Pair` in the node's format.
@@ -86,8 +134,9 @@ pub enum Op {
         r: f64,
         params: Option<DiskParams>,
     },
-    /// Component `k` of a `Pair`: 0 and 1 the limited vector, in the pair's format; 2 the
-    /// scale factor `min(1, r/|v|)` in `Q1.(word_bits-2)`.
+    /// Component `k` of a `Pair`. Of a disk limit: 0 and 1 the limited vector, in the pair's
+    /// format; 2 the scale factor `min(1, r/|v|)`, raw with 15 fraction bits. Of a trig: 0 the
+    /// cosine, 1 the sine, in the basis format.
     Part(V, u8),
 }
 
@@ -96,7 +145,7 @@ impl Op {
         match self {
             Op::Input(_) | Op::State(_) | Op::Const(_) => vec![],
             Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) => vec![*a, *b],
-            Op::Neg(a) | Op::Rsqrt(a) => vec![*a],
+            Op::Neg(a) | Op::Rescale(a) | Op::Trig(a) => vec![*a],
             Op::Clamp { x, .. } => vec![*x],
             Op::Select {
                 a,
@@ -105,9 +154,40 @@ impl Op {
                 otherwise,
             } => vec![*a, *b, *then, *otherwise],
             Op::Locate { x, .. } => vec![*x],
-            Op::Interp { locs, .. } => locs.clone(),
+            Op::Phase { theta, .. } => vec![*theta],
+            Op::Weights(locs) => locs.clone(),
+            Op::Interp { at, basis, .. } => {
+                let mut v = vec![*at];
+                v.extend(basis);
+                v
+            }
             Op::DiskLimit { x, y, .. } => vec![*x, *y],
             Op::Part(a, _) => vec![*a],
+        }
+    }
+    /// The operands, mutably (for passes that redirect them).
+    pub fn operands_mut(&mut self) -> Vec<&mut V> {
+        match self {
+            Op::Input(_) | Op::State(_) | Op::Const(_) => vec![],
+            Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) => vec![a, b],
+            Op::Neg(a) | Op::Rescale(a) | Op::Trig(a) => vec![a],
+            Op::Clamp { x, .. } => vec![x],
+            Op::Select {
+                a,
+                b,
+                then,
+                otherwise,
+            } => vec![a, b, then, otherwise],
+            Op::Locate { x, .. } => vec![x],
+            Op::Phase { theta, .. } => vec![theta],
+            Op::Weights(locs) => locs.iter_mut().collect(),
+            Op::Interp { at, basis, .. } => {
+                let mut v = vec![at];
+                v.extend(basis.iter_mut());
+                v
+            }
+            Op::DiskLimit { x, y, .. } => vec![x, y],
+            Op::Part(a, _) => vec![a],
         }
     }
     pub fn mnemonic(&self) -> &'static str {
@@ -119,10 +199,13 @@ impl Op {
             Op::Sub(..) => "sub",
             Op::Neg(_) => "neg",
             Op::Mul(..) => "mul",
+            Op::Rescale(_) => "rescale",
             Op::Clamp { .. } => "clamp",
             Op::Select { .. } => "select",
-            Op::Rsqrt(_) => "rsqrt",
             Op::Locate { .. } => "locate",
+            Op::Phase { .. } => "phase",
+            Op::Trig(_) => "trig",
+            Op::Weights(_) => "weights",
             Op::Interp { .. } => "interp",
             Op::DiskLimit { .. } => "disklimit",
             Op::Part(..) => "part",
@@ -133,11 +216,19 @@ impl Op {
 /// What `quantize` proved about a node, in engineering units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Info {
-    /// The node's ideal value lies in `[lo, hi]` (exact arithmetic, declared input ranges).
+    /// The node's ideal value lies in `[lo, hi]` (exact arithmetic on the model, declared
+    /// input and state ranges).
     pub lo: f64,
     pub hi: f64,
-    /// `|fixed-point value - ideal value| <= err` (for `Loc`: in index units).
+    /// `|fixed-point value - ideal value| <= err` for inputs and states in their declared
+    /// ranges, excluding a possible flip of an upstream comparison (`jump`). For `Loc`: in
+    /// cells.
     pub err: f64,
+    /// The part of `err` that the tables' representation error contributes.
+    pub err_tables: f64,
+    /// Where an upstream comparison (`Select`) may decide differently in fixed point than
+    /// in exact arithmetic, the value may in addition jump by at most this much.
+    pub jump: f64,
 }
 
 /// One value of the program.
@@ -145,7 +236,7 @@ pub struct Info {
 pub struct Node {
     pub op: Op,
     pub ty: Ty,
-    /// Fixed-point format (`Ty::Fixed` only), chosen by `quantize`.
+    /// Fixed-point format (`Ty::Fixed` and `Ty::Pair`), chosen by `quantize`.
     pub fmt: Option<Format>,
     /// A name for emitted code and reports (`v_ff_d`), if the builder gave one.
     pub name: Option<String>,
@@ -158,38 +249,57 @@ pub struct Node {
     /// format it should have, so it meets the signals it is compared and located with at
     /// their scale rather than at the finest scale its own magnitude allows.
     pub range_hint: Option<(f64, f64)>,
+    /// A format the node must have (basis values, the disk limit's scale factor).
+    pub pin: Option<Format>,
+    /// A word length the node must have (16 for an operand narrowed before a product).
+    pub width: Option<u32>,
+    /// A basis value (cosine, sine or a product of them): its format is the program's basis
+    /// format.
+    pub basis: bool,
 }
 
-/// The fixed-point parameters of a `Locate` on a linear axis, chosen by `quantize` for the
-/// input's format (see the numeric contract, "locate").
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// The fixed-point parameters of a `Locate`, chosen by `quantize` for the input's format
+/// (numeric contract, "locate").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LocateParams {
     Linear {
-        /// Raw value of the axis start in the input's format.
+        /// The input is clamped to `[x0, x0 + t_max]` (raw, the input's format; `x0` is the
+        /// axis start) ...
         x0: i64,
-        /// Raw length of the axis (`(len-1) * step`) in the input's format.
         t_max: i64,
-        /// `pos = (t * k) >> shift` is the position in units of 2^-weight_bits segments.
+        /// ... and its offset `t` from `x0` becomes the position `((t >> s1) * k) >> s2`
+        /// in units of `2^-weight_bits` cells, at most `(len - 1) 2^weight_bits - 1`.
+        s1: u32,
         k: i64,
-        shift: u32,
+        s2: u32,
     },
     Angle {
         /// Binary angle of node 0.
         offset: u32,
+        /// The position is `((t >> pre) * len) >> post`, `pre + post = 32 - weight_bits`.
+        pre: u32,
     },
+}
+
+/// The fixed-point parameters of an `Interp`, chosen by `quantize`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct InterpParams {
+    /// Fourier form: each corner's series value is floor-shifted by this much before the
+    /// weights are applied (0 for a grid); it then fits 32 bits.
+    pub pre: u32,
+    /// Fourier form: a corner's series sum needs 64 bits.
+    pub wide_corner: bool,
+    /// The weighted sum of the corners needs 64 bits (it does not fit in 32).
+    pub wide: bool,
 }
 
 /// The fixed-point constants of a `DiskLimit`, chosen by `quantize` (numeric contract,
 /// "disklimit").
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct DiskParams {
-    /// Common fraction bits both operands are rounded to before squaring.
+    /// Common fraction bits both operands are brought to.
     pub f: i32,
-    /// The vector is limited when `X^2 + Y^2 > r2` (raw, `2f` fraction bits, u64).
-    pub r2: u64,
-    /// Fraction bits of `w = rsqrt(X^2 + Y^2)`.
-    pub fw: i32,
-    /// The radius, raw with `fr` fraction bits.
+    /// The radius, raw with `fr` fraction bits (at most 16 bits wide).
     pub r_raw: i64,
     pub fr: i32,
 }
@@ -210,19 +320,87 @@ pub struct Axis {
     pub len: usize,
 }
 
-/// How a table is stored. Compressed forms (Fourier series in theta, packed values,
-/// symmetric folds) will be further variants; `Interp` semantics are per representation.
+/// How a table is stored, quantized. `Interp` semantics are per representation.
 #[derive(Clone, Debug, PartialEq)]
 pub enum TableRepr {
-    /// Node values on the full grid, row-major over the table's axes (last axis fastest).
+    /// Node values on the full grid of the table's axes, row-major (last axis fastest).
     Grid {
-        /// Engineering values.
-        values: Vec<f64>,
-        /// Storage format, chosen by `quantize`.
-        fmt: Option<Format>,
-        /// Quantized values (raw), filled by `quantize`.
+        /// Storage format (width 8, 16 or 32).
+        fmt: Format,
         raw: Vec<i64>,
     },
+    /// At every node of the (current) axes, a mean and harmonics in the rotor angle:
+    /// `mean + sum_h a_h cos(k_h phi) + b_h sin(k_h phi)`, `phi` the angle from the table's
+    /// angle origin. The record of a node is `[mean, a_1, b_1, a_2, b_2, ...]`, without
+    /// `b` for a harmonic marked `cos_only` (the Nyquist harmonic of the samples).
+    Fourier {
+        harmonics: Vec<Harmonic>,
+        /// Angle of phi = 0 (the FEA's first sample), electrical rad.
+        origin: f64,
+        mean_fmt: Format,
+        harm_fmt: Format,
+        /// Records, node after node (row-major over the axes).
+        raw: Vec<i64>,
+    },
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Harmonic {
+    pub k: u32,
+    pub cos_only: bool,
+}
+
+impl TableRepr {
+    /// Values per node record.
+    pub fn record(&self) -> usize {
+        match self {
+            TableRepr::Grid { .. } => 1,
+            TableRepr::Fourier { harmonics, .. } => {
+                1 + harmonics
+                    .iter()
+                    .map(|h| if h.cos_only { 1 } else { 2 })
+                    .sum::<usize>()
+            }
+        }
+    }
+    /// Bytes of storage.
+    pub fn bytes(&self) -> usize {
+        match self {
+            TableRepr::Grid { fmt, raw } => raw.len() * fmt.width as usize / 8,
+            TableRepr::Fourier {
+                mean_fmt,
+                harm_fmt,
+                raw,
+                ..
+            } => {
+                let r = self.record();
+                let nodes = raw.len() / r;
+                nodes * (mean_fmt.width as usize + (r - 1) * harm_fmt.width as usize) / 8
+            }
+        }
+    }
+    /// The number of basis values an `Interp` of this table takes.
+    pub fn basis_len(&self) -> usize {
+        self.record() - 1
+    }
+}
+
+/// What the table's representation costs in accuracy, measured by `compress` against the
+/// model (engineering units).
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct TableError {
+    /// A bound on |table - model| anywhere in the table's domain (what enters the error
+    /// analysis).
+    pub bound: f64,
+    /// Largest and RMS error at the FEA nodes and samples.
+    pub node_max: f64,
+    pub node_rms: f64,
+    /// Largest error on held-out samples (refitted without them): every other angle sample,
+    /// and every other current node. `None` where the held-out fit is not defined.
+    pub held_out_theta: Option<f64>,
+    pub held_out_current: Option<f64>,
+    /// The model quantity's largest |value|, for relative figures.
+    pub max_abs: f64,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -233,24 +411,14 @@ pub struct Table {
     pub doc: String,
     pub axes: Vec<AxisId>,
     pub repr: TableRepr,
+    pub error: TableError,
+    /// What was chosen and why (for the report): e.g. "Fourier 0,6,12 (16/8 bit)".
+    pub choice: String,
 }
 
 impl Table {
-    pub fn len(&self) -> usize {
-        match &self.repr {
-            TableRepr::Grid { values, .. } => values.len(),
-        }
-    }
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-    /// Bytes of storage once quantized.
     pub fn bytes(&self) -> usize {
-        match &self.repr {
-            TableRepr::Grid { values, fmt, .. } => {
-                values.len() * fmt.map(|f| f.width as usize / 8).unwrap_or(0)
-            }
-        }
+        self.repr.bytes()
     }
 }
 
@@ -281,6 +449,19 @@ pub struct StateVar {
     pub node: V,
     /// The node whose value is stored for the next step.
     pub next: V,
+    /// The budget its next value is held to.
+    pub budget: BudgetKind,
+}
+
+/// Which budget an output's bound is held to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BudgetKind {
+    Voltage,
+    Torque,
+    Current,
+    ModelCurrent,
+    /// Not budgeted (an output that is a copy of a state or an input).
+    None,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -288,6 +469,40 @@ pub struct Output {
     pub name: String,
     pub doc: String,
     pub value: V,
+    pub budget: BudgetKind,
+}
+
+/// The error budget, engineering units (`[budget]` in the spec): the largest error of the
+/// fixed-point arithmetic, one step, against the same model in exact arithmetic.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Budget {
+    pub voltage: f64,
+    pub torque: f64,
+    pub current: f64,
+    pub model_current: f64,
+}
+
+impl Budget {
+    pub fn of(&self, k: BudgetKind) -> Option<f64> {
+        match k {
+            BudgetKind::Voltage => Some(self.voltage),
+            BudgetKind::Torque => Some(self.torque),
+            BudgetKind::Current => Some(self.current),
+            BudgetKind::ModelCurrent => Some(self.model_current),
+            BudgetKind::None => None,
+        }
+    }
+}
+
+/// What the target makes cheap, from its profile.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Costs {
+    /// Target name, for messages.
+    pub target: String,
+    /// Signal word length (16 or 32).
+    pub word_bits: u32,
+    /// A 32x32 -> 64 multiply instruction exists (else products must fit 32 bits).
+    pub mul_64: bool,
 }
 
 /// A whole controller step.
@@ -296,12 +511,12 @@ pub struct Program {
     pub name: String,
     /// Symbol prefix for emitted code.
     pub prefix: String,
-    /// Signal word length (16 or 32).
-    pub word_bits: u32,
-    /// Table storage bits.
-    pub table_bits: u32,
-    /// Interpolation weights are `u` in `[0, 2^weight_bits]`.
+    pub costs: Costs,
+    pub budget: Budget,
+    /// Locations and corner weights are in units of `2^-weight_bits` (chosen by `quantize`).
     pub weight_bits: u32,
+    /// How sines and cosines are computed (chosen by `quantize`).
+    pub trig: TrigMode,
     /// Provenance: spec and table files, for comments.
     pub provenance: Vec<String>,
     pub inputs: Vec<Port>,
@@ -335,6 +550,13 @@ impl Program {
         match &self.nodes[v].name {
             Some(n) => n.clone(),
             None => format!("t{v}"),
+        }
+    }
+    /// The `Loc` nodes of a `Weights` node.
+    pub fn weight_locs(&self, w: V) -> &[V] {
+        match &self.nodes[w].op {
+            Op::Weights(l) => l,
+            _ => &[],
         }
     }
 }

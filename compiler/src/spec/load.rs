@@ -25,6 +25,24 @@ struct RawSpec {
     torque_controller: Option<RawTorque>,
     current_controller: Option<RawCurrent>,
     target: S<RawTarget>,
+    budget: Option<RawBudget>,
+    model: Option<RawModel>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawBudget {
+    voltage_v: Option<S<f64>>,
+    torque_nm: Option<S<f64>>,
+    current_a: Option<S<f64>>,
+    model_current_a: Option<S<f64>>,
+    tables_percent: Option<S<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawModel {
+    fit_tolerance_percent: Option<S<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -133,6 +151,8 @@ struct RawTarget {
     mul_64: Option<S<bool>>,
     hardware_divide: Option<S<bool>>,
     fpu: Option<S<bool>>,
+    optimize: Option<S<String>>,
+    table_bytes_max: Option<S<i64>>,
 }
 
 /// Read and check the spec file at `path`. Relative table paths are resolved against the
@@ -907,6 +927,8 @@ impl Cx<'_> {
         }
 
         let target = self.target(&raw.target)?;
+        let budget = self.budget(raw.budget.as_ref(), &ranges, vdc)?;
+        let model = self.model(raw.model.as_ref())?;
 
         Ok(Spec {
             path: self.path.to_path_buf(),
@@ -923,6 +945,8 @@ impl Cx<'_> {
             torque_controller,
             current_controller,
             target,
+            budget,
+            model,
         })
     }
 
@@ -1016,6 +1040,26 @@ impl Cx<'_> {
             }
             None => 16.min(word_bits),
         };
+        let optimize = self.choice(
+            &t.optimize,
+            "target.optimize",
+            &[("size", Optimize::Size), ("speed", Optimize::Speed)],
+            Optimize::Size,
+        )?;
+        let table_bytes_max = match &t.table_bytes_max {
+            Some(v) => {
+                let b = *v.get_ref();
+                if b <= 0 {
+                    return Err(self.err(
+                        v,
+                        "target.table_bytes_max",
+                        format!("expected a number of bytes > 0, got {b}"),
+                    ));
+                }
+                Some(b as usize)
+            }
+            None => None,
+        };
         Ok(Target {
             name,
             word_bits,
@@ -1023,6 +1067,57 @@ impl Cx<'_> {
             mul_64,
             hardware_divide,
             fpu,
+            optimize,
+            table_bytes_max,
+        })
+    }
+
+    /// `[budget]`: each key > 0; the defaults scale with the declared ranges and the DC link.
+    fn budget(&self, raw: Option<&RawBudget>, ranges: &Ranges, vdc: f64) -> Result<Budget> {
+        let imax = ranges
+            .id
+            .lo
+            .abs()
+            .max(ranges.id.hi.abs())
+            .max(ranges.iq.lo.abs())
+            .max(ranges.iq.hi.abs());
+        let tmax = ranges.torque.lo.abs().max(ranges.torque.hi.abs());
+        let d = Budget::defaults(vdc / 3f64.sqrt(), imax, tmax);
+        let Some(b) = raw else { return Ok(d) };
+        let pos = |x: f64| x > 0.0;
+        Ok(Budget {
+            voltage_v: self.opt_num(&b.voltage_v, d.voltage_v, "budget.voltage_v", pos, "a voltage error in V, > 0")?,
+            torque_nm: self.opt_num(&b.torque_nm, d.torque_nm, "budget.torque_nm", pos, "a torque error in Nm, > 0")?,
+            current_a: self.opt_num(&b.current_a, d.current_a, "budget.current_a", pos, "a current error in A, > 0")?,
+            model_current_a: self.opt_num(
+                &b.model_current_a,
+                d.model_current_a,
+                "budget.model_current_a",
+                pos,
+                "a current error in A per step, > 0",
+            )?,
+            tables: self.opt_num(
+                &b.tables_percent,
+                100.0 * d.tables,
+                "budget.tables_percent",
+                |x| x > 0.0 && x < 100.0,
+                "a percentage of each table's largest |value|, > 0 and < 100",
+            )? / 100.0,
+        })
+    }
+
+    /// `[model]`.
+    fn model(&self, raw: Option<&RawModel>) -> Result<ModelSpec> {
+        let d = ModelSpec::default();
+        let Some(m) = raw else { return Ok(d) };
+        Ok(ModelSpec {
+            fit_tolerance: self.opt_num(
+                &m.fit_tolerance_percent,
+                100.0 * d.fit_tolerance,
+                "model.fit_tolerance_percent",
+                |x| (0.0..100.0).contains(&x),
+                "a percentage of each quantity's largest |value|, >= 0 and < 100",
+            )? / 100.0,
         })
     }
 }

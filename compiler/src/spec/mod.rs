@@ -169,6 +169,67 @@ pub struct Target {
     pub mul_64: bool,
     pub hardware_divide: bool,
     pub fpu: bool,
+    /// What the table representations optimize (`target.optimize`).
+    pub optimize: Optimize,
+    /// A limit on the bytes of all tables (`target.table_bytes_max`).
+    pub table_bytes_max: Option<usize>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Optimize {
+    /// The fewest table bytes that meet the table budget.
+    Size,
+    /// The fewest instructions per step, within `table_bytes_max` if given.
+    Speed,
+}
+
+/// The error budget (`[budget]`): the fixed-point arithmetic's largest error against the
+/// same model in exact arithmetic, one step, worst case over the declared ranges; and the
+/// tables' representation error against the model.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Budget {
+    /// vd, vq and the current PI integrators, V.
+    pub voltage_v: f64,
+    /// The torque estimate, Nm.
+    pub torque_nm: f64,
+    /// The current commands and the torque PI integrator, A.
+    pub current_a: f64,
+    /// The behavior-model current after one step, A.
+    pub model_current_a: f64,
+    /// Each table against the model, a fraction of the quantity's largest |value| at the
+    /// FEA nodes and samples.
+    pub tables: f64,
+}
+
+impl Budget {
+    /// The defaults, from the voltage limit and the largest declared current and torque:
+    /// 0.1 % of Vmax, 0.01 % of the torque range, 0.02 % and 0.04 % of the current range,
+    /// tables within 0.5 %.
+    pub fn defaults(vmax: f64, imax: f64, tmax: f64) -> Budget {
+        Budget {
+            voltage_v: 1e-3 * vmax,
+            torque_nm: 1e-4 * tmax,
+            current_a: 2e-4 * imax,
+            model_current_a: 4e-4 * imax,
+            tables: 0.005,
+        }
+    }
+}
+
+/// `[model]`: how the behavior model is fitted to the FEA samples.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ModelSpec {
+    /// Harmonics in the rotor angle are kept until the series reproduces every FEA sample
+    /// within this fraction of the quantity's largest |value| (0: every harmonic).
+    pub fit_tolerance: f64,
+}
+
+impl Default for ModelSpec {
+    fn default() -> Self {
+        ModelSpec {
+            fit_tolerance: 0.002,
+        }
+    }
 }
 
 /// The validated spec, in SI units.
@@ -193,6 +254,8 @@ pub struct Spec {
     pub torque_controller: Option<TorqueController>,
     pub current_controller: Option<CurrentController>,
     pub target: Target,
+    pub budget: Budget,
+    pub model: ModelSpec,
 }
 
 impl Spec {

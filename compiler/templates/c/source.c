@@ -2,199 +2,158 @@
 #include "{{ header_name }}"
 
 /*
- * The numeric contract's primitives (docs/numeric-contract.md). Intermediates are int64_t;
- * quantize bounds them by 2^62 in magnitude, so nothing below overflows. Negative values
- * are never shifted left (multiplied by a power of two instead) and are shifted right
- * only in the portable floor form.
+ * The numeric contract (docs/numeric-contract.md) in C99. Every intermediate below fits the
+ * type it is computed in (pmsmc proved it for every raw input and state value), so nothing
+ * overflows. Right shifts of negative values are arithmetic (floor); the typedef checks that
+ * the compiler does so.
  */
-{%- if uses.sat %}
+typedef char {{ pf }}_arithmetic_shift_check[((-5) >> 1) == -3 ? 1 : -1];
 
-/* Saturate to the {{ wt }} range. */
-static int64_t {{ pf }}_sat(int64_t x)
+static int32_t {{ pf }}_clamp32(int32_t x, int32_t lo, int32_t hi)
 {
-    return x < {{ wmin }} ? {{ wmin }} : x > {{ wmax }} ? {{ wmax }} : x;
+    return x < lo ? lo : x > hi ? hi : x;
 }
-{%- endif %}
-{%- if uses.floor_shr %}
+{%- if uses_clamp64 %}
 
-/* floor(x / 2^s), 0 <= s <= 62 (>> of a negative value is implementation-defined in C). */
-static int64_t {{ pf }}_floor_shr(int64_t x, int s)
-{
-    return x >= 0 ? x >> s : ~(~x >> s);
-}
-{%- endif %}
-{%- if uses.round_shr %}
-
-/* floor(x / 2^s + 1/2), 1 <= s <= 62: round half up. */
-static int64_t {{ pf }}_round_shr(int64_t x, int s)
-{
-    return {{ pf }}_floor_shr(x + ((int64_t)1 << (s - 1)), s);
-}
-{%- endif %}
-{%- if uses.clamp %}
-
-static int64_t {{ pf }}_clamp(int64_t x, int64_t lo, int64_t hi)
+static int64_t {{ pf }}_clamp64(int64_t x, int64_t lo, int64_t hi)
 {
     return x < lo ? lo : x > hi ? hi : x;
 }
 {%- endif %}
-{%- if uses.loc %}
+{%- for a in arrays %}
 
-/* A location on an axis: lower node i, upper node j, weight w of node j in [0, 2^{{ wb }}]. */
-typedef struct {
-    int32_t i;
-    int32_t j;
-    int32_t w;
-} {{ pf }}_loc_t;
-{%- endif %}
-{%- if uses.locate_linear %}
-
-/* Locate raw x on a linear axis of len >= 2 nodes; x0, t_max, k and shift are raw in the
- * input's format, chosen by pmsmc (contract, "locate"). */
-static {{ pf }}_loc_t {{ pf }}_locate_linear(int64_t x, int64_t x0, int64_t t_max, int64_t k, int shift, int32_t len)
-{
-    const int64_t one = (int64_t)1 << {{ wb }};
-    const int64_t end = (int64_t)(len - 1) * one;
-    const int64_t t = {{ pf }}_clamp(x - x0, 0, t_max);
-    int64_t pos = (t * k) >> shift; /* t >= 0: the plain shift is the floor */
-    int64_t i;
-    {{ pf }}_loc_t l;
-    if (pos > end) {
-        pos = end;
-    }
-    i = pos >> {{ wb }};
-    if (i > len - 2) {
-        i = len - 2;
-    }
-    l.i = (int32_t)i;
-    l.j = (int32_t)(i + 1);
-    l.w = (int32_t)(pos - i * one);
-    return l;
-}
-{%- endif %}
-{%- if uses.locate_angle %}
-
-/* Locate binary angle theta on a periodic axis of len >= 2 positions per revolution, node 0
- * at binary angle offset (contract, "locate"). */
-static {{ pf }}_loc_t {{ pf }}_locate_angle(uint32_t theta, uint32_t offset, uint32_t len)
-{
-    /* (theta - offset) mod 2^32, written without unsigned wrap-around */
-    const uint32_t t = theta >= offset ? theta - offset : theta + (UINT32_MAX - offset) + 1u;
-    const uint64_t pos = ((uint64_t)t * len) >> {{ angle_shift }};
-    const uint32_t i = (uint32_t)(pos >> {{ wb }});
-    {{ pf }}_loc_t l;
-    l.i = (int32_t)i;
-    l.j = i + 1u == len ? 0 : (int32_t)(i + 1u);
-    l.w = (int32_t)(pos & {{ wb_mask }});
-    return l;
-}
-{%- endif %}
-{%- if !uses.interp.is_empty() %}
-
-/* a + round_shr((b - a) * w, {{ wb }}): the value at weight w between a (w = 0) and b. */
-static int64_t {{ pf }}_lerp(int64_t a, int64_t b, int32_t w)
-{
-    return a + {{ pf }}_round_shr((b - a) * w, {{ wb }});
-}
-{%- endif %}
-{%- for h in interp_helpers %}
-
-{{ h }}
-{%- endfor %}
-{%- if uses.rsqrt %}
-
-/* S[k] = round(2^30 / sqrt(1 + k/8)), k = 0..24: 1/sqrt(m) at m = 1, 1.125, ..., 4 in Q1.30. */
-static const int32_t {{ pf }}_rsqrt_seed[25] = {
-{%- for r in seed %}
+{{ a.comment }}
+static const {{ a.ctype }} {{ a.name }}[{{ a.len }}] = {
+{%- for r in a.rows %}
     {{ r }}
 {%- endfor %}
 };
+{%- endfor %}
+{%- if uses_trig16 %}
 
-/* 1/sqrt(x) for raw x > 0 with fx fraction bits, as a raw value with fo fraction bits, not
- * yet saturated (contract, "rsqrt"): normalize to m = M * 2^30, M in [1, 4), seed by linear
- * interpolation, two Newton steps in Q30. */
-static int64_t {{ pf }}_rsqrt(uint64_t x, int fx, int fo)
+/* One of the cosine pair: C16[i] + floor((C16[i+1] - C16[i]) w / 2^15), i the top 8 bits of
+ * the phase, w the next 15 (contract, "trig", Lerp16). */
+static int32_t {{ pf }}_cos16(uint32_t ph)
 {
-    int e = 0;
-    int s, q, k, n, sh;
-    uint64_t u;
-    int64_t m, d, r, y;
-    /* e = floor(log2 x), by a fixed six-step binary search (constant time) */
-    u = x;
-    if (u >> 32) { u >>= 32; e += 32; }
-    if (u >> 16) { u >>= 16; e += 16; }
-    if (u >> 8) { u >>= 8; e += 8; }
-    if (u >> 4) { u >>= 4; e += 4; }
-    if (u >> 2) { u >>= 2; e += 2; }
-    if (u >> 1) { e += 1; }
-    s = (e - 30 - fx) % 2 == 0 ? e - 30 : e - 31;
-    m = (int64_t)(s >= 0 ? x >> s : x * ((uint64_t)1 << -s)); /* in [2^30, 2^32) */
-    q = s + 30 - fx; /* even: x = M * 2^q */
-    d = m - ((int64_t)1 << 30);
-    k = (int)(d >> 27);
-    r = d & (((int64_t)1 << 27) - 1);
-    y = {{ pf }}_rsqrt_seed[k]
-        + {{ pf }}_floor_shr(((int64_t){{ pf }}_rsqrt_seed[k + 1] - {{ pf }}_rsqrt_seed[k]) * r, 27);
-    for (n = 0; n < 2; n++) {
-        /* all quantities are non-negative here: plain shifts */
-        const int64_t t = (y * y) >> 30;
-        const int64_t v = (m * t) >> 30;
-        y = (y * (3 * ((int64_t)1 << 30) - v)) >> 31;
-    }
-    /* rescale(y, 30 + q/2, fo). y is in [2^29, 2^31): a left shift by more than 31 bits
-     * saturates any format, a right shift by more than 62 bits gives 0. */
-    sh = fo - (30 + q / 2);
-    if (sh >= 0) {
-        return sh > 31 ? INT64_MAX : y * ((int64_t)1 << sh);
-    }
-    return -sh > 62 ? 0 : {{ pf }}_round_shr(y, -sh);
+    const uint32_t i = ph >> 24;
+    const int32_t w = (int32_t)((ph >> 9) & 0x7FFFu);
+    const int32_t a = {{ pf }}_trig16[i];
+    const int32_t b = {{ pf }}_trig16[i + 1u];
+    return a + (((b - a) * w) >> 15);
+}
+
+/* cos and sin of the binary angle ph, 15 fraction bits. */
+static void {{ pf }}_trig16_pair(uint32_t ph, int32_t *c, int32_t *s)
+{
+    *c = {{ pf }}_cos16(ph);
+    *s = {{ pf }}_cos16((uint32_t)(((uint64_t)ph + 0xC0000000u) & 0xFFFFFFFFu));
 }
 {%- endif %}
-{%- if uses.disk_limit %}
+{%- if uses_trig32 %}
 
-/* The result of a disk limit: the limited vector, and the scale factor applied in Q30. */
-typedef struct {
-    {{ wt }} v[2];
-    int64_t s;
-} {{ pf }}_pair_t;
-
-/* Limit the vector (x, y) to a disk, keeping its direction (contract, "disklimit"). xf, yf:
- * the operands rounded to a common format f; xo, yo: the operands rescaled to the result
- * format; r2: the squared radius, raw with fsq = 2f fraction bits; w = 1/|(xf, yf)| with fw
- * fraction bits; r_raw: the radius, so that round_shr(r_raw * w, rs) is the scale factor in
- * Q30 (at most 1); sh = 30 + f - fo. */
-static {{ pf }}_pair_t {{ pf }}_disk_limit(int64_t xf, int64_t yf, int64_t xo, int64_t yo, uint64_t r2, int fsq, int fw, int64_t r_raw, int rs, int sh)
+/* cos and sin of the binary angle ph, 30 fraction bits: the nearest of 64 sectors (table in
+ * Q30) and a third-order Taylor step over the remaining angle (contract, "trig", Taylor32). */
+static void {{ pf }}_trig32_pair(uint32_t ph, int32_t *c, int32_t *s)
 {
-    /* |xf|, |yf| <= 2^{{ word_bits - 1 }}: each square fits int64_t, their sum uint64_t */
-    const uint64_t sq = (uint64_t)(xf * xf) + (uint64_t)(yf * yf);
-    int64_t w, s;
-    {{ pf }}_pair_t o;
-    if (sq <= r2) {
-        o.v[0] = ({{ wt }}){{ pf }}_sat(xo);
-        o.v[1] = ({{ wt }}){{ pf }}_sat(yo);
-        o.s = (int64_t)1 << 30;
+    /* the nearest sector k in 0..64 (64 is sector 0 one turn later) and the angle left */
+    const uint32_t k = (uint32_t)(((uint64_t)ph + 0x2000000u) >> 26);
+    const int32_t l = (int32_t)((int64_t)ph - ((int64_t)k << 26));
+    const uint32_t i = k & 63u;
+    /* the remaining angle in Q31 rad: l pi, K = round(pi 2^29) */
+    const int32_t x = (int32_t)(((int64_t)l * INT64_C(1686629713)) >> 29);
+    const int32_t x2 = (int32_t)(((int64_t)x * x) >> 31);
+    const int32_t a = x2 >> 1; /* x^2 / 2 */
+    const int32_t x3 = (int32_t)(((int64_t)x * x2) >> 31);
+    const int32_t b = x - (int32_t)(((int64_t)x3 * INT64_C(715827883)) >> 32); /* x - x^3/6 */
+    const int32_t c0 = {{ pf }}_trig32[2u * i];
+    const int32_t s0 = {{ pf }}_trig32[2u * i + 1u];
+    *c = c0 - (int32_t)(((int64_t)c0 * a) >> 31) - (int32_t)(((int64_t)s0 * b) >> 31);
+    *s = s0 - (int32_t)(((int64_t)s0 * a) >> 31) + (int32_t)(((int64_t)c0 * b) >> 31);
+}
+{%- endif %}
+{%- if uses_disk %}
+
+/* floor(log2 x) for x > 0 (constant time). */
+static int {{ pf }}_log2(uint32_t x)
+{
+#if defined(__GNUC__)
+    return 31 - __builtin_clz(x);
+#else
+    int e = 0;
+    if (x >> 16) { x >>= 16; e += 16; }
+    if (x >> 8) { x >>= 8; e += 8; }
+    if (x >> 4) { x >>= 4; e += 4; }
+    if (x >> 2) { x >>= 2; e += 2; }
+    if (x >> 1) { e += 1; }
+    return e;
+#endif
+}
+
+/* x * 2^k for k >= 0, floor(x / 2^-k) for k < 0 (|k| <= 30; the result fits). */
+static int32_t {{ pf }}_scale(int32_t x, int k)
+{
+    return k >= 0 ? x * ((int32_t)1 << k) : x >> -k;
+}
+
+/* 1/sqrt(sq) ~ y 2^-(15 + h), sq in (0, 2^31): normalize to a mantissa in [2^14, 2^16), seed
+ * by linear interpolation, one Newton step (contract, "disklimit"). */
+static int32_t {{ pf }}_rsqrt16(uint32_t sq, int *h)
+{
+    const int e = {{ pf }}_log2(sq);
+    const int s = (e % 2 == 0) ? e - 14 : e - 15;
+    const int32_t m = (int32_t)(s >= 0 ? sq >> s : sq << -s);
+    const int32_t d = m - 16384;
+    const int32_t i = d >> 9;
+    const int32_t r = d & 511;
+    const int32_t s0 = (int32_t){{ pf }}_rsqrt_seed[i];
+    const int32_t s1 = (int32_t){{ pf }}_rsqrt_seed[i + 1];
+    const int32_t y0 = s0 + (((s1 - s0) * r) >> 9);
+    const int32_t t = (y0 * y0) >> 15;
+    const int32_t u = (m * t) >> 14;
+    *h = 7 + s / 2;
+    return (int32_t)(((uint32_t)y0 * (uint32_t)(98304 - u)) >> 16);
+}
+
+typedef struct {
+    int32_t x;
+    int32_t y;
+    int32_t s;
+} {{ pf }}_disk_t;
+
+/* Limit (x, y) to the disk of radius r_raw 2^-fr, direction kept; s the scale factor in Q15
+ * (contract, "disklimit"). sx, sy: shifts to the common scale f; ox, oy: fo - fx, fo - fy;
+ * ks = fr - f; kr = fr - fo. */
+static {{ pf }}_disk_t {{ pf }}_disk(int32_t x, int32_t y, int sx, int sy, int ox, int oy, int32_t r_raw, int ks, int kr)
+{
+    const int32_t xf = x >> sx;
+    const int32_t yf = y >> sy;
+    const uint32_t m = (uint32_t)(xf < 0 ? -xf : xf) | (uint32_t)(yf < 0 ? -yf : yf);
+    const int e = m < 0x8000u ? 0 : {{ pf }}_log2(m) - 14;
+    const int32_t xs = xf >> e;
+    const int32_t ys = yf >> e;
+    const uint32_t sq = (uint32_t)(xs * xs) + (uint32_t)(ys * ys);
+    {{ pf }}_disk_t o;
+    int h = 0;
+    int32_t z = 0, sc = 32768;
+    int sh;
+    if (sq != 0u) {
+        z = r_raw * {{ pf }}_rsqrt16(sq, &h);
+        sh = ks + h + e;
+        sc = sh <= 13 ? 32768 : sh >= 31 ? 0 : (z >> sh) > 32768 ? 32768 : (z >> sh);
+    }
+    if (sc == 32768) {
+        /* not limited: the operands in the result format */
+        o.x = {{ pf }}_scale(x, ox);
+        o.y = {{ pf }}_scale(y, oy);
+        o.s = 32768;
         return o;
     }
-    w = {{ pf }}_rsqrt(sq, fsq, fw);
-    s = {{ pf }}_round_shr(r_raw * w, rs);
-    if (s > ((int64_t)1 << 30)) {
-        s = (int64_t)1 << 30;
-    }
-    o.v[0] = ({{ wt }}){{ pf }}_sat(sh > 0 ? {{ pf }}_round_shr(xf * s, sh) : xf * s);
-    o.v[1] = ({{ wt }}){{ pf }}_sat(sh > 0 ? {{ pf }}_round_shr(yf * s, sh) : yf * s);
-    o.s = s;
+    o.x = {{ pf }}_scale(xs * (z >> 15), -(kr + h));
+    o.y = {{ pf }}_scale(ys * (z >> 15), -(kr + h));
+    o.s = sc;
     return o;
 }
 {%- endif %}
-{%- for t in tables %}
-
-{{ t.comment }}
-static const {{ tt }} {{ t.name }}[{{ t.len }}] = {
-{%- for r in t.rows %}
-    {{ r }}
-{%- endfor %}
-};
-{%- endfor %}
 
 void {{ pf }}_reset({{ pf }}_state_t *s)
 {

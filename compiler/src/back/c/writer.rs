@@ -1,17 +1,16 @@
 //! The C writer: fills the askama skeletons (`templates/c/header.h`, `templates/c/source.c`)
-//! with the fields, the tables, the helpers the program uses and the step body.
+//! with the fields, the arrays, the helpers the program uses and the step body, printed
+//! from the shared statement lowering ([`crate::back::lir`]).
 //!
-//! Every expression follows the numeric contract literally: values are read into
-//! `int64_t`, rescaled (multiplication by a power of two upwards, round-half-up shift
-//! downwards), saturated to the node width and stored with an explicit cast. Helpers that
-//! the program does not use are not emitted (`-Wunused-function` stays quiet).
-
-use std::collections::BTreeSet;
+//! The lowering decides every integer width; this writer only spells it: one `const`
+//! declaration per statement, every conversion an explicit cast, literals of the right type.
+//! Helpers that the program does not use are not emitted (`-Wunused-function` stays quiet).
 
 use askama::Template;
 
 use super::{CFiles, Options};
-use crate::back::{const_comment, field_comment, local_name, sanitize, table_comment};
+use crate::back::lir::{self, Helper, Lir, Stmt, E, T};
+use crate::back::{const_comment, field_comment, sanitize, table_comment};
 use crate::error::{Diagnostic, Result};
 use crate::ir::*;
 
@@ -48,28 +47,13 @@ struct Header<'a> {
     no_states: bool,
 }
 
-/// One table as a C array.
-struct CTable {
+/// One array of the program.
+struct CArray {
     comment: String,
+    ctype: &'static str,
     name: String,
     len: usize,
     rows: Vec<String>,
-}
-
-/// Which helpers the step uses.
-#[derive(Default)]
-struct Uses {
-    sat: bool,
-    floor_shr: bool,
-    round_shr: bool,
-    clamp: bool,
-    loc: bool,
-    locate_linear: bool,
-    locate_angle: bool,
-    rsqrt: bool,
-    disk_limit: bool,
-    /// Arities of the interpolation helpers.
-    interp: BTreeSet<usize>,
 }
 
 #[derive(Template)]
@@ -78,34 +62,38 @@ struct Source<'a> {
     banner: &'a str,
     header_name: &'a str,
     pf: &'a str,
-    wt: &'static str,
-    tt: &'static str,
-    wmin: &'static str,
-    wmax: &'static str,
-    /// `Program::weight_bits` and derived literals.
-    wb: u32,
-    wb_mask: String,
-    word_bits: u32,
-    angle_shift: u32,
-    uses: &'a Uses,
-    seed: Vec<String>,
-    interp_helpers: Vec<String>,
-    tables: Vec<CTable>,
+    uses_clamp64: bool,
+    uses_trig16: bool,
+    uses_trig32: bool,
+    uses_disk: bool,
+    arrays: Vec<CArray>,
     reset: Vec<String>,
     body: Vec<String>,
 }
 
 pub(super) struct Writer<'p> {
     p: &'p Program,
+    lir: Lir,
     /// Lower-case symbol prefix, and its upper-case form for macros.
     pf: String,
     uc: String,
-    /// C type of a signal word and of a table entry.
+    /// C type of a fixed-point field.
     wt: &'static str,
-    tt: &'static str,
-    names: Vec<String>,
-    tab_names: Vec<String>,
-    uses: Uses,
+    /// C names of the arrays.
+    arr_names: Vec<String>,
+    uses_clamp64: bool,
+}
+
+fn ctype(t: T) -> &'static str {
+    match t {
+        T::I8 => "int8_t",
+        T::I16 => "int16_t",
+        T::I32 => "int32_t",
+        T::I64 => "int64_t",
+        T::U16 => "uint16_t",
+        T::U32 => "uint32_t",
+        T::U64 => "uint64_t",
+    }
 }
 
 impl<'p> Writer<'p> {
@@ -116,102 +104,27 @@ impl<'p> Writer<'p> {
                 "C back end: prefix `{pf}` is not a C identifier"
             )));
         }
-        let wt = match p.word_bits {
-            16 => "int16_t",
-            32 => "int32_t",
-            w => {
-                return Err(Diagnostic::internal(format!(
-                    "C back end: no C type for {w}-bit words"
-                )))
-            }
-        };
-        let tt = match p.table_bits {
-            8 => "int8_t",
-            16 => "int16_t",
-            32 => "int32_t",
-            w => {
-                return Err(Diagnostic::internal(format!(
-                    "C back end: no C type for {w}-bit tables"
-                )))
-            }
-        };
-        if p.weight_bits == 0 || p.weight_bits > 30 {
-            return Err(Diagnostic::internal(format!(
-                "C back end: weight_bits {} not in 1..=30",
-                p.weight_bits
-            )));
-        }
-        for (v, n) in p.nodes.iter().enumerate() {
-            let ok = match n.ty {
-                Ty::Fixed => n.fmt.is_some_and(|f| f.width == p.word_bits) && n.info.is_some(),
-                Ty::Loc => matches!(
-                    n.op,
-                    Op::Locate {
-                        params: Some(_),
-                        ..
-                    }
-                ),
-                Ty::Pair => {
-                    matches!(
-                        n.op,
-                        Op::DiskLimit {
-                            params: Some(_),
-                            ..
-                        }
-                    ) && n.fmt.is_some_and(|f| f.width == p.word_bits)
-                }
-                Ty::Angle => true,
+        let lir = lir::lower(p)?;
+        let wt = ctype(lir.word);
+        let mut arr_names: Vec<String> = vec![];
+        for (k, a) in lir.arrays.iter().enumerate() {
+            let mut n = match a.table {
+                Some(_) => format!("{pf}_tab_{}", a.name),
+                None => format!("{pf}_{}", a.name),
             };
-            if !ok {
-                return Err(Diagnostic::internal(format!(
-                    "C back end: node {v} ({}) is not quantized for {}-bit words",
-                    p.value_name(v),
-                    p.word_bits
-                )));
-            }
-            // The interpolation helpers rescale table values upwards only (contract).
-            if let Op::Interp { table, .. } = n.op {
-                let TableRepr::Grid { fmt, .. } = &p.tables[table].repr;
-                if fmt.is_some_and(|ft| n.fmt.is_some_and(|fo| fo.frac < ft.frac)) {
-                    return Err(Diagnostic::internal(format!(
-                        "C back end: node {v} interpolates to fewer fraction bits than its table has"
-                    )));
-                }
-            }
-        }
-        let mut tab_names: Vec<String> = vec![];
-        for (k, t) in p.tables.iter().enumerate() {
-            let TableRepr::Grid { fmt, raw, values } = &t.repr;
-            if fmt.map(|f| f.width) != Some(p.table_bits) || raw.len() != values.len() {
-                return Err(Diagnostic::internal(format!(
-                    "C back end: table {} is not quantized",
-                    t.name
-                )));
-            }
-            let mut n = format!("{pf}_tab_{}", sanitize(&t.name));
-            if tab_names.contains(&n) {
+            if arr_names.contains(&n) {
                 n = format!("{n}_{k}");
             }
-            tab_names.push(n);
+            arr_names.push(n);
         }
-        for o in &p.outputs {
-            if !matches!(p.nodes[o.value].ty, Ty::Fixed | Ty::Angle) {
-                return Err(Diagnostic::internal(format!(
-                    "C back end: output {} is not a number",
-                    o.name
-                )));
-            }
-        }
-        let names = (0..p.nodes.len()).map(|v| local_name(p, v)).collect();
         Ok(Writer {
             p,
+            lir,
             uc: pf.to_ascii_uppercase(),
             pf,
             wt,
-            tt,
-            names,
-            tab_names,
-            uses: Uses::default(),
+            arr_names,
+            uses_clamp64: false,
         })
     }
 
@@ -221,13 +134,7 @@ impl<'p> Writer<'p> {
         let source_name = format!("{}.c", self.pf);
         let body = self.step_body();
         let reset = self.reset_body();
-        let tables = self.tables();
-        let interp_helpers = self
-            .uses
-            .interp
-            .iter()
-            .map(|&n| self.interp_helper(n))
-            .collect();
+        let arrays = self.arrays();
         let render_err =
             |e: askama::Error| Diagnostic::internal(format!("C back end: template: {e}"));
 
@@ -253,7 +160,7 @@ impl<'p> Writer<'p> {
             guard: format!("{}_H", self.uc),
             pf: &self.pf,
             uc: &self.uc,
-            word_bits: p.word_bits,
+            word_bits: p.costs.word_bits,
             defines,
             no_inputs: inputs.is_empty(),
             no_outputs: outputs.is_empty(),
@@ -266,34 +173,16 @@ impl<'p> Writer<'p> {
         .map_err(render_err)?;
 
         let source_banner = self.banner(&source_name, "the step");
-        let wb = p.weight_bits;
-        let (wmin, wmax) = if p.word_bits == 16 {
-            ("INT16_MIN", "INT16_MAX")
-        } else {
-            ("INT32_MIN", "INT32_MAX")
-        };
+        let has = |h: Helper| self.lir.helpers.contains(&h);
         let source = Source {
             banner: &source_banner,
             header_name: &header_name,
             pf: &self.pf,
-            wt: self.wt,
-            tt: self.tt,
-            wmin,
-            wmax,
-            wb,
-            wb_mask: format!("0x{:X}u", (1u64 << wb) - 1),
-            word_bits: p.word_bits,
-            angle_shift: 32 - wb,
-            uses: &self.uses,
-            seed: rows(
-                &rsqrt_seed()
-                    .iter()
-                    .map(|v| v.to_string())
-                    .collect::<Vec<_>>(),
-                5,
-            ),
-            interp_helpers,
-            tables,
+            uses_clamp64: self.uses_clamp64,
+            uses_trig16: has(Helper::Trig16),
+            uses_trig32: has(Helper::Trig32),
+            uses_disk: has(Helper::Disk),
+            arrays,
             reset,
             body,
         }
@@ -318,9 +207,9 @@ impl<'p> Writer<'p> {
         ];
         lines.extend(p.provenance.iter().cloned());
         lines.push(format!(
-            "Fixed point: {}-bit signals, {}-bit tables, {}-bit interpolation weights; bit-exact \
-             against the pmsmc interpreter (docs/numeric-contract.md). C99, stdint.h only.",
-            p.word_bits, p.table_bits, p.weight_bits
+            "Fixed point: {}-bit words, {}-bit interpolation weights, sine and cosine by {:?}; \
+             bit-exact against the pmsmc interpreter (docs/numeric-contract.md). C99, stdint.h only.",
+            p.costs.word_bits, p.weight_bits, p.trig
         ));
         let mut s = String::from("/*\n");
         for l in lines {
@@ -372,18 +261,27 @@ impl<'p> Writer<'p> {
         (inputs, outputs, states)
     }
 
-    fn tables(&self) -> Vec<CTable> {
+    fn arrays(&self) -> Vec<CArray> {
         let p = self.p;
-        p.tables
+        self.lir
+            .arrays
             .iter()
             .enumerate()
-            .map(|(k, t)| {
-                let TableRepr::Grid { raw, .. } = &t.repr;
-                let lits: Vec<String> = raw.iter().map(|&r| c_int(r)).collect();
-                CTable {
-                    comment: comment(&table_comment(p, t), ""),
-                    name: self.tab_names[k].clone(),
-                    len: raw.len(),
+            .map(|(k, a)| {
+                let text = match a.table {
+                    Some(t) => table_comment(p, &p.tables[t], a.part),
+                    None => match a.name.as_str() {
+                        lir::TRIG16_ARRAY => "round(32767 cos(2 pi i / 256)), i = 0..256: the sine and cosine of every harmonic's phase, interpolated linearly (contract, trig, Lerp16)".to_string(),
+                        lir::TRIG32_ARRAY => "(round(2^30 cos(2 pi i / 64)), round(2^30 sin(2 pi i / 64))), i = 0..63: the sectors of the Taylor sine and cosine (contract, trig, Taylor32)".to_string(),
+                        _ => "round(2^15 / sqrt(1 + i / 32)), i = 0..96: the seed of the reciprocal square root of the disk limit".to_string(),
+                    },
+                };
+                let lits: Vec<String> = a.values.iter().map(|&r| c_int(r)).collect();
+                CArray {
+                    comment: comment(&text, ""),
+                    ctype: ctype(a.elem),
+                    name: self.arr_names[k].clone(),
+                    len: a.values.len(),
                     rows: rows(&lits, ROW),
                 }
             })
@@ -403,73 +301,142 @@ impl<'p> Writer<'p> {
                 &format!("{}: reset value {} {} as {}", s.name, s.init, s.unit, f.q()),
                 "    ",
             ));
-            out.push(format!("    s->{} = {};", sanitize(&s.name), c_int(raw)));
+            out.push(format!(
+                "    s->{} = ({}){};",
+                sanitize(&s.name),
+                self.wt,
+                c_int(raw)
+            ));
         }
         out
     }
 
-    /// `(int64_t)n<v>`: a node's value as a 64-bit intermediate.
-    fn val(&self, v: V) -> String {
-        format!("(int64_t){}", self.names[v])
+    /// The type of an expression.
+    fn ty(&self, e: &E) -> T {
+        match e {
+            E::Local(k) => self.lir.locals[*k].ty,
+            E::Input(k) => {
+                if self.p.inputs[*k].ty == Ty::Angle {
+                    T::U32
+                } else {
+                    self.lir.word
+                }
+            }
+            E::State(_) => self.lir.word,
+            E::Lit(_, t) | E::Cast(t, _) => *t,
+            E::Add(a, _) | E::Sub(a, _) | E::Mul(a, _) | E::Neg(a) | E::Shr(a, _) => self.ty(a),
+            E::MulPow2(a, _) | E::And(a, _) | E::Clamp(a, _, _) => self.ty(a),
+            E::Select(_, _, t, _) => self.ty(t),
+            E::Table(a, _) => self.lir.arrays[*a].elem,
+        }
     }
 
-    /// The contract's `rescale(x, from, to)` as a C expression (`x` must be an operand of
-    /// a multiplication: an identifier, a cast identifier or parenthesized).
-    fn rescale(&mut self, x: &str, from: i32, to: i32) -> String {
-        match to.cmp(&from) {
-            std::cmp::Ordering::Equal => x.to_string(),
-            std::cmp::Ordering::Greater => format!("{x} * ((int64_t)1 << {})", to - from),
-            std::cmp::Ordering::Less => {
-                self.uses.round_shr = true;
-                self.uses.floor_shr = true;
-                format!("{}_round_shr({x}, {})", self.pf, from - to)
+    fn lit(&self, v: i64, t: T) -> String {
+        match t {
+            T::I64 => c_i64(v),
+            T::U32 => format!("{v}u"),
+            T::U64 => format!("UINT64_C({v})"),
+            _ => c_int(v),
+        }
+    }
+
+    /// An expression in C; every operator's operands have the expression's type.
+    fn expr(&mut self, e: &E) -> String {
+        match e {
+            E::Local(k) => self.lir.locals[*k].name.clone(),
+            E::Input(k) => format!("in->{}", sanitize(&self.p.inputs[*k].name)),
+            E::State(k) => format!("s->{}", sanitize(&self.p.states[*k].name)),
+            E::Lit(v, t) => self.lit(*v, *t),
+            E::Cast(t, a) => format!("({}){}", ctype(*t), self.paren(a)),
+            E::Add(a, b) => format!("({} + {})", self.expr(a), self.expr(b)),
+            E::Sub(a, b) => format!("({} - {})", self.expr(a), self.expr(b)),
+            E::Mul(a, b) => format!("({} * {})", self.expr(a), self.expr(b)),
+            E::Neg(a) => format!("(-{})", self.paren(a)),
+            E::Shr(a, s) => {
+                if *s == 0 {
+                    self.expr(a)
+                } else {
+                    format!("({} >> {s})", self.expr(a))
+                }
+            }
+            E::MulPow2(a, s) => {
+                if *s == 0 {
+                    self.expr(a)
+                } else {
+                    let t = self.ty(a);
+                    format!("({} * {})", self.expr(a), self.lit(1i64 << s, t))
+                }
+            }
+            E::And(a, m) => {
+                let t = self.ty(a);
+                format!("({} & {})", self.expr(a), self.lit(*m, t))
+            }
+            E::Clamp(a, lo, hi) => {
+                let t = self.ty(a);
+                if t == T::I64 {
+                    self.uses_clamp64 = true;
+                    let x = self.expr(a);
+                    format!("{}_clamp64({x}, {}, {})", self.pf, c_i64(*lo), c_i64(*hi))
+                } else {
+                    let x = self.expr(a);
+                    format!("{}_clamp32({x}, {}, {})", self.pf, c_int(*lo), c_int(*hi))
+                }
+            }
+            E::Select(a, b, t, o) => format!(
+                "({} > {} ? {} : {})",
+                self.expr(a),
+                self.expr(b),
+                self.expr(t),
+                self.expr(o)
+            ),
+            E::Table(arr, i) => {
+                let x = self.expr(i);
+                format!("{}[{x}]", self.arr_names[*arr])
             }
         }
     }
 
-    /// `(wt)sat(x)`.
-    fn sat(&mut self, x: &str) -> String {
-        self.uses.sat = true;
-        format!("({}){}_sat({x})", self.wt, self.pf)
-    }
-
-    fn frac(&self, v: V) -> i32 {
-        self.p.fmt(v).frac
-    }
-
-    /// A short description of a fixed-point node: op, unit, format, proven range.
-    fn describe(&self, v: V) -> String {
-        format!("{} {}", self.p.nodes[v].op.mnemonic(), self.value(v))
-    }
-
-    /// Unit, format and proven range of a fixed-point node.
-    fn value(&self, v: V) -> String {
-        let p = self.p;
-        let n = &p.nodes[v];
-        let f = p.fmt(v);
-        let i = p.info(v);
-        let unit = if n.unit.is_empty() {
-            String::new()
+    /// An operand that needs parentheses unless it is an identifier or a call.
+    fn paren(&mut self, e: &E) -> String {
+        let s = self.expr(e);
+        if s.starts_with('(') || s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+            s
         } else {
-            format!("{} ", n.unit)
-        };
-        format!("{unit}as {}, range [{:.6e}, {:.6e}]", f.q(), i.lo, i.hi)
+            format!("({s})")
+        }
     }
 
     fn step_body(&mut self) -> Vec<String> {
         let p = self.p;
         let mut out: Vec<String> = vec![];
-        let mut used = vec![false; p.nodes.len()];
-        for n in &p.nodes {
-            for o in n.op.operands() {
-                used[o] = true;
+        // locals that are never read get a (void) so -Wunused stays quiet
+        let mut used = vec![false; self.lir.locals.len()];
+        fn mark(e: &E, used: &mut [bool]) {
+            match e {
+                E::Local(k) => used[*k] = true,
+                E::Input(_) | E::State(_) | E::Lit(..) => {}
+                E::Cast(_, a) | E::Neg(a) | E::Shr(a, _) | E::MulPow2(a, _) | E::And(a, _) | E::Clamp(a, _, _) => mark(a, used),
+                E::Add(a, b) | E::Sub(a, b) | E::Mul(a, b) => {
+                    mark(a, used);
+                    mark(b, used)
+                }
+                E::Select(a, b, c, d) => {
+                    for x in [a, b, c, d] {
+                        mark(x, used)
+                    }
+                }
+                E::Table(_, i) => mark(i, used),
             }
         }
-        for o in &p.outputs {
-            used[o.value] = true;
+        for s in &self.lir.body {
+            match s {
+                Stmt::Let { e, .. } => mark(e, &mut used),
+                Stmt::Call { args, .. } => args.iter().for_each(|a| mark(a, &mut used)),
+                Stmt::Comment(_) => {}
+            }
         }
-        for s in &p.states {
-            used[s.next] = true;
+        for e in self.lir.outputs.iter().chain(&self.lir.next_state) {
+            mark(e, &mut used);
         }
         if p.inputs.is_empty() {
             out.push("    (void)in;".into());
@@ -480,363 +447,58 @@ impl<'p> Writer<'p> {
         if p.states.is_empty() {
             out.push("    (void)s;".into());
         }
-        for (v, &is_used) in used.iter().enumerate() {
-            let (what, stmt) = self.node(v);
-            out.extend(comment(&what, "    ").lines().map(String::from));
-            out.push(format!("    {stmt}"));
-            if !is_used {
-                out.push(format!("    (void){};", self.names[v]));
+        let body = self.lir.body.clone();
+        for s in &body {
+            match s {
+                Stmt::Comment(c) => out.extend(comment(c, "    ").lines().map(String::from)),
+                Stmt::Let { dst, e } => {
+                    let l = self.lir.locals[*dst].clone();
+                    let x = self.expr(e);
+                    out.push(format!("    const {} {} = {};", ctype(l.ty), l.name, x));
+                    if !used[*dst] {
+                        out.push(format!("    (void){};", l.name));
+                    }
+                }
+                Stmt::Call { dst, helper, args } => {
+                    let a: Vec<String> = args.iter().map(|x| self.expr(x)).collect();
+                    let names: Vec<String> = dst.iter().map(|&d| self.lir.locals[d].name.clone()).collect();
+                    match helper {
+                        Helper::Trig16 | Helper::Trig32 => {
+                            let f = if *helper == Helper::Trig16 { "trig16_pair" } else { "trig32_pair" };
+                            out.push(format!("    int32_t {}, {};", names[0], names[1]));
+                            out.push(format!("    {}_{f}({}, &{}, &{});", self.pf, a[0], names[0], names[1]));
+                        }
+                        Helper::Disk => {
+                            let tmp = format!("{}_r", names[0].trim_end_matches("_x"));
+                            out.push(format!("    const {}_disk_t {tmp} = {}_disk({});", self.pf, self.pf, a.join(", ")));
+                            for (n, f) in names.iter().zip(["x", "y", "s"]) {
+                                out.push(format!("    const int32_t {n} = {tmp}.{f};"));
+                            }
+                        }
+                    }
+                    for (d, n) in dst.iter().zip(&names) {
+                        if !used[*d] {
+                            out.push(format!("    (void){n};"));
+                        }
+                    }
+                }
             }
         }
         out.push(String::new());
         out.push("    /* outputs */".into());
-        for o in &p.outputs {
-            out.push(format!(
-                "    out->{} = {};",
-                sanitize(&o.name),
-                self.names[o.value]
-            ));
+        let outs = self.lir.outputs.clone();
+        for (o, e) in p.outputs.iter().zip(&outs) {
+            let x = self.expr(e);
+            out.push(format!("    out->{} = {x};", sanitize(&o.name)));
         }
         out.push(String::new());
         out.push("    /* next state, in the state formats */".into());
-        for (k, s) in p.states.iter().enumerate() {
-            let x = self.val(s.next);
-            let r = self.rescale(&x, self.frac(s.next), p.state_fmt(k).frac);
-            let st = self.sat(&r);
-            out.push(format!("    s->{} = {st};", sanitize(&s.name)));
+        let nexts = self.lir.next_state.clone();
+        for (s, e) in p.states.iter().zip(&nexts) {
+            let x = self.expr(e);
+            out.push(format!("    s->{} = {x};", sanitize(&s.name)));
         }
         out
-    }
-
-    /// The comment and the C statement of node `v`.
-    fn node(&mut self, v: V) -> (String, String) {
-        let p = self.p;
-        let n = &p.nodes[v];
-        let name = self.names[v].clone();
-        let pf = self.pf.clone();
-        let wt = self.wt;
-        match &n.op {
-            Op::Input(k) => {
-                let port = &p.inputs[*k];
-                let ty = if n.ty == Ty::Angle { "uint32_t" } else { wt };
-                let what = if n.ty == Ty::Angle {
-                    format!("input {}: binary angle", port.name)
-                } else {
-                    format!("input {}: {}", port.name, self.value(v))
-                };
-                (
-                    what,
-                    format!("const {ty} {name} = in->{};", sanitize(&port.name)),
-                )
-            }
-            Op::State(k) => {
-                let s = &p.states[*k];
-                (
-                    format!("state {}: {}", s.name, self.value(v)),
-                    format!("const {wt} {name} = s->{};", sanitize(&s.name)),
-                )
-            }
-            Op::Const(c) => {
-                let raw = p.fmt(v).quantize(*c);
-                (
-                    const_comment(p, v),
-                    format!("const {wt} {name} = {};", c_int(raw)),
-                )
-            }
-            Op::Add(a, b) | Op::Sub(a, b) => {
-                let (fa, fb, fo) = (self.frac(*a), self.frac(*b), self.frac(v));
-                let f = align_frac(fa, fb);
-                let x = self.rescale(&self.val(*a), fa, f);
-                let y = self.rescale(&self.val(*b), fb, f);
-                let op = if matches!(n.op, Op::Add(..)) {
-                    "+"
-                } else {
-                    "-"
-                };
-                let r = self.rescale(&format!("({x} {op} {y})"), f, fo);
-                (
-                    self.describe(v),
-                    format!("const {wt} {name} = {};", self.sat(&r)),
-                )
-            }
-            Op::Neg(a) => {
-                let r = self.rescale(&format!("(-{})", self.val(*a)), self.frac(*a), self.frac(v));
-                (
-                    self.describe(v),
-                    format!("const {wt} {name} = {};", self.sat(&r)),
-                )
-            }
-            Op::Mul(a, b) => {
-                let x = format!("({} * {})", self.val(*a), self.val(*b));
-                let r = self.rescale(&x, self.frac(*a) + self.frac(*b), self.frac(v));
-                (
-                    self.describe(v),
-                    format!("const {wt} {name} = {};", self.sat(&r)),
-                )
-            }
-            Op::Clamp { x, lo, hi } => {
-                let fo = p.fmt(v);
-                let (l, h) = clamp_bounds(*lo, *hi, fo);
-                let r = self.rescale(&self.val(*x), self.frac(*x), fo.frac);
-                self.uses.clamp = true;
-                let what = format!(
-                    "{}; bounds [{lo}, {hi}] {} = [{}, {}] raw",
-                    self.describe(v),
-                    n.unit,
-                    l,
-                    h
-                );
-                (
-                    what,
-                    format!(
-                        "const {wt} {name} = ({wt}){pf}_clamp({r}, {}, {});",
-                        c_int(l),
-                        c_int(h)
-                    ),
-                )
-            }
-            Op::Select {
-                a,
-                b,
-                then,
-                otherwise,
-            } => {
-                let (fa, fb, fo) = (self.frac(*a), self.frac(*b), self.frac(v));
-                let f = align_frac(fa, fb);
-                let x = self.rescale(&self.val(*a), fa, f);
-                let y = self.rescale(&self.val(*b), fb, f);
-                let t = self.rescale(&self.val(*then), self.frac(*then), fo);
-                let e = self.rescale(&self.val(*otherwise), self.frac(*otherwise), fo);
-                let what = format!(
-                    "{}: {} > {} ? {} : {}",
-                    self.describe(v),
-                    self.names[*a],
-                    self.names[*b],
-                    self.names[*then],
-                    self.names[*otherwise]
-                );
-                let s = self.sat(&format!("{x} > {y} ? {t} : {e}"));
-                (what, format!("const {wt} {name} = {s};"))
-            }
-            Op::Rsqrt(x) => {
-                self.uses.rsqrt = true;
-                self.uses.floor_shr = true;
-                self.uses.round_shr = true;
-                let xn = &self.names[*x];
-                let r = format!(
-                    "{xn} > 0 ? {pf}_rsqrt((uint64_t){xn}, {}, {}) : INT64_MAX",
-                    self.frac(*x),
-                    self.frac(v)
-                );
-                (
-                    format!(
-                        "{} = 1/sqrt({xn}), operand as {}",
-                        self.describe(v),
-                        p.fmt(*x).q()
-                    ),
-                    format!("const {wt} {name} = {};", self.sat(&r)),
-                )
-            }
-            Op::DiskLimit { x, y, r, params } => {
-                let d = params.expect("checked in Writer::new");
-                self.uses.disk_limit = true;
-                self.uses.rsqrt = true;
-                self.uses.sat = true;
-                self.uses.floor_shr = true;
-                self.uses.round_shr = true;
-                let fo = p.fmt(v);
-                let (fx, fy) = (self.frac(*x), self.frac(*y));
-                let xf = self.rescale(&self.val(*x), fx, d.f);
-                let yf = self.rescale(&self.val(*y), fy, d.f);
-                let xo = self.rescale(&self.val(*x), fx, fo.frac);
-                let yo = self.rescale(&self.val(*y), fy, fo.frac);
-                let r2 = d.r2 as f64 * (-2.0 * d.f as f64).exp2();
-                let what = format!(
-                    "({}, {}) limited to the disk of radius {r} {u}, as {}: operands rounded to {} fraction bits, \
-                     limited when x^2 + y^2 > {} ({} {u}^2); radius {} = {r} {u} with {} fraction bits, 1/|v| with {}",
-                    self.names[*x],
-                    self.names[*y],
-                    fo.q(),
-                    d.f,
-                    d.r2,
-                    r2,
-                    d.r_raw,
-                    d.fr,
-                    d.fw,
-                    u = n.unit
-                );
-                let stmt = format!(
-                    "const {pf}_pair_t {name} = {pf}_disk_limit({xf}, {yf}, {xo}, {yo}, UINT64_C({}), {}, {}, {}, {}, {});",
-                    d.r2,
-                    2 * d.f,
-                    d.fw,
-                    c_i64(d.r_raw),
-                    d.fr + d.fw - 30,
-                    30 + d.f - fo.frac
-                );
-                (what, stmt)
-            }
-            Op::Part(a, 2) => {
-                let s = self.rescale(&format!("{}.s", self.names[*a]), 30, self.frac(v));
-                (
-                    format!("scale factor of {}: {}", self.names[*a], self.value(v)),
-                    format!("const {wt} {name} = {};", self.sat(&s)),
-                )
-            }
-            Op::Part(a, k) => (
-                format!("component {k} of {}: {}", self.names[*a], self.value(v)),
-                format!("const {wt} {name} = {}.v[{k}];", self.names[*a]),
-            ),
-            Op::Locate { axis, x, params } => {
-                self.uses.loc = true;
-                let ax = &p.axes[*axis];
-                let params = params.expect("checked in Writer::new");
-                if ax.len == 1 {
-                    return (
-                        format!("locate on axis {} (a single node)", ax.name),
-                        format!(
-                            "const {pf}_loc_t {name} = {{ 0, 0, 0 }}; (void){};",
-                            self.names[*x]
-                        ),
-                    );
-                }
-                match (params, &ax.kind) {
-                    (
-                        LocateParams::Linear {
-                            x0,
-                            t_max,
-                            k,
-                            shift,
-                        },
-                        AxisKind::Linear { start, step },
-                    ) => {
-                        self.uses.locate_linear = true;
-                        self.uses.clamp = true;
-                        let fx = p.fmt(*x);
-                        let what = format!(
-                            "locate {} on axis {} (linear, {} nodes from {start} {u} step {step} {u}), input as {}: \
-                             x0 = start, t_max = (len-1)*step, k * 2^-shift = 2^{} / step, all raw in the input format",
-                            self.names[*x],
-                            ax.name,
-                            ax.len,
-                            fx.q(),
-                            p.weight_bits,
-                            u = ax.unit
-                        );
-                        let stmt = format!(
-                            "const {pf}_loc_t {name} = {pf}_locate_linear({}, {}, {}, {}, {shift}, {});",
-                            self.val(*x),
-                            c_i64(x0),
-                            c_i64(t_max),
-                            c_i64(k),
-                            ax.len
-                        );
-                        (what, stmt)
-                    }
-                    (LocateParams::Angle { offset }, AxisKind::Angle { offset: rad }) => {
-                        self.uses.locate_angle = true;
-                        let what = format!(
-                            "locate {} on axis {} (angle, {} positions per electrical revolution, node 0 at {rad} rad el = binary angle 0x{offset:08X})",
-                            self.names[*x],
-                            ax.name,
-                            ax.len
-                        );
-                        let stmt = format!(
-                            "const {pf}_loc_t {name} = {pf}_locate_angle({}, 0x{offset:08X}u, {}u);",
-                            self.names[*x], ax.len
-                        );
-                        (what, stmt)
-                    }
-                    _ => unreachable!("quantize chooses the parameters for the axis kind"),
-                }
-            }
-            Op::Interp { table, locs } => {
-                let t = &p.tables[*table];
-                let TableRepr::Grid { fmt, .. } = &t.repr;
-                let ft = fmt.expect("checked in Writer::new");
-                let fo = p.fmt(v);
-                let up = fo.frac - ft.frac;
-                let scale = if up > 0 {
-                    format!("(int64_t)1 << {up}")
-                } else {
-                    "1".to_string()
-                };
-                self.uses.interp.insert(locs.len());
-                self.uses.round_shr = true;
-                self.uses.floor_shr = true;
-                let mut args = vec![self.tab_names[*table].clone()];
-                args.extend(t.axes.iter().skip(1).map(|&a| p.axes[a].len.to_string()));
-                args.extend(locs.iter().map(|&l| self.names[l].clone()));
-                args.push(scale);
-                let axes: Vec<&str> = t.axes.iter().map(|&a| p.axes[a].name.as_str()).collect();
-                let what = format!(
-                    "interp {} [{}] over ({}), table {} rescaled to {}, range [{:.6e}, {:.6e}]",
-                    t.name,
-                    t.unit,
-                    axes.join(", "),
-                    ft.q(),
-                    fo.q(),
-                    p.info(v).lo,
-                    p.info(v).hi
-                );
-                let r = format!("{pf}_interp{}({})", locs.len(), args.join(", "));
-                (what, format!("const {wt} {name} = {};", self.sat(&r)))
-            }
-        }
-    }
-
-    /// `pf_interpN`: multilinear interpolation over `n` axes (contract, "interp"): the
-    /// `2^n` corners rescaled by `scale`, reduced axis 0 first.
-    fn interp_helper(&self, n: usize) -> String {
-        let pf = &self.pf;
-        let mut params = vec![format!("const {} *tab", self.tt)];
-        params.extend((1..n).map(|k| format!("int32_t d{k}")));
-        params.extend((0..n).map(|k| format!("{pf}_loc_t l{k}")));
-        params.push("int64_t scale".into());
-        let mut s = comment(
-            &format!(
-                "Multilinear interpolation over {n} {}: the {} corner values (bit k of the corner index \
-                 selects node j instead of i on axis k) rescaled by `scale`, then reduced axis 0 first \
-                 (row-major table, last axis fastest; d_k is the length of axis k).",
-                if n == 1 { "axis" } else { "axes" },
-                1usize << n
-            ),
-            "",
-        );
-        s.push('\n');
-        s.push_str(&format!(
-            "static int64_t {pf}_interp{n}({})\n{{\n",
-            params.join(", ")
-        ));
-        s.push_str(&format!("    int64_t c[{}];\n", 1usize << n));
-        for mask in 0..1usize << n {
-            let mut idx = String::new();
-            for k in 0..n {
-                let node = format!("l{k}.{}", if mask >> k & 1 == 1 { 'j' } else { 'i' });
-                idx = if k == 0 {
-                    node
-                } else if k == 1 {
-                    format!("{idx} * d{k} + {node}")
-                } else {
-                    format!("({idx}) * d{k} + {node}")
-                };
-            }
-            s.push_str(&format!("    c[{mask}] = (int64_t)tab[{idx}] * scale;\n"));
-        }
-        let mut m = 1usize << n;
-        for k in 0..n {
-            s.push_str(&format!("    /* axis {k} */\n"));
-            m /= 2;
-            for i in 0..m {
-                s.push_str(&format!(
-                    "    c[{i}] = {pf}_lerp(c[{}], c[{}], l{k}.w);\n",
-                    2 * i,
-                    2 * i + 1
-                ));
-            }
-        }
-        s.push_str("    return c[0];\n}");
-        s
     }
 }
 

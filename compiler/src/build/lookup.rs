@@ -1,0 +1,352 @@
+//! Table lookups as IR: the model quantities the controllers read, stored as the tables
+//! `compress` chooses, and the nodes that read them.
+//!
+//! Owns: turning "quantity Q at current (x, y) and the rotor angle" into nodes — one
+//! `Locate` per (axis, value) and one `Weights` per cell, shared by every table looked up at
+//! the same point; for tables in Fourier form the sine and cosine of each harmonic's phase,
+//! computed once per step from one shared cosine table; and for a coordinate that is a
+//! compile-time constant (a fixed id* command), a table sliced at that constant, so no run
+//! time is spent on it. Must not: choose formats.
+
+use super::builder::Builder;
+use crate::compress::{self, Choice, Field};
+use crate::ir::*;
+use crate::model::{self, BehaviorModel, Quantity};
+
+/// A point in current where tables are looked up: the nodes holding id and iq.
+#[derive(Clone, Copy, Debug)]
+pub struct Point {
+    pub id: V,
+    pub iq: V,
+}
+
+/// A quantity registered for lookup (its IR tables are made when it is looked up).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Key(usize);
+
+struct Registered {
+    name: String,
+    doc: String,
+    field: Field,
+}
+
+/// One IR table made for a registered quantity, at a given slicing.
+struct Made {
+    key: Key,
+    /// The constant first coordinate the table is sliced at (raw f64 bits), if any.
+    slice: Option<u64>,
+    table: TableId,
+    /// The table's current axes and, for a grid in the angle, its angle axis (IR ids).
+    axes: Vec<AxisId>,
+}
+
+pub struct Lookups<'m> {
+    model: &'m BehaviorModel,
+    opts: compress::Options,
+    theta: Option<V>,
+    regs: Vec<Registered>,
+    made: Vec<Made>,
+    /// IR axes by their definition, so equal axes are one axis.
+    axis_cache: Vec<(String, AxisKind, usize, AxisId)>,
+    locates: Vec<(AxisId, V, V)>,
+    weights: Vec<(Vec<V>, V)>,
+    /// Cosine and sine node per harmonic order (`usize::MAX`: not made yet).
+    basis: Vec<(u32, V, V)>,
+    /// The base harmonic (gcd of the model's harmonics) and its cosine and sine.
+    base: u32,
+    base_nodes: Option<(V, V)>,
+    /// The binary angle of the tables' angle origin.
+    origin: u32,
+}
+
+fn file_name(p: &std::path::Path) -> String {
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| p.display().to_string())
+}
+
+impl<'m> Lookups<'m> {
+    pub fn new(model: &'m BehaviorModel, opts: compress::Options, theta: Option<V>) -> Self {
+        Lookups {
+            model,
+            opts,
+            theta,
+            regs: vec![],
+            made: vec![],
+            axis_cache: vec![],
+            locates: vec![],
+            weights: vec![],
+            basis: vec![],
+            base: base_harmonic(model),
+            base_nodes: None,
+            origin: binary_angle(model.theta.offset),
+        }
+    }
+
+    /// Register quantity `q` times `scale` under `name` (once; later calls return the same
+    /// key).
+    pub fn table(&mut self, name: &str, q: &Quantity, scale: f64, unit: &'static str, how: &str) -> Key {
+        if let Some(k) = self.regs.iter().position(|r| r.name == name) {
+            return Key(k);
+        }
+        let m = self.model;
+        let doc = format!(
+            "{how}; from {} ({} rows, fnv64 {:016x}), FEA grid id {}..{} A step {} ({}), iq {}..{} A step {} ({}), theta {} positions from {:.3} deg el",
+            file_name(&m.source.file),
+            m.source.rows,
+            m.source.fnv64,
+            m.id.start,
+            m.id.end(),
+            m.id.step,
+            m.id.len,
+            m.iq.start,
+            m.iq.end(),
+            m.iq.step,
+            m.iq.len,
+            m.theta.len,
+            m.theta.offset.to_degrees()
+        );
+        let q = q.scaled(name, unit, scale);
+        let field = Field {
+            name: name.to_string(),
+            unit,
+            axes: vec![m.id.clone(), m.iq.clone()],
+            theta: m.theta.clone(),
+            coef: q.coef.clone(),
+        };
+        self.regs.push(Registered {
+            name: name.to_string(),
+            doc,
+            field,
+        });
+        Key(self.regs.len() - 1)
+    }
+
+    fn axis(&mut self, b: &mut Builder, name: &str, unit: &'static str, kind: AxisKind, len: usize) -> AxisId {
+        if let Some(a) = self
+            .axis_cache
+            .iter()
+            .find(|(n, k, l, _)| n == name && *k == kind && *l == len)
+        {
+            return a.3;
+        }
+        let id = b.axis(name, unit, kind.clone(), len);
+        self.axis_cache.push((name.to_string(), kind, len, id));
+        id
+    }
+
+    fn ir_axis(&mut self, b: &mut Builder, a: &model::Axis) -> AxisId {
+        self.axis(
+            b,
+            &a.name,
+            a.unit,
+            AxisKind::Linear {
+                start: a.start,
+                step: a.step,
+            },
+            a.len,
+        )
+    }
+
+    fn locate(&mut self, b: &mut Builder, axis: AxisId, x: V) -> V {
+        if let Some(l) = self.locates.iter().find(|(a, v, _)| *a == axis && *v == x) {
+            return l.2;
+        }
+        let l = b.locate(axis, x);
+        self.locates.push((axis, x, l));
+        l
+    }
+
+    fn weights(&mut self, b: &mut Builder, locs: Vec<V>) -> V {
+        if let Some(w) = self.weights.iter().find(|(l, _)| *l == locs) {
+            return w.1;
+        }
+        let w = b.weights(locs.clone());
+        self.weights.push((locs, w));
+        w
+    }
+
+    /// The IR table for `key` sliced at the constant first coordinate `slice`, made once.
+    fn made(&mut self, b: &mut Builder, key: Key, slice: Option<f64>) -> (TableId, Vec<AxisId>) {
+        let bits = slice.map(f64::to_bits);
+        if let Some(m) = self.made.iter().find(|m| m.key == key && m.slice == bits) {
+            return (m.table, m.axes.clone());
+        }
+        let reg = &self.regs[key.0];
+        let field = match slice {
+            Some(x) => reg.field.slice_first(x),
+            None => reg.field.clone(),
+        };
+        let choice: Choice = compress::choose(&field, &self.opts);
+        let (name, mut doc) = match slice {
+            Some(x) => (
+                format!("{}_at_id_{}", reg.name, fmt_const(x)),
+                format!("{}; sliced at the constant id = {x} A", reg.doc),
+            ),
+            None => (reg.name.clone(), reg.doc.clone()),
+        };
+        doc.push_str(&format!("; stored as {}", choice.desc));
+        let unit = reg.field.unit;
+        let mut axes: Vec<AxisId> = choice.axes.iter().map(|a| self.ir_axis(b, a)).collect();
+        if let Some(t) = &choice.theta {
+            let ax = self.axis(b, "theta", "rad", AxisKind::Angle { offset: t.offset }, t.len);
+            axes.push(ax);
+        }
+        let t = b.table(Table {
+            name,
+            unit,
+            doc,
+            axes: axes.clone(),
+            repr: choice.repr.clone(),
+            error: choice.error.clone(),
+            choice: choice.desc.clone(),
+        });
+        self.made.push(Made {
+            key,
+            slice: bits,
+            table: t,
+            axes: axes.clone(),
+        });
+        (t, axes)
+    }
+
+    /// The cosine (`sin = false`) or sine of harmonic `k` of the angle from the tables'
+    /// origin. The base harmonic `g` (the greatest common divisor of the model's harmonics)
+    /// comes from a `Trig` of its phase; harmonic `m g` from harmonic `(m-1) g` by one
+    /// rotation, `cos(a + b) = cos a cos b - sin a sin b`, `sin(a + b) = sin a cos b +
+    /// cos a sin b`, so one sine and cosine per step serve every harmonic.
+    fn basis(&mut self, b: &mut Builder, k: u32, sin: bool) -> V {
+        if let Some(x) = self.basis.iter().find(|x| x.0 == k) {
+            let v = if sin { x.2 } else { x.1 };
+            if v != usize::MAX {
+                return v;
+            }
+        }
+        let g = self.base;
+        let node = if k == g {
+            let (c, s) = self.base_pair(b);
+            if sin {
+                s
+            } else {
+                c
+            }
+        } else {
+            let (c1, s1) = self.base_pair(b);
+            let cp = self.basis(b, k - g, false);
+            let sp = self.basis(b, k - g, true);
+            let r = if sin {
+                let x = b.mul(sp, c1, "1");
+                let y = b.mul(cp, s1, "1");
+                b.add(x, y)
+            } else {
+                let x = b.mul(cp, c1, "1");
+                let y = b.mul(sp, s1, "1");
+                b.sub(x, y)
+            };
+            // |cos|, |sin| <= 1: the clamp never acts on the exact value; it keeps the
+            // rotation chain's raw intervals from growing in the overflow proof
+            let v = b.clamp(r, -1.0, 1.0 - (-30f64).exp2());
+            b.p.nodes[v].basis = true;
+            b.name(v, &format!("{}{k}", if sin { "sin" } else { "cos" }));
+            v
+        };
+        match self.basis.iter_mut().find(|x| x.0 == k) {
+            Some(x) => {
+                if sin {
+                    x.2 = node
+                } else {
+                    x.1 = node
+                }
+            }
+            None => self.basis.push(if sin {
+                (k, usize::MAX, node)
+            } else {
+                (k, node, usize::MAX)
+            }),
+        }
+        node
+    }
+
+    /// The cosine and sine of the base harmonic, from one `Trig`.
+    fn base_pair(&mut self, b: &mut Builder) -> (V, V) {
+        if let Some(x) = self.base_nodes {
+            return x;
+        }
+        let theta = self.theta.expect("Fourier tables exist only for maps with a rotor angle");
+        let g = self.base;
+        // phase of g (theta - origin): g theta - g origin, mod 2^32
+        let off = 0u32.wrapping_sub(g.wrapping_mul(self.origin));
+        let exact = (-(g as f64) * self.model.theta.offset).rem_euclid(std::f64::consts::TAU);
+        let ph = b.phase(theta, g, off, exact);
+        let (c, s) = b.trig(ph);
+        b.name(c, &format!("cos{g}"));
+        b.name(s, &format!("sin{g}"));
+        self.base_nodes = Some((c, s));
+        (c, s)
+    }
+
+    /// Look up `key` at `pt` and the rotor angle.
+    pub fn look(&mut self, b: &mut Builder, key: Key, pt: &Point, name: &str) -> V {
+        let slice = match b.p.nodes[pt.id].op {
+            Op::Const(c) => Some(c),
+            _ => None,
+        };
+        let (t, axes) = self.made(b, key, slice);
+        let coords: Vec<V> = if slice.is_some() {
+            vec![pt.iq]
+        } else {
+            vec![pt.id, pt.iq]
+        };
+        let mut locs: Vec<V> = vec![];
+        for (k, &a) in axes.iter().enumerate() {
+            let x = if k < coords.len() {
+                coords[k]
+            } else {
+                self.theta.expect("an angle axis exists only with a rotor angle")
+            };
+            locs.push(self.locate(b, a, x));
+        }
+        let w = self.weights(b, locs);
+        let basis = match &b.p.tables[t].repr {
+            TableRepr::Grid { .. } => vec![],
+            TableRepr::Fourier { harmonics, .. } => {
+                let hs = harmonics.clone();
+                let mut v = vec![];
+                for h in hs {
+                    v.push(self.basis(b, h.k, false));
+                    if !h.cos_only {
+                        v.push(self.basis(b, h.k, true));
+                    }
+                }
+                v
+            }
+        };
+        let v = b.interp(t, w, basis);
+        b.name(v, name)
+    }
+}
+
+/// A constant for a table name: `0`, `m12p5` for -12.5.
+fn fmt_const(x: f64) -> String {
+    let s = format!("{x}");
+    s.replace('-', "m").replace('.', "p")
+}
+
+/// The greatest common divisor of the model's harmonic orders (1 if it has none).
+fn base_harmonic(m: &BehaviorModel) -> u32 {
+    fn gcd(a: u32, b: u32) -> u32 {
+        if b == 0 {
+            a
+        } else {
+            gcd(b, a % b)
+        }
+    }
+    let g = m
+        .fit
+        .psi_harmonics
+        .iter()
+        .chain(&m.fit.torque_harmonics)
+        .filter(|&&k| k > 0)
+        .fold(0u32, |g, &k| gcd(g, k as u32));
+    g.max(1)
+}

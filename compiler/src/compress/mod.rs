@@ -1,0 +1,319 @@
+//! Table compression: the stored representation of every table, chosen under the table
+//! budget.
+//!
+//! Owns: the candidate representations of one model quantity (a [`Field`]) — a grid of node
+//! values in (current, angle) at the FEA's angle resolution or resampled finer from the
+//! series, or a Fourier form (mean and a subset of harmonics per current node); 8- or
+//! 16-bit storage with a per-table scale; the FEA's current grid or a coarser uniform one —
+//! their quantization, their exact error against the model at the FEA nodes and samples, a
+//! sound bound on that error anywhere in the domain, the held-out errors, an estimate of
+//! their cost per lookup, and the choice among them. Must not: build IR nodes or know the
+//! controllers (the builder asks for a table and gets a [`Choice`]).
+//!
+//! The model is the reference: at a current node the quantity is the series of
+//! [`crate::model::spectral`] in the angle, and between nodes it is interpolated bilinearly
+//! in current. A representation's error is measured against that, never against itself.
+
+mod cost;
+mod fit;
+
+pub use cost::Lookup;
+
+use crate::ir::{Format, Harmonic, TableError, TableRepr};
+use crate::model::spectral;
+use crate::model::{AngleAxis, Axis};
+
+/// A model quantity to be stored as a table: the series at every node of one or two current
+/// axes (row-major, the last axis fastest).
+#[derive(Clone, Debug)]
+pub struct Field {
+    pub name: String,
+    pub unit: &'static str,
+    pub axes: Vec<Axis>,
+    /// The model's angle samples (`len == 1`: no position dependence).
+    pub theta: AngleAxis,
+    /// Per node, the series coefficients (layout of `model::spectral`), `theta.len` each.
+    pub coef: Vec<Vec<f64>>,
+}
+
+impl Field {
+    pub fn nodes(&self) -> usize {
+        self.coef.len()
+    }
+    /// The model's value at node `n`, sample `c`.
+    pub fn sample(&self, n: usize, c: usize) -> f64 {
+        spectral::eval(&self.coef[n], self.phi(c))
+    }
+    fn phi(&self, c: usize) -> f64 {
+        std::f64::consts::TAU * c as f64 / self.theta.len as f64
+    }
+    /// Largest |value| at the samples.
+    pub fn max_abs(&self) -> f64 {
+        let mut m: f64 = 0.0;
+        for n in 0..self.nodes() {
+            for c in 0..self.theta.len {
+                m = m.max(self.sample(n, c).abs());
+            }
+        }
+        m
+    }
+    /// The field at arbitrary fractional node positions (one per axis, clamped): the
+    /// bilinear interpolation of the node series.
+    fn coef_at(&self, pos: &[f64]) -> Vec<f64> {
+        let dims: Vec<usize> = self.axes.iter().map(|a| a.len).collect();
+        let mut out = vec![0.0; self.theta.len];
+        let n = dims.len();
+        for corner in 0..1usize << n {
+            let mut w = 1.0;
+            let mut idx = 0;
+            for k in 0..n {
+                let p = pos[k].clamp(0.0, (dims[k] - 1) as f64);
+                let i = (p.floor() as usize).min(dims[k].saturating_sub(2));
+                let f = p - i as f64;
+                let (node, wk) = if corner >> k & 1 == 1 {
+                    ((i + 1).min(dims[k] - 1), f)
+                } else {
+                    (i, 1.0 - f)
+                };
+                w *= wk;
+                idx = idx * dims[k] + node;
+            }
+            if w != 0.0 {
+                for (o, c) in out.iter_mut().zip(&self.coef[idx]) {
+                    *o += w * c;
+                }
+            }
+        }
+        out
+    }
+    /// The field's series at current values `x` (one per axis).
+    pub fn coef_at_current(&self, x: &[f64]) -> Vec<f64> {
+        let pos: Vec<f64> = self
+            .axes
+            .iter()
+            .zip(x)
+            .map(|(a, &v)| (v - a.start) / a.step)
+            .collect();
+        self.coef_at(&pos)
+    }
+    /// The field resampled on other current axes (same spans or inside them).
+    pub fn resampled(&self, axes: Vec<Axis>) -> Field {
+        let dims: Vec<usize> = axes.iter().map(|a| a.len).collect();
+        let total: usize = dims.iter().product();
+        let mut coef = Vec::with_capacity(total);
+        for n in 0..total {
+            let idx = unflatten(n, &dims);
+            let x: Vec<f64> = axes.iter().zip(&idx).map(|(a, &i)| a.node(i)).collect();
+            coef.push(self.coef_at_current(&x));
+        }
+        Field {
+            axes,
+            coef,
+            ..self.clone()
+        }
+    }
+    /// The field with the first current axis fixed at `x` (a compile-time constant
+    /// coordinate): one axis fewer.
+    pub fn slice_first(&self, x: f64) -> Field {
+        let a0 = &self.axes[0];
+        let rest: Vec<Axis> = self.axes[1..].to_vec();
+        let dims: Vec<usize> = rest.iter().map(|a| a.len).collect();
+        let total: usize = dims.iter().product::<usize>().max(1);
+        let p0 = ((x - a0.start) / a0.step).clamp(0.0, (a0.len - 1) as f64);
+        let mut coef = Vec::with_capacity(total);
+        for n in 0..total {
+            let idx = unflatten(n, &dims);
+            let mut pos = vec![p0];
+            pos.extend(idx.iter().map(|&i| i as f64));
+            coef.push(self.coef_at(&pos));
+        }
+        Field {
+            name: self.name.clone(),
+            unit: self.unit,
+            axes: rest,
+            theta: self.theta.clone(),
+            coef,
+        }
+    }
+}
+
+fn unflatten(mut n: usize, dims: &[usize]) -> Vec<usize> {
+    let mut idx = vec![0; dims.len()];
+    for k in (0..dims.len()).rev() {
+        idx[k] = n % dims[k];
+        n /= dims[k];
+    }
+    idx
+}
+
+/// What to optimize when several representations meet the table budget.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Prefer {
+    /// The fewest bytes (ties: the fewest instructions).
+    Size,
+    /// The fewest instructions per lookup (ties: the fewest bytes).
+    Speed,
+}
+
+/// The compression settings (from `[budget]` and `[target]`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Options {
+    /// Largest error of a table against the model, as a fraction of the quantity's largest
+    /// |value|, at the FEA nodes and samples.
+    pub tolerance: f64,
+    pub prefer: Prefer,
+    /// The target has a 32x32 -> 64 multiply (for the cost estimates).
+    pub mul_64: bool,
+    /// Forms allowed (for benchmarks and tests): Fourier, grids resampled in the angle,
+    /// coarser current grids.
+    pub allow_fourier: bool,
+    pub allow_resample: bool,
+    pub allow_coarse: bool,
+    /// Smallest storage width tried (8 or 16); the largest is always 16, or 32 when
+    /// `wide_tables` is set.
+    pub min_bits: u32,
+    pub wide_tables: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            tolerance: 0.005,
+            prefer: Prefer::Size,
+            mul_64: true,
+            allow_fourier: true,
+            allow_resample: true,
+            allow_coarse: true,
+            min_bits: 8,
+            wide_tables: false,
+        }
+    }
+}
+
+/// The representation chosen for a field.
+#[derive(Clone, Debug)]
+pub struct Choice {
+    pub repr: TableRepr,
+    /// The current axes of the stored table (the field's, or coarser).
+    pub axes: Vec<Axis>,
+    /// For a grid with the angle as an axis: its positions (the FEA's or resampled finer).
+    pub theta: Option<AngleAxis>,
+    pub error: TableError,
+    /// One line: the form, the bits, the harmonics or positions, the current grid.
+    pub desc: String,
+    pub cost: Lookup,
+    /// The other candidates that met the budget, one line each (bytes, cost), for reports.
+    pub considered: Vec<String>,
+}
+
+impl Choice {
+    pub fn bytes(&self) -> usize {
+        self.repr.bytes()
+    }
+}
+
+/// Quantize `v` to `bits` with a format fitted to `[lo, hi]` (round to nearest).
+fn fmt_for(bits: u32, lo: f64, hi: f64) -> Format {
+    Format::fitting(bits, lo, hi).unwrap_or(Format::new(bits, 0))
+}
+
+/// Choose the stored representation of `f` under `o`. Always returns something: when no
+/// candidate meets the tolerance, the most accurate one (a 16-bit grid, or 32-bit with
+/// `wide_tables`), whose error the report shows.
+pub fn choose(f: &Field, o: &Options) -> Choice {
+    let max_abs = f.max_abs();
+    let limit = o.tolerance * max_abs;
+    let mut cands: Vec<Choice> = vec![];
+    let widths: Vec<u32> = if o.wide_tables {
+        vec![16, 32]
+    } else if o.min_bits <= 8 {
+        vec![8, 16]
+    } else {
+        vec![16]
+    };
+    let mut grids: Vec<Vec<Axis>> = vec![f.axes.clone()];
+    if o.allow_coarse {
+        grids.extend(fit::coarser_grids(&f.axes));
+    }
+    for axes in &grids {
+        let src = if axes == &f.axes {
+            f.clone()
+        } else {
+            f.resampled(axes.clone())
+        };
+        let n = f.theta.len;
+        // Grids in (current, angle): the FEA's positions, and finer ones from the series.
+        let mut positions = vec![n];
+        if o.allow_resample && n > 1 {
+            positions.extend([2 * n, 4 * n]);
+        }
+        for &m in &positions {
+            for &bits in &widths {
+                cands.push(fit::grid(f, &src, m, bits, o));
+            }
+        }
+        if o.allow_fourier && n > 1 {
+            for hs in fit::harmonic_sets(&src, limit) {
+                for &hb in &widths {
+                    if hb == 32 {
+                        continue;
+                    }
+                    cands.push(fit::fourier(f, &src, &hs, hb, o));
+                }
+            }
+        }
+    }
+    let ok = |c: &Choice| c.error.node_max <= limit && c.error.bound.is_finite();
+    let key = |c: &Choice| match o.prefer {
+        Prefer::Size => (c.bytes() as f64, c.cost.instructions),
+        Prefer::Speed => (c.cost.instructions, c.bytes() as f64),
+    };
+    let mut passing: Vec<Choice> = cands.iter().filter(|c| ok(c)).cloned().collect();
+    passing.sort_by(|a, b| key(a).partial_cmp(&key(b)).unwrap_or(std::cmp::Ordering::Equal));
+    let considered: Vec<String> = passing
+        .iter()
+        .take(6)
+        .map(|c| format!("{} bytes, ~{:.0} instr: {}", c.bytes(), c.cost.instructions, c.desc))
+        .collect();
+    let mut best = match passing.into_iter().next() {
+        Some(c) => c,
+        None => cands
+            .into_iter()
+            .filter(|c| c.theta.as_ref().map(|t| t.len) == Some(f.theta.len) || c.theta.is_none())
+            .filter(|c| matches!(c.repr, TableRepr::Grid { .. }))
+            .min_by(|a, b| a.error.node_max.total_cmp(&b.error.node_max))
+            .expect("a grid candidate exists"),
+    };
+    best.considered = considered;
+    best
+}
+
+/// The exact model representation as a grid at the FEA's own resolution and `bits` (for
+/// baselines and tests).
+pub fn plain_grid(f: &Field, bits: u32) -> Choice {
+    let o = Options {
+        wide_tables: bits > 16,
+        ..Options::default()
+    };
+    fit::grid(f, f, f.theta.len, bits, &o)
+}
+
+/// A Fourier representation with exactly the harmonics `orders` (0 included or not, it is
+/// always stored) and `bits` per harmonic coefficient (for tests).
+pub fn fourier_with(f: &Field, orders: &[usize], bits: u32) -> Choice {
+    fit::fourier(f, f, orders, bits, &Options::default())
+}
+
+/// The harmonic descriptors of a Fourier table of `n` samples.
+pub fn harmonics_of(orders: &[usize], n: usize) -> Vec<Harmonic> {
+    orders
+        .iter()
+        .filter(|&&k| k > 0)
+        .map(|&k| Harmonic {
+            k: k as u32,
+            cos_only: 2 * k == n,
+        })
+        .collect()
+}
+
+pub(crate) use fit::storage_note;

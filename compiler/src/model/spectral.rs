@@ -1,0 +1,166 @@
+//! Trigonometric series in the rotor angle: the band-limited reconstruction of `N` uniform
+//! samples over one electrical period.
+//!
+//! Owns: the real DFT of the samples at one current node, the series' evaluation and its
+//! exact derivative, and harmonic bookkeeping. Must not: know about currents, tables or
+//! fixed point.
+//!
+//! Layout of a coefficient vector for `N` samples at angles `phi_n = n 2pi/N` (measured from
+//! the first sample): `c[0] = a_0` (the mean); for `k = 1 ..= (N-1)/2`, `c[2k-1] = a_k`,
+//! `c[2k] = b_k`; for even `N`, `c[N-1] = a_{N/2}` (the Nyquist harmonic, whose sine part is
+//! invisible in the samples). The series is
+//! `x(phi) = a_0 + sum_k a_k cos(k phi) + b_k sin(k phi) + a_{N/2} cos(N/2 phi)`
+//! and passes through every sample.
+
+use std::f64::consts::TAU;
+
+/// The coefficients of the series through the samples `x` (see the module doc).
+pub fn dft(x: &[f64]) -> Vec<f64> {
+    let n = x.len();
+    let mut c = vec![0.0; n];
+    if n == 0 {
+        return c;
+    }
+    let nf = n as f64;
+    c[0] = x.iter().sum::<f64>() / nf;
+    for k in 1..=(n - 1) / 2 {
+        let (mut a, mut b) = (0.0, 0.0);
+        for (m, &v) in x.iter().enumerate() {
+            // exact reduction of k m mod n keeps the angles small and the sums accurate
+            let ph = TAU * ((k * m) % n) as f64 / nf;
+            a += v * ph.cos();
+            b += v * ph.sin();
+        }
+        c[2 * k - 1] = 2.0 * a / nf;
+        c[2 * k] = 2.0 * b / nf;
+    }
+    if n % 2 == 0 && n >= 2 {
+        c[n - 1] = x
+            .iter()
+            .enumerate()
+            .map(|(m, &v)| if m % 2 == 0 { v } else { -v })
+            .sum::<f64>()
+            / nf;
+    }
+    c
+}
+
+/// The harmonic orders present in a coefficient vector of `n` samples: `0 ..= n/2`.
+pub fn orders(n: usize) -> impl Iterator<Item = usize> {
+    0..=n / 2
+}
+
+/// The (cosine, sine) coefficients of harmonic `k` (sine 0 for the mean and the Nyquist).
+pub fn pair(c: &[f64], k: usize) -> (f64, f64) {
+    let n = c.len();
+    if k == 0 {
+        (c[0], 0.0)
+    } else if 2 * k == n {
+        (c[n - 1], 0.0)
+    } else if 2 * k < n {
+        (c[2 * k - 1], c[2 * k])
+    } else {
+        (0.0, 0.0)
+    }
+}
+
+/// Amplitude of harmonic `k`.
+pub fn amplitude(c: &[f64], k: usize) -> f64 {
+    let (a, b) = pair(c, k);
+    a.hypot(b)
+}
+
+/// The series at angle `phi` (rad from the first sample).
+pub fn eval(c: &[f64], phi: f64) -> f64 {
+    let n = c.len();
+    let mut s = c.first().copied().unwrap_or(0.0);
+    for k in 1..=n / 2 {
+        let (a, b) = pair(c, k);
+        if a != 0.0 || b != 0.0 {
+            let (sn, cs) = (k as f64 * phi).sin_cos();
+            s += a * cs + b * sn;
+        }
+    }
+    s
+}
+
+/// The series evaluated at its own `n` sample angles.
+pub fn samples(c: &[f64]) -> Vec<f64> {
+    let n = c.len();
+    (0..n).map(|m| eval(c, TAU * m as f64 / n as f64)).collect()
+}
+
+/// The coefficients of `d/dphi` of the series: harmonic `k` becomes `(k b_k, -k a_k)`. The
+/// Nyquist harmonic has no resolvable derivative (its sine part is invisible in the
+/// samples) and contributes zero, the usual convention of spectral differentiation.
+pub fn derivative(c: &[f64]) -> Vec<f64> {
+    let n = c.len();
+    let mut d = vec![0.0; n];
+    for k in 1..=(n.saturating_sub(1)) / 2 {
+        let (a, b) = pair(c, k);
+        d[2 * k - 1] = k as f64 * b;
+        d[2 * k] = -(k as f64) * a;
+    }
+    d
+}
+
+/// The series with only the harmonics in `keep` (the others set to zero).
+pub fn truncate(c: &[f64], keep: &[usize]) -> Vec<f64> {
+    let n = c.len();
+    let mut t = vec![0.0; n];
+    for &k in keep {
+        if k == 0 {
+            t[0] = c[0];
+        } else if 2 * k == n {
+            t[n - 1] = c[n - 1];
+        } else if 2 * k < n {
+            t[2 * k - 1] = c[2 * k - 1];
+            t[2 * k] = c[2 * k];
+        }
+    }
+    t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn series_passes_through_the_samples_and_is_band_limited() {
+        for n in [1usize, 2, 5, 12, 36, 37] {
+            let x: Vec<f64> = (0..n)
+                .map(|m| (m as f64 * 0.7).sin() + 0.3 * (m as f64).cos() + 2.0)
+                .collect();
+            let c = dft(&x);
+            let back = samples(&c);
+            for (a, b) in x.iter().zip(&back) {
+                assert!((a - b).abs() < 1e-12, "n {n}");
+            }
+        }
+        // A pure harmonic below Nyquist is reproduced between the samples too.
+        let n = 36;
+        let f = |p: f64| 0.4 * (6.0 * p).cos() - 0.2 * (12.0 * p + 0.3).sin();
+        let c = dft(&(0..n).map(|m| f(TAU * m as f64 / n as f64)).collect::<Vec<_>>());
+        for j in 0..100 {
+            let p = j as f64 * 0.0731;
+            assert!((eval(&c, p) - f(p)).abs() < 1e-12);
+        }
+        assert!((amplitude(&c, 6) - 0.4).abs() < 1e-12);
+        assert!((amplitude(&c, 12) - 0.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn derivative_is_exact_for_resolved_harmonics() {
+        let n = 36;
+        let f = |p: f64| 1.0 + 0.4 * (6.0 * p).cos() + 0.1 * (17.0 * p).sin();
+        let df = |p: f64| -2.4 * (6.0 * p).sin() + 1.7 * (17.0 * p).cos();
+        let c = dft(&(0..n).map(|m| f(TAU * m as f64 / n as f64)).collect::<Vec<_>>());
+        let d = derivative(&c);
+        for j in 0..50 {
+            let p = j as f64 * 0.113;
+            assert!((eval(&d, p) - df(p)).abs() < 1e-10);
+        }
+        let t = truncate(&c, &[0, 6]);
+        assert!((eval(&t, 0.3) - (1.0 + 0.4 * (1.8f64).cos())).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,165 @@
+//! Derivatives at the nodes of a cubic spline through uniformly spaced samples.
+//!
+//! Owns: the linear operator `D` that maps the values `y_0 .. y_{n-1}` at the nodes of a
+//! uniform axis to the first derivative of the interpolating cubic spline at those same
+//! nodes, edges included. The spline has not-a-knot end conditions (its third derivative is
+//! continuous at the second and the second-to-last node), so it reproduces any cubic exactly
+//! and needs no assumption about the slope or curvature at the ends of the data. With three
+//! nodes the spline is the parabola through them, with two the straight line.
+//! Must not: know about the tables' meaning (it is plain numerics).
+
+/// `D[i][j]`: the derivative at node `i` is `sum_j D[i][j] y_j`, for node spacing `h`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Derivative {
+    n: usize,
+    d: Vec<f64>,
+}
+
+impl Derivative {
+    /// The operator for `n >= 1` nodes spaced `h > 0` apart (`n = 1`: the derivative is 0).
+    pub fn new(n: usize, h: f64) -> Derivative {
+        let mut d = vec![0.0; n * n];
+        for j in 0..n {
+            let mut e = vec![0.0; n];
+            e[j] = 1.0;
+            let col = derivatives(&e, h);
+            for i in 0..n {
+                d[i * n + j] = col[i];
+            }
+        }
+        Derivative { n, d }
+    }
+
+    /// The derivative at every node of the samples `y(k)`, `k = 0..n`.
+    pub fn apply(&self, y: impl Fn(usize) -> f64) -> Vec<f64> {
+        let ys: Vec<f64> = (0..self.n).map(y).collect();
+        (0..self.n)
+            .map(|i| {
+                self.d[i * self.n..(i + 1) * self.n]
+                    .iter()
+                    .zip(&ys)
+                    .map(|(a, b)| a * b)
+                    .sum()
+            })
+            .collect()
+    }
+}
+
+/// Spline derivatives at the nodes of the samples `y` (spacing `h`).
+fn derivatives(y: &[f64], h: f64) -> Vec<f64> {
+    let n = y.len();
+    match n {
+        0 => vec![],
+        1 => vec![0.0],
+        2 => vec![(y[1] - y[0]) / h; 2],
+        3 => {
+            // The parabola through three points.
+            vec![
+                (-3.0 * y[0] + 4.0 * y[1] - y[2]) / (2.0 * h),
+                (y[2] - y[0]) / (2.0 * h),
+                (y[0] - 4.0 * y[1] + 3.0 * y[2]) / (2.0 * h),
+            ]
+        }
+        _ => {
+            // Second derivatives M: interior continuity of the first derivative,
+            // M_{i-1} + 4 M_i + M_{i+1} = 6 (y_{i-1} - 2 y_i + y_{i+1}) / h^2, and not-a-knot
+            // at both ends, M_0 - 2 M_1 + M_2 = 0, M_{n-3} - 2 M_{n-2} + M_{n-1} = 0.
+            let mut a = vec![vec![0.0; n]; n];
+            let mut rhs = vec![0.0; n];
+            a[0][0] = 1.0;
+            a[0][1] = -2.0;
+            a[0][2] = 1.0;
+            for i in 1..n - 1 {
+                a[i][i - 1] = 1.0;
+                a[i][i] = 4.0;
+                a[i][i + 1] = 1.0;
+                rhs[i] = 6.0 * (y[i - 1] - 2.0 * y[i] + y[i + 1]) / (h * h);
+            }
+            a[n - 1][n - 3] = 1.0;
+            a[n - 1][n - 2] = -2.0;
+            a[n - 1][n - 1] = 1.0;
+            let m = solve(a, rhs);
+            let mut d = vec![0.0; n];
+            for i in 0..n - 1 {
+                d[i] = (y[i + 1] - y[i]) / h - h * (2.0 * m[i] + m[i + 1]) / 6.0;
+            }
+            d[n - 1] = (y[n - 1] - y[n - 2]) / h + h * (m[n - 2] + 2.0 * m[n - 1]) / 6.0;
+            d
+        }
+    }
+}
+
+/// Gaussian elimination with partial pivoting (the systems are small and well conditioned).
+fn solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
+    let n = b.len();
+    for c in 0..n {
+        let p = (c..n)
+            .max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))
+            .unwrap_or(c);
+        a.swap(c, p);
+        b.swap(c, p);
+        for r in c + 1..n {
+            let f = a[r][c] / a[c][c];
+            if f != 0.0 {
+                for k in c..n {
+                    a[r][k] -= f * a[c][k];
+                }
+                b[r] -= f * b[c];
+            }
+        }
+    }
+    let mut x = vec![0.0; n];
+    for r in (0..n).rev() {
+        let s: f64 = (r + 1..n).map(|k| a[r][k] * x[k]).sum();
+        x[r] = (b[r] - s) / a[r][r];
+    }
+    x
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cubics_are_differentiated_exactly_at_every_node() {
+        for n in [3usize, 4, 5, 6, 9, 33] {
+            let h = 0.7;
+            let f = |x: f64| 2.0 - 3.0 * x + 0.5 * x * x - 0.25 * x * x * x;
+            let df = |x: f64| -3.0 + x - 0.75 * x * x;
+            let d = Derivative::new(n, h).apply(|k| f(k as f64 * h));
+            for (k, v) in d.iter().enumerate() {
+                let x = k as f64 * h;
+                let want = if n == 3 {
+                    // three nodes: the parabola, exact for quadratics only
+                    continue;
+                } else {
+                    df(x)
+                };
+                assert!((v - want).abs() < 1e-9 * (1.0 + want.abs()), "n {n} node {k}: {v} vs {want}");
+            }
+        }
+    }
+
+    #[test]
+    fn parabola_and_line_for_short_axes() {
+        let d = Derivative::new(3, 2.0).apply(|k| (k as f64 * 2.0).powi(2));
+        assert!((d[0] - 0.0).abs() < 1e-12 && (d[1] - 4.0).abs() < 1e-12 && (d[2] - 8.0).abs() < 1e-12);
+        let d = Derivative::new(2, 0.5).apply(|k| [1.0, 2.0][k]);
+        assert_eq!(d, vec![2.0, 2.0]);
+        assert_eq!(Derivative::new(1, 1.0).apply(|_| 5.0), vec![0.0]);
+    }
+
+    #[test]
+    fn smooth_function_converges() {
+        // sin on 33 nodes: the spline derivative is accurate to O(h^3) or better.
+        let n = 33;
+        let h = 0.1;
+        let d = Derivative::new(n, h).apply(|k| (k as f64 * h).sin());
+        let worst = d
+            .iter()
+            .enumerate()
+            .map(|(k, v)| (v - (k as f64 * h).cos()).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 2e-4, "{worst}");
+    }
+}
