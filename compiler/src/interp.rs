@@ -207,7 +207,7 @@ impl<'p> Interpreter<'p> {
                         1 => y,
                         _ => {
                             let fo = p.fmt(v);
-                            self.fit(rescale(s as i128, 15, fo.frac), fo)
+                            self.fit(rescale(s as i128, p.disk.scale_frac(), fo.frac), fo)
                         }
                     }),
                     _ => unreachable!("quantize checked operand types"),
@@ -330,41 +330,56 @@ pub fn interp_exact(p: &Program, t: &Table, at: &Val, basis: &[i128], prm: Inter
 }
 
 /// `Op::DiskLimit` by the contract, exactly: operands `(raw, frac)`, result raws with `fo`
-/// fraction bits, and the scale factor with 15 fraction bits (`2^15` when not limited).
+/// fraction bits, and the scale factor with the mode's scale fraction (one when not
+/// limited).
 pub fn disk_limit_exact(x: (i128, i32), y: (i128, i32), d: DiskParams, fo: i32) -> (i128, i128, i128) {
     let xf = rescale(x.0, x.1, d.f);
     let yf = rescale(y.0, y.1, d.f);
-    let m = xf.abs() | yf.abs();
-    let e: i32 = if m < 1 << 15 {
-        0
-    } else {
-        (127 - m.leading_zeros() as i32) - 14
-    };
-    let xs = floor_shr(xf, e as u32);
-    let ys = floor_shr(yf, e as u32);
-    let sq = xs * xs + ys * ys;
-    let full = 1i128 << 15;
+    let full = 1i128 << d.mode.scale_frac();
     let unlimited = (rescale(x.0, x.1, fo), rescale(y.0, y.1, fo), full);
-    if sq == 0 {
-        return unlimited;
+    match d.mode {
+        DiskMode::Wide => {
+            let sq = xf * xf + yf * yf;
+            if sq <= d.r2 as i128 {
+                return unlimited;
+            }
+            let w = rsqrt64(sq, 2 * d.f, d.fw);
+            let s = floor_shr(d.r_raw as i128 * w, (d.fr + d.fw - 30) as u32).min(full);
+            let sh = 30 + d.f;
+            (rescale(xf * s, sh, fo), rescale(yf * s, sh, fo), s)
+        }
+        DiskMode::Narrow => {
+            let m = xf.abs() | yf.abs();
+            let e: i32 = if m < 1 << 15 {
+                0
+            } else {
+                (127 - m.leading_zeros() as i32) - 14
+            };
+            let xs = floor_shr(xf, e as u32);
+            let ys = floor_shr(yf, e as u32);
+            let sq = xs * xs + ys * ys;
+            if sq == 0 {
+                return unlimited;
+            }
+            let (g, h) = rsqrt16(sq);
+            let z = d.r_raw as i128 * g;
+            let sh = d.fr + h + e - d.f;
+            let s = if sh <= 13 {
+                full
+            } else if sh >= 31 {
+                0
+            } else {
+                floor_shr(z, sh as u32).min(full)
+            };
+            if s == full {
+                return unlimited;
+            }
+            // the limited vector from the scale's 15 leading bits, whatever its magnitude
+            let zm = z >> 15;
+            let from = d.fr + h;
+            (rescale(xs * zm, from, fo), rescale(ys * zm, from, fo), s)
+        }
     }
-    let (g, h) = rsqrt16(sq);
-    let z = d.r_raw as i128 * g;
-    let sh = d.fr + h + e - d.f;
-    let s = if sh <= 13 {
-        full
-    } else if sh >= 31 {
-        0
-    } else {
-        floor_shr(z, sh as u32).min(full)
-    };
-    if s == full {
-        return unlimited;
-    }
-    // the limited vector from the scale's 15 leading bits, whatever its magnitude
-    let zm = z >> 15;
-    let from = d.fr + h;
-    (rescale(xs * zm, from, fo), rescale(ys * zm, from, fo), s)
 }
 
 /// Evaluate one `Interp` node alone, with the raw values of its locate inputs given (one per

@@ -83,9 +83,12 @@ pub enum Helper {
     Trig16,
     /// `(cos, sin)`, 30 fraction bits (`Taylor32`).
     Trig32,
-    /// The disk limit: args `x, y` (`I32`) and the constants `sx, sy, ox, oy, r_raw, ks, kr`
-    /// (contract, "disklimit"); results the limited `x`, `y` and the scale factor.
+    /// The 16-bit disk limit: args `x, y` (`I32`) and the constants `sx, sy, ox, oy, r_raw,
+    /// ks, kr` (contract, "disklimit"); results the limited `x`, `y` and the scale factor.
     Disk,
+    /// The 64-bit disk limit: args `x, y` and the constants `sx, sy, ox, oy, r2 (I64), 2f,
+    /// fw, r_raw (I64), rs, sh` (`rs = fr + fw - 30`, `sh = 30 + f - fo`).
+    Disk64,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -135,6 +138,7 @@ pub struct Lir {
 pub const TRIG16_ARRAY: &str = "trig16";
 pub const TRIG32_ARRAY: &str = "trig32";
 pub const RSQRT_ARRAY: &str = "rsqrt_seed";
+pub const RSQRT64_ARRAY: &str = "rsqrt64_seed";
 
 struct Cx<'p> {
     p: &'p Program,
@@ -315,6 +319,15 @@ pub fn lower(p: &Program) -> Result<Lir> {
             name: TRIG32_ARRAY.to_string(),
             elem: T::I32,
             values: trig_table32().iter().flat_map(|&(c, s)| [c, s]).collect(),
+            table: None,
+            part: "",
+        });
+    }
+    if helpers.contains(&Helper::Disk64) {
+        cx.lir.arrays.push(Array {
+            name: RSQRT64_ARRAY.to_string(),
+            elem: T::I32,
+            values: rsqrt64_seed().to_vec(),
             table: None,
             part: "",
         });
@@ -706,10 +719,30 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
             cx.vals[v] = vec![d];
         }
         Op::DiskLimit { x, y, params, .. } => {
-            helpers.push(Helper::Disk);
             let d = params.ok_or_else(|| Diagnostic::internal("lowering: disk limit without parameters"))?;
             let (fx, fy, fo) = (cx.frac(*x), cx.frac(*y), cx.frac(v));
-            let args = vec![
+            let helper = match d.mode {
+                DiskMode::Narrow => Helper::Disk,
+                DiskMode::Wide => Helper::Disk64,
+            };
+            helpers.push(helper);
+            let args = if d.mode == DiskMode::Wide {
+                vec![
+                    cx.v(*x),
+                    cx.v(*y),
+                    lit32((fx - d.f) as i64),
+                    lit32((fy - d.f) as i64),
+                    lit32((fo - fx) as i64),
+                    lit32((fo - fy) as i64),
+                    E::Lit(d.r2 as i64, T::I64),
+                    lit32(2 * d.f as i64),
+                    lit32(d.fw as i64),
+                    E::Lit(d.r_raw, T::I64),
+                    lit32((d.fr + d.fw - 30) as i64),
+                    lit32((30 + d.f - fo) as i64),
+                ]
+            } else {
+                vec![
                 cx.v(*x),
                 cx.v(*y),
                 lit32((fx - d.f) as i64),
@@ -719,13 +752,14 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
                 lit32(d.r_raw),
                 lit32((d.fr - d.f) as i64),
                 lit32((d.fr - fo) as i64),
-            ];
+            ]
+            };
             let a = cx.local(format!("{name}_x"), T::I32);
             let b = cx.local(format!("{name}_y"), T::I32);
             let s = cx.local(format!("{name}_s"), T::I32);
             cx.lir.body.push(Stmt::Call {
                 dst: vec![a, b, s],
-                helper: Helper::Disk,
+                helper,
                 args,
             });
             cx.vals[v] = vec![a, b, s];
@@ -734,7 +768,7 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
             let src = cx.part(*a, *k as usize);
             let from = match p.nodes[*a].op {
                 Op::Trig(_) => p.trig.frac(),
-                Op::DiskLimit { .. } if *k == 2 => 15,
+                Op::DiskLimit { .. } if *k == 2 => p.disk.scale_frac(),
                 _ => cx.frac(*a),
             };
             let d = cx.let_(name, T::I32, rs(src, from, cx.frac(v)));

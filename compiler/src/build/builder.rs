@@ -17,6 +17,7 @@ impl Builder {
                 budget,
                 weight_bits: 15,
                 trig: TrigMode::Lerp16,
+                disk: DiskMode::Narrow,
                 provenance: vec![],
                 inputs: vec![],
                 states: vec![],
@@ -302,7 +303,6 @@ impl Builder {
         let x = self.node(Op::Part(pair, 0), Ty::Fixed, u);
         let y = self.node(Op::Part(pair, 1), Ty::Fixed, u);
         let s = self.node(Op::Part(pair, 2), Ty::Fixed, "1");
-        self.pin(s, Format::new(32, 15));
         (x, y, s)
     }
 

@@ -187,6 +187,7 @@ impl<'m> Lookups<'m> {
         };
         doc.push_str(&format!("; stored as {}", choice.desc));
         let unit = reg.field.unit;
+        let quantity = reg.name.clone();
         let mut axes: Vec<AxisId> = choice.axes.iter().map(|a| self.ir_axis(b, a)).collect();
         if let Some(t) = &choice.theta {
             let ax = self.axis(b, "theta", "rad", AxisKind::Angle { offset: t.offset }, t.len);
@@ -200,6 +201,8 @@ impl<'m> Lookups<'m> {
             repr: choice.repr.clone(),
             error: choice.error.clone(),
             choice: choice.desc.clone(),
+            quantity,
+            slice,
         });
         self.made.push(Made {
             key,

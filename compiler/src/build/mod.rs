@@ -59,6 +59,22 @@ impl Ctx<'_> {
     }
 }
 
+/// The rate limit of the current commands, A per sample: the spec's, or the largest change
+/// the inverter can make in one sample at the smallest incremental inductance of the model.
+pub fn current_step(spec: &Spec, model: &BehaviorModel) -> f64 {
+    spec.ranges.current_step.unwrap_or_else(|| {
+        let lmin = model
+            .l_dd
+            .samples
+            .data
+            .iter()
+            .chain(&model.l_qq.samples.data)
+            .cloned()
+            .fold(f64::INFINITY, f64::min);
+        spec.vmax() * spec.ts / lmin
+    })
+}
+
 /// Build the step program (formats not chosen yet; run `quantize::quantize` next).
 pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
     let costs = Costs {
@@ -272,8 +288,14 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
     );
     let t_est = cx.look(t_tab, &m, "torque_est");
 
-    // 2. Torque-ripple controller.
-    let (id_ref, iq_ref) = if let (Some(tr), Some((k_it, it)), Some(tc)) =
+    // 2. Torque-ripple controller: PI on the torque estimate; its integrator tracks the
+    // command actually issued (after the range clamp and the rate limit), so it never winds
+    // up.
+    struct TorquePi {
+        k: usize,
+        kp_e: V,
+    }
+    let (id_cmd, iq_cmd, tpi) = if let (Some(tr), Some((k_it, it)), Some(tc)) =
         (torque_ref, torque_integ, spec.torque_controller)
     {
         let b = &mut cx.b;
@@ -286,14 +308,11 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         );
         let kp = b.c(tc.kp, "A/Nm", "Kp_T = torque_controller.kp_a_per_nm");
         let di = b.mul(ki, e, "A");
-        let it_sum = b.add(it, di);
-        let it_next = b.clamp(it_sum, r.iq.lo, r.iq.hi);
-        b.name(it_next, "torque_integ_next");
-        b.set_next(k_it, it_next);
-        b.state_budget(k_it, BudgetKind::Current);
         let p = b.mul(kp, e, "A");
-        let u = b.add(p, it_next);
+        let pi = b.add(p, di);
+        let u = b.add(pi, it);
         let iq = b.clamp(u, r.iq.lo, r.iq.hi);
+        b.name(iq, "iq_cmd");
         let id = b.c_signal(
             tc.id_ref,
             "A",
@@ -301,12 +320,44 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
             r.id.lo,
             r.id.hi,
         );
-        (b.name(id, "id_ref"), b.name(iq, "iq_ref"))
+        (id, iq, Some(TorquePi { k: k_it, kp_e: p }))
     } else {
         let (d, q) =
             refs_in.expect("spec: current commands are inputs without the torque controller");
-        (cx.b.name(d, "id_ref"), cx.b.name(q, "iq_ref"))
+        (d, q, None)
     };
+    // The rate limit: the command moves at most `ranges.current_step_a` per sample from the
+    // command due now (it needs the previous command, a state of the current controller).
+    let (id_ref, iq_ref, steps) = match current_state {
+        Some((_, _, (_, r_d), (_, r_q))) => {
+            let b = &mut cx.b;
+            let step = current_step(spec, model);
+            let sd = b.sub(id_cmd, r_d);
+            let sq = b.sub(iq_cmd, r_q);
+            let dd = b.clamp(sd, -step, step);
+            let dq = b.clamp(sq, -step, step);
+            b.name(dd, "did");
+            b.name(dq, "diq");
+            // r + d lies between r and the (in-range) command: the clamps never act, they keep
+            // the ranges of the state exact
+            let nd = b.add(r_d, dd);
+            let nq = b.add(r_q, dq);
+            let id = b.clamp(nd, r.id.lo, r.id.hi);
+            let iq = b.clamp(nq, r.iq.lo, r.iq.hi);
+            (id, iq, Some((dd, dq)))
+        }
+        None => (id_cmd, iq_cmd, None),
+    };
+    let id_ref = cx.b.name(id_ref, "id_ref");
+    let iq_ref = cx.b.name(iq_ref, "iq_ref");
+    if let Some(t) = tpi {
+        let b = &mut cx.b;
+        let tr = b.sub(iq_ref, t.kp_e);
+        let it_next = b.clamp(tr, r.iq.lo, r.iq.hi);
+        b.name(it_next, "torque_integ_next");
+        b.set_next(t.k, it_next);
+        b.state_budget(t.k, BudgetKind::Current);
+    }
 
     // 3. Inverse-model current controller.
     let rc = cx.b.c(spec.resistance, "ohm", "R = machine.resistance_ohm");
@@ -321,8 +372,7 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         };
         let (ke_d, ke_q) = cx.ke_tables();
         let b = &mut cx.b;
-        let did = b.sub(id_ref, r_d);
-        let diq = b.sub(iq_ref, r_q);
+        let (did, diq) = steps.expect("the rate limit exists with the current controller");
         let cd = b.sub(r_d, x_d);
         let cq = b.sub(r_q, x_q);
         let rid = b.mul(rc, id_ref, "V");

@@ -124,7 +124,8 @@ pub fn trig_table16() -> Vec<i64> {
         .collect()
 }
 
-/// Trig, `Taylor32`: `(round(2^30 cos(2 pi i / 64)), round(2^30 sin(2 pi i / 64)))`,
+/// Trig, `Taylor32` (a fourth-order step in the cosine, third in the sine, over at most
+/// pi/64): `(round(2^30 cos(2 pi i / 64)), round(2^30 sin(2 pi i / 64)))`,
 /// `i = 0..64`.
 pub fn trig_table32() -> Vec<(i64, i64)> {
     (0..64)
@@ -142,6 +143,8 @@ pub fn trig_table32() -> Vec<(i64, i64)> {
 pub const TRIG_KPI: i64 = 1686629713;
 /// `round(2^32 / 6)`.
 pub const TRIG_K6: i64 = 715827883;
+/// `round(2^32 / 24)`.
+pub const TRIG_K24: i64 = 178956971;
 
 /// The contract's sine and cosine of the binary angle `phi`: `(cos, sin)` raw with the
 /// mode's fraction bits.
@@ -163,7 +166,8 @@ pub fn trig_exact(phi: u32, mode: super::TrigMode) -> (i128, i128) {
             let l = phi.wrapping_sub((idx as u32) << 26) as i32 as i128;
             let big_l = floor_shr(l * TRIG_KPI as i128, 29);
             let sq = floor_shr(big_l * big_l, 31);
-            let a = floor_shr(sq, 1);
+            // 1 - cos x = x^2/2 - x^4/24
+            let a = floor_shr(sq, 1) - floor_shr(floor_shr(sq * sq, 31) * TRIG_K24 as i128, 32);
             let b = big_l - floor_shr(floor_shr(big_l * sq, 31) * TRIG_K6 as i128, 32);
             let (c0, s0) = (t[idx].0 as i128, t[idx].1 as i128);
             let c = c0 - floor_shr(c0 * a, 31) - floor_shr(s0 * b, 31);
@@ -177,7 +181,7 @@ pub fn trig_exact(phi: u32, mode: super::TrigMode) -> (i128, i128) {
 pub fn trig_err(mode: super::TrigMode) -> f64 {
     match mode {
         super::TrigMode::Lerp16 => 1.6e-4,
-        super::TrigMode::Taylor32 => 2.6e-7,
+        super::TrigMode::Taylor32 => 1.2e-8,
     }
 }
 
@@ -218,6 +222,46 @@ pub fn rsqrt16(sq: i128) -> (i128, i32) {
     (y, 7 + s / 2)
 }
 
+/// The seed table of the 64-bit reciprocal square root: `S[k] = round(2^30 / sqrt(1 + k/8))`,
+/// `k = 0..=24`, i.e. 1/sqrt(m) at m = 1, 1.125, ..., 4.
+pub fn rsqrt64_seed() -> [i64; 25] {
+    let mut s = [0i64; 25];
+    for (k, v) in s.iter_mut().enumerate() {
+        *v = ((1u64 << 30) as f64 / (1.0 + k as f64 / 8.0).sqrt()).round() as i64;
+    }
+    s
+}
+
+/// `1/sqrt(x)` for `0 < x < 2^63` raw with `fx` fraction bits, as a raw value with `fo`
+/// fraction bits (floor): normalize to a mantissa in `[2^30, 2^32)` with an even exponent,
+/// seed by linear interpolation, two Newton steps in Q30 (contract, "disklimit", wide).
+pub fn rsqrt64(x: i128, fx: i32, fo: i32) -> i128 {
+    debug_assert!(x > 0);
+    let e = 127 - x.leading_zeros() as i32;
+    let s = if (e - 30 - fx).rem_euclid(2) == 0 {
+        e - 30
+    } else {
+        e - 31
+    };
+    let m = if s >= 0 { x >> s } else { x << (-s) };
+    let q = s + 30 - fx;
+    let seed = rsqrt64_seed();
+    let d = m - (1i128 << 30);
+    let k = (d >> 27) as usize;
+    let r = d & ((1i128 << 27) - 1);
+    let (s0, s1) = (seed[k] as i128, seed[k + 1] as i128);
+    let mut y = s0 + floor_shr((s1 - s0) * r, 27);
+    for _ in 0..2 {
+        let t = (y * y) >> 30;
+        let u = (m * t) >> 30;
+        y = (y * (3 * (1i128 << 30) - u)) >> 31;
+    }
+    rescale(y, 30 + q / 2, fo)
+}
+
+/// Relative error bound of [`rsqrt64`] (measured densely by a test in this module).
+pub const RSQRT64_REL: f64 = 1.0 / (1u64 << 26) as f64;
+
 /// Binary angle (u32, 2^32 per revolution) of an electrical angle in rad, round to nearest.
 pub fn binary_angle(theta: f64) -> u32 {
     let t = theta.rem_euclid(std::f64::consts::TAU) / std::f64::consts::TAU;
@@ -252,6 +296,22 @@ mod tests {
             assert!(worst < bound, "{mode:?}: {worst:e} over {bound:e}");
             assert!(worst > bound / 10.0, "{mode:?}: bound {bound:e} loose for {worst:e}");
         }
+    }
+
+    #[test]
+    fn rsqrt64_meets_its_bound() {
+        let mut worst: f64 = 0.0;
+        let mut x: i128 = 1;
+        while x < 1i128 << 62 {
+            for dx in [0i128, 1, 5, 13] {
+                let v = x + dx * (x >> 4).max(1);
+                let got = rsqrt64(v, 0, 60) as f64 * (-60f64).exp2();
+                let want = 1.0 / (v as f64).sqrt();
+                worst = worst.max((got / want - 1.0).abs());
+            }
+            x = x * 17 / 16 + 1;
+        }
+        assert!(worst < RSQRT64_REL, "{worst:e}");
     }
 
     #[test]

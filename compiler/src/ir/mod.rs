@@ -135,7 +135,7 @@ pub enum Op {
         params: Option<DiskParams>,
     },
     /// Component `k` of a `Pair`. Of a disk limit: 0 and 1 the limited vector, in the pair's
-    /// format; 2 the scale factor `min(1, r/|v|)`, raw with 15 fraction bits. Of a trig: 0 the
+    /// format; 2 the scale factor `min(1, r/|v|)`, raw with the disk mode's scale fraction. Of a trig: 0 the
     /// cosine, 1 the sine, in the basis format.
     Part(V, u8),
 }
@@ -297,11 +297,36 @@ pub struct InterpParams {
 /// "disklimit").
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct DiskParams {
+    pub mode: DiskMode,
     /// Common fraction bits both operands are brought to.
     pub f: i32,
-    /// The radius, raw with `fr` fraction bits (at most 16 bits wide).
+    /// The radius, raw with `fr` fraction bits (15 bits wide in `Narrow`, 31 in `Wide`).
     pub r_raw: i64,
     pub fr: i32,
+    /// `Wide`: the vector is limited when `X^2 + Y^2 > r2` (u64, `2f` fraction bits).
+    pub r2: u64,
+    /// `Wide`: fraction bits of `w = 1/|v|`.
+    pub fw: i32,
+}
+
+/// How a disk limit computes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DiskMode {
+    /// 16-bit normalized operands and a 16-bit reciprocal square root (32-bit products).
+    Narrow,
+    /// 32-bit operands, a 64-bit sum of squares and a Q30 reciprocal square root (64-bit
+    /// products).
+    Wide,
+}
+
+impl DiskMode {
+    /// Fraction bits of the scale factor (`Part 2`).
+    pub fn scale_frac(self) -> i32 {
+        match self {
+            DiskMode::Narrow => 15,
+            DiskMode::Wide => 30,
+        }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -414,6 +439,10 @@ pub struct Table {
     pub error: TableError,
     /// What was chosen and why (for the report): e.g. "Fourier 0,6,12 (16/8 bit)".
     pub choice: String,
+    /// The model quantity it stores (`linc_dd_per_ts`), and the constant first current
+    /// coordinate it is sliced at, if any.
+    pub quantity: String,
+    pub slice: Option<f64>,
 }
 
 impl Table {
@@ -517,6 +546,8 @@ pub struct Program {
     pub weight_bits: u32,
     /// How sines and cosines are computed (chosen by `quantize`).
     pub trig: TrigMode,
+    /// How disk limits compute (chosen by `quantize`).
+    pub disk: DiskMode,
     /// Provenance: spec and table files, for comments.
     pub provenance: Vec<String>,
     pub inputs: Vec<Port>,

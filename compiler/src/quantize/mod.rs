@@ -50,17 +50,30 @@ pub struct Bound {
 /// and the 16-bit table elsewhere.
 fn precision(p: &mut Program) {
     if p.costs.mul_64 && p.costs.word_bits >= 32 {
-        p.weight_bits = 22;
+        p.weight_bits = 24;
         p.trig = TrigMode::Taylor32;
+        p.disk = DiskMode::Wide;
     } else {
         p.weight_bits = 15;
         p.trig = TrigMode::Lerp16;
+        p.disk = DiskMode::Narrow;
     }
     let bf = p.trig.basis_format();
+    let sf = Format::new(32, p.disk.scale_frac());
+    let scales: Vec<V> = p
+        .nodes
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| matches!(n.op, Op::Part(a, 2) if matches!(p.nodes[a].op, Op::DiskLimit { .. })))
+        .map(|(v, _)| v)
+        .collect();
     for n in &mut p.nodes {
         if n.basis {
             n.pin = Some(bf);
         }
+    }
+    for v in scales {
+        p.nodes[v].pin = Some(sf);
     }
 }
 
@@ -303,7 +316,8 @@ fn choose_formats(
                 }
             }
             Op::DiskLimit { x, y, r, .. } => {
-                let d = params::disk(p.fmt(x).frac, p.fmt(y).frac, r)?;
+                let fo = p.fmt(v).frac;
+                let d = params::disk(p.fmt(x).frac, p.fmt(y).frac, fo, r, p.disk)?;
                 if let Op::DiskLimit { params: slot, .. } = &mut p.nodes[v].op {
                     *slot = Some(d);
                 }

@@ -128,18 +128,58 @@ pub fn interp_frac(t: &Table, pre: u32, fb: i32) -> i32 {
     }
 }
 
-/// The disk limit's constants for operands with fractions `fx`, `fy` and radius `r`.
-pub fn disk(fx: i32, fy: i32, r: f64) -> Result<DiskParams> {
+/// The disk limit's constants for operands with fractions `fx`, `fy`, result fraction
+/// `fo` and radius `r`.
+pub fn disk(fx: i32, fy: i32, fo: i32, r: f64, mode: DiskMode) -> Result<DiskParams> {
     let f = fx.min(fy);
-    // r_raw in [2^14, 2^15)
-    let fr = 14 - r.log2().floor() as i32;
-    let r_raw = (r * (fr as f64).exp2()).floor() as i64;
-    if !(1 << 14..1 << 15).contains(&r_raw) {
-        return Err(Diagnostic::internal(format!(
-            "disk limit of radius {r}: radius constant {r_raw} not 15 bits"
-        )));
+    let bad = |m: String| Diagnostic::internal(format!("disk limit of radius {r}: {m}"));
+    match mode {
+        DiskMode::Narrow => {
+            // r_raw in [2^14, 2^15)
+            let fr = 14 - r.log2().floor() as i32;
+            let r_raw = (r * (fr as f64).exp2()).floor() as i64;
+            if !(1 << 14..1 << 15).contains(&r_raw) {
+                return Err(bad(format!("radius constant {r_raw} not 15 bits")));
+            }
+            // the variable shifts stay within 30 bits for every exponent (h in -1..=15)
+            for h in -1..=15 {
+                let k = fr + h - fo;
+                if k.abs() > 30 {
+                    return Err(bad(format!("output shift {k} out of range")));
+                }
+            }
+            if (fo - fx).abs() > 30 || (fo - fy).abs() > 30 {
+                return Err(bad("operand rescale out of range".into()));
+            }
+            Ok(DiskParams {
+                mode,
+                f,
+                r_raw,
+                fr,
+                r2: 0,
+                fw: 0,
+            })
+        }
+        DiskMode::Wide => {
+            let r2 = (r * r * (2.0 * f as f64).exp2()).floor();
+            let fw = Format::fitting(32, 0.0, (1.0 + 1e-6) / r)
+                .ok_or_else(|| bad("radius".into()))?
+                .frac;
+            let fr = Format::fitting(32, 0.0, r).ok_or_else(|| bad("radius".into()))?.frac;
+            let r_raw = (r * (fr as f64).exp2()).round() as i64;
+            if r2 >= 2f64.powi(63) || fr + fw - 30 < 1 || r2 < 1.0 || 30 + f - fo < 0 {
+                return Err(bad("constants out of range".into()));
+            }
+            Ok(DiskParams {
+                mode,
+                f,
+                r_raw,
+                fr,
+                r2: r2 as u64,
+                fw,
+            })
+        }
     }
-    Ok(DiskParams { f, r_raw, fr })
 }
 
 /// One LSB of `f` as a value.
@@ -209,14 +249,20 @@ pub fn own_error(p: &Program, v: V, facts: &[Facts], loc_err: &[f64]) -> Iv {
                 // a trig: the mode's error, then the rescale to the node's format
                 return Iv::sym(trig_err(p.trig)).add(Iv::new(-down(p.trig.frac()), 0.0));
             };
-            let cell = (-14f64).exp2();
             let f = p.nodes[*a].fmt.expect("formats chosen");
             let fxy = p.nodes[x].fmt.expect("formats").frac.min(p.nodes[y].fmt.expect("formats").frac);
             let op_lsb = (-(fxy as f64)).exp2();
+            // relative error of the scale: the reciprocal square root, the truncations of
+            // the operands and of the scale's mantissa, the radius constant
+            let rel = match p.disk {
+                DiskMode::Narrow => RSQRT16_REL + 4.0 * (-14f64).exp2(),
+                DiskMode::Wide => RSQRT64_REL + 4.0 * (-30f64).exp2(),
+            };
+            let sf = (-(p.disk.scale_frac() as f64)).exp2();
             if *k == 2 {
-                Iv::sym(RSQRT16_REL + 4.0 * cell + (-15f64).exp2())
+                Iv::sym(rel + sf)
             } else {
-                Iv::sym(r * (RSQRT16_REL + 4.0 * cell) + 2.0 * lsb(f) + 2.0 * op_lsb)
+                Iv::sym(r * rel + 2.0 * lsb(f) + 2.0 * op_lsb)
             }
         }
     }

@@ -177,11 +177,16 @@ pub fn verify(p: &Program, facts: &[Facts]) -> Result<Vec<Raw>, Failure> {
             }
             Op::DiskLimit { x, y, r: rad, params } => {
                 let d = params.expect("parameters");
+                let mut sq: i128 = 0;
                 for o in [*x, *y] {
                     let q = r[o].rescale(frac(o), d.f);
                     if !q.fits32() || q.lo == i32::MIN as i128 {
                         return Err(fail(v, "a disk-limit operand exceeds 31 bits at the common scale"));
                     }
+                    sq += q.lo.abs().max(q.hi.abs()).pow(2);
+                }
+                if d.mode == DiskMode::Wide && sq >= 1i128 << 63 {
+                    return Err(fail(v, "the disk limit's sum of squares exceeds 63 bits"));
                 }
                 // both branches give |component| <= r (1 + 1e-3) (contract, "disklimit")
                 let f = fo.expect("format");
@@ -203,7 +208,7 @@ pub fn verify(p: &Program, facts: &[Facts]) -> Result<Vec<Raw>, Failure> {
                 }
                 _ => {
                     if *k == 2 {
-                        Raw::new(0, 1i128 << 15)
+                        Raw::new(0, 1i128 << p.disk.scale_frac())
                     } else {
                         r[*a]
                     }

@@ -120,6 +120,7 @@ struct RawRanges {
     iq_a: S<Vec<f64>>,
     speed_rpm: S<Vec<f64>>,
     torque_nm: S<Vec<f64>>,
+    current_step_a: Option<S<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -822,6 +823,15 @@ impl Cx<'_> {
                 hi: rpm.hi * rpm_to_el,
             },
             torque: torque_range,
+            current_step: match &raw.ranges.current_step_a {
+                Some(v) => Some(self.num(
+                    v,
+                    "ranges.current_step_a",
+                    |x| x > 0.0,
+                    "a current change per sample in A, > 0",
+                )?),
+                None => None,
+            },
         };
 
         // [torque_controller]

@@ -130,6 +130,10 @@ pub struct Ranges {
     /// Electrical angular speed, rad/s (from `speed_rpm`, mechanical).
     pub omega: Range,
     pub torque: Range,
+    /// The largest change of a current command from one sample to the next, A (commands
+    /// are rate-limited to it). `None`: the largest step the inverter can make in one
+    /// sample at the machine's smallest incremental inductance, `Vmax Ts / L_min`.
+    pub current_step: Option<f64>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -62,13 +62,97 @@ static void {{ pf }}_trig32_pair(uint32_t ph, int32_t *c, int32_t *s)
     /* the remaining angle in Q31 rad: l pi, K = round(pi 2^29) */
     const int32_t x = (int32_t)(((int64_t)l * INT64_C(1686629713)) >> 29);
     const int32_t x2 = (int32_t)(((int64_t)x * x) >> 31);
-    const int32_t a = x2 >> 1; /* x^2 / 2 */
+    const int32_t a = (x2 >> 1) - (int32_t)(((int64_t)(int32_t)(((int64_t)x2 * x2) >> 31) * INT64_C(178956971)) >> 32); /* x^2/2 - x^4/24 */
     const int32_t x3 = (int32_t)(((int64_t)x * x2) >> 31);
     const int32_t b = x - (int32_t)(((int64_t)x3 * INT64_C(715827883)) >> 32); /* x - x^3/6 */
     const int32_t c0 = {{ pf }}_trig32[2u * i];
     const int32_t s0 = {{ pf }}_trig32[2u * i + 1u];
     *c = c0 - (int32_t)(((int64_t)c0 * a) >> 31) - (int32_t)(((int64_t)s0 * b) >> 31);
     *s = s0 - (int32_t)(((int64_t)s0 * a) >> 31) + (int32_t)(((int64_t)c0 * b) >> 31);
+}
+{%- endif %}
+{%- if uses_disk || uses_disk64 %}
+
+/* x * 2^k for k >= 0, floor(x / 2^-k) for k < 0 (|k| <= 30; the result fits). */
+static int32_t {{ pf }}_scale(int32_t x, int k)
+{
+    return k >= 0 ? x * ((int32_t)1 << k) : x >> -k;
+}
+
+typedef struct {
+    int32_t x;
+    int32_t y;
+    int32_t s;
+} {{ pf }}_disk_t;
+{%- endif %}
+{%- if uses_disk64 %}
+
+/* floor(log2 x) for x > 0 (constant time). */
+static int {{ pf }}_log2_64(uint64_t x)
+{
+#if defined(__GNUC__)
+    return 63 - __builtin_clzll(x);
+#else
+    int e = 0;
+    if (x >> 32) { x >>= 32; e += 32; }
+    if (x >> 16) { x >>= 16; e += 16; }
+    if (x >> 8) { x >>= 8; e += 8; }
+    if (x >> 4) { x >>= 4; e += 4; }
+    if (x >> 2) { x >>= 2; e += 2; }
+    if (x >> 1) { e += 1; }
+    return e;
+#endif
+}
+
+/* 1/sqrt(x) for raw x > 0 with fx fraction bits, as a raw value with fo fraction bits, floor
+ * (contract, "disklimit", wide): normalize to m = M 2^30, M in [1, 4), seed by linear
+ * interpolation, two Newton steps in Q30. The caller guarantees the result fits. */
+static int64_t {{ pf }}_rsqrt64(uint64_t x, int fx, int fo)
+{
+    const int e = {{ pf }}_log2_64(x);
+    const int s = ((e - 30 - fx) % 2 == 0) ? e - 30 : e - 31;
+    const int64_t m = (int64_t)(s >= 0 ? x >> s : x << -s);
+    const int q = s + 30 - fx;
+    const int64_t d = m - ((int64_t)1 << 30);
+    const int k = (int)(d >> 27);
+    const int64_t r = d & (((int64_t)1 << 27) - 1);
+    int64_t y = (int64_t){{ pf }}_rsqrt64_seed[k]
+        + ((((int64_t){{ pf }}_rsqrt64_seed[k + 1] - {{ pf }}_rsqrt64_seed[k]) * r) >> 27);
+    int n, sh;
+    for (n = 0; n < 2; n++) {
+        const int64_t t = (y * y) >> 30;
+        const int64_t u = (m * t) >> 30;
+        y = (y * (3 * ((int64_t)1 << 30) - u)) >> 31;
+    }
+    sh = fo - (30 + q / 2);
+    return sh >= 0 ? y * ((int64_t)1 << sh) : (-sh > 62 ? 0 : y >> -sh);
+}
+
+/* Limit (x, y) to the disk of radius r, direction kept; s the scale factor in Q30 (contract,
+ * "disklimit", wide). sx, sy: shifts to the common scale f; ox, oy: fo - fx, fo - fy; r2 the
+ * squared radius with fsq = 2f fraction bits; fw the fraction of 1/|v|; rs = fr + fw - 30;
+ * sh = 30 + f - fo. */
+static {{ pf }}_disk_t {{ pf }}_disk64(int32_t x, int32_t y, int sx, int sy, int ox, int oy, int64_t r2, int fsq, int fw, int64_t r_raw, int rs, int sh)
+{
+    const int64_t xf = (int64_t)(x >> sx);
+    const int64_t yf = (int64_t)(y >> sy);
+    const uint64_t sq = (uint64_t)(xf * xf) + (uint64_t)(yf * yf);
+    {{ pf }}_disk_t o;
+    int64_t sc;
+    if (sq <= (uint64_t)r2) {
+        o.x = {{ pf }}_scale(x, ox);
+        o.y = {{ pf }}_scale(y, oy);
+        o.s = (int32_t)1 << 30;
+        return o;
+    }
+    sc = (r_raw * {{ pf }}_rsqrt64(sq, fsq, fw)) >> rs;
+    if (sc > ((int64_t)1 << 30)) {
+        sc = (int64_t)1 << 30;
+    }
+    o.x = (int32_t)((xf * sc) >> sh);
+    o.y = (int32_t)((yf * sc) >> sh);
+    o.s = (int32_t)sc;
+    return o;
 }
 {%- endif %}
 {%- if uses_disk %}
@@ -89,12 +173,6 @@ static int {{ pf }}_log2(uint32_t x)
 #endif
 }
 
-/* x * 2^k for k >= 0, floor(x / 2^-k) for k < 0 (|k| <= 30; the result fits). */
-static int32_t {{ pf }}_scale(int32_t x, int k)
-{
-    return k >= 0 ? x * ((int32_t)1 << k) : x >> -k;
-}
-
 /* 1/sqrt(sq) ~ y 2^-(15 + h), sq in (0, 2^31): normalize to a mantissa in [2^14, 2^16), seed
  * by linear interpolation, one Newton step (contract, "disklimit"). */
 static int32_t {{ pf }}_rsqrt16(uint32_t sq, int *h)
@@ -113,12 +191,6 @@ static int32_t {{ pf }}_rsqrt16(uint32_t sq, int *h)
     *h = 7 + s / 2;
     return (int32_t)(((uint32_t)y0 * (uint32_t)(98304 - u)) >> 16);
 }
-
-typedef struct {
-    int32_t x;
-    int32_t y;
-    int32_t s;
-} {{ pf }}_disk_t;
 
 /* Limit (x, y) to the disk of radius r_raw 2^-fr, direction kept; s the scale factor in Q15
  * (contract, "disklimit"). sx, sy: shifts to the common scale f; ox, oy: fo - fx, fo - fy;

@@ -66,6 +66,7 @@ struct Source<'a> {
     uses_trig16: bool,
     uses_trig32: bool,
     uses_disk: bool,
+    uses_disk64: bool,
     arrays: Vec<CArray>,
     reset: Vec<String>,
     body: Vec<String>,
@@ -182,6 +183,7 @@ impl<'p> Writer<'p> {
             uses_trig16: has(Helper::Trig16),
             uses_trig32: has(Helper::Trig32),
             uses_disk: has(Helper::Disk),
+            uses_disk64: has(Helper::Disk64),
             arrays,
             reset,
             body,
@@ -273,6 +275,7 @@ impl<'p> Writer<'p> {
                     None => match a.name.as_str() {
                         lir::TRIG16_ARRAY => "round(32767 cos(2 pi i / 256)), i = 0..256: the sine and cosine of every harmonic's phase, interpolated linearly (contract, trig, Lerp16)".to_string(),
                         lir::TRIG32_ARRAY => "(round(2^30 cos(2 pi i / 64)), round(2^30 sin(2 pi i / 64))), i = 0..63: the sectors of the Taylor sine and cosine (contract, trig, Taylor32)".to_string(),
+                        lir::RSQRT64_ARRAY => "round(2^30 / sqrt(1 + i / 8)), i = 0..24: the seed of the reciprocal square root of the disk limit (wide)".to_string(),
                         _ => "round(2^15 / sqrt(1 + i / 32)), i = 0..96: the seed of the reciprocal square root of the disk limit".to_string(),
                     },
                 };
@@ -468,9 +471,10 @@ impl<'p> Writer<'p> {
                             out.push(format!("    int32_t {}, {};", names[0], names[1]));
                             out.push(format!("    {}_{f}({}, &{}, &{});", self.pf, a[0], names[0], names[1]));
                         }
-                        Helper::Disk => {
+                        Helper::Disk | Helper::Disk64 => {
                             let tmp = format!("{}_r", names[0].trim_end_matches("_x"));
-                            out.push(format!("    const {}_disk_t {tmp} = {}_disk({});", self.pf, self.pf, a.join(", ")));
+                            let f = if *helper == Helper::Disk { "disk" } else { "disk64" };
+                            out.push(format!("    const {}_disk_t {tmp} = {}_{f}({});", self.pf, self.pf, a.join(", ")));
                             for (n, f) in names.iter().zip(["x", "y", "s"]) {
                                 out.push(format!("    const int32_t {n} = {tmp}.{f};"));
                             }
