@@ -13,6 +13,7 @@ pub mod ingest;
 pub mod interp;
 pub mod ir;
 pub mod model;
+pub mod plant;
 pub mod quantize;
 pub mod reference;
 pub mod report;
