@@ -425,6 +425,30 @@ struct Interp3<const Q: usize> {
 /// Polynomial coefficients of the quantities at one theta: `g[q][m * 4 + n]`.
 type Poly<const Q: usize> = [[f64; 16]; Q];
 
+/// The theta-dependent coefficients of the last evaluation, keyed by cell and angle.
+#[derive(Clone, Copy, Debug)]
+struct Cache<const Q: usize> {
+    key: Option<(usize, u64)>,
+    g: Poly<Q>,
+    gp: Poly<Q>,
+}
+
+/// Reuse between evaluations of one [`FluxInterp`] at the same angle (the RK4 stages of a
+/// substep share angles: stages 2 and 3, and stage 4 with the next substep's stage 1).
+/// Results are bit-identical to [`FluxInterp::eval`]. Use one cache per interpolant.
+#[derive(Clone, Copy, Debug)]
+pub struct EvalCache(Cache<2>);
+
+impl Default for EvalCache {
+    fn default() -> Self {
+        EvalCache(Cache {
+            key: None,
+            g: [[0.0; 16]; 2],
+            gp: [[0.0; 16]; 2],
+        })
+    }
+}
+
 impl<const Q: usize> Interp3<Q> {
     fn new(id: &SplineAxis, iq: &SplineAxis, theta: &TrigAxis, grids: [&Grid3; Q]) -> Self {
         let (n0, n1, nt) = (id.len, iq.len, theta.len);
@@ -513,17 +537,12 @@ impl<const Q: usize> Interp3<Q> {
         for h in 1..=k {
             let (bc, bs) = (&c[2 * h - 1], &c[2 * h]);
             for q in 0..Q {
-                for e in 0..16 {
-                    g[q][e] += bc[q][e] * ch + bs[q][e] * sh;
-                }
+                axpy2(&mut g[q], &bc[q], ch, &bs[q], sh);
             }
             if DT {
                 let hf = h as f64;
-                let (dc, ds) = (-hf * sh, hf * ch);
                 for q in 0..Q {
-                    for e in 0..16 {
-                        gp[q][e] += bc[q][e] * dc + bs[q][e] * ds;
-                    }
+                    axpy2(&mut gp[q], &bc[q], -hf * sh, &bs[q], hf * ch);
                 }
             }
             let next_c = ch * c1 - sh * s1;
@@ -571,6 +590,28 @@ impl<const Q: usize> Interp3<Q> {
     fn full(&self, x: f64, y: f64, theta: f64) -> [[f64; Q]; 4] {
         let (lu, lv) = (self.id.locate(x), self.iq.locate(y));
         let (g, gp) = self.poly::<true>(self.cell(&lu, &lv), theta);
+        Self::combine_full(&lu, &lv, &g, &gp)
+    }
+
+    /// [`Interp3::full`] reusing the theta-dependent coefficients of the last call when it
+    /// was at the same cell and the same angle (bit for bit).
+    #[inline]
+    fn full_cached(&self, x: f64, y: f64, theta: f64, cache: &mut Cache<Q>) -> [[f64; Q]; 4] {
+        let (lu, lv) = (self.id.locate(x), self.iq.locate(y));
+        let key = (self.cell(&lu, &lv), theta.to_bits());
+        if cache.key != Some(key) {
+            let (g, gp) = self.poly::<true>(key.0, theta);
+            *cache = Cache {
+                key: Some(key),
+                g,
+                gp,
+            };
+        }
+        Self::combine_full(&lu, &lv, &cache.g, &cache.gp)
+    }
+
+    #[inline]
+    fn combine_full(lu: &Loc, lv: &Loc, g: &Poly<Q>, gp: &Poly<Q>) -> [[f64; Q]; 4] {
         let mut out = [[0.0; Q]; 4];
         for q in 0..Q {
             out[0][q] = combine(&g[q], &lu.p, &lv.p);
@@ -617,6 +658,14 @@ impl<const Q: usize> Interp3<Q> {
             }
         }
         out
+    }
+}
+
+/// `g += a x + b y`, elementwise.
+#[inline(always)]
+fn axpy2(g: &mut [f64; 16], x: &[f64; 16], a: f64, y: &[f64; 16], b: f64) {
+    for ((g, x), y) in g.iter_mut().zip(x.iter()).zip(y.iter()) {
+        *g += x * a + y * b;
     }
 }
 
@@ -879,11 +928,36 @@ impl FluxInterp {
         let (sx, dsx) = a.id.soft(id);
         let (sy, dsy) = a.iq.soft(iq);
         let [v, dx, dy, dt] = a.full(sx, sy, theta);
+        Self::assemble(k, [id, iq], [sx, sy], [dsx, dsy], v, dx, dy, dt)
+    }
+
+    /// [`FluxInterp::eval`] with a cache of the theta-dependent part (bit-identical).
+    #[inline]
+    pub fn eval_cached(&self, id: f64, iq: f64, theta: f64, cache: &mut EvalCache) -> FluxPoint {
+        let (a, k) = self.active();
+        let (sx, dsx) = a.id.soft(id);
+        let (sy, dsy) = a.iq.soft(iq);
+        let [v, dx, dy, dt] = a.full_cached(sx, sy, theta, &mut cache.0);
+        Self::assemble(k, [id, iq], [sx, sy], [dsx, dsy], v, dx, dy, dt)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn assemble(
+        k: [f64; 2],
+        i: [f64; 2],
+        s: [f64; 2],
+        ds: [f64; 2],
+        v: [f64; 2],
+        dx: [f64; 2],
+        dy: [f64; 2],
+        dt: [f64; 2],
+    ) -> FluxPoint {
         FluxPoint {
-            psi: [v[0] + k[0] * (id - sx), v[1] + k[1] * (iq - sy)],
+            psi: [v[0] + k[0] * (i[0] - s[0]), v[1] + k[1] * (i[1] - s[1])],
             linc: [
-                [dsx * dx[0] + k[0] * (1.0 - dsx), dsy * dy[0]],
-                [dsx * dx[1], dsy * dy[1] + k[1] * (1.0 - dsy)],
+                [ds[0] * dx[0] + k[0] * (1.0 - ds[0]), ds[1] * dy[0]],
+                [ds[0] * dx[1], ds[1] * dy[1] + k[1] * (1.0 - ds[1])],
             ],
             dpsi_dtheta: dt,
         }

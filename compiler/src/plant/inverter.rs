@@ -29,7 +29,11 @@
 //! `d_eff = clamp(d - (t_d / T_pwm) sgn(i), 0, 1)`, and a conducting device drops `v_drop`:
 //! `v_pole = (d_eff - 1/2) Vdc - v_drop sgn(i)`. `sgn` is the sign of the phase current, or
 //! `clamp(i / band, -1, 1)` with a current band `band > 0` (the PWM ripple straddling zero
-//! near a zero crossing). The machine evaluates it at every RK4 stage ([`Applied`]).
+//! near a zero crossing). The machine evaluates it at every RK4 stage ([`Applied`]). Use a
+//! band of about the PWM current ripple (1 A or more) with dead time: the hard sign makes the
+//! machine's right-hand side discontinuous, and RK4 falls to first order at each zero
+//! crossing (PM270L8, 20 ms at 2000 rpm, 2 us dead time: halving Ts/20 changes the current by
+//! 1.3e-3 A with a 1 A band, by 0.07 A with the hard sign; without dead time by 1e-9 A).
 //!
 //! # Computation delay
 //! The loop driver owns it: the voltage computed from the samples at k applies from k+1.
@@ -38,7 +42,7 @@
 //! `theta_k + 1.5 omega Ts` (the middle of that interval).
 
 use crate::error::{Diagnostic, Result};
-use crate::plant::machine::VoltageSource;
+use crate::plant::machine::{Angle, VoltageSource};
 
 const SQRT3: f64 = 1.732_050_807_568_877_2;
 
@@ -62,14 +66,26 @@ pub fn inverse_clarke(ab: [f64; 2]) -> [f64; 3] {
 #[inline]
 pub fn park(ab: [f64; 2], theta: f64) -> [f64; 2] {
     let (s, c) = theta.sin_cos();
-    [c * ab[0] + s * ab[1], -s * ab[0] + c * ab[1]]
+    park_at(ab, s, c)
+}
+
+/// [`park`] with the angle given by its sine and cosine.
+#[inline]
+pub fn park_at(ab: [f64; 2], sin: f64, cos: f64) -> [f64; 2] {
+    [cos * ab[0] + sin * ab[1], -sin * ab[0] + cos * ab[1]]
 }
 
 /// Rotor frame to the stationary frame.
 #[inline]
 pub fn inverse_park(dq: [f64; 2], theta: f64) -> [f64; 2] {
     let (s, c) = theta.sin_cos();
-    [c * dq[0] - s * dq[1], s * dq[0] + c * dq[1]]
+    inverse_park_at(dq, s, c)
+}
+
+/// [`inverse_park`] with the angle given by its sine and cosine.
+#[inline]
+pub fn inverse_park_at(dq: [f64; 2], sin: f64, cos: f64) -> [f64; 2] {
+    [cos * dq[0] - sin * dq[1], sin * dq[0] + cos * dq[1]]
 }
 
 /// Phase values to dq at electrical angle theta (Clarke then Park).
@@ -297,8 +313,8 @@ pub struct Applied<'a> {
 
 impl VoltageSource for Applied<'_> {
     #[inline]
-    fn voltage_dq(&self, theta: f64, i_abc: [f64; 3]) -> [f64; 2] {
-        park(self.inv.applied_alpha_beta(self.m, i_abc), theta)
+    fn voltage_dq(&self, at: &Angle, i_abc: [f64; 3]) -> [f64; 2] {
+        park_at(self.inv.applied_alpha_beta(self.m, i_abc), at.sin, at.cos)
     }
 }
 

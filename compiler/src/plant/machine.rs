@@ -33,21 +33,38 @@
 //! scale (magnet, inductance; [`FluxScale`], defined in [`crate::plant::flux`]).
 //!
 //! # Safety net
-//! A finite current never gives an index out of range or a NaN from the flux interpolant. If
-//! the continued incremental inductance at a stage is not regular (only possible far outside
-//! the data, never inside the checked grid), that stage uses the inductance at the current
-//! clamped onto the grid instead, and [`Machine::fallbacks`] counts it.
+//! A finite current never gives an index out of range or a NaN from the flux interpolant, and
+//! its continued incremental inductance is regular for every current (see
+//! [`crate::plant::flux`]). Should a stage still meet an irregular one (only a non-finite
+//! state can), it uses the inductance at the current clamped onto the grid instead, and
+//! [`Machine::fallbacks`] counts it.
 
 use crate::error::{Diagnostic, Result};
-use crate::plant::flux::{FluxInterp, FluxPoint, FluxScale};
-use crate::plant::inverter::{dq_to_abc, park};
+use crate::plant::flux::{EvalCache, FluxInterp, FluxPoint, FluxScale};
+use crate::plant::inverter::{dq_to_abc, inverse_clarke, inverse_park_at, park_at};
 use std::f64::consts::TAU;
+
+/// An electrical angle (rad) with its sine and cosine, computed once per RK4 stage angle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Angle {
+    pub theta: f64,
+    pub sin: f64,
+    pub cos: f64,
+}
+
+impl Angle {
+    #[inline]
+    pub fn new(theta: f64) -> Angle {
+        let (sin, cos) = theta.sin_cos();
+        Angle { theta, sin, cos }
+    }
+}
 
 /// Anything that gives the machine its terminal voltage during a sample.
 pub trait VoltageSource {
-    /// The dq voltage (V, in the frame of the tables) at electrical angle `theta`, given the
+    /// The dq voltage (V, in the frame of the tables) at the electrical angle `at`, given the
     /// phase currents `i_abc` (A) at that instant.
-    fn voltage_dq(&self, theta: f64, i_abc: [f64; 3]) -> [f64; 2];
+    fn voltage_dq(&self, at: &Angle, i_abc: [f64; 3]) -> [f64; 2];
 }
 
 /// A dq voltage held constant in the rotor frame over the sample.
@@ -56,7 +73,7 @@ pub struct DqHold(pub [f64; 2]);
 
 impl VoltageSource for DqHold {
     #[inline]
-    fn voltage_dq(&self, _theta: f64, _i: [f64; 3]) -> [f64; 2] {
+    fn voltage_dq(&self, _at: &Angle, _i: [f64; 3]) -> [f64; 2] {
         self.0
     }
 }
@@ -67,8 +84,8 @@ pub struct AlphaBetaHold(pub [f64; 2]);
 
 impl VoltageSource for AlphaBetaHold {
     #[inline]
-    fn voltage_dq(&self, theta: f64, _i: [f64; 3]) -> [f64; 2] {
-        park(self.0, theta)
+    fn voltage_dq(&self, at: &Angle, _i: [f64; 3]) -> [f64; 2] {
+        park_at(self.0, at.sin, at.cos)
     }
 }
 
@@ -239,18 +256,20 @@ impl Machine {
         }
     }
 
-    /// `di/dt` at current `i`, angle `theta`, under `src`; `fallback` is set when the
-    /// clamped inductance had to be used.
+    /// `di/dt` at current `i` and angle `at` under `src`; `fallback` is set when the clamped
+    /// inductance had to be used.
     #[inline]
     fn rate(
         &self,
         i: [f64; 2],
-        theta: f64,
+        at: &Angle,
         src: &impl VoltageSource,
+        cache: &mut EvalCache,
         fallback: &mut bool,
     ) -> [f64; 2] {
-        let p = self.flux.eval(i[0], i[1], theta);
-        let v = src.voltage_dq(theta, dq_to_abc(i, theta));
+        let p = self.flux.eval_cached(i[0], i[1], at.theta, cache);
+        let i_abc = inverse_clarke(inverse_park_at(i, at.sin, at.cos));
+        let v = src.voltage_dq(at, i_abc);
         let w = self.omega;
         let rhs = [
             v[0] - self.resistance * i[0] - w * (p.dpsi_dtheta[0] - p.psi[1]),
@@ -260,7 +279,7 @@ impl Machine {
             p.linc
         } else {
             *fallback = true;
-            self.clamped_linc(i, theta)
+            self.clamped_linc(i, at.theta)
         };
         let [[a, b], [c, d]] = l;
         let det = a * d - b * c;
@@ -284,7 +303,14 @@ impl Machine {
     /// checks and linearisations; the integrator uses the same function).
     pub fn di_dt(&self, id: f64, iq: f64, theta: f64, v_dq: [f64; 2]) -> [f64; 2] {
         let mut f = false;
-        self.rate([id, iq], theta, &DqHold(v_dq), &mut f)
+        let at = Angle::new(theta);
+        self.rate(
+            [id, iq],
+            &at,
+            &DqHold(v_dq),
+            &mut EvalCache::default(),
+            &mut f,
+        )
     }
 
     /// Advance one sampling period under `src` and return the outputs at its end.
@@ -295,29 +321,24 @@ impl Machine {
         let w = self.omega;
         let mut i = [self.id, self.iq];
         let mut fallbacks = 0u64;
+        let mut c = EvalCache::default();
+        let mut ta = Angle::new(th0);
         for s in 0..n {
-            let ta = th0 + w * h * s as f64;
-            let tm = ta + 0.5 * w * h;
-            let tb = th0 + w * h * (s + 1) as f64;
+            let tm = Angle::new(th0 + w * h * (s as f64 + 0.5));
+            let tb = Angle::new(th0 + w * h * (s + 1) as f64);
             let mut f = [false; 4];
-            let k1 = self.rate(i, ta, src, &mut f[0]);
-            let k2 = self.rate(
-                [i[0] + 0.5 * h * k1[0], i[1] + 0.5 * h * k1[1]],
-                tm,
-                src,
-                &mut f[1],
-            );
-            let k3 = self.rate(
-                [i[0] + 0.5 * h * k2[0], i[1] + 0.5 * h * k2[1]],
-                tm,
-                src,
-                &mut f[2],
-            );
-            let k4 = self.rate([i[0] + h * k3[0], i[1] + h * k3[1]], tb, src, &mut f[3]);
+            let k1 = self.rate(i, &ta, src, &mut c, &mut f[0]);
+            let x2 = [i[0] + 0.5 * h * k1[0], i[1] + 0.5 * h * k1[1]];
+            let k2 = self.rate(x2, &tm, src, &mut c, &mut f[1]);
+            let x3 = [i[0] + 0.5 * h * k2[0], i[1] + 0.5 * h * k2[1]];
+            let k3 = self.rate(x3, &tm, src, &mut c, &mut f[2]);
+            let x4 = [i[0] + h * k3[0], i[1] + h * k3[1]];
+            let k4 = self.rate(x4, &tb, src, &mut c, &mut f[3]);
             for a in 0..2 {
                 i[a] += h / 6.0 * (k1[a] + 2.0 * k2[a] + 2.0 * k3[a] + k4[a]);
             }
             fallbacks += f.iter().filter(|&&x| x).count() as u64;
+            ta = tb;
         }
         self.id = i[0];
         self.iq = i[1];

@@ -25,11 +25,12 @@
 //!
 //! # A loop driver's sample k (the driver, not this module, owns the order)
 //! ```text
-//! let meas = sensors.measure(&sample_k);                 // quantized id, iq, theta at t_k
-//! let v_k  = controller(meas);                           // dq command computed from it
-//! let m_k  = inverter.modulate(v_k, meas.theta + 1.5 * omega * ts); // angle: driver's choice
-//! let m    = delay.push(m_k);                            // Delay::new(1, Modulation::zero())
-//! let sample_k1 = machine.step(&inverter.applied(&m));   // applies over [t_k, t_k+1)
+//! let meas = sensors.measure(&sample_k);              // quantized id, iq, theta at t_k
+//! let v_k  = controller(meas);                        // dq command computed from them
+//! // v_k applies over [t_k+1, t_k+2) with one sample of delay: modulate it at the middle
+//! let m_k  = inverter.modulate(v_k, meas.theta + 1.5 * omega * ts);
+//! let m    = delay.push(m_k);                         // Delay::new(1, Modulation::zero()): m_k-1
+//! let sample_k1 = machine.step(&inverter.applied(&m)); // applies m over [t_k, t_k+1)
 //! ```
 
 pub mod flux;
@@ -37,12 +38,14 @@ pub mod inverter;
 pub mod machine;
 pub mod sensors;
 
-pub use flux::{FluxInterp, FluxPoint, FluxScale};
+pub use flux::{EvalCache, FluxInterp, FluxPoint, FluxScale};
 pub use inverter::{
-    abc_to_dq, clarke, dq_to_abc, inverse_clarke, inverse_park, park, Applied, Delay, Inverter,
-    InverterParams, Limit, Modulation,
+    abc_to_dq, clarke, dq_to_abc, inverse_clarke, inverse_park, inverse_park_at, park, park_at,
+    Applied, Delay, Inverter, InverterParams, Limit, Modulation,
 };
-pub use machine::{AlphaBetaHold, DqHold, Machine, MachineParams, MachineSample, VoltageSource};
+pub use machine::{
+    AlphaBetaHold, Angle, DqHold, Machine, MachineParams, MachineSample, VoltageSource,
+};
 pub use sensors::{
     CurrentSensorParams, EncoderParams, Measurement, SensedPhases, SensorParams, Sensors,
 };

@@ -312,7 +312,13 @@ fn halving_the_rk4_step_changes_nothing_that_matters() {
     ip.dead_time = 2e-6;
     ip.current_band = 1.0;
     let inv = Inverter::new(ip).unwrap();
-    for (name, inv) in [("dq hold", None), ("SVM + 2 us dead time", Some(&inv))] {
+    ip.current_band = 0.0;
+    let hard = Inverter::new(ip).unwrap();
+    for (name, inv) in [
+        ("dq hold", None),
+        ("SVM + 2 us dead time, 1 A band", Some(&inv)),
+        ("SVM + 2 us dead time, hard sign", Some(&hard)),
+    ] {
         let t10 = trajectory(10, inv);
         let t20 = trajectory(20, inv);
         let t40 = trajectory(40, inv);
@@ -337,11 +343,15 @@ fn halving_the_rk4_step_changes_nothing_that_matters() {
             // RK4 is fourth order on a smooth right-hand side: halving the step shrinks the
             // change about 16 times.
             assert!(d20 < d10 / 8.0, "{d20:e} vs {d10:e}");
-        } else {
-            // The dead time's sign makes the right-hand side only Lipschitz: lower order, and
-            // still far below 1 %.
+        } else if name.contains("band") {
+            // The banded dead-time sign makes the right-hand side only Lipschitz: lower
+            // order, still far below 1 %.
             assert!(d20 < 1e-4 * span_i, "{d20:e}");
             assert!(dt20 < 1e-4 * span_t.1.abs(), "{dt20:e}");
+        } else {
+            // The hard sign is discontinuous at every zero crossing: first order.
+            assert!(d20 < 1e-3 * span_i, "{d20:e}");
+            assert!(dt20 < 1e-3 * span_t.1.abs(), "{dt20:e}");
         }
     }
 }
@@ -1060,6 +1070,14 @@ fn construction_and_a_sample_are_cheap() {
         m.step(&inv.applied(&md));
     }
     let per = t1.elapsed().as_secs_f64() / n as f64;
+    let t2 = std::time::Instant::now();
+    let mut acc = 0.0;
+    for k in 0..n * 10 {
+        acc += ex.flux.eval(-30.0, 150.0, 1e-3 * k as f64).psi[0];
+    }
+    let per_eval = t2.elapsed().as_secs_f64() / (10 * n) as f64;
+    assert!(acc.is_finite());
+    println!("one FluxInterp::eval {:.2} us", 1e6 * per_eval);
     println!(
         "FluxInterp::new {:.2} ms; one sample with 20 RK4 substeps {:.1} us (this build's opt-level)",
         1e3 * build,
