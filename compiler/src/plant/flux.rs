@@ -58,8 +58,10 @@
 //! - Linc is regular (positive diagonal and determinant) for every current: column by column
 //!   it is a convex combination `sigma' L_S + (1 - sigma') K` of the spline's Linc at a point
 //!   of the band and the diagonal `K`, whose determinant is bilinear in the two weights, so it
-//!   is positive if `det L_S > 0`, `L_dd > 0` and `L_qq > 0` at the band's points (checked by
-//!   [`FluxInterp::new`] on the nodes, midpoints and band points) and `K` is positive.
+//!   is positive if `det L_S > 0`, `L_dd > 0` and `L_qq > 0` at the band's points and `K` is
+//!   positive. [`FluxInterp::new`] checks the first at sampled points (the nodes, the
+//!   midpoints, half-way into the band and its outer edge, at every position and every
+//!   midpoint between positions): a sampled check, not a proof between the samples.
 //! - Any finite current gives a finite result; no current makes an index out of range.
 //! - The torque (a column) is continued as the FEA torque at the soft-clamped current plus
 //!   the change of `1.5 p (psi_d iq - psi_q id)` between there and the actual current.

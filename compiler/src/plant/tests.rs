@@ -527,6 +527,25 @@ fn continuation_is_c1_finite_and_positive_definite() {
         }
     }
     println!("id -400..200 A, iq -200..400 A: min det(Linc) / (L_dd L_qq) = {min_ratio:.3}");
+    let k = f.far_inductance();
+    let (a, b, c) = (
+        f.eval(0.0, 100.0, 0.0),
+        f.eval(20.0, 100.0, 0.0),
+        f.eval(2000.0, 100.0, 0.0),
+    );
+    println!(
+        "far field K = ({:.3}, {:.3}) mH; L_dd at id = 0, +20, +2000 A (iq = 100 A): {:.3}, {:.3}, {:.3} mH",
+        1e3 * k[0],
+        1e3 * k[1],
+        1e3 * a.linc[0][0],
+        1e3 * b.linc[0][0],
+        1e3 * c.linc[0][0]
+    );
+    assert!(k[0] > 0.0 && k[1] > 0.0);
+    assert!(
+        (c.linc[0][0] - k[0]).abs() < 1e-3 * k[0],
+        "far away Linc -> K"
+    );
     // Far away: finite.
     for &(id, iq) in &[(1e6, -1e6), (-1e9, 3e9), (5e3, 5e3)] {
         let p = f.eval(id, iq, 1.0);
