@@ -14,6 +14,7 @@ pub mod ingest;
 pub mod interp;
 pub mod ir;
 pub mod model;
+pub mod plant;
 pub mod quantize;
 // TEMP pub mod reference;
 // TEMP pub mod report;
