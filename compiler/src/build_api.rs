@@ -208,12 +208,12 @@ mod tests {
     use std::time::{Duration, SystemTime};
 
     fn program(gain: f64) -> Program {
-        let mut b = Builder::new("build api test", "bapi", 32, 16);
+        let mut b = Builder::generic("build api test", "bapi", 32);
         let x = b.input("x", "A", Ty::Fixed, -1.0, 1.0, "x");
         let x = b.clamp(x, -1.0, 1.0);
         let k = b.c(gain, "1", "K = test.gain");
         let y = b.mul(k, x, "A");
-        b.output("y", "K x", y);
+        b.output("y", "K x", y, crate::ir::BudgetKind::None);
         let mut p = b.p;
         crate::quantize::quantize(&mut p).unwrap();
         p

@@ -7,7 +7,7 @@
 
 pub mod back;
 pub mod build;
-// TEMP pub mod build_api;
+pub mod build_api;
 pub mod compress;
 pub mod error;
 pub mod ingest;
@@ -16,12 +16,12 @@ pub mod ir;
 pub mod model;
 pub mod plant;
 pub mod quantize;
-// TEMP pub mod reference;
-// TEMP pub mod report;
-// TEMP pub mod sim;
+pub mod reference;
+pub mod report;
+pub mod sim;
 pub mod spec;
 
-// TEMP pub use build_api::Build;
+pub use build_api::Build;
 
 use std::path::Path;
 
@@ -30,6 +30,8 @@ use std::path::Path;
 #[derive(Clone, Debug)]
 pub struct Compiled {
     pub spec: spec::Spec,
+    /// The FEA data as the front end read it (the plant's input).
+    pub map: model::FluxMap,
     pub model: model::BehaviorModel,
     pub program: ir::Program,
     pub notes: Vec<error::Note>,
@@ -60,6 +62,7 @@ pub fn compile(spec_path: &Path) -> error::Result<Compiled> {
     })?;
     Ok(Compiled {
         spec,
+        map,
         model,
         program,
         notes,

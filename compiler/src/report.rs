@@ -32,6 +32,7 @@ fn fmt_field(p: &Program, v: V) -> String {
         Ty::Angle => "u32 binary angle".to_string(),
         Ty::Loc => "loc".to_string(),
         Ty::Pair => "pair".to_string(),
+        Ty::Weights => "weights".to_string(),
         Ty::Fixed => {
             let f = p.fmt(v);
             format!("{:<8} LSB {:.3e}", f.q(), f.lsb())
@@ -85,19 +86,53 @@ pub fn check_summary(c: &Compiled) -> String {
     } else {
         let _ = writeln!(o, "  theta  none: a 2-D map without position dependence");
     }
+    let f = &m.fit;
+    let ks = |v: &[usize]| v.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(", ");
     let _ = writeln!(
         o,
-        "\ntarget   {} (word {} bits, tables {} bits, weights {} bits)",
-        s.target.name, p.word_bits, p.table_bits, p.weight_bits
+        "\nmodel    series in theta with harmonics {{{}}} (flux) and {{{}}} (torque), fitted within {:.2} % of each quantity's max |value|",
+        ks(&f.psi_harmonics),
+        ks(&f.torque_harmonics),
+        100.0 * f.tolerance
+    );
+    for (name, r, at) in &f.residual {
+        let _ = writeln!(
+            o,
+            "         {name}: largest difference from the FEA samples {:.4} % of max (at id = {} A, iq = {} A, theta = {:.1} deg)",
+            100.0 * r,
+            m.id.node(at[0]),
+            m.iq.node(at[1]),
+            m.theta.node(at[2]).to_degrees()
+        );
+    }
+    let _ = writeln!(
+        o,
+        "         incremental inductances: cubic-spline derivatives in current; back-EMF: the spectral derivative in theta"
     );
     let _ = writeln!(
         o,
-        "machine  p = {}, R = {} ohm, Ts = {} us, Vdc = {} V (Vmax = {:.1} V)",
+        "         reciprocity: largest |L_dq - L_qd| {:.3e} H, |Gamma_dq - Gamma_qd| {:.3e} 1/H (a lossless field has them equal; both are stored)",
+        m.asymmetry_l.0, m.asymmetry_g.0
+    );
+    let _ = writeln!(
+        o,
+        "\ntarget   {} ({}-bit words, {} 32x32->64 multiply): weights of {} bits, sine and cosine by {:?}, disk limit {:?}",
+        s.target.name,
+        p.costs.word_bits,
+        if p.costs.mul_64 { "with" } else { "without" },
+        p.weight_bits,
+        p.trig,
+        p.disk
+    );
+    let _ = writeln!(
+        o,
+        "machine  p = {}, R = {} ohm, Ts = {} us, Vdc = {} V (Vmax = {:.1} V); commands rate-limited to {:.3} A per sample",
         s.pole_pairs,
         s.resistance,
         s.ts * 1e6,
         s.vdc,
-        s.vmax()
+        s.vmax(),
+        crate::build::current_step(s, m)
     );
     let _ = writeln!(o, "\ninputs (clamped to the declared range)");
     for port in &p.inputs {
@@ -126,62 +161,83 @@ pub fn check_summary(c: &Compiled) -> String {
     let bounds = crate::quantize::bounds(p);
     let _ = writeln!(
         o,
-        "\noutputs and next state: format, proven range, error bound against the f64 reference"
+        "\noutputs and next state: format, proven range, bound on the fixed-point error against the f64 reference on the stored tables (one step, worst case), budget"
     );
+    let budget_text = |k: BudgetKind| match p.budget.of(k) {
+        Some(b) => format!("(budget {b:.3e})"),
+        None => String::new(),
+    };
     for (k, out) in p.outputs.iter().enumerate() {
         let i = p.info(out.value);
-        let (_, unit, e) = &bounds[k];
+        let b = &bounds[k];
         let _ = writeln!(
             o,
-            "  {:<14} {:<6} [{:>9.2}, {:>9.2}]  {}  |err| <= {:.3e} {}",
+            "  {:<14} {:<6} [{:>9.2}, {:>9.2}]  {}  |err| <= {:.3e} {} {}",
             out.name,
-            unit,
+            b.unit,
             i.lo,
             i.hi,
             fmt_field(p, out.value),
-            e,
-            unit
+            b.arithmetic,
+            b.unit,
+            budget_text(b.budget)
         );
     }
     for (k, st) in p.states.iter().enumerate() {
-        let (name, unit, e) = &bounds[p.outputs.len() + k];
+        let b = &bounds[p.outputs.len() + k];
+        let jump = if b.jump > 0.0 {
+            format!("; may also jump by <= {:.3e} {} where the anti-windup switch decides differently", b.jump, b.unit)
+        } else {
+            String::new()
+        };
         let _ = writeln!(
             o,
-            "  {:<14} {:<6} {:>23}  {}  |err| <= {:.3e} {}",
-            name,
-            unit,
+            "  {:<14} {:<6} {:>23}  {}  |err| <= {:.3e} {} {}{}",
+            b.name,
+            b.unit,
             "",
             fmt_field(p, st.node),
-            e,
-            unit
-        );
-    }
-    let _ = writeln!(o, "\ntables");
-    for t in &p.tables {
-        let TableRepr::Grid { fmt, values, raw } = &t.repr;
-        let f = fmt.expect("quantized");
-        let q = values
-            .iter()
-            .zip(raw)
-            .map(|(&v, &r)| (f.to_f64(r) - v).abs())
-            .fold(0.0, f64::max);
-        let _ = writeln!(
-            o,
-            "  {:<16} {:<5} {:>5} values  {:<8} {:>6} bytes  quantization <= {:.2e} {}",
-            t.name,
-            t.unit,
-            values.len(),
-            f.q(),
-            t.bytes(),
-            q,
-            t.unit
+            b.arithmetic,
+            b.unit,
+            budget_text(b.budget),
+            jump
         );
     }
     let _ = writeln!(
         o,
-        "  total            {} bytes in {} tables",
+        "\ntables (error against the model: at the FEA samples, anywhere; held out: refitted without every other angle sample / current node)"
+    );
+    for t in &p.tables {
+        let e = &t.error;
+        let pc = |x: f64| {
+            if e.max_abs > 0.0 {
+                format!("{:.3}%", 100.0 * x / e.max_abs)
+            } else {
+                "-".into()
+            }
+        };
+        let ho = |x: Option<f64>| x.map(pc).unwrap_or_else(|| "n/a".into());
+        let _ = writeln!(
+            o,
+            "  {:<24} {:<5} {:>6} bytes  node {:>8} rms {:>8} bound {:>8}  held out {:>8} / {:>8}  {}",
+            t.name,
+            t.unit,
+            t.bytes(),
+            pc(e.node_max),
+            pc(e.node_rms),
+            pc(e.bound),
+            ho(e.held_out_theta),
+            ho(e.held_out_current),
+            t.choice
+        );
+    }
+    let fixed = fixed_table_bytes(p);
+    let _ = writeln!(
+        o,
+        "  total            {} bytes in {} tables, and {} bytes of fixed tables (sine/cosine, reciprocal square root)",
         p.table_bytes(),
-        p.tables.len()
+        p.tables.len(),
+        fixed
     );
     let ops: Vec<String> = op_counts(p)
         .iter()
@@ -190,9 +246,23 @@ pub fn check_summary(c: &Compiled) -> String {
     let _ = writeln!(o, "\nstep     {} nodes: {}", p.nodes.len(), ops.join(", "));
     let _ = writeln!(
         o,
-        "         no division; no result saturates for states within their ranges (formats from range analysis)"
+        "         no division; no result leaves its format for any raw input and state (proved by raw-interval propagation)"
     );
     o
+}
+
+/// Bytes of the contract's fixed tables the program uses (the trig and reciprocal square
+/// root seeds), as the back ends emit them.
+pub fn fixed_table_bytes(p: &Program) -> usize {
+    match crate::back::lir::lower(p) {
+        Ok(l) => l
+            .arrays
+            .iter()
+            .filter(|a| a.table.is_none())
+            .map(|a| a.values.len() * a.elem.bits() as usize / 8)
+            .sum(),
+        Err(_) => 0,
+    }
 }
 
 /// One line per node: name, op, format, proven range and error bound (`pmsmc check

@@ -1,14 +1,25 @@
-//! Closed loops of the compiled program (run by the exact interpreter) with the float
-//! plant, at a constant speed: the experiments of BRIEF §1, with their statistics.
+//! Closed loops of the compiled program (run by the exact interpreter) with the independent
+//! plant ([`crate::plant`]), at a constant speed: the experiments of BRIEF §1, with their
+//! statistics.
 //!
 //! Owns: driving the program's inputs from the plant and a command (`drive`), collecting
-//! the signals of the last tenth of a run (`simulate`). Must not: know about any back end (the interpreter is bit
-//! for bit what they run). The full simulator (scenarios, metrics, plots) grows here.
+//! the signals of the last tenth of a run (`simulate`). Must not: know about any back end
+//! (the interpreter is bit for bit what they run). The scenarios of issue 7 grow here.
 
 use crate::interp::Interpreter;
 use crate::ir::{binary_angle, Program};
-use crate::reference::plant::{Plant, PlantState};
+use crate::plant::{DqHold, FluxInterp, Machine, MachineParams};
 use crate::Compiled;
+
+/// The plant's current and torque at one instant.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PlantState {
+    /// A
+    pub id: f64,
+    pub iq: f64,
+    /// Nm
+    pub torque: f64,
+}
 
 /// The signals of the last tenth of a run.
 #[derive(Clone, Debug, Default)]
@@ -45,11 +56,19 @@ pub fn output(p: &Program, name: &str, raw: &[i64]) -> f64 {
     p.fmt(p.outputs[k].value).to_f64(raw[k])
 }
 
+/// The plant of `c`: its FEA data, nominal parameters, at `rpm`.
+pub fn plant(c: &Compiled, rpm: f64) -> crate::error::Result<Machine> {
+    let flux = FluxInterp::new(&c.map, c.spec.pole_pairs)?;
+    let mut m = Machine::new(&flux, &MachineParams::new(c.spec.resistance, c.spec.ts))?;
+    m.set_speed_rpm(rpm);
+    Ok(m)
+}
+
 /// Run `p` (a quantized program of `c`'s model and spec, possibly of a variant of the spec)
-/// for `n` samples at `rpm` against the plant, from reset. `cmd(k)` gives the commands
-/// `[torque_ref, id_ref, iq_ref]` of sample `k` (each used when the program has that
-/// input); `each` sees every sample. Panics if an arithmetic result saturates (range
-/// analysis promises none).
+/// for `n` samples at `rpm` against the plant, from reset, with ideal sensors and inverter
+/// and no computation delay. `cmd(k)` gives the commands `[torque_ref, id_ref, iq_ref]` of
+/// sample `k` (each used when the program has that input); `each` sees every sample. Panics
+/// if a result leaves its format (the overflow proof promises none does).
 pub fn drive(
     c: &Compiled,
     p: &Program,
@@ -59,17 +78,22 @@ pub fn drive(
     mut each: impl FnMut(&Sample),
 ) {
     let spec = &c.spec;
-    let mut plant = Plant::new(&c.model, spec.resistance, spec.ts);
+    let mut plant = plant(c, rpm).expect("the compiled map makes a plant");
     let mut it = Interpreter::new(p);
     let mut s = it.reset_state();
-    let omega = rpm / 60.0 * std::f64::consts::TAU * spec.pole_pairs as f64;
+    let omega = plant.speed();
     let fin = |name: &str| {
         let port = p.inputs.iter().find(|x| x.name == name).expect("input");
         p.fmt(port.node)
     };
+    let _ = spec;
     for k in 0..n {
-        let theta = omega * spec.ts * k as f64;
-        let st = plant.state();
+        let smp = plant.sample();
+        let st = PlantState {
+            id: smp.id,
+            iq: smp.iq,
+            torque: smp.torque,
+        };
         let cm = cmd(k);
         let inp: Vec<i64> = p
             .inputs
@@ -77,7 +101,7 @@ pub fn drive(
             .map(|port| match port.name.as_str() {
                 "id" => fin("id").quantize(st.id),
                 "iq" => fin("iq").quantize(st.iq),
-                "theta" => binary_angle(theta) as i64,
+                "theta" => binary_angle(smp.theta) as i64,
                 "omega" => fin("omega").quantize(omega),
                 "torque_ref" => fin("torque_ref").quantize(cm[0]),
                 "id_ref" => fin("id_ref").quantize(cm[1]),
@@ -93,9 +117,9 @@ pub fn drive(
             state: &s,
             plant: st,
         });
-        plant.step(output(p, "vd", &o), output(p, "vq", &o), theta, omega);
+        plant.step(&DqHold([output(p, "vd", &o), output(p, "vq", &o)]));
     }
-    assert_eq!(it.saturations, 0, "range analysis promises no saturation");
+    assert_eq!(it.overflows, 0, "the overflow proof promises no result leaves its format");
 }
 
 /// [`drive`] with constant commands; the statistics of the last tenth of the run.

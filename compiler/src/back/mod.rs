@@ -6,7 +6,7 @@
 
 pub mod c;
 pub mod lir;
-// TEMP pub mod rust;
+pub mod rust;
 
 use crate::ir::*;
 

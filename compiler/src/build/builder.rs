@@ -29,6 +29,26 @@ impl Builder {
         }
     }
 
+    /// A program for a generic target with `word_bits` words and a 32x32 -> 64 multiply, and
+    /// no budget (every bound is accepted): for tools and tests that build programs by hand.
+    pub fn generic(name: &str, prefix: &str, word_bits: u32) -> Builder {
+        Builder::new(
+            name,
+            prefix,
+            Costs {
+                target: "generic".into(),
+                word_bits,
+                mul_64: true,
+            },
+            Budget {
+                voltage: f64::INFINITY,
+                torque: f64::INFINITY,
+                current: f64::INFINITY,
+                model_current: f64::INFINITY,
+            },
+        )
+    }
+
     pub fn node(&mut self, op: Op, ty: Ty, unit: &'static str) -> V {
         self.p.nodes.push(Node {
             op,

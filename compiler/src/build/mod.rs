@@ -252,14 +252,17 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
                 0.0,
                 "current PI integrator, q axis",
             ),
-            b.state(
-                "id_ref_prev",
-                "A",
-                r.id.lo,
-                r.id.hi,
-                0.0,
-                "previous d-axis command (due now)",
-            ),
+            // with the torque controller id* is a constant: it needs no state
+            (!emit.torque_ripple).then(|| {
+                b.state(
+                    "id_ref_prev",
+                    "A",
+                    r.id.lo,
+                    r.id.hi,
+                    0.0,
+                    "previous d-axis command (due now)",
+                )
+            }),
             b.state(
                 "iq_ref_prev",
                 "A",
@@ -328,25 +331,35 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
     };
     // The rate limit: the command moves at most `ranges.current_step_a` per sample from the
     // command due now (it needs the previous command, a state of the current controller).
-    let (id_ref, iq_ref, steps) = match current_state {
-        Some((_, _, (_, r_d), (_, r_q))) => {
+    // A constant command (id* of the torque controller) is its own previous value: no rate
+    // limit, no state, and its tables are sliced at it at compile time.
+    let (id_ref, iq_ref, steps, r_d) = match current_state {
+        Some((_, _, rd_state, (_, r_q))) => {
             let b = &mut cx.b;
             let step = current_step(spec, model);
-            let sd = b.sub(id_cmd, r_d);
-            let sq = b.sub(iq_cmd, r_q);
-            let dd = b.clamp(sd, -step, step);
-            let dq = b.clamp(sq, -step, step);
-            b.name(dd, "did");
-            b.name(dq, "diq");
-            // r + d lies between r and the (in-range) command: the clamps never act, they keep
-            // the ranges of the state exact
-            let nd = b.add(r_d, dd);
-            let nq = b.add(r_q, dq);
-            let id = b.clamp(nd, r.id.lo, r.id.hi);
-            let iq = b.clamp(nq, r.iq.lo, r.iq.hi);
-            (id, iq, Some((dd, dq)))
+            let limit = |b: &mut Builder, cmd: V, prev: V, lo: f64, hi: f64, n: &str| -> (V, V) {
+                let sd = b.sub(cmd, prev);
+                let dd = b.clamp(sd, -step, step);
+                b.name(dd, n);
+                // r + d lies between r and the (in-range) command: the clamp never acts, it
+                // keeps the range of the state exact
+                let nd = b.add(prev, dd);
+                (b.clamp(nd, lo, hi), dd)
+            };
+            let (iq, dq) = limit(b, iq_cmd, r_q, r.iq.lo, r.iq.hi, "diq");
+            let (id, dd, r_d) = match rd_state {
+                Some((_, r_d)) => {
+                    let (id, dd) = limit(b, id_cmd, r_d, r.id.lo, r.id.hi, "did");
+                    (id, dd, r_d)
+                }
+                None => {
+                    let z = b.c(0.0, "A", "a constant d-axis command does not change");
+                    (id_cmd, z, id_cmd)
+                }
+            };
+            (id, iq, Some((dd, dq)), Some(r_d))
         }
-        None => (id_cmd, iq_cmd, None),
+        None => (id_cmd, iq_cmd, None, None),
     };
     let id_ref = cx.b.name(id_ref, "id_ref");
     let iq_ref = cx.b.name(iq_ref, "iq_ref");
@@ -362,10 +375,11 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
     // 3. Inverse-model current controller.
     let rc = cx.b.c(spec.resistance, "ohm", "R = machine.resistance_ohm");
     let v_app = if let (
-        Some(((k_vi_d, vi_d), (k_vi_q, vi_q), (k_rd, r_d), (k_rq, r_q))),
+        Some(((k_vi_d, vi_d), (k_vi_q, vi_q), rd_state, (k_rq, r_q))),
         Some(cc),
     ) = (current_state, spec.current_controller)
     {
+        let r_d = r_d.expect("the command due now exists with the current controller");
         let c = Point {
             id: id_ref,
             iq: iq_ref,
@@ -506,11 +520,13 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         b.name(nq, "vq_integ_next");
         b.set_next(k_vi_d, nd);
         b.set_next(k_vi_q, nq);
-        b.set_next(k_rd, id_ref);
+        if let Some((k_rd, _)) = rd_state {
+            b.set_next(k_rd, id_ref);
+            b.state_budget(k_rd, BudgetKind::Current);
+        }
         b.set_next(k_rq, iq_ref);
         b.state_budget(k_vi_d, BudgetKind::Voltage);
         b.state_budget(k_vi_q, BudgetKind::Voltage);
-        b.state_budget(k_rd, BudgetKind::Current);
         b.state_budget(k_rq, BudgetKind::Current);
         b.output(
             "vd",

@@ -1,37 +1,34 @@
 //! The f64 reference controller: the control step of `docs/controllers.md`, written directly
 //! in double precision from that page and BRIEF §1.
 //!
-//! Owns: one control step in exact-as-f64 arithmetic ([`Reference`]), a float plant for
-//! closed-loop traces ([`plant`]) and the closed loop of the two ([`closed_loop`]).
-//! Must not: use the IR, the quantizer or any fixed-point code. The reference is the
-//! independent second implementation that the compiled controller is compared against; its
-//! difference from the interpreted IR is quantization only. It reads the f64 tables of
-//! [`BehaviorModel`] (multilinear, currents clamped to the grid, theta periodic) and the
-//! [`Spec`] constants, nothing else.
+//! Owns: one control step in exact-as-f64 arithmetic ([`Reference`]) and the f64 evaluation
+//! of the tables it reads ([`tables`]): either the behavior model itself (the series in theta
+//! at every current node, bilinear in current) or the tables as the compiler stored them
+//! (their dequantized numbers: the f64 meaning of what the fixed-point step evaluates).
+//! Must not: use the IR's nodes, the quantizer, the interpreter or any fixed-point code.
+//! The reference is the independent second implementation the compiled controller is
+//! compared against: against the stored tables, the difference is the fixed-point
+//! arithmetic only (what `pmsmc check` bounds); against the model, it adds the tables'
+//! representation error.
 //!
 //! Choices where `docs/controllers.md` leaves room (each also marked `CHOICE` below):
 //! - `theta` is not clamped (it is periodic, a binary angle at run time): it is reduced to
-//!   `[0, 2pi)`; the tables treat any real angle the same way.
-//! - `id_ref = id_ref_a` of the torque controller is clamped to `ranges.id_a` like every other
-//!   current command (a no-op for a valid spec).
+//!   `[0, 2pi)`.
 //! - A controller named in `spec.emit` whose spec section is missing is treated as not
 //!   emitted (the spec loader refuses such a spec; `Reference::new` does not panic).
 //! - When the current controller is not emitted, the outputs `vd`, `vq` are the applied
 //!   voltage (`vd/vq_applied` after clamping), the voltage the model step used.
 //! - "Grid point nearest (0, 0)": per axis the node with the smallest |value|; on a tie the
 //!   lower index (the more negative current).
-//! - The model step is clamped to the grid per axis, `[start, end]` of the id and iq axes.
-//! - Vector quantities `L (a - b) / Ts` are evaluated as `L * (a - b)`, then divided by `Ts`
-//!   (the order matters only at the rounding level).
 
-pub mod closed_loop;
-pub mod plant;
+pub mod tables;
 
 use crate::model::BehaviorModel;
 use crate::spec::{
     CurrentController, FeedForward, ModelVoltage, Range, Ranges, Spec, TorqueController,
 };
 use std::f64::consts::TAU;
+pub use tables::Tables;
 
 /// The inputs of one control step, SI units, theta in electrical rad. Inputs a configuration
 /// does not use are ignored (see `docs/controllers.md`, "Inputs").
@@ -86,12 +83,19 @@ pub struct RefOutputs {
     /// `i_MB[k]`, the model current the torque estimate was taken at, A.
     pub id_model: f64,
     pub iq_model: f64,
+    /// Whether the voltage was limited this step (the anti-windup held the integrators).
+    pub limited: bool,
+    /// `|v|` before the limit, V (for tests near the limit).
+    pub v_mag: f64,
 }
 
-/// The f64 reference controller: spec constants and the behavior model.
+/// The f64 reference controller: spec constants and the tables it reads.
 #[derive(Clone, Debug)]
 pub struct Reference {
-    model: BehaviorModel,
+    tables: Tables,
+    /// The grid of the model current (its clamp) and its reset node.
+    id_axis: crate::model::Axis,
+    iq_axis: crate::model::Axis,
     /// Phase resistance, ohm.
     r: f64,
     /// Sampling period, s.
@@ -99,9 +103,9 @@ pub struct Reference {
     /// Vdc / sqrt(3), V.
     vmax: f64,
     ranges: Ranges,
-    /// `Some` iff the torque-ripple controller is emitted.
+    /// The command rate limit, A per sample.
+    step: f64,
     torque: Option<TorqueController>,
-    /// `Some` iff the inverse-model current controller is emitted.
     current: Option<CurrentController>,
 }
 
@@ -109,16 +113,15 @@ fn clamp_to(x: f64, r: Range) -> f64 {
     x.clamp(r.lo, r.hi)
 }
 
-/// 2x2 matrix times vector.
-fn mul(m: [[f64; 2]; 2], v: [f64; 2]) -> [f64; 2] {
-    [
-        m[0][0] * v[0] + m[0][1] * v[1],
-        m[1][0] * v[0] + m[1][1] * v[1],
-    ]
-}
-
 impl Reference {
+    /// The reference on the exact behavior model.
     pub fn new(spec: &Spec, model: &BehaviorModel) -> Reference {
+        Reference::with_tables(spec, model, Tables::model(model, spec.ts))
+    }
+
+    /// The reference on the given tables (`Tables::compiled(&program)` for what a program
+    /// stores).
+    pub fn with_tables(spec: &Spec, model: &BehaviorModel, tables: Tables) -> Reference {
         // CHOICE: a controller in `emit` without its spec section counts as not emitted.
         let torque = if spec.emit.torque_ripple {
             spec.torque_controller
@@ -131,18 +134,21 @@ impl Reference {
             None
         };
         Reference {
-            model: model.clone(),
+            tables,
+            id_axis: model.id.clone(),
+            iq_axis: model.iq.clone(),
             r: spec.resistance,
             ts: spec.ts,
             vmax: spec.vmax(),
             ranges: spec.ranges,
+            step: crate::build::current_step(spec, model),
             torque,
             current,
         }
     }
 
-    pub fn model(&self) -> &BehaviorModel {
-        &self.model
+    pub fn tables(&self) -> &Tables {
+        &self.tables
     }
     /// Sampling period, s.
     pub fn ts(&self) -> f64 {
@@ -162,15 +168,12 @@ impl Reference {
     /// The state at reset: all zero, except the model current, which starts at the grid
     /// node nearest (0, 0).
     pub fn reset_state(&self) -> RefState {
-        let m = &self.model;
         // CHOICE: per axis the node with the smallest |value|, lower index on a tie.
-        let kd = m.id.nearest_to_zero();
-        let kq = m.iq.nearest_to_zero();
-        // Zero, clamped into each state's range (a declared range need not contain 0).
+        let (a, b) = (&self.id_axis, &self.iq_axis);
         let rg = &self.ranges;
         RefState {
-            id_model: m.id.node(kd),
-            iq_model: m.iq.node(kq),
+            id_model: a.node(a.nearest_to_zero()),
+            iq_model: b.node(b.nearest_to_zero()),
             torque_integ: clamp_to(0.0, rg.iq),
             vd_integ: 0.0,
             vq_integ: 0.0,
@@ -181,7 +184,7 @@ impl Reference {
 
     /// One control step: returns the outputs of step k and replaces `st` by the state k+1.
     pub fn step(&self, st: &mut RefState, inp: &RefInputs) -> RefOutputs {
-        let m = &self.model;
+        let t = &self.tables;
         let rg = &self.ranges;
         let (r, ts, vmax) = (self.r, self.ts, self.vmax);
 
@@ -193,60 +196,83 @@ impl Reference {
 
         // 1. Torque estimate at the model current.
         let x = [st.id_model, st.iq_model];
-        let pm = m.position(x[0], x[1], theta);
-        let torque_est = m.torque.interp_pos(pm);
+        let torque_est = t.eval("torque", x[0], x[1], theta);
 
-        // 2. Torque-ripple controller: PI with clamping anti-windup.
+        // 2. Torque-ripple controller: the PI's unlimited command.
         let mut next = *st;
-        let (id_ref, iq_ref) = match &self.torque {
+        let (cmd, kp_e) = match &self.torque {
             Some(tc) => {
-                let torque_ref = clamp_to(inp.torque_ref, rg.torque);
-                let e_t = torque_ref - torque_est;
-                let integ = (st.torque_integ + tc.ki * ts * e_t).clamp(rg.iq.lo, rg.iq.hi);
-                next.torque_integ = integ;
-                let iq_ref = (tc.kp * e_t + integ).clamp(rg.iq.lo, rg.iq.hi);
-                // CHOICE: the spec's id_ref_a is clamped like any current command.
-                (clamp_to(tc.id_ref, rg.id), iq_ref)
+                let e_t = clamp_to(inp.torque_ref, rg.torque) - torque_est;
+                let u = tc.kp * e_t + st.torque_integ + tc.ki * ts * e_t;
+                (
+                    [clamp_to(tc.id_ref, rg.id), clamp_to(u, rg.iq)],
+                    Some(tc.kp * e_t),
+                )
             }
-            None => (clamp_to(inp.id_ref, rg.id), clamp_to(inp.iq_ref, rg.iq)),
+            None => ([clamp_to(inp.id_ref, rg.id), clamp_to(inp.iq_ref, rg.iq)], None),
         };
+        // The rate limit (with the current controller, which holds the previous command). A
+        // constant d-axis command (the torque controller's id*) is its own previous value.
+        let rr = if self.torque.is_some() {
+            [cmd[0], st.iq_ref_prev]
+        } else {
+            [st.id_ref_prev, st.iq_ref_prev]
+        };
+        let (istar, di) = if self.current.is_some() {
+            let d = [
+                (cmd[0] - rr[0]).clamp(-self.step, self.step),
+                (cmd[1] - rr[1]).clamp(-self.step, self.step),
+            ];
+            (
+                [clamp_to(rr[0] + d[0], rg.id), clamp_to(rr[1] + d[1], rg.iq)],
+                d,
+            )
+        } else {
+            (cmd, [0.0, 0.0])
+        };
+        // Tracking anti-windup: the integrator takes what the issued command implies.
+        if let Some(kpe) = kp_e {
+            next.torque_integ = clamp_to(istar[1] - kpe, rg.iq);
+        }
 
-        // 3. Inverse-model current controller. `v_app` is what the inverter applies, `v_model`
-        // what drives the model: the applied voltage less the PI's share of it.
+        // 3. Inverse-model current controller.
+        let mut limited = false;
+        let mut v_mag = 0.0;
         let (v_app, v_model) = match &self.current {
             Some(cc) => {
-                let pc = m.position(id_ref, iq_ref, theta);
-                let at = |g: &crate::model::Grid3| g.interp_pos(pc);
-                let istar = [id_ref, iq_ref];
-                let rr = [st.id_ref_prev, st.iq_ref_prev];
-                let di = [istar[0] - rr[0], istar[1] - rr[1]];
+                let at = |q: &str| t.eval(q, istar[0], istar[1], theta);
                 let (v_ff, l) = match cc.feedforward {
                     FeedForward::FluxMap => {
-                        let l = [[at(&m.l_dd), at(&m.l_dq)], [at(&m.l_qd), at(&m.l_qq)]];
-                        let ke = [at(&m.ke_d), at(&m.ke_q)];
-                        let ld = mul(l, di);
+                        let l = [
+                            [at("linc_dd_per_ts"), at("linc_dq_per_ts")],
+                            [at("linc_qd_per_ts"), at("linc_qq_per_ts")],
+                        ];
+                        let ke = [at("ke_d"), at("ke_q")];
                         (
                             [
-                                r * istar[0] + ld[0] / ts + omega * ke[0],
-                                r * istar[1] + ld[1] / ts + omega * ke[1],
+                                r * istar[0] + l[0][0] * di[0] + l[0][1] * di[1] + omega * ke[0],
+                                r * istar[1] + l[1][0] * di[0] + l[1][1] * di[1] + omega * ke[1],
                             ],
                             l,
                         )
                     }
                     FeedForward::Inductance => {
-                        let (ld, lq, psi) = (at(&m.ld_app), at(&m.lq_app), at(&m.psi_m));
+                        let (ld, lq, psi) = (at("ld"), at("lq"), at("psi_m"));
                         (
                             [
-                                r * istar[0] + ld * di[0] / ts - omega * lq * istar[1],
-                                r * istar[1] + lq * di[1] / ts + omega * (ld * istar[0] + psi),
+                                r * istar[0] + ld / ts * di[0] - omega * lq * istar[1],
+                                r * istar[1] + lq / ts * di[1] + omega * (ld * istar[0] + psi),
                             ],
-                            [[ld, 0.0], [0.0, lq]],
+                            [[ld / ts, 0.0], [0.0, lq / ts]],
                         )
                     }
                 };
+                let c = [rr[0] - x[0], rr[1] - x[1]];
                 let v_comp = if cc.compensation {
-                    let c = mul(l, [rr[0] - x[0], rr[1] - x[1]]);
-                    [c[0] / ts, c[1] / ts]
+                    [
+                        l[0][0] * c[0] + l[0][1] * c[1],
+                        l[1][0] * c[0] + l[1][1] * c[1],
+                    ]
                 } else {
                     [0.0, 0.0]
                 };
@@ -254,15 +280,16 @@ impl Reference {
                 let v_fb = [cc.kp_d * e[0] + st.vd_integ, cc.kp_q * e[1] + st.vq_integ];
                 let v = [v_ff[0] + v_comp[0] + v_fb[0], v_ff[1] + v_comp[1] + v_fb[1]];
                 let mag2 = v[0] * v[0] + v[1] * v[1];
-                let limited = mag2 > vmax * vmax;
+                v_mag = mag2.sqrt();
+                limited = mag2 > vmax * vmax;
                 // s = min(1, Vmax/|v|), s = 1 at |v| = 0 (|v| <= Vmax there).
-                let s = if limited { vmax / mag2.sqrt() } else { 1.0 };
+                let s = if limited { vmax / v_mag } else { 1.0 };
                 if !limited {
                     next.vd_integ = (st.vd_integ + cc.ki_d * ts * e[0]).clamp(-vmax, vmax);
                     next.vq_integ = (st.vq_integ + cc.ki_q * ts * e[1]).clamp(-vmax, vmax);
                 }
-                next.id_ref_prev = id_ref;
-                next.iq_ref_prev = iq_ref;
+                next.id_ref_prev = istar[0];
+                next.iq_ref_prev = istar[1];
                 let applied = [s * v[0], s * v[1]];
                 match cc.model_voltage {
                     ModelVoltage::ModelBased => (
@@ -281,29 +308,32 @@ impl Reference {
             }
         };
 
-        // 4. Behavior-model step: forward Euler with Gamma(m), driven by `v_model`.
+        // 4. Behavior-model step: forward Euler with Ts Gamma(m), driven by `v_model`.
+        let m = |q: &str| t.eval(q, x[0], x[1], theta);
         let g = [
-            [m.g_dd.interp_pos(pm), m.g_dq.interp_pos(pm)],
-            [m.g_qd.interp_pos(pm), m.g_qq.interp_pos(pm)],
+            [m("ts_gamma_dd"), m("ts_gamma_dq")],
+            [m("ts_gamma_qd"), m("ts_gamma_qq")],
         ];
-        let ke = [m.ke_d.interp_pos(pm), m.ke_q.interp_pos(pm)];
+        let ke = [m("ke_d"), m("ke_q")];
         let u = [
             v_model[0] - r * x[0] - omega * ke[0],
             v_model[1] - r * x[1] - omega * ke[1],
         ];
-        let dx = mul(g, u);
-        next.id_model = (x[0] + ts * dx[0]).clamp(m.id.start, m.id.end());
-        next.iq_model = (x[1] + ts * dx[1]).clamp(m.iq.start, m.iq.end());
+        let (a, b) = (&self.id_axis, &self.iq_axis);
+        next.id_model = (x[0] + g[0][0] * u[0] + g[0][1] * u[1]).clamp(a.start, a.end());
+        next.iq_model = (x[1] + g[1][0] * u[0] + g[1][1] * u[1]).clamp(b.start, b.end());
         *st = next;
 
         RefOutputs {
             vd: v_app[0],
             vq: v_app[1],
-            id_ref,
-            iq_ref,
+            id_ref: istar[0],
+            iq_ref: istar[1],
             torque_est,
             id_model: x[0],
             iq_model: x[1],
+            limited,
+            v_mag,
         }
     }
 }
@@ -427,6 +457,7 @@ pub(crate) mod fixtures {
                     lo: -30.0,
                     hi: 30.0,
                 },
+                current_step: None,
             },
             torque_controller: Some(TorqueController {
                 kp: 0.5,
@@ -449,7 +480,11 @@ pub(crate) mod fixtures {
                 mul_64: true,
                 hardware_divide: true,
                 fpu: false,
+                optimize: Optimize::Size,
+                table_bytes_max: None,
             },
+            budget: Budget::defaults(600.0 / 3f64.sqrt(), 40.0, 30.0),
+            model: ModelSpec::default(),
         }
     }
 
@@ -635,7 +670,7 @@ mod tests {
     }
 
     #[test]
-    fn torque_pi_clamps_its_integrator() {
+    fn torque_pi_integrator_tracks_the_issued_command() {
         let model = linear_model();
         let spec = fixtures::spec();
         let r = Reference::new(&spec, &model);
@@ -648,14 +683,15 @@ mod tests {
         assert!(rel(st.torque_integ, 2000.0 * spec.ts * e) < 1e-12);
         assert!(rel(out.iq_ref, 0.5 * e + st.torque_integ) < 1e-12);
         assert_eq!(out.id_ref, 0.0);
-        // Held far from the command (the model at 0 A), the integrator stops at iq_hi.
+        // Held far from the command (the model at 0 A), the command stops at iq_hi and the
+        // integrator tracks it (tracking anti-windup): iq_hi - Kp e, no wind-up beyond.
         for _ in 0..1000 {
             st.id_model = 0.0;
             st.iq_model = 0.0;
             let o = r.step(&mut st, &inp);
             assert!(o.iq_ref <= 40.0);
         }
-        assert_eq!(st.torque_integ, 40.0);
+        assert!((st.torque_integ - (40.0 - 0.5 * e)).abs() < 1e-9, "{}", st.torque_integ);
     }
 
     #[test]
