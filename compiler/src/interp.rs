@@ -302,7 +302,7 @@ pub fn interp_exact(p: &Program, t: &Table, at: &Val, basis: &[i128], prm: Inter
             let acc: i128 = (0..1usize << n)
                 .map(|c| w[c] as i128 * raw[index(c)] as i128)
                 .sum();
-            rescale(floor_shr(acc, p.weight_bits), fmt.frac, fo)
+            rescale(floor_shr(acc, prm.post), fmt.frac + p.weight_bits as i32 - prm.post as i32, fo)
         }
         TableRepr::Fourier {
             mean_fmt,
@@ -323,8 +323,8 @@ pub fn interp_exact(p: &Program, t: &Table, at: &Val, basis: &[i128], prm: Inter
                     w[c] as i128 * floor_shr(a, prm.pre)
                 })
                 .sum();
-            let fv = harm_fmt.frac + fb - prm.pre as i32;
-            rescale(floor_shr(acc, p.weight_bits), fv, fo)
+            let fv = harm_fmt.frac + fb - prm.pre as i32 + p.weight_bits as i32 - prm.post as i32;
+            rescale(floor_shr(acc, prm.post), fv, fo)
         }
     }
 }

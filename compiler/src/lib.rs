@@ -49,16 +49,25 @@ pub fn compile(spec_path: &Path) -> error::Result<Compiled> {
         },
     )?;
     let mut program = build::build(&spec, &model);
-    // What quantize refuses because of magnitudes (an input-kind error) comes from the
-    // spec: report it against the spec. Anything else is a bug of the builder (exit 1).
-    quantize::quantize(&mut program).map_err(|e| match e.kind {
-        error::Kind::Input => error::Diagnostic::input(format!(
+    // What quantize refuses because of the spec (an input-kind error) is reported against
+    // the spec: a budget that cannot be met names its key and line; a magnitude refusal says
+    // the spec's numbers are too far apart. Anything else is a bug of the builder (exit 1).
+    quantize::quantize(&mut program).map_err(|e| match (e.kind, &e.field) {
+        (error::Kind::Input, Some(key)) => {
+            let line = spec::key_line(&spec.path, key);
+            let d = e.clone().file(&spec.path);
+            match line {
+                Some(l) => d.line(l),
+                None => d,
+            }
+        }
+        (error::Kind::Input, None) => error::Diagnostic::input(format!(
             "{}; the spec's ranges, gains and machine constants are too far apart in magnitude \
-             for {}-bit fixed point with 64-bit intermediates (check their units)",
+             for {}-bit fixed point (check their units)",
             e.message, spec.target.word_bits
         ))
         .file(&spec.path),
-        error::Kind::Internal => e,
+        (error::Kind::Internal, _) => e,
     })?;
     Ok(Compiled {
         spec,

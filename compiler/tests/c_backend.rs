@@ -10,6 +10,7 @@
 //! must equal the interpreter's.
 
 mod common;
+mod synthetic;
 
 use std::f64::consts::TAU;
 use std::io::Write;
@@ -18,164 +19,11 @@ use std::process::{Command, Stdio};
 
 use common::{example_spec, example_variant, root, Rng, Script};
 use pmsmc::back::c::{self, CFiles, Options};
-use pmsmc::build::Builder;
-use pmsmc::ir::{AxisKind, Program, Ty};
+use pmsmc::ir::Program;
+use synthetic::{program_for, W16, W32, W32_M0, W32_T32};
 
 const SANITIZE: &[&str] = &["-fsanitize=undefined,integer", "-fno-sanitize-recover=all"];
 const VECTORS: usize = 20_000;
-
-/// A program with every op: clamp, const, add, sub, neg, mul, select, rsqrt, a disk limit,
-/// a 3-axis table over (linear, linear, angle) axes and a 1-axis table, two states, and an
-/// angle passed through to an output.
-fn synthetic(word_bits: u32, table_bits: u32) -> Program {
-    let mut b = Builder::new("c back-end test program", "cbt", word_bits, table_bits);
-    b.p.provenance = vec![format!(
-        "synthetic program of compiler/tests/c_backend.rs ({word_bits}-bit words, {table_bits}-bit tables)"
-    )];
-    let ax_a = b.axis(
-        "a",
-        "A",
-        AxisKind::Linear {
-            start: -10.0,
-            step: 2.5,
-        },
-        9,
-    );
-    let ax_b = b.axis(
-        "b",
-        "A",
-        AxisKind::Linear {
-            start: -4.0,
-            step: 1.0,
-        },
-        9,
-    );
-    let ax_th = b.axis("theta", "rad", AxisKind::Angle { offset: 0.3 }, 12);
-    let ax_u = b.axis(
-        "u",
-        "V",
-        AxisKind::Linear {
-            start: 0.0,
-            step: 0.5,
-        },
-        17,
-    );
-
-    let a_in = b.input("a", "A", Ty::Fixed, -10.0, 10.0, "current a");
-    let b_in = b.input("b", "A", Ty::Fixed, -4.0, 4.0, "current b");
-    let theta = b.input("theta", "rad", Ty::Angle, 0.0, TAU, "electrical angle");
-    let u_in = b.input(
-        "u",
-        "V",
-        Ty::Fixed,
-        -1.0,
-        9.0,
-        "voltage u, partly outside its axis",
-    );
-    let (kx, x) = b.state("x", "A", -12.0, 12.0, 0.3, "state x");
-    let (ky, y) = b.state("y", "V", -3.0, 3.0, -0.7, "state y");
-
-    let a = b.clamp(a_in, -10.0, 10.0);
-    let bc = b.clamp(b_in, -4.0, 4.0);
-    let u = b.clamp(u_in, -1.0, 9.0);
-    let k = b.c(0.731, "1", "k = test gain");
-    let m = b.mul(k, a, "A");
-    b.name(m, "ka");
-    let s = b.add(m, x);
-    b.name(s, "sum");
-    let d = b.sub(bc, y);
-    b.name(d, "diff");
-    let n = b.neg(d);
-    let sq = b.mul(n, n, "A^2");
-    let sqc = b.clamp(sq, 0.25, 30.0);
-    let r = b.rsqrt(sqc, "1/A");
-    b.name(r, "inv_norm");
-    let sel = b.select(s, n, m, bc);
-    b.name(sel, "sel");
-
-    let grid3: Vec<f64> = (0..9)
-        .flat_map(|i| (0..9).flat_map(move |j| (0..12).map(move |t| (i, j, t))))
-        .map(|(i, j, t)| {
-            let (a, b, th) = (
-                -10.0 + 2.5 * i as f64,
-                -4.0 + j as f64,
-                0.3 + TAU * t as f64 / 12.0,
-            );
-            0.05 * a * th.sin() + 0.2 * (th + 0.3 * b).cos() + 0.01 * a * b
-        })
-        .collect();
-    let t3 = b.table(
-        "flux",
-        "Vs",
-        "synthetic smooth function of (a, b, theta)".into(),
-        vec![ax_a, ax_b, ax_th],
-        grid3,
-    );
-    let t1 = b.table(
-        "gain",
-        "1",
-        "synthetic: 1 + u^2 / 20".into(),
-        vec![ax_u],
-        (0..17)
-            .map(|i| 1.0 + (0.5 * i as f64).powi(2) / 20.0)
-            .collect(),
-    );
-    let la = b.locate(ax_a, a);
-    let lb = b.locate(ax_b, bc);
-    let lt = b.locate(ax_th, theta);
-    let lu = b.locate(ax_u, u);
-    let f = b.interp(t3, vec![la, lb, lt]);
-    b.name(f, "flux");
-    let g = b.interp(t1, vec![lu]);
-    b.name(g, "gain");
-    let (vx, vy, vs) = b.disk_limit(s, d, 5.0);
-    b.name(vx, "lim_x");
-    b.name(vy, "lim_y");
-    b.name(vs, "lim_scale");
-
-    let half = b.c(0.5, "1", "one half");
-    let hs = b.mul(half, s, "A");
-    let gv = b.mul(g, f, "A");
-    let xn = b.add(hs, gv);
-    let xn = b.clamp(xn, -12.0, 12.0);
-    b.set_next(kx, xn);
-    let q = b.c(-0.25, "1", "minus a quarter");
-    let qy = b.mul(q, y, "V");
-    let yn = b.add(qy, vy);
-    let yn = b.clamp(yn, -3.0, 3.0);
-    b.set_next(ky, yn);
-
-    // Contract corner cases: operand scales more than 30 bits apart (`align` rounds the
-    // finer one) and a clamp narrower than one LSB (both bounds collapse onto one raw value).
-    let big_k = b.c(1.0e4, "1", "ten thousand");
-    let big = b.mul(big_k, s, "A");
-    b.name(big, "big");
-    let tiny = b.c(3.0e-13, "A", "a tiny offset");
-    b.name(tiny, "tiny");
-    let big_tiny = b.add(big, tiny);
-    let pinned = b.clamp(s, 0.1, 0.1 + 1e-12);
-    for (name, v) in [
-        ("ka", m),
-        ("sum", s),
-        ("diff", d),
-        ("neg", n),
-        ("inv_norm", r),
-        ("sel", sel),
-        ("flux", f),
-        ("gain", g),
-        ("lim_x", vx),
-        ("lim_y", vy),
-        ("lim_scale", vs),
-        ("big_tiny", big_tiny),
-        ("pinned", pinned),
-        ("theta_out", theta),
-    ] {
-        b.output(name, &format!("test output {name}"), v);
-    }
-    let mut p = b.p;
-    pmsmc::quantize::quantize(&mut p).expect("the synthetic program quantizes");
-    p
-}
 
 /// Write the files to a fresh directory and build the harness with `cc`, the strict flags
 /// and `flags`. Returns the harness binary.
@@ -270,54 +118,47 @@ fn check(p: &Program, tag: &str, vectors: usize) {
 /// The synthetic programs really reach the contract's corner cases.
 #[test]
 fn synthetic_programs_reach_the_contract_corners() {
-    for w in [32, 16] {
-        let p = synthetic(w, 16);
-        let find = |name: &str| {
-            (0..p.nodes.len())
-                .find(|&v| p.nodes[v].name.as_deref() == Some(name))
-                .unwrap()
-        };
-        let (big, tiny) = (p.fmt(find("big")).frac, p.fmt(find("tiny")).frac);
-        assert!(
-            tiny - big > 30,
-            "{w}-bit: scales {big} and {tiny} are not more than 30 bits apart"
-        );
+    for fl in [W32, W32_M0, W16] {
+        let p = program_for(fl, "cbt");
         let narrow = p.nodes.iter().enumerate().any(|(v, n)| match n.op {
-            pmsmc::ir::Op::Clamp { lo, hi, .. } => {
-                let (l, h) = pmsmc::ir::clamp_bounds(lo, hi, p.fmt(v));
-                l == h
-                    && (lo * (p.fmt(v).frac as f64).exp2()).ceil()
-                        > (hi * (p.fmt(v).frac as f64).exp2()).floor()
+            pmsmc::ir::Op::Clamp { lo, hi, x } => {
+                let f = p.fmt(x);
+                let _ = v;
+                let (l, h) = pmsmc::ir::clamp_bounds(lo, hi, f);
+                l == h && (lo * (f.frac as f64).exp2()).ceil() > (hi * (f.frac as f64).exp2()).floor()
             }
             _ => false,
         });
-        assert!(narrow, "{w}-bit: no clamp narrower than an LSB");
+        assert!(narrow, "{fl:?}: no clamp narrower than an LSB");
+        // on a core without a 64-bit multiply, operands are narrowed to 16 bits
+        let narrowed = p.nodes.iter().any(|n| n.width == Some(16));
+        assert_eq!(narrowed, !fl.mul_64, "{fl:?}: narrowed operands");
     }
 }
 
 #[test]
-fn synthetic_32_bit_words_16_bit_tables() {
-    check(&synthetic(32, 16), "w32t16", VECTORS);
+fn synthetic_32_bit_words() {
+    check(&program_for(W32, "cbt"), "w32", VECTORS);
 }
 
 #[test]
-fn synthetic_16_bit_words_16_bit_tables() {
-    check(&synthetic(16, 16), "w16t16", VECTORS);
+fn synthetic_32_bit_words_without_64_bit_multiply() {
+    check(&program_for(W32_M0, "cbt"), "w32m0", VECTORS);
 }
 
 #[test]
-fn synthetic_32_bit_words_32_bit_tables() {
-    check(&synthetic(32, 32), "w32t32", VECTORS / 4);
+fn synthetic_16_bit_words() {
+    check(&program_for(W16, "cbt"), "w16", VECTORS);
 }
 
 #[test]
-fn synthetic_16_bit_words_8_bit_tables() {
-    check(&synthetic(16, 8), "w16t8", VECTORS / 4);
+fn synthetic_32_bit_tables() {
+    check(&program_for(W32_T32, "cbt"), "w32t32", VECTORS / 4);
 }
 
 #[test]
 fn emitted_api_is_documented() {
-    let p = synthetic(32, 16);
+    let p = program_for(W32, "cbt");
     let f = c::write(&p, &Options::default()).unwrap();
     assert_eq!(
         (f.header_name.as_str(), f.source_name.as_str()),
@@ -331,22 +172,25 @@ fn emitted_api_is_documented() {
         "void cbt_reset(cbt_state_t *s);",
         "void cbt_step(cbt_state_t *s, const cbt_inputs_t *in, cbt_outputs_t *out);",
         "uint32_t theta;",
-        "#define CBT_IN_A_FRAC ",
-        "#define CBT_OUT_FLUX_FRAC ",
-        "#define CBT_STATE_X_FRAC ",
+        "#define CBT_IN_X_FRAC ",
+        "#define CBT_OUT_SERIES_FRAC ",
+        "#define CBT_STATE_ACC_FRAC ",
         env!("CARGO_PKG_VERSION"),
         "Do not edit",
-        "synthetic program of compiler/tests/c_backend.rs",
+        "built by compiler/tests/synthetic/mod.rs",
     ] {
         assert!(h.contains(decl), "header lacks `{decl}`:\n{h}");
     }
     assert!(!h.contains("CBT_IN_THETA_FRAC"), "angles have no FRAC");
     let s = &f.source;
     for text in [
-        "k = test gain: 0.731 1 as ",
-        "static const int16_t cbt_tab_flux[972]",
-        "locate n",
+        "K = test.k: 0.75 1 as ",
+        "static const int16_t cbt_tab_surface[216]",
+        "static const int16_t cbt_tab_series_mean[36]",
+        "locate ",
         "axis theta",
+        "cbt_trig32_pair(",
+        "cbt_disk64(",
     ] {
         assert!(s.contains(text), "source lacks `{text}`");
     }
@@ -374,7 +218,8 @@ fn example_pm270l8() {
 #[test]
 fn example_variants() {
     let variants: &[(&str, &[(&str, &str)])] = &[
-        ("tables16", &[("table_bits", "table_bits = 16")]),
+        ("tables_wide", &[("optimize", "optimize = \"size\"\ntable_bits = 32")]),
+        ("speed", &[("optimize", "optimize = \"speed\"")]),
         (
             "inductance_ff",
             &[("feedforward", "feedforward = \"inductance\"")],
@@ -389,10 +234,22 @@ fn example_variants() {
             "word16",
             &[
                 ("profile", "word_bits = 16"),
-                ("table_bits", "table_bits = 16"),
+                ("budget.voltage_v", "voltage_v = 1e4"),
+                ("budget.torque_nm", "torque_nm = 1e3"),
+                ("budget.current_a", "current_a = 1e3"),
+                ("budget.model_current_a", "model_current_a = 1e4"),
             ],
         ),
-        ("cortex_m0", &[("profile", "profile = \"cortex-m0\"")]),
+        (
+            "cortex_m0",
+            &[
+                ("profile", "profile = \"cortex-m0\""),
+                ("budget.voltage_v", "voltage_v = 40.0"),
+                ("budget.torque_nm", "torque_nm = 0.5"),
+                ("budget.current_a", "current_a = 0.5"),
+                ("budget.model_current_a", "model_current_a = 5.0"),
+            ],
+        ),
         // Ranges that exclude zero: the reset state is clamped into them.
         (
             "ranges_without_zero",

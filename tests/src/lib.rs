@@ -187,26 +187,27 @@ pub fn variant(tag: &str, edits: &[(&str, &str)]) -> pmsmc::Compiled {
         &format!("{:?}", data.display().to_string()),
     );
     for (key, line) in edits {
-        let old = text
-            .lines()
-            .find(|l| l.split('=').next().map(str::trim) == Some(*key))
-            .unwrap_or_else(|| panic!("no key {key} in the example"))
-            .to_string();
-        text = text.replacen(&old, line, 1);
+        text = edit_line(&text, key, line);
     }
     let spec = dir.join("pmsmc.toml");
     std::fs::write(&spec, text).unwrap();
     pmsmc::compile(&spec).unwrap_or_else(|e| panic!("variant {tag}: {e}"))
 }
 
-/// Run `n` random vectors through the interpreter and the f64 reference; assert every
-/// output and next state within the computed bound. Returns the largest |fixed - f64| per
-/// bound entry.
+/// Run `n` random vectors through the interpreter and the f64 reference on the program's
+/// stored tables; assert every output and next state within the computed bound (plus the
+/// reported jump of a state whose anti-windup switch may decide differently, where the
+/// reference's |v| is within 1 % of the limit). Returns the largest |fixed - f64| per bound
+/// entry, away from the switch.
 pub fn check_against_reference(cmp: &pmsmc::Compiled, n: usize, seed: u64) -> Vec<f64> {
     use pmsmc::interp::Interpreter;
     let p = &cmp.program;
     let b = pmsmc::quantize::bounds(p);
-    let reference = pmsmc::reference::Reference::new(&cmp.spec, &cmp.model);
+    let reference = pmsmc::reference::Reference::with_tables(
+        &cmp.spec,
+        &cmp.model,
+        pmsmc::reference::Tables::compiled(p),
+    );
     let mut it = Interpreter::new(p);
     let mut r = rng(seed);
     let mut worst = vec![0.0f64; b.len()];
@@ -216,13 +217,17 @@ pub fn check_against_reference(cmp: &pmsmc::Compiled, n: usize, seed: u64) -> Ve
         let o_fix = it.step(&mut s_fix, &inp);
         let mut s_ref = ref_state(p, &st);
         let o_ref = reference.step(&mut s_ref, &ref_inputs(p, &inp));
+        let near_switch = (o_ref.v_mag - reference.vmax()).abs() <= 0.01 * reference.vmax();
         let mut check = |j: usize, name: &str, fixed: f64, want: f64| {
             let d = (fixed - want).abs();
-            worst[j] = worst[j].max(d);
+            let allowed = b[j].total + if near_switch { b[j].jump } else { 0.0 };
+            if !near_switch {
+                worst[j] = worst[j].max(d);
+            }
             assert!(
-                d <= b[j].2 * (1.0 + 1e-9) + 1e-12 * want.abs(),
+                d <= allowed * (1.0 + 1e-9) + 1e-12 * want.abs(),
                 "{}: case {case}: {name} = {fixed} vs reference {want}: |diff| {d:.3e} > bound {:.3e} {}; inputs {inp:?} state {st:?}",
-                p.name, b[j].2, b[j].1
+                p.name, allowed, b[j].unit
             );
         };
         for (k, out) in p.outputs.iter().enumerate() {
@@ -243,6 +248,32 @@ pub fn check_against_reference(cmp: &pmsmc::Compiled, n: usize, seed: u64) -> Ve
             );
         }
     }
-    assert_eq!(it.saturations, 0, "range analysis promises no saturation");
+    assert_eq!(it.overflows, 0, "the overflow proof promises no result leaves its format");
     worst
+}
+
+/// `text` with the line of `key` replaced by `line`; `key` is `name` (the first line that
+/// sets it) or `section.name` (the first after the `[section]` header).
+pub fn edit_line(text: &str, key: &str, line: &str) -> String {
+    let (section, name) = match key.split_once('.') {
+        Some((s, n)) => (Some(format!("[{s}]")), n),
+        None => (None, key),
+    };
+    let mut inside = section.is_none();
+    let mut out = String::new();
+    let mut done = false;
+    for l in text.lines() {
+        if !done && section.as_deref().is_some_and(|s| l.trim_start().starts_with(s)) {
+            inside = true;
+        }
+        if !done && inside && l.split('=').next().map(str::trim) == Some(name) {
+            out.push_str(line);
+            done = true;
+        } else {
+            out.push_str(l);
+        }
+        out.push('\n');
+    }
+    assert!(done, "no key {key} in the example");
+    out
 }

@@ -1,97 +1,74 @@
-//! (c) Every table lookup of the step, evaluated at every FEA grid node, gives back the
-//! table's value there within the quantization steps: one LSB of the table's storage, one
-//! LSB of the result, and one step of the interpolation weight (2^-WB of a cell) on each
-//! axis, which is what a node that is not exactly representable (the angle nodes are at
-//! multiples of 2^32/36) costs. A wrong index or weight would miss by a whole cell.
+//! (c) Every table lookup of the step, run by the interpreter at every FEA current node and
+//! rotor-angle sample, gives back the behavior model's value there within the table's own
+//! representation error (which `compress` measured and `pmsmc check` prints) and the
+//! arithmetic's resolution. The model's values come from the f64 model evaluation, not from
+//! the stored tables, so a wrong index, weight, harmonic, scale or slice would miss.
 
 use pmsmc::interp::eval_interp;
 use pmsmc::ir::{binary_angle, AxisKind, Op, Ty};
+use pmsmc::reference::Tables;
 use pmsmc_tests::compiled;
 
 #[test]
-fn lookups_at_grid_nodes_return_fea_values() {
-    let cmp = compiled();
-    let p = &cmp.program;
-    let mut checked = 0usize;
-    for (v, node) in p.nodes.iter().enumerate() {
-        let Op::Interp { table, locs } = &node.op else {
-            continue;
-        };
-        let t = &p.tables[*table];
-        let pmsmc::ir::TableRepr::Grid { values, fmt, .. } = &t.repr;
-        let axes: Vec<_> = t.axes.iter().map(|&a| &p.axes[a]).collect();
-        let dims: Vec<usize> = axes.iter().map(|a| a.len).collect();
-        let weight_step = (-(p.weight_bits as f64)).exp2();
-        let lsb = fmt.unwrap().lsb()
-            + p.fmt(v).lsb()
-            + (0..dims.len())
-                .map(|k| max_neighbour_diff(values, &dims, k) * weight_step)
-                .sum::<f64>();
-        for (flat, &want) in values.iter().enumerate() {
-            let mut rem = flat;
-            let mut idx = vec![0usize; dims.len()];
-            for k in (0..dims.len()).rev() {
-                idx[k] = rem % dims[k];
-                rem /= dims[k];
+fn lookups_at_fea_nodes_return_the_model() {
+    for cmp in [
+        compiled(),
+        pmsmc::compile(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/baldor/pmsmc.toml"),
+        )
+        .unwrap_or_else(|e| panic!("{e}")),
+    ] {
+        let p = &cmp.program;
+        let m = &cmp.model;
+        let model = Tables::model(m, cmp.spec.ts);
+        let mut checked = 0usize;
+        for (v, node) in p.nodes.iter().enumerate() {
+            let Op::Interp { table, at, .. } = &node.op else {
+                continue;
+            };
+            let t = &p.tables[*table];
+            if t.quantity.is_empty() {
+                continue;
             }
-            let xs: Vec<i64> = locs
-                .iter()
-                .enumerate()
-                .map(|(k, &l)| {
-                    let Op::Locate { x, .. } = p.nodes[l].op else {
-                        unreachable!()
-                    };
-                    match &axes[k].kind {
-                        AxisKind::Linear { start, step } => {
-                            assert_eq!(p.nodes[x].ty, Ty::Fixed);
-                            p.fmt(x).quantize(start + step * idx[k] as f64)
-                        }
-                        AxisKind::Angle { offset } => {
-                            let a =
-                                offset + std::f64::consts::TAU * idx[k] as f64 / axes[k].len as f64;
-                            binary_angle(a) as i64
-                        }
+            let tol = t.error.node_max + 1e-6 * t.error.max_abs + 4.0 * p.fmt(v).lsb();
+            let locs = p.weight_locs(*at).to_vec();
+            for a in 0..m.id.len {
+                let id = m.id.node(a);
+                if t.slice.is_some_and(|s| (s - id).abs() > 1e-9) {
+                    continue;
+                }
+                for b in 0..m.iq.len {
+                    let iq = m.iq.node(b);
+                    for c in 0..m.theta.len {
+                        let theta = m.theta.node(c);
+                        let xs: Vec<i64> = locs
+                            .iter()
+                            .map(|&l| {
+                                let Op::Locate { x, axis, .. } = p.nodes[l].op else {
+                                    unreachable!()
+                                };
+                                match p.axes[axis].kind {
+                                    AxisKind::Angle { .. } => binary_angle(theta) as i64,
+                                    AxisKind::Linear { .. } => {
+                                        assert_eq!(p.nodes[x].ty, Ty::Fixed);
+                                        let coord = if p.axes[axis].name == "id" { id } else { iq };
+                                        p.fmt(x).quantize(coord)
+                                    }
+                                }
+                            })
+                            .collect();
+                        let got = p.fmt(v).to_f64(eval_interp(p, v, &xs, binary_angle(theta)));
+                        let want = model.eval(&t.quantity, id, iq, theta);
+                        assert!(
+                            (got - want).abs() <= tol,
+                            "table {} at id {id}, iq {iq}, theta {theta:.4}: lookup {got} vs model {want} (tolerance {tol:.3e})",
+                            t.name
+                        );
+                        checked += 1;
                     }
-                })
-                .collect();
-            let got = p.fmt(v).to_f64(eval_interp(p, v, &xs));
-            assert!(
-                (got - want).abs() <= lsb,
-                "table {} at node {idx:?}: lookup {got} vs FEA-derived {want} (tolerance {lsb:.3e})",
-                t.name
-            );
-            checked += 1;
+                }
+            }
         }
+        assert!(checked > 1_000, "checked {checked} node lookups");
     }
-    assert!(checked > 10_000, "checked {checked} node lookups");
-}
-
-fn max_neighbour_diff(values: &[f64], dims: &[usize], k: usize) -> f64 {
-    let stride: usize = dims[k + 1..].iter().product();
-    let n = dims[k];
-    let mut m: f64 = 0.0;
-    for (i, &a) in values.iter().enumerate() {
-        let pos = (i / stride) % n;
-        let j = if pos + 1 < n {
-            i + stride
-        } else {
-            i - pos * stride
-        };
-        m = m.max((values[j] - a).abs());
-    }
-    m
-}
-
-/// The torque table holds the FEA torque column itself: check against the model directly.
-#[test]
-fn torque_table_is_the_fea_column() {
-    let cmp = compiled();
-    let t = cmp
-        .program
-        .tables
-        .iter()
-        .find(|t| t.name == "torque")
-        .unwrap();
-    let pmsmc::ir::TableRepr::Grid { values, .. } = &t.repr;
-    assert_eq!(values, &cmp.model.torque.data);
 }

@@ -1,6 +1,7 @@
 //! (b) The fixed-point step stays within the error bound that the compiler computes and
-//! prints (`pmsmc check`), against the independent f64 reference: 100,000 random vectors
-//! on the example, 20,000 on each other configuration of it.
+//! prints (`pmsmc check`), against the independent f64 reference on the program's stored
+//! tables: 100,000 random vectors on the example, 20,000 on each other configuration of it;
+//! and the bound is tight: at most 10x the largest error seen, for every budgeted output.
 
 use pmsmc::quantize::bounds;
 use pmsmc_tests::{check_against_reference, compiled, variant};
@@ -9,15 +10,27 @@ use pmsmc_tests::{check_against_reference, compiled, variant};
 fn example_within_computed_bound_of_f64_reference() {
     let cmp = compiled();
     let worst = check_against_reference(&cmp, 100_000, 0xb0d);
-    for ((name, unit, bound), w) in bounds(&cmp.program).iter().zip(&worst) {
-        println!("{name:<16} max |fixed - f64| = {w:.3e} {unit}  (bound {bound:.3e})");
+    let mut loose = vec![];
+    for (b, w) in bounds(&cmp.program).iter().zip(&worst) {
+        println!(
+            "{:<16} max |fixed - f64| = {w:.3e} {}  (bound {:.3e}, ratio {:.1})",
+            b.name,
+            b.unit,
+            b.total,
+            b.total / w.max(1e-300)
+        );
+        if b.total > 0.0 && cmp.program.budget.of(b.budget).is_some() && b.total > 10.0 * w {
+            loose.push(format!("{} (bound {:.3e}, seen {w:.3e})", b.name, b.total));
+        }
     }
+    assert!(loose.is_empty(), "bounds more than 10x the error seen: {}", loose.join(", "));
 }
 
 #[test]
 fn variants_within_computed_bound_of_f64_reference() {
     let variants: &[(&str, &[(&str, &str)])] = &[
-        ("tables16", &[("table_bits", "table_bits = 16")]),
+        ("tables_wide", &[("optimize", "optimize = \"size\"\ntable_bits = 32")]),
+        ("speed", &[("optimize", "optimize = \"speed\"")]),
         (
             "inductance_ff",
             &[("feedforward", "feedforward = \"inductance\"")],
@@ -29,10 +42,23 @@ fn variants_within_computed_bound_of_f64_reference() {
         ("current_only", &[("emit", "emit = [\"current\"]")]),
         ("torque_only", &[("emit", "emit = [\"torque-ripple\"]")]),
         (
+            "cortex_m0",
+            &[
+                ("profile", "profile = \"cortex-m0\""),
+                ("budget.voltage_v", "voltage_v = 40.0"),
+                ("budget.torque_nm", "torque_nm = 0.5"),
+                ("budget.current_a", "current_a = 0.5"),
+                ("budget.model_current_a", "model_current_a = 5.0"),
+            ],
+        ),
+        (
             "word16",
             &[
                 ("profile", "word_bits = 16"),
-                ("table_bits", "table_bits = 16"),
+                ("budget.voltage_v", "voltage_v = 1e4"),
+                ("budget.torque_nm", "torque_nm = 1e3"),
+                ("budget.current_a", "current_a = 1e3"),
+                ("budget.model_current_a", "model_current_a = 1e4"),
             ],
         ),
         // Ranges that exclude zero: the reset state is clamped into them.

@@ -134,6 +134,18 @@ pub struct Lir {
     pub word: T,
 }
 
+/// The type of the API field holding node `v` (an input, output or state): `U32` for an
+/// angle, `I16` for a value at most 16 bits wide, else `I32`.
+pub fn field_type(p: &Program, v: V) -> T {
+    match p.nodes[v].ty {
+        Ty::Angle => T::U32,
+        _ => match p.nodes[v].fmt {
+            Some(f) if f.width <= 16 => T::I16,
+            _ => T::I32,
+        },
+    }
+}
+
 /// Names of the helper arrays (shared by the printers).
 pub const TRIG16_ARRAY: &str = "trig16";
 pub const TRIG32_ARRAY: &str = "trig32";
@@ -156,23 +168,33 @@ fn cast(t: T, e: E) -> E {
     E::Cast(t, e.b())
 }
 
-/// `rescale(x, from, to)` of an `I32` expression (the result proven to fit 32 bits).
+/// `rescale(x, from, to)` of an `I32` expression (the result proven to fit 32 bits). A
+/// floor shift by 31 or more is the sign (`floor(x / 2^s)` is 0 or -1 for |x| < 2^31); an
+/// exact up-shift by 31 or more can only be of zero (the result fits).
 fn rs(x: E, from: i32, to: i32) -> E {
     if to == from {
         x
     } else if to > from {
-        E::MulPow2(x.b(), (to - from) as u32)
+        if to - from >= 31 {
+            lit32(0)
+        } else {
+            E::MulPow2(x.b(), (to - from) as u32)
+        }
     } else {
-        E::Shr(x.b(), (from - to) as u32)
+        E::Shr(x.b(), ((from - to) as u32).min(31))
     }
 }
 
-/// `rescale` of a 64-bit expression to an `I32` result.
+/// `rescale` of a 64-bit expression to an `I32` result (shifts of 63 or more likewise).
 fn rs64(x: E, from: i32, to: i32) -> E {
     if to >= from {
-        cast(T::I32, E::MulPow2(x.b(), (to - from) as u32))
+        if to - from >= 63 {
+            lit32(0)
+        } else {
+            cast(T::I32, E::MulPow2(x.b(), (to - from) as u32))
+        }
     } else {
-        cast(T::I32, E::Shr(x.b(), (from - to) as u32))
+        cast(T::I32, E::Shr(x.b(), ((from - to) as u32).min(63)))
     }
 }
 
@@ -292,16 +314,18 @@ pub fn lower(p: &Program) -> Result<Lir> {
     }
     for o in &p.outputs {
         let e = cx.v(o.value);
-        let e = match p.nodes[o.value].ty {
-            Ty::Angle => e,
-            _ if word == T::I32 => e,
-            _ => cast(word, e),
+        let e = match field_type(p, o.value) {
+            T::U32 | T::I32 => e,
+            t => cast(t, e),
         };
         cx.lir.outputs.push(e);
     }
     for (k, s) in p.states.iter().enumerate() {
         let e = rs(cx.v(s.next), p.fmt(s.next).frac, p.state_fmt(k).frac);
-        cx.lir.next_state.push(if word == T::I32 { e } else { cast(word, e) });
+        cx.lir.next_state.push(match field_type(p, s.node) {
+            T::I32 => e,
+            t => cast(t, e),
+        });
     }
     helpers.sort();
     helpers.dedup();
@@ -355,9 +379,8 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
     let wb = p.weight_bits;
     match &n.op {
         Op::Input(k) => {
-            let e = match n.ty {
-                Ty::Angle => E::Input(*k),
-                _ if cx.lir.word == T::I32 => E::Input(*k),
+            let e = match field_type(p, v) {
+                T::U32 | T::I32 => E::Input(*k),
                 _ => cast(T::I32, E::Input(*k)),
             };
             let ty = if n.ty == Ty::Angle { T::U32 } else { T::I32 };
@@ -365,7 +388,7 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
             cx.vals[v] = vec![d];
         }
         Op::State(k) => {
-            let e = if cx.lir.word == T::I32 {
+            let e = if field_type(p, v) == T::I32 {
                 E::State(*k)
             } else {
                 cast(T::I32, E::State(*k))
@@ -463,6 +486,7 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
                 } => {
                     let x1 = x0 + t_max;
                     let fits = x0 >= i32::MIN as i64 && x1 <= i32::MAX as i64 && t_max <= i32::MAX as i64;
+                    // t >> s1 fits 31 bits (quantize chose s1 so)
                     let t = if fits {
                         E::Sub(E::Clamp(cx.v(*x).b(), x0, x1).b(), lit32(x0).b())
                     } else {
@@ -651,7 +675,7 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
             let weights = cx.vals[*at].clone();
             let acc_t = if prm.wide { T::I64 } else { T::I32 };
             let fo = cx.frac(v);
-            let (corner_vals, fv): (Vec<E>, i32) = match &t.repr {
+            let (corner_vals, fc): (Vec<E>, i32) = match &t.repr {
                 TableRepr::Grid { fmt, .. } => {
                     let arr = cx.arrays[*table][0];
                     (
@@ -711,10 +735,11 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
             }
             let acc = acc.expect("a table has at least one corner");
             let vv = if acc_t == T::I64 {
-                cast(T::I32, E::Shr(acc.b(), wb))
+                cast(T::I32, E::Shr(acc.b(), prm.post))
             } else {
-                E::Shr(acc.b(), wb)
+                E::Shr(acc.b(), prm.post)
             };
+            let fv = fc + wb as i32 - prm.post as i32;
             let d = cx.let_(name, T::I32, rs(vv, fv, fo));
             cx.vals[v] = vec![d];
         }

@@ -163,7 +163,7 @@ fn curvature(c: &[f64]) -> f64 {
 }
 
 /// The grid candidate: the model on `src`'s current axes at `m` angle positions, `bits` wide.
-pub(super) fn grid(f: &Field, src: &Field, m: usize, bits: u32, o: &Options) -> Choice {
+pub(super) fn grid(f: &Field, src: &Field, m: usize, bits: u32, o: &Options, full: bool) -> Choice {
     let n = f.theta.len;
     let m = if n > 1 { m } else { 1 };
     let nodes = src.nodes();
@@ -186,7 +186,8 @@ pub(super) fn grid(f: &Field, src: &Field, m: usize, bits: u32, o: &Options) -> 
     // Sound bound: at the union of both current grids (the difference is multilinear in
     // current between them), the angle values' error plus the chord error of the series.
     let mut bound: f64 = 0.0;
-    for x in union_points(&f.axes, &src.axes) {
+    let pts = if full { union_points(&f.axes, &src.axes) } else { vec![] };
+    for x in pts {
         let mc = f.coef_at_current(&x);
         let tc = corners(e.axes(), &x);
         for p in 0..m {
@@ -202,7 +203,9 @@ pub(super) fn grid(f: &Field, src: &Field, m: usize, bits: u32, o: &Options) -> 
         }
     }
     // Held out: every other angle sample (a grid at half the positions), every other node.
-    let held_out_theta = if n > 1 && n % 2 == 0 && m == n {
+    let held_out_theta = if !full {
+        None
+    } else if n > 1 && n % 2 == 0 && m == n {
         let half: Vec<f64> = (0..nodes)
             .flat_map(|node| (0..n / 2).map(move |p| (node, p)))
             .map(|(node, p)| spectral::eval(&src.coef[node], TAU * (2 * p) as f64 / n as f64))
@@ -231,7 +234,7 @@ pub(super) fn grid(f: &Field, src: &Field, m: usize, bits: u32, o: &Options) -> 
     } else {
         None
     };
-    let held_out_current = held_out_nodes(f, |g| {
+    let held_out_current = if !full { None } else { held_out_nodes(f, |g| {
         let mut v = Vec::with_capacity(g.nodes() * m);
         for node in 0..g.nodes() {
             for p in 0..m {
@@ -243,7 +246,7 @@ pub(super) fn grid(f: &Field, src: &Field, m: usize, bits: u32, o: &Options) -> 
             m,
             vals: v,
         }
-    });
+    }) };
     let dims = src.axes.len() + usize::from(m > 1);
     let desc = format!(
         "grid {} x {}, {}-bit{}",
@@ -419,7 +422,7 @@ pub(super) fn harmonic_sets(src: &Field, limit: f64) -> Vec<Vec<usize>> {
 
 /// The Fourier candidate: the harmonics `orders` of `src` at every node, mean 16 bits,
 /// harmonics `bits` wide, with a scale that keeps every corner sum within 32 bits.
-pub(super) fn fourier(f: &Field, src: &Field, orders: &[usize], bits: u32, o: &Options) -> Choice {
+pub(super) fn fourier(f: &Field, src: &Field, orders: &[usize], bits: u32, o: &Options, full: bool) -> Choice {
     let n = f.theta.len;
     let harmonics = harmonics_of(orders, n);
     let nodes = src.nodes();
@@ -478,7 +481,8 @@ pub(super) fn fourier(f: &Field, src: &Field, orders: &[usize], bits: u32, o: &O
     let (node_max, node_rms) = node_errors(&e, f);
     // Sound bound: at the union current grid, the amplitudes of the coefficient differences.
     let mut bound: f64 = 0.0;
-    for x in union_points(&f.axes, &src.axes) {
+    let pts = if full { union_points(&f.axes, &src.axes) } else { vec![] };
+    for x in pts {
         let mc = f.coef_at_current(&x);
         let mut rc = vec![0.0; n];
         for (k, w) in corners(&src.axes, &x) {
@@ -492,15 +496,19 @@ pub(super) fn fourier(f: &Field, src: &Field, orders: &[usize], bits: u32, o: &O
             .sum();
         bound = bound.max(b);
     }
-    let held_out_theta = held_out_fourier_theta(src, f, orders);
-    let held_out_current = held_out_nodes(f, |g| Eval::Fourier {
-        axes: g.axes.clone(),
-        coef: g
-            .coef
-            .iter()
-            .map(|c| spectral::truncate(c, orders))
-            .collect(),
-    });
+    let held_out_theta = if full { held_out_fourier_theta(src, f, orders) } else { None };
+    let held_out_current = if !full {
+        None
+    } else {
+        held_out_nodes(f, |g| Eval::Fourier {
+            axes: g.axes.clone(),
+            coef: g
+                .coef
+                .iter()
+                .map(|c| spectral::truncate(c, orders))
+                .collect(),
+        })
+    };
     let ks: Vec<String> = orders.iter().map(|k| k.to_string()).collect();
     let desc = format!(
         "Fourier in theta, harmonics {{{}}}, on {}, mean 16-bit, harmonics {}-bit{}",
@@ -722,4 +730,17 @@ pub(crate) fn storage_note(r: &TableRepr) -> String {
             )
         }
     }
+}
+
+/// The error of the field resampled on `axes` (exact numbers, every harmonic) at the
+/// field's nodes and samples: a lower bound of every representation on that grid.
+pub(super) fn resample_error(f: &Field, src: &Field) -> f64 {
+    node_errors(
+        &Eval::Fourier {
+            axes: src.axes.clone(),
+            coef: src.coef.clone(),
+        },
+        f,
+    )
+    .0
 }

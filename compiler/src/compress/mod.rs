@@ -190,6 +190,13 @@ impl Default for Options {
     }
 }
 
+/// How a candidate was made (to make the chosen one again with every measurement).
+#[derive(Clone, Debug)]
+enum Recipe {
+    Grid(Vec<Axis>, usize, u32),
+    Fourier(Vec<Axis>, Vec<usize>, u32),
+}
+
 /// The representation chosen for a field.
 #[derive(Clone, Debug)]
 pub struct Choice {
@@ -235,12 +242,18 @@ pub fn choose(f: &Field, o: &Options) -> Choice {
     if o.allow_coarse {
         grids.extend(fit::coarser_grids(&f.axes));
     }
+    // Candidates are compared on their error at the FEA samples; the winner's sound bound
+    // and held-out errors are computed once it is chosen.
+    let mut made: Vec<(Choice, Recipe)> = vec![];
     for axes in &grids {
         let src = if axes == &f.axes {
             f.clone()
         } else {
             f.resampled(axes.clone())
         };
+        if axes != &f.axes && fit::resample_error(f, &src) > limit {
+            continue;
+        }
         let n = f.theta.len;
         // Grids in (current, angle): the FEA's positions, and finer ones from the series.
         let mut positions = vec![n];
@@ -249,7 +262,7 @@ pub fn choose(f: &Field, o: &Options) -> Choice {
         }
         for &m in &positions {
             for &bits in &widths {
-                cands.push(fit::grid(f, &src, m, bits, o));
+                made.push((fit::grid(f, &src, m, bits, o, false), Recipe::Grid(axes.clone(), m, bits)));
             }
         }
         if o.allow_fourier && n > 1 {
@@ -258,12 +271,29 @@ pub fn choose(f: &Field, o: &Options) -> Choice {
                     if hb == 32 {
                         continue;
                     }
-                    cands.push(fit::fourier(f, &src, &hs, hb, o));
+                    made.push((fit::fourier(f, &src, &hs, hb, o, false), Recipe::Fourier(axes.clone(), hs.clone(), hb)));
                 }
             }
         }
     }
-    let ok = |c: &Choice| c.error.node_max <= limit && c.error.bound.is_finite();
+    let cands: Vec<Choice> = made.iter().map(|(c, _)| c.clone()).collect();
+    let remake = |c: &Choice| -> Choice {
+        let (_, r) = made
+            .iter()
+            .find(|(x, _)| x.desc == c.desc && x.repr == c.repr)
+            .expect("a candidate's recipe");
+        match r {
+            Recipe::Grid(axes, m, bits) => {
+                let src = if axes == &f.axes { f.clone() } else { f.resampled(axes.clone()) };
+                fit::grid(f, &src, *m, *bits, o, true)
+            }
+            Recipe::Fourier(axes, hs, hb) => {
+                let src = if axes == &f.axes { f.clone() } else { f.resampled(axes.clone()) };
+                fit::fourier(f, &src, hs, *hb, o, true)
+            }
+        }
+    };
+    let ok = |c: &Choice| c.error.node_max <= limit && c.error.node_max.is_finite();
     let key = |c: &Choice| match o.prefer {
         Prefer::Size => (c.bytes() as f64, c.cost.instructions),
         Prefer::Speed => (c.cost.instructions, c.bytes() as f64),
@@ -275,7 +305,7 @@ pub fn choose(f: &Field, o: &Options) -> Choice {
         .take(6)
         .map(|c| format!("{} bytes, ~{:.0} instr: {}", c.bytes(), c.cost.instructions, c.desc))
         .collect();
-    let mut best = match passing.into_iter().next() {
+    let best = match passing.into_iter().next() {
         Some(c) => c,
         None => cands
             .into_iter()
@@ -284,6 +314,7 @@ pub fn choose(f: &Field, o: &Options) -> Choice {
             .min_by(|a, b| a.error.node_max.total_cmp(&b.error.node_max))
             .expect("a grid candidate exists"),
     };
+    let mut best = remake(&best);
     best.considered = considered;
     best
 }
@@ -295,13 +326,13 @@ pub fn plain_grid(f: &Field, bits: u32) -> Choice {
         wide_tables: bits > 16,
         ..Options::default()
     };
-    fit::grid(f, f, f.theta.len, bits, &o)
+    fit::grid(f, f, f.theta.len, bits, &o, true)
 }
 
 /// A Fourier representation with exactly the harmonics `orders` (0 included or not, it is
 /// always stored) and `bits` per harmonic coefficient (for tests).
 pub fn fourier_with(f: &Field, orders: &[usize], bits: u32) -> Choice {
-    fit::fourier(f, f, orders, bits, &Options::default())
+    fit::fourier(f, f, orders, bits, &Options::default(), true)
 }
 
 /// The harmonic descriptors of a Fourier table of `n` samples.

@@ -291,6 +291,9 @@ pub struct InterpParams {
     pub wide_corner: bool,
     /// The weighted sum of the corners needs 64 bits (it does not fit in 32).
     pub wide: bool,
+    /// The weighted sum is floor-shifted by this much (at most the weight bits), keeping as
+    /// many of its fraction bits as fit 31 bits.
+    pub post: u32,
 }
 
 /// The fixed-point constants of a `DiskLimit`, chosen by `quantize` (numeric contract,

@@ -43,20 +43,28 @@ pub struct Bound {
     pub budget: BudgetKind,
 }
 
-/// Quantize `p` in place. Errors of kind `Input` are magnitudes or budgets the spec asks
-/// for that cannot be met; `Internal` ones are bugs of the builder.
-/// The precision class of the target: weights of 22 bits and the Taylor sine and cosine
-/// where the core multiplies 32x32 -> 64 (they cost the same instructions there), 15 bits
-/// and the 16-bit table elsewhere.
-fn precision(p: &mut Program) {
-    if p.costs.mul_64 && p.costs.word_bits >= 32 {
-        p.weight_bits = 24;
-        p.trig = TrigMode::Taylor32;
-        p.disk = DiskMode::Wide;
-    } else {
-        p.weight_bits = 15;
-        p.trig = TrigMode::Lerp16;
-        p.disk = DiskMode::Narrow;
+/// How precisely the lookups, sines and disk limits compute: the cheap class has 15-bit
+/// weights, the 16-bit trig and disk limit and 32-bit products throughout; the precise class
+/// has 24-bit weights, the 32-bit Taylor trig and the 64-bit disk limit, and needs 64-bit
+/// products (one instruction on a core with a 32x32 -> 64 multiply).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Precision {
+    Cheap,
+    Precise,
+}
+
+fn precision(p: &mut Program, class: Precision) {
+    match class {
+        Precision::Precise => {
+            p.weight_bits = 24;
+            p.trig = TrigMode::Taylor32;
+            p.disk = DiskMode::Wide;
+        }
+        Precision::Cheap => {
+            p.weight_bits = 15;
+            p.trig = TrigMode::Lerp16;
+            p.disk = DiskMode::Narrow;
+        }
     }
     let bf = p.trig.basis_format();
     let sf = Format::new(32, p.disk.scale_frac());
@@ -77,27 +85,50 @@ fn precision(p: &mut Program) {
     }
 }
 
+/// The classes tried, cheapest first: on a core with a 32x32 -> 64 multiply the precise
+/// class costs no more, so it is the only one.
+fn classes(p: &Program) -> Vec<Precision> {
+    if p.costs.mul_64 && p.costs.word_bits >= 32 {
+        vec![Precision::Precise]
+    } else if p.costs.word_bits < 32 {
+        vec![Precision::Cheap]
+    } else {
+        vec![Precision::Cheap, Precision::Precise]
+    }
+}
+
+/// Quantize `p` in place: the cheapest precision class whose bounds meet the budget. Errors
+/// of kind `Input` are magnitudes or budgets the spec asks for that cannot be met (a budget
+/// error names its key in `field`); `Internal` ones are bugs of the builder.
 pub fn quantize(p: &mut Program) -> Result<()> {
     check::types(p)?;
-    precision(p);
+    let mut last = None;
+    for class in classes(p) {
+        let mut q = p.clone();
+        quantize_class(&mut q, class)?;
+        let over = over_budget(&q);
+        if over.is_empty() {
+            *p = q;
+            return Ok(());
+        }
+        last = Some(budget_error(&q, &over));
+    }
+    Err(last.expect("at least one precision class"))
+}
+
+/// Quantize in the most precise class the target is tried in, without the budget check (for
+/// tools that show what a spec would give).
+pub fn quantize_unchecked(p: &mut Program) -> Result<()> {
+    check::types(p)?;
+    let class = *classes(p).last().expect("a class");
+    quantize_class(p, class)
+}
+
+fn quantize_class(p: &mut Program, class: Precision) -> Result<()> {
+    precision(p, class);
     if !p.costs.mul_64 {
         narrow::narrow(p)?;
         check::types(p)?;
-    }
-    finalize(p)?;
-    let over = over_budget(p);
-    if !over.is_empty() {
-        return Err(budget_error(p, &over));
-    }
-    Ok(())
-}
-
-/// Quantize without the budget check (for tools that show what a spec would give).
-pub fn quantize_unchecked(p: &mut Program) -> Result<()> {
-    check::types(p)?;
-    precision(p);
-    if !p.costs.mul_64 {
-        narrow::narrow(p)?;
     }
     finalize(p)
 }
@@ -158,7 +189,10 @@ fn exact_frac(p: &Program, v: V) -> i32 {
             then, otherwise, ..
         } => f(*then).max(f(*otherwise)),
         Op::Interp { table, params, .. } => {
-            params::interp_frac(&p.tables[*table], params.map(|q| q.pre).unwrap_or(0), p.trig.frac())
+            match params {
+                Some(q) => params::interp_frac(&p.tables[*table], *q, p.trig.frac(), p.weight_bits),
+                None => i32::MAX,
+            }
         }
         _ => i32::MAX,
     }
@@ -303,12 +337,13 @@ fn choose_formats(
         let node = &p.nodes[v];
         match node.op.clone() {
             Op::Interp { table, .. } => {
-                let pr = params::interp(&p.tables[table], &an.facts[table], mul_64, p.weight_bits, p.trig.frac());
+                let wide_ok = mul_64 || p.weight_bits > 15;
+                let pr = params::interp(&p.tables[table], &an.facts[table], wide_ok, p.weight_bits, p.trig.frac());
                 if let Op::Interp { params: slot, .. } = &mut p.nodes[v].op {
                     *slot = Some(pr);
                 }
                 // the format may not be finer than the weighted sum's own scale
-                let fv = params::interp_frac(&p.tables[table], pr.pre, p.trig.frac());
+                let fv = params::interp_frac(&p.tables[table], pr, p.trig.frac(), p.weight_bits);
                 if let Some(f) = p.nodes[v].fmt {
                     if p.nodes[v].pin.is_none() && f.frac > fv {
                         p.nodes[v].fmt = Some(Format::new(f.width, fv));
@@ -322,7 +357,7 @@ fn choose_formats(
                     *slot = Some(d);
                 }
             }
-            Op::Part(a, k) if k < 2 => {
+            Op::Part(a, k) if k < 2 && matches!(p.nodes[a].op, Op::DiskLimit { .. }) => {
                 p.nodes[v].fmt = p.nodes[a].fmt;
             }
             _ => {}
@@ -334,7 +369,7 @@ fn choose_formats(
             let ax = p.axes[axis].clone();
             let prm = match ax.kind {
                 AxisKind::Linear { start, step } => {
-                    params::locate_linear(start, step, ax.len, p.fmt(x).frac, !mul_64, p.weight_bits)
+                    params::locate_linear(start, step, ax.len, p.fmt(x).frac, !mul_64 && p.weight_bits <= 15, p.weight_bits)
                         .map_err(|e| {
                             magnitude(format!(
                                 "{} (the locate of {} on axis {})",
@@ -365,7 +400,7 @@ fn bounds_of(p: &Program, an: &Analysis) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<I
             let ax = &p.axes[axis];
             loc_err[v] = match ax.kind {
                 AxisKind::Linear { start, step } => {
-                    params::locate_linear(start, step, ax.len, p.fmt(x).frac, !p.costs.mul_64, p.weight_bits)
+                    params::locate_linear(start, step, ax.len, p.fmt(x).frac, !p.costs.mul_64 && p.weight_bits <= 15, p.weight_bits)
                         .map(|r| r.1)
                         .unwrap_or(f64::INFINITY)
                 }
@@ -536,7 +571,7 @@ fn budget_error(p: &Program, over: &[(String, f64, f64, &'static str)]) -> Diagn
     let (name, got, lim, unit) = &over[0];
     let key = budget_key(p, name);
     let mut msg = format!(
-        "`{key}`: the {}-bit fixed point of target {} cannot meet the budget of {lim} {unit} for {name}: its bound is {got:.3e} {unit}, {:.1}x the budget",
+        "the {}-bit fixed point of target {} cannot meet the budget of {lim} {unit} for {name}: its bound is {got:.3e} {unit}, {:.1}x the budget",
         p.costs.word_bits,
         p.costs.target,
         got / lim
@@ -549,18 +584,18 @@ fn budget_error(p: &Program, over: &[(String, f64, f64, &'static str)]) -> Diagn
     if !worst.is_empty() {
         msg.push_str(&format!("; also over: {}", worst.join(", ")));
     }
-    msg.push_str(&format!(
-        "; a budget of {} would be met",
-        over.iter()
-            .filter(|o| budget_key(p, &o.0) == key)
-            .map(|o| o.1)
-            .fold(0.0f64, f64::max)
-            * 1.01
-    ));
+    let need = over
+        .iter()
+        .filter(|o| budget_key(p, &o.0) == key)
+        .map(|o| o.1)
+        .fold(0.0f64, f64::max);
+    msg.push_str(&format!("; `{key} = {}` would be met", round_up(need)));
     if p.costs.word_bits < 32 {
-        msg.push_str(", or use 32-bit words (`target.word_bits = 32` or a 32-bit profile)");
+        msg.push_str(", or 32-bit words (`target.word_bits = 32` or a 32-bit profile)");
+    } else if !p.costs.mul_64 {
+        msg.push_str(", or a core with a 32x32 -> 64 multiply (`target.profile = \"cortex-m4\"`)");
     }
-    Diagnostic::input(msg)
+    Diagnostic::input(msg).field(key)
 }
 
 /// Debug aid: the largest contributions to a node's bound (`PMSMC_EXPLAIN=vd,vq`).
@@ -584,5 +619,19 @@ fn explain(p: &Program, an: &Analysis, name: &str) {
     eprintln!("{name}: bound {:.3e}, rem {:.3e}, jump {:.3e}", an.bound[v], an.rem[v], an.jump[v]);
     for (m, t) in terms.iter().take(12) {
         eprintln!("   {m:.3e}  {t}");
+    }
+}
+
+/// `x` rounded up to two significant digits, as written in a spec (a suggested budget).
+fn round_up(x: f64) -> String {
+    if x <= 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let e = x.log10().floor() as i32 - 1;
+    let n = (x / 10f64.powi(e) * (1.0 - 1e-12)).ceil() as i64;
+    if e >= 0 {
+        format!("{}", n * 10i64.pow(e as u32))
+    } else {
+        format!("{:.*}", (-e) as usize, n as f64 * 10f64.powi(e))
     }
 }

@@ -106,12 +106,50 @@ pub fn narrow(p: &mut Program) -> Result<()> {
             None => break,
         }
     }
-    apply(p, &cands, &on);
-    // A narrowing that the forms got wrong shows in the final check; widen all then.
-    let mut trial = p.clone();
-    finalize(&mut trial)?;
-    let _ = over_budget(&trial);
-    Ok(())
+    // The estimate is first order: check the result, and widen the costliest narrowing of
+    // an output still over its budget until none is (or none is left).
+    let original = p.clone();
+    loop {
+        let mut trial = original.clone();
+        apply(&mut trial, &cands, &on);
+        finalize(&mut trial)?;
+        let over = over_budget(&trial);
+        if over.is_empty() || !on.iter().any(|&x| x) {
+            apply(p, &cands, &on);
+            return Ok(());
+        }
+        let worst = over
+            .iter()
+            .filter_map(|(name, got, lim, _)| {
+                outputs_named(&base, &outputs, name).map(|o| (o, got / lim))
+            })
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|x| x.0);
+        let pick = match worst {
+            Some(o) => (0..cands.len())
+                .filter(|&i| on[i])
+                .max_by(|&x, &y| cost[x][o].total_cmp(&cost[y][o])),
+            None => (0..cands.len()).find(|&i| on[i]),
+        };
+        match pick {
+            Some(i) => on[i] = false,
+            None => {
+                apply(p, &cands, &on);
+                return Ok(());
+            }
+        }
+    }
+}
+
+/// The index in `outputs` of the output or next state called `name` (`x'` for a state).
+fn outputs_named(p: &Program, outputs: &[(V, f64)], name: &str) -> Option<usize> {
+    let node = p
+        .outputs
+        .iter()
+        .find(|o| o.name == name)
+        .map(|o| o.value)
+        .or_else(|| p.states.iter().find(|s| format!("{}'", s.name) == name).map(|s| s.next))?;
+    outputs.iter().position(|&(v, _)| v == node)
 }
 
 /// The budgeted outputs and next states: (node, budget).

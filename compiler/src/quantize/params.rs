@@ -26,19 +26,25 @@ pub fn locate_linear(
     // positions (2^-wb cells) per raw unit of the input
     let q = (one as f64) / (step * scale);
     let kbits: i32 = if narrow_k { 15 } else { 30 };
-    // k = q 2^(s1 + s2) in [2^(kbits-1), 2^kbits); s1 > 0 only when q >= 2^(kbits-1)
-    let e = q.log2().floor() as i32; // q in [2^e, 2^(e+1))
-    let total = (kbits - 1) - e; // s1 + s2
-    let (s1, s2) = if total >= 0 {
-        // prefer s1 = 0; the split product on narrow cores needs s2 >= 16
-        (0u32, total as u32)
-    } else {
+    // the offset t from x0 is shifted by s1 so that it fits 31 bits over the axis
+    let span = (len - 1) as f64 * step * scale;
+    let mut s1 = 0u32;
+    while span / (s1 as f64).exp2() >= 2f64.powi(30) {
+        s1 += 1;
+    }
+    // positions per unit of u = t >> s1, and k = qu 2^s2 in [2^(kbits-1), 2^kbits)
+    let qu = q * (s1 as f64).exp2();
+    let e = qu.log2().floor() as i32;
+    let s2 = (kbits - 1) - e;
+    if s2 < 0 {
         return Err(Diagnostic::input(format!(
             "an axis step of {step} is below the input's resolution {} (the input format has too few fraction bits for this table)",
             1.0 / scale
         )));
-    };
-    let k = (q * (total as f64).exp2()).round() as i64;
+    }
+    let s2 = s2 as u32;
+    let total = s1 as i32 + s2 as i32;
+    let k = (qu * (s2 as f64).exp2()).round() as i64;
     if k <= 0 || k >= 1i64 << kbits || !x0.is_finite() || x0.abs() >= 9.0e18 {
         return Err(Diagnostic::input(format!(
             "locate constants out of range for an axis from {start} with step {step}"
@@ -50,7 +56,7 @@ pub fn locate_linear(
     let lim = (end as i128) << s2;
     let u_max = (lim - 1) / k as i128;
     let t_max = ((u_max + 1) << s1) - 1;
-    if t_max <= 0 || t_max >= 1i128 << 62 {
+    if t_max <= 0 || t_max >= 1i128 << 62 || u_max >= 1i128 << 31 {
         return Err(Diagnostic::input(format!(
             "locate constants out of range for an axis from {start} with step {step}"
         )));
@@ -93,11 +99,15 @@ pub fn locate_angle(offset: f64, len: usize, wb: u32) -> (LocateParams, f64) {
 pub fn interp(t: &Table, f: &Facts, mul_64: bool, wb: u32, fb: i32) -> InterpParams {
     let lim = i32::MAX as i128;
     match &t.repr {
-        TableRepr::Grid { fmt, .. } => InterpParams {
-            pre: 0,
-            wide_corner: false,
-            wide: ((fmt.max_raw() + 1) as i128) << wb > lim,
-        },
+        TableRepr::Grid { fmt, .. } => {
+            let vbits = fmt.width as i64 - 1;
+            InterpParams {
+                pre: 0,
+                wide_corner: false,
+                wide: ((fmt.max_raw() + 1) as i128) << wb > lim,
+                post: (vbits + wb as i64 - 31).clamp(0, wb as i64) as u32,
+            }
+        }
         TableRepr::Fourier { .. } => {
             let a = f.corner_bound(t, fb).max(1);
             let wide_corner = a > lim;
@@ -111,21 +121,29 @@ pub fn interp(t: &Table, f: &Facts, mul_64: bool, wb: u32, fb: i32) -> InterpPar
                 pre += 1;
             }
             let c = (a >> pre) + 1;
+            let cbits = 128 - c.leading_zeros() as i64;
             InterpParams {
                 pre,
                 wide_corner,
                 wide: c << wb > lim,
+                post: (cbits + wb as i64 - 31).clamp(0, wb as i64) as u32,
             }
         }
     }
 }
 
-/// Fraction bits of an `Interp`'s weighted sum before its final rescale.
-pub fn interp_frac(t: &Table, pre: u32, fb: i32) -> i32 {
+/// Fraction bits of a corner value of an `Interp` (a table value, or a Fourier corner sum
+/// after its shift).
+pub fn corner_frac(t: &Table, pre: u32, fb: i32) -> i32 {
     match &t.repr {
         TableRepr::Grid { fmt, .. } => fmt.frac,
         TableRepr::Fourier { harm_fmt, .. } => harm_fmt.frac + fb - pre as i32,
     }
+}
+
+/// Fraction bits of an `Interp`'s weighted sum after its shift, before its final rescale.
+pub fn interp_frac(t: &Table, prm: InterpParams, fb: i32, wb: u32) -> i32 {
+    corner_frac(t, prm.pre, fb) + wb as i32 - prm.post as i32
 }
 
 /// The disk limit's constants for operands with fractions `fx`, `fy`, result fraction
@@ -228,7 +246,8 @@ pub fn own_error(p: &Program, v: V, facts: &[Facts], loc_err: &[f64]) -> Iv {
             let t = &p.tables[*table];
             let f = &facts[*table];
             let pr = params.expect("parameters chosen");
-            let fv = interp_frac(t, pr.pre, p.trig.frac());
+            let fv = interp_frac(t, pr, p.trig.frac(), p.weight_bits);
+            let fc = corner_frac(t, pr.pre, p.trig.frac());
             // each floor in the weights moves at most one unit of weight between two corners
             // that differ along one axis: along axis k (k >= 1) there are 2^k such floors
             let nloc = p.weight_locs(*at).len();
@@ -239,8 +258,11 @@ pub fn own_error(p: &Program, v: V, facts: &[Facts], loc_err: &[f64]) -> Iv {
             let mut lo = -w - (-(fv as f64)).exp2() - down(fv);
             if let TableRepr::Fourier { .. } = t.repr {
                 if pr.pre > 0 {
-                    lo -= (-(fv as f64)).exp2();
+                    lo -= (-(fc as f64)).exp2();
                 }
+            }
+            if pr.post == 0 {
+                lo += (-(fv as f64)).exp2();
             }
             Iv::new(lo, w)
         }

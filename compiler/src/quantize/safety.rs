@@ -150,7 +150,7 @@ pub fn verify(p: &Program, facts: &[Facts]) -> Result<Vec<Raw>, Failure> {
                 }
                 let t = &p.tables[*table];
                 let pr = params.expect("parameters");
-                let fv = super::params::interp_frac(t, pr.pre, p.trig.frac());
+                let fv = super::params::interp_frac(t, pr, p.trig.frac(), p.weight_bits);
                 let corner = match &t.repr {
                     TableRepr::Grid { raw, .. } => Raw::new(
                         *raw.iter().min().unwrap_or(&0) as i128,
@@ -173,7 +173,11 @@ pub fn verify(p: &Program, facts: &[Facts]) -> Result<Vec<Raw>, Failure> {
                 if !pr.wide && !acc.fits32() {
                     return Err(fail(v, "the weighted corner sum exceeds 32 bits"));
                 }
-                out(corner.rescale(fv, fo.expect("format").frac))?
+                let vv = Raw::new(acc.lo >> pr.post, acc.hi >> pr.post);
+                if !vv.fits32() {
+                    return Err(fail(v, "the shifted weighted sum exceeds 32 bits"));
+                }
+                out(vv.rescale(fv, fo.expect("format").frac))?
             }
             Op::DiskLimit { x, y, r: rad, params } => {
                 let d = params.expect("parameters");
@@ -201,8 +205,12 @@ pub fn verify(p: &Program, facts: &[Facts]) -> Result<Vec<Raw>, Failure> {
                 Op::Trig(_) => {
                     let f = fo.expect("format");
                     let one = 1i128 << p.trig.frac();
-                    // |cos|, |sin| <= 1 + the mode's error
-                    let m = one + (one as f64 * trig_err(p.trig)).ceil() as i128 + 2;
+                    // Lerp16: within the hull of the table, |C16| <= 32767; Taylor32: |cos|,
+                    // |sin| <= 1 + the mode's error
+                    let m = match p.trig {
+                        TrigMode::Lerp16 => 32767,
+                        TrigMode::Taylor32 => one + (one as f64 * trig_err(p.trig)).ceil() as i128 + 2,
+                    };
                     let x = Raw::new(-m, m).rescale(p.trig.frac(), f.frac);
                     out(x)?
                 }

@@ -17,6 +17,26 @@ mod target;
 pub use load::{load, parse};
 pub use target::{profile as target_profile, profile_names as target_profile_names, Profile};
 
+/// The 1-based line of `section.key` in the spec file at `path` (the first line setting
+/// `key` after the `[section]` header), if the file has it.
+pub fn key_line(path: &std::path::Path, dotted: &str) -> Option<usize> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let (section, key) = dotted.split_once('.')?;
+    let header = format!("[{section}]");
+    let mut inside = false;
+    for (k, l) in text.lines().enumerate() {
+        let t = l.trim_start();
+        if t.starts_with('[') {
+            inside = t.starts_with(&header);
+            continue;
+        }
+        if inside && t.split('=').next().map(str::trim) == Some(key) {
+            return Some(k + 1);
+        }
+    }
+    None
+}
+
 /// Which controllers the step function contains.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Emit {

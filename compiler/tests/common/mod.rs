@@ -44,12 +44,7 @@ pub fn example_variant(tag: &str, edits: &[(&str, &str)]) -> pmsmc::Compiled {
     );
     let mut text = text.replace(relative, &format!("{:?}", data.display().to_string()));
     for (key, line) in edits {
-        let old = text
-            .lines()
-            .find(|l| l.split('=').next().map(str::trim) == Some(*key))
-            .unwrap_or_else(|| panic!("no key {key} in the example"))
-            .to_string();
-        text = text.replacen(&old, line, 1);
+        text = edit_line(&text, key, line);
     }
     let spec = dir.join("pmsmc.toml");
     std::fs::write(&spec, text).unwrap();
@@ -420,4 +415,30 @@ impl<'p> Script<'p> {
         e.push(format!("e {}", self.steps));
         e
     }
+}
+
+/// `text` with the line of `key` replaced by `line`; `key` is `name` (the first line that
+/// sets it) or `section.name` (the first after the `[section]` header).
+pub fn edit_line(text: &str, key: &str, line: &str) -> String {
+    let (section, name) = match key.split_once('.') {
+        Some((s, n)) => (Some(format!("[{s}]")), n),
+        None => (None, key),
+    };
+    let mut inside = section.is_none();
+    let mut out = String::new();
+    let mut done = false;
+    for l in text.lines() {
+        if !done && section.as_deref().is_some_and(|s| l.trim_start().starts_with(s)) {
+            inside = true;
+        }
+        if !done && inside && l.split('=').next().map(str::trim) == Some(name) {
+            out.push_str(line);
+            done = true;
+        } else {
+            out.push_str(l);
+        }
+        out.push('\n');
+    }
+    assert!(done, "no key {key} in the example");
+    out
 }

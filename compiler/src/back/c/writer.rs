@@ -225,9 +225,10 @@ impl<'p> Writer<'p> {
 
     fn field(&self, name: &str, v: V, lo: f64, hi: f64, doc: &str) -> Field {
         let n = &self.p.nodes[v];
-        let (ctype, frac) = match n.ty {
-            Ty::Angle => ("uint32_t", 0),
-            _ => (self.wt, self.p.fmt(v).frac),
+        let ctype = ctype(lir::field_type(self.p, v));
+        let frac = match n.ty {
+            Ty::Angle => 0,
+            _ => self.p.fmt(v).frac,
         };
         Field {
             name: sanitize(name),
@@ -307,7 +308,7 @@ impl<'p> Writer<'p> {
             out.push(format!(
                 "    s->{} = ({}){};",
                 sanitize(&s.name),
-                self.wt,
+                ctype(lir::field_type(p, s.node)),
                 c_int(raw)
             ));
         }
@@ -318,14 +319,8 @@ impl<'p> Writer<'p> {
     fn ty(&self, e: &E) -> T {
         match e {
             E::Local(k) => self.lir.locals[*k].ty,
-            E::Input(k) => {
-                if self.p.inputs[*k].ty == Ty::Angle {
-                    T::U32
-                } else {
-                    self.lir.word
-                }
-            }
-            E::State(_) => self.lir.word,
+            E::Input(k) => lir::field_type(self.p, self.p.inputs[*k].node),
+            E::State(k) => lir::field_type(self.p, self.p.states[*k].node),
             E::Lit(_, t) | E::Cast(t, _) => *t,
             E::Add(a, _) | E::Sub(a, _) | E::Mul(a, _) | E::Neg(a) | E::Shr(a, _) => self.ty(a),
             E::MulPow2(a, _) | E::And(a, _) | E::Clamp(a, _, _) => self.ty(a),

@@ -111,11 +111,8 @@ impl<'p> Writer<'p> {
         })
     }
 
-    fn field_ty(&self, ty: Ty) -> &'static str {
-        match ty {
-            Ty::Angle => "u32",
-            _ => rty(self.lir.word),
-        }
+    fn field_ty(&self, v: V) -> &'static str {
+        rty(lir::field_type(self.p, v))
     }
 
     /// The whole `pub mod <prefix> { ... }` as source text.
@@ -173,21 +170,21 @@ impl<'p> Writer<'p> {
         let _ = writeln!(o, "    /// The inputs of one step, raw in their formats.\n{derive}    pub struct Inputs {{");
         for (port, f) in p.inputs.iter().zip(&self.in_field) {
             o.push_str(&doc(&field_comment(p, port.node, port.lo, port.hi, &port.doc), "        "));
-            let _ = writeln!(o, "        pub {f}: {},", self.field_ty(port.ty));
+            let _ = writeln!(o, "        pub {f}: {},", self.field_ty(port.node));
         }
         let _ = writeln!(o, "    }}");
-        o.push_str(&self.raw_impl("Inputs", &self.in_field, p.inputs.iter().map(|x| x.ty).collect()));
+        o.push_str(&self.raw_impl("Inputs", &self.in_field, p.inputs.iter().map(|x| x.node).collect()));
         let _ = writeln!(o, "    /// The outputs of one step, raw in their formats.\n{derive}    pub struct Outputs {{");
         for (out, f) in p.outputs.iter().zip(&self.out_field) {
             let (lo, hi) = p.nodes[out.value].info.map(|i| (i.lo, i.hi)).unwrap_or((f64::NAN, f64::NAN));
             o.push_str(&doc(&field_comment(p, out.value, lo, hi, &out.doc), "        "));
-            let _ = writeln!(o, "        pub {f}: {},", self.field_ty(p.nodes[out.value].ty));
+            let _ = writeln!(o, "        pub {f}: {},", self.field_ty(out.value));
         }
         let _ = writeln!(o, "    }}");
         o.push_str(&self.raw_impl(
             "Outputs",
             &self.out_field,
-            p.outputs.iter().map(|x| p.nodes[x.value].ty).collect(),
+            p.outputs.iter().map(|x| x.value).collect(),
         ));
         let _ = writeln!(
             o,
@@ -195,7 +192,7 @@ impl<'p> Writer<'p> {
         );
         for (s, f) in p.states.iter().zip(&self.state_field) {
             o.push_str(&doc(&field_comment(p, s.node, s.lo, s.hi, &s.doc), "        "));
-            let _ = writeln!(o, "        pub {f}: {},", rty(self.lir.word));
+            let _ = writeln!(o, "        pub {f}: {},", self.field_ty(s.node));
         }
         let _ = writeln!(o, "    }}");
         let resets: Vec<String> = p
@@ -203,7 +200,7 @@ impl<'p> Writer<'p> {
             .iter()
             .enumerate()
             .zip(&self.state_field)
-            .map(|((k, s), f)| format!("{f}: {}{}", p.state_fmt(k).quantize(s.init), rty(self.lir.word)))
+            .map(|((k, s), f)| format!("{f}: {}{}", p.state_fmt(k).quantize(s.init), self.field_ty(s.node)))
             .collect();
         let what = if p.states.is_empty() {
             "no state".to_string()
@@ -219,14 +216,14 @@ impl<'p> Writer<'p> {
             "    impl State {{\n        /// The state after reset: {what}.\n        pub const fn reset() -> State {{\n            State {{ {} }}\n        }}\n    }}",
             resets.join(", ")
         );
-        o.push_str(&self.raw_impl("State", &self.state_field, vec![Ty::Fixed; p.states.len()]));
+        o.push_str(&self.raw_impl("State", &self.state_field, p.states.iter().map(|s| s.node).collect()));
         let _ = writeln!(o, "    impl Default for State {{\n        fn default() -> State {{\n            State::reset()\n        }}\n    }}");
         o
     }
 
     /// `LEN`, `to_raw` and `from_raw` of a struct: its fields as `i64` in IR order, the
     /// interpreter's representation (for harnesses, logging and tests).
-    fn raw_impl(&self, name: &str, fields: &[String], tys: Vec<Ty>) -> String {
+    fn raw_impl(&self, name: &str, fields: &[String], tys: Vec<V>) -> String {
         let n = fields.len();
         let to: Vec<String> = fields.iter().map(|f| format!("self.{f} as i64")).collect();
         let from: Vec<String> = fields
@@ -281,14 +278,8 @@ impl<'p> Writer<'p> {
     fn ty(&self, e: &E) -> T {
         match e {
             E::Local(k) => self.lir.locals[*k].ty,
-            E::Input(k) => {
-                if self.p.inputs[*k].ty == Ty::Angle {
-                    T::U32
-                } else {
-                    self.lir.word
-                }
-            }
-            E::State(_) => self.lir.word,
+            E::Input(k) => lir::field_type(self.p, self.p.inputs[*k].node),
+            E::State(k) => lir::field_type(self.p, self.p.states[*k].node),
             E::Lit(_, t) | E::Cast(t, _) => *t,
             E::Add(a, _) | E::Sub(a, _) | E::Mul(a, _) | E::Neg(a) | E::Shr(a, _) => self.ty(a),
             E::MulPow2(a, _) | E::And(a, _) | E::Clamp(a, _, _) => self.ty(a),

@@ -26,7 +26,34 @@
 include!(concat!(env!("OUT_DIR"), "/pm270.rs"));
 
 use pm270::format;
-use pmsmc_runtime::{rescale, round_shr, sat32};
+/// `x` saturated to `i32`.
+const fn sat32(x: i64) -> i32 {
+    if x > i32::MAX as i64 {
+        i32::MAX
+    } else if x < i32::MIN as i64 {
+        i32::MIN
+    } else {
+        x as i32
+    }
+}
+
+/// `floor(x / 2^s + 1/2)`: round to nearest, ties up.
+const fn round_shr(x: i64, s: u32) -> i64 {
+    if s == 0 {
+        x
+    } else {
+        (x >> s) + ((x >> (s - 1)) & 1)
+    }
+}
+
+/// `x` from `from` fraction bits to `to` (rounded to nearest when bits are dropped).
+const fn rescale(x: i64, from: i32, to: i32) -> i64 {
+    if to >= from {
+        x * (1i64 << (to - from))
+    } else {
+        round_shr(x, (from - to) as u32)
+    }
+}
 
 /// The board: example values (a real board has its own).
 pub mod board {
