@@ -45,7 +45,7 @@ fn check_prints_the_summary() {
         "grid",
         "36 positions",
         "|err| <=",
-        "bytes in 11 tables",
+        "bytes in 13 tables",
         "compiled in",
     ] {
         assert!(out.contains(want), "check output lacks {want:?}:\n{out}");

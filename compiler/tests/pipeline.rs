@@ -35,5 +35,5 @@ fn reset_step_is_quiet() {
     let inputs: Vec<i64> = vec![0; p.inputs.len()];
     let out = it.step(&mut st, &inputs);
     assert_eq!(out.len(), p.outputs.len());
-    assert_eq!(it.saturations, 0);
+    assert_eq!(it.overflows, 0);
 }

@@ -62,7 +62,7 @@ fn output_is_deterministic_and_documented() {
     assert!(src.contains("pub const X_FRAC: i32"));
     assert!(src.contains("pub const OUT_A_FRAC: i32"));
     assert!(src.contains("pub const STATE_ACC_FRAC: i32"));
-    assert!(src.contains("pub static SURFACE: [i16; 216]"));
+    assert!(src.contains("pub static TAB_SURFACE: [i16; 216]"));
     // No floating point in the code (the doc comments may show engineering values).
     let code: String = src
         .lines()
@@ -106,7 +106,7 @@ fn module_and_runtime_path_options() {
 #[test]
 fn inexpressible_program_is_a_compile_error_not_a_panic() {
     let mut p = synthetic::program(32);
-    p.word_bits = 24;
+    p.costs.word_bits = 24;
     let t = tokens(&p, &Options::default()).to_string();
     assert!(t.contains("compile_error"), "{t}");
     assert!(source(&p, &Options::default()).is_err());

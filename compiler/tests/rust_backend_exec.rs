@@ -1,7 +1,7 @@
 //! Runs the Rust back end's snapshots (`tests/fixtures/_expected_synthetic*.rs`, compiled
 //! into this test against `pmsmc-runtime`) against the exact interpreter on random inputs
-//! and states: every output and next state must agree bit for bit. Also checks that the
-//! runtime's rsqrt seed table is the compiler's.
+//! and states: every output and next state must agree bit for bit. Also checks the runtime's
+//! sine and cosine against the interpreter's on sector edges and random angles.
 
 mod common;
 mod synthetic;
@@ -53,24 +53,10 @@ fn rust_32_bit_matches_interpreter() {
         );
         let want = it.step(&mut st, &inp);
         let o = synth::step(&mut s, &i);
-        let got = [
-            o.a as i64,
-            o.neg as i64,
-            o.r as i64,
-            o.sel as i64,
-            o.dx as i64,
-            o.dy as i64,
-            o.ds as i64,
-            o.big_tiny as i64,
-            o.pinned as i64,
-            o.theta_out as i64,
-            o.acc as i64,
-        ];
-        assert_eq!(got, o.to_raw());
-        assert_eq!(got.to_vec(), want, "outputs, vector {n}: {i:?}");
+        assert_eq!(o.to_raw().to_vec(), want, "outputs, vector {n}: {i:?}");
         assert_eq!(s.to_raw().to_vec(), st, "next state, vector {n}: {i:?}");
     }
-    assert_eq!(it.saturations, 0);
+    assert_eq!(it.overflows, 0);
 }
 
 #[test]
@@ -116,68 +102,24 @@ fn closed_loop_trace_matches_interpreter() {
 }
 
 #[test]
-fn runtime_seed_is_the_compilers() {
-    assert_eq!(pmsmc_runtime::RSQRT_SEED, pmsmc::ir::rsqrt_seed());
-    assert_eq!(pmsmc_runtime::RSQRT_FRAC, pmsmc::ir::RSQRT_FRAC);
-}
-
-#[test]
-fn runtime_primitives_match_interpreter() {
-    use pmsmc::interp::{locate_exact, rsqrt_exact, Val};
-    use pmsmc::ir::LocateParams;
-    let mut r = Rng(99);
-    // rsqrt over every magnitude and format offset.
-    for _ in 0..200_000 {
-        let bits = r.range(0, 62) as u32;
-        let x = (r.next() >> (63 - bits)) as i64 * if r.next() & 15 == 0 { -1 } else { 1 };
-        let fx = r.range(-20, 60) as i32;
-        let fo = r.range(0, 60) as i32;
-        let want = rsqrt_exact(x as i128, fx, fo);
-        let got = pmsmc_runtime::rsqrt(x, fx, fo);
-        if want > i64::MAX as i128 {
-            assert_eq!(got, i64::MAX, "rsqrt({x}, {fx}, {fo})");
-        } else {
-            assert_eq!(got as i128, want, "rsqrt({x}, {fx}, {fo})");
-        }
+fn runtime_trig_matches_interpreter() {
+    use pmsmc::ir::format::{trig_exact, trig_table16, trig_table32};
+    use pmsmc::ir::TrigMode;
+    let mut t16 = [0i16; 257];
+    for (d, s) in t16.iter_mut().zip(trig_table16()) {
+        *d = s as i16;
     }
-    // Locate on linear and angle axes.
-    for _ in 0..100_000 {
-        let len = r.range(1, 50) as usize;
-        let k = r.range(1, 1 << 30);
-        let shift = r.range(0, 30) as u32;
-        let t_max = r.range(1, (1i64 << 61) / k);
-        let x0 = r.range(-(1 << 31), 1 << 31);
-        let x = r.range(-(1 << 32), 1 << 32);
-        let lin = locate_exact(
-            x as i128,
-            len,
-            LocateParams::Linear {
-                x0,
-                t_max,
-                k,
-                shift,
-            },
-            20,
-        );
-        let got = pmsmc_runtime::locate_linear(x, x0, t_max, k, shift, len, 20);
-        assert_eq!(
-            lin,
-            Val::Loc {
-                i: got.i,
-                j: got.j,
-                w: got.w as i64
-            }
-        );
-        let (theta, offset) = (r.next() as u32, r.next() as u32);
-        let ang = locate_exact(theta as i128, len, LocateParams::Angle { offset }, 20);
-        let got = pmsmc_runtime::locate_angle(theta, offset, len, 20);
-        assert_eq!(
-            ang,
-            Val::Loc {
-                i: got.i,
-                j: got.j,
-                w: got.w as i64
-            }
-        );
+    let mut t32 = [0i32; 128];
+    for (k, (c, s)) in trig_table32().into_iter().enumerate() {
+        t32[2 * k] = c as i32;
+        t32[2 * k + 1] = s as i32;
+    }
+    let mut r = Rng(99);
+    for n in 0..400_000u32 {
+        let ph = if n < 4096 { n.wrapping_mul(1 << 20).wrapping_add(n >> 1).wrapping_sub(2) } else { r.next() as u32 };
+        let (c, s) = pmsmc_runtime::trig16_pair(ph, &t16);
+        assert_eq!((c as i128, s as i128), trig_exact(ph, TrigMode::Lerp16), "Lerp16 at {ph:#x}");
+        let (c, s) = pmsmc_runtime::trig32_pair(ph, &t32);
+        assert_eq!((c as i128, s as i128), trig_exact(ph, TrigMode::Taylor32), "Taylor32 at {ph:#x}");
     }
 }

@@ -17,7 +17,7 @@
 //! The bit-level meaning of every op is the numeric contract, `docs/numeric-contract.md`.
 //! Must not: do I/O, or know about any back end.
 
-mod format;
+pub mod format;
 
 pub use format::*;
 
