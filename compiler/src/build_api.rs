@@ -12,8 +12,9 @@
 //! Owns: resolving the spec path, writing the emitted files and telling cargo what they
 //! depend on. Under cargo it prints `cargo:rerun-if-changed` for every input (the spec and
 //! its table file), and it never rewrites a file whose contents are unchanged, so builds
-//! stay incremental. Files are written atomically (a temporary file, then a rename): an
-//! error never leaves a half-written output. Must not: compile anything itself (that is
+//! stay incremental. Files are written through [`crate::output::write_all`]: unique
+//! temporary files created exclusively, renamed only when all are written; an error never
+//! leaves a half-written output or a temporary file. Must not: compile anything itself (that is
 //! [`crate::compile`] and the back ends).
 
 use crate::back;
@@ -140,8 +141,6 @@ impl Build {
             files.push((c.header_name, c.header));
             files.push((c.source_name, c.source));
         }
-        std::fs::create_dir_all(&out_dir)
-            .map_err(|e| io_error(&out_dir, "cannot create the output directory", e))?;
         let mut out = Output {
             files: vec![],
             written: vec![],
@@ -149,9 +148,14 @@ impl Build {
             program,
             notes: vec![],
         };
-        for (name, text) in &files {
+        let bytes: Vec<(String, Vec<u8>)> = files
+            .iter()
+            .map(|(n, t)| (n.clone(), t.as_bytes().to_vec()))
+            .collect();
+        let status = crate::output::write_all(&out_dir, &bytes, true)?;
+        for ((name, _), st) in files.iter().zip(status) {
             let path = out_dir.join(name);
-            if write_if_changed(&path, text.as_bytes())? {
+            if st == crate::output::Written::Yes {
                 out.written.push(path.clone());
             }
             out.files.push(path);
@@ -168,36 +172,6 @@ impl Build {
         }
         Ok(out)
     }
-}
-
-fn io_error(path: &Path, what: &str, e: std::io::Error) -> Diagnostic {
-    Diagnostic::internal(format!("{what}: {e}")).file(path)
-}
-
-/// Write `data` to `path` unless it already holds exactly that (then its mtime stays, and
-/// cargo sees nothing to rebuild). Atomic: a temporary file in the same directory, then a
-/// rename over the target. Returns whether the file was written.
-fn write_if_changed(path: &Path, data: &[u8]) -> Result<bool> {
-    if std::fs::read(path).is_ok_and(|old| old == data) {
-        return Ok(false);
-    }
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(data)?;
-        f.sync_all()?;
-        drop(f);
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(io_error(path, "cannot write the output", e));
-    }
-    Ok(true)
 }
 
 #[cfg(test)]

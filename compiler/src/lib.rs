@@ -13,6 +13,7 @@ pub mod ingest;
 pub mod interp;
 pub mod ir;
 pub mod model;
+pub mod output;
 pub mod quantize;
 pub mod reference;
 pub mod report;
@@ -35,8 +36,8 @@ pub struct Compiled {
 
 /// Load a spec, ingest its tables, build and quantize the controller program.
 pub fn compile(spec_path: &Path) -> error::Result<Compiled> {
-    let spec = spec::load(spec_path)?;
-    let (map, notes) = ingest::load_flux_map(&spec.tables, spec.pole_pairs)?;
+    let (spec, ingest_options) = spec::load_all(spec_path)?;
+    let (map, notes) = ingest::load(&spec, &ingest_options)?;
     let model = model::BehaviorModel::derive(&map, spec.pole_pairs)?;
     let mut program = build::build(&spec, &model);
     // What quantize refuses because of magnitudes (an input-kind error) comes from the

@@ -91,26 +91,12 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
     }
 }
 
-/// Write every file to a temporary name first, then rename them all: an error leaves no
-/// half-written output.
+/// Write every file to a unique temporary name first, then rename them all
+/// ([`pmsmc::output::write_all`]): an error leaves no half-written output and no temporary.
 fn write_all(dir: &Path, files: &[(String, String)]) -> Result<(), Diagnostic> {
-    let io =
-        |e: std::io::Error, p: &Path| Diagnostic::internal(format!("cannot write: {e}")).file(p);
-    std::fs::create_dir_all(dir).map_err(|e| io(e, dir))?;
-    let mut tmps = vec![];
-    for (name, text) in files {
-        let tmp = dir.join(format!(".{name}.pmsmc-tmp"));
-        if let Err(e) = std::fs::write(&tmp, text) {
-            for t in &tmps {
-                let _ = std::fs::remove_file(t);
-            }
-            return Err(io(e, &tmp));
-        }
-        tmps.push(tmp);
-    }
-    for ((name, _), tmp) in files.iter().zip(&tmps) {
-        let dst = dir.join(name);
-        std::fs::rename(tmp, &dst).map_err(|e| io(e, &dst))?;
-    }
-    Ok(())
+    let files: Vec<(String, Vec<u8>)> = files
+        .iter()
+        .map(|(n, t)| (n.clone(), t.as_bytes().to_vec()))
+        .collect();
+    pmsmc::output::write_all(dir, &files, false).map(|_| ())
 }

@@ -3,10 +3,17 @@
 
 use super::grid::{ColRef, RawTable, Sample};
 use crate::error::{Diagnostic, Result};
-use crate::spec::{AngleFrame, Column, TableSource};
+use crate::spec::{AngleFrame, Column, Currents, IngestOptions, TableSource, Values};
 
-/// Read the CSV bytes of `src.file` into rows in SI units.
-pub(super) fn read(src: &TableSource, pole_pairs: u32, bytes: &[u8]) -> Result<RawTable> {
+/// Read the CSV bytes of `src.file` into rows in SI units. The two current columns are those
+/// of `opts.currents` ((id, iq), or (I, beta) for a polar table); the value columns those of
+/// `opts.values` (psi_d, psi_q, or Ld, Lq and Psi in `extra`).
+pub(super) fn read(
+    src: &TableSource,
+    opts: &IngestOptions,
+    pole_pairs: u32,
+    bytes: &[u8],
+) -> Result<RawTable> {
     let file = &src.file;
     let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
     let mut rdr = csv::ReaderBuilder::new()
@@ -34,14 +41,28 @@ pub(super) fn read(src: &TableSource, pole_pairs: u32, bytes: &[u8]) -> Result<R
         )
     };
     let c = &src.columns;
-    let id = find(&c.id, "id")?;
-    let iq = find(&c.iq, "iq")?;
+    let (id, iq, cur_cols) = match &opts.currents {
+        Currents::Dq { id, iq } => (find(id, "id")?, find(iq, "iq")?, [id, iq]),
+        Currents::Polar { i, beta, .. } => (find(i, "i")?, find(beta, "beta")?, [i, beta]),
+    };
     let theta = match &c.theta {
         Some(t) => Some(find(t, "theta")?),
         None => None,
     };
-    let mut quantities = vec![find(&c.psi_d, "psi_d")?, find(&c.psi_q, "psi_q")?];
-    let mut factors = vec![c.psi_d.to_si, c.psi_q.to_si];
+    let (mut quantities, mut factors, extra, extra_factor) = match &opts.values {
+        Values::Flux { psi_d, psi_q } => (
+            vec![find(psi_d, "psi_d")?, find(psi_q, "psi_q")?],
+            vec![psi_d.to_si, psi_q.to_si],
+            None,
+            0.0,
+        ),
+        Values::Inductance { ld, lq, psi_m } => (
+            vec![find(ld, "ld")?, find(lq, "lq")?],
+            vec![ld.to_si, lq.to_si],
+            Some(find(psi_m, "psi_m")?),
+            psi_m.to_si,
+        ),
+    };
     if let Some(t) = &c.torque {
         quantities.push(find(t, "torque")?);
         factors.push(t.to_si);
@@ -50,6 +71,30 @@ pub(super) fn read(src: &TableSource, pole_pairs: u32, bytes: &[u8]) -> Result<R
         Some(p) => Some(find_column(file, &names, p, "tables.point_column", None)?),
         None => None,
     };
+    // Two keys that resolve to one column (possible when the header repeats a name under
+    // another key's spelling) are refused here too.
+    let mut used: Vec<(&str, &ColRef)> = vec![("current axis 1", &id), ("current axis 2", &iq)];
+    if let Some(t) = &theta {
+        used.push(("theta", t));
+    }
+    for (k, q) in quantities.iter().enumerate() {
+        used.push((["value 1", "value 2", "torque"][k.min(2)], q));
+    }
+    for a in 0..used.len() {
+        for b in a + 1..used.len() {
+            if used[a].1.index == used[b].1.index {
+                return Err(Diagnostic::input(format!(
+                    "column {} (\"{}\") is mapped twice ({} and {}); each quantity needs its own \
+                     column",
+                    used[a].1.index, used[a].1.name, used[a].0, used[b].0
+                ))
+                .file(file)
+                .at(1, used[b].1.index)
+                .field(used[b].1.name.clone()));
+            }
+        }
+    }
+    let (id_factor, iq_factor) = (cur_cols[0].to_si, cur_cols[1].to_si);
     let theta_factor = c.theta.as_ref().map_or(1.0, |t| t.to_si)
         * match c.theta_frame {
             AngleFrame::Electrical => 1.0,
@@ -79,13 +124,17 @@ pub(super) fn read(src: &TableSource, pole_pairs: u32, bytes: &[u8]) -> Result<R
             point: point
                 .as_ref()
                 .map(|p| record.get(p.index - 1).unwrap_or("").to_string()),
-            id: value(&id)? * c.id.to_si,
-            iq: value(&iq)? * c.iq.to_si,
+            id: value(&id)? * id_factor,
+            iq: value(&iq)? * iq_factor,
             theta: match &theta {
                 Some(t) => value(t)? * theta_factor + c.theta_offset,
                 None => 0.0,
             },
             vals,
+            extra: match &extra {
+                Some(e) => value(e)? * extra_factor,
+                None => 0.0,
+            },
         });
     }
     if rows.is_empty() {
@@ -102,6 +151,7 @@ pub(super) fn read(src: &TableSource, pole_pairs: u32, bytes: &[u8]) -> Result<R
         iq,
         theta,
         quantities,
+        extra,
     })
 }
 

@@ -29,8 +29,11 @@ pub(crate) struct Sample {
     /// Electrical angle in rad (frame conversion and offset applied, not wrapped); 0 for a
     /// 2-D map.
     pub theta: f64,
-    /// psi_d, psi_q, torque (torque only when `quantities` has 3 entries).
+    /// psi_d, psi_q, torque (torque only when `quantities` has 3 entries). In the inductance
+    /// form the front end delivers Ld, Lq here and Psi in `extra`; `ingest` converts them.
     pub vals: [f64; 3],
+    /// Psi of the inductance form; 0 otherwise.
+    pub extra: f64,
 }
 
 /// What a front end delivers.
@@ -42,6 +45,9 @@ pub(crate) struct RawTable {
     pub theta: Option<ColRef>,
     /// psi_d, psi_q and (optional) torque columns, in that order.
     pub quantities: Vec<ColRef>,
+    /// The Psi column of the inductance form (kept for messages about it).
+    #[allow(dead_code)]
+    pub extra: Option<ColRef>,
 }
 
 const QUANTITY: [(&str, &str); 3] = [("psi_d", "Vs"), ("psi_q", "Vs"), ("torque", "Nm")];
@@ -118,14 +124,37 @@ struct AxisFit {
     jitter_line: usize,
 }
 
+/// How a current axis is named and shown in messages: (id, iq) in A, or (I, beta) with beta
+/// shown in deg.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct AxisSpec {
+    pub name: &'static str,
+    pub unit: &'static str,
+    /// Multiply an SI value by this to show it in `unit`.
+    pub scale: f64,
+}
+
+pub(crate) const ID_AXIS: AxisSpec = AxisSpec {
+    name: "id",
+    unit: "A",
+    scale: 1.0,
+};
+pub(crate) const IQ_AXIS: AxisSpec = AxisSpec {
+    name: "iq",
+    unit: "A",
+    scale: 1.0,
+};
+
 /// Cluster `vals` (value, line) with tolerance `tol`, fit a uniform axis, snap.
 fn fit_axis(
     file: &Path,
-    name: &str,
+    ax: AxisSpec,
     col: &ColRef,
     vals: &[(f64, usize)],
     tol: f64,
 ) -> Result<AxisFit> {
+    let (name, unit, sc) = (ax.name, ax.unit, ax.scale);
+    let show = |x: f64| g(x * sc);
     let mut order: Vec<usize> = (0..vals.len()).collect();
     order.sort_by(|&a, &b| vals[a].0.total_cmp(&vals[b].0));
     // Clusters: (min, sum, count, first line in file order).
@@ -146,18 +175,60 @@ fn fit_axis(
     let list = || {
         centers
             .iter()
-            .map(|&c| g(round_to(c, tol)))
+            .map(|&c| show(round_to(c, tol)))
             .collect::<Vec<_>>()
             .join(", ")
     };
     if n < 2 {
         return Err(Diagnostic::input(format!(
-            "axis {name} has a single value ({} A); a flux map needs at least 2 values of {name}",
-            g(centers.first().copied().unwrap_or(0.0))
+            "axis {name} has a single value ({} {unit}); a flux map needs at least 2 values of {name}",
+            show(centers.first().copied().unwrap_or(0.0))
         ))
         .file(file)
         .at(vals.first().map_or(2, |v| v.1), col.index)
         .field(col.name.clone()));
+    }
+    if n > MAX_AXIS_NODES {
+        return Err(Diagnostic::input(format!(
+            "axis {name} has {n} distinct values, more than {MAX_AXIS_NODES}; is the snap \
+             tolerance {} {unit} too small for the jitter of the file?",
+            show(tol)
+        ))
+        .file(file)
+        .at(vals.first().map_or(2, |v| v.1), col.index)
+        .field(col.name.clone()));
+    }
+    // A value that few rows have, among values that many rows have, is a stray row (often a
+    // row whose current was computed at a wrong rotor angle): name it, not the axis.
+    let mut counts: Vec<usize> = clusters.iter().map(|c| c.2).collect();
+    counts.sort_unstable();
+    let median = counts[counts.len() / 2];
+    if median >= 4 {
+        let strays: Vec<usize> = (0..n).filter(|&k| clusters[k].2 * 4 <= median).collect();
+        if !strays.is_empty() && strays.len() * 4 < n {
+            let lines: Vec<String> = strays
+                .iter()
+                .map(|&k| {
+                    let rows: Vec<String> = vals
+                        .iter()
+                        .filter(|(v, _)| (v - centers[k]).abs() <= 2.0 * tol)
+                        .map(|(_, l)| l.to_string())
+                        .collect();
+                    format!("{} {unit} (line {})", show(centers[k]), rows.join(", "))
+                })
+                .collect();
+            return Err(Diagnostic::input(format!(
+                "stray {name} values: {} appear in at most {} rows while the other {name} \
+                 values appear in about {median} rows each; check these rows (a rotor angle \
+                 step that differs from the others makes the currents computed back from the \
+                 phase currents drift)",
+                lines.join("; "),
+                strays.iter().map(|&k| clusters[k].2).max().unwrap_or(0)
+            ))
+            .file(file)
+            .at(clusters[strays[0]].3, col.index)
+            .field(col.name.clone()));
+        }
     }
     let steps: Vec<f64> = centers.windows(2).map(|w| w[1] - w[0]).collect();
     // The typical step: the one most other steps agree with.
@@ -171,26 +242,29 @@ fn fit_axis(
                 .count()
         })
         .unwrap_or(steps[0]);
-    let not_uniform =
-        |k: usize, why: String| -> Diagnostic {
-            Diagnostic::input(format!(
-            "axis {name} is not uniform: the values are {} A (steps {} A); {why}; the grid must \
-             be uniform within the snap tolerance {} A",
+    let not_uniform = |k: usize, why: String| -> Diagnostic {
+        Diagnostic::input(format!(
+            "axis {name} is not uniform: the values are {} {unit} (steps {} {unit}); {why}; the \
+             grid must be uniform within the snap tolerance {} {unit}",
             list(),
-            steps.iter().map(|&s| g(round_to(s, tol))).collect::<Vec<_>>().join(", "),
-            g(tol)
+            steps
+                .iter()
+                .map(|&s| show(round_to(s, tol)))
+                .collect::<Vec<_>>()
+                .join(", "),
+            show(tol)
         ))
-            .file(file)
-            .at(clusters[k].3, col.index)
-            .field(col.name.clone())
-        };
+        .file(file)
+        .at(clusters[k].3, col.index)
+        .field(col.name.clone())
+    };
     if let Some(k) = steps.iter().position(|&s| (s - typical).abs() > 2.0 * tol) {
         return Err(not_uniform(
             k + 1,
             format!(
-                "the step to {} A differs from the typical step {} A",
-                g(round_to(centers[k + 1], tol)),
-                g(round_to(typical, tol))
+                "the step to {} {unit} differs from the typical step {} {unit}",
+                show(round_to(centers[k + 1], tol)),
+                show(round_to(typical, tol))
             ),
         ));
     }
@@ -206,16 +280,21 @@ fn fit_axis(
         .sum();
     let step = sxy / sxx;
     let start = cm - step * km;
-    let fits = |s0: f64, h: f64| {
+    let residual = |s0: f64, h: f64| {
         centers
             .iter()
             .enumerate()
-            .all(|(k, c)| (c - (s0 + h * k as f64)).abs() <= tol)
+            .fold(0.0f64, |m, (k, c)| m.max((c - (s0 + h * k as f64)).abs()))
     };
+    // The grid rounded to the tolerance is kept only when it fits about as well as the
+    // least-squares grid (jitter around round nominal values); a step such as 200/31 A written
+    // to 6 decimals keeps its fitted value instead of being rounded to 6.45 A.
     let (s_r, h_r) = (round_to(start, tol), round_to(step, tol));
-    let (start, step) = if h_r > 0.0 && fits(s_r, h_r) {
+    let r_ls = residual(start, step);
+    let r_round = residual(s_r, h_r);
+    let (start, step) = if h_r > 0.0 && r_round <= tol && r_round <= (3.0 * r_ls).max(0.1 * tol) {
         (s_r, h_r)
-    } else if step > 0.0 && fits(start, step) {
+    } else if step > 0.0 && r_ls <= tol {
         (start, step)
     } else {
         let worst = (0..n)
@@ -228,11 +307,11 @@ fn fit_axis(
         return Err(not_uniform(
             worst,
             format!(
-                "{} A is {} A off the best uniform grid {} + k * {} A",
-                g(centers[worst]),
-                g((centers[worst] - (start + step * worst as f64)).abs()),
-                g(start),
-                g(step)
+                "{} {unit} is {} {unit} off the best uniform grid {} + k * {} {unit}",
+                show(centers[worst]),
+                show((centers[worst] - (start + step * worst as f64)).abs()),
+                show(start),
+                show(step)
             ),
         ));
     };
@@ -250,12 +329,12 @@ fn fit_axis(
         let jitter = (v - axis.node(k)).abs();
         if jitter > tol {
             return Err(Diagnostic::input(format!(
-                "{name} = {} A is {} A from the nearest grid node {} A, more than the snap \
-                 tolerance {} A",
-                g(v),
-                g(jitter),
-                g(axis.node(k)),
-                g(tol)
+                "{name} = {} {unit} is {} {unit} from the nearest grid node {} {unit}, more than \
+                 the snap tolerance {} {unit}",
+                show(v),
+                show(jitter),
+                show(axis.node(k)),
+                show(tol)
             ))
             .file(file)
             .at(line, col.index)
@@ -279,6 +358,9 @@ fn fit_axis(
     })
 }
 
+/// The most nodes an axis may have (a larger grid is a unit or tolerance mistake).
+const MAX_AXIS_NODES: usize = 2000;
+
 /// Consecutive rows of one operating point.
 struct Run {
     a: usize,
@@ -289,6 +371,8 @@ struct Run {
     u: Vec<f64>,
     /// Values per angle node (after the checks: every entry filled).
     vals: Vec<[f64; 3]>,
+    /// File line per angle node.
+    lines: Vec<usize>,
 }
 
 impl Run {
@@ -311,12 +395,23 @@ impl Run {
     }
 }
 
+/// A flux map with the file line of every node (indexed like [`Grid3::data`]).
+pub(crate) struct Assembled {
+    pub map: FluxMap,
+    pub notes: Vec<Note>,
+    pub lines: Vec<usize>,
+}
+
 /// Assemble the flux map. `source` is filled by the caller (file, hash); rows is set here.
+/// `axes` names the two current axes and `snaps` gives their snap tolerances (SI).
 pub(crate) fn assemble(
     src: &TableSource,
     t: RawTable,
     mut source: Source,
-) -> Result<(FluxMap, Vec<Note>)> {
+    axes: [AxisSpec; 2],
+    snaps: [f64; 2],
+    pole_pairs: u32,
+) -> Result<Assembled> {
     let file = src.file.as_path();
     let mut notes = Vec::new();
     let nq = t.quantities.len();
@@ -325,8 +420,9 @@ pub(crate) fn assemble(
     // Current axes.
     let ids: Vec<(f64, usize)> = t.rows.iter().map(|r| (r.id, r.line)).collect();
     let iqs: Vec<(f64, usize)> = t.rows.iter().map(|r| (r.iq, r.line)).collect();
-    let fid = fit_axis(file, "id", &t.id, &ids, src.snap_current)?;
-    let fiq = fit_axis(file, "iq", &t.iq, &iqs, src.snap_current)?;
+    let fid = fit_axis(file, axes[0], &t.id, &ids, snaps[0])?;
+    let fiq = fit_axis(file, axes[1], &t.iq, &iqs, snaps[1])?;
+    let [ax0, ax1] = axes;
     let (n_id, n_iq) = (fid.axis.len, fiq.axis.len);
     if fid.snapped + fiq.snapped > 0 {
         notes.push(Note {
@@ -337,27 +433,36 @@ pub(crate) fn assemble(
                 fiq.jitter_line
             }),
             message: format!(
-                "snapped {} of {} id values (largest jitter {} A) and {} iq values (largest {} A) \
-                 to the grid id = {}..{} A step {}, iq = {}..{} A step {}",
+                "snapped {} of {} {n0} values (largest jitter {} {u0}) and {} {n1} values \
+                 (largest {} {u1}) to the grid {n0} = {}..{} {u0} step {}, {n1} = {}..{} {u1} \
+                 step {}",
                 fid.snapped,
                 t.rows.len(),
-                g(fid.max_jitter),
+                g(fid.max_jitter * ax0.scale),
                 fiq.snapped,
-                g(fiq.max_jitter),
-                g(fid.axis.start),
-                g(fid.axis.end()),
-                g(fid.axis.step),
-                g(fiq.axis.start),
-                g(fiq.axis.end()),
-                g(fiq.axis.step)
+                g(fiq.max_jitter * ax1.scale),
+                g(fid.axis.start * ax0.scale),
+                g(fid.axis.end() * ax0.scale),
+                g(fid.axis.step * ax0.scale),
+                g(fiq.axis.start * ax1.scale),
+                g(fiq.axis.end() * ax1.scale),
+                g(fiq.axis.step * ax1.scale),
+                n0 = ax0.name,
+                n1 = ax1.name,
+                u0 = ax0.unit,
+                u1 = ax1.unit,
             ),
         });
     }
     let node_name = |a: usize, b: usize| {
         format!(
-            "id = {} A, iq = {} A",
-            g(fid.axis.node(a)),
-            g(fiq.axis.node(b))
+            "{} = {} {}, {} = {} {}",
+            ax0.name,
+            g(fid.axis.node(a) * ax0.scale),
+            ax0.unit,
+            ax1.name,
+            g(fiq.axis.node(b) * ax1.scale),
+            ax1.unit
         )
     };
 
@@ -381,6 +486,7 @@ pub(crate) fn assemble(
                 rows: vec![i],
                 u: Vec::new(),
                 vals: Vec::new(),
+                lines: Vec::new(),
             });
         }
     }
@@ -389,13 +495,14 @@ pub(crate) fn assemble(
         None => {
             for run in &mut runs {
                 run.vals = vec![t.rows[run.rows[0]].vals];
+                run.lines = vec![t.rows[run.rows[0]].line];
             }
             AngleAxis {
                 offset: 0.0,
                 len: 1,
             }
         }
-        Some(tc) => angles(src, &t, tc, &mut runs, &node_name, &mut notes)?,
+        Some(tc) => angles(src, pole_pairs, &t, tc, &mut runs, &node_name, &mut notes)?,
     };
     let n_th = theta_axis.len;
 
@@ -408,9 +515,11 @@ pub(crate) fn assemble(
         .map(|q| t.rows.iter().fold(0.0f64, |m, r| m.max(r.vals[q].abs())))
         .collect();
     let mut chosen: BTreeMap<(usize, usize), Vec<[f64; 3]>> = BTreeMap::new();
+    let mut chosen_lines: BTreeMap<(usize, usize), Vec<usize>> = BTreeMap::new();
     for (&(a, b), ks) in &by_node {
         if ks.len() == 1 {
             chosen.insert((a, b), runs[ks[0]].vals.clone());
+            chosen_lines.insert((a, b), runs[ks[0]].lines.clone());
             continue;
         }
         let first = &runs[ks[0]];
@@ -450,7 +559,7 @@ pub(crate) fn assemble(
             format!("{} times", ks.len())
         };
         let second_line = runs[ks[1]].first_line(&t);
-        let (vals, kept) = match src.duplicates {
+        let (vals, kept, kept_lines) = match src.duplicates {
             DuplicateRule::Error => {
                 return Err(Diagnostic::input(format!(
                     "operating point {} appears {times}: {places}; largest difference {diffs}; \
@@ -464,12 +573,14 @@ pub(crate) fn assemble(
             DuplicateRule::First => (
                 first.vals.clone(),
                 format!("kept the first, {}", first.describe(&t)),
+                first.lines.clone(),
             ),
             DuplicateRule::Last => {
                 let last = &runs[ks[ks.len() - 1]];
                 (
                     last.vals.clone(),
                     format!("kept the last, {}", last.describe(&t)),
+                    last.lines.clone(),
                 )
             }
             DuplicateRule::Mean => {
@@ -481,7 +592,7 @@ pub(crate) fn assemble(
                         }
                     }
                 }
-                (m, "used their mean".to_string())
+                (m, "used their mean".to_string(), first.lines.clone())
             }
         };
         notes.push(Note {
@@ -494,6 +605,7 @@ pub(crate) fn assemble(
             ),
         });
         chosen.insert((a, b), vals);
+        chosen_lines.insert((a, b), kept_lines);
     }
 
     // Every operating point present.
@@ -523,10 +635,16 @@ pub(crate) fn assemble(
             Grid3::zeros(name, if unit == "Vs" { "Vs" } else { "Nm" }, dims)
         })
         .collect();
+    let mut lines = vec![0usize; n_id * n_iq * n_th];
     for (&(a, b), vals) in &chosen {
         for (c, v) in vals.iter().enumerate() {
             for (q, grid) in grids.iter_mut().enumerate() {
                 grid.set(a, b, c, v[q]);
+            }
+        }
+        if let Some(ls) = chosen_lines.get(&(a, b)) {
+            for (c, &l) in ls.iter().enumerate().take(n_th) {
+                lines[(a * n_iq + b) * n_th + c] = l;
             }
         }
     }
@@ -536,8 +654,8 @@ pub(crate) fn assemble(
     let (Some(psi_d), Some(psi_q)) = (psi_d, psi_q) else {
         return Err(Diagnostic::internal("ingest: flux columns missing").file(file));
     };
-    Ok((
-        FluxMap {
+    Ok(Assembled {
+        map: FluxMap {
             source,
             id: fid.axis,
             iq: fiq.axis,
@@ -547,13 +665,15 @@ pub(crate) fn assemble(
             torque,
         },
         notes,
-    ))
+        lines,
+    })
 }
 
 /// The angle axis of a 3-D map: unwrap and check each run, fit the uniform periodic grid,
 /// drop the repeated period-end position, and fill `run.vals` by angle node.
 fn angles(
     src: &TableSource,
+    pole_pairs: u32,
     t: &RawTable,
     tc: &ColRef,
     runs: &mut [Run],
@@ -700,12 +820,43 @@ fn angles(
                     ),
                 ));
             }
+            // Name the steps the file actually has (of the longest run), in the file's frame.
+            let frame = match src.columns.theta_frame {
+                crate::spec::AngleFrame::Electrical => 1.0,
+                crate::spec::AngleFrame::Mechanical => 1.0 / pole_pairs.max(1) as f64,
+            };
+            let steps_text = runs
+                .iter()
+                .max_by_key(|r| r.rows.len())
+                .map(|run| {
+                    // (step, count, first line)
+                    let mut steps: Vec<(f64, usize, usize)> = Vec::new();
+                    for w in 1..run.u.len() {
+                        let d = run.u[w] - run.u[w - 1];
+                        let line = t.rows[run.rows[w]].line;
+                        match steps.iter_mut().find(|s| (s.0 - d).abs() <= snap) {
+                            Some(s) => s.1 += 1,
+                            None => steps.push((d, 1, line)),
+                        }
+                    }
+                    steps
+                        .iter()
+                        .map(|(d, c, l)| {
+                            let times = if *c == 1 { "once".to_string() } else { format!("{c} times") };
+                            format!("{} deg {times} (first at line {l})", g(d.to_degrees() * frame))
+                        })
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                })
+                .unwrap_or_default();
+            let which = if frame == 1.0 { "electrical" } else { "mechanical" };
             return Err(at(
                 clusters[worst].4,
                 format!(
-                    "the rotor angles are not uniform over one electrical period: {n} distinct \
-                     positions need a step of {} deg, but {} deg does not fit that grid (snap \
-                     tolerance {} deg); the angles must cover one full electrical period uniformly",
+                    "the rotor angles are not uniform over one electrical period: the steps \
+                     ({which}) are {steps_text}; {n} distinct positions would need a uniform \
+                     step of {} deg electrical, and {} deg does not fit it (snap tolerance {} \
+                     deg); resample the run to uniform angles, or drop the odd positions",
                     deg(step),
                     deg(centers[worst].rem_euclid(TAU)),
                     deg(snap)
@@ -849,10 +1000,13 @@ fn angles(
             ));
         }
         let mut vals = vec![[0.0; 3]; n];
+        let mut lines = vec![0usize; n];
         for w in 0..n {
             vals[(node0 + w) % n] = t.rows[run.rows[w]].vals;
+            lines[(node0 + w) % n] = t.rows[run.rows[w]].line;
         }
         run.vals = vals;
+        run.lines = lines;
     }
     if snapped > 0 {
         notes.push(Note {

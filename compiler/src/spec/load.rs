@@ -2,7 +2,7 @@
 //! conversion into [`Spec`]. Every error is a [`Diagnostic`] with the spec file, the 1-based
 //! line and column of the offending key or value, and the dotted key.
 
-use super::locate::{key_path_at, line_col};
+use super::locate::{header_offset, key_path_at, line_col, nesting_beyond};
 use super::target::{profile, profile_names};
 use super::*;
 use crate::error::{Diagnostic, Result};
@@ -45,17 +45,37 @@ struct RawTables {
     snap_tolerance_deg: Option<S<f64>>,
     duplicates: Option<S<String>>,
     periodicity_tolerance: Option<S<f64>>,
-    columns: RawColumns,
+    form: Option<S<String>>,
+    beta: Option<S<String>>,
+    resample: Option<S<RawResample>>,
+    repair: Option<S<String>>,
+    torque_tolerance_pct: Option<S<f64>>,
+    flux_range_vs: Option<S<Vec<f64>>>,
+    dims: Option<S<Vec<S<String>>>>,
+    columns: Option<S<RawColumns>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawResample {
+    id_a: S<Vec<f64>>,
+    iq_a: S<Vec<f64>>,
+    nodes: S<Vec<i64>>,
 }
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawColumns {
-    id: S<RawColumn>,
-    iq: S<RawColumn>,
+    id: Option<S<RawColumn>>,
+    iq: Option<S<RawColumn>>,
+    i: Option<S<RawColumn>>,
+    beta: Option<S<RawColumn>>,
     theta: Option<S<RawThetaColumn>>,
-    psi_d: S<RawColumn>,
-    psi_q: S<RawColumn>,
+    psi_d: Option<S<RawColumn>>,
+    psi_q: Option<S<RawColumn>>,
+    ld: Option<S<RawColumn>>,
+    lq: Option<S<RawColumn>>,
+    psi_m: Option<S<RawColumn>>,
     torque: Option<S<RawColumn>>,
 }
 
@@ -102,6 +122,7 @@ struct RawRanges {
     iq_a: S<Vec<f64>>,
     speed_rpm: S<Vec<f64>>,
     torque_nm: S<Vec<f64>>,
+    grid_check: Option<S<String>>,
 }
 
 #[derive(Deserialize)]
@@ -135,25 +156,106 @@ struct RawTarget {
     fpu: Option<S<bool>>,
 }
 
+/// The largest spec file read, bytes (a spec is a page of text; this bounds memory and time).
+pub const MAX_SPEC_BYTES: u64 = 1 << 20;
+
+/// The deepest nesting of arrays and inline tables accepted in a spec (the example needs 2).
+const MAX_NESTING: usize = 16;
+
 /// Read and check the spec file at `path`. Relative table paths are resolved against the
 /// spec file's folder.
 pub fn load(path: &Path) -> Result<Spec> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| Diagnostic::input(format!("cannot read the spec file: {e}")).file(path))?;
-    parse(&text, path)
+    load_all(path).map(|(spec, _)| spec)
+}
+
+/// [`load`], with the front ends' options ([`IngestOptions`]).
+pub fn load_all(path: &Path) -> Result<(Spec, IngestOptions)> {
+    let text = read_limited(path)?;
+    parse_all(&text, path)
+}
+
+/// Read the spec file, refusing one larger than [`MAX_SPEC_BYTES`] before reading it whole.
+fn read_limited(path: &Path) -> Result<String> {
+    use std::io::Read;
+    let cannot = |e: std::io::Error| {
+        Diagnostic::input(format!("cannot read the spec file: {e}")).file(path)
+    };
+    let f = std::fs::File::open(path).map_err(cannot)?;
+    let mut bytes = Vec::new();
+    f.take(MAX_SPEC_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(cannot)?;
+    if bytes.len() as u64 > MAX_SPEC_BYTES {
+        return Err(Diagnostic::input(format!(
+            "the spec file is larger than {} KiB; a spec is a page of TOML (the tables go in \
+             the file named by tables.file)",
+            MAX_SPEC_BYTES >> 10
+        ))
+        .file(path));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        let (line, column) = line_col_bytes(e.as_bytes(), e.utf8_error().valid_up_to());
+        Diagnostic::input("the spec file is not valid UTF-8 text; save it as UTF-8")
+            .file(path)
+            .at(line, column)
+    })
+}
+
+/// 1-based line and column of a byte offset in bytes that are valid UTF-8 up to it.
+fn line_col_bytes(bytes: &[u8], offset: usize) -> (usize, usize) {
+    let valid = std::str::from_utf8(&bytes[..offset.min(bytes.len())]).unwrap_or("");
+    line_col(valid, valid.len())
 }
 
 /// Check the spec text `text` as if it had been read from `path` (used for error locations and
 /// to resolve the table file; the spec file itself is not read).
 pub fn parse(text: &str, path: &Path) -> Result<Spec> {
+    parse_all(text, path).map(|(spec, _)| spec)
+}
+
+/// [`parse`], with the front ends' options.
+pub fn parse_all(text: &str, path: &Path) -> Result<(Spec, IngestOptions)> {
     let cx = Cx { src: text, path };
-    // Syntax first, so that a deserialization error below is always about the schema.
-    if let Err(e) = toml::from_str::<toml::Table>(text) {
-        return Err(cx.syntax_error(&e));
+    if text.len() as u64 > MAX_SPEC_BYTES {
+        return Err(Diagnostic::input(format!(
+            "the spec text is larger than {} KiB",
+            MAX_SPEC_BYTES >> 10
+        ))
+        .file(path));
     }
+    // The toml parser recurses per nesting level: refuse deep nesting before it runs.
+    if let Some(off) = nesting_beyond(text, MAX_NESTING) {
+        return Err(cx.diag_at(
+            off,
+            &key_path_at(text, off).join("."),
+            format!(
+                "arrays or inline tables nested more than {MAX_NESTING} deep; a pmsmc spec \
+                 needs at most 2 levels"
+            ),
+        ));
+    }
+    // Syntax first, so that a deserialization error below is always about the schema.
+    let table = match toml::from_str::<toml::Table>(text) {
+        Ok(t) => t,
+        Err(e) => return Err(cx.syntax_error(&e)),
+    };
+    cx.sections(&table)?;
     let raw: RawSpec = toml::from_str(text).map_err(|e| cx.schema_error(&e))?;
     cx.check(raw)
 }
+
+/// The sections that must be single tables (`[machine]`, not `[[machine]]`).
+const SECTIONS: &[&str] = &[
+    "controller",
+    "tables",
+    "machine",
+    "sampling",
+    "inverter",
+    "ranges",
+    "torque_controller",
+    "current_controller",
+    "target",
+];
 
 struct Cx<'a> {
     src: &'a str,
@@ -299,14 +401,93 @@ fn prefix_problem(s: &str) -> Option<String> {
     if RUST_KEYWORDS.contains(&s) {
         return Some(format!("`{s}` is a Rust keyword; choose another prefix"));
     }
+    if s.len() > MAX_PREFIX {
+        return Some(format!(
+            "the prefix is {} characters long, more than {MAX_PREFIX}: with the suffixes the C \
+             back end adds (`_locate_linear`, 15 characters) the longest symbol must stay within \
+             C99's 63 significant characters of an identifier; choose a shorter prefix",
+            s.len()
+        ));
+    }
+    if s.chars().any(|c| c.is_ascii_uppercase()) {
+        return Some(format!(
+            "`{s}` has capital letters: the C back end writes symbols in lower case and macros \
+             in upper case, so `{s}` would become `{}`; write the prefix in lower case",
+            s.to_ascii_lowercase()
+        ));
+    }
+    if C_HEADERS.contains(&s) {
+        return Some(format!(
+            "`{s}.h` would shadow the C standard header <{s}.h> for code that puts the output \
+             folder on its include path; choose another prefix"
+        ));
+    }
+    if let Some(why) = c_reserved_prefix(s) {
+        return Some(format!(
+            "symbols `{s}_...` are reserved by the C standard ({why}); choose another prefix"
+        ));
+    }
+    if RUST_RESERVED_MODULES.contains(&s) {
+        return Some(format!(
+            "`{s}` would shadow the Rust crate `{s}` in the module that includes the output; \
+             choose another prefix"
+        ));
+    }
     None
 }
+
+/// The longest prefix: 63 significant characters (C99 5.2.4.1) less the longest suffix.
+const MAX_PREFIX: usize = 48;
+
+/// C standard library headers (C99 to C23) and the common POSIX ones: `<prefix>.h` must not
+/// shadow them.
+const C_HEADERS: &[&str] = &[
+    "assert", "complex", "ctype", "errno", "fenv", "float", "inttypes", "iso646", "limits",
+    "locale", "math", "setjmp", "signal", "stdalign", "stdarg", "stdatomic", "stdbit",
+    "stdbool", "stdckdint", "stddef", "stdint", "stdio", "stdlib", "stdnoreturn", "string",
+    "tgmath", "threads", "time", "uchar", "wchar", "wctype", "unistd", "fcntl", "strings",
+    "pthread", "sched", "semaphore", "dirent", "poll", "termios", "syslog", "dlfcn", "regex",
+    "glob", "libgen", "netdb", "search", "spawn", "utime", "memory", "malloc", "alloca",
+];
+
+/// Which reservation of the C standard (7.1.3, 7.31 "future library directions") covers
+/// external names that begin with `<s>_`, if any.
+fn c_reserved_prefix(s: &str) -> Option<&'static str> {
+    let lower_after = |p: &str| {
+        s.strip_prefix(p)
+            .and_then(|r| r.chars().next())
+            .is_some_and(|c| c.is_ascii_lowercase())
+    };
+    if lower_after("is") || lower_after("to") {
+        return Some("names beginning with `is` or `to` and a lower-case letter belong to <ctype.h>");
+    }
+    if lower_after("str") || lower_after("mem") || lower_after("wcs") {
+        return Some("names beginning with `str`, `mem` or `wcs` and a lower-case letter belong to <string.h>");
+    }
+    if s.starts_with('e') && s[1..].starts_with(|c: char| c.is_ascii_alphanumeric()) {
+        return Some("its upper-case macros `E<letter or digit>...` belong to <errno.h>");
+    }
+    if s.starts_with("sig") || s.starts_with("lc_") || s.starts_with("prix") || s.starts_with("scnx") {
+        return Some("its upper-case macros `SIG...`, `LC_...`, `PRIX...` or `SCNX...` belong to <signal.h>, <locale.h> or <inttypes.h>");
+    }
+    if s.starts_with("int") || s.starts_with("uint") {
+        return Some("its upper-case macros `INT..._MAX`/`UINT...` and types `int..._t` belong to <stdint.h>");
+    }
+    if s.starts_with("atomic_") || s.starts_with("memory_") || s.starts_with("cnd_") || s.starts_with("mtx_") || s.starts_with("thrd_") || s.starts_with("tss_") {
+        return Some("names beginning like this belong to <stdatomic.h> or <threads.h>");
+    }
+    None
+}
+
+/// Crates every Rust program can name: a module of that name shadows them.
+const RUST_RESERVED_MODULES: &[&str] = &["core", "std", "alloc", "proc_macro", "test"];
 
 /// Units accepted per quantity, with the factor to SI.
 const CURRENT_UNITS: &[(&str, f64)] = &[("A", 1.0), ("mA", 1e-3), ("kA", 1e3)];
 const FLUX_UNITS: &[(&str, f64)] = &[("Vs", 1.0), ("mVs", 1e-3), ("Wb", 1.0), ("mWb", 1e-3)];
 const TORQUE_UNITS: &[(&str, f64)] = &[("Nm", 1.0), ("kNm", 1e3)];
 const ANGLE_UNITS: &[(&str, f64)] = &[("deg", PI / 180.0), ("rad", 1.0)];
+const INDUCTANCE_UNITS: &[(&str, f64)] = &[("H", 1.0), ("mH", 1e-3), ("uH", 1e-6)];
 
 fn list(items: &[&str]) -> String {
     items
@@ -317,6 +498,57 @@ fn list(items: &[&str]) -> String {
 }
 
 impl Cx<'_> {
+    /// Each known section is one table: `[[machine]]` (an array of tables) or `machine = 1`
+    /// gets a message that says what to write instead.
+    fn sections(&self, table: &toml::Table) -> Result<()> {
+        for (name, value) in table {
+            let sub = match value {
+                toml::Value::Table(t) => {
+                    if name == "tables" {
+                        if let Some(v) = t.get("columns") {
+                            if !v.is_table() {
+                                self.not_a_table(&["tables", "columns"], v)?;
+                            }
+                        }
+                        if let Some(v) = t.get("resample") {
+                            if !v.is_table() {
+                                self.not_a_table(&["tables", "resample"], v)?;
+                            }
+                        }
+                    }
+                    continue;
+                }
+                v => v,
+            };
+            if SECTIONS.contains(&name.as_str()) {
+                self.not_a_table(&[name.as_str()], sub)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn not_a_table(&self, path: &[&str], v: &toml::Value) -> Result<()> {
+        let dotted = path.join(".");
+        let (off, message) = match v {
+            toml::Value::Array(items) if items.iter().all(toml::Value::is_table) => (
+                header_offset(self.src, path, true),
+                format!(
+                    "`[[{dotted}]]` declares an array of tables; `{dotted}` is one table: write \
+                     `[{dotted}]` (single brackets), once"
+                ),
+            ),
+            other => (
+                header_offset(self.src, path, false),
+                format!(
+                    "`{dotted}` must be a table (a `[{dotted}]` section), found {}",
+                    other.type_str()
+                ),
+            ),
+        };
+        let off = off.unwrap_or(0);
+        Err(self.diag_at(off, &dotted, message))
+    }
+
     fn diag_at(&self, offset: usize, field: &str, message: String) -> Diagnostic {
         let (line, column) = line_col(self.src, offset);
         let d = Diagnostic::input(message).file(self.path).at(line, column);
@@ -504,6 +736,17 @@ impl Cx<'_> {
         if s.trim().is_empty() {
             return Err(self.err(v, field, format!("expected a non-empty {what}")));
         }
+        if s.chars().count() > 200 {
+            return Err(self.err(
+                v,
+                field,
+                format!(
+                    "the {what} is {} characters long, more than 200 (it heads the generated \
+                     files); shorten it",
+                    s.chars().count()
+                ),
+            ));
+        }
         if s.chars().any(char::is_control) || s.contains("*/") {
             return Err(self.err(
                 v,
@@ -568,7 +811,264 @@ impl Cx<'_> {
         })
     }
 
-    fn check(&self, raw: RawSpec) -> Result<Spec> {
+    /// `[tables.columns]` (with `tables.form`, `tables.beta` and `tables.resample`): the legacy
+    /// [`Columns`] view and the front ends' [`Currents`] and [`Values`].
+    fn columns(&self, t: &RawTables, format: TableFormat) -> Result<(Columns, Currents, Values)> {
+        let synthetic = |name: &str, unit: &str| Column {
+            name: name.to_string(),
+            unit: unit.to_string(),
+            to_si: 1.0,
+            spec_line: 0,
+        };
+        if format == TableFormat::Femag {
+            if let Some(c) = &t.columns {
+                return Err(self.err(
+                    c,
+                    "tables.columns",
+                    "a FEMAG result file names its own quantities (phase currents, flux \
+                     linkages, torque, in A, Vs and Nm): remove [tables.columns]",
+                ));
+            }
+            for (v, key) in [
+                (t.form.as_ref(), "tables.form"),
+                (t.beta.as_ref(), "tables.beta"),
+                (t.point_column.as_ref(), "tables.point_column"),
+            ] {
+                if let Some(v) = v {
+                    return Err(self.err(
+                        v,
+                        key,
+                        "does not apply to a FEMAG result file (flux linkages over (id, iq) per \
+                         rotor position): remove it",
+                    ));
+                }
+            }
+            if let Some(v) = &t.resample {
+                return Err(self.err(v, "tables.resample", "does not apply to a FEMAG result file: remove it"));
+            }
+            let (id, iq) = (synthetic("id", "A"), synthetic("iq", "A"));
+            let (psi_d, psi_q) = (synthetic("psi_d", "Vs"), synthetic("psi_q", "Vs"));
+            let columns = Columns {
+                id: id.clone(),
+                iq: iq.clone(),
+                theta: Some(synthetic("theta", "rad")),
+                theta_frame: AngleFrame::Electrical,
+                theta_offset: 0.0,
+                psi_d: psi_d.clone(),
+                psi_q: psi_q.clone(),
+                torque: Some(synthetic("torque", "Nm")),
+            };
+            return Ok((columns, Currents::Dq { id, iq }, Values::Flux { psi_d, psi_q }));
+        }
+        let Some(cols_s) = &t.columns else {
+            return Err(self.err(
+                &t.file,
+                "tables.columns",
+                "missing [tables.columns]: map the quantities to the file's columns, e.g. \
+                 id = { name = \"id_A\", unit = \"A\" } (see docs/spec.md)",
+            ));
+        };
+        let cols = cols_s.get_ref();
+        // One header name per key.
+        let mut seen: Vec<(String, String)> = Vec::new();
+        let entries: [(&str, Option<(&S<String>, usize)>); 11] = [
+            ("id", cols.id.as_ref().map(|c| (&c.get_ref().name, 0))),
+            ("iq", cols.iq.as_ref().map(|c| (&c.get_ref().name, 0))),
+            ("i", cols.i.as_ref().map(|c| (&c.get_ref().name, 0))),
+            ("beta", cols.beta.as_ref().map(|c| (&c.get_ref().name, 0))),
+            ("theta", cols.theta.as_ref().map(|c| (&c.get_ref().name, 0))),
+            ("psi_d", cols.psi_d.as_ref().map(|c| (&c.get_ref().name, 0))),
+            ("psi_q", cols.psi_q.as_ref().map(|c| (&c.get_ref().name, 0))),
+            ("ld", cols.ld.as_ref().map(|c| (&c.get_ref().name, 0))),
+            ("lq", cols.lq.as_ref().map(|c| (&c.get_ref().name, 0))),
+            ("psi_m", cols.psi_m.as_ref().map(|c| (&c.get_ref().name, 0))),
+            ("torque", cols.torque.as_ref().map(|c| (&c.get_ref().name, 0))),
+        ];
+        for (key, entry) in entries {
+            let Some((name, _)) = entry else { continue };
+            if let Some((other, _)) = seen.iter().find(|(_, n)| n == name.get_ref()) {
+                return Err(self.err(
+                    name,
+                    &format!("tables.columns.{key}.name"),
+                    format!(
+                        "column \"{}\" is mapped twice, by tables.columns.{other} and \
+                         tables.columns.{key}; each quantity needs its own column",
+                        name.get_ref()
+                    ),
+                ));
+            }
+            seen.push((key.to_string(), name.get_ref().clone()));
+        }
+        if let Some(p) = &t.point_column {
+            if let Some((other, _)) = seen.iter().find(|(_, n)| n == p.get_ref()) {
+                return Err(self.err(
+                    p,
+                    "tables.point_column",
+                    format!(
+                        "column \"{}\" is mapped twice, as tables.point_column and \
+                         tables.columns.{other}; the point column names the operating points",
+                        p.get_ref()
+                    ),
+                ));
+            }
+        }
+        let need = |c: &Option<S<RawColumn>>, key: &str, why: &str| -> Result<()> {
+            if c.is_none() {
+                return Err(self.err(
+                    cols_s,
+                    &format!("tables.columns.{key}"),
+                    format!("missing column mapping `{key}` ({why})"),
+                ));
+            }
+            Ok(())
+        };
+        let refuse = |c: &Option<S<RawColumn>>, key: &str, why: &str| -> Result<()> {
+            if let Some(c) = c {
+                return Err(self.err(c, &format!("tables.columns.{key}"), why.to_string()));
+            }
+            Ok(())
+        };
+        let col = |c: &Option<S<RawColumn>>, key: &str, units: &[(&str, f64)], what: &str| {
+            match c {
+                Some(c) => self.column(c, key, units, what),
+                None => Err(Diagnostic::internal("column checked above")),
+            }
+        };
+        // Currents: (id, iq) or (i, beta).
+        let polar = cols.i.is_some() || cols.beta.is_some();
+        let (legacy_id, legacy_iq, currents) = if polar {
+            refuse(&cols.id, "id", "a table in (I, beta) has no id column; map `i` and `beta`, or `id` and `iq`")?;
+            refuse(&cols.iq, "iq", "a table in (I, beta) has no iq column; map `i` and `beta`, or `id` and `iq`")?;
+            need(&cols.i, "i", "the current amplitude of an (I, beta) table")?;
+            need(&cols.beta, "beta", "the current phase of an (I, beta) table")?;
+            let i = col(&cols.i, "i", CURRENT_UNITS, "a current")?;
+            let beta = col(&cols.beta, "beta", ANGLE_UNITS, "an angle")?;
+            let Some(b) = &t.beta else {
+                return Err(self.err(
+                    cols_s,
+                    "tables.beta",
+                    "an (I, beta) table needs its sign convention: tables.beta = \"from-q\" \
+                     (id = -I sin beta, iq = I cos beta) or \"from-d\" (id = I cos beta, iq = I \
+                     sin beta)",
+                ));
+            };
+            let convention = self.choice(
+                &Some(b.clone()),
+                "tables.beta",
+                &[("from-q", BetaConvention::FromQ), ("from-d", BetaConvention::FromD)],
+                BetaConvention::FromQ,
+            )?;
+            let Some(rs) = &t.resample else {
+                return Err(self.err(
+                    cols_s,
+                    "tables.resample",
+                    "an (I, beta) table is resampled onto a uniform (id, iq) grid: add \
+                     tables.resample = { id_a = [lo, hi], iq_a = [lo, hi], nodes = [n_id, n_iq] }",
+                ));
+            };
+            let r = rs.get_ref();
+            let id = self.range(&r.id_a, "tables.resample.id_a", "A")?;
+            let iq = self.range(&r.iq_a, "tables.resample.iq_a", "A")?;
+            let nodes = match r.nodes.get_ref().as_slice() {
+                [a, b] if (2..=1000).contains(a) && (2..=1000).contains(b) => [*a as usize, *b as usize],
+                _ => {
+                    return Err(self.err(
+                        &r.nodes,
+                        "tables.resample.nodes",
+                        "expected [n_id, n_iq], each from 2 to 1000 nodes",
+                    ))
+                }
+            };
+            (
+                i.clone(),
+                beta.clone(),
+                Currents::Polar { i, beta, convention, resample: Resample { id, iq, nodes } },
+            )
+        } else {
+            need(&cols.id, "id", "the d-axis current")?;
+            need(&cols.iq, "iq", "the q-axis current")?;
+            if let Some(b) = &t.beta {
+                return Err(self.err(b, "tables.beta", "applies to a table in (I, beta) (columns `i` and `beta`): remove it"));
+            }
+            if let Some(r) = &t.resample {
+                return Err(self.err(r, "tables.resample", "applies to a table in (I, beta) (columns `i` and `beta`): remove it"));
+            }
+            let id = col(&cols.id, "id", CURRENT_UNITS, "a current")?;
+            let iq = col(&cols.iq, "iq", CURRENT_UNITS, "a current")?;
+            (id.clone(), iq.clone(), Currents::Dq { id, iq })
+        };
+        // Values: flux (psi_d, psi_q) or inductance (ld, lq, psi_m).
+        let inductance = self.choice(
+            &t.form,
+            "tables.form",
+            &[("flux", false), ("inductance", true)],
+            false,
+        )?;
+        let (legacy_d, legacy_q, values) = if inductance {
+            let why = "the inductance form (tables.form = \"inductance\") maps ld, lq and psi_m, not flux columns";
+            refuse(&cols.psi_d, "psi_d", why)?;
+            refuse(&cols.psi_q, "psi_q", why)?;
+            need(&cols.ld, "ld", "the apparent d-axis inductance of the inductance form")?;
+            need(&cols.lq, "lq", "the apparent q-axis inductance of the inductance form")?;
+            need(&cols.psi_m, "psi_m", "the magnet flux linkage of the inductance form")?;
+            let ld = col(&cols.ld, "ld", INDUCTANCE_UNITS, "an inductance")?;
+            let lq = col(&cols.lq, "lq", INDUCTANCE_UNITS, "an inductance")?;
+            let psi_m = col(&cols.psi_m, "psi_m", FLUX_UNITS, "a flux linkage")?;
+            (ld.clone(), lq.clone(), Values::Inductance { ld, lq, psi_m })
+        } else {
+            let why = "ld, lq and psi_m are the inductance form: set tables.form = \"inductance\" (and map no psi_d, psi_q)";
+            refuse(&cols.ld, "ld", why)?;
+            refuse(&cols.lq, "lq", why)?;
+            refuse(&cols.psi_m, "psi_m", why)?;
+            need(&cols.psi_d, "psi_d", "the d-axis flux linkage")?;
+            need(&cols.psi_q, "psi_q", "the q-axis flux linkage")?;
+            let psi_d = col(&cols.psi_d, "psi_d", FLUX_UNITS, "a flux linkage")?;
+            let psi_q = col(&cols.psi_q, "psi_q", FLUX_UNITS, "a flux linkage")?;
+            (psi_d.clone(), psi_q.clone(), Values::Flux { psi_d, psi_q })
+        };
+        let torque = match &cols.torque {
+            Some(c) => Some(self.column(c, "torque", TORQUE_UNITS, "a torque")?),
+            None => None,
+        };
+        let (theta, theta_frame, theta_offset) = match &cols.theta {
+            Some(entry) => {
+                let r = entry.get_ref();
+                let col =
+                    self.column_parts(entry, &r.name, &r.unit, "theta", ANGLE_UNITS, "an angle")?;
+                let frame = self.choice(
+                    &r.frame,
+                    "tables.columns.theta.frame",
+                    &[
+                        ("electrical", AngleFrame::Electrical),
+                        ("mechanical", AngleFrame::Mechanical),
+                    ],
+                    AngleFrame::Electrical,
+                )?;
+                let offset = self.opt_num(
+                    &r.offset_deg,
+                    0.0,
+                    "tables.columns.theta.offset_deg",
+                    |_| true,
+                    "a finite electrical angle in deg",
+                )?;
+                (Some(col), frame, offset.to_radians())
+            }
+            None => (None, AngleFrame::Electrical, 0.0),
+        };
+        let columns = Columns {
+            id: legacy_id,
+            iq: legacy_iq,
+            theta,
+            theta_frame,
+            theta_offset,
+            psi_d: legacy_d,
+            psi_q: legacy_q,
+            torque,
+        };
+        Ok((columns, currents, values))
+    }
+
+    fn check(&self, raw: RawSpec) -> Result<(Spec, IngestOptions)> {
         // [controller]
         let c = &raw.controller;
         let name = self.nonempty_name(&c.name, "controller.name", "controller name")?;
@@ -637,7 +1137,12 @@ impl Cx<'_> {
         let format = self.choice(
             &t.format,
             "tables.format",
-            &[("csv", TableFormat::Csv)],
+            &[
+                ("csv", TableFormat::Csv),
+                ("femag", TableFormat::Femag),
+                ("mat", TableFormat::Mat),
+                ("json", TableFormat::Json),
+            ],
             TableFormat::Csv,
         )?;
         let file_str = t.file.get_ref();
@@ -713,58 +1218,104 @@ impl Cx<'_> {
             |x| (0.0..=1.0).contains(&x),
             "a fraction of the table's max |value| from 0 to 1",
         )?;
-        let cols = &t.columns;
-        let id = self.column(&cols.id, "id", CURRENT_UNITS, "a current")?;
-        let iq = self.column(&cols.iq, "iq", CURRENT_UNITS, "a current")?;
-        let psi_d = self.column(&cols.psi_d, "psi_d", FLUX_UNITS, "a flux linkage")?;
-        let psi_q = self.column(&cols.psi_q, "psi_q", FLUX_UNITS, "a flux linkage")?;
-        let torque = match &cols.torque {
-            Some(c) => Some(self.column(c, "torque", TORQUE_UNITS, "a torque")?),
-            None => None,
-        };
-        let (theta, theta_frame, theta_offset) = match &cols.theta {
-            Some(entry) => {
-                let r = entry.get_ref();
-                let col =
-                    self.column_parts(entry, &r.name, &r.unit, "theta", ANGLE_UNITS, "an angle")?;
-                let frame = self.choice(
-                    &r.frame,
-                    "tables.columns.theta.frame",
-                    &[
-                        ("electrical", AngleFrame::Electrical),
-                        ("mechanical", AngleFrame::Mechanical),
-                    ],
-                    AngleFrame::Electrical,
-                )?;
-                let offset = self.opt_num(
-                    &r.offset_deg,
-                    0.0,
-                    "tables.columns.theta.offset_deg",
-                    |_| true,
-                    "a finite electrical angle in deg",
-                )?;
-                (Some(col), frame, offset.to_radians())
+        let (columns, currents, values) = self.columns(t, format)?;
+        let torque_tolerance = self.opt_num(
+            &t.torque_tolerance_pct,
+            100.0 * DEFAULT_TORQUE_TOLERANCE,
+            "tables.torque_tolerance_pct",
+            |x| x > 0.0,
+            "a tolerance > 0 % (the mean torque against 1.5 p (psi_d iq - psi_q id))",
+        )? / 100.0;
+        let flux_range = match &t.flux_range_vs {
+            Some(v) => {
+                let r = self.range(v, "tables.flux_range_vs", "Vs")?;
+                if r.lo <= 0.0 {
+                    return Err(self.err(
+                        v,
+                        "tables.flux_range_vs",
+                        format!("expected 0 < lo < hi Vs, got lo = {}", r.lo),
+                    ));
+                }
+                r
             }
-            None => (None, AngleFrame::Electrical, 0.0),
+            None => DEFAULT_FLUX_RANGE,
         };
+        let repair = self.choice(
+            &t.repair,
+            "tables.repair",
+            &[
+                ("none", Repair::None),
+                ("smooth", Repair::Smooth),
+                ("monotone", Repair::Monotone),
+            ],
+            Repair::None,
+        )?;
+        let dims = match &t.dims {
+            None => None,
+            Some(d) => {
+                if !matches!(format, TableFormat::Mat | TableFormat::Json) {
+                    return Err(self.err(
+                        d,
+                        "tables.dims",
+                        "`dims` orders the dimensions of gridded arrays; it applies to format = \
+                         \"mat\" or \"json\" only: remove it",
+                    ));
+                }
+                let mut names = Vec::new();
+                for item in d.get_ref() {
+                    let n = item.get_ref().as_str();
+                    if !["id", "iq", "theta"].contains(&n) {
+                        return Err(self.err(
+                            item,
+                            "tables.dims",
+                            format!("unknown dimension \"{n}\"; expected \"id\", \"iq\" and (for a 3-D map) \"theta\""),
+                        ));
+                    }
+                    if names.iter().any(|x: &String| x == n) {
+                        return Err(self.err(item, "tables.dims", format!("\"{n}\" is listed twice")));
+                    }
+                    names.push(n.to_string());
+                }
+                let want = if columns.theta.is_some() { 3 } else { 2 };
+                if names.len() != want {
+                    return Err(self.err(
+                        d,
+                        "tables.dims",
+                        format!(
+                            "expected {want} dimensions ({}), got {}",
+                            if want == 3 { "id, iq and theta in storage order" } else { "id and iq in storage order" },
+                            names.len()
+                        ),
+                    ));
+                }
+                Some(names)
+            }
+        };
+        let line_of_opt = |v: &Option<S<f64>>| v.as_ref().map_or(0, |v| self.line_of(v));
         let tables = TableSource {
             file,
             format,
             point_column,
-            columns: Columns {
-                id,
-                iq,
-                theta,
-                theta_frame,
-                theta_offset,
-                psi_d,
-                psi_q,
-                torque,
-            },
+            columns,
             snap_current,
             snap_angle: snap_deg.to_radians(),
             duplicates,
             periodicity_tolerance,
+        };
+        let mut options = IngestOptions {
+            currents,
+            values,
+            repair,
+            torque_tolerance,
+            flux_range,
+            dims,
+            grid_check: GridCheck::Error,
+            lines: OptionLines {
+                torque_tolerance: line_of_opt(&t.torque_tolerance_pct),
+                flux_range: t.flux_range_vs.as_ref().map_or(0, |v| self.line_of(v)),
+                id_range: 0,
+                iq_range: 0,
+            },
         };
 
         // [sampling], [inverter]
@@ -793,6 +1344,14 @@ impl Cx<'_> {
         let iq_range = self.range(&r.iq_a, "ranges.iq_a", "A")?;
         let rpm = self.range(&r.speed_rpm, "ranges.speed_rpm", "mechanical rpm")?;
         let torque_range = self.range(&r.torque_nm, "ranges.torque_nm", "Nm")?;
+        options.grid_check = self.choice(
+            &r.grid_check,
+            "ranges.grid_check",
+            &[("error", GridCheck::Error), ("warn", GridCheck::Warn)],
+            GridCheck::Error,
+        )?;
+        options.lines.id_range = self.line_of(&r.id_a);
+        options.lines.iq_range = self.line_of(&r.iq_a);
         let rpm_to_el = pole_pairs as f64 * 2.0 * PI / 60.0;
         let ranges = Ranges {
             id: id_range,
@@ -908,7 +1467,7 @@ impl Cx<'_> {
 
         let target = self.target(&raw.target)?;
 
-        Ok(Spec {
+        let spec = Spec {
             path: self.path.to_path_buf(),
             name,
             prefix,
@@ -923,7 +1482,8 @@ impl Cx<'_> {
             torque_controller,
             current_controller,
             target,
-        })
+        };
+        Ok((spec, options))
     }
 
     fn target(&self, raw: &S<RawTarget>) -> Result<Target> {

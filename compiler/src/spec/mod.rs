@@ -14,7 +14,7 @@ mod load;
 mod locate;
 mod target;
 
-pub use load::{load, parse};
+pub use load::{load, load_all, parse, parse_all, MAX_SPEC_BYTES};
 pub use target::{profile as target_profile, profile_names as target_profile_names, Profile};
 
 /// Which controllers the step function contains.
@@ -27,6 +27,13 @@ pub struct Emit {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TableFormat {
     Csv,
+    /// A FEMAG result file (`.BATCH`, `.BCH`): phase currents, flux linkages and torque per
+    /// rotor position, transformed to dq by the front end.
+    Femag,
+    /// A MATLAB .mat (level 5) file of numeric arrays.
+    Mat,
+    /// A JSON object of numeric arrays.
+    Json,
 }
 
 /// What to do when an operating point appears more than once in the tables.
@@ -194,6 +201,155 @@ pub struct Spec {
     pub current_controller: Option<CurrentController>,
     pub target: Target,
 }
+
+/// How the current axes are given.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Currents {
+    /// `id` and `iq` columns on a uniform grid.
+    Dq { id: Column, iq: Column },
+    /// Current amplitude `i` and phase `beta` on a uniform (I, beta) grid, resampled onto the
+    /// uniform (id, iq) grid of `resample`.
+    Polar {
+        i: Column,
+        beta: Column,
+        convention: BetaConvention,
+        resample: Resample,
+    },
+}
+
+/// Where the current phase angle beta is measured from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BetaConvention {
+    /// id = -I sin(beta), iq = I cos(beta): beta from the +q axis, positive toward -d (JMAG,
+    /// the source paper).
+    FromQ,
+    /// id = I cos(beta), iq = I sin(beta): beta from the +d axis, counter-clockwise.
+    FromD,
+}
+
+impl BetaConvention {
+    /// (id, iq) of the amplitude `i` (A) and phase `beta` (rad).
+    pub fn to_dq(self, i: f64, beta: f64) -> (f64, f64) {
+        match self {
+            BetaConvention::FromQ => (-i * beta.sin(), i * beta.cos()),
+            BetaConvention::FromD => (i * beta.cos(), i * beta.sin()),
+        }
+    }
+    /// (I, beta) of a current (id, iq).
+    pub fn to_polar(self, id: f64, iq: f64) -> (f64, f64) {
+        let i = id.hypot(iq);
+        match self {
+            BetaConvention::FromQ => (i, (-id).atan2(iq)),
+            BetaConvention::FromD => (i, iq.atan2(id)),
+        }
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            BetaConvention::FromQ => "from-q",
+            BetaConvention::FromD => "from-d",
+        }
+    }
+    pub fn formula(self) -> &'static str {
+        match self {
+            BetaConvention::FromQ => "id = -I sin(beta), iq = I cos(beta)",
+            BetaConvention::FromD => "id = I cos(beta), iq = I sin(beta)",
+        }
+    }
+}
+
+/// The uniform (id, iq) grid a polar table is resampled onto, A.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Resample {
+    pub id: Range,
+    pub iq: Range,
+    /// Nodes along id and iq (at least 2 each).
+    pub nodes: [usize; 2],
+}
+
+/// What the value columns hold.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Values {
+    /// psi_d and psi_q.
+    Flux { psi_d: Column, psi_q: Column },
+    /// The apparent-inductance form of BRIEF eq. (4): psi_d = Ld id + Psi, psi_q = Lq iq.
+    Inductance { ld: Column, lq: Column, psi_m: Column },
+}
+
+/// A documented repair of a noisy measured map (`tables.repair`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Repair {
+    None,
+    /// Passes of a [1 2 1]/4 filter along id and iq until every node is physically consistent.
+    Smooth,
+    /// Least change that makes psi_d rise along id and psi_q along iq (isotonic regression with
+    /// a minimum slope).
+    Monotone,
+}
+
+/// What a declared range that misses the grid is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GridCheck {
+    Error,
+    Warn,
+}
+
+/// Everything the front ends need beyond [`TableSource`] (which keeps its layout for the code
+/// that builds specs by hand): how currents and values are given, and the consistency checks.
+/// [`load_all`] returns it with the spec; [`IngestOptions::from_source`] gives the defaults for a
+/// CSV flux map in (id, iq).
+#[derive(Clone, Debug, PartialEq)]
+pub struct IngestOptions {
+    pub currents: Currents,
+    pub values: Values,
+    pub repair: Repair,
+    /// Allowed |mean T - 1.5 p (psi_d iq - psi_q id)| as a fraction (see docs/spec.md).
+    pub torque_tolerance: f64,
+    /// Plausible max |psi| over the map, Vs.
+    pub flux_range: Range,
+    /// Order of the dimensions of gridded .mat/JSON arrays (`"id"`, `"iq"`, `"theta"`).
+    pub dims: Option<Vec<String>>,
+    /// A declared current range that misses the grid: error or warning.
+    pub grid_check: GridCheck,
+    /// Spec lines of the keys, for messages (`tables.repair` ...); 0 when unknown.
+    pub lines: OptionLines,
+}
+
+/// Spec lines of the check keys, for messages that tell which key relaxes a check.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct OptionLines {
+    pub torque_tolerance: usize,
+    pub flux_range: usize,
+    pub id_range: usize,
+    pub iq_range: usize,
+}
+
+impl IngestOptions {
+    /// The defaults for `src`: its columns as a flux map in (id, iq), every check at its
+    /// default.
+    pub fn from_source(src: &TableSource) -> IngestOptions {
+        IngestOptions {
+            currents: Currents::Dq {
+                id: src.columns.id.clone(),
+                iq: src.columns.iq.clone(),
+            },
+            values: Values::Flux {
+                psi_d: src.columns.psi_d.clone(),
+                psi_q: src.columns.psi_q.clone(),
+            },
+            repair: Repair::None,
+            torque_tolerance: DEFAULT_TORQUE_TOLERANCE,
+            flux_range: DEFAULT_FLUX_RANGE,
+            dims: None,
+            grid_check: GridCheck::Error,
+            lines: OptionLines::default(),
+        }
+    }
+}
+
+/// `tables.torque_tolerance_pct` default, as a fraction.
+pub const DEFAULT_TORQUE_TOLERANCE: f64 = 0.02;
+/// `tables.flux_range_vs` default.
+pub const DEFAULT_FLUX_RANGE: Range = Range { lo: 1e-4, hi: 10.0 };
 
 impl Spec {
     /// Peak phase voltage the inverter can apply in the linear range, V.

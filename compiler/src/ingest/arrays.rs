@@ -1,0 +1,651 @@
+//! Array front ends: MATLAB .mat (level 5, through the `matfile` crate) and JSON files of
+//! named numeric arrays, into rows.
+//!
+//! Two layouts, found from the shapes of the variables the spec's `[tables.columns]` names:
+//! - long form: every mapped variable has the same number of elements (vectors of rows, or
+//!   `meshgrid`/`ndgrid` matrices as SyR-e and motulator write them); element k of each is one
+//!   row. With a theta variable the elements are visited with theta varying fastest.
+//! - gridded: the current (and angle) variables are vectors, and each value variable is an
+//!   array whose dimensions are the axes' lengths in some order; `tables.dims` names that
+//!   order where the lengths alone do not tell it.
+//!
+//! In messages, "line" is the 1-based row number of that row list (for the long form, the
+//! element number in the file's storage order: column-major for .mat, row-major for JSON).
+//! Must not: accept complex, non-numeric or ragged data silently.
+
+use super::grid::{ColRef, RawTable, Sample};
+use crate::error::{Diagnostic, Result};
+use crate::spec::{AngleFrame, Column, Currents, IngestOptions, TableSource, Values};
+
+/// One numeric array: its name, dimensions and data in storage order.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct NamedArray {
+    pub name: String,
+    pub dims: Vec<usize>,
+    pub data: Vec<f64>,
+    /// Storage order: the first index varies fastest (MATLAB) or the last (JSON, C).
+    pub column_major: bool,
+}
+
+impl NamedArray {
+    /// Strides of each dimension in `data`.
+    fn strides(&self) -> Vec<usize> {
+        let n = self.dims.len();
+        let mut s = vec![1usize; n];
+        if self.column_major {
+            for k in 1..n {
+                s[k] = s[k - 1] * self.dims[k - 1];
+            }
+        } else {
+            for k in (0..n.saturating_sub(1)).rev() {
+                s[k] = s[k + 1] * self.dims[k + 1];
+            }
+        }
+        s
+    }
+    /// The dimensions longer than 1.
+    fn long_dims(&self) -> Vec<usize> {
+        self.dims.iter().copied().filter(|&d| d > 1).collect()
+    }
+}
+
+/// The largest total of decompressed bytes accepted from a .mat file.
+const MAX_MAT_BYTES: usize = 512 << 20;
+
+/// Check the element tags of a level-5 MAT file before the parser sees it: a compressed
+/// element may not expand beyond [`MAX_MAT_BYTES`] in total nor hold another compressed element
+/// (the parser recurses into those).
+fn prescan_mat(file: &std::path::Path, bytes: &[u8]) -> Result<()> {
+    use std::io::Read;
+    let bad = |m: String| Diagnostic::input(m).file(file);
+    if bytes.len() < 128 {
+        return Err(bad(
+            "not a MATLAB level-5 .mat file: shorter than its 128-byte header".into(),
+        ));
+    }
+    if &bytes[126..128] != b"IM" && &bytes[126..128] != b"MI" {
+        return Err(bad("not a MATLAB level-5 .mat file (no endian mark in the header); v7.3 (HDF5) files are not read: save with `save -v7`".into()));
+    }
+    let le = &bytes[126..128] == b"IM";
+    let u32_at = |b: &[u8], k: usize| -> u32 {
+        let w = [b[k], b[k + 1], b[k + 2], b[k + 3]];
+        if le {
+            u32::from_le_bytes(w)
+        } else {
+            u32::from_be_bytes(w)
+        }
+    };
+    let mut at = 128usize;
+    let mut total = 0usize;
+    while at + 8 <= bytes.len() {
+        let ty = u32_at(bytes, at);
+        let len = u32_at(bytes, at + 4) as usize;
+        // Small data element format: the upper 16 bits hold the size.
+        if ty >> 16 != 0 {
+            at += 8;
+            continue;
+        }
+        let body = at + 8;
+        let end = body.checked_add(len).filter(|&e| e <= bytes.len()).ok_or_else(|| {
+            bad(format!(
+                "the .mat element at byte {at} claims {len} bytes, past the end of the file \
+                 (truncated?)"
+            ))
+        })?;
+        if ty == 15 {
+            let mut out = Vec::new();
+            let limit = (MAX_MAT_BYTES - total) as u64 + 1;
+            let mut dec = libflate::zlib::Decoder::new(&bytes[body..end])
+                .map_err(|e| bad(format!("a compressed .mat element at byte {at} is not zlib data: {e}")))?
+                .take(limit);
+            dec.read_to_end(&mut out)
+                .map_err(|e| bad(format!("cannot decompress the .mat element at byte {at}: {e}")))?;
+            total += out.len();
+            if total > MAX_MAT_BYTES {
+                return Err(bad(format!(
+                    "the .mat file decompresses to more than {} MiB",
+                    MAX_MAT_BYTES >> 20
+                )));
+            }
+            if out.len() >= 8 && u32_at(&out, 0) != 14 {
+                return Err(bad(format!(
+                    "the compressed .mat element at byte {at} does not hold a matrix (type {})",
+                    u32_at(&out, 0)
+                )));
+            }
+            at = end;
+        } else {
+            at = end + (8 - len % 8) % 8;
+        }
+    }
+    Ok(())
+}
+
+/// The numeric arrays of a .mat file.
+pub(crate) fn mat_arrays(file: &std::path::Path, bytes: &[u8]) -> Result<Vec<NamedArray>> {
+    prescan_mat(file, bytes)?;
+    let parsed = std::panic::catch_unwind(|| matfile::MatFile::parse(bytes));
+    let mf = match parsed {
+        Ok(Ok(m)) => m,
+        Ok(Err(e)) => {
+            return Err(Diagnostic::input(format!(
+                "cannot read the file as a MATLAB level-5 .mat file: {e}"
+            ))
+            .file(file))
+        }
+        Err(_) => {
+            return Err(Diagnostic::input(
+                "cannot read the file as a MATLAB level-5 .mat file: its structure is \
+                 inconsistent",
+            )
+            .file(file))
+        }
+    };
+    let mut out = Vec::new();
+    for a in mf.arrays() {
+        use matfile::NumericData as N;
+        let (data, imag): (Vec<f64>, bool) = match a.data() {
+            N::Double { real, imag } => (real.clone(), imag.is_some()),
+            N::Single { real, imag } => (real.iter().map(|&v| v as f64).collect(), imag.is_some()),
+            N::Int8 { real, imag } => (real.iter().map(|&v| v as f64).collect(), imag.is_some()),
+            N::UInt8 { real, imag } => (real.iter().map(|&v| v as f64).collect(), imag.is_some()),
+            N::Int16 { real, imag } => (real.iter().map(|&v| v as f64).collect(), imag.is_some()),
+            N::UInt16 { real, imag } => (real.iter().map(|&v| v as f64).collect(), imag.is_some()),
+            N::Int32 { real, imag } => (real.iter().map(|&v| v as f64).collect(), imag.is_some()),
+            N::UInt32 { real, imag } => (real.iter().map(|&v| v as f64).collect(), imag.is_some()),
+            N::Int64 { real, imag } => (real.iter().map(|&v| v as f64).collect(), imag.is_some()),
+            N::UInt64 { real, imag } => (real.iter().map(|&v| v as f64).collect(), imag.is_some()),
+        };
+        let dims = a.size().clone();
+        let count = dims.iter().try_fold(1usize, |p, &d| p.checked_mul(d));
+        if count != Some(data.len()) {
+            return Err(Diagnostic::input(format!(
+                "variable `{}` has dimensions {:?} but {} values",
+                a.name(),
+                dims,
+                data.len()
+            ))
+            .file(file)
+            .field(a.name().to_string()));
+        }
+        out.push(NamedArray {
+            name: a.name().to_string(),
+            dims,
+            data,
+            column_major: true,
+        });
+        if imag {
+            // Kept out below when mapped: a complex quantity is refused by name.
+            if let Some(last) = out.last_mut() {
+                last.name = format!("{}\u{0}complex", last.name);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The numeric arrays of a JSON object (`{"id_A": [...], "psi_d_Vs": [[...], ...], ...}`).
+pub(crate) fn json_arrays(file: &std::path::Path, bytes: &[u8]) -> Result<Vec<NamedArray>> {
+    let v: serde_json::Value = serde_json::from_slice(bytes).map_err(|e| {
+        Diagnostic::input(format!("cannot read the file as JSON: {e}"))
+            .file(file)
+            .at(e.line().max(1), e.column().max(1))
+    })?;
+    let serde_json::Value::Object(obj) = v else {
+        return Err(Diagnostic::input(
+            "expected a JSON object whose members are the named arrays (e.g. {\"id_A\": [...], \
+             \"psi_d_Vs\": [[...]]})",
+        )
+        .file(file)
+        .line(1));
+    };
+    let mut out = Vec::new();
+    for (name, val) in obj {
+        let mut dims = Vec::new();
+        let mut data = Vec::new();
+        // Non-numeric members are not arrays of the map: skip them (metadata), unless mapped.
+        if shape(&val, 0, &mut dims).is_err() {
+            out.push(NamedArray {
+                name: format!("{name}\u{0}not numeric"),
+                dims: vec![],
+                data: vec![],
+                column_major: false,
+            });
+            continue;
+        }
+        flatten(&val, &mut data);
+        if dims.is_empty() {
+            dims.push(1);
+        }
+        out.push(NamedArray {
+            name,
+            dims,
+            data,
+            column_major: false,
+        });
+    }
+    Ok(out)
+}
+
+/// The dimensions of a rectangular nested array of numbers.
+fn shape(v: &serde_json::Value, depth: usize, dims: &mut Vec<usize>) -> std::result::Result<(), ()> {
+    match v {
+        serde_json::Value::Number(_) => {
+            if depth < dims.len() {
+                return Err(());
+            }
+            Ok(())
+        }
+        serde_json::Value::Array(items) => {
+            if depth == dims.len() {
+                dims.push(items.len());
+            } else if dims.get(depth) != Some(&items.len()) {
+                return Err(());
+            }
+            for it in items {
+                shape(it, depth + 1, dims)?;
+            }
+            if items.is_empty() {
+                return Err(());
+            }
+            Ok(())
+        }
+        _ => Err(()),
+    }
+}
+
+fn flatten(v: &serde_json::Value, out: &mut Vec<f64>) {
+    match v {
+        serde_json::Value::Number(n) => out.push(n.as_f64().unwrap_or(f64::NAN)),
+        serde_json::Value::Array(items) => items.iter().for_each(|x| flatten(x, out)),
+        _ => {}
+    }
+}
+
+pub(super) fn read_mat(
+    src: &TableSource,
+    opts: &IngestOptions,
+    pole_pairs: u32,
+    bytes: &[u8],
+) -> Result<RawTable> {
+    let arrays = mat_arrays(&src.file, bytes)?;
+    to_rows(src, opts, pole_pairs, &arrays, "variable")
+}
+
+pub(super) fn read_json(
+    src: &TableSource,
+    opts: &IngestOptions,
+    pole_pairs: u32,
+    bytes: &[u8],
+) -> Result<RawTable> {
+    let arrays = json_arrays(&src.file, bytes)?;
+    to_rows(src, opts, pole_pairs, &arrays, "member")
+}
+
+/// One mapped variable: the spec key, the column (name, unit factor) and the array.
+struct Mapped<'a> {
+    key: &'static str,
+    col: &'a Column,
+    arr: &'a NamedArray,
+}
+
+fn to_rows<'a>(
+    src: &'a TableSource,
+    opts: &'a IngestOptions,
+    pole_pairs: u32,
+    arrays: &'a [NamedArray],
+    what: &str,
+) -> Result<RawTable> {
+    let file = &src.file;
+    let names: Vec<&str> = arrays
+        .iter()
+        .filter(|a| !a.name.contains('\u{0}'))
+        .map(|a| a.name.as_str())
+        .collect();
+    let c = &src.columns;
+    let (k0, c0, k1, c1) = match &opts.currents {
+        Currents::Dq { id, iq } => ("id", id, "iq", iq),
+        Currents::Polar { i, beta, .. } => ("i", i, "beta", beta),
+    };
+    let get = |key: &'static str, col: &'a Column| lookup(file, arrays, &names, key, col, what);
+    let cur0 = get(k0, c0)?;
+    let cur1 = get(k1, c1)?;
+    let theta = match &c.theta {
+        Some(t) => Some(get("theta", t)?),
+        None => None,
+    };
+    let (mut quantities, extra) = match &opts.values {
+        Values::Flux { psi_d, psi_q } => (vec![get("psi_d", psi_d)?, get("psi_q", psi_q)?], None),
+        Values::Inductance { ld, lq, psi_m } => (
+            vec![get("ld", ld)?, get("lq", lq)?],
+            Some(get("psi_m", psi_m)?),
+        ),
+    };
+    if let Some(t) = &c.torque {
+        quantities.push(get("torque", t)?);
+    }
+    let mut all: Vec<&Mapped> = vec![&cur0, &cur1];
+    if let Some(t) = &theta {
+        all.push(t);
+    }
+    all.extend(quantities.iter());
+    if let Some(e) = &extra {
+        all.push(e);
+    }
+    for a in 0..all.len() {
+        for b in a + 1..all.len() {
+            if std::ptr::eq(all[a].arr, all[b].arr) {
+                return Err(Diagnostic::input(format!(
+                    "{what} `{}` is mapped twice (tables.columns.{} and tables.columns.{}); each \
+                     quantity needs its own {what}",
+                    all[a].arr.name, all[a].key, all[b].key
+                ))
+                .file(file)
+                .field(format!("tables.columns.{}", all[b].key)));
+            }
+        }
+    }
+    for m in &all {
+        if let Some(k) = m.arr.data.iter().position(|v| !v.is_finite()) {
+            return Err(Diagnostic::input(format!(
+                "{what} `{}` element {} is {}; expected finite numbers",
+                m.arr.name,
+                k + 1,
+                m.arr.data[k]
+            ))
+            .file(file)
+            .line(k + 1)
+            .field(m.arr.name.clone()));
+        }
+    }
+    let theta_factor = c.theta.as_ref().map_or(1.0, |t| t.to_si)
+        * match c.theta_frame {
+            AngleFrame::Electrical => 1.0,
+            AngleFrame::Mechanical => pole_pairs as f64,
+        };
+    let n_long = cur0.arr.data.len();
+    let long = all.iter().all(|m| m.arr.data.len() == n_long);
+    let mut rows = Vec::new();
+    if long {
+        // Visit with theta varying fastest: the dimension along which theta changes goes last.
+        let order = visit_order(theta.as_ref().map(|t| t.arr), n_long);
+        for (r, &k) in order.iter().enumerate() {
+            let mut vals = [0.0; 3];
+            for (q, m) in quantities.iter().enumerate() {
+                vals[q] = m.arr.data[k] * m.col.to_si;
+            }
+            rows.push(Sample {
+                line: r + 1,
+                point: None,
+                id: cur0.arr.data[k] * cur0.col.to_si,
+                iq: cur1.arr.data[k] * cur1.col.to_si,
+                theta: theta
+                    .as_ref()
+                    .map_or(0.0, |t| t.arr.data[k] * theta_factor + c.theta_offset),
+                vals,
+                extra: extra.as_ref().map_or(0.0, |e| e.arr.data[k] * e.col.to_si),
+            });
+        }
+    } else {
+        // Gridded: axes are vectors, values are arrays over them.
+        let mut axes: Vec<(&str, &Mapped)> = vec![("id", &cur0), ("iq", &cur1)];
+        if let Some(t) = &theta {
+            axes.push(("theta", t));
+        }
+        for (_, m) in &axes {
+            if m.arr.long_dims().len() > 1 {
+                return Err(Diagnostic::input(format!(
+                    "{what} `{}` has dimensions {:?} while the value {what}s have other sizes: \
+                     give either every mapped {what} with the same number of elements (one per \
+                     row), or the axes as vectors and the values as arrays over them",
+                    m.arr.name, m.arr.dims
+                ))
+                .file(file)
+                .field(m.arr.name.clone()));
+            }
+        }
+        let lens: Vec<usize> = axes.iter().map(|(_, m)| m.arr.data.len()).collect();
+        let value_maps: Vec<&Mapped> = quantities.iter().chain(extra.iter()).collect();
+        // The order of the value arrays' dimensions, as axis indices.
+        let mut perms: Vec<Vec<usize>> = Vec::new();
+        for m in &value_maps {
+            let ld = m.arr.long_dims();
+            let perm = match &opts.dims {
+                Some(names) => {
+                    let p: Vec<usize> = names
+                        .iter()
+                        .map(|n| axes.iter().position(|(a, _)| a == n).unwrap_or(0))
+                        .collect();
+                    let want: Vec<usize> = p.iter().map(|&k| lens[k]).filter(|&l| l > 1).collect();
+                    if want != ld {
+                        return Err(Diagnostic::input(format!(
+                            "{what} `{}` has dimensions {:?}, but tables.dims = {:?} with the \
+                             axes' lengths expects {:?}",
+                            m.arr.name, m.arr.dims, names, p.iter().map(|&k| lens[k]).collect::<Vec<_>>()
+                        ))
+                        .file(file)
+                        .field(m.arr.name.clone()));
+                    }
+                    p.into_iter().filter(|&k| lens[k] > 1).collect()
+                }
+                None => match_dims(&ld, &lens).map_err(|why| {
+                    Diagnostic::input(format!(
+                        "{what} `{}` has dimensions {:?} and the axes have lengths {} ({}): {why}",
+                        m.arr.name,
+                        m.arr.dims,
+                        axes.iter()
+                            .zip(&lens)
+                            .map(|((n, _), l)| format!("{n} {l}"))
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                        axes.iter().map(|(_, m)| format!("`{}`", m.arr.name)).collect::<Vec<_>>().join(", ")
+                    ))
+                    .file(file)
+                    .field(m.arr.name.clone())
+                })?,
+            };
+            perms.push(perm);
+        }
+        let n2 = if theta.is_some() { lens[2] } else { 1 };
+        let mut r = 0;
+        for a in 0..lens[0] {
+            for b in 0..lens[1] {
+                for t in 0..n2 {
+                    let idx = [a, b, t];
+                    let at = |m: &Mapped, perm: &[usize]| {
+                        // Index into the array's long dimensions, in their order.
+                        let strides: Vec<usize> = {
+                            let all = m.arr.strides();
+                            m.arr
+                                .dims
+                                .iter()
+                                .zip(all)
+                                .filter(|(d, _)| **d > 1)
+                                .map(|(_, s)| s)
+                                .collect()
+                        };
+                        perm.iter()
+                            .zip(&strides)
+                            .map(|(&k, s)| idx[k] * s)
+                            .sum::<usize>()
+                    };
+                    let mut vals = [0.0; 3];
+                    for (q, m) in quantities.iter().enumerate() {
+                        vals[q] = m.arr.data[at(m, &perms[q])] * m.col.to_si;
+                    }
+                    let extra_v = extra
+                        .as_ref()
+                        .map_or(0.0, |e| e.arr.data[at(e, &perms[perms.len() - 1])] * e.col.to_si);
+                    r += 1;
+                    rows.push(Sample {
+                        line: r,
+                        point: None,
+                        id: cur0.arr.data[a] * cur0.col.to_si,
+                        iq: cur1.arr.data[b] * cur1.col.to_si,
+                        theta: theta
+                            .as_ref()
+                            .map_or(0.0, |th| th.arr.data[t] * theta_factor + c.theta_offset),
+                        vals,
+                        extra: extra_v,
+                    });
+                }
+            }
+        }
+    }
+    if rows.is_empty() {
+        return Err(Diagnostic::input(format!("the mapped {what}s are empty")).file(file));
+    }
+    let col = |m: &Mapped| ColRef {
+        name: m.arr.name.clone(),
+        index: 1,
+    };
+    Ok(RawTable {
+        rows,
+        id: col(&cur0),
+        iq: col(&cur1),
+        theta: theta.as_ref().map(col),
+        quantities: quantities.iter().map(col).collect(),
+        extra: extra.as_ref().map(col),
+    })
+}
+
+fn lookup<'a>(
+    file: &std::path::Path,
+    arrays: &'a [NamedArray],
+    names: &[&str],
+    key: &'static str,
+    col: &'a Column,
+    what: &str,
+) -> Result<Mapped<'a>> {
+    if let Some(a) = arrays.iter().find(|a| a.name == col.name) {
+        return Ok(Mapped { key, col, arr: a });
+    }
+    let why = if let Some(a) = arrays
+        .iter()
+        .find(|a| a.name.split('\u{0}').next() == Some(col.name.as_str()))
+    {
+        format!(
+            "{what} `{}` is {}; a flux map needs real numbers",
+            col.name,
+            a.name.split('\u{0}').nth(1).unwrap_or("not numeric")
+        )
+    } else {
+        format!(
+            "no {what} named `{}` (mapped at line {} of the spec); the file has: {}",
+            col.name,
+            col.spec_line,
+            names.join(", ")
+        )
+    };
+    Err(Diagnostic::input(why)
+        .file(file)
+        .field(format!("tables.columns.{key}")))
+}
+
+/// Element visiting order of the long form: storage order, or with the dimension along which
+/// `theta` varies moved innermost.
+fn visit_order(theta: Option<&NamedArray>, n: usize) -> Vec<usize> {
+    let Some(th) = theta else {
+        return (0..n).collect();
+    };
+    let strides = th.strides();
+    let nd = th.dims.len();
+    let varies = (0..nd).find(|&d| {
+        th.dims[d] > 1 && th.data.len() > strides[d] && th.data[strides[d]] != th.data[0]
+    });
+    let Some(d) = varies else {
+        return (0..n).collect();
+    };
+    // Iterate every other dimension in storage order (slowest first), `d` innermost.
+    let mut others: Vec<usize> = (0..nd).filter(|&k| k != d).collect();
+    others.sort_by_key(|&k| std::cmp::Reverse(strides[k]));
+    let mut order = Vec::with_capacity(n);
+    let mut idx = vec![0usize; nd];
+    loop {
+        for t in 0..th.dims[d] {
+            idx[d] = t;
+            order.push(idx.iter().zip(&strides).map(|(i, s)| i * s).sum());
+        }
+        idx[d] = 0;
+        // Increment the other dimensions, the fastest-varying (last in `others`) first.
+        let mut carry = true;
+        for &k in others.iter().rev() {
+            if !carry {
+                break;
+            }
+            idx[k] += 1;
+            if idx[k] < th.dims[k] {
+                carry = false;
+            } else {
+                idx[k] = 0;
+            }
+        }
+        if carry {
+            break;
+        }
+    }
+    order
+}
+
+/// Which axis each long dimension of a value array is, from the lengths alone.
+fn match_dims(ld: &[usize], lens: &[usize]) -> std::result::Result<Vec<usize>, String> {
+    let axes: Vec<usize> = (0..lens.len()).filter(|&k| lens[k] > 1).collect();
+    if ld.len() != axes.len() {
+        return Err(format!(
+            "expected an array over the {} axes longer than 1",
+            axes.len()
+        ));
+    }
+    let mut perm = Vec::new();
+    for &d in ld {
+        let cands: Vec<usize> = axes.iter().copied().filter(|&k| lens[k] == d && !perm.contains(&k)).collect();
+        match cands.as_slice() {
+            [k] => perm.push(*k),
+            [] => return Err(format!("no axis has length {d}")),
+            _ => {
+                return Err(
+                    "two axes have the same length, so the dimension order is ambiguous: set \
+                     tables.dims (e.g. [\"iq\", \"id\"] for MATLAB's meshgrid layout)"
+                        .to_string(),
+                )
+            }
+        }
+    }
+    Ok(perm)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dims_are_matched_by_length() {
+        assert_eq!(match_dims(&[4, 3], &[3, 4]), Ok(vec![1, 0]));
+        assert!(match_dims(&[3, 3], &[3, 3]).is_err());
+        assert!(match_dims(&[5], &[3, 4]).is_err());
+    }
+
+    #[test]
+    fn theta_goes_innermost() {
+        // 2 x 3 column-major, theta varies along dim 1 (stride 2).
+        let th = NamedArray {
+            name: "t".into(),
+            dims: vec![2, 3],
+            data: vec![0.0, 0.0, 1.0, 1.0, 2.0, 2.0],
+            column_major: true,
+        };
+        assert_eq!(visit_order(Some(&th), 6), vec![0, 2, 4, 1, 3, 5]);
+    }
+
+    #[test]
+    fn json_shapes() {
+        let f = std::path::Path::new("x.json");
+        let a = json_arrays(f, br#"{"a": [[1, 2, 3], [4, 5, 6]], "b": 3, "c": "text"}"#).unwrap();
+        assert_eq!(a[0].dims, vec![2, 3]);
+        assert_eq!(a[1].dims, vec![1]);
+        assert!(a[2].name.contains('\u{0}'));
+        assert!(json_arrays(f, b"[1, 2]").is_err());
+        let deep = format!("{{\"a\": {}1{}}}", "[".repeat(100_000), "]".repeat(100_000));
+        assert!(json_arrays(f, deep.as_bytes()).is_err());
+    }
+}
