@@ -311,9 +311,12 @@ fn two_d_map_without_theta() {
     for p in 1..=36 {
         kept.push(ls[1 + 37 * p].clone());
     }
+    // One position's torque is not the mean over the period: without a torque column the
+    // torque is derived (the torque identity holds only for the mean).
     let src_edit = |s: &mut TableSource| {
         s.columns.theta = None;
         s.point_column = None;
+        s.columns.torque = None;
     };
     let (map, _) = load_text("twod", &join(&kept), src_edit).unwrap_or_else(|d| panic!("{d}"));
     assert_eq!(map.theta.len, 1);
@@ -326,14 +329,33 @@ fn two_d_map_without_theta() {
 
 #[test]
 fn units_are_converted() {
+    // The flux columns written in mVs and declared so give the same map as in Vs.
     let (base, _) = load_real();
-    let (milli, _) = load_text("units", &real_csv(), |s| {
+    let text = real_csv();
+    let mut ls = lines(&text);
+    for l in ls.iter_mut().skip(1) {
+        let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
+        for k in [11, 12] {
+            let v: f64 = f[k].parse().expect("number");
+            f[k] = format!("{}", v * 1e3);
+        }
+        *l = f.join(",");
+    }
+    let (milli, _) = load_text("units", &join(&ls), |s| {
         s.columns.psi_d.to_si = 1e-3;
         s.columns.psi_d.unit = "mVs".into();
+        s.columns.psi_q.to_si = 1e-3;
+        s.columns.psi_q.unit = "mVs".into();
     })
-    .expect("loads");
+    .unwrap_or_else(|d| panic!("{d}"));
     let (x, y) = (base.psi_d.at(2, 3, 4), milli.psi_d.at(2, 3, 4));
-    assert!((y - 1e-3 * x).abs() < 1e-15);
+    assert!((y - x).abs() < 1e-15, "{x} {y}");
+    // Declared mVs while the file is in Vs: the torque identity is off by 1000 at every node.
+    let (d, _) = expect_err("units-wrong", &text, |s| {
+        s.columns.psi_d.to_si = 1e-3;
+        s.columns.psi_q.to_si = 1e-3;
+    });
+    assert!(d.message.contains("times the identity at every node"), "{d}");
 }
 
 // ----- bad input -----
@@ -613,11 +635,19 @@ fn odd_inputs_do_not_panic() {
             Err(d) => assert_eq!(d.kind, Kind::Input, "case {k}: {d}"),
         }
     }
-    // The last case is a valid 2 x 2 x 2 map.
+    // A valid 2 x 2 x 2 map: the layout of the last case, with the values of a linear motor
+    // (psi_d = 0.1 + 1e-3 id, psi_q = 2e-3 iq, torque from the identity with p = 4).
+    let lin = |p: &str, id: f64, iq: f64, th: &str| {
+        let (pd, pq) = (0.1 + 1e-3 * id, 2e-3 * iq);
+        let t = 6.0 * (pd * iq - pq * id);
+        format!("{p},{id},{iq},0,{th},0,0,0,0,0,0,{pd},{pq},{t}")
+    };
     let mut text = header.clone();
-    for r in &cases[5] {
-        text.push('\n');
-        text.push_str(r);
+    for (p, id, iq) in [("0", 0.0, 0.0), ("1", 40.0, 0.0), ("2", 0.0, 40.0), ("3", 40.0, 40.0)] {
+        for th in ["0", "180"] {
+            text.push('\n');
+            text.push_str(&lin(p, id, iq, th));
+        }
     }
     let (m, _) = load_text("odd-valid", &text, |_| {}).unwrap_or_else(|d| panic!("{d}"));
     assert_eq!(m.psi_d.dims, [2, 2, 2]);

@@ -541,7 +541,7 @@ mod tests {
     #[test]
     fn headers() {
         let src = "[a]\nx = 1\n[[machine]]\np = 2\n";
-        assert_eq!(header_offset(src, &["machine"], true), Some(12));
+        assert_eq!(header_offset(src, &["machine"], true), Some(10));
         assert_eq!(header_offset(src, &["a"], false), Some(0));
         assert_eq!(header_offset("machine = 3\n", &["machine"], false), Some(0));
     }
