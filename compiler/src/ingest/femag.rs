@@ -62,9 +62,12 @@ fn err(file: &std::path::Path, line: usize, msg: String) -> Diagnostic {
 pub fn parse(file: &std::path::Path, text: &str) -> Result<FemagRun> {
     let lines: Vec<&str> = text.lines().collect();
     let mut pole_pairs = None;
-    // Sections of (flux tables per key, torque tables).
-    let mut sections: Vec<(Vec<Vec<NumTable>>, Vec<NumTable>, usize)> =
-        vec![(vec![Vec::new(), Vec::new(), Vec::new()], Vec::new(), 1)];
+    // Sections of (label, flux tables per key, torque tables, first line). A file lists the
+    // flux tables of every id section first and the torque tables later, each under its own
+    // `Results for Id [A]: <id>` line: sections are matched by that label.
+    let mut sections: Vec<(String, Vec<Vec<NumTable>>, Vec<NumTable>, usize)> =
+        vec![(String::new(), vec![Vec::new(), Vec::new(), Vec::new()], Vec::new(), 1)];
+    let mut current = 0usize;
     let mut key: Option<(usize, usize)> = None; // (key, line)
     let mut i = 0;
     while i < lines.len() {
@@ -79,7 +82,14 @@ pub fn parse(file: &std::path::Path, text: &str) -> Result<FemagRun> {
                 pole_pairs = Some(v as u32);
             }
         } else if t.starts_with("Results for Id") {
-            sections.push((vec![Vec::new(), Vec::new(), Vec::new()], Vec::new(), ln));
+            let label = t.rsplit(':').next().unwrap_or("").trim().to_string();
+            current = match sections.iter().position(|s| s.0 == label) {
+                Some(k) => k,
+                None => {
+                    sections.push((label, vec![Vec::new(), Vec::new(), Vec::new()], Vec::new(), ln));
+                    sections.len() - 1
+                }
+            };
         } else if t.starts_with("Flux-Area") && t.contains("Key:") {
             let k = t
                 .rsplit("Key:")
@@ -144,16 +154,16 @@ pub fn parse(file: &std::path::Path, text: &str) -> Result<FemagRun> {
                         format!("this row has {} fields, the table's header needs {need}", tab.rows[r].len()),
                     ));
                 }
-                let Some(sec) = sections.last_mut() else {
+                let Some(sec) = sections.get_mut(current) else {
                     return Err(Diagnostic::internal("femag: no section").file(file));
                 };
                 if flux {
                     let Some((k, _)) = key.take() else {
                         return Err(err(file, ln, "a flux table without a `Flux-Area k : Winding Key:` line before it".into()));
                     };
-                    sec.0[k - 1].push(tab);
+                    sec.1[k - 1].push(tab);
                 } else {
-                    sec.1.push(tab);
+                    sec.2.push(tab);
                 }
                 i = j;
                 continue;
@@ -162,7 +172,7 @@ pub fn parse(file: &std::path::Path, text: &str) -> Result<FemagRun> {
         i += 1;
     }
     let mut points = Vec::new();
-    for (fluxes, torques, start) in sections {
+    for (_, fluxes, torques, start) in sections {
         let n = torques.len();
         if fluxes.iter().all(Vec::is_empty) && n == 0 {
             continue;

@@ -28,6 +28,7 @@ pub(crate) fn key_path_at(src: &str, offset: usize) -> Vec<String> {
         b: src.as_bytes(),
         i: 0,
         target: offset,
+        depth: 0,
     };
     s.document()
 }
@@ -36,7 +37,12 @@ struct Scanner<'a> {
     b: &'a [u8],
     i: usize,
     target: usize,
+    /// Nesting of `value` calls: past [`MAX_SCAN_DEPTH`] the scanner stops (the key path
+    /// found so far is the answer), so that no input can exhaust the stack.
+    depth: usize,
 }
+
+const MAX_SCAN_DEPTH: usize = 64;
 
 /// A key part and the byte range it occupies.
 type Part = (String, usize, usize);
@@ -202,6 +208,16 @@ impl Scanner<'_> {
 
     /// Skip one value; `Some(path)` if the target lies inside it.
     fn value(&mut self, path: &[String]) -> Option<Vec<String>> {
+        if self.depth >= MAX_SCAN_DEPTH {
+            return Some(path.to_vec());
+        }
+        self.depth += 1;
+        let found = self.value_inner(path);
+        self.depth -= 1;
+        found
+    }
+
+    fn value_inner(&mut self, path: &[String]) -> Option<Vec<String>> {
         let start = self.i;
         match self.peek() {
             Some(b'"' | b'\'') => self.string(),
@@ -526,6 +542,8 @@ mod tests {
         assert_eq!(nesting_beyond("a = [[1], [2]]\nb = { c = { d = 1 } }\n", 3), None);
         let deep = format!("a = {}1{}", "[".repeat(50_000), "]".repeat(50_000));
         assert_eq!(nesting_beyond(&deep, 16), Some(4 + 16));
+        // The key-path scanner stops descending instead of exhausting the stack.
+        assert_eq!(key_path_at(&format!("[t]\n{deep}"), 30), vec!["t", "a"]);
         let inline = format!("a = {}", "{ b = ".repeat(100));
         assert!(nesting_beyond(&inline, 16).is_some());
         let dotted = format!("{} = 1", vec!["k"; 100].join("."));
