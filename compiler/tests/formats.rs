@@ -1,0 +1,667 @@
+//! Every input format and form, ingested from real or realistic files: the FEMAG result file
+//! against the CSV derived from it, (I, beta) grids resampled onto (id, iq), the inductance
+//! form, MATLAB .mat (SciPy-written and written here) and JSON, against the CSV maps they were
+//! made from; fitted grid steps, non-uniform angles, stray rows, noisy maps and their repairs.
+
+use pmsmc::error::{Diagnostic, Kind, Note};
+use pmsmc::model::{BehaviorModel, FluxMap};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn temp_dir(tag: &str) -> PathBuf {
+    static N: AtomicUsize = AtomicUsize::new(0);
+    let d = std::env::temp_dir().join(format!(
+        "pmsmc-formats-{}-{}-{tag}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::SeqCst)
+    ));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A complete spec around a `[tables]` section (with its columns), for `pole_pairs`.
+fn spec_text(tables: &str, pole_pairs: u32, id: [f64; 2], iq: [f64; 2]) -> String {
+    format!(
+        r#"[controller]
+name = "format test"
+prefix = "fmt"
+emit = ["torque-ripple", "current"]
+
+{tables}
+
+[machine]
+pole_pairs = {pole_pairs}
+resistance_ohm = 0.05
+
+[sampling]
+period_s = 100e-6
+
+[inverter]
+dc_link_v = 600.0
+
+[ranges]
+id_a = [{}, {}]
+iq_a = [{}, {}]
+speed_rpm = [-1000.0, 1000.0]
+torque_nm = [-50.0, 450.0]
+
+[torque_controller]
+kp_a_per_nm = 0.2
+ki_a_per_nm_s = 2000.0
+id_ref_a = {}
+
+[current_controller]
+kp_d_v_per_a = 1.0
+kp_q_v_per_a = 1.0
+ki_d_v_per_a_s = 100.0
+ki_q_v_per_a_s = 100.0
+
+[target]
+profile = "cortex-m4"
+table_bits = 32
+"#,
+        id[0],
+        id[1],
+        iq[0],
+        iq[1],
+        0.5 * (id[0] + id[1])
+    )
+}
+
+/// Write `files` (name, bytes) and the spec into a fresh folder; load and ingest.
+fn ingest(tag: &str, spec: &str, files: &[(&str, &[u8])]) -> Result<(FluxMap, Vec<Note>), Diagnostic> {
+    let d = temp_dir(tag);
+    for (name, bytes) in files {
+        std::fs::write(d.join(name), bytes).unwrap();
+    }
+    let path = d.join("pmsmc.toml");
+    std::fs::write(&path, spec).unwrap();
+    let out = pmsmc::spec::load_all(&path).and_then(|(s, o)| pmsmc::ingest::load(&s, &o));
+    let _ = std::fs::remove_dir_all(&d);
+    out
+}
+
+fn load_example(spec: &str) -> (FluxMap, Vec<Note>) {
+    let (s, o) = pmsmc::spec::load_all(&root().join(spec)).unwrap_or_else(|d| panic!("{d}"));
+    pmsmc::ingest::load(&s, &o).unwrap_or_else(|d| panic!("{d}"))
+}
+
+fn all_notes(notes: &[Note]) -> String {
+    notes.iter().map(|n| n.to_string()).collect::<Vec<_>>().join("\n")
+}
+
+fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter().zip(b).fold(0.0, |m, (x, y)| m.max((x - y).abs()))
+}
+
+// ----- FEMAG -----
+
+/// The FEMAG result file and the CSV derived from it give the same map: the same grid, the
+/// same torque values, and flux linkages within the file's printed precision. The phase flux
+/// linkages are printed with 5 significant digits (|x| < 0.2 Vs: at most 5e-6 Vs of rounding
+/// each), and psi_d, psi_q = 2/3 sum(psi_k cos/sin(...)), so the dq values from the BATCH file
+/// differ from the exact ones by at most 2/3 * 3 * 5e-6 = 1e-5 Vs; the CSV prints psi_d, psi_q
+/// with 6 significant digits (5e-7 Vs). Their difference is at most 1.05e-5 Vs.
+#[test]
+fn femag_file_agrees_with_the_csv_within_its_printed_precision() {
+    let (csv, _) = load_example("examples/pm270l8/pmsmc.toml");
+    let (fem, notes) = load_example("examples/pm270l8/pmsmc-femag.toml");
+    assert_eq!(fem.id, csv.id);
+    assert_eq!(fem.iq, csv.iq);
+    assert_eq!(fem.theta, csv.theta);
+    let dd = max_abs_diff(&fem.psi_d.data, &csv.psi_d.data);
+    let dq = max_abs_diff(&fem.psi_q.data, &csv.psi_q.data);
+    assert!(dd <= 1.05e-5 && dq <= 1.05e-5, "psi_d {dd:e}, psi_q {dq:e}");
+    // The dq transform is not trivially equal: some values differ in the last CSV digits.
+    assert!(dd > 0.0);
+    assert_eq!(fem.torque, csv.torque, "the torque is the file's torque column");
+    let all = all_notes(&notes);
+    assert!(all.contains("FEMAG result file: 37 operating points of 37 positions, p = 4"), "{all}");
+    assert!(all.contains("149.998 deg"), "{all}");
+    // The whole pipeline compiles from the FEMAG file.
+    pmsmc::compile(&root().join("examples/pm270l8/pmsmc-femag.toml")).unwrap_or_else(|d| panic!("{d}"));
+}
+
+#[test]
+fn femag_pole_pairs_must_match_the_spec() {
+    let text = std::fs::read_to_string(root().join("examples/pm270l8/pmsmc-femag.toml"))
+        .unwrap()
+        .replace("pole_pairs = 4", "pole_pairs = 3")
+        .replace("data/psidq-losses.BATCH", &root().join("examples/pm270l8/data/psidq-losses.BATCH").display().to_string());
+    let e = ingest("femag-pp", &text, &[]).unwrap_err();
+    assert!(e.message.contains("the FEMAG file says 4 pole pairs"), "{e}");
+    assert_eq!(e.field.as_deref(), Some("machine.pole_pairs"));
+}
+
+// ----- (I, beta) -----
+
+/// A smooth saturating machine with position harmonics; torque from the identity plus a
+/// zero-mean ripple. p = 4.
+fn machine(id: f64, iq: f64, th: f64) -> (f64, f64, f64) {
+    let pd = 0.16 + 4e-4 * id - 1e-7 * iq * iq + 0.002 * (6.0 * th).cos();
+    let pq = 1e-3 * iq / (1.0 + (iq / 300.0).powi(2)).sqrt() - 2e-7 * id * iq
+        + 0.002 * (6.0 * th).sin();
+    let t = 6.0 * (pd * iq - pq * id) + 3.0 * (6.0 * th).cos();
+    (pd, pq, t)
+}
+
+const N_TH: usize = 12;
+
+/// The machine on a polar grid: I = 0..400 A step 40, beta = 0..90 deg step 9 (from-q).
+fn polar_csv() -> String {
+    let mut s = String::from("I_A,beta_deg,theta_deg,psi_d_Vs,psi_q_Vs,T_Nm\n");
+    for a in 0..=10 {
+        for b in 0..=10 {
+            let (i, beta) = (40.0 * a as f64, 9.0 * b as f64);
+            let (id, iq) = (-i * beta.to_radians().sin(), i * beta.to_radians().cos());
+            for c in 0..N_TH {
+                let th = (360.0 / N_TH as f64 * c as f64).to_radians();
+                let (pd, pq, t) = machine(id, iq, th);
+                s.push_str(&format!("{i},{beta},{},{pd:.9},{pq:.9},{t:.6}\n", 30 * c));
+            }
+        }
+    }
+    s
+}
+
+fn polar_spec(beta: &str, resample: &str) -> String {
+    spec_text(
+        &format!(
+            r#"[tables]
+file = "polar.csv"
+beta = "{beta}"
+resample = {resample}
+
+[tables.columns]
+i = {{ name = "I_A", unit = "A" }}
+beta = {{ name = "beta_deg", unit = "deg" }}
+theta = {{ name = "theta_deg", unit = "deg" }}
+psi_d = {{ name = "psi_d_Vs", unit = "Vs" }}
+psi_q = {{ name = "psi_q_Vs", unit = "Vs" }}
+torque = {{ name = "T_Nm", unit = "Nm" }}"#
+        ),
+        4,
+        [-220.0, 20.0],
+        [-20.0, 220.0],
+    )
+}
+
+const RESAMPLE: &str = "{ id_a = [-200.0, 0.0], iq_a = [0.0, 200.0], nodes = [11, 11] }";
+
+#[test]
+fn polar_grid_is_resampled_with_a_c1_method() {
+    let text = polar_csv();
+    let (map, notes) = ingest("polar", &polar_spec("from-q", RESAMPLE), &[("polar.csv", text.as_bytes())])
+        .unwrap_or_else(|d| panic!("{d}"));
+    assert_eq!((map.id.len, map.iq.len, map.theta.len), (11, 11, N_TH));
+    assert_eq!((map.id.start, map.id.step), (-200.0, 20.0));
+    let (mut ed, mut et, mut tmax) = (0.0f64, 0.0f64, 0.0f64);
+    for a in 0..11 {
+        for b in 0..11 {
+            for c in 0..N_TH {
+                let (id, iq) = (map.id.node(a), map.iq.node(b));
+                let (pd, pq, t) = machine(id, iq, map.theta.node(c));
+                ed = ed.max((map.psi_d.at(a, b, c) - pd).abs()).max((map.psi_q.at(a, b, c) - pq).abs());
+                et = et.max((map.torque.as_ref().unwrap().at(a, b, c) - t).abs());
+                tmax = tmax.max(t.abs());
+            }
+        }
+    }
+    // Catmull-Rom is third order: with 40 A and 9 deg steps about 1e-4 Vs (0.04 % of the
+    // largest flux) at the worst node.
+    assert!(ed < 2e-4, "flux resampling error {ed:e} Vs");
+    assert!(et < 1e-3 * tmax, "torque resampling error {et} Nm of {tmax}");
+    // The incremental inductances (what a hand resampling gets wrong by 3 to 31 %) stay within
+    // 2 % of the same differences of the exact machine.
+    let model = BehaviorModel::derive(&map, 4).unwrap_or_else(|d| panic!("{d}"));
+    let mut worst = 0.0f64;
+    for a in 1..10 {
+        for b in 1..10 {
+            let (id, iq, th) = (map.id.node(a), map.iq.node(b), map.theta.node(0));
+            let h = map.id.step;
+            let ldd = (machine(id + h, iq, th).0 - machine(id - h, iq, th).0) / (2.0 * h);
+            let lqq = (machine(id, iq + h, th).1 - machine(id, iq - h, th).1) / (2.0 * h);
+            worst = worst
+                .max((model.l_dd.at(a, b, 0) - ldd).abs() / ldd)
+                .max((model.l_qq.at(a, b, 0) - lqq).abs() / lqq);
+        }
+    }
+    assert!(worst < 0.02, "inductance error {worst}");
+    let all = all_notes(&notes);
+    assert!(all.contains("bicubic Catmull-Rom"), "{all}");
+    assert!(all.contains("held-out check"), "{all}");
+    assert!(all.contains("beta convention \"from-q\""), "{all}");
+}
+
+#[test]
+fn polar_sign_convention_is_checked_against_the_torque() {
+    let text = polar_csv();
+    let e = ingest("polar-conv", &polar_spec("from-d", RESAMPLE), &[("polar.csv", text.as_bytes())]).unwrap_err();
+    assert!(e.message.contains("set tables.beta = \"from-q\""), "{e}");
+    assert_eq!(e.field.as_deref(), Some("tables.beta"));
+}
+
+#[test]
+fn polar_grid_must_cover_the_rectangle() {
+    let text = polar_csv();
+    let big = "{ id_a = [-300.0, 0.0], iq_a = [0.0, 300.0], nodes = [7, 7] }";
+    let e = ingest("polar-cover", &polar_spec("from-q", big), &[("polar.csv", text.as_bytes())]).unwrap_err();
+    assert!(e.message.contains("does not cover the rectangle"), "{e}");
+    assert!(e.message.contains("(id, iq) = (-300, 300) A is I = 424.264 A"), "{e}");
+}
+
+// ----- inductance form -----
+
+#[test]
+fn inductance_form_becomes_flux() {
+    // Ld, Lq, Psi of a saturating machine, 2-D.
+    let mut s = String::from("id,iq,Ld_mH,Lq_mH,Psi_Vs\n");
+    let f = |id: f64, iq: f64| {
+        let ld = 0.4 / (1.0 + (iq / 400.0).powi(2));
+        let lq = 1.0 / (1.0 + (iq / 300.0).powi(2)).sqrt();
+        let psi = 0.16 - 2e-5 * iq.abs() + 0.0 * id;
+        (ld, lq, psi)
+    };
+    for a in 0..=5 {
+        for b in 0..=5 {
+            let (id, iq) = (-40.0 * a as f64, 40.0 * b as f64);
+            let (ld, lq, psi) = f(id, iq);
+            s.push_str(&format!("{id},{iq},{ld},{lq},{psi}\n"));
+        }
+    }
+    let spec = spec_text(
+        r#"[tables]
+file = "l.csv"
+form = "inductance"
+
+[tables.columns]
+id = { name = "id", unit = "A" }
+iq = { name = "iq", unit = "A" }
+ld = { name = "Ld_mH", unit = "mH" }
+lq = { name = "Lq_mH", unit = "mH" }
+psi_m = { name = "Psi_Vs", unit = "Vs" }"#,
+        4,
+        [-220.0, 20.0],
+        [-20.0, 220.0],
+    );
+    let (map, notes) = ingest("lform", &spec, &[("l.csv", s.as_bytes())]).unwrap_or_else(|d| panic!("{d}"));
+    for a in 0..6 {
+        for b in 0..6 {
+            let (id, iq) = (map.id.node(a), map.iq.node(b));
+            let (ld, lq, psi) = f(id, iq);
+            assert!((map.psi_d.at(a, b, 0) - (ld * 1e-3 * id + psi)).abs() < 1e-12);
+            assert!((map.psi_q.at(a, b, 0) - lq * 1e-3 * iq).abs() < 1e-12);
+        }
+    }
+    let all = all_notes(&notes);
+    assert!(all.contains("inductance form converted to flux linkages"), "{all}");
+    assert!(all.contains("6 rows at id = 0"), "{all}");
+}
+
+// ----- MATLAB .mat and JSON -----
+
+fn baldor_csv_map() -> FluxMap {
+    load_example("examples/baldor/pmsmc.toml").0
+}
+
+fn baldor_spec(file: &str, format: &str, names: [&str; 4], extra: &str) -> String {
+    spec_text(
+        &format!(
+            r#"[tables]
+file = "{file}"
+format = "{format}"
+{extra}
+
+[tables.columns]
+id = {{ name = "{}", unit = "A" }}
+iq = {{ name = "{}", unit = "A" }}
+psi_d = {{ name = "{}", unit = "Vs" }}
+psi_q = {{ name = "{}", unit = "Vs" }}"#,
+            names[0], names[1], names[2], names[3]
+        ),
+        2,
+        [-20.0, 20.0],
+        [-26.0, 26.0],
+    )
+}
+
+#[test]
+fn mat_meshgrid_from_scipy_equals_the_csv() {
+    let csv = baldor_csv_map();
+    let bytes = std::fs::read(root().join("compiler/tests/fixtures/formats/baldor_meshgrid.mat")).unwrap();
+    let (map, _) = ingest(
+        "mat-mesh",
+        &baldor_spec("m.mat", "mat", ["Id", "Iq", "Fd", "Fq"], ""),
+        &[("m.mat", &bytes)],
+    )
+    .unwrap_or_else(|d| panic!("{d}"));
+    assert_eq!((map.id.clone(), map.iq.clone()), (csv.id.clone(), csv.iq.clone()));
+    assert_eq!(map.psi_d.data, csv.psi_d.data);
+    assert_eq!(map.psi_q.data, csv.psi_q.data);
+}
+
+#[test]
+fn mat_gridded_from_scipy_equals_the_csv() {
+    let csv = baldor_csv_map();
+    let bytes = std::fs::read(root().join("compiler/tests/fixtures/formats/baldor_grid.mat")).unwrap();
+    let (map, _) = ingest(
+        "mat-grid",
+        &baldor_spec("g.mat", "mat", ["id_A", "iq_A", "psi_d", "psi_q"], ""),
+        &[("g.mat", &bytes)],
+    )
+    .unwrap_or_else(|d| panic!("{d}"));
+    assert_eq!(map.psi_d.data, csv.psi_d.data);
+    assert_eq!(map.psi_q.data, csv.psi_q.data);
+    // A variable that is not in the file is named with what the file has.
+    let e = ingest(
+        "mat-missing",
+        &baldor_spec("g.mat", "mat", ["id_A", "iq_A", "Psi_d", "psi_q"], ""),
+        &[("g.mat", &bytes)],
+    )
+    .unwrap_err();
+    assert!(e.message.contains("no variable named `Psi_d`") && e.message.contains("psi_d"), "{e}");
+}
+
+/// A minimal MATLAB level-5 writer (uncompressed double matrices), for 3-D maps.
+pub fn mat5(vars: &[(&str, Vec<usize>, Vec<f64>)]) -> Vec<u8> {
+    let mut out = Vec::new();
+    let mut header = b"MATLAB 5.0 MAT-file, written by the pmsmc tests".to_vec();
+    header.resize(116, b' ');
+    out.extend_from_slice(&header);
+    out.extend_from_slice(&[0u8; 8]); // subsystem offset
+    out.extend_from_slice(&0x0100u16.to_le_bytes());
+    out.extend_from_slice(b"IM");
+    let pad8 = |v: &mut Vec<u8>| {
+        while v.len() % 8 != 0 {
+            v.push(0);
+        }
+    };
+    for (name, dims, data) in vars {
+        let mut body = Vec::new();
+        // Array flags: miUINT32, 8 bytes: class mxDOUBLE_CLASS (6).
+        body.extend_from_slice(&6u32.to_le_bytes());
+        body.extend_from_slice(&8u32.to_le_bytes());
+        body.extend_from_slice(&6u32.to_le_bytes());
+        body.extend_from_slice(&0u32.to_le_bytes());
+        // Dimensions: miINT32.
+        body.extend_from_slice(&5u32.to_le_bytes());
+        body.extend_from_slice(&(4 * dims.len() as u32).to_le_bytes());
+        for d in dims {
+            body.extend_from_slice(&(*d as i32).to_le_bytes());
+        }
+        pad8(&mut body);
+        // Name: miINT8.
+        body.extend_from_slice(&1u32.to_le_bytes());
+        body.extend_from_slice(&(name.len() as u32).to_le_bytes());
+        body.extend_from_slice(name.as_bytes());
+        pad8(&mut body);
+        // Real part: miDOUBLE.
+        body.extend_from_slice(&9u32.to_le_bytes());
+        body.extend_from_slice(&(8 * data.len() as u32).to_le_bytes());
+        for v in data {
+            body.extend_from_slice(&v.to_le_bytes());
+        }
+        out.extend_from_slice(&14u32.to_le_bytes());
+        out.extend_from_slice(&(body.len() as u32).to_le_bytes());
+        out.extend_from_slice(&body);
+    }
+    out
+}
+
+/// The PM270L8 map (from the CSV) as 3-D .mat arrays over (id, iq, theta), column-major.
+fn pm270_mat() -> (FluxMap, Vec<u8>) {
+    let (map, _) = load_example("examples/pm270l8/pmsmc.toml");
+    let [n0, n1, n2] = map.psi_d.dims;
+    let col_major = |grid: &pmsmc::model::Grid3| {
+        let mut v = Vec::with_capacity(n0 * n1 * n2);
+        for c in 0..n2 {
+            for b in 0..n1 {
+                for a in 0..n0 {
+                    v.push(grid.at(a, b, c));
+                }
+            }
+        }
+        v
+    };
+    let ids: Vec<f64> = (0..n0).map(|k| map.id.node(k)).collect();
+    let iqs: Vec<f64> = (0..n1).map(|k| map.iq.node(k)).collect();
+    let ths: Vec<f64> = (0..n2).map(|k| map.theta.node(k).to_degrees()).collect();
+    let bytes = mat5(&[
+        ("id", vec![1, n0], ids),
+        ("iq", vec![1, n1], iqs),
+        ("theta", vec![n2, 1], ths),
+        ("psi_d", vec![n0, n1, n2], col_major(&map.psi_d)),
+        ("psi_q", vec![n0, n1, n2], col_major(&map.psi_q)),
+        ("T", vec![n0, n1, n2], col_major(map.torque.as_ref().unwrap())),
+    ]);
+    (map, bytes)
+}
+
+fn pm270_array_spec(file: &str, format: &str, dims: &str) -> String {
+    spec_text(
+        &format!(
+            r#"[tables]
+file = "{file}"
+format = "{format}"
+{dims}
+
+[tables.columns]
+id = {{ name = "id", unit = "A" }}
+iq = {{ name = "iq", unit = "A" }}
+theta = {{ name = "theta", unit = "deg" }}
+psi_d = {{ name = "psi_d", unit = "Vs" }}
+psi_q = {{ name = "psi_q", unit = "Vs" }}
+torque = {{ name = "T", unit = "Nm" }}"#
+        ),
+        4,
+        [-250.0, 50.0],
+        [-50.0, 250.0],
+    )
+}
+
+#[test]
+fn mat_3d_gridded_round_trips() {
+    let (csv, bytes) = pm270_mat();
+    // 6 id and 6 iq nodes: the lengths cannot tell the order.
+    let e = ingest("mat3-amb", &pm270_array_spec("p.mat", "mat", ""), &[("p.mat", &bytes)]).unwrap_err();
+    assert!(e.message.contains("set tables.dims"), "{e}");
+    let (map, _) = ingest(
+        "mat3",
+        &pm270_array_spec("p.mat", "mat", "dims = [\"id\", \"iq\", \"theta\"]"),
+        &[("p.mat", &bytes)],
+    )
+    .unwrap_or_else(|d| panic!("{d}"));
+    assert_eq!(map.psi_d.data, csv.psi_d.data);
+    assert_eq!(map.torque, csv.torque);
+    assert_eq!(map.theta, csv.theta);
+}
+
+#[test]
+fn json_gridded_equals_the_csv() {
+    let (csv, _) = load_example("examples/pm270l8/pmsmc.toml");
+    let [n0, n1, n2] = csv.psi_d.dims;
+    let nested = |grid: &pmsmc::model::Grid3| {
+        let a: Vec<String> = (0..n0)
+            .map(|a| {
+                let b: Vec<String> = (0..n1)
+                    .map(|b| {
+                        let c: Vec<String> = (0..n2).map(|c| format!("{:?}", grid.at(a, b, c))).collect();
+                        format!("[{}]", c.join(","))
+                    })
+                    .collect();
+                format!("[{}]", b.join(","))
+            })
+            .collect();
+        format!("[{}]", a.join(","))
+    };
+    let vec = |v: Vec<f64>| format!("[{}]", v.iter().map(|x| format!("{x:?}")).collect::<Vec<_>>().join(","));
+    let json = format!(
+        r#"{{"source": "PM270L8", "id": {}, "iq": {}, "theta": {}, "psi_d": {}, "psi_q": {}, "T": {}}}"#,
+        vec((0..n0).map(|k| csv.id.node(k)).collect()),
+        vec((0..n1).map(|k| csv.iq.node(k)).collect()),
+        vec((0..n2).map(|k| csv.theta.node(k).to_degrees()).collect()),
+        nested(&csv.psi_d),
+        nested(&csv.psi_q),
+        nested(csv.torque.as_ref().unwrap())
+    );
+    let (map, _) = ingest(
+        "json",
+        &pm270_array_spec("p.json", "json", "dims = [\"id\", \"iq\", \"theta\"]"),
+        &[("p.json", json.as_bytes())],
+    )
+    .unwrap_or_else(|d| panic!("{d}"));
+    assert_eq!(map.psi_d.data, csv.psi_d.data);
+    assert_eq!(map.torque, csv.torque);
+    // Bad JSON names its line and column.
+    let e = ingest(
+        "json-bad",
+        &pm270_array_spec("p.json", "json", ""),
+        &[("p.json", b"{\n  \"id\": [1, 2,,]\n}")],
+    )
+    .unwrap_err();
+    assert_eq!(e.line, Some(2), "{e}");
+}
+
+// ----- grids, angles, stray rows, noise -----
+
+/// The issue's 33 x 32 resample of PM270L8: iq step 200/31 A written to 6 decimals keeps its
+/// fitted step instead of being rounded to 6.45 A.
+#[test]
+fn grid_steps_are_fitted_not_rounded() {
+    let mut s = String::from("id,iq,psi_d,psi_q\n");
+    for a in 0..33 {
+        for b in 0..32 {
+            let (id, iq) = (-200.0 + 6.25 * a as f64, 200.0 / 31.0 * b as f64);
+            let (pd, pq, _) = machine(id, iq, 0.0);
+            s.push_str(&format!("{id:.6},{iq:.6},{pd:.9},{pq:.9}\n"));
+        }
+    }
+    let spec = spec_text(
+        r#"[tables]
+file = "r.csv"
+
+[tables.columns]
+id = { name = "id", unit = "A" }
+iq = { name = "iq", unit = "A" }
+psi_d = { name = "psi_d", unit = "Vs" }
+psi_q = { name = "psi_q", unit = "Vs" }"#,
+        4,
+        [-220.0, 20.0],
+        [-20.0, 220.0],
+    );
+    let (map, notes) = ingest("fit", &spec, &[("r.csv", s.as_bytes())]).unwrap_or_else(|d| panic!("{d}"));
+    assert!((map.iq.step - 200.0 / 31.0).abs() < 1e-6, "step {}", map.iq.step);
+    assert_eq!(map.id.step, 6.25);
+    let all = all_notes(&notes);
+    assert!(!all.contains("largest 0.05"), "{all}");
+}
+
+fn real_lines() -> Vec<String> {
+    std::fs::read_to_string(root().join("examples/pm270l8/data/psidq_theta.csv"))
+        .unwrap()
+        .lines()
+        .map(str::to_string)
+        .collect()
+}
+
+fn pm270_csv_spec(file: &str, extra: &str) -> String {
+    let text = std::fs::read_to_string(root().join("examples/pm270l8/pmsmc.toml")).unwrap();
+    let text = text.replace("file = \"data/psidq_theta.csv\"", &format!("file = \"{file}\"\n{extra}"));
+    text
+}
+
+#[test]
+fn non_uniform_angles_name_the_actual_steps() {
+    // Every run's last position moved from 90 to 88 deg mechanical (352 el.): the positions
+    // are 0, 2.5, ..., 87.5 and 88 deg, no longer uniform.
+    let ls = real_lines();
+    let mut out = vec![ls[0].clone()];
+    for l in &ls[1..] {
+        let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
+        if f[3] == "90.000" {
+            f[3] = "88.000".into();
+            let el: f64 = f[4].parse().unwrap();
+            f[4] = format!("{:.3}", el - 8.0);
+        }
+        out.push(f.join(","));
+    }
+    let text = out.join("\n") + "\n";
+    let e = ingest("angles", &pm270_csv_spec("t.csv", ""), &[("t.csv", text.as_bytes())]).unwrap_err();
+    assert!(e.message.contains("the steps (electrical) are 10 deg 35 times"), "{e}");
+    assert!(e.message.contains("2 deg once"), "{e}");
+}
+
+#[test]
+fn stray_current_rows_are_named() {
+    let mut ls = real_lines();
+    // Line 75 (the last row of point 1, id = -200 A) with id = -190 A.
+    let mut f: Vec<String> = ls[74].split(',').map(str::to_string).collect();
+    f[1] = "-190.000".into();
+    ls[74] = f.join(",");
+    let text = ls.join("\n") + "\n";
+    let e = ingest("stray", &pm270_csv_spec("t.csv", ""), &[("t.csv", text.as_bytes())]).unwrap_err();
+    assert!(e.message.contains("stray id values: -190 A (line 75)"), "{e}");
+    assert_eq!(e.line, Some(75));
+}
+
+/// The measured Baldor map with two values pushed the wrong way: every node that breaks the
+/// check is listed with its lines; `tables.repair` fixes it and says how much it changed.
+#[test]
+fn noisy_map_lists_every_bad_node_and_repairs() {
+    let text = std::fs::read_to_string(root().join("examples/baldor/data/flux_map.csv")).unwrap();
+    let mut ls: Vec<String> = text.lines().map(str::to_string).collect();
+    // Line L is id = -20 + 2 ((L-2) / 27), iq = -26 + 2 ((L-2) % 27). Push psi_d of the node
+    // id = 0, iq = 0 (line 2 + 10*27 + 13 = 285) up by 0.5 Vs and psi_q of id = 10, iq = 10
+    // (line 2 + 15*27 + 18 = 425) down by 1 Vs.
+    let bump = |ls: &mut Vec<String>, line: usize, col: usize, by: f64| {
+        let mut f: Vec<String> = ls[line - 1].split(',').map(str::to_string).collect();
+        let v: f64 = f[col].parse().unwrap();
+        f[col] = format!("{}", v + by);
+        ls[line - 1] = f.join(",");
+    };
+    bump(&mut ls, 285, 2, 0.5);
+    bump(&mut ls, 425, 3, -1.0);
+    let noisy = ls.join("\n") + "\n";
+    let spec = |extra: &str| {
+        std::fs::read_to_string(root().join("examples/baldor/pmsmc.toml"))
+            .unwrap()
+            .replace("file = \"data/flux_map.csv\"", &format!("file = \"n.csv\"\n{extra}"))
+    };
+    let e = ingest("noisy", &spec(""), &[("n.csv", noisy.as_bytes())]).unwrap_err();
+    assert_eq!(e.kind, Kind::Input);
+    // The node below the raised one (id = -2 A) and above it (id = 2 A) see a falling psi_d.
+    assert!(e.message.contains("id = 2 A, iq = 0 A: dpsi_d/did"), "{e}");
+    assert!(e.message.contains("lines 285, 339"), "{e}");
+    assert!(e.message.contains("id = 10 A, iq = 8 A: dpsi_q/diq"), "{e}");
+    assert!(e.message.contains("lines 423, 425"), "{e}");
+    assert!(e.message.contains("tables.repair"), "{e}");
+    assert!(!e.message.contains('\n'));
+    let repaired = ingest(
+        "smoothed",
+        &spec("repair = \"smooth\""),
+        &[("n.csv", noisy.as_bytes())],
+    );
+    let (map, notes) = repaired.unwrap_or_else(|d| panic!("{d}"));
+    BehaviorModel::derive(&map, 2).unwrap_or_else(|d| panic!("{d}"));
+    let all = all_notes(&notes);
+    assert!(all.contains("tables.repair = \"smooth\"") && all.contains("largest change psi_d"), "{all}");
+    // The monotone repair makes psi_d rise along id and psi_q along iq; the negative
+    // determinants the cross-coupling noise leaves are still refused, and named.
+    let e = ingest("monotone", &spec("repair = \"monotone\""), &[("n.csv", noisy.as_bytes())]).unwrap_err();
+    assert!(e.message.contains("even after tables.repair = \"monotone\""), "{e}");
+    assert!(!e.message.contains(": dpsi_d/did =") && !e.message.contains(": dpsi_q/diq ="), "{e}");
+    // On the diagonal noise alone it succeeds.
+    let mut ls2: Vec<String> = text.lines().map(str::to_string).collect();
+    bump(&mut ls2, 285, 2, 0.5);
+    let diag = ls2.join("\n") + "\n";
+    let (map, notes) = ingest("monotone-ok", &spec("repair = \"monotone\""), &[("n.csv", diag.as_bytes())])
+        .unwrap_or_else(|d| panic!("{d}"));
+    BehaviorModel::derive(&map, 2).unwrap_or_else(|d| panic!("{d}"));
+    assert!(all_notes(&notes).contains("isotonic regression"));
+}
