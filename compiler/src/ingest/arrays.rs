@@ -57,7 +57,7 @@ const MAX_MAT_BYTES: usize = 512 << 20;
 /// (the parser recurses into those).
 fn prescan_mat(file: &std::path::Path, bytes: &[u8]) -> Result<()> {
     use std::io::Read;
-    let bad = |m: String| Diagnostic::input(m).file(file);
+    let bad = |m: String| Diagnostic::input(m).file(file).field("tables.format");
     if bytes.len() < 128 {
         return Err(bad(
             "not a MATLAB level-5 .mat file: shorter than its 128-byte header".into(),
@@ -131,14 +131,16 @@ pub(crate) fn mat_arrays(file: &std::path::Path, bytes: &[u8]) -> Result<Vec<Nam
             return Err(Diagnostic::input(format!(
                 "cannot read the file as a MATLAB level-5 .mat file: {e}"
             ))
-            .file(file))
+            .file(file)
+            .field("tables.format"))
         }
         Err(_) => {
             return Err(Diagnostic::input(
                 "cannot read the file as a MATLAB level-5 .mat file: its structure is \
                  inconsistent",
             )
-            .file(file))
+            .file(file)
+            .field("tables.format"))
         }
     };
     let mut out = Vec::new();
