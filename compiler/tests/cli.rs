@@ -195,3 +195,110 @@ fn magnitudes_fixed_point_cannot_hold_exit_2_naming_the_spec() {
         &["pmsmc.toml", "too far apart in magnitude"],
     );
 }
+
+/// The files of a folder (name, bytes), sorted.
+fn folder(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).unwrap_or_default(),
+            )
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn sixteen_concurrent_compiles_into_one_folder_all_succeed() {
+    let d = tmp("concurrent");
+    let spec = example();
+    let single = d.join("single");
+    let o = pmsmc(&["compile", spec.to_str().unwrap(), "--target", "c", "--out", single.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let shared = d.join("shared");
+    let children: Vec<_> = (0..16)
+        .map(|_| {
+            Command::new(env!("CARGO_BIN_EXE_pmsmc"))
+                .args(["compile", spec.to_str().unwrap(), "--target", "c", "--out"])
+                .arg(&shared)
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .expect("spawn pmsmc")
+        })
+        .collect();
+    for c in children {
+        let o = c.wait_with_output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    // The same two files as a single compile, and no temporary left.
+    assert_eq!(folder(&shared), folder(&single));
+}
+
+#[cfg(unix)]
+#[test]
+fn planted_links_are_not_followed() {
+    let d = tmp("links");
+    let victim = d.join("victim.txt");
+    std::fs::write(&victim, "keep").unwrap();
+    let out = d.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    // The old fixed temporary name, and the target itself, as links to a file outside out/.
+    std::os::unix::fs::symlink(&victim, out.join(".pm270.h.pmsmc-tmp")).unwrap();
+    std::os::unix::fs::symlink(&victim, out.join("pm270.c")).unwrap();
+    let o = pmsmc(&["compile", example().to_str().unwrap(), "--target", "c", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep");
+    let c = std::fs::symlink_metadata(out.join("pm270.c")).unwrap();
+    assert!(c.file_type().is_file(), "the link was replaced by the file");
+    let names: Vec<String> = folder(&out).into_iter().map(|f| f.0).collect();
+    assert_eq!(names, [".pm270.h.pmsmc-tmp", "pm270.c", "pm270.h"]);
+}
+
+#[test]
+fn a_failed_rename_leaves_the_old_output_and_no_temporary() {
+    let d = tmp("rename");
+    let out = d.join("out");
+    std::fs::create_dir_all(out.join("pm270.c")).unwrap(); // a folder where the source goes
+    std::fs::write(out.join("pm270.h"), "old header").unwrap();
+    let o = pmsmc(&["compile", example().to_str().unwrap(), "--target", "c", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read_to_string(out.join("pm270.h")).unwrap(), "old header");
+    let names: Vec<String> = folder(&out).into_iter().map(|f| f.0).collect();
+    assert_eq!(names, ["pm270.c", "pm270.h"]);
+}
+
+#[test]
+fn a_range_ending_at_the_grid_edge_where_the_operating_point_sits_is_warned() {
+    let d = tmp("edge");
+    let spec = broken_spec(&d, "id_a = [-250.0, 50.0]", "id_a = [-8.0, 0.0]");
+    let o = pmsmc(&["check", spec.to_str().unwrap()]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        out.contains("warning: `ranges.id_a` = [-8, 0] A ends at the grid's upper edge id = 0 A")
+            && out.contains("torque_controller.id_ref_a")
+            && out.contains("widen the range"),
+        "{out}"
+    );
+    // The example's ranges reach past the grid: no warning.
+    let o = pmsmc(&["check", example().to_str().unwrap()]);
+    assert!(!String::from_utf8_lossy(&o.stdout).contains("warning:"));
+}
+
+#[test]
+fn check_prints_the_assumptions() {
+    let o = pmsmc(&["check", example().to_str().unwrap()]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    for want in [
+        "assumed: currents and flux linkages are peak values in amplitude-invariant dq",
+        "no-load |psi| 0.161837 Vs",
+        "checked: the mean torque over the period matches 1.5 p (psi_d iq - psi_q id)",
+    ] {
+        assert!(out.contains(want), "lacks {want:?}:\n{out}");
+    }
+}

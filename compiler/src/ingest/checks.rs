@@ -714,9 +714,12 @@ pub(super) fn ranges(
             if (bound - edge).abs() > tol {
                 continue;
             }
-            let Some((p, what)) = points.iter().find(|(p, _)| (p - bound).abs() <= tol) else {
+            let here: Vec<&(f64, &str)> =
+                points.iter().filter(|(p, _)| (p - bound).abs() <= tol).collect();
+            let Some((p, _)) = here.first() else {
                 continue;
             };
+            let what = here.iter().map(|(_, w)| *w).collect::<Vec<_>>().join(", ");
             let width = (r.hi - r.lo).abs();
             let (lo, hi) = if side == "upper" {
                 (r.lo, r.hi + 0.1 * width)
