@@ -78,7 +78,7 @@ impl fmt::Display for Diagnostic {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "error: ")?;
         if let Some(file) = &self.file {
-            write!(f, "{}", file.display())?;
+            write!(f, "{}", one_line(&file.display().to_string()))?;
             if let Some(l) = self.line {
                 write!(f, ":{l}")?;
                 if let Some(c) = self.column {
@@ -88,9 +88,28 @@ impl fmt::Display for Diagnostic {
             write!(f, ": ")?;
         }
         if let Some(field) = &self.field {
-            write!(f, "`{field}`: ")?;
+            write!(f, "`{}`: ", one_line(field))?;
         }
-        write!(f, "{}", self.message)
+        write!(f, "{}", one_line(&self.message))
+    }
+}
+
+/// Text from an input (a CSV field, a header name) may hold line breaks and other control
+/// characters: a message stays on one line, with them escaped.
+fn one_line(s: &str) -> std::borrow::Cow<'_, str> {
+    if s.chars().any(char::is_control) {
+        s.chars()
+            .map(|c| {
+                if c.is_control() {
+                    c.escape_default().to_string()
+                } else {
+                    c.to_string()
+                }
+            })
+            .collect::<String>()
+            .into()
+    } else {
+        s.into()
     }
 }
 
@@ -110,12 +129,28 @@ impl fmt::Display for Note {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "note: ")?;
         if let Some(file) = &self.file {
-            write!(f, "{}", file.display())?;
+            write!(f, "{}", one_line(&file.display().to_string()))?;
             if let Some(l) = self.line {
                 write!(f, ":{l}")?;
             }
             write!(f, ": ")?;
         }
-        write!(f, "{}", self.message)
+        write!(f, "{}", one_line(&self.message))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn messages_stay_on_one_line() {
+        let d = Diagnostic::input("cannot read \"1\n2\" as a number")
+            .file("a\nb.csv")
+            .at(3, 4)
+            .field("x\ry");
+        let s = d.to_string();
+        assert!(!s.contains('\n') && !s.contains('\r'), "{s}");
+        assert_eq!(s, "error: a\\nb.csv:3:4: `x\\ry`: cannot read \"1\\n2\" as a number");
     }
 }
