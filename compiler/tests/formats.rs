@@ -665,3 +665,25 @@ fn noisy_map_lists_every_bad_node_and_repairs() {
     BehaviorModel::derive(&map, 2).unwrap_or_else(|d| panic!("{d}"));
     assert!(all_notes(&notes).contains("isotonic regression"));
 }
+
+/// Inputs the fuzzers found (compiler/tests/fixtures/formats/fuzz-*): each an input error,
+/// no panic.
+#[test]
+fn fuzz_findings_are_input_errors() {
+    let dir = root().join("compiler/tests/fixtures/formats");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let p = e.unwrap().path();
+        let name = p.file_name().unwrap().to_string_lossy().into_owned();
+        if !name.starts_with("fuzz-") {
+            continue;
+        }
+        let bytes = std::fs::read(&p).unwrap();
+        let format = name.rsplit('.').next().unwrap_or("");
+        let spec = baldor_spec(&format!("in.{format}"), format, ["id_A", "iq_A", "psi_d", "psi_q"], "");
+        let e = ingest("fuzz", &spec, &[(&format!("in.{format}"), &bytes)]).unwrap_err();
+        assert_eq!(e.kind, Kind::Input, "{name}: {e}");
+        n += 1;
+    }
+    assert!(n >= 1);
+}

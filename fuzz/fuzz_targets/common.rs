@@ -1,3 +1,4 @@
+#![allow(dead_code)]
 //! Shared by the fuzz targets: the example specs' table sources, loaded once.
 
 use pmsmc::spec::{IngestOptions, TableFormat, TableSource};

@@ -80,10 +80,14 @@ fn prescan_mat(file: &std::path::Path, bytes: &[u8]) -> Result<()> {
     while at + 8 <= bytes.len() {
         let ty = u32_at(bytes, at);
         let len = u32_at(bytes, at + 4) as usize;
-        // Small data element format: the upper 16 bits hold the size.
-        if ty >> 16 != 0 {
-            at += 8;
-            continue;
+        // Top-level elements are matrices (14) or compressed matrices (15); the parser does
+        // not read anything else (and would print about it).
+        if ty != 14 && ty != 15 {
+            return Err(bad(format!(
+                "the .mat element at byte {at} has type {}, not a matrix; pmsmc reads files \
+                 of numeric matrices (MATLAB `save -v7`)",
+                ty & 0xFFFF
+            )));
         }
         let body = at + 8;
         let end = body.checked_add(len).filter(|&e| e <= bytes.len()).ok_or_else(|| {
@@ -113,10 +117,71 @@ fn prescan_mat(file: &std::path::Path, bytes: &[u8]) -> Result<()> {
                     u32_at(&out, 0)
                 )));
             }
+            if out.len() >= 8 {
+                let inner = (u32_at(&out, 4) as usize).min(out.len() - 8);
+                check_matrix(&out[8..8 + inner], &u32_at).map_err(|m| bad(format!("the .mat element at byte {at}: {m}")))?;
+            }
             at = end;
         } else {
+            if ty == 14 {
+                check_matrix(&bytes[body..end], &u32_at).map_err(|m| bad(format!("the .mat element at byte {at}: {m}")))?;
+            }
             at = end + (8 - len % 8) % 8;
         }
+    }
+    Ok(())
+}
+
+/// The array flags and dimensions of one matrix element's body: a class the parser handles
+/// (numeric, or one it skips), and dimensions whose product is a valid element count.
+fn check_matrix(body: &[u8], u32_at: &dyn Fn(&[u8], usize) -> u32) -> std::result::Result<(), String> {
+    // Array flags: miUINT32, 8 bytes (the parser refuses other layouts by itself).
+    if body.len() < 16 || u32_at(body, 0) != 6 || u32_at(body, 4) != 8 {
+        return Ok(());
+    }
+    let class = u32_at(body, 8) & 0xFF;
+    match class {
+        1..=4 => return Ok(()), // cell, struct, object, char: skipped
+        5 => return Err("a sparse matrix; save the flux map as full matrices".into()),
+        6..=15 => {}
+        c => return Err(format!("a matrix of class {c}, which pmsmc does not read")),
+    }
+    // Dimensions: miINT32 in the long format.
+    if body.len() < 24 {
+        return Ok(());
+    }
+    let (ty, len) = (u32_at(body, 16), u32_at(body, 20) as usize);
+    if ty != 5 || len < 8 || len % 4 != 0 || 24 + len > body.len() {
+        return Ok(());
+    }
+    let mut count: i32 = 1;
+    for k in 0..len / 4 {
+        let d = u32_at(body, 24 + 4 * k) as i32;
+        if d < 0 {
+            return Err(format!("a negative dimension {d}"));
+        }
+        count = count
+            .checked_mul(d)
+            .ok_or_else(|| "dimensions whose product overflows a 32-bit element count".to_string())?;
+    }
+    // The name, the real part and the imaginary part: every tag's size within the element.
+    let mut at = 24 + len + (8 - len % 8) % 8;
+    for _ in 0..3 {
+        if at + 8 > body.len() {
+            break;
+        }
+        let first = u32_at(body, at);
+        if first >> 16 != 0 {
+            at += 8; // small data element: at most 4 bytes inside the tag
+            continue;
+        }
+        let size = u32_at(body, at + 4) as usize;
+        if size > body.len() - at - 8 {
+            return Err(format!(
+                "a sub-element claims {size} bytes, past the end of its matrix (truncated?)"
+            ));
+        }
+        at += 8 + size + (8 - size % 8) % 8;
     }
     Ok(())
 }
