@@ -151,6 +151,9 @@ mod tests {
             .field("x\ry");
         let s = d.to_string();
         assert!(!s.contains('\n') && !s.contains('\r'), "{s}");
-        assert_eq!(s, "error: a\\nb.csv:3:4: `x\\ry`: cannot read \"1\\n2\" as a number");
+        assert_eq!(
+            s,
+            "error: a\\nb.csv:3:4: `x\\ry`: cannot read \"1\\n2\" as a number"
+        );
     }
 }

@@ -40,9 +40,8 @@ fn unique_suffix() -> String {
     // Mix the address of a stack value in as well: differs between processes with ASLR.
     let local = 0u8;
     let addr = &local as *const u8 as u64;
-    let mix = crate::ingest::fnv1a64(
-        &[t.to_le_bytes(), addr.to_le_bytes(), n.to_le_bytes()].concat(),
-    );
+    let mix =
+        crate::ingest::fnv1a64(&[t.to_le_bytes(), addr.to_le_bytes(), n.to_le_bytes()].concat());
     format!("{}.{n}.{mix:016x}", std::process::id())
 }
 
@@ -186,10 +185,16 @@ mod tests {
     #[test]
     fn writes_all_and_leaves_no_temporary() {
         let d = temp_dir("ok");
-        let files = vec![("a.h".to_string(), b"A".to_vec()), ("a.c".to_string(), b"C".to_vec())];
+        let files = vec![
+            ("a.h".to_string(), b"A".to_vec()),
+            ("a.c".to_string(), b"C".to_vec()),
+        ];
         assert_eq!(write_all(&d, &files, false).unwrap(), vec![Written::Yes; 2]);
         assert_eq!(names(&d), ["a.c", "a.h"]);
-        assert_eq!(write_all(&d, &files, true).unwrap(), vec![Written::Unchanged; 2]);
+        assert_eq!(
+            write_all(&d, &files, true).unwrap(),
+            vec![Written::Unchanged; 2]
+        );
         std::fs::remove_dir_all(&d).unwrap();
     }
 
@@ -198,7 +203,10 @@ mod tests {
         let d = temp_dir("undo");
         std::fs::write(d.join("a.h"), "old").unwrap();
         std::fs::create_dir(d.join("a.c")).unwrap(); // the rename onto a folder fails
-        let files = vec![("a.h".to_string(), b"new".to_vec()), ("a.c".to_string(), b"C".to_vec())];
+        let files = vec![
+            ("a.h".to_string(), b"new".to_vec()),
+            ("a.c".to_string(), b"C".to_vec()),
+        ];
         assert!(write_all(&d, &files, false).is_err());
         assert_eq!(std::fs::read_to_string(d.join("a.h")).unwrap(), "old");
         assert_eq!(names(&d), ["a.c", "a.h"]);
@@ -220,7 +228,10 @@ mod tests {
         std::os::unix::fs::symlink(&victim, d.join("a.h")).unwrap();
         write_all(&d, &[("a.h".to_string(), b"new".to_vec())], false).unwrap();
         assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep");
-        assert!(!std::fs::symlink_metadata(d.join("a.h")).unwrap().file_type().is_symlink());
+        assert!(!std::fs::symlink_metadata(d.join("a.h"))
+            .unwrap()
+            .file_type()
+            .is_symlink());
         assert_eq!(std::fs::read_to_string(d.join("a.h")).unwrap(), "new");
         std::fs::remove_dir_all(&d).unwrap();
         std::fs::remove_dir_all(&outside).unwrap();
@@ -230,7 +241,10 @@ mod tests {
     fn names_with_folders_are_refused() {
         let d = temp_dir("names");
         for bad in ["../x.h", "a/b.h", "", ".."] {
-            assert!(write_all(&d, &[(bad.to_string(), vec![])], false).is_err(), "{bad}");
+            assert!(
+                write_all(&d, &[(bad.to_string(), vec![])], false).is_err(),
+                "{bad}"
+            );
         }
         std::fs::remove_dir_all(&d).unwrap();
     }

@@ -57,7 +57,13 @@ fn every_bad_input_exits_2_with_one_located_line_and_touches_nothing() {
         let spec = case.join("pmsmc.toml");
         for target in ["c", "rust"] {
             let o = Command::new(env!("CARGO_BIN_EXE_pmsmc"))
-                .args(["compile", spec.to_str().unwrap(), "--target", target, "--out"])
+                .args([
+                    "compile",
+                    spec.to_str().unwrap(),
+                    "--target",
+                    target,
+                    "--out",
+                ])
                 .arg(&out)
                 .output()
                 .expect("run pmsmc");
@@ -82,11 +88,18 @@ fn every_bad_input_exits_2_with_one_located_line_and_touches_nothing() {
                 problems.push("names no file".into());
             }
             let located = {
-                let after = line.split(".toml:").chain(line.split(".csv:")).chain(line.split(".BATCH:"))
-                    .chain(line.split(".mat:")).chain(line.split(".json:")).skip(1);
+                let after = line
+                    .split(".toml:")
+                    .chain(line.split(".csv:"))
+                    .chain(line.split(".BATCH:"))
+                    .chain(line.split(".mat:"))
+                    .chain(line.split(".json:"))
+                    .skip(1);
                 let mut ok = false;
                 for a in after {
-                    if a.starts_with(|c: char| c.is_ascii_digit()) || a.trim_start().starts_with('`') {
+                    if a.starts_with(|c: char| c.is_ascii_digit())
+                        || a.trim_start().starts_with('`')
+                    {
                         ok = true;
                     }
                 }
@@ -108,10 +121,18 @@ fn every_bad_input_exits_2_with_one_located_line_and_touches_nothing() {
             }
             if !problems.is_empty() {
                 let shown: String = line.chars().take(600).collect();
-                failures.push(format!("{name} ({target}): {}\n    {shown}", problems.join("; ")));
+                failures.push(format!(
+                    "{name} ({target}): {}\n    {shown}",
+                    problems.join("; ")
+                ));
             }
         }
         let _ = std::fs::remove_dir_all(&out);
     }
-    assert!(failures.is_empty(), "{} bad inputs fail:\n{}", failures.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} bad inputs fail:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
 }

@@ -217,7 +217,14 @@ fn sixteen_concurrent_compiles_into_one_folder_all_succeed() {
     let d = tmp("concurrent");
     let spec = example();
     let single = d.join("single");
-    let o = pmsmc(&["compile", spec.to_str().unwrap(), "--target", "c", "--out", single.to_str().unwrap()]);
+    let o = pmsmc(&[
+        "compile",
+        spec.to_str().unwrap(),
+        "--target",
+        "c",
+        "--out",
+        single.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let shared = d.join("shared");
     let children: Vec<_> = (0..16)
@@ -250,7 +257,14 @@ fn planted_links_are_not_followed() {
     // The old fixed temporary name, and the target itself, as links to a file outside out/.
     std::os::unix::fs::symlink(&victim, out.join(".pm270.h.pmsmc-tmp")).unwrap();
     std::os::unix::fs::symlink(&victim, out.join("pm270.c")).unwrap();
-    let o = pmsmc(&["compile", example().to_str().unwrap(), "--target", "c", "--out", out.to_str().unwrap()]);
+    let o = pmsmc(&[
+        "compile",
+        example().to_str().unwrap(),
+        "--target",
+        "c",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep");
     let c = std::fs::symlink_metadata(out.join("pm270.c")).unwrap();
@@ -265,9 +279,24 @@ fn a_failed_rename_leaves_the_old_output_and_no_temporary() {
     let out = d.join("out");
     std::fs::create_dir_all(out.join("pm270.c")).unwrap(); // a folder where the source goes
     std::fs::write(out.join("pm270.h"), "old header").unwrap();
-    let o = pmsmc(&["compile", example().to_str().unwrap(), "--target", "c", "--out", out.to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(std::fs::read_to_string(out.join("pm270.h")).unwrap(), "old header");
+    let o = pmsmc(&[
+        "compile",
+        example().to_str().unwrap(),
+        "--target",
+        "c",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("pm270.h")).unwrap(),
+        "old header"
+    );
     let names: Vec<String> = folder(&out).into_iter().map(|f| f.0).collect();
     assert_eq!(names, ["pm270.c", "pm270.h"]);
 }

@@ -74,7 +74,11 @@ table_bits = 32
 }
 
 /// Write `files` (name, bytes) and the spec into a fresh folder; load and ingest.
-fn ingest(tag: &str, spec: &str, files: &[(&str, &[u8])]) -> Result<(FluxMap, Vec<Note>), Diagnostic> {
+fn ingest(
+    tag: &str,
+    spec: &str,
+    files: &[(&str, &[u8])],
+) -> Result<(FluxMap, Vec<Note>), Diagnostic> {
     let d = temp_dir(tag);
     for (name, bytes) in files {
         std::fs::write(d.join(name), bytes).unwrap();
@@ -92,7 +96,11 @@ fn load_example(spec: &str) -> (FluxMap, Vec<Note>) {
 }
 
 fn all_notes(notes: &[Note]) -> String {
-    notes.iter().map(|n| n.to_string()).collect::<Vec<_>>().join("\n")
+    notes
+        .iter()
+        .map(|n| n.to_string())
+        .collect::<Vec<_>>()
+        .join("\n")
 }
 
 fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
@@ -120,12 +128,19 @@ fn femag_file_agrees_with_the_csv_within_its_printed_precision() {
     assert!(dd <= 1.05e-5 && dq <= 1.05e-5, "psi_d {dd:e}, psi_q {dq:e}");
     // The dq transform is not trivially equal: some values differ in the last CSV digits.
     assert!(dd > 0.0);
-    assert_eq!(fem.torque, csv.torque, "the torque is the file's torque column");
+    assert_eq!(
+        fem.torque, csv.torque,
+        "the torque is the file's torque column"
+    );
     let all = all_notes(&notes);
-    assert!(all.contains("FEMAG result file: 37 operating points of 37 positions, p = 4"), "{all}");
+    assert!(
+        all.contains("FEMAG result file: 37 operating points of 37 positions, p = 4"),
+        "{all}"
+    );
     assert!(all.contains("149.998 deg"), "{all}");
     // The whole pipeline compiles from the FEMAG file.
-    pmsmc::compile(&root().join("examples/pm270l8/pmsmc-femag.toml")).unwrap_or_else(|d| panic!("{d}"));
+    pmsmc::compile(&root().join("examples/pm270l8/pmsmc-femag.toml"))
+        .unwrap_or_else(|d| panic!("{d}"));
 }
 
 #[test]
@@ -133,9 +148,18 @@ fn femag_pole_pairs_must_match_the_spec() {
     let text = std::fs::read_to_string(root().join("examples/pm270l8/pmsmc-femag.toml"))
         .unwrap()
         .replace("pole_pairs = 4", "pole_pairs = 3")
-        .replace("data/psidq-losses.BATCH", &root().join("examples/pm270l8/data/psidq-losses.BATCH").display().to_string());
+        .replace(
+            "data/psidq-losses.BATCH",
+            &root()
+                .join("examples/pm270l8/data/psidq-losses.BATCH")
+                .display()
+                .to_string(),
+        );
     let e = ingest("femag-pp", &text, &[]).unwrap_err();
-    assert!(e.message.contains("the FEMAG file says 4 pole pairs"), "{e}");
+    assert!(
+        e.message.contains("the FEMAG file says 4 pole pairs"),
+        "{e}"
+    );
     assert_eq!(e.field.as_deref(), Some("machine.pole_pairs"));
 }
 
@@ -145,8 +169,8 @@ fn femag_pole_pairs_must_match_the_spec() {
 /// zero-mean ripple. p = 4.
 fn machine(id: f64, iq: f64, th: f64) -> (f64, f64, f64) {
     let pd = 0.16 + 4e-4 * id - 1e-7 * iq * iq + 0.002 * (6.0 * th).cos();
-    let pq = 1e-3 * iq / (1.0 + (iq / 300.0).powi(2)).sqrt() - 2e-7 * id * iq
-        + 0.002 * (6.0 * th).sin();
+    let pq =
+        1e-3 * iq / (1.0 + (iq / 300.0).powi(2)).sqrt() - 2e-7 * id * iq + 0.002 * (6.0 * th).sin();
     let t = 6.0 * (pd * iq - pq * id) + 3.0 * (6.0 * th).cos();
     (pd, pq, t)
 }
@@ -197,8 +221,12 @@ const RESAMPLE: &str = "{ id_a = [-200.0, 0.0], iq_a = [0.0, 200.0], nodes = [11
 #[test]
 fn polar_grid_is_resampled_with_a_c1_method() {
     let text = polar_csv();
-    let (map, notes) = ingest("polar", &polar_spec("from-q", RESAMPLE), &[("polar.csv", text.as_bytes())])
-        .unwrap_or_else(|d| panic!("{d}"));
+    let (map, notes) = ingest(
+        "polar",
+        &polar_spec("from-q", RESAMPLE),
+        &[("polar.csv", text.as_bytes())],
+    )
+    .unwrap_or_else(|d| panic!("{d}"));
     assert_eq!((map.id.len, map.iq.len, map.theta.len), (11, 11, N_TH));
     assert_eq!((map.id.start, map.id.step), (-200.0, 20.0));
     let (mut ed, mut et, mut tmax) = (0.0f64, 0.0f64, 0.0f64);
@@ -207,7 +235,9 @@ fn polar_grid_is_resampled_with_a_c1_method() {
             for c in 0..N_TH {
                 let (id, iq) = (map.id.node(a), map.iq.node(b));
                 let (pd, pq, t) = machine(id, iq, map.theta.node(c));
-                ed = ed.max((map.psi_d.at(a, b, c) - pd).abs()).max((map.psi_q.at(a, b, c) - pq).abs());
+                ed = ed
+                    .max((map.psi_d.at(a, b, c) - pd).abs())
+                    .max((map.psi_q.at(a, b, c) - pq).abs());
                 et = et.max((map.torque.as_ref().unwrap().at(a, b, c) - t).abs());
                 tmax = tmax.max(t.abs());
             }
@@ -216,7 +246,10 @@ fn polar_grid_is_resampled_with_a_c1_method() {
     // Catmull-Rom is third order: with 40 A and 9 deg steps about 1e-4 Vs (0.04 % of the
     // largest flux) at the worst node.
     assert!(ed < 2e-4, "flux resampling error {ed:e} Vs");
-    assert!(et < 1e-3 * tmax, "torque resampling error {et} Nm of {tmax}");
+    assert!(
+        et < 1e-3 * tmax,
+        "torque resampling error {et} Nm of {tmax}"
+    );
     // The incremental inductances (what a hand resampling gets wrong by 3 to 31 %) stay within
     // 2 % of the same differences of the exact machine.
     let model = BehaviorModel::derive(&map, 4).unwrap_or_else(|d| panic!("{d}"));
@@ -242,7 +275,12 @@ fn polar_grid_is_resampled_with_a_c1_method() {
 #[test]
 fn polar_sign_convention_is_checked_against_the_torque() {
     let text = polar_csv();
-    let e = ingest("polar-conv", &polar_spec("from-d", RESAMPLE), &[("polar.csv", text.as_bytes())]).unwrap_err();
+    let e = ingest(
+        "polar-conv",
+        &polar_spec("from-d", RESAMPLE),
+        &[("polar.csv", text.as_bytes())],
+    )
+    .unwrap_err();
     assert!(e.message.contains("set tables.beta = \"from-q\""), "{e}");
     assert_eq!(e.field.as_deref(), Some("tables.beta"));
 }
@@ -251,9 +289,18 @@ fn polar_sign_convention_is_checked_against_the_torque() {
 fn polar_grid_must_cover_the_rectangle() {
     let text = polar_csv();
     let big = "{ id_a = [-300.0, 0.0], iq_a = [0.0, 300.0], nodes = [7, 7] }";
-    let e = ingest("polar-cover", &polar_spec("from-q", big), &[("polar.csv", text.as_bytes())]).unwrap_err();
+    let e = ingest(
+        "polar-cover",
+        &polar_spec("from-q", big),
+        &[("polar.csv", text.as_bytes())],
+    )
+    .unwrap_err();
     assert!(e.message.contains("does not cover the rectangle"), "{e}");
-    assert!(e.message.contains("(id, iq) = (-300, 300) A is I = 424.264 A"), "{e}");
+    assert!(
+        e.message
+            .contains("(id, iq) = (-300, 300) A is I = 424.264 A"),
+        "{e}"
+    );
 }
 
 // ----- inductance form -----
@@ -290,7 +337,8 @@ psi_m = { name = "Psi_Vs", unit = "Vs" }"#,
         [-220.0, 20.0],
         [-20.0, 220.0],
     );
-    let (map, notes) = ingest("lform", &spec, &[("l.csv", s.as_bytes())]).unwrap_or_else(|d| panic!("{d}"));
+    let (map, notes) =
+        ingest("lform", &spec, &[("l.csv", s.as_bytes())]).unwrap_or_else(|d| panic!("{d}"));
     for a in 0..6 {
         for b in 0..6 {
             let (id, iq) = (map.id.node(a), map.iq.node(b));
@@ -300,7 +348,10 @@ psi_m = { name = "Psi_Vs", unit = "Vs" }"#,
         }
     }
     let all = all_notes(&notes);
-    assert!(all.contains("inductance form converted to flux linkages"), "{all}");
+    assert!(
+        all.contains("inductance form converted to flux linkages"),
+        "{all}"
+    );
     assert!(all.contains("6 rows at id = 0"), "{all}");
 }
 
@@ -334,14 +385,18 @@ psi_q = {{ name = "{}", unit = "Vs" }}"#,
 #[test]
 fn mat_meshgrid_from_scipy_equals_the_csv() {
     let csv = baldor_csv_map();
-    let bytes = std::fs::read(root().join("compiler/tests/fixtures/formats/baldor_meshgrid.mat")).unwrap();
+    let bytes =
+        std::fs::read(root().join("compiler/tests/fixtures/formats/baldor_meshgrid.mat")).unwrap();
     let (map, _) = ingest(
         "mat-mesh",
         &baldor_spec("m.mat", "mat", ["Id", "Iq", "Fd", "Fq"], ""),
         &[("m.mat", &bytes)],
     )
     .unwrap_or_else(|d| panic!("{d}"));
-    assert_eq!((map.id.clone(), map.iq.clone()), (csv.id.clone(), csv.iq.clone()));
+    assert_eq!(
+        (map.id.clone(), map.iq.clone()),
+        (csv.id.clone(), csv.iq.clone())
+    );
     assert_eq!(map.psi_d.data, csv.psi_d.data);
     assert_eq!(map.psi_q.data, csv.psi_q.data);
 }
@@ -349,7 +404,8 @@ fn mat_meshgrid_from_scipy_equals_the_csv() {
 #[test]
 fn mat_gridded_from_scipy_equals_the_csv() {
     let csv = baldor_csv_map();
-    let bytes = std::fs::read(root().join("compiler/tests/fixtures/formats/baldor_grid.mat")).unwrap();
+    let bytes =
+        std::fs::read(root().join("compiler/tests/fixtures/formats/baldor_grid.mat")).unwrap();
     let (map, _) = ingest(
         "mat-grid",
         &baldor_spec("g.mat", "mat", ["id_A", "iq_A", "psi_d", "psi_q"], ""),
@@ -365,7 +421,10 @@ fn mat_gridded_from_scipy_equals_the_csv() {
         &[("g.mat", &bytes)],
     )
     .unwrap_err();
-    assert!(e.message.contains("no variable named `Psi_d`") && e.message.contains("psi_d"), "{e}");
+    assert!(
+        e.message.contains("no variable named `Psi_d`") && e.message.contains("psi_d"),
+        "{e}"
+    );
 }
 
 /// A minimal MATLAB level-5 writer (uncompressed double matrices), for 3-D maps.
@@ -378,7 +437,7 @@ pub fn mat5(vars: &[(&str, Vec<usize>, Vec<f64>)]) -> Vec<u8> {
     out.extend_from_slice(&0x0100u16.to_le_bytes());
     out.extend_from_slice(b"IM");
     let pad8 = |v: &mut Vec<u8>| {
-        while v.len() % 8 != 0 {
+        while v.len() & 7 != 0 {
             v.push(0);
         }
     };
@@ -438,7 +497,11 @@ fn pm270_mat() -> (FluxMap, Vec<u8>) {
         ("theta", vec![n2, 1], ths),
         ("psi_d", vec![n0, n1, n2], col_major(&map.psi_d)),
         ("psi_q", vec![n0, n1, n2], col_major(&map.psi_q)),
-        ("T", vec![n0, n1, n2], col_major(map.torque.as_ref().unwrap())),
+        (
+            "T",
+            vec![n0, n1, n2],
+            col_major(map.torque.as_ref().unwrap()),
+        ),
     ]);
     (map, bytes)
 }
@@ -469,7 +532,12 @@ torque = {{ name = "T", unit = "Nm" }}"#
 fn mat_3d_gridded_round_trips() {
     let (csv, bytes) = pm270_mat();
     // 6 id and 6 iq nodes: the lengths cannot tell the order.
-    let e = ingest("mat3-amb", &pm270_array_spec("p.mat", "mat", ""), &[("p.mat", &bytes)]).unwrap_err();
+    let e = ingest(
+        "mat3-amb",
+        &pm270_array_spec("p.mat", "mat", ""),
+        &[("p.mat", &bytes)],
+    )
+    .unwrap_err();
     assert!(e.message.contains("set tables.dims"), "{e}");
     let (map, _) = ingest(
         "mat3",
@@ -491,7 +559,8 @@ fn json_gridded_equals_the_csv() {
             .map(|a| {
                 let b: Vec<String> = (0..n1)
                     .map(|b| {
-                        let c: Vec<String> = (0..n2).map(|c| format!("{:?}", grid.at(a, b, c))).collect();
+                        let c: Vec<String> =
+                            (0..n2).map(|c| format!("{:?}", grid.at(a, b, c))).collect();
                         format!("[{}]", c.join(","))
                     })
                     .collect();
@@ -500,7 +569,15 @@ fn json_gridded_equals_the_csv() {
             .collect();
         format!("[{}]", a.join(","))
     };
-    let vec = |v: Vec<f64>| format!("[{}]", v.iter().map(|x| format!("{x:?}")).collect::<Vec<_>>().join(","));
+    let vec = |v: Vec<f64>| {
+        format!(
+            "[{}]",
+            v.iter()
+                .map(|x| format!("{x:?}"))
+                .collect::<Vec<_>>()
+                .join(",")
+        )
+    };
     let json = format!(
         r#"{{"source": "PM270L8", "id": {}, "iq": {}, "theta": {}, "psi_d": {}, "psi_q": {}, "T": {}}}"#,
         vec((0..n0).map(|k| csv.id.node(k)).collect()),
@@ -555,8 +632,13 @@ psi_q = { name = "psi_q", unit = "Vs" }"#,
         [-220.0, 20.0],
         [-20.0, 220.0],
     );
-    let (map, notes) = ingest("fit", &spec, &[("r.csv", s.as_bytes())]).unwrap_or_else(|d| panic!("{d}"));
-    assert!((map.iq.step - 200.0 / 31.0).abs() < 1e-6, "step {}", map.iq.step);
+    let (map, notes) =
+        ingest("fit", &spec, &[("r.csv", s.as_bytes())]).unwrap_or_else(|d| panic!("{d}"));
+    assert!(
+        (map.iq.step - 200.0 / 31.0).abs() < 1e-6,
+        "step {}",
+        map.iq.step
+    );
     assert_eq!(map.id.step, 6.25);
     let all = all_notes(&notes);
     assert!(!all.contains("largest 0.05"), "{all}");
@@ -572,7 +654,10 @@ fn real_lines() -> Vec<String> {
 
 fn pm270_csv_spec(file: &str, extra: &str) -> String {
     let text = std::fs::read_to_string(root().join("examples/pm270l8/pmsmc.toml")).unwrap();
-    let text = text.replace("file = \"data/psidq_theta.csv\"", &format!("file = \"{file}\"\n{extra}"));
+    let text = text.replace(
+        "file = \"data/psidq_theta.csv\"",
+        &format!("file = \"{file}\"\n{extra}"),
+    );
     text
 }
 
@@ -592,8 +677,17 @@ fn non_uniform_angles_name_the_actual_steps() {
         out.push(f.join(","));
     }
     let text = out.join("\n") + "\n";
-    let e = ingest("angles", &pm270_csv_spec("t.csv", ""), &[("t.csv", text.as_bytes())]).unwrap_err();
-    assert!(e.message.contains("the steps (electrical) are 10 deg 35 times"), "{e}");
+    let e = ingest(
+        "angles",
+        &pm270_csv_spec("t.csv", ""),
+        &[("t.csv", text.as_bytes())],
+    )
+    .unwrap_err();
+    assert!(
+        e.message
+            .contains("the steps (electrical) are 10 deg 35 times"),
+        "{e}"
+    );
     assert!(e.message.contains("2 deg once"), "{e}");
 }
 
@@ -605,8 +699,16 @@ fn stray_current_rows_are_named() {
     f[1] = "-190.000".into();
     ls[74] = f.join(",");
     let text = ls.join("\n") + "\n";
-    let e = ingest("stray", &pm270_csv_spec("t.csv", ""), &[("t.csv", text.as_bytes())]).unwrap_err();
-    assert!(e.message.contains("stray id values: -190 A (line 75)"), "{e}");
+    let e = ingest(
+        "stray",
+        &pm270_csv_spec("t.csv", ""),
+        &[("t.csv", text.as_bytes())],
+    )
+    .unwrap_err();
+    assert!(
+        e.message.contains("stray id values: -190 A (line 75)"),
+        "{e}"
+    );
     assert_eq!(e.line, Some(75));
 }
 
@@ -631,7 +733,10 @@ fn noisy_map_lists_every_bad_node_and_repairs() {
     let spec = |extra: &str| {
         std::fs::read_to_string(root().join("examples/baldor/pmsmc.toml"))
             .unwrap()
-            .replace("file = \"data/flux_map.csv\"", &format!("file = \"n.csv\"\n{extra}"))
+            .replace(
+                "file = \"data/flux_map.csv\"",
+                &format!("file = \"n.csv\"\n{extra}"),
+            )
     };
     let e = ingest("noisy", &spec(""), &[("n.csv", noisy.as_bytes())]).unwrap_err();
     assert_eq!(e.kind, Kind::Input);
@@ -650,18 +755,37 @@ fn noisy_map_lists_every_bad_node_and_repairs() {
     let (map, notes) = repaired.unwrap_or_else(|d| panic!("{d}"));
     BehaviorModel::derive(&map, 2).unwrap_or_else(|d| panic!("{d}"));
     let all = all_notes(&notes);
-    assert!(all.contains("tables.repair = \"smooth\"") && all.contains("largest change psi_d"), "{all}");
+    assert!(
+        all.contains("tables.repair = \"smooth\"") && all.contains("largest change psi_d"),
+        "{all}"
+    );
     // The monotone repair makes psi_d rise along id and psi_q along iq; the negative
     // determinants the cross-coupling noise leaves are still refused, and named.
-    let e = ingest("monotone", &spec("repair = \"monotone\""), &[("n.csv", noisy.as_bytes())]).unwrap_err();
-    assert!(e.message.contains("even after tables.repair = \"monotone\""), "{e}");
-    assert!(!e.message.contains(": dpsi_d/did =") && !e.message.contains(": dpsi_q/diq ="), "{e}");
+    let e = ingest(
+        "monotone",
+        &spec("repair = \"monotone\""),
+        &[("n.csv", noisy.as_bytes())],
+    )
+    .unwrap_err();
+    assert!(
+        e.message
+            .contains("even after tables.repair = \"monotone\""),
+        "{e}"
+    );
+    assert!(
+        !e.message.contains(": dpsi_d/did =") && !e.message.contains(": dpsi_q/diq ="),
+        "{e}"
+    );
     // On the diagonal noise alone it succeeds.
     let mut ls2: Vec<String> = text.lines().map(str::to_string).collect();
     bump(&mut ls2, 285, 2, 0.5);
     let diag = ls2.join("\n") + "\n";
-    let (map, notes) = ingest("monotone-ok", &spec("repair = \"monotone\""), &[("n.csv", diag.as_bytes())])
-        .unwrap_or_else(|d| panic!("{d}"));
+    let (map, notes) = ingest(
+        "monotone-ok",
+        &spec("repair = \"monotone\""),
+        &[("n.csv", diag.as_bytes())],
+    )
+    .unwrap_or_else(|d| panic!("{d}"));
     BehaviorModel::derive(&map, 2).unwrap_or_else(|d| panic!("{d}"));
     assert!(all_notes(&notes).contains("isotonic regression"));
 }
@@ -680,7 +804,12 @@ fn fuzz_findings_are_input_errors() {
         }
         let bytes = std::fs::read(&p).unwrap();
         let format = name.rsplit('.').next().unwrap_or("");
-        let spec = baldor_spec(&format!("in.{format}"), format, ["id_A", "iq_A", "psi_d", "psi_q"], "");
+        let spec = baldor_spec(
+            &format!("in.{format}"),
+            format,
+            ["id_A", "iq_A", "psi_d", "psi_q"],
+            "",
+        );
         let e = ingest("fuzz", &spec, &[(&format!("in.{format}"), &bytes)]).unwrap_err();
         assert_eq!(e.kind, Kind::Input, "{name}: {e}");
         n += 1;

@@ -355,7 +355,10 @@ fn units_are_converted() {
         s.columns.psi_d.to_si = 1e-3;
         s.columns.psi_q.to_si = 1e-3;
     });
-    assert!(d.message.contains("times the identity at every node"), "{d}");
+    assert!(
+        d.message.contains("times the identity at every node"),
+        "{d}"
+    );
 }
 
 // ----- bad input -----
@@ -643,7 +646,12 @@ fn odd_inputs_do_not_panic() {
         format!("{p},{id},{iq},0,{th},0,0,0,0,0,0,{pd},{pq},{t}")
     };
     let mut text = header.clone();
-    for (p, id, iq) in [("0", 0.0, 0.0), ("1", 40.0, 0.0), ("2", 0.0, 40.0), ("3", 40.0, 40.0)] {
+    for (p, id, iq) in [
+        ("0", 0.0, 0.0),
+        ("1", 40.0, 0.0),
+        ("2", 0.0, 40.0),
+        ("3", 40.0, 40.0),
+    ] {
         for th in ["0", "180"] {
             text.push('\n');
             text.push_str(&lin(p, id, iq, th));

@@ -15,7 +15,8 @@ fn root() -> PathBuf {
 /// The example's table source with another header mapping: id, iq, theta (deg), psi_d,
 /// psi_q and optionally torque.
 fn source(theta: bool, torque: bool) -> TableSource {
-    let spec = pmsmc::spec::load(&root().join("examples/pm270l8/pmsmc.toml")).expect("example spec");
+    let spec =
+        pmsmc::spec::load(&root().join("examples/pm270l8/pmsmc.toml")).expect("example spec");
     let mut src = spec.tables;
     src.file = PathBuf::from("random.csv");
     src.point_column = None;
@@ -59,7 +60,11 @@ struct Table {
 
 impl Table {
     fn csv(&self) -> String {
-        let mut s = String::from(if self.torque { "id,iq,theta,psi_d,psi_q,torque\n" } else { "id,iq,theta,psi_d,psi_q\n" });
+        let mut s = String::from(if self.torque {
+            "id,iq,theta,psi_d,psi_q,torque\n"
+        } else {
+            "id,iq,theta,psi_d,psi_q\n"
+        });
         if self.nt == 1 {
             s = s.replace("theta,", "");
         }
@@ -120,13 +125,25 @@ fn table() -> impl Strategy<Value = Table> {
                     }
                 }
             }
-            let mut order: Vec<(usize, usize)> = (0..nd).flat_map(|a| (0..nq).map(move |b| (a, b))).collect();
+            let mut order: Vec<(usize, usize)> =
+                (0..nd).flat_map(|a| (0..nq).map(move |b| (a, b))).collect();
             // A deterministic shuffle of the operating points.
             for k in (1..order.len()).rev() {
                 let j = (noise() * (k + 1) as f64) as usize;
                 order.swap(k, j.min(k));
             }
-            Table { id0, hd, nd, iq0, hq, nq, nt, torque, vals, order }
+            Table {
+                id0,
+                hd,
+                nd,
+                iq0,
+                hq,
+                nq,
+                nt,
+                torque,
+                vals,
+                order,
+            }
         })
 }
 
@@ -165,7 +182,9 @@ fn mutated(base: Vec<u8>) -> impl Strategy<Value = Vec<u8>> {
         let mut b = base.clone();
         for (at, kind, byte) in edits {
             let at = at.min(b.len());
-            let pick = [b',', b'\n', b'-', b'.', b'e', b'1', b'[', b'{', b'"', b'=', b'#', byte];
+            let pick = [
+                b',', b'\n', b'-', b'.', b'e', b'1', b'[', b'{', b'"', b'=', b'#', byte,
+            ];
             let c = pick[byte as usize % pick.len()];
             match kind {
                 0 if at < b.len() => b[at] = c,
@@ -181,7 +200,8 @@ fn mutated(base: Vec<u8>) -> impl Strategy<Value = Vec<u8>> {
 }
 
 fn small_csv() -> Vec<u8> {
-    let text = std::fs::read_to_string(root().join("examples/pm270l8/data/psidq_theta.csv")).unwrap();
+    let text =
+        std::fs::read_to_string(root().join("examples/pm270l8/data/psidq_theta.csv")).unwrap();
     // The header and the first 4 operating points (the no-load run and points 1 to 3).
     let lines: Vec<&str> = text.lines().take(1 + 37 * 4).collect();
     (lines.join("\n") + "\n").into_bytes()
@@ -251,7 +271,8 @@ fn spec_text() -> String {
 
 fn femag_excerpt() -> Vec<u8> {
     // The machine data, the no-load run and its torque table.
-    let text = std::fs::read_to_string(root().join("examples/pm270l8/data/psidq-losses.BATCH")).unwrap();
+    let text =
+        std::fs::read_to_string(root().join("examples/pm270l8/data/psidq-losses.BATCH")).unwrap();
     let lines: Vec<&str> = text.lines().take(400).collect();
     (lines.join("\n") + "\n").into_bytes()
 }

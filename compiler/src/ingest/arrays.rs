@@ -90,20 +90,30 @@ fn prescan_mat(file: &std::path::Path, bytes: &[u8]) -> Result<()> {
             )));
         }
         let body = at + 8;
-        let end = body.checked_add(len).filter(|&e| e <= bytes.len()).ok_or_else(|| {
-            bad(format!(
-                "the .mat element at byte {at} claims {len} bytes, past the end of the file \
+        let end = body
+            .checked_add(len)
+            .filter(|&e| e <= bytes.len())
+            .ok_or_else(|| {
+                bad(format!(
+                    "the .mat element at byte {at} claims {len} bytes, past the end of the file \
                  (truncated?)"
-            ))
-        })?;
+                ))
+            })?;
         if ty == 15 {
             let mut out = Vec::new();
             let limit = (MAX_MAT_BYTES - total) as u64 + 1;
             let mut dec = libflate::zlib::Decoder::new(&bytes[body..end])
-                .map_err(|e| bad(format!("a compressed .mat element at byte {at} is not zlib data: {e}")))?
+                .map_err(|e| {
+                    bad(format!(
+                        "a compressed .mat element at byte {at} is not zlib data: {e}"
+                    ))
+                })?
                 .take(limit);
-            dec.read_to_end(&mut out)
-                .map_err(|e| bad(format!("cannot decompress the .mat element at byte {at}: {e}")))?;
+            dec.read_to_end(&mut out).map_err(|e| {
+                bad(format!(
+                    "cannot decompress the .mat element at byte {at}: {e}"
+                ))
+            })?;
             total += out.len();
             if total > MAX_MAT_BYTES {
                 return Err(bad(format!(
@@ -119,12 +129,14 @@ fn prescan_mat(file: &std::path::Path, bytes: &[u8]) -> Result<()> {
             }
             if out.len() >= 8 {
                 let inner = (u32_at(&out, 4) as usize).min(out.len() - 8);
-                check_matrix(&out[8..8 + inner], &u32_at).map_err(|m| bad(format!("the .mat element at byte {at}: {m}")))?;
+                check_matrix(&out[8..8 + inner], &u32_at)
+                    .map_err(|m| bad(format!("the .mat element at byte {at}: {m}")))?;
             }
             at = end;
         } else {
             if ty == 14 {
-                check_matrix(&bytes[body..end], &u32_at).map_err(|m| bad(format!("the .mat element at byte {at}: {m}")))?;
+                check_matrix(&bytes[body..end], &u32_at)
+                    .map_err(|m| bad(format!("the .mat element at byte {at}: {m}")))?;
             }
             at = end + (8 - len % 8) % 8;
         }
@@ -134,7 +146,10 @@ fn prescan_mat(file: &std::path::Path, bytes: &[u8]) -> Result<()> {
 
 /// The array flags and dimensions of one matrix element's body: a class the parser handles
 /// (numeric, or one it skips), and dimensions whose product is a valid element count.
-fn check_matrix(body: &[u8], u32_at: &dyn Fn(&[u8], usize) -> u32) -> std::result::Result<(), String> {
+fn check_matrix(
+    body: &[u8],
+    u32_at: &dyn Fn(&[u8], usize) -> u32,
+) -> std::result::Result<(), String> {
     // Array flags: miUINT32, 8 bytes (the parser refuses other layouts by itself).
     if body.len() < 16 || u32_at(body, 0) != 6 || u32_at(body, 4) != 8 {
         return Ok(());
@@ -160,9 +175,9 @@ fn check_matrix(body: &[u8], u32_at: &dyn Fn(&[u8], usize) -> u32) -> std::resul
         if d < 0 {
             return Err(format!("a negative dimension {d}"));
         }
-        count = count
-            .checked_mul(d)
-            .ok_or_else(|| "dimensions whose product overflows a 32-bit element count".to_string())?;
+        count = count.checked_mul(d).ok_or_else(|| {
+            "dimensions whose product overflows a 32-bit element count".to_string()
+        })?;
     }
     // The name, the real part and the imaginary part: every tag's size within the element.
     let mut at = 24 + len + (8 - len % 8) % 8;
@@ -295,7 +310,11 @@ pub(crate) fn json_arrays(file: &std::path::Path, bytes: &[u8]) -> Result<Vec<Na
 }
 
 /// The dimensions of a rectangular nested array of numbers.
-fn shape(v: &serde_json::Value, depth: usize, dims: &mut Vec<usize>) -> std::result::Result<(), ()> {
+fn shape(
+    v: &serde_json::Value,
+    depth: usize,
+    dims: &mut Vec<usize>,
+) -> std::result::Result<(), ()> {
     match v {
         serde_json::Value::Number(_) => {
             if depth < dims.len() {
@@ -488,7 +507,10 @@ fn to_rows<'a>(
                         return Err(Diagnostic::input(format!(
                             "{what} `{}` has dimensions {:?}, but tables.dims = {:?} with the \
                              axes' lengths expects {:?}",
-                            m.arr.name, m.arr.dims, names, p.iter().map(|&k| lens[k]).collect::<Vec<_>>()
+                            m.arr.name,
+                            m.arr.dims,
+                            names,
+                            p.iter().map(|&k| lens[k]).collect::<Vec<_>>()
                         ))
                         .file(file)
                         .field(m.arr.name.clone()));
@@ -505,7 +527,10 @@ fn to_rows<'a>(
                             .map(|((n, _), l)| format!("{n} {l}"))
                             .collect::<Vec<_>>()
                             .join(", "),
-                        axes.iter().map(|(_, m)| format!("`{}`", m.arr.name)).collect::<Vec<_>>().join(", ")
+                        axes.iter()
+                            .map(|(_, m)| format!("`{}`", m.arr.name))
+                            .collect::<Vec<_>>()
+                            .join(", ")
                     ))
                     .file(file)
                     .field(m.arr.name.clone())
@@ -540,9 +565,9 @@ fn to_rows<'a>(
                     for (q, m) in quantities.iter().enumerate() {
                         vals[q] = m.arr.data[at(m, &perms[q])] * m.col.to_si;
                     }
-                    let extra_v = extra
-                        .as_ref()
-                        .map_or(0.0, |e| e.arr.data[at(e, &perms[perms.len() - 1])] * e.col.to_si);
+                    let extra_v = extra.as_ref().map_or(0.0, |e| {
+                        e.arr.data[at(e, &perms[perms.len() - 1])] * e.col.to_si
+                    });
                     r += 1;
                     rows.push(Sample {
                         line: r,
@@ -665,7 +690,11 @@ fn match_dims(ld: &[usize], lens: &[usize]) -> std::result::Result<Vec<usize>, S
     }
     let mut perm = Vec::new();
     for &d in ld {
-        let cands: Vec<usize> = axes.iter().copied().filter(|&k| lens[k] == d && !perm.contains(&k)).collect();
+        let cands: Vec<usize> = axes
+            .iter()
+            .copied()
+            .filter(|&k| lens[k] == d && !perm.contains(&k))
+            .collect();
         match cands.as_slice() {
             [k] => perm.push(*k),
             [] => return Err(format!("no axis has length {d}")),

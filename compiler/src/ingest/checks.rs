@@ -82,13 +82,12 @@ fn node_lines(map: &FluxMap, lines: &[usize], a: usize, b: usize) -> String {
 }
 
 fn node_text(map: &FluxMap, a: usize, b: usize, c: Option<usize>) -> String {
-    let mut s = format!(
-        "id = {} A, iq = {} A",
-        g(map.id.node(a)),
-        g(map.iq.node(b))
-    );
+    let mut s = format!("id = {} A, iq = {} A", g(map.id.node(a)), g(map.iq.node(b)));
     if let (Some(c), true) = (c, map.theta.len > 1) {
-        s.push_str(&format!(", theta = {} deg", g(map.theta.node(c).to_degrees())));
+        s.push_str(&format!(
+            ", theta = {} deg",
+            g(map.theta.node(c).to_degrees())
+        ));
     }
     s
 }
@@ -260,7 +259,13 @@ fn torque_identity(
     };
     let others: Vec<String> = bad[1..]
         .iter()
-        .map(|x| format!("{} ({})", node_text(map, x.a, x.b, None), node_lines(map, lines, x.a, x.b)))
+        .map(|x| {
+            format!(
+                "{} ({})",
+                node_text(map, x.a, x.b, None),
+                node_lines(map, lines, x.a, x.b)
+            )
+        })
         .collect();
     let others = if others.is_empty() {
         String::new()
@@ -422,7 +427,12 @@ fn positive_definite(
                 why.push(format!("dpsi_q/diq = {:.3e} H (lines {x}, {y})", l.lqq));
             }
             if why.is_empty() {
-                let ls = [line(d0, *b, *c), line(d1, *b, *c), line(*a, q0, *c), line(*a, q1, *c)];
+                let ls = [
+                    line(d0, *b, *c),
+                    line(d1, *b, *c),
+                    line(*a, q0, *c),
+                    line(*a, q1, *c),
+                ];
                 first_line.get_or_insert(ls.iter().copied().min().unwrap_or(0));
                 why.push(format!(
                     "det = {:.3e} H^2 <= 0 (cross terms {:.3e}, {:.3e} H; lines {}, {}, {}, {})",
@@ -445,7 +455,11 @@ fn positive_definite(
             .to_string(),
         r => format!(
             " even after tables.repair = \"{}\"; fix the data",
-            if r == Repair::Smooth { "smooth" } else { "monotone" }
+            if r == Repair::Smooth {
+                "smooth"
+            } else {
+                "monotone"
+            }
         ),
     };
     let mut d = Diagnostic::input(format!(
@@ -587,14 +601,18 @@ fn isotonic(y: &[f64]) -> Vec<f64> {
     }
     blocks
         .iter()
-        .flat_map(|&(m, w)| std::iter::repeat(m).take(w))
+        .flat_map(|&(m, w)| (0..w).map(move |_| m))
         .collect()
 }
 
 /// Make `f` rise along its line with a slope of at least `smin` per node, changing it as
 /// little as possible (least squares).
 fn monotone_line(f: &[f64], smin: f64) -> Vec<f64> {
-    let shifted: Vec<f64> = f.iter().enumerate().map(|(k, v)| v - smin * k as f64).collect();
+    let shifted: Vec<f64> = f
+        .iter()
+        .enumerate()
+        .map(|(k, v)| v - smin * k as f64)
+        .collect();
     isotonic(&shifted)
         .iter()
         .enumerate()
@@ -672,8 +690,20 @@ pub(super) fn ranges(
     let tol = spec.tables.snap_current.max(1e-9);
     let id_ref = spec.torque_controller.map(|t| t.id_ref);
     let axes = [
-        ("ranges.id_a", "id", &map.id, spec.ranges.id, opts.lines.id_range),
-        ("ranges.iq_a", "iq", &map.iq, spec.ranges.iq, opts.lines.iq_range),
+        (
+            "ranges.id_a",
+            "id",
+            &map.id,
+            spec.ranges.id,
+            opts.lines.id_range,
+        ),
+        (
+            "ranges.iq_a",
+            "iq",
+            &map.iq,
+            spec.ranges.iq,
+            opts.lines.iq_range,
+        ),
     ];
     for (key, name, axis, r, line) in axes {
         let (g0, g1) = (axis.start, axis.end());
@@ -714,8 +744,10 @@ pub(super) fn ranges(
             if (bound - edge).abs() > tol {
                 continue;
             }
-            let here: Vec<&(f64, &str)> =
-                points.iter().filter(|(p, _)| (p - bound).abs() <= tol).collect();
+            let here: Vec<&(f64, &str)> = points
+                .iter()
+                .filter(|(p, _)| (p - bound).abs() <= tol)
+                .collect();
             let Some((p, _)) = here.first() else {
                 continue;
             };

@@ -40,6 +40,10 @@ pub struct FemagRun {
     pub points: Vec<FemagPoint>,
 }
 
+/// A section of the file: its `Results for Id` label, the flux tables of windings 1 to 3, the
+/// torque tables, and its first line.
+type Section = (String, Vec<Vec<NumTable>>, Vec<NumTable>, usize);
+
 /// A table of numeric rows (first token an integer index).
 struct NumTable {
     lines: Vec<usize>,
@@ -65,8 +69,12 @@ pub fn parse(file: &std::path::Path, text: &str) -> Result<FemagRun> {
     // Sections of (label, flux tables per key, torque tables, first line). A file lists the
     // flux tables of every id section first and the torque tables later, each under its own
     // `Results for Id [A]: <id>` line: sections are matched by that label.
-    let mut sections: Vec<(String, Vec<Vec<NumTable>>, Vec<NumTable>, usize)> =
-        vec![(String::new(), vec![Vec::new(), Vec::new(), Vec::new()], Vec::new(), 1)];
+    let mut sections: Vec<Section> = vec![(
+        String::new(),
+        vec![Vec::new(), Vec::new(), Vec::new()],
+        Vec::new(),
+        1,
+    )];
     let mut current = 0usize;
     let mut key: Option<(usize, usize)> = None; // (key, line)
     let mut i = 0;
@@ -75,9 +83,17 @@ pub fn parse(file: &std::path::Path, text: &str) -> Result<FemagRun> {
         let ln = i + 1;
         let t = l.trim();
         if pole_pairs.is_none() && t.starts_with("Number of Pole pairs") {
-            if let Some(v) = t.split_whitespace().last().and_then(|x| x.parse::<f64>().ok()) {
+            if let Some(v) = t
+                .split_whitespace()
+                .last()
+                .and_then(|x| x.parse::<f64>().ok())
+            {
                 if v.fract() != 0.0 || !(1.0..=1000.0).contains(&v) {
-                    return Err(err(file, ln, format!("pole pairs {} is not an integer from 1 to 1000", g(v))));
+                    return Err(err(
+                        file,
+                        ln,
+                        format!("pole pairs {} is not an integer from 1 to 1000", g(v)),
+                    ));
                 }
                 pole_pairs = Some(v as u32);
             }
@@ -86,7 +102,12 @@ pub fn parse(file: &std::path::Path, text: &str) -> Result<FemagRun> {
             current = match sections.iter().position(|s| s.0 == label) {
                 Some(k) => k,
                 None => {
-                    sections.push((label, vec![Vec::new(), Vec::new(), Vec::new()], Vec::new(), ln));
+                    sections.push((
+                        label,
+                        vec![Vec::new(), Vec::new(), Vec::new()],
+                        Vec::new(),
+                        ln,
+                    ));
                     sections.len() - 1
                 }
             };
@@ -98,14 +119,20 @@ pub fn parse(file: &std::path::Path, text: &str) -> Result<FemagRun> {
                 .and_then(|x| x.parse::<usize>().ok());
             match k {
                 Some(k @ 1..=3) => key = Some((k, ln)),
-                Some(k) => {
+                Some(k) => return Err(err(
+                    file,
+                    ln,
+                    format!(
+                        "winding key {k}: pmsmc reads three-phase files with windings 1, 2 and 3"
+                    ),
+                )),
+                None => {
                     return Err(err(
                         file,
                         ln,
-                        format!("winding key {k}: pmsmc reads three-phase files with windings 1, 2 and 3"),
+                        "cannot read the winding key of this flux block".into(),
                     ))
                 }
-                None => return Err(err(file, ln, "cannot read the winding key of this flux block".into())),
             }
         } else if t.starts_with("F-Path") {
             let header: Vec<&str> = t.split_whitespace().collect();
@@ -134,7 +161,10 @@ pub fn parse(file: &std::path::Path, text: &str) -> Result<FemagRun> {
                                 return Err(err(
                                     file,
                                     j + 1,
-                                    format!("cannot read this table row as numbers: \"{}\"", lines[j].trim()),
+                                    format!(
+                                        "cannot read this table row as numbers: \"{}\"",
+                                        lines[j].trim()
+                                    ),
                                 ));
                             }
                             break;
@@ -151,7 +181,10 @@ pub fn parse(file: &std::path::Path, text: &str) -> Result<FemagRun> {
                     return Err(err(
                         file,
                         tab.lines[r],
-                        format!("this row has {} fields, the table's header needs {need}", tab.rows[r].len()),
+                        format!(
+                            "this row has {} fields, the table's header needs {need}",
+                            tab.rows[r].len()
+                        ),
                     ));
                 }
                 let Some(sec) = sections.get_mut(current) else {
@@ -159,7 +192,12 @@ pub fn parse(file: &std::path::Path, text: &str) -> Result<FemagRun> {
                 };
                 if flux {
                     let Some((k, _)) = key.take() else {
-                        return Err(err(file, ln, "a flux table without a `Flux-Area k : Winding Key:` line before it".into()));
+                        return Err(err(
+                            file,
+                            ln,
+                            "a flux table without a `Flux-Area k : Winding Key:` line before it"
+                                .into(),
+                        ));
                     };
                     sec.1[k - 1].push(tab);
                 } else {
@@ -217,7 +255,11 @@ pub fn parse(file: &std::path::Path, text: &str) -> Result<FemagRun> {
             for r in 0..m {
                 let (a, b, c, t) = (&ta.rows[r], &tb.rows[r], &tc.rows[r], &tt.rows[r]);
                 let displ = a[1];
-                for (other, line) in [(b[1], tb.lines[r]), (c[1], tc.lines[r]), (t[1], tt.lines[r])] {
+                for (other, line) in [
+                    (b[1], tb.lines[r]),
+                    (c[1], tc.lines[r]),
+                    (t[1], tt.lines[r]),
+                ] {
                     if (other - displ).abs() > 1e-6 * displ.abs().max(1.0) {
                         return Err(err(
                             file,
@@ -234,7 +276,11 @@ pub fn parse(file: &std::path::Path, text: &str) -> Result<FemagRun> {
                 }
                 let vals = [a[1], a[2], a[5], b[2], b[5], c[2], c[5], t[t.len() - 1]];
                 if let Some(k) = vals.iter().position(|v| !v.is_finite()) {
-                    return Err(err(file, ta.lines[r], format!("value {} is not finite", vals[k])));
+                    return Err(err(
+                        file,
+                        ta.lines[r],
+                        format!("value {} is not finite", vals[k]),
+                    ));
                 }
                 pt.theta_mech_deg.push(displ);
                 pt.currents.push([a[5], b[5], c[5]]);
@@ -349,7 +395,11 @@ pub(super) fn read(
              dq of the peak phase currents and flux linkages",
             run.points.len(),
             run.points[0].theta_mech_deg.len(),
-            if run.pole_pairs.is_some() { " (as the file says)" } else { " (from the spec; the file does not say)" },
+            if run.pole_pairs.is_some() {
+                " (as the file says)"
+            } else {
+                " (from the spec; the file does not say)"
+            },
             g((offset.rem_euclid(TAU)) * 180.0 / PI),
             no_load.lines[0]
         ),
@@ -387,7 +437,12 @@ mod tests {
     #[test]
     fn garbage_is_an_error_not_a_panic() {
         let f = std::path::Path::new("x.BATCH");
-        for text in ["", "F-Path Displ. Flux_k\n1 2\n", "Flux-Area k : Winding Key: 9\n", "Results for Id\nF-Path Angle Torque\n1 0 0 0 0 0 x\n"] {
+        for text in [
+            "",
+            "F-Path Displ. Flux_k\n1 2\n",
+            "Flux-Area k : Winding Key: 9\n",
+            "Results for Id\nF-Path Angle Torque\n1 0 0 0 0 0 x\n",
+        ] {
             assert!(parse(f, text).is_err(), "{text:?}");
         }
     }

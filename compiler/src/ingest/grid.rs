@@ -842,14 +842,25 @@ fn angles(
                     steps
                         .iter()
                         .map(|(d, c, l)| {
-                            let times = if *c == 1 { "once".to_string() } else { format!("{c} times") };
-                            format!("{} deg {times} (first at line {l})", g(d.to_degrees() * frame))
+                            let times = if *c == 1 {
+                                "once".to_string()
+                            } else {
+                                format!("{c} times")
+                            };
+                            format!(
+                                "{} deg {times} (first at line {l})",
+                                g(d.to_degrees() * frame)
+                            )
                         })
                         .collect::<Vec<_>>()
                         .join(", ")
                 })
                 .unwrap_or_default();
-            let which = if frame == 1.0 { "electrical" } else { "mechanical" };
+            let which = if frame == 1.0 {
+                "electrical"
+            } else {
+                "mechanical"
+            };
             return Err(at(
                 clusters[worst].4,
                 format!(

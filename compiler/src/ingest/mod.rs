@@ -57,8 +57,9 @@ pub fn load_with(
 
 fn read_limited(file: &std::path::Path) -> Result<Vec<u8>> {
     use std::io::Read;
-    let cannot =
-        |e: std::io::Error| Diagnostic::input(format!("cannot read the table file: {e}")).file(file);
+    let cannot = |e: std::io::Error| {
+        Diagnostic::input(format!("cannot read the table file: {e}")).file(file)
+    };
     let f = std::fs::File::open(file).map_err(cannot)?;
     let mut bytes = Vec::new();
     f.take(MAX_TABLE_BYTES + 1)
@@ -139,7 +140,16 @@ fn process(
                 pole_pairs,
             )?;
             notes.extend(a.notes);
-            polar::resample(src, &a.map, &a.lines, *convention, resample, pole_pairs, opts, &mut notes)?
+            polar::resample(
+                src,
+                &a.map,
+                &a.lines,
+                *convention,
+                resample,
+                pole_pairs,
+                opts,
+                &mut notes,
+            )?
         }
     };
     checks::physical(src, opts, pole_pairs, &mut map, &lines, &mut notes)?;

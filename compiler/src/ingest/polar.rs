@@ -52,7 +52,11 @@ fn bicubic(grid: &Grid3, x: f64, y: f64, c: usize) -> f64 {
 fn bicubic_sub(grid: &Grid3, x: f64, y: f64, c: usize) -> f64 {
     let [n0, n1, _] = grid.dims;
     let (m0, m1) = (n0.div_ceil(2), n1.div_ceil(2));
-    cubic(|a| cubic(|b| grid.at(2 * a, 2 * b, c), m1, y / 2.0), m0, x / 2.0)
+    cubic(
+        |a| cubic(|b| grid.at(2 * a, 2 * b, c), m1, y / 2.0),
+        m0,
+        x / 2.0,
+    )
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -68,9 +72,7 @@ pub(super) fn resample(
 ) -> Result<(FluxMap, Vec<usize>)> {
     let file = &src.file;
     let (ia, ba) = (&polar.id, &polar.iq); // I and beta axes
-    let dq = |conv: BetaConvention| {
-        move |a: usize, b: usize| conv.to_dq(ia.node(a), ba.node(b))
-    };
+    let dq = |conv: BetaConvention| move |a: usize, b: usize| conv.to_dq(ia.node(a), ba.node(b));
     // 1. The sign convention against the torque identity.
     if let Some(t) = &polar.torque {
         let other = match convention {
@@ -198,7 +200,11 @@ pub(super) fn resample(
             g(rs.iq.hi),
             uncovered.len(),
             n_id * n_iq,
-            shown.iter().map(|s| s.as_str()).collect::<Vec<_>>().join("; ")
+            shown
+                .iter()
+                .map(|s| s.as_str())
+                .collect::<Vec<_>>()
+                .join("; ")
         ))
         .file(file)
         .field("tables.resample"));

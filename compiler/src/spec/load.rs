@@ -177,9 +177,8 @@ pub fn load_all(path: &Path) -> Result<(Spec, IngestOptions)> {
 /// Read the spec file, refusing one larger than [`MAX_SPEC_BYTES`] before reading it whole.
 fn read_limited(path: &Path) -> Result<String> {
     use std::io::Read;
-    let cannot = |e: std::io::Error| {
-        Diagnostic::input(format!("cannot read the spec file: {e}")).file(path)
-    };
+    let cannot =
+        |e: std::io::Error| Diagnostic::input(format!("cannot read the spec file: {e}")).file(path);
     let f = std::fs::File::open(path).map_err(cannot)?;
     let mut bytes = Vec::new();
     f.take(MAX_SPEC_BYTES + 1)
@@ -442,12 +441,58 @@ const MAX_PREFIX: usize = 48;
 /// C standard library headers (C99 to C23) and the common POSIX ones: `<prefix>.h` must not
 /// shadow them.
 const C_HEADERS: &[&str] = &[
-    "assert", "complex", "ctype", "errno", "fenv", "float", "inttypes", "iso646", "limits",
-    "locale", "math", "setjmp", "signal", "stdalign", "stdarg", "stdatomic", "stdbit",
-    "stdbool", "stdckdint", "stddef", "stdint", "stdio", "stdlib", "stdnoreturn", "string",
-    "tgmath", "threads", "time", "uchar", "wchar", "wctype", "unistd", "fcntl", "strings",
-    "pthread", "sched", "semaphore", "dirent", "poll", "termios", "syslog", "dlfcn", "regex",
-    "glob", "libgen", "netdb", "search", "spawn", "utime", "memory", "malloc", "alloca",
+    "assert",
+    "complex",
+    "ctype",
+    "errno",
+    "fenv",
+    "float",
+    "inttypes",
+    "iso646",
+    "limits",
+    "locale",
+    "math",
+    "setjmp",
+    "signal",
+    "stdalign",
+    "stdarg",
+    "stdatomic",
+    "stdbit",
+    "stdbool",
+    "stdckdint",
+    "stddef",
+    "stdint",
+    "stdio",
+    "stdlib",
+    "stdnoreturn",
+    "string",
+    "tgmath",
+    "threads",
+    "time",
+    "uchar",
+    "wchar",
+    "wctype",
+    "unistd",
+    "fcntl",
+    "strings",
+    "pthread",
+    "sched",
+    "semaphore",
+    "dirent",
+    "poll",
+    "termios",
+    "syslog",
+    "dlfcn",
+    "regex",
+    "glob",
+    "libgen",
+    "netdb",
+    "search",
+    "spawn",
+    "utime",
+    "memory",
+    "malloc",
+    "alloca",
 ];
 
 /// Which reservation of the C standard (7.1.3, 7.31 "future library directions") covers
@@ -459,7 +504,9 @@ fn c_reserved_prefix(s: &str) -> Option<&'static str> {
             .is_some_and(|c| c.is_ascii_lowercase())
     };
     if lower_after("is") || lower_after("to") {
-        return Some("names beginning with `is` or `to` and a lower-case letter belong to <ctype.h>");
+        return Some(
+            "names beginning with `is` or `to` and a lower-case letter belong to <ctype.h>",
+        );
     }
     if lower_after("str") || lower_after("mem") || lower_after("wcs") {
         return Some("names beginning with `str`, `mem` or `wcs` and a lower-case letter belong to <string.h>");
@@ -467,13 +514,23 @@ fn c_reserved_prefix(s: &str) -> Option<&'static str> {
     if s.starts_with('e') && s[1..].starts_with(|c: char| c.is_ascii_alphanumeric()) {
         return Some("its upper-case macros `E<letter or digit>...` belong to <errno.h>");
     }
-    if s.starts_with("sig") || s.starts_with("lc_") || s.starts_with("prix") || s.starts_with("scnx") {
+    if s.starts_with("sig")
+        || s.starts_with("lc_")
+        || s.starts_with("prix")
+        || s.starts_with("scnx")
+    {
         return Some("its upper-case macros `SIG...`, `LC_...`, `PRIX...` or `SCNX...` belong to <signal.h>, <locale.h> or <inttypes.h>");
     }
     if s.starts_with("int") || s.starts_with("uint") {
         return Some("its upper-case macros `INT..._MAX`/`UINT...` and types `int..._t` belong to <stdint.h>");
     }
-    if s.starts_with("atomic_") || s.starts_with("memory_") || s.starts_with("cnd_") || s.starts_with("mtx_") || s.starts_with("thrd_") || s.starts_with("tss_") {
+    if s.starts_with("atomic_")
+        || s.starts_with("memory_")
+        || s.starts_with("cnd_")
+        || s.starts_with("mtx_")
+        || s.starts_with("thrd_")
+        || s.starts_with("tss_")
+    {
         return Some("names beginning like this belong to <stdatomic.h> or <threads.h>");
     }
     None
@@ -844,7 +901,11 @@ impl Cx<'_> {
                 }
             }
             if let Some(v) = &t.resample {
-                return Err(self.err(v, "tables.resample", "does not apply to a FEMAG result file: remove it"));
+                return Err(self.err(
+                    v,
+                    "tables.resample",
+                    "does not apply to a FEMAG result file: remove it",
+                ));
             }
             let (id, iq) = (synthetic("id", "A"), synthetic("iq", "A"));
             let (psi_d, psi_q) = (synthetic("psi_d", "Vs"), synthetic("psi_q", "Vs"));
@@ -858,7 +919,11 @@ impl Cx<'_> {
                 psi_q: psi_q.clone(),
                 torque: Some(synthetic("torque", "Nm")),
             };
-            return Ok((columns, Currents::Dq { id, iq }, Values::Flux { psi_d, psi_q }));
+            return Ok((
+                columns,
+                Currents::Dq { id, iq },
+                Values::Flux { psi_d, psi_q },
+            ));
         }
         let Some(cols_s) = &t.columns else {
             return Err(self.err(
@@ -871,21 +936,21 @@ impl Cx<'_> {
         let cols = cols_s.get_ref();
         // One header name per key.
         let mut seen: Vec<(String, String)> = Vec::new();
-        let entries: [(&str, Option<(&S<String>, usize)>); 11] = [
-            ("id", cols.id.as_ref().map(|c| (&c.get_ref().name, 0))),
-            ("iq", cols.iq.as_ref().map(|c| (&c.get_ref().name, 0))),
-            ("i", cols.i.as_ref().map(|c| (&c.get_ref().name, 0))),
-            ("beta", cols.beta.as_ref().map(|c| (&c.get_ref().name, 0))),
-            ("theta", cols.theta.as_ref().map(|c| (&c.get_ref().name, 0))),
-            ("psi_d", cols.psi_d.as_ref().map(|c| (&c.get_ref().name, 0))),
-            ("psi_q", cols.psi_q.as_ref().map(|c| (&c.get_ref().name, 0))),
-            ("ld", cols.ld.as_ref().map(|c| (&c.get_ref().name, 0))),
-            ("lq", cols.lq.as_ref().map(|c| (&c.get_ref().name, 0))),
-            ("psi_m", cols.psi_m.as_ref().map(|c| (&c.get_ref().name, 0))),
-            ("torque", cols.torque.as_ref().map(|c| (&c.get_ref().name, 0))),
+        let entries: [(&str, Option<&S<String>>); 11] = [
+            ("id", cols.id.as_ref().map(|c| &c.get_ref().name)),
+            ("iq", cols.iq.as_ref().map(|c| &c.get_ref().name)),
+            ("i", cols.i.as_ref().map(|c| &c.get_ref().name)),
+            ("beta", cols.beta.as_ref().map(|c| &c.get_ref().name)),
+            ("theta", cols.theta.as_ref().map(|c| &c.get_ref().name)),
+            ("psi_d", cols.psi_d.as_ref().map(|c| &c.get_ref().name)),
+            ("psi_q", cols.psi_q.as_ref().map(|c| &c.get_ref().name)),
+            ("ld", cols.ld.as_ref().map(|c| &c.get_ref().name)),
+            ("lq", cols.lq.as_ref().map(|c| &c.get_ref().name)),
+            ("psi_m", cols.psi_m.as_ref().map(|c| &c.get_ref().name)),
+            ("torque", cols.torque.as_ref().map(|c| &c.get_ref().name)),
         ];
         for (key, entry) in entries {
-            let Some((name, _)) = entry else { continue };
+            let Some(name) = entry else { continue };
             if let Some((other, _)) = seen.iter().find(|(_, n)| n == name.get_ref()) {
                 return Err(self.err(
                     name,
@@ -928,19 +993,29 @@ impl Cx<'_> {
             }
             Ok(())
         };
-        let col = |c: &Option<S<RawColumn>>, key: &str, units: &[(&str, f64)], what: &str| {
-            match c {
-                Some(c) => self.column(c, key, units, what),
-                None => Err(Diagnostic::internal("column checked above")),
-            }
+        let col = |c: &Option<S<RawColumn>>, key: &str, units: &[(&str, f64)], what: &str| match c {
+            Some(c) => self.column(c, key, units, what),
+            None => Err(Diagnostic::internal("column checked above")),
         };
         // Currents: (id, iq) or (i, beta).
         let polar = cols.i.is_some() || cols.beta.is_some();
         let (legacy_id, legacy_iq, currents) = if polar {
-            refuse(&cols.id, "id", "a table in (I, beta) has no id column; map `i` and `beta`, or `id` and `iq`")?;
-            refuse(&cols.iq, "iq", "a table in (I, beta) has no iq column; map `i` and `beta`, or `id` and `iq`")?;
+            refuse(
+                &cols.id,
+                "id",
+                "a table in (I, beta) has no id column; map `i` and `beta`, or `id` and `iq`",
+            )?;
+            refuse(
+                &cols.iq,
+                "iq",
+                "a table in (I, beta) has no iq column; map `i` and `beta`, or `id` and `iq`",
+            )?;
             need(&cols.i, "i", "the current amplitude of an (I, beta) table")?;
-            need(&cols.beta, "beta", "the current phase of an (I, beta) table")?;
+            need(
+                &cols.beta,
+                "beta",
+                "the current phase of an (I, beta) table",
+            )?;
             let i = col(&cols.i, "i", CURRENT_UNITS, "a current")?;
             let beta = col(&cols.beta, "beta", ANGLE_UNITS, "an angle")?;
             let Some(b) = &t.beta else {
@@ -955,7 +1030,10 @@ impl Cx<'_> {
             let convention = self.choice(
                 &Some(b.clone()),
                 "tables.beta",
-                &[("from-q", BetaConvention::FromQ), ("from-d", BetaConvention::FromD)],
+                &[
+                    ("from-q", BetaConvention::FromQ),
+                    ("from-d", BetaConvention::FromD),
+                ],
                 BetaConvention::FromQ,
             )?;
             let Some(rs) = &t.resample else {
@@ -970,7 +1048,9 @@ impl Cx<'_> {
             let id = self.range(&r.id_a, "tables.resample.id_a", "A")?;
             let iq = self.range(&r.iq_a, "tables.resample.iq_a", "A")?;
             let nodes = match r.nodes.get_ref().as_slice() {
-                [a, b] if (2..=1000).contains(a) && (2..=1000).contains(b) => [*a as usize, *b as usize],
+                [a, b] if (2..=1000).contains(a) && (2..=1000).contains(b) => {
+                    [*a as usize, *b as usize]
+                }
                 _ => {
                     return Err(self.err(
                         &r.nodes,
@@ -982,16 +1062,29 @@ impl Cx<'_> {
             (
                 i.clone(),
                 beta.clone(),
-                Currents::Polar { i, beta, convention, resample: Resample { id, iq, nodes } },
+                Currents::Polar {
+                    i,
+                    beta,
+                    convention,
+                    resample: Resample { id, iq, nodes },
+                },
             )
         } else {
             need(&cols.id, "id", "the d-axis current")?;
             need(&cols.iq, "iq", "the q-axis current")?;
             if let Some(b) = &t.beta {
-                return Err(self.err(b, "tables.beta", "applies to a table in (I, beta) (columns `i` and `beta`): remove it"));
+                return Err(self.err(
+                    b,
+                    "tables.beta",
+                    "applies to a table in (I, beta) (columns `i` and `beta`): remove it",
+                ));
             }
             if let Some(r) = &t.resample {
-                return Err(self.err(r, "tables.resample", "applies to a table in (I, beta) (columns `i` and `beta`): remove it"));
+                return Err(self.err(
+                    r,
+                    "tables.resample",
+                    "applies to a table in (I, beta) (columns `i` and `beta`): remove it",
+                ));
             }
             let id = col(&cols.id, "id", CURRENT_UNITS, "a current")?;
             let iq = col(&cols.iq, "iq", CURRENT_UNITS, "a current")?;
@@ -1008,9 +1101,21 @@ impl Cx<'_> {
             let why = "the inductance form (tables.form = \"inductance\") maps ld, lq and psi_m, not flux columns";
             refuse(&cols.psi_d, "psi_d", why)?;
             refuse(&cols.psi_q, "psi_q", why)?;
-            need(&cols.ld, "ld", "the apparent d-axis inductance of the inductance form")?;
-            need(&cols.lq, "lq", "the apparent q-axis inductance of the inductance form")?;
-            need(&cols.psi_m, "psi_m", "the magnet flux linkage of the inductance form")?;
+            need(
+                &cols.ld,
+                "ld",
+                "the apparent d-axis inductance of the inductance form",
+            )?;
+            need(
+                &cols.lq,
+                "lq",
+                "the apparent q-axis inductance of the inductance form",
+            )?;
+            need(
+                &cols.psi_m,
+                "psi_m",
+                "the magnet flux linkage of the inductance form",
+            )?;
             let ld = col(&cols.ld, "ld", INDUCTANCE_UNITS, "an inductance")?;
             let lq = col(&cols.lq, "lq", INDUCTANCE_UNITS, "an inductance")?;
             let psi_m = col(&cols.psi_m, "psi_m", FLUX_UNITS, "a flux linkage")?;
@@ -1272,7 +1377,11 @@ impl Cx<'_> {
                         ));
                     }
                     if names.iter().any(|x: &String| x == n) {
-                        return Err(self.err(item, "tables.dims", format!("\"{n}\" is listed twice")));
+                        return Err(self.err(
+                            item,
+                            "tables.dims",
+                            format!("\"{n}\" is listed twice"),
+                        ));
                     }
                     names.push(n.to_string());
                 }
@@ -1283,7 +1392,11 @@ impl Cx<'_> {
                         "tables.dims",
                         format!(
                             "expected {want} dimensions ({}), got {}",
-                            if want == 3 { "id, iq and theta in storage order" } else { "id and iq in storage order" },
+                            if want == 3 {
+                                "id, iq and theta in storage order"
+                            } else {
+                                "id and iq in storage order"
+                            },
                             names.len()
                         ),
                     ));

@@ -426,7 +426,11 @@ pub(crate) fn nesting_beyond(src: &str, max: usize) -> Option<usize> {
                 dots = 0;
             }
             b'[' | b'{' if !in_key => {
-                stack.push(if c == b'[' { Ctx::Array } else { Ctx::Inline(true) });
+                stack.push(if c == b'[' {
+                    Ctx::Array
+                } else {
+                    Ctx::Inline(true)
+                });
                 dots = 0;
                 if stack.len() > max {
                     return Some(i);
@@ -487,9 +491,13 @@ pub(crate) fn header_offset(src: &str, path: &[&str], double: bool) -> Option<us
         let t = line.trim_start();
         let lead = line.len() - t.len();
         let header = if double {
-            t.strip_prefix("[[").and_then(|r| r.split_once("]]")).map(|x| x.0)
+            t.strip_prefix("[[")
+                .and_then(|r| r.split_once("]]"))
+                .map(|x| x.0)
         } else {
-            t.strip_prefix('[').and_then(|r| r.split_once(']')).map(|x| x.0)
+            t.strip_prefix('[')
+                .and_then(|r| r.split_once(']'))
+                .map(|x| x.0)
         };
         if let Some(h) = header {
             if h.split('.').map(str::trim).collect::<Vec<_>>().join(".") == dotted {
@@ -539,7 +547,10 @@ mod tests {
 
     #[test]
     fn nesting() {
-        assert_eq!(nesting_beyond("a = [[1], [2]]\nb = { c = { d = 1 } }\n", 3), None);
+        assert_eq!(
+            nesting_beyond("a = [[1], [2]]\nb = { c = { d = 1 } }\n", 3),
+            None
+        );
         let deep = format!("a = {}1{}", "[".repeat(50_000), "]".repeat(50_000));
         assert_eq!(nesting_beyond(&deep, 16), Some(4 + 16));
         // The key-path scanner stops descending instead of exhausting the stack.
@@ -551,7 +562,10 @@ mod tests {
         let header = format!("[{}]", vec!["k"; 100].join("."));
         assert!(nesting_beyond(&header, 16).is_some());
         // Brackets in strings and comments do not count; table headers are not nesting.
-        assert_eq!(nesting_beyond("[a]\nx = \"[[[[[[\" # {{{{{{\n[[b]]\n", 2), None);
+        assert_eq!(
+            nesting_beyond("[a]\nx = \"[[[[[[\" # {{{{{{\n[[b]]\n", 2),
+            None
+        );
         // Numbers with dots are values, not dotted keys.
         assert_eq!(nesting_beyond("x = [1.5, 2.5, { a = 1.0 }]\n", 3), None);
     }

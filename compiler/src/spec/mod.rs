@@ -272,7 +272,11 @@ pub enum Values {
     /// psi_d and psi_q.
     Flux { psi_d: Column, psi_q: Column },
     /// The apparent-inductance form of BRIEF eq. (4): psi_d = Ld id + Psi, psi_q = Lq iq.
-    Inductance { ld: Column, lq: Column, psi_m: Column },
+    Inductance {
+        ld: Column,
+        lq: Column,
+        psi_m: Column,
+    },
 }
 
 /// A documented repair of a noisy measured map (`tables.repair`).
