@@ -331,3 +331,29 @@ fn check_prints_the_assumptions() {
         assert!(out.contains(want), "lacks {want:?}:\n{out}");
     }
 }
+
+#[test]
+fn grid_check_warn_turns_a_range_outside_the_grid_into_a_warning() {
+    let d = tmp("gridwarn");
+    let spec = broken_spec(
+        &d,
+        "torque_nm = [-20.0, 420.0]",
+        "torque_nm = [-20.0, 420.0]\ngrid_check = \"warn\"",
+    );
+    let text = std::fs::read_to_string(&spec)
+        .unwrap()
+        .replace("id_a = [-250.0, 50.0]", "id_a = [10.0, 50.0]")
+        .replace("id_ref_a = 0.0", "id_ref_a = 20.0");
+    std::fs::write(&spec, text).unwrap();
+    let o = pmsmc(&["check", spec.to_str().unwrap()]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        out.contains("warning: ranges.id_a = [10, 50] A lies entirely outside"),
+        "{out}"
+    );
+    assert!(
+        out.contains("assumed: rotor angle `theta_el_deg` in deg is electrical"),
+        "{out}"
+    );
+}

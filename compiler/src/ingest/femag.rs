@@ -119,13 +119,15 @@ pub fn parse(file: &std::path::Path, text: &str) -> Result<FemagRun> {
                 .and_then(|x| x.parse::<usize>().ok());
             match k {
                 Some(k @ 1..=3) => key = Some((k, ln)),
-                Some(k) => return Err(err(
-                    file,
-                    ln,
-                    format!(
+                Some(k) => {
+                    return Err(err(
+                        file,
+                        ln,
+                        format!(
                         "winding key {k}: pmsmc reads three-phase files with windings 1, 2 and 3"
                     ),
-                )),
+                    ))
+                }
                 None => {
                     return Err(err(
                         file,

@@ -113,6 +113,32 @@ fn process(
     if let Values::Inductance { .. } = &opts.values {
         checks::inductance_to_flux(src, opts, &mut table, &mut notes)?;
     }
+    if let (Some(t), false) = (&src.columns.theta, src.format == TableFormat::Femag) {
+        let frame = match src.columns.theta_frame {
+            crate::spec::AngleFrame::Electrical => "electrical".to_string(),
+            crate::spec::AngleFrame::Mechanical => {
+                format!("mechanical (times machine.pole_pairs = {pole_pairs})")
+            }
+        };
+        notes.push(Note {
+            file: Some(src.file.clone()),
+            line: None,
+            message: format!(
+                "assumed: rotor angle `{}` in {} is {frame}, plus offset_deg = {} electrical \
+                 deg, in the frame of the tables (d axis where the file has it)",
+                t.name,
+                t.unit,
+                grid::g(src.columns.theta_offset.to_degrees())
+            ),
+        });
+    } else if src.columns.theta.is_none() {
+        notes.push(Note {
+            file: Some(src.file.clone()),
+            line: None,
+            message: "assumed: no rotor angle column, so a 2-D map without position dependence"
+                .to_string(),
+        });
+    }
     let (mut map, lines) = match &opts.currents {
         Currents::Dq { .. } => {
             let a = grid::assemble(
