@@ -15,6 +15,7 @@ pub mod interp;
 pub mod ir;
 pub mod model;
 pub mod plant;
+pub mod output;
 pub mod quantize;
 pub mod reference;
 pub mod report;
@@ -39,8 +40,8 @@ pub struct Compiled {
 
 /// Load a spec, ingest its tables, build and quantize the controller program.
 pub fn compile(spec_path: &Path) -> error::Result<Compiled> {
-    let spec = spec::load(spec_path)?;
-    let (map, notes) = ingest::load_flux_map(&spec.tables, spec.pole_pairs)?;
+    let (spec, ingest_options) = spec::load_all(spec_path)?;
+    let (map, notes) = ingest::load(&spec, &ingest_options)?;
     let model = model::BehaviorModel::derive_with(
         &map,
         spec.pole_pairs,
@@ -48,6 +49,7 @@ pub fn compile(spec_path: &Path) -> error::Result<Compiled> {
             fit_tolerance: spec.model.fit_tolerance,
         },
     )?;
+    spec::check_gains(&spec, &model)?;
     let mut program = build::build(&spec, &model);
     // What quantize refuses because of the spec (an input-kind error) is reported against
     // the spec: a budget that cannot be met names its key and line; a magnitude refusal says

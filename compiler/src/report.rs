@@ -105,9 +105,15 @@ pub fn check_summary(c: &Compiled) -> String {
             m.theta.node(at[2]).to_degrees()
         );
     }
+    let linc = match &m.fit.linc {
+        crate::model::LincMethod::Spline => "cubic-spline derivatives in current".to_string(),
+        crate::model::LincMethod::Local { spline_failed_at } => format!(
+            "local differences in current (the cubic spline's derivatives are not positive definite at {spline_failed_at})"
+        ),
+    };
     let _ = writeln!(
         o,
-        "         incremental inductances: cubic-spline derivatives in current; back-EMF: the spectral derivative in theta"
+        "         incremental inductances: {linc}; back-EMF: the spectral derivative in theta"
     );
     let _ = writeln!(
         o,

@@ -218,7 +218,7 @@ fn example_pm270l8() {
 #[test]
 fn example_variants() {
     let variants: &[(&str, &[(&str, &str)])] = &[
-        ("tables_wide", &[("optimize", "optimize = \"size\"\ntable_bits = 32")]),
+        ("tables_wide", &[("table_bits", "table_bits = 32")]),
         ("speed", &[("optimize", "optimize = \"speed\"")]),
         (
             "inductance_ff",

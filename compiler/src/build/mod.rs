@@ -105,8 +105,7 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
             crate::spec::Optimize::Speed => compress::Prefer::Speed,
         },
         mul_64: spec.target.mul_64,
-        min_bits: spec.target.table_bits.min(8).max(8),
-        wide_tables: spec.target.table_bits > 16,
+        max_bits: spec.target.table_bits,
         ..compress::Options::default()
     };
     let r = &spec.ranges;

@@ -169,10 +169,9 @@ pub struct Options {
     pub allow_fourier: bool,
     pub allow_resample: bool,
     pub allow_coarse: bool,
-    /// Smallest storage width tried (8 or 16); the largest is always 16, or 32 when
-    /// `wide_tables` is set.
-    pub min_bits: u32,
-    pub wide_tables: bool,
+    /// The widest storage of a table value tried (8, 16 or 32); every narrower one of
+    /// 8, 16, 32 is tried too (harmonic coefficients stop at 16).
+    pub max_bits: u32,
 }
 
 impl Default for Options {
@@ -184,8 +183,7 @@ impl Default for Options {
             allow_fourier: true,
             allow_resample: true,
             allow_coarse: true,
-            min_bits: 8,
-            wide_tables: false,
+            max_bits: 16,
         }
     }
 }
@@ -225,19 +223,12 @@ fn fmt_for(bits: u32, lo: f64, hi: f64) -> Format {
 }
 
 /// Choose the stored representation of `f` under `o`. Always returns something: when no
-/// candidate meets the tolerance, the most accurate one (a 16-bit grid, or 32-bit with
-/// `wide_tables`), whose error the report shows.
+/// candidate meets the tolerance, the most accurate grid at the FEA's positions (the widest
+/// allowed), whose error the report shows.
 pub fn choose(f: &Field, o: &Options) -> Choice {
     let max_abs = f.max_abs();
     let limit = o.tolerance * max_abs;
-    let mut cands: Vec<Choice> = vec![];
-    let widths: Vec<u32> = if o.wide_tables {
-        vec![16, 32]
-    } else if o.min_bits <= 8 {
-        vec![8, 16]
-    } else {
-        vec![16]
-    };
+    let widths: Vec<u32> = [8, 16, 32].into_iter().filter(|&b| b <= o.max_bits.max(8)).collect();
     let mut grids: Vec<Vec<Axis>> = vec![f.axes.clone()];
     if o.allow_coarse {
         grids.extend(fit::coarser_grids(&f.axes));
@@ -323,7 +314,7 @@ pub fn choose(f: &Field, o: &Options) -> Choice {
 /// baselines and tests).
 pub fn plain_grid(f: &Field, bits: u32) -> Choice {
     let o = Options {
-        wide_tables: bits > 16,
+        max_bits: bits,
         ..Options::default()
     };
     fit::grid(f, f, f.theta.len, bits, &o, true)

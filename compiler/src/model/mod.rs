@@ -270,6 +270,18 @@ pub struct Fit {
     pub residual: Vec<(String, f64, [usize; 3])>,
     /// The fit tolerance it was asked for.
     pub tolerance: f64,
+    /// How the incremental inductances were derived in current.
+    pub linc: LincMethod,
+}
+
+/// The derivative in current behind the incremental inductances.
+#[derive(Clone, Debug, PartialEq)]
+pub enum LincMethod {
+    /// The not-a-knot cubic spline's (third order, exact on cubics).
+    Spline,
+    /// Local differences, because the spline's derivatives made the inductance matrix
+    /// indefinite at the node named (a map with flat or noisy stretches).
+    Local { spline_failed_at: String },
 }
 
 /// Options of the model derivation (`[model]` in the spec).
@@ -388,6 +400,24 @@ fn residual(q: &Quantity, keep: &[usize]) -> (f64, [usize; 3]) {
     worst
 }
 
+/// The first sample where the incremental inductance matrix `[l_dd, l_dq, l_qd, l_qq]` is
+/// not positive definite (diagonal > 0 and determinant > 0).
+fn indefinite(ls: &[Quantity; 4]) -> Option<[usize; 3]> {
+    let [n0, n1, n2] = ls[0].dims();
+    for a in 0..n0 {
+        for b in 0..n1 {
+            for c in 0..n2 {
+                let v = |k: usize| ls[k].samples.at(a, b, c);
+                let det = v(0) * v(3) - v(1) * v(2);
+                if !(v(0) > 0.0 && v(3) > 0.0 && det > 0.0) {
+                    return Some([a, b, c]);
+                }
+            }
+        }
+    }
+    None
+}
+
 fn truncated(q: &Quantity, keep: &[usize]) -> Quantity {
     let coef = q.coef.iter().map(|c| spectral::truncate(c, keep)).collect();
     Quantity::from_coef(&q.name, q.unit, q.dims(), coef)
@@ -475,7 +505,7 @@ impl BehaviorModel {
             psi_harmonics.clone()
         };
         let torque = truncated(&raw_t, &torque_harmonics);
-        let fit = Fit {
+        let mut fit = Fit {
             residual: vec![
                 ("psi_d".to_string(), residual(&raw_d, &psi_harmonics).0, residual(&raw_d, &psi_harmonics).1),
                 ("psi_q".to_string(), residual(&raw_q, &psi_harmonics).0, residual(&raw_q, &psi_harmonics).1),
@@ -484,14 +514,56 @@ impl BehaviorModel {
             psi_harmonics,
             torque_harmonics,
             tolerance: tol,
+            linc: LincMethod::Spline,
         };
 
-        let d_id = spline::Derivative::new(dims[0], map.id.step);
-        let d_iq = spline::Derivative::new(dims[1], map.iq.step);
-        let l_dd = along(&psi_d, "L_dd", "H", 0, &d_id);
-        let l_dq = along(&psi_d, "L_dq", "H", 1, &d_iq);
-        let l_qd = along(&psi_q, "L_qd", "H", 0, &d_id);
-        let l_qq = along(&psi_q, "L_qq", "H", 1, &d_iq);
+        let at = |[a, b, c]: [usize; 3]| {
+            format!(
+                "id = {} A, iq = {} A, theta = {:.2} deg",
+                map.id.node(a),
+                map.iq.node(b),
+                map.theta.node(c).to_degrees()
+            )
+        };
+        let incremental = |d_id: &spline::Derivative, d_iq: &spline::Derivative| {
+            [
+                along(&psi_d, "L_dd", "H", 0, d_id),
+                along(&psi_d, "L_dq", "H", 1, d_iq),
+                along(&psi_q, "L_qd", "H", 0, d_id),
+                along(&psi_q, "L_qq", "H", 1, d_iq),
+            ]
+        };
+        let mut linc = LincMethod::Spline;
+        let mut ls = incremental(
+            &spline::Derivative::new(dims[0], map.id.step),
+            &spline::Derivative::new(dims[1], map.iq.step),
+        );
+        if let Some(bad) = indefinite(&ls) {
+            linc = LincMethod::Local {
+                spline_failed_at: at(bad),
+            };
+            ls = incremental(
+                &spline::Derivative::local(dims[0], map.id.step),
+                &spline::Derivative::local(dims[1], map.iq.step),
+            );
+        }
+        if let Some(bad @ [a, b, c]) = indefinite(&ls) {
+            let v = |k: usize| ls[k].samples.at(a, b, c);
+            return Err(Diagnostic::input(format!(
+                "the flux map is not physically consistent at {}: the incremental inductance \
+                 matrix [[{:.3e}, {:.3e}], [{:.3e}, {:.3e}]] H is not positive definite (psi_d \
+                 must rise with id and psi_q with iq{})",
+                at(bad),
+                v(0),
+                v(1),
+                v(2),
+                v(3),
+                if linc == LincMethod::Spline { "" } else { ", by local differences too" }
+            ))
+            .file(&map.source.file));
+        }
+        let [l_dd, l_dq, l_qd, l_qq] = ls;
+        fit.linc = linc;
 
         let z = |n: &str, u: &'static str| Grid3::zeros(n, u, dims);
         let (mut g_dd, mut g_dq, mut g_qd, mut g_qq) = (
@@ -512,18 +584,6 @@ impl BehaviorModel {
                     let lqd = l_qd.samples.at(a, b, c);
                     let lqq = l_qq.samples.at(a, b, c);
                     let det = ldd * lqq - ldq * lqd;
-                    if !(ldd > 0.0 && lqq > 0.0 && det > 0.0) {
-                        return Err(Diagnostic::input(format!(
-                            "the flux map is not physically consistent at id = {} A, iq = {} A, \
-                             theta = {:.2} deg: the incremental inductance matrix \
-                             [[{ldd:.3e}, {ldq:.3e}], [{lqd:.3e}, {lqq:.3e}]] H is not positive \
-                             definite (psi_d must rise with id and psi_q with iq)",
-                            map.id.node(a),
-                            map.iq.node(b),
-                            map.theta.node(c).to_degrees()
-                        ))
-                        .file(&map.source.file));
-                    }
                     g_dd.set(a, b, c, lqq / det);
                     g_dq.set(a, b, c, -ldq / det);
                     g_qd.set(a, b, c, -lqd / det);

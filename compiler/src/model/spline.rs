@@ -30,6 +30,23 @@ impl Derivative {
         Derivative { n, d }
     }
 
+    /// The local difference operator: central differences inside, one-sided at the two
+    /// ends. Second order inside and first at the ends, but positive on strictly rising
+    /// samples, which the spline's derivative need not be (the model falls back to it when
+    /// the spline makes an inductance matrix indefinite).
+    pub fn local(n: usize, h: f64) -> Derivative {
+        let mut d = vec![0.0; n * n];
+        if n >= 2 {
+            for i in 0..n {
+                let (l, r) = (i.saturating_sub(1), (i + 1).min(n - 1));
+                let w = 1.0 / ((r - l) as f64 * h);
+                d[i * n + r] += w;
+                d[i * n + l] -= w;
+            }
+        }
+        Derivative { n, d }
+    }
+
     /// The derivative at every node of the samples `y(k)`, `k = 0..n`.
     pub fn apply(&self, y: impl Fn(usize) -> f64) -> Vec<f64> {
         let ys: Vec<f64> = (0..self.n).map(y).collect();
@@ -119,6 +136,18 @@ fn solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn local_differences_stay_positive_where_the_spline_overshoots() {
+        // A rising map with a sharp knee (saturation): the spline's slope dips below zero
+        // on the flat stretch, the local differences do not.
+        let y = [0.0, 1.0, 2.0, 2.01, 2.02, 2.03];
+        let s = Derivative::new(6, 1.0).apply(|k| y[k]);
+        assert!(s.iter().any(|&d| d <= 0.0), "{s:?}");
+        let l = Derivative::local(6, 1.0).apply(|k| y[k]);
+        assert!(l.iter().all(|&d| d > 0.0), "{l:?}");
+        assert!((l[0] - 1.0).abs() < 1e-12 && (l[2] - 0.505).abs() < 1e-12, "{l:?}");
+    }
 
     #[test]
     fn cubics_are_differentiated_exactly_at_every_node() {

@@ -150,7 +150,7 @@ pub fn interp_frac(t: &Table, prm: InterpParams, fb: i32, wb: u32) -> i32 {
 /// `fo` and radius `r`.
 pub fn disk(fx: i32, fy: i32, fo: i32, r: f64, mode: DiskMode) -> Result<DiskParams> {
     let f = fx.min(fy);
-    let bad = |m: String| Diagnostic::internal(format!("disk limit of radius {r}: {m}"));
+    let bad = |m: String| Diagnostic::input(format!("disk limit of radius {r}: {m}"));
     match mode {
         DiskMode::Narrow => {
             // r_raw in [2^14, 2^15)
