@@ -1,0 +1,221 @@
+//! pmsmc-bench: instructions per control step of pmsmc's emitted controllers, measured
+//! exactly on Cortex-M4 and Cortex-M0 under QEMU with an instruction-counting TCG plugin
+//! (`targets/qemu-plugin/insn_count.c`), with the controller's section sizes and host
+//! figures (wall time, callgrind). See bench/README.md.
+//!
+//! Pipeline, per spec: compile it with the library; make the vectors (a closed-loop trace
+//! through `pmsmc::sim::drive`, random vectors inside the declared ranges) and the
+//! interpreter's answers; for each build ([`builds::builds`]) emit its C, write a typed
+//! `vectors.h`, and for each board and optimization level cross-compile the harness
+//! (`targets/bench/bench.c`), run it, check its answers and read the marks.
+
+pub mod builds;
+pub mod error;
+pub mod header;
+pub mod measure;
+pub mod plugin;
+pub mod report;
+pub mod tools;
+pub mod vectors;
+
+use std::path::PathBuf;
+
+use serde::Serialize;
+
+use builds::{Board, Build};
+use error::{err, Context, Result};
+use measure::{BoardResult, HostResult, Paths};
+
+/// One spec and the operating point of its closed-loop trace.
+#[derive(Clone, Debug)]
+pub struct Case {
+    pub spec: PathBuf,
+    pub rpm: f64,
+    /// `None`: a third of the upper end of the torque command's range.
+    pub torque_nm: Option<f64>,
+}
+
+impl Case {
+    /// `PATH` or `PATH:RPM:NM`.
+    pub fn parse(s: &str) -> Result<Case> {
+        let parts: Vec<&str> = s.rsplitn(3, ':').collect();
+        if parts.len() == 3 {
+            if let (Ok(nm), Ok(rpm)) = (parts[0].parse::<f64>(), parts[1].parse::<f64>()) {
+                if !nm.is_finite() || !rpm.is_finite() {
+                    return err(format!("'{s}': speed and torque must be finite"));
+                }
+                return Ok(Case {
+                    spec: PathBuf::from(parts[2]),
+                    rpm,
+                    torque_nm: Some(nm),
+                });
+            }
+        }
+        Ok(Case {
+            spec: PathBuf::from(s),
+            rpm: 1000.0,
+            torque_nm: None,
+        })
+    }
+}
+
+pub struct Options {
+    pub paths: Paths,
+    /// Where the generated files, firmware and run outputs go.
+    pub work: PathBuf,
+    pub trace_steps: usize,
+    pub random_steps: usize,
+    pub seed: u64,
+    pub builds: Vec<Build>,
+    pub boards: Vec<Board>,
+    pub opt_levels: Vec<String>,
+    /// Runs of the host timing (0: no host figures).
+    pub host_runs: usize,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct SectionInfo {
+    pub name: String,
+    pub steps: usize,
+    /// Steps with the voltage limit active.
+    pub voltage_limited: usize,
+    pub note: String,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct BuildResult {
+    pub build: String,
+    pub summary: String,
+    pub check: builds::Check,
+    pub boards: Vec<BoardResult>,
+    pub host: Option<HostResult>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct SpecResult {
+    pub spec: String,
+    pub name: String,
+    pub prefix: String,
+    pub sections: Vec<SectionInfo>,
+    pub builds: Vec<BuildResult>,
+}
+
+/// Measure every build of one spec.
+pub fn run_case(case: &Case, o: &Options, log: &mut dyn FnMut(&str)) -> Result<SpecResult> {
+    let c = pmsmc::compile(&case.spec).map_err(|e| error::Error(e.to_string()))?;
+    let p = &c.program;
+    let torque = match case.torque_nm {
+        Some(t) => t,
+        None => match p.inputs.iter().find(|x| x.name == "torque_ref") {
+            Some(port) => port.hi / 3.0,
+            None => 0.0,
+        },
+    };
+    let trace = vectors::trace(&c, case.rpm, torque, o.trace_steps)
+        .context(|| format!("{}: the closed-loop trace", case.spec.display()))?;
+    let random = vectors::random(p, o.random_steps, o.seed);
+    let sections = vec![trace, random];
+    let want = vectors::expected(p, &sections);
+    let mut infos = vec![];
+    let mut at = 0;
+    for s in &sections {
+        let n = s.steps.len();
+        let limited = want.limited[at..at + n].iter().filter(|&&l| l).count();
+        at += n;
+        let note = match s.name.as_str() {
+            "trace" => format!(
+                "closed loop from reset against the float plant (pmsmc::sim::drive), {} rpm, {} Nm command",
+                case.rpm, torque
+            ),
+            _ => format!(
+                "inputs and states inside their declared ranges (a random scale times a uniform value), aiming at half with the voltage limit active; seed {:#x}",
+                o.seed
+            ),
+        };
+        infos.push(SectionInfo {
+            name: s.name.clone(),
+            steps: n,
+            voltage_limited: limited,
+            note,
+        });
+    }
+    log(&format!(
+        "{}: {} ({})",
+        p.prefix,
+        case.spec.display(),
+        infos
+            .iter()
+            .map(|i| format!(
+                "{} {} steps, {} voltage-limited",
+                i.name, i.steps, i.voltage_limited
+            ))
+            .collect::<Vec<_>>()
+            .join("; ")
+    ));
+    let mut results = vec![];
+    for b in &o.builds {
+        let e = (b.emit)(&c)?;
+        let src = o.work.join(&p.prefix).join(b.name).join("src");
+        let api = measure::prepare(p, &e, &sections, &src)?;
+        let mut boards = vec![];
+        for board in &o.boards {
+            for opt in &o.opt_levels {
+                let r = measure::on_board(
+                    &o.paths, &c, b, &e, &api, &src, &sections, &want, board, opt,
+                )?;
+                log(&format!(
+                    "  {} {} {}: {} ({:.1} s in QEMU)",
+                    b.name,
+                    board.tag,
+                    opt,
+                    r.sections
+                        .iter()
+                        .map(|s| format!("{} mean {:.1} max {}", s.section, s.all.mean, s.all.max))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    r.qemu_wall_s
+                ));
+                boards.push(r);
+            }
+        }
+        let host = if o.host_runs > 0 {
+            let h = measure::on_host(
+                &o.paths,
+                &c,
+                b,
+                &e,
+                &api,
+                &src,
+                &sections,
+                &want,
+                o.host_runs,
+            )?;
+            log(&format!(
+                "  {} host: {}",
+                b.name,
+                h.wall_ns_per_step
+                    .iter()
+                    .map(|(s, m, _)| format!("{s} {m:.0} ns/step"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+            Some(h)
+        } else {
+            None
+        };
+        results.push(BuildResult {
+            build: b.name.to_string(),
+            summary: b.summary.to_string(),
+            check: b.check,
+            boards,
+            host,
+        });
+    }
+    Ok(SpecResult {
+        spec: case.spec.display().to_string(),
+        name: c.spec.name.clone(),
+        prefix: p.prefix.clone(),
+        sections: infos,
+        builds: results,
+    })
+}

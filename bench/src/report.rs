@@ -1,0 +1,108 @@
+//! The report: one markdown table for the boards, one for the host, and the JSON of
+//! everything measured.
+
+use std::fmt::Write as _;
+
+use crate::measure::SectionStats;
+use crate::SpecResult;
+
+fn find<'a>(s: &'a [SectionStats], name: &str) -> Option<&'a SectionStats> {
+    s.iter().find(|x| x.section == name)
+}
+
+fn mean_max(s: Option<&crate::measure::Stats>) -> (String, String) {
+    match s {
+        Some(s) => (format!("{:.1}", s.mean), s.max.to_string()),
+        None => ("-".into(), "-".into()),
+    }
+}
+
+/// The markdown tables.
+pub fn markdown(results: &[SpecResult]) -> String {
+    let mut m = String::new();
+    m.push_str(
+        "Instructions per step: executed guest instructions counted exactly by QEMU's TCG \
+         plugin (targets/qemu-plugin/insn_count.c), between two marker calls, less an empty \
+         interval; the step's argument set-up and call are included.\n\n",
+    );
+    m.push_str("| spec | build | core | opt | trace mean | trace max | random mean | random max | random, voltage-limited mean | random, voltage-limited max | .text | .rodata | .data | .bss |\n");
+    m.push_str("|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    for r in results {
+        for b in &r.builds {
+            for x in &b.boards {
+                let (tm, tx) = mean_max(find(&x.sections, "trace").map(|s| &s.all));
+                let (rm, rx) = mean_max(find(&x.sections, "random").map(|s| &s.all));
+                let (lm, lx) =
+                    mean_max(find(&x.sections, "random").and_then(|s| s.limited.as_ref()));
+                let _ = writeln!(
+                    m,
+                    "| {} | {} | {:?} | {} | {tm} | {tx} | {rm} | {rx} | {lm} | {lx} | {} | {} | {} | {} |",
+                    r.prefix, b.build, x.target, x.opt, x.sizes.text, x.sizes.rodata, x.sizes.data, x.sizes.bss
+                );
+            }
+        }
+    }
+    m.push('\n');
+    for r in results {
+        let secs: Vec<String> = r
+            .sections
+            .iter()
+            .map(|s| {
+                format!(
+                    "{}: {} steps, {} voltage-limited ({})",
+                    s.name, s.steps, s.voltage_limited, s.note
+                )
+            })
+            .collect();
+        let _ = writeln!(m, "- {} ({}): {}", r.prefix, r.spec, secs.join("; "));
+    }
+    let host: Vec<_> = results
+        .iter()
+        .flat_map(|r| r.builds.iter().map(move |b| (r, b)))
+        .filter_map(|(r, b)| b.host.as_ref().map(|h| (r, b, h)))
+        .collect();
+    if !host.is_empty() {
+        m.push_str("\nHost (x86): wall time per step is the median of several runs on a shared machine (noisy); callgrind counts x86 instructions inside the step function.\n\n");
+        m.push_str("| spec | build | compiler | trace ns/step (wall) | random ns/step (wall) | trace callgrind insns/step | random callgrind insns/step |\n");
+        m.push_str("|---|---|---|---:|---:|---:|---:|\n");
+        for (r, b, h) in host {
+            let wall = |s: &str| {
+                h.wall_ns_per_step
+                    .iter()
+                    .find(|x| x.0 == s)
+                    .map_or("-".into(), |x| format!("{:.0}", x.1))
+            };
+            let cg = |s: &str| match &h.callgrind_per_step {
+                Some(v) => v
+                    .iter()
+                    .find(|x| x.0 == s)
+                    .map_or("-".into(), |x| format!("{:.1}", x.1)),
+                None => "not installed".into(),
+            };
+            let _ = writeln!(
+                m,
+                "| {} | {} | {} {} ({} runs) | {} | {} | {} | {} |",
+                r.prefix,
+                b.build,
+                h.compiler,
+                h.opt,
+                h.runs,
+                wall("trace"),
+                wall("random"),
+                cg("trace"),
+                cg("random")
+            );
+        }
+    }
+    m
+}
+
+/// Everything, as JSON.
+pub fn json(results: &[SpecResult]) -> String {
+    let v = serde_json::json!({
+        "tool": "pmsmc-bench",
+        "counting": "executed guest instructions (QEMU TCG plugin targets/qemu-plugin/insn_count.c), per step between two marks, less an empty interval",
+        "specs": results,
+    });
+    serde_json::to_string_pretty(&v).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+}

@@ -1,0 +1,318 @@
+//! The counting plugin is exact, and the harness measures and checks a real build.
+//!
+//! - `targets/qemu-plugin/count_test.c` has intervals whose instruction counts are known
+//!   from the code (written in assembly): the plugin must report exactly those, on the
+//!   Cortex-M4 (mps2-an386) and the Cortex-M0 (microbit).
+//! - The plugin refuses missing or malformed arguments (QEMU then fails).
+//! - The fixed-point build of the example runs through the whole driver on a few vectors:
+//!   bit-exact against the interpreter, constant overhead, deterministic counts.
+//! - The harness and a `vectors.h` typed for float fields compile for the M4 with the
+//!   hard-float ABI (the float path of the harness, without a float controller).
+//!
+//! Without gcc, arm-none-eabi-gcc or qemu-system-arm the tests print a notice and pass,
+//! unless `CI` or `PMSMC_REQUIRE_QEMU` is set.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+use std::time::Duration;
+
+use pmsmc_bench::builds::{self, BOARDS};
+use pmsmc_bench::measure::Paths;
+use pmsmc_bench::{plugin, tools, vectors, Case, Options};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("pmsmc-bench")
+        .join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// True when the tools are there; false after a notice when they may be missing; a panic
+/// when they must be there.
+fn tools_available(what: &str, need: &[&'static str]) -> bool {
+    let missing = tools::missing(need);
+    if missing.is_empty() {
+        return true;
+    }
+    let required =
+        std::env::var_os("CI").is_some() || std::env::var_os("PMSMC_REQUIRE_QEMU").is_some();
+    assert!(
+        !required,
+        "{} not found, but {what} is required here (CI or PMSMC_REQUIRE_QEMU is set); install: \
+         apt-get install gcc gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm",
+        missing.join(", ")
+    );
+    eprintln!("{} not found: {what} is SKIPPED", missing.join(", "));
+    false
+}
+
+const ALL: &[&str] = &[
+    tools::HOST_CC,
+    tools::ARM_GCC,
+    tools::ARM_NM,
+    tools::ARM_SIZE,
+    tools::QEMU,
+];
+
+/// The plugin, built once for all tests.
+fn plugin_so() -> PathBuf {
+    static SO: OnceLock<PathBuf> = OnceLock::new();
+    SO.get_or_init(|| {
+        let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("pmsmc-bench/insn_count.so");
+        plugin::build(&root().join("targets/qemu-plugin/insn_count.c"), &out)
+            .unwrap_or_else(|e| panic!("{e}"))
+    })
+    .clone()
+}
+
+fn count_firmware(board: &builds::Board, dir: &Path) -> PathBuf {
+    let t = root().join("targets");
+    let elf = dir.join("count_test.elf");
+    tools::run(
+        Command::new(tools::ARM_GCC)
+            .args(["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror"])
+            .args(board.cpu)
+            .args(["-nostartfiles", "--specs=nano.specs"])
+            .arg("-I")
+            .arg(t.join("cortex-m4"))
+            .arg("-L")
+            .arg(t.join("cortex-m4"))
+            .arg("-T")
+            .arg(t.join(board.linker_script))
+            .arg(t.join("qemu-plugin/count_test.c"))
+            .arg(t.join("cortex-m4/startup.c"))
+            .arg("-o")
+            .arg(&elf),
+        "building count_test.c",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    elf
+}
+
+#[test]
+fn plugin_counts_known_intervals_exactly() {
+    if !tools_available("the plugin's exactness test", ALL) {
+        return;
+    }
+    let so = plugin_so();
+    for board in &BOARDS {
+        let dir = tmp(&format!("count_{}", board.tag));
+        let elf = count_firmware(board, &dir);
+        let run = plugin::run(&so, board.machine, &elf, &dir, Duration::from_secs(60))
+            .unwrap_or_else(|e| panic!("{e}"));
+        // The loop lengths, in order, as the firmware printed them.
+        let loops: Vec<u64> = run
+            .stdout
+            .lines()
+            .map(|l| {
+                l.strip_prefix("n ")
+                    .and_then(|n| n.parse().ok())
+                    .unwrap_or_else(|| panic!("{}: unexpected line '{l}'", board.machine))
+            })
+            .collect();
+        assert_eq!(loops, vec![1, 2, 7, 100, 1000, 123457], "{}", board.machine);
+        // empty = bx lr + bl = 2; loop n = bx lr + mov + 4 n + bl = 4 n + 3.
+        let mut want = vec![2u64];
+        want.extend(loops.iter().map(|n| 4 * n + 3));
+        want.push(2);
+        let got = run.marks.intervals().unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            got, want,
+            "{}: instructions between the marks",
+            board.machine
+        );
+        // Overhead subtracted: exactly the loop's own instructions.
+        let net: Vec<u64> = got[1..got.len() - 1].iter().map(|c| c - got[0]).collect();
+        let body: Vec<u64> = loops.iter().map(|n| 4 * n + 1).collect();
+        assert_eq!(net, body, "{}", board.machine);
+        assert!(run.marks.total > *run.marks.counts.last().unwrap());
+        eprintln!(
+            "{}: intervals {got:?}, {} instructions in the run",
+            board.machine, run.marks.total
+        );
+    }
+}
+
+#[test]
+fn plugin_refuses_bad_arguments() {
+    if !tools_available("the plugin's argument test", ALL) {
+        return;
+    }
+    let so = plugin_so();
+    let board = &BOARDS[0];
+    let dir = tmp("bad_args");
+    let elf = count_firmware(board, &dir);
+    for args in [
+        "",
+        ",marker=0x40",
+        ",out=x.txt",
+        ",marker=zz,out=x.txt",
+        ",marker=0x40,out=x.txt,oops=1",
+    ] {
+        let status = Command::new(tools::QEMU)
+            .args([
+                "-M",
+                board.machine,
+                "-semihosting-config",
+                "enable=on,target=native",
+            ])
+            .args([
+                "-nographic",
+                "-monitor",
+                "none",
+                "-serial",
+                "none",
+                "-kernel",
+            ])
+            .arg(&elf)
+            .arg("-plugin")
+            .arg(format!("{}{args}", so.display()))
+            .current_dir(&dir)
+            .output()
+            .unwrap();
+        assert!(
+            !status.status.success(),
+            "QEMU accepted the plugin with '{args}'"
+        );
+    }
+}
+
+#[test]
+fn fixed_build_end_to_end_on_a_few_vectors() {
+    if !tools_available("the harness end-to-end test", ALL) {
+        return;
+    }
+    let work = tmp("e2e");
+    let o = Options {
+        paths: Paths {
+            targets: root().join("targets").canonicalize().unwrap(),
+            plugin: plugin_so(),
+        },
+        work: work.clone(),
+        trace_steps: 60,
+        random_steps: 40,
+        seed: 7,
+        builds: builds::builds()
+            .into_iter()
+            .filter(|b| b.name == "fixed")
+            .collect(),
+        boards: BOARDS.to_vec(),
+        opt_levels: vec!["-O2".into()],
+        host_runs: 1,
+    };
+    let case = Case::parse(&format!(
+        "{}:1000:150",
+        root().join("examples/pm270l8/pmsmc.toml").display()
+    ))
+    .unwrap();
+    let r = pmsmc_bench::run_case(&case, &o, &mut |l| eprintln!("{l}"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(r.prefix, "pm270");
+    let b = &r.builds[0];
+    assert_eq!(b.boards.len(), 2);
+    for x in &b.boards {
+        assert_eq!(x.check.raw_mismatches, 0);
+        assert_eq!(x.check.steps, 100);
+        assert!(x.check.max_abs_diff.iter().all(|(_, d)| *d == 0.0));
+        // A step of this program is thousands of instructions; the overhead a handful.
+        assert!((1..=8).contains(&x.overhead), "overhead {}", x.overhead);
+        for s in &x.sections {
+            assert!(s.all.min > 500 && s.all.max < 100_000, "{s:?}");
+        }
+        assert!(
+            x.sizes.text > 0 && x.sizes.rodata >= 57_024,
+            "{:?}",
+            x.sizes
+        );
+    }
+    let h = b.host.as_ref().expect("host figures");
+    assert_eq!(h.check.raw_mismatches, 0);
+    // The counts are exact: a second run of the same firmware gives the same marks.
+    let elf = work.join("pm270/fixed/m4O2/bench.elf");
+    let again = tmp("e2e_again");
+    let r1 = plugin::run(
+        &o.paths.plugin,
+        "mps2-an386",
+        &elf,
+        &again,
+        Duration::from_secs(60),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let first = std::fs::read_to_string(work.join("pm270/fixed/m4O2/marks.txt")).unwrap();
+    assert_eq!(
+        plugin::Marks::parse(&first).unwrap(),
+        r1.marks,
+        "two runs of one firmware"
+    );
+}
+
+/// The harness and the vectors for a header whose fields are `float` (the API shape of a
+/// float build) compile for the M4 with the hard-float ABI. The header is the example's,
+/// with its field types changed: declarations only, no controller.
+#[test]
+fn harness_compiles_for_float_fields() {
+    if !tools_available("the float-typed harness compile test", &[tools::ARM_GCC]) {
+        return;
+    }
+    let c = pmsmc::compile(&root().join("examples/pm270l8/pmsmc.toml")).unwrap();
+    let f = pmsmc::back::c::write(&c.program, &Default::default()).unwrap();
+    let header = f
+        .header
+        .replace("uint32_t ", "float ")
+        .replace("int32_t ", "float ")
+        .replace(", uint32_t, ", ", float, ")
+        .replace(", int32_t, ", ", float, ");
+    let api = pmsmc_bench::header::Api::parse(&header, "pm270").unwrap();
+    assert!(api
+        .inputs
+        .iter()
+        .chain(&api.outputs)
+        .chain(&api.states)
+        .all(|x| x.ty.is_float()));
+    let p = &c.program;
+    let sections = vec![
+        vectors::trace(&c, 1000.0, 150.0, 20).unwrap(),
+        vectors::random(p, 20, 3),
+    ];
+    let v = vectors::render(p, &api, &sections).unwrap();
+    assert!(
+        v.contains("e0f") || v.contains("e1f") || v.contains("e2f"),
+        "float literals"
+    );
+    let dir = tmp("float_fields");
+    std::fs::write(dir.join("pm270.h"), &header).unwrap();
+    std::fs::write(dir.join("vectors.h"), &v).unwrap();
+    let t = root().join("targets");
+    tools::run(
+        Command::new(tools::ARM_GCC)
+            .args(["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror"])
+            .args([
+                "-mcpu=cortex-m4",
+                "-mthumb",
+                "-mfloat-abi=hard",
+                "-mfpu=fpv4-sp-d16",
+            ])
+            .args([
+                "-DPMSMC_PREFIX=pm270",
+                "-DPMSMC_PREFIX_UC=PM270",
+                "-DPMSMC_HEADER=\"pm270.h\"",
+            ])
+            .arg("-I")
+            .arg(&dir)
+            .arg("-I")
+            .arg(t.join("cortex-m4"))
+            .arg("-c")
+            .arg(t.join("bench/bench.c"))
+            .arg("-o")
+            .arg(dir.join("bench.o")),
+        "compiling the harness for float fields",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+}

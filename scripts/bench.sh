@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Instructions per control step of the emitted controllers on Cortex-M4 and Cortex-M0
+# (QEMU with the counting plugin targets/qemu-plugin/insn_count.c), section sizes, and host
+# figures, for the PM270L8 and Baldor examples. Prints a markdown table; the JSON and every
+# generated file go to target/bench/ (or $PMSMC_BENCH_OUT). Extra arguments go to
+# pmsmc-bench (see `cargo run -p pmsmc-bench -- --help`). Installs nothing: it checks the
+# tools and says what to install.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+missing=()
+for t in gcc arm-none-eabi-gcc arm-none-eabi-nm arm-none-eabi-size qemu-system-arm; do
+  command -v "$t" >/dev/null 2>&1 || missing+=("$t")
+done
+if command -v arm-none-eabi-gcc >/dev/null 2>&1 \
+   && [ ! -f "$(arm-none-eabi-gcc --specs=nano.specs -print-file-name=libc_nano.a 2>/dev/null)" ]; then
+  missing+=("newlib (libc_nano.a)")
+fi
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "error: missing: ${missing[*]}" >&2
+  echo "  Debian: apt-get install gcc gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm (valgrind optional)" >&2
+  exit 1
+fi
+command -v valgrind >/dev/null 2>&1 || echo "note: valgrind not found: no callgrind figures" >&2
+
+out=${PMSMC_BENCH_OUT:-target/bench}
+mkdir -p "$out"
+echo "== building the QEMU plugin ($out/insn_count.so)" >&2
+gcc -shared -fPIC -O2 -Wall -Wextra -Werror -o "$out/insn_count.so" targets/qemu-plugin/insn_count.c
+
+echo "== pmsmc-bench" >&2
+CARGO_BUILD_JOBS=${CARGO_BUILD_JOBS:-1} cargo build -q --release -p pmsmc-bench
+target/release/pmsmc-bench \
+  --work "$out" --plugin "$out/insn_count.so" --json "$out/bench.json" \
+  examples/pm270l8/pmsmc.toml:1000:150 \
+  examples/baldor/pmsmc.toml:1000:20 \
+  "$@" | tee "$out/bench.md"
