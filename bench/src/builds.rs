@@ -103,13 +103,42 @@ fn fixed_flags(t: Target) -> &'static [&'static str] {
     }
 }
 
+/// The single-precision float C of the same program (`pmsmc compile --numeric f32`): the
+/// baseline a user with an FPU would otherwise write.
+fn emit_f32(c: &pmsmc::Compiled) -> Result<Emitted> {
+    let f = pmsmc::back::cf32::write(&c.program, &Default::default())
+        .context(|| format!("{}: the f32 C back end", c.spec.path.display()))?;
+    Ok(Emitted {
+        prefix: f.header_name.trim_end_matches(".h").to_string(),
+        header: f.header_name.clone(),
+        files: vec![(f.header_name, f.header), (f.source_name, f.source)],
+    })
+}
+
+fn f32_flags(t: Target) -> &'static [&'static str] {
+    match t {
+        // The M4F's single-precision FPU; the M0 has none (soft float from libgcc).
+        Target::M4 => &["-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"],
+        Target::M0 | Target::Host => &[],
+    }
+}
+
 /// Every build, in report order.
 pub fn builds() -> Vec<Build> {
-    vec![Build {
-        name: "fixed",
-        summary: "fixed-point C from pmsmc::back::c (the project's output today)",
-        emit: emit_fixed,
-        flags: fixed_flags,
-        check: Check::BitExact,
-    }]
+    vec![
+        Build {
+            name: "fixed",
+            summary: "fixed-point C from pmsmc::back::c",
+            emit: emit_fixed,
+            flags: fixed_flags,
+            check: Check::BitExact,
+        },
+        Build {
+            name: "f32",
+            summary: "the same program in single-precision float C from pmsmc::back::cf32 (hard float on the M4F, soft float on the M0)",
+            emit: emit_f32,
+            flags: f32_flags,
+            check: Check::Report,
+        },
+    ]
 }

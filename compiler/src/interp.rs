@@ -244,8 +244,8 @@ pub fn locate_exact(x: i128, len: usize, params: LocateParams, wb: u32) -> Val {
                 w: w as i64,
             }
         }
-        LocateParams::Angle { offset, pre } => {
-            let t = (x - offset as i128).rem_euclid(1i128 << 32);
+        LocateParams::Angle { offset, period, pre } => {
+            let t = ((x - offset as i128).rem_euclid(1i128 << 32) * period as i128).rem_euclid(1i128 << 32);
             let post = 32 - wb - pre;
             let pos = floor_shr(floor_shr(t, pre) * len as i128, post);
             let i = pos.div_euclid(one);
@@ -311,7 +311,7 @@ pub fn interp_exact(p: &Program, t: &Table, at: &Val, basis: &[i128], prm: Inter
             ..
         } => {
             let rec = t.repr.record();
-            let fb = p.trig.frac();
+            let fb = p.basis_frac;
             let shift = (harm_fmt.frac + fb - mean_fmt.frac) as u32;
             let acc: i128 = (0..1usize << n)
                 .map(|c| {

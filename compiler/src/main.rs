@@ -35,6 +35,11 @@ enum Cmd {
         /// Output folder (created if missing).
         #[arg(long)]
         out: PathBuf,
+        /// The arithmetic of the emitted step: the fixed-point controller, or the same
+        /// program in single-precision float (C only; for parts with an FPU, and as a
+        /// baseline).
+        #[arg(long, value_enum, default_value = "fixed")]
+        numeric: Numeric,
     },
 }
 
@@ -42,6 +47,12 @@ enum Cmd {
 enum Target {
     C,
     Rust,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Numeric {
+    Fixed,
+    F32,
 }
 
 fn main() -> ExitCode {
@@ -65,15 +76,28 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
             println!("         compiled in {:.1} ms", dt.as_secs_f64() * 1e3);
             Ok(())
         }
-        Cmd::Compile { spec, target, out } => {
+        Cmd::Compile {
+            spec,
+            target,
+            out,
+            numeric,
+        } => {
             let t0 = Instant::now();
+            if numeric == Numeric::F32 && matches!(target, Target::Rust) {
+                return Err(Diagnostic::input(
+                    "--numeric f32 is a C output; for Rust use the fixed-point step (or f32 arithmetic of your own)",
+                ));
+            }
             let c = pmsmc::compile(&spec)?;
             for n in &c.notes {
                 eprintln!("{n}");
             }
             let files: Vec<(String, String)> = match target {
                 Target::C => {
-                    let f = pmsmc::back::c::write(&c.program, &Default::default())?;
+                    let f = match numeric {
+                        Numeric::Fixed => pmsmc::back::c::write(&c.program, &Default::default())?,
+                        Numeric::F32 => pmsmc::back::cf32::write(&c.program, &Default::default())?,
+                    };
                     vec![(f.header_name, f.header), (f.source_name, f.source)]
                 }
                 Target::Rust => {

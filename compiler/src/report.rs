@@ -122,12 +122,13 @@ pub fn check_summary(c: &Compiled) -> String {
     );
     let _ = writeln!(
         o,
-        "\ntarget   {} ({}-bit words, {} 32x32->64 multiply): weights of {} bits, sine and cosine by {:?}, disk limit {:?}",
+        "\ntarget   {} ({}-bit words, {} 32x32->64 multiply): weights of {} bits, sine and cosine by {:?} (basis values with {} fraction bits), disk limit {:?}",
         s.target.name,
         p.costs.word_bits,
         if p.costs.mul_64 { "with" } else { "without" },
         p.weight_bits,
         p.trig,
+        p.basis_frac,
         p.disk
     );
     let _ = writeln!(

@@ -68,6 +68,8 @@ pub enum E {
     Select(Box<E>, Box<E>, Box<E>, Box<E>),
     /// Element of table `t` at an `I32` index (of the table's element type).
     Table(usize, Box<E>),
+    /// The result (`I32`) of function `k` of [`Lir::funcs`], which reads the step's frame.
+    Call(usize),
 }
 
 impl E {
@@ -95,6 +97,21 @@ pub enum Helper {
 pub struct Local {
     pub name: String,
     pub ty: T,
+    /// Written by the step and read by a function: it lives in the step's frame (a struct
+    /// the functions get a pointer to) rather than in a register.
+    pub frame: bool,
+}
+
+/// A part of the step lowered as a function of its own (a table lookup): its statements
+/// and its `I32` result. It reads the frame locals the step wrote; its other locals are its
+/// own. Kept out of line, a lookup's many loads and products stay within one small
+/// function's registers instead of crowding the whole step's.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Func {
+    pub name: String,
+    pub doc: String,
+    pub body: Vec<Stmt>,
+    pub result: E,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -129,6 +146,8 @@ pub struct Lir {
     pub arrays: Vec<Array>,
     /// The helpers used, sorted.
     pub helpers: Vec<Helper>,
+    /// Out-of-line parts of the step (called by `E::Call`).
+    pub funcs: Vec<Func>,
     /// The field type of a fixed-point input, output or state (`I32`, or `I16` on 16-bit
     /// targets); angles are `U32`.
     pub word: T,
@@ -200,7 +219,7 @@ fn rs64(x: E, from: i32, to: i32) -> E {
 
 impl<'p> Cx<'p> {
     fn local(&mut self, name: String, ty: T) -> usize {
-        self.lir.locals.push(Local { name, ty });
+        self.lir.locals.push(Local { name, ty, frame: false });
         self.lir.locals.len() - 1
     }
     fn let_(&mut self, name: String, ty: T, e: E) -> usize {
@@ -253,6 +272,7 @@ pub fn lower(p: &Program) -> Result<Lir> {
             next_state: vec![],
             arrays: vec![],
             helpers: vec![],
+            funcs: vec![],
             word,
         },
         vals: vec![vec![]; p.nodes.len()],
@@ -366,7 +386,64 @@ pub fn lower(p: &Program) -> Result<Lir> {
         });
     }
     cx.lir.helpers = helpers;
+    mark_frame(&mut cx.lir);
     Ok(cx.lir)
+}
+
+/// Every local of an expression.
+pub fn locals_of(e: &E, out: &mut Vec<usize>) {
+    match e {
+        E::Local(k) => out.push(*k),
+        E::Input(_) | E::State(_) | E::Lit(..) | E::Call(_) => {}
+        E::Cast(_, a) | E::Neg(a) | E::Shr(a, _) | E::MulPow2(a, _) | E::And(a, _) | E::Clamp(a, _, _) => {
+            locals_of(a, out)
+        }
+        E::Add(a, b) | E::Sub(a, b) | E::Mul(a, b) => {
+            locals_of(a, out);
+            locals_of(b, out)
+        }
+        E::Select(a, b, c, d) => {
+            for x in [a, b, c, d] {
+                locals_of(x, out)
+            }
+        }
+        E::Table(_, i) => locals_of(i, out),
+    }
+}
+
+/// The locals read by `stmts` (and `result`).
+pub fn reads(stmts: &[Stmt], result: Option<&E>) -> Vec<usize> {
+    let mut v = vec![];
+    for s in stmts {
+        match s {
+            Stmt::Let { e, .. } => locals_of(e, &mut v),
+            Stmt::Call { args, .. } => args.iter().for_each(|a| locals_of(a, &mut v)),
+            Stmt::Comment(_) => {}
+        }
+    }
+    if let Some(r) = result {
+        locals_of(r, &mut v);
+    }
+    v
+}
+
+/// Mark the locals the functions read but do not define as frame locals.
+fn mark_frame(l: &mut Lir) {
+    for f in &l.funcs {
+        let own: Vec<usize> = f
+            .body
+            .iter()
+            .filter_map(|s| match s {
+                Stmt::Let { dst, .. } => Some(*dst),
+                _ => None,
+            })
+            .collect();
+        for k in reads(&f.body, Some(&f.result)) {
+            if !own.contains(&k) {
+                l.locals[k].frame = true;
+            }
+        }
+    }
 }
 
 fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
@@ -529,20 +606,19 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
                     };
                     cx.let_(format!("{name}_pos"), T::I32, e)
                 }
-                LocateParams::Angle { offset, pre } => {
+                LocateParams::Angle { offset, period, pre } => {
                     let post = 32 - wb - pre;
-                    // (theta - offset) mod 2^32, without unsigned wrap-around
-                    let t = cast(
-                        T::U32,
-                        E::And(
-                            E::Add(
-                                cast(T::U64, cx.v(*x)).b(),
-                                E::Lit((1i64 << 32) - offset as i64, T::U64).b(),
-                            )
-                            .b(),
-                            0xffff_ffff,
-                        ),
+                    // ((theta - offset) period) mod 2^32, without unsigned wrap-around
+                    let d = E::Add(
+                        cast(T::U64, cx.v(*x)).b(),
+                        E::Lit((1i64 << 32) - offset as i64, T::U64).b(),
                     );
+                    let d = if period == 1 {
+                        d
+                    } else {
+                        E::Mul(d.b(), E::Lit(period as i64, T::U64).b())
+                    };
+                    let t = cast(T::U32, E::And(d.b(), 0xffff_ffff));
                     let e = cast(
                         T::I32,
                         E::Shr(E::Mul(E::Shr(t.b(), pre).b(), E::Lit(len, T::U32).b()).b(), post),
@@ -648,6 +724,7 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
         } => {
             let prm = params.ok_or_else(|| Diagnostic::internal("lowering: interp without parameters"))?;
             let t = &p.tables[*table];
+            let outer = std::mem::take(&mut cx.lir.body);
             let locs = p.weight_locs(*at).to_vec();
             let dims: Vec<i64> = t.axes.iter().map(|&a| p.axes[a].len as i64).collect();
             let nax = dims.len();
@@ -655,22 +732,56 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
             for k in (0..nax.saturating_sub(1)).rev() {
                 stride[k] = stride[k + 1] * dims[k + 1];
             }
-            // node index of corner c: sum_k (bit k of c ? j_k : i_k) * stride_k
-            let index = |cx: &Cx, c: usize, scale: i64| -> E {
+            // The node of corner 0 (every axis at its lower node) and, per corner, its
+            // offset: a constant stride along a linear axis (j = i + 1 there), and j - i
+            // (1, or 1 - len where the angle wraps) times the stride along an angle axis.
+            let lo_node = {
                 let mut e: Option<E> = None;
                 for k in 0..nax {
-                    let node = E::Local(cx.vals[locs[k]][if c >> k & 1 == 1 { 1 } else { 0 }]);
-                    let term = if stride[k] * scale == 1 {
-                        node
-                    } else {
-                        E::Mul(node.b(), lit32(stride[k] * scale).b())
-                    };
+                    let node = E::Local(cx.vals[locs[k]][0]);
+                    let term = if stride[k] == 1 { node } else { E::Mul(node.b(), lit32(stride[k]).b()) };
                     e = Some(match e {
                         None => term,
                         Some(x) => E::Add(x.b(), term.b()),
                     });
                 }
                 e.unwrap_or(lit32(0))
+            };
+            let base = cx.let_(format!("{name}_n"), T::I32, lo_node);
+            let wraps: Vec<Option<usize>> = (0..nax)
+                .map(|k| match p.axes[t.axes[k]].kind {
+                    AxisKind::Linear { .. } => None,
+                    AxisKind::Angle { .. } => {
+                        let (i, j) = (cx.vals[locs[k]][0], cx.vals[locs[k]][1]);
+                        Some(cx.let_(
+                            format!("{name}_d{k}"),
+                            T::I32,
+                            E::Sub(E::Local(j).b(), E::Local(i).b()),
+                        ))
+                    }
+                })
+                .collect();
+            // the element index of corner c, item h of records of `rec` items
+            let index = |c: usize, rec: i64, h: i64, base: usize| -> E {
+                let mut off = h;
+                let mut e = E::Local(base);
+                for k in 0..nax {
+                    if c >> k & 1 == 1 {
+                        match wraps[k] {
+                            None => off += stride[k] * rec,
+                            Some(d) => {
+                                let m = stride[k] * rec;
+                                let term = if m == 1 { E::Local(d) } else { E::Mul(E::Local(d).b(), lit32(m).b()) };
+                                e = E::Add(e.b(), term.b());
+                            }
+                        }
+                    }
+                }
+                if off == 0 {
+                    e
+                } else {
+                    E::Add(e.b(), lit32(off).b())
+                }
             };
             let weights = cx.vals[*at].clone();
             let acc_t = if prm.wide { T::I64 } else { T::I32 };
@@ -680,7 +791,7 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
                     let arr = cx.arrays[*table][0];
                     (
                         (0..1usize << nax)
-                            .map(|c| cast(acc_t, E::Table(arr, index(cx, c, 1).b())))
+                            .map(|c| cast(acc_t, E::Table(arr, index(c, 1, 0, base).b())))
                             .collect(),
                         fmt.frac,
                     )
@@ -688,36 +799,63 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
                 TableRepr::Fourier {
                     mean_fmt,
                     harm_fmt,
+                    raw,
                     ..
                 } => {
                     let (am, ah) = (cx.arrays[*table][0], cx.arrays[*table][1]);
                     let rec = t.repr.record() as i64;
-                    let fb = p.trig.frac();
+                    let fb = p.basis_frac;
                     let shift = (harm_fmt.frac + fb - mean_fmt.frac) as u32;
                     let ct = if prm.wide_corner { T::I64 } else { T::I32 };
+                    // The mean enters after the shift when that is exact (its scale is at
+                    // least the shift's): floor((m 2^s + h) / 2^pre) = m 2^(s - pre) +
+                    // floor(h / 2^pre), with each part proven to fit 32 bits from the
+                    // table's values.
+                    let lim = 1i128 << 31;
+                    let bb = basis_bound(fb);
+                    let r = rec as usize;
+                    let max_mean = raw.iter().step_by(r).map(|v| v.unsigned_abs() as i128).max().unwrap_or(0);
+                    let max_harm = raw
+                        .chunks(r)
+                        .map(|x| x[1..].iter().map(|v| v.unsigned_abs() as i128).sum::<i128>() * bb)
+                        .max()
+                        .unwrap_or(0);
+                    let split = shift >= prm.pre && (max_mean << (shift - prm.pre)) < lim && (max_harm >> prm.pre) < lim;
+                    let ht = if max_harm < lim { T::I32 } else { T::I64 };
+                    let hbase = if rec - 1 == 1 {
+                        base
+                    } else {
+                        cx.let_(format!("{name}_h"), T::I32, E::Mul(E::Local(base).b(), lit32(rec - 1).b()))
+                    };
                     let mut out = vec![];
                     for c in 0..1usize << nax {
-                        let node = index(cx, c, 1);
-                        let mut sum = E::MulPow2(cast(ct, E::Table(am, node.clone().b())).b(), shift);
+                        let mean = E::Table(am, index(c, 1, 0, base).b());
+                        let ty = if split { ht } else { ct };
+                        let mut sum: Option<E> = if split {
+                            None
+                        } else {
+                            Some(E::MulPow2(cast(ct, mean.clone()).b(), shift))
+                        };
                         for (j, &bv) in basis.iter().enumerate() {
-                            let hidx = if rec - 1 == 1 {
-                                node.clone()
-                            } else {
-                                E::Add(
-                                    index(cx, c, rec - 1).b(),
-                                    lit32(j as i64).b(),
-                                )
-                            };
                             let term = E::Mul(
-                                cast(ct, E::Table(ah, hidx.b())).b(),
-                                cast(ct, cx.v(bv)).b(),
+                                cast(ty, E::Table(ah, index(c, rec - 1, j as i64, hbase).b())).b(),
+                                cast(ty, cx.v(bv)).b(),
                             );
-                            sum = E::Add(sum.b(), term.b());
+                            sum = Some(match sum {
+                                None => term,
+                                Some(x) => E::Add(x.b(), term.b()),
+                            });
                         }
-                        let a = if ct == T::I64 {
+                        let sum = sum.unwrap_or(E::Lit(0, ty));
+                        let shifted = if ty == T::I64 {
                             cast(T::I32, E::Shr(sum.b(), prm.pre))
                         } else {
                             E::Shr(sum.b(), prm.pre)
+                        };
+                        let a = if split {
+                            E::Add(E::MulPow2(cast(T::I32, mean).b(), shift - prm.pre).b(), shifted.b())
+                        } else {
+                            shifted
                         };
                         let d = cx.let_(format!("{name}_c{c}"), T::I32, a);
                         out.push(cast(acc_t, E::Local(d)));
@@ -740,7 +878,14 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
                 E::Shr(acc.b(), prm.post)
             };
             let fv = fc + wb as i32 - prm.post as i32;
-            let d = cx.let_(name, T::I32, rs(vv, fv, fo));
+            let body = std::mem::replace(&mut cx.lir.body, outer);
+            cx.lir.funcs.push(Func {
+                name: format!("lookup_{}", super::sanitize(&name)),
+                doc: super::describe(p, v),
+                body,
+                result: rs(vv, fv, fo),
+            });
+            let d = cx.let_(name, T::I32, E::Call(cx.lir.funcs.len() - 1));
             cx.vals[v] = vec![d];
         }
         Op::DiskLimit { x, y, params, .. } => {

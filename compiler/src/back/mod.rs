@@ -5,6 +5,7 @@
 //! back ends share (names, the comments that make every constant traceable) is here.
 
 pub mod c;
+pub mod cf32;
 pub mod lir;
 pub mod rust;
 
@@ -97,6 +98,22 @@ pub fn table_comment(p: &Program, t: &Table, part: &str) -> String {
 
 /// What a node computes, for the comment above its statement: op, name, unit, format,
 /// proven range and error bound.
+/// A node for a comment of float code: op, name, unit, and where a constant comes from.
+pub fn describe_plain(p: &Program, v: V) -> String {
+    let n = &p.nodes[v];
+    let mut s = format!("{} {}", n.op.mnemonic(), p.value_name(v));
+    if !n.unit.is_empty() && n.unit != "1" {
+        s.push_str(&format!(" [{}]", n.unit));
+    }
+    match &n.op {
+        Op::Const(c) => s.push_str(&format!(": {} = {c}", n.doc.as_deref().unwrap_or("constant"))),
+        Op::Locate { axis, .. } => s.push_str(&format!(": on axis {} ({} nodes)", p.axes[*axis].name, p.axes[*axis].len)),
+        Op::Interp { table, .. } => s.push_str(&format!(": table {}", p.tables[*table].name)),
+        _ => {}
+    }
+    s
+}
+
 pub fn describe(p: &Program, v: V) -> String {
     let n = &p.nodes[v];
     let head = format!("{} {}", n.op.mnemonic(), p.value_name(v));

@@ -17,6 +17,7 @@ impl Builder {
                 budget,
                 weight_bits: 15,
                 trig: TrigMode::Lerp16,
+                basis_frac: 15,
                 disk: DiskMode::Narrow,
                 provenance: vec![],
                 inputs: vec![],
@@ -62,6 +63,7 @@ impl Builder {
             pin: None,
             width: None,
             basis: false,
+            chain: false,
         });
         self.p.nodes.len() - 1
     }
@@ -283,9 +285,17 @@ impl Builder {
         let t = self.node(Op::Trig(phase), Ty::Pair, "1");
         let c = self.node(Op::Part(t, 0), Ty::Fixed, "1");
         let s = self.node(Op::Part(t, 1), Ty::Fixed, "1");
-        self.p.nodes[c].basis = true;
-        self.p.nodes[s].basis = true;
+        self.p.nodes[c].chain = true;
+        self.p.nodes[s].chain = true;
         (c, s)
+    }
+
+    /// A chain value (a sine or cosine) as a Fourier lookup reads it: rounded to the basis
+    /// format.
+    pub fn basis_value(&mut self, x: V) -> V {
+        let v = self.node(Op::Rescale(x), Ty::Fixed, "1");
+        self.p.nodes[v].basis = true;
+        v
     }
 
     pub fn weights(&mut self, locs: Vec<V>) -> V {

@@ -9,7 +9,20 @@
 //! time is spent on it. Must not: choose formats.
 
 use super::builder::Builder;
-use crate::compress::{self, Choice, Field};
+use crate::compress::{self, Candidates, Choice, Field};
+use std::collections::HashMap;
+use std::rc::Rc;
+
+/// The candidate representations of every table made so far, by table name (shared by the
+/// passes of a build), and which candidate each table takes.
+#[derive(Default)]
+pub struct Selection {
+    pub cache: HashMap<String, Rc<Candidates>>,
+    /// Passing-candidate index per table name (absent: the first, the spec's preference).
+    pub plan: HashMap<String, usize>,
+    /// The tables made in this pass, in order.
+    pub made: Vec<String>,
+}
 use crate::ir::*;
 use crate::model::{self, BehaviorModel, Quantity};
 
@@ -42,6 +55,7 @@ struct Made {
 
 pub struct Lookups<'m> {
     model: &'m BehaviorModel,
+    pub sel: Selection,
     opts: compress::Options,
     theta: Option<V>,
     regs: Vec<Registered>,
@@ -55,6 +69,8 @@ pub struct Lookups<'m> {
     /// The base harmonic (gcd of the model's harmonics) and its cosine and sine.
     base: u32,
     base_nodes: Option<(V, V)>,
+    /// Chain values and their rounding to the basis format.
+    uses: Vec<(V, V)>,
     /// The binary angle of the tables' angle origin.
     origin: u32,
 }
@@ -66,9 +82,10 @@ fn file_name(p: &std::path::Path) -> String {
 }
 
 impl<'m> Lookups<'m> {
-    pub fn new(model: &'m BehaviorModel, opts: compress::Options, theta: Option<V>) -> Self {
+    pub fn new(model: &'m BehaviorModel, opts: compress::Options, theta: Option<V>, sel: Selection) -> Self {
         Lookups {
             model,
+            sel,
             opts,
             theta,
             regs: vec![],
@@ -79,6 +96,7 @@ impl<'m> Lookups<'m> {
             basis: vec![],
             base: base_harmonic(model),
             base_nodes: None,
+            uses: vec![],
             origin: binary_angle(model.theta.offset),
         }
     }
@@ -113,6 +131,7 @@ impl<'m> Lookups<'m> {
             axes: vec![m.id.clone(), m.iq.clone()],
             theta: m.theta.clone(),
             coef: q.coef.clone(),
+            test_cache: Default::default(),
         };
         self.regs.push(Registered {
             name: name.to_string(),
@@ -177,7 +196,6 @@ impl<'m> Lookups<'m> {
             Some(x) => reg.field.slice_first(x),
             None => reg.field.clone(),
         };
-        let choice: Choice = compress::choose(&field, &self.opts);
         let (name, mut doc) = match slice {
             Some(x) => (
                 format!("{}_at_id_{}", reg.name, fmt_const(x)),
@@ -185,12 +203,21 @@ impl<'m> Lookups<'m> {
             ),
             None => (reg.name.clone(), reg.doc.clone()),
         };
+        let opts = self.opts;
+        let cands = self
+            .sel
+            .cache
+            .entry(name.clone())
+            .or_insert_with(|| Rc::new(compress::candidates(&field, &opts)))
+            .clone();
+        let choice: Choice = cands.finish(self.sel.plan.get(&name).copied().unwrap_or(0));
+        self.sel.made.push(name.clone());
         doc.push_str(&format!("; stored as {}", choice.desc));
         let unit = reg.field.unit;
         let quantity = reg.name.clone();
         let mut axes: Vec<AxisId> = choice.axes.iter().map(|a| self.ir_axis(b, a)).collect();
         if let Some(t) = &choice.theta {
-            let ax = self.axis(b, "theta", "rad", AxisKind::Angle { offset: t.offset }, t.len);
+            let ax = self.axis(b, "theta", "rad", AxisKind::Angle { offset: t.offset, period: t.period }, t.len);
             axes.push(ax);
         }
         let t = b.table(Table {
@@ -249,7 +276,7 @@ impl<'m> Lookups<'m> {
             // |cos|, |sin| <= 1: the clamp never acts on the exact value; it keeps the
             // rotation chain's raw intervals from growing in the overflow proof
             let v = b.clamp(r, -1.0, 1.0 - (-30f64).exp2());
-            b.p.nodes[v].basis = true;
+            b.p.nodes[v].chain = true;
             b.name(v, &format!("{}{k}", if sin { "sin" } else { "cos" }));
             v
         };
@@ -268,6 +295,18 @@ impl<'m> Lookups<'m> {
             }),
         }
         node
+    }
+
+    /// A chain value rounded to the basis format, made once.
+    fn basis_value(&mut self, b: &mut Builder, x: V) -> V {
+        if let Some(&(_, v)) = self.uses.iter().find(|(c, _)| *c == x) {
+            return v;
+        }
+        let v = b.basis_value(x);
+        let n = b.p.nodes[x].name.clone().unwrap_or_default();
+        b.name(v, &format!("{n}_b"));
+        self.uses.push((x, v));
+        v
     }
 
     /// The cosine and sine of the base harmonic, from one `Trig`.
@@ -316,9 +355,11 @@ impl<'m> Lookups<'m> {
                 let hs = harmonics.clone();
                 let mut v = vec![];
                 for h in hs {
-                    v.push(self.basis(b, h.k, false));
+                    let c = self.basis(b, h.k, false);
+                    v.push(self.basis_value(b, c));
                     if !h.cos_only {
-                        v.push(self.basis(b, h.k, true));
+                        let s = self.basis(b, h.k, true);
+                        v.push(self.basis_value(b, s));
                     }
                 }
                 v

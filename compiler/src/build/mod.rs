@@ -15,7 +15,7 @@ use crate::compress;
 use crate::ir::*;
 use crate::model::{BehaviorModel, Quantity};
 use crate::spec::{FeedForward, ModelVoltage, Spec};
-use lookup::{Key, Lookups, Point};
+use lookup::{Key, Lookups, Point, Selection};
 
 /// A file's name without its folder: emitted code must not depend on where the build ran.
 fn file_name(p: &std::path::Path) -> String {
@@ -77,6 +77,65 @@ pub fn current_step(spec: &Spec, model: &BehaviorModel) -> f64 {
 
 /// Build the step program (formats not chosen yet; run `quantize::quantize` next).
 pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
+    let (p, sel) = build_with(spec, model, Selection::default());
+    match (spec.target.optimize, spec.target.table_bytes_max) {
+        (crate::spec::Optimize::Speed, Some(max)) if p.table_bytes() > max => {
+            let plan = fit_bytes(&sel, max);
+            let sel = Selection {
+                cache: sel.cache,
+                plan,
+                made: vec![],
+            };
+            build_with(spec, model, sel).0
+        }
+        _ => p,
+    }
+}
+
+/// The fewest estimated instructions with all tables within `max` bytes: from the fastest
+/// candidate of every table, repeatedly take the change that saves the most bytes per
+/// instruction added, until the tables fit (or nothing saves more).
+fn fit_bytes(sel: &Selection, max: usize) -> std::collections::HashMap<String, usize> {
+    let mut pick: std::collections::HashMap<String, usize> = sel.made.iter().map(|n| (n.clone(), 0)).collect();
+    let total = |pick: &std::collections::HashMap<String, usize>| -> usize {
+        pick.iter()
+            .map(|(n, &k)| {
+                let c = &sel.cache[n];
+                if c.passing.is_empty() { c.finish(0).bytes() } else { c.cost(k).0 }
+            })
+            .sum()
+    };
+    while total(&pick) > max {
+        let mut best: Option<(String, usize, f64)> = None;
+        for (n, &k) in &pick {
+            let c = &sel.cache[n];
+            if c.passing.is_empty() {
+                continue;
+            }
+            let (b0, i0) = c.cost(k);
+            for k2 in 0..c.passing.len() {
+                let (b1, i1) = c.cost(k2);
+                if b1 >= b0 {
+                    continue;
+                }
+                let saved = (b0 - b1) as f64;
+                let score = saved / (i1 - i0).max(1e-3);
+                if best.as_ref().is_none_or(|b| score > b.2) {
+                    best = Some((n.clone(), k2, score));
+                }
+            }
+        }
+        match best {
+            Some((n, k, _)) => {
+                pick.insert(n, k);
+            }
+            None => break,
+        }
+    }
+    pick
+}
+
+fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, Selection) {
     let costs = Costs {
         target: spec.target.name.clone(),
         word_bits: spec.target.word_bits,
@@ -275,7 +334,7 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
 
     let mut cx = Ctx {
         b: bld,
-        lk: Lookups::new(model, copts, theta),
+        lk: Lookups::new(model, copts, theta, sel),
         model,
     };
 
@@ -627,5 +686,7 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
         x_q,
         BudgetKind::None,
     );
-    cx.b.p
+    let mut p = cx.b.p;
+    crate::ir::remove_dead(&mut p);
+    (p, cx.lk.sel)
 }

@@ -11,9 +11,10 @@ use std::f64::consts::TAU;
 /// mean; the fixed-point arithmetic that evaluates them at run time is a separate error).
 #[derive(Clone, Debug)]
 enum Eval {
-    /// Values at the nodes of `axes` x `m` angle positions (`m == 1`: no angle axis),
-    /// node-major, the angle fastest; linear interpolation in every direction.
-    Grid { axes: Vec<Axis>, m: usize, vals: Vec<f64> },
+    /// Values at the nodes of `axes` x `m` angle positions over `2pi/period` (`m == 1`:
+    /// no angle axis), node-major, the angle fastest; linear interpolation in every
+    /// direction.
+    Grid { axes: Vec<Axis>, m: usize, period: u32, vals: Vec<f64> },
     /// Per node of `axes`, a series in the spectral layout of `n` samples.
     Fourier { axes: Vec<Axis>, coef: Vec<Vec<f64>> },
 }
@@ -54,9 +55,9 @@ fn corners(axes: &[Axis], x: &[f64]) -> Vec<(usize, f64)> {
 impl Eval {
     fn at(&self, x: &[f64], phi: f64) -> f64 {
         match self {
-            Eval::Grid { axes, m, vals } => {
+            Eval::Grid { axes, m, period, vals } => {
                 let (t0, t1, wt) = if *m > 1 {
-                    let p = phi.rem_euclid(TAU) / TAU * *m as f64;
+                    let p = (phi * *period as f64).rem_euclid(TAU) / TAU * *m as f64;
                     let i = (p.floor() as usize).min(m - 1);
                     (i, (i + 1) % m, p - i as f64)
                 } else {
@@ -127,13 +128,28 @@ fn union_points(a: &[Axis], b: &[Axis]) -> Vec<Vec<f64>> {
         .collect()
 }
 
-/// Max and RMS of |repr - model| at the model's nodes and samples.
+/// The angles where a representation is measured at the current nodes: the FEA's own
+/// samples and `4 n` angles offset by half their spacing (the midpoints of a grid four times
+/// finer than the FEA's, and off the nodes of every grid candidate).
+pub(super) fn test_angles(n: usize) -> Vec<f64> {
+    if n < 2 {
+        return vec![0.0];
+    }
+    let mut v: Vec<f64> = (0..n).map(|c| TAU * c as f64 / n as f64).collect();
+    let k = 4 * n;
+    v.extend((0..k).map(|c| TAU * (c as f64 + 0.5) / k as f64));
+    v
+}
+
+/// Max and RMS of |repr - model| at the model's current nodes and the [`test_angles`]: at
+/// the FEA samples and between them, where the model is its band-limited series.
 fn node_errors(e: &Eval, f: &Field) -> (f64, f64) {
     let (mut mx, mut ss, mut cnt) = (0.0f64, 0.0, 0usize);
-    for (n, x) in node_points(&f.axes).iter().enumerate() {
-        for c in 0..f.theta.len {
-            let phi = TAU * c as f64 / f.theta.len as f64;
-            let d = e.at(x, phi) - f.sample(n, c);
+    let want = f.model_at_test_angles();
+    let angles = test_angles(f.theta.len);
+    for (node, x) in node_points(&f.axes).iter().enumerate() {
+        for (c, &phi) in angles.iter().enumerate() {
+            let d = e.at(x, phi) - want[node * angles.len() + c];
             mx = mx.max(d.abs());
             ss += d * d;
             cnt += 1;
@@ -162,17 +178,25 @@ fn curvature(c: &[f64]) -> f64 {
         .sum()
 }
 
-/// The grid candidate: the model on `src`'s current axes at `m` angle positions, `bits` wide.
-pub(super) fn grid(f: &Field, src: &Field, m: usize, bits: u32, o: &Options, full: bool) -> Choice {
+/// The grid candidate: the model on `src`'s current axes at `m` angle positions over one
+/// period `2pi/period` of the angle (every harmonic of the field a multiple of `period`),
+/// `bits` wide.
+pub(super) fn grid(f: &Field, src: &Field, m: usize, period: u32, bits: u32, o: &Options, full: bool) -> Choice {
     let n = f.theta.len;
     let m = if n > 1 { m } else { 1 };
+    let period = if n > 1 { period.max(1) } else { 1 };
+    let span = TAU / period as f64;
     let nodes = src.nodes();
-    let mut vals = Vec::with_capacity(nodes * m);
-    for node in 0..nodes {
-        for p in 0..m {
-            vals.push(spectral::eval(&src.coef[node], TAU * p as f64 / m as f64));
+    let sample_all = |coef: &[Vec<f64>], m: usize| -> Vec<f64> {
+        let mut v = Vec::with_capacity(coef.len() * m);
+        for c in coef {
+            for p in 0..m {
+                v.push(spectral::eval(c, span * p as f64 / m as f64));
+            }
         }
-    }
+        v
+    };
+    let vals = sample_all(&src.coef, m);
     let (lo, hi) = min_max(&vals);
     let fmt = fmt_for(bits, lo, hi);
     let raw: Vec<i64> = vals.iter().map(|&v| fmt.quantize(v)).collect();
@@ -180,6 +204,7 @@ pub(super) fn grid(f: &Field, src: &Field, m: usize, bits: u32, o: &Options, ful
     let e = Eval::Grid {
         axes: src.axes.clone(),
         m,
+        period,
         vals: deq.clone(),
     };
     let (node_max, node_rms) = node_errors(&e, f);
@@ -191,11 +216,11 @@ pub(super) fn grid(f: &Field, src: &Field, m: usize, bits: u32, o: &Options, ful
         let mc = f.coef_at_current(&x);
         let tc = corners(e.axes(), &x);
         for p in 0..m {
-            let phi = TAU * p as f64 / m as f64;
+            let phi = span * p as f64 / m as f64;
             let v: f64 = tc.iter().map(|&(k, w)| w * deq[k * m + p]).sum();
             let d = (v - spectral::eval(&mc, phi)).abs();
             let chord = if m > 1 {
-                (TAU / m as f64).powi(2) / 8.0 * curvature(&mc)
+                (span / m as f64).powi(2) / 8.0 * curvature(&mc)
             } else {
                 0.0
             };
@@ -205,53 +230,49 @@ pub(super) fn grid(f: &Field, src: &Field, m: usize, bits: u32, o: &Options, ful
     // Held out: every other angle sample (a grid at half the positions), every other node.
     let held_out_theta = if !full {
         None
-    } else if n > 1 && n % 2 == 0 && m == n {
+    } else if n > 1 && m % 2 == 0 && m * period as usize == n {
+        // A grid at the FEA's own angles: the same grid on the even ones.
         let half: Vec<f64> = (0..nodes)
-            .flat_map(|node| (0..n / 2).map(move |p| (node, p)))
-            .map(|(node, p)| spectral::eval(&src.coef[node], TAU * (2 * p) as f64 / n as f64))
+            .flat_map(|node| (0..m / 2).map(move |p| (node, p)))
+            .map(|(node, p)| spectral::eval(&src.coef[node], span * (2 * p) as f64 / m as f64))
             .collect();
         let h = Eval::Grid {
             axes: src.axes.clone(),
-            m: n / 2,
+            m: m / 2,
+            period,
             vals: half,
         };
         Some(errors_at(&h, f, &node_points(&f.axes), (1..n).step_by(2)))
     } else if n > 1 && n % 2 == 0 {
         // A grid resampled from the series: the series refitted from the even samples.
         let reduced = refit_even_samples(src);
-        let mut half = Vec::with_capacity(nodes * m);
-        for c in &reduced {
-            for p in 0..m {
-                half.push(spectral::eval(c, TAU * p as f64 / m as f64));
-            }
-        }
         let h = Eval::Grid {
             axes: src.axes.clone(),
             m,
-            vals: half,
+            period,
+            vals: sample_all(&reduced, m),
         };
         Some(errors_at(&h, f, &node_points(&f.axes), (1..n).step_by(2)))
     } else {
         None
     };
-    let held_out_current = if !full { None } else { held_out_nodes(f, |g| {
-        let mut v = Vec::with_capacity(g.nodes() * m);
-        for node in 0..g.nodes() {
-            for p in 0..m {
-                v.push(spectral::eval(&g.coef[node], TAU * p as f64 / m as f64));
-            }
-        }
-        Eval::Grid {
+    let held_out_current = if !full {
+        None
+    } else {
+        held_out_nodes(f, |g| Eval::Grid {
             axes: g.axes.clone(),
             m,
-            vals: v,
-        }
-    }) };
+            period,
+            vals: sample_all(&g.coef, m),
+        })
+    };
     let dims = src.axes.len() + usize::from(m > 1);
     let desc = format!(
         "grid {} x {}, {}-bit{}",
         dims_text(&src.axes),
-        if m > 1 {
+        if m > 1 && period > 1 {
+            format!("{m} angles per 1/{period} turn")
+        } else if m > 1 {
             format!("{m} angles")
         } else {
             "no angle".to_string()
@@ -262,8 +283,9 @@ pub(super) fn grid(f: &Field, src: &Field, m: usize, bits: u32, o: &Options, ful
     Choice {
         repr: TableRepr::Grid { fmt, raw },
         axes: src.axes.clone(),
-        theta: (m > 1).then(|| AngleAxis {
+        theta: (m > 1).then(|| super::GridAngle {
             offset: f.theta.offset,
+            period,
             len: m,
         }),
         error: TableError {
@@ -339,6 +361,7 @@ fn held_out_nodes(f: &Field, make: impl Fn(&Field) -> Eval) -> Option<f64> {
     let g = Field {
         axes: axes.clone(),
         coef,
+        test_cache: Default::default(),
         ..f.clone()
     };
     let e = make(&g);

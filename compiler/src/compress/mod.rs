@@ -34,6 +34,8 @@ pub struct Field {
     pub theta: AngleAxis,
     /// Per node, the series coefficients (layout of `model::spectral`), `theta.len` each.
     pub coef: Vec<Vec<f64>>,
+    /// The model at the test angles, computed once per field.
+    pub test_cache: std::sync::OnceLock<std::sync::Arc<Vec<f64>>>,
 }
 
 impl Field {
@@ -46,6 +48,51 @@ impl Field {
     }
     fn phi(&self, c: usize) -> f64 {
         std::f64::consts::TAU * c as f64 / self.theta.len as f64
+    }
+    /// The largest `g` such that every harmonic of the field (above 1e-9 of the largest
+    /// amplitude) is a multiple of `g`: the field repeats every `2pi/g`, and a grid over one
+    /// such period holds it. 1 without an angle.
+    pub fn period(&self) -> u32 {
+        let n = self.theta.len;
+        if n < 2 {
+            return 1;
+        }
+        let mut amp = vec![0.0f64; n / 2 + 1];
+        for c in &self.coef {
+            for k in spectral::orders(n) {
+                amp[k] = amp[k].max(spectral::amplitude(c, k));
+            }
+        }
+        let top = amp.iter().skip(1).fold(0.0f64, |m, &a| m.max(a));
+        if top == 0.0 {
+            return n as u32;
+        }
+        let mut g = 0usize;
+        for (k, &a) in amp.iter().enumerate().skip(1) {
+            if a > 1e-9 * top {
+                g = gcd(g, k);
+            }
+        }
+        // the grid's positions per period must tile the FEA's samples
+        let g = g.max(1);
+        if n % g == 0 {
+            g as u32
+        } else {
+            1
+        }
+    }
+    /// The model at every current node and [`fit::test_angles`], node-major (cached).
+    fn model_at_test_angles(&self) -> std::sync::Arc<Vec<f64>> {
+        self.test_cache
+            .get_or_init(|| {
+                let angles = fit::test_angles(self.theta.len);
+                let mut v = Vec::with_capacity(self.nodes() * angles.len());
+                for c in &self.coef {
+                    v.extend(angles.iter().map(|&phi| spectral::eval(c, phi)));
+                }
+                std::sync::Arc::new(v)
+            })
+            .clone()
     }
     /// Largest |value| at the samples.
     pub fn max_abs(&self) -> f64 {
@@ -109,6 +156,7 @@ impl Field {
         Field {
             axes,
             coef,
+            test_cache: Default::default(),
             ..self.clone()
         }
     }
@@ -133,7 +181,16 @@ impl Field {
             axes: rest,
             theta: self.theta.clone(),
             coef,
+            test_cache: Default::default(),
         }
+    }
+}
+
+fn gcd(a: usize, b: usize) -> usize {
+    if b == 0 {
+        a
+    } else {
+        gcd(b, a % b)
     }
 }
 
@@ -188,10 +245,19 @@ impl Default for Options {
     }
 }
 
+/// The angle axis of a grid: `len` positions over `2pi/period` from `offset` (electrical
+/// rad).
+#[derive(Clone, Debug, PartialEq)]
+pub struct GridAngle {
+    pub offset: f64,
+    pub period: u32,
+    pub len: usize,
+}
+
 /// How a candidate was made (to make the chosen one again with every measurement).
 #[derive(Clone, Debug)]
 enum Recipe {
-    Grid(Vec<Axis>, usize, u32),
+    Grid(Vec<Axis>, usize, u32, u32),
     Fourier(Vec<Axis>, Vec<usize>, u32),
 }
 
@@ -202,7 +268,7 @@ pub struct Choice {
     /// The current axes of the stored table (the field's, or coarser).
     pub axes: Vec<Axis>,
     /// For a grid with the angle as an axis: its positions (the FEA's or resampled finer).
-    pub theta: Option<AngleAxis>,
+    pub theta: Option<GridAngle>,
     pub error: TableError,
     /// One line: the form, the bits, the harmonics or positions, the current grid.
     pub desc: String,
@@ -222,10 +288,61 @@ fn fmt_for(bits: u32, lo: f64, hi: f64) -> Format {
     Format::fitting(bits, lo, hi).unwrap_or(Format::new(bits, 0))
 }
 
-/// Choose the stored representation of `f` under `o`. Always returns something: when no
-/// candidate meets the tolerance, the most accurate grid at the FEA's positions (the widest
-/// allowed), whose error the report shows.
-pub fn choose(f: &Field, o: &Options) -> Choice {
+/// The representations of one field that meet the table budget, in the order of `o.prefer`
+/// (the first is what [`choose`] returns), measured at the current nodes and test angles;
+/// the chosen one is measured in full (sound bound, held-out errors) by [`Candidates::finish`].
+#[derive(Clone, Debug)]
+pub struct Candidates {
+    field: Field,
+    opts: Options,
+    made: Vec<(Choice, Recipe)>,
+    /// Indices into `made` of the passing candidates, best first; empty when none passes.
+    pub passing: Vec<usize>,
+    /// The fallback when none passes: the most accurate grid at the FEA's positions.
+    fallback: usize,
+}
+
+impl Candidates {
+    /// (bytes, estimated instructions per lookup) of passing candidate `k`.
+    pub fn cost(&self, k: usize) -> (usize, f64) {
+        let c = &self.made[self.passing[k]].0;
+        (c.bytes(), c.cost.instructions)
+    }
+    pub fn desc(&self, k: usize) -> &str {
+        &self.made[self.passing[k]].0.desc
+    }
+    /// Passing candidate `k` (or the fallback if `k` is out of range), measured in full, with
+    /// the other passing candidates listed.
+    pub fn finish(&self, k: usize) -> Choice {
+        let idx = self.passing.get(k).copied().unwrap_or(self.fallback);
+        let (_, r) = &self.made[idx];
+        let f = &self.field;
+        let o = &self.opts;
+        let mut best = match r {
+            Recipe::Grid(axes, m, g, bits) => {
+                let src = if axes == &f.axes { f.clone() } else { f.resampled(axes.clone()) };
+                fit::grid(f, &src, *m, *g, *bits, o, true)
+            }
+            Recipe::Fourier(axes, hs, hb) => {
+                let src = if axes == &f.axes { f.clone() } else { f.resampled(axes.clone()) };
+                fit::fourier(f, &src, hs, *hb, o, true)
+            }
+        };
+        best.considered = self
+            .passing
+            .iter()
+            .take(6)
+            .map(|&i| {
+                let c = &self.made[i].0;
+                format!("{} bytes, ~{:.0} instr: {}", c.bytes(), c.cost.instructions, c.desc)
+            })
+            .collect();
+        best
+    }
+}
+
+/// Every candidate representation of `f` under `o` (see [`Candidates`]).
+pub fn candidates(f: &Field, o: &Options) -> Candidates {
     let max_abs = f.max_abs();
     let limit = o.tolerance * max_abs;
     let widths: Vec<u32> = [8, 16, 32].into_iter().filter(|&b| b <= o.max_bits.max(8)).collect();
@@ -233,8 +350,6 @@ pub fn choose(f: &Field, o: &Options) -> Choice {
     if o.allow_coarse {
         grids.extend(fit::coarser_grids(&f.axes));
     }
-    // Candidates are compared on their error at the FEA samples; the winner's sound bound
-    // and held-out errors are computed once it is chosen.
     let mut made: Vec<(Choice, Recipe)> = vec![];
     for axes in &grids {
         let src = if axes == &f.axes {
@@ -246,14 +361,17 @@ pub fn choose(f: &Field, o: &Options) -> Choice {
             continue;
         }
         let n = f.theta.len;
-        // Grids in (current, angle): the FEA's positions, and finer ones from the series.
-        let mut positions = vec![n];
+        // Grids in (current, angle) over one period of the angle: the FEA's positions, and
+        // finer ones from the series.
+        let g = f.period();
+        let per = n.div_ceil(g as usize).max(1);
+        let mut positions = vec![per];
         if o.allow_resample && n > 1 {
-            positions.extend([2 * n, 4 * n]);
+            positions.extend([2 * per, 3 * per, 4 * per]);
         }
         for &m in &positions {
             for &bits in &widths {
-                made.push((fit::grid(f, &src, m, bits, o, false), Recipe::Grid(axes.clone(), m, bits)));
+                made.push((fit::grid(f, &src, m, g, bits, o, false), Recipe::Grid(axes.clone(), m, g, bits)));
             }
         }
         if o.allow_fourier && n > 1 {
@@ -267,47 +385,35 @@ pub fn choose(f: &Field, o: &Options) -> Choice {
             }
         }
     }
-    let cands: Vec<Choice> = made.iter().map(|(c, _)| c.clone()).collect();
-    let remake = |c: &Choice| -> Choice {
-        let (_, r) = made
-            .iter()
-            .find(|(x, _)| x.desc == c.desc && x.repr == c.repr)
-            .expect("a candidate's recipe");
-        match r {
-            Recipe::Grid(axes, m, bits) => {
-                let src = if axes == &f.axes { f.clone() } else { f.resampled(axes.clone()) };
-                fit::grid(f, &src, *m, *bits, o, true)
-            }
-            Recipe::Fourier(axes, hs, hb) => {
-                let src = if axes == &f.axes { f.clone() } else { f.resampled(axes.clone()) };
-                fit::fourier(f, &src, hs, *hb, o, true)
-            }
-        }
-    };
     let ok = |c: &Choice| c.error.node_max <= limit && c.error.node_max.is_finite();
     let key = |c: &Choice| match o.prefer {
         Prefer::Size => (c.bytes() as f64, c.cost.instructions),
         Prefer::Speed => (c.cost.instructions, c.bytes() as f64),
     };
-    let mut passing: Vec<Choice> = cands.iter().filter(|c| ok(c)).cloned().collect();
-    passing.sort_by(|a, b| key(a).partial_cmp(&key(b)).unwrap_or(std::cmp::Ordering::Equal));
-    let considered: Vec<String> = passing
-        .iter()
-        .take(6)
-        .map(|c| format!("{} bytes, ~{:.0} instr: {}", c.bytes(), c.cost.instructions, c.desc))
-        .collect();
-    let best = match passing.into_iter().next() {
-        Some(c) => c,
-        None => cands
-            .into_iter()
-            .filter(|c| c.theta.as_ref().map(|t| t.len) == Some(f.theta.len) || c.theta.is_none())
-            .filter(|c| matches!(c.repr, TableRepr::Grid { .. }))
-            .min_by(|a, b| a.error.node_max.total_cmp(&b.error.node_max))
-            .expect("a grid candidate exists"),
-    };
-    let mut best = remake(&best);
-    best.considered = considered;
-    best
+    let mut passing: Vec<usize> = (0..made.len()).filter(|&i| ok(&made[i].0)).collect();
+    passing.sort_by(|&a, &b| key(&made[a].0).partial_cmp(&key(&made[b].0)).unwrap_or(std::cmp::Ordering::Equal));
+    let fallback = (0..made.len())
+        .filter(|&i| {
+            let c = &made[i].0;
+            c.theta.as_ref().map(|t| t.len * t.period as usize) == Some(f.theta.len) || c.theta.is_none()
+        })
+        .filter(|&i| matches!(made[i].0.repr, TableRepr::Grid { .. }))
+        .min_by(|&a, &b| made[a].0.error.node_max.total_cmp(&made[b].0.error.node_max))
+        .expect("a grid candidate exists");
+    Candidates {
+        field: f.clone(),
+        opts: *o,
+        made,
+        passing,
+        fallback,
+    }
+}
+
+/// Choose the stored representation of `f` under `o`. Always returns something: when no
+/// candidate meets the tolerance, the most accurate grid at the FEA's positions (the widest
+/// allowed), whose error the report shows.
+pub fn choose(f: &Field, o: &Options) -> Choice {
+    candidates(f, o).finish(0)
 }
 
 /// The exact model representation as a grid at the FEA's own resolution and `bits` (for
@@ -317,7 +423,17 @@ pub fn plain_grid(f: &Field, bits: u32) -> Choice {
         max_bits: bits,
         ..Options::default()
     };
-    fit::grid(f, f, f.theta.len, bits, &o, true)
+    fit::grid(f, f, f.theta.len, 1, bits, &o, true)
+}
+
+/// A grid over one period of the field's angle dependence ([`Field::period`]) with `m`
+/// positions per period and `bits` (for tests).
+pub fn periodic_grid(f: &Field, m: usize, bits: u32) -> Choice {
+    let o = Options {
+        max_bits: bits,
+        ..Options::default()
+    };
+    fit::grid(f, f, m, f.period(), bits, &o, true)
 }
 
 /// A Fourier representation with exactly the harmonics `orders` (0 included or not, it is

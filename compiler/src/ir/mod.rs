@@ -45,8 +45,9 @@ impl TrigMode {
             TrigMode::Taylor32 => 30,
         }
     }
-    /// The format of a basis value (a cosine or sine, or a product of them).
-    pub fn basis_format(self) -> Format {
+    /// The format of the sine and cosine chain the basis values are rounded from (the trig
+    /// outputs and their rotations to higher harmonics).
+    pub fn chain_format(self) -> Format {
         match self {
             TrigMode::Lerp16 => Format::new(16, 15),
             TrigMode::Taylor32 => Format::new(32, 30),
@@ -253,9 +254,12 @@ pub struct Node {
     pub pin: Option<Format>,
     /// A word length the node must have (16 for an operand narrowed before a product).
     pub width: Option<u32>,
-    /// A basis value (cosine, sine or a product of them): its format is the program's basis
-    /// format.
+    /// A basis value (a cosine or sine of a harmonic, as a Fourier lookup reads it): its format
+    /// is the program's basis format.
     pub basis: bool,
+    /// A value of the sine and cosine chain (a trig output or a rotation of them): its format
+    /// is the program's chain format.
+    pub chain: bool,
 }
 
 /// The fixed-point parameters of a `Locate`, chosen by `quantize` for the input's format
@@ -276,6 +280,9 @@ pub enum LocateParams {
     Angle {
         /// Binary angle of node 0.
         offset: u32,
+        /// The axis spans `1/period` of a revolution: `t = ((theta - offset) * period) mod
+        /// 2^32` (both wrapping, in 32 bits).
+        period: u32,
         /// The position is `((t >> pre) * len) >> post`, `pre + post = 32 - weight_bits`.
         pre: u32,
     },
@@ -336,8 +343,10 @@ impl DiskMode {
 pub enum AxisKind {
     /// `start + k * step`, `k in 0..len`, clamped at both ends.
     Linear { start: f64, step: f64 },
-    /// `offset + k * 2pi/len` electrical rad, periodic.
-    Angle { offset: f64 },
+    /// `offset + k * 2pi/(period len)` electrical rad, `k in 0..len`, periodic with
+    /// `2pi/period` (a quantity whose harmonics are all multiples of `period` is stored over
+    /// one such period).
+    Angle { offset: f64, period: u32 },
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -549,6 +558,9 @@ pub struct Program {
     pub weight_bits: u32,
     /// How sines and cosines are computed (chosen by `quantize`).
     pub trig: TrigMode,
+    /// Fraction bits of the basis values a Fourier lookup reads (chosen by `quantize`):
+    /// the chain's rounded, to 16-bit words with `Lerp16`, to 32-bit ones with `Taylor32`.
+    pub basis_frac: i32,
     /// How disk limits compute (chosen by `quantize`).
     pub disk: DiskMode,
     /// Provenance: spec and table files, for comments.
@@ -562,6 +574,13 @@ pub struct Program {
 }
 
 impl Program {
+    /// The format of the basis values a Fourier lookup reads.
+    pub fn basis_format(&self) -> Format {
+        match self.trig {
+            TrigMode::Lerp16 => Format::new(16, self.basis_frac),
+            TrigMode::Taylor32 => Format::new(32, self.basis_frac),
+        }
+    }
     pub fn fmt(&self, v: V) -> Format {
         self.nodes[v]
             .fmt
@@ -591,6 +610,98 @@ impl Program {
         match &self.nodes[w].op {
             Op::Weights(l) => l,
             _ => &[],
+        }
+    }
+}
+
+/// Remove what no output and no next state depends on: nodes (input and state reads are
+/// kept, they are ports), then tables no lookup reads and axes no table or locate uses.
+/// Node, table and axis ids are renumbered in order. Run by the builder before `quantize`
+/// (a product with a constant zero folds to a constant and leaves its operands dead, e.g.
+/// the inductance column of a current command that never changes).
+pub fn remove_dead(p: &mut Program) {
+    let n = p.nodes.len();
+    let mut live = vec![false; n];
+    let mut stack: Vec<V> = p.outputs.iter().map(|o| o.value).collect();
+    stack.extend(p.states.iter().flat_map(|s| [s.node, s.next]));
+    stack.extend(p.inputs.iter().map(|i| i.node));
+    while let Some(v) = stack.pop() {
+        if !live[v] {
+            live[v] = true;
+            stack.extend(p.nodes[v].op.operands());
+        }
+    }
+    let mut map = vec![usize::MAX; n];
+    let mut nodes = Vec::with_capacity(n);
+    for (v, node) in std::mem::take(&mut p.nodes).into_iter().enumerate() {
+        if live[v] {
+            map[v] = nodes.len();
+            nodes.push(node);
+        }
+    }
+    for node in &mut nodes {
+        for x in node.op.operands_mut() {
+            *x = map[*x];
+        }
+    }
+    p.nodes = nodes;
+    for o in &mut p.outputs {
+        o.value = map[o.value];
+    }
+    for s in &mut p.states {
+        s.node = map[s.node];
+        s.next = map[s.next];
+    }
+    for i in &mut p.inputs {
+        i.node = map[i.node];
+    }
+    // tables
+    let mut tmap = vec![usize::MAX; p.tables.len()];
+    let used_tables: Vec<bool> = (0..p.tables.len())
+        .map(|t| p.nodes.iter().any(|x| matches!(x.op, Op::Interp { table, .. } if table == t)))
+        .collect();
+    let mut tables = vec![];
+    for (t, tab) in std::mem::take(&mut p.tables).into_iter().enumerate() {
+        if used_tables[t] {
+            tmap[t] = tables.len();
+            tables.push(tab);
+        }
+    }
+    p.tables = tables;
+    for node in &mut p.nodes {
+        if let Op::Interp { table, .. } = &mut node.op {
+            *table = tmap[*table];
+        }
+    }
+    // axes
+    let mut used_axes = vec![false; p.axes.len()];
+    for t in &p.tables {
+        for &a in &t.axes {
+            used_axes[a] = true;
+        }
+    }
+    for node in &p.nodes {
+        if let Op::Locate { axis, .. } = node.op {
+            used_axes[axis] = true;
+        }
+    }
+    let mut amap = vec![usize::MAX; p.axes.len()];
+    let mut axes = vec![];
+    for (a, ax) in std::mem::take(&mut p.axes).into_iter().enumerate() {
+        if used_axes[a] {
+            amap[a] = axes.len();
+            axes.push(ax);
+        }
+    }
+    p.axes = axes;
+    for t in &mut p.tables {
+        for a in &mut t.axes {
+            *a = amap[*a];
+        }
+    }
+    for node in &mut p.nodes {
+        if let Op::Locate { axis, .. } = &mut node.op {
+            *axis = amap[*axis];
         }
     }
 }

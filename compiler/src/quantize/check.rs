@@ -138,7 +138,7 @@ pub fn types(p: &Program) -> Result<()> {
                         if mean_fmt.width != 16 || !matches!(harm_fmt.width, 8 | 16) {
                             return bad(v, "Fourier table widths: mean 16, harmonics 8 or 16".into());
                         }
-                        if harm_fmt.frac + p.trig.frac() < mean_fmt.frac {
+                        if harm_fmt.frac + p.basis_frac < mean_fmt.frac {
                             return bad(v, "Fourier harmonic scale coarser than the mean's by more than the basis".into());
                         }
                         if raw.len() % t.repr.record() != 0 {

@@ -140,8 +140,10 @@ pub fn linearize(p: &Program, v: V, r: &[Iv], facts: &[Facts]) -> Lin {
                         Iv::new(0.0, k)
                     }
                 }
-                // a phase error in rad moves the location by len / 2pi cells per rad
-                AxisKind::Angle { .. } => Iv::point(ax.len as f64 / std::f64::consts::TAU),
+                // a phase error in rad moves the location by period len / 2pi cells per rad
+                AxisKind::Angle { period, .. } => {
+                    Iv::point(ax.len as f64 * period as f64 / std::f64::consts::TAU)
+                }
             };
             own(vec![(*x, j)])
         }

@@ -44,29 +44,35 @@ pub struct Bound {
 }
 
 /// How precisely the lookups, sines and disk limits compute: the cheap class has 15-bit
-/// weights, the 16-bit trig and disk limit and 32-bit products throughout; the precise class
-/// has 24-bit weights, the 32-bit Taylor trig and the 64-bit disk limit, and needs 64-bit
-/// products (one instruction on a core with a 32x32 -> 64 multiply).
+/// weights, the 16-bit trig and disk limit and 32-bit products throughout; the precise
+/// classes have 24-bit weights, the 32-bit Taylor trig and the 64-bit disk limit, and need
+/// 64-bit products (one instruction on a core with a 32x32 -> 64 multiply). `Precise21`
+/// rounds the basis values of the Fourier lookups to 21 fraction bits, so a corner's sum of
+/// 8-bit coefficients fits a 32-bit accumulator; `Precise30` keeps 30 (64-bit sums).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Precision {
     Cheap,
-    Precise,
+    Precise21,
+    Precise30,
 }
 
 fn precision(p: &mut Program, class: Precision) {
     match class {
-        Precision::Precise => {
+        Precision::Precise21 | Precision::Precise30 => {
             p.weight_bits = 24;
             p.trig = TrigMode::Taylor32;
             p.disk = DiskMode::Wide;
+            p.basis_frac = if class == Precision::Precise21 { 21 } else { 30 };
         }
         Precision::Cheap => {
             p.weight_bits = 15;
             p.trig = TrigMode::Lerp16;
             p.disk = DiskMode::Narrow;
+            p.basis_frac = 15;
         }
     }
-    let bf = p.trig.basis_format();
+    let bf = p.basis_format();
+    let cf = p.trig.chain_format();
     let sf = Format::new(32, p.disk.scale_frac());
     let scales: Vec<V> = p
         .nodes
@@ -79,21 +85,24 @@ fn precision(p: &mut Program, class: Precision) {
         if n.basis {
             n.pin = Some(bf);
         }
+        if n.chain {
+            n.pin = Some(cf);
+        }
     }
     for v in scales {
         p.nodes[v].pin = Some(sf);
     }
 }
 
-/// The classes tried, cheapest first: on a core with a 32x32 -> 64 multiply the precise
-/// class costs no more, so it is the only one.
+/// The classes tried, cheapest first: on a core with a 32x32 -> 64 multiply the cheap
+/// class saves nothing over the precise ones, so it is not tried there.
 fn classes(p: &Program) -> Vec<Precision> {
     if p.costs.mul_64 && p.costs.word_bits >= 32 {
-        vec![Precision::Precise]
+        vec![Precision::Precise21, Precision::Precise30]
     } else if p.costs.word_bits < 32 {
         vec![Precision::Cheap]
     } else {
-        vec![Precision::Cheap, Precision::Precise]
+        vec![Precision::Cheap, Precision::Precise21, Precision::Precise30]
     }
 }
 
@@ -107,6 +116,20 @@ pub fn quantize(p: &mut Program) -> Result<()> {
         let mut q = p.clone();
         quantize_class(&mut q, class)?;
         let over = over_budget(&q);
+        if std::env::var_os("PMSMC_EXPLAIN_CLASS").is_some() {
+            eprintln!("class {class:?}: {} nodes", q.nodes.len());
+            for b in bounds(&q) {
+                eprintln!("  {:<16} arithmetic {:.3e} tables {:.3e} jump {:.3e} {}", b.name, b.arithmetic, b.tables, b.jump, b.unit);
+            }
+            if std::env::var("PMSMC_EXPLAIN_CLASS").as_deref() == Ok("nodes") {
+                for (v, n) in q.nodes.iter().enumerate() {
+                    if let (Some(i), Some(f)) = (n.info, n.fmt) {
+                        let ops: Vec<String> = n.op.operands().iter().map(|o| format!("{o}")).collect();
+                        eprintln!("  {v:4} {:<9} {:<22} {:<8} w{} [{:.3e}, {:.3e}] err {:.3e}  <- {}", n.op.mnemonic(), q.value_name(v), f.q(), f.width, i.lo, i.hi, i.err, ops.join(","));
+                    }
+                }
+            }
+        }
         if over.is_empty() {
             *p = q;
             return Ok(());
@@ -190,7 +213,7 @@ fn exact_frac(p: &Program, v: V) -> i32 {
         } => f(*then).max(f(*otherwise)),
         Op::Interp { table, params, .. } => {
             match params {
-                Some(q) => params::interp_frac(&p.tables[*table], *q, p.trig.frac(), p.weight_bits),
+                Some(q) => params::interp_frac(&p.tables[*table], *q, p.basis_frac, p.weight_bits),
                 None => i32::MAX,
             }
         }
@@ -338,12 +361,12 @@ fn choose_formats(
         match node.op.clone() {
             Op::Interp { table, .. } => {
                 let wide_ok = mul_64 || p.weight_bits > 15;
-                let pr = params::interp(&p.tables[table], &an.facts[table], wide_ok, p.weight_bits, p.trig.frac());
+                let pr = params::interp(&p.tables[table], &an.facts[table], wide_ok, p.weight_bits, p.basis_frac);
                 if let Op::Interp { params: slot, .. } = &mut p.nodes[v].op {
                     *slot = Some(pr);
                 }
                 // the format may not be finer than the weighted sum's own scale
-                let fv = params::interp_frac(&p.tables[table], pr, p.trig.frac(), p.weight_bits);
+                let fv = params::interp_frac(&p.tables[table], pr, p.basis_frac, p.weight_bits);
                 if let Some(f) = p.nodes[v].fmt {
                     if p.nodes[v].pin.is_none() && f.frac > fv {
                         p.nodes[v].fmt = Some(Format::new(f.width, fv));
@@ -380,7 +403,7 @@ fn choose_formats(
                         })?
                         .0
                 }
-                AxisKind::Angle { offset } => params::locate_angle(offset, ax.len, p.weight_bits).0,
+                AxisKind::Angle { offset, period } => params::locate_angle(offset, period, ax.len, p.weight_bits).0,
             };
             if let Op::Locate { params: slot, .. } = &mut p.nodes[v].op {
                 *slot = Some(prm);
@@ -404,7 +427,7 @@ fn bounds_of(p: &Program, an: &Analysis) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<I
                         .map(|r| r.1)
                         .unwrap_or(f64::INFINITY)
                 }
-                AxisKind::Angle { offset } => params::locate_angle(offset, ax.len, p.weight_bits).1,
+                AxisKind::Angle { offset, period } => params::locate_angle(offset, period, ax.len, p.weight_bits).1,
             };
         }
     }

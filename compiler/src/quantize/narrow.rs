@@ -218,6 +218,7 @@ fn apply(p: &mut Program, cands: &[Cand], on: &[bool]) {
                                 pin: None,
                                 width: Some(16),
                                 basis: false,
+                                chain: false,
                             },
                             _ => Node {
                                 op: Op::Rescale(map[src_old]),
@@ -231,6 +232,7 @@ fn apply(p: &mut Program, cands: &[Cand], on: &[bool]) {
                                 pin: None,
                                 width: Some(16),
                                 basis: false,
+                                chain: false,
                             },
                         };
                         nodes.push(node);

@@ -81,15 +81,15 @@ pub fn locate_linear(
 
 /// The parameters of an angle locate on `len` positions with node 0 at `offset` rad, and
 /// the location's own error in cells.
-pub fn locate_angle(offset: f64, len: usize, wb: u32) -> (LocateParams, f64) {
+pub fn locate_angle(offset: f64, period: u32, len: usize, wb: u32) -> (LocateParams, f64) {
     let off = binary_angle(offset);
     let pre = (usize::BITS - (len - 1).leading_zeros()).min(32 - wb);
-    let step = std::f64::consts::TAU / len as f64;
+    let step = std::f64::consts::TAU / (len as f64 * period as f64);
     let d = (angle_rad(off) - offset.rem_euclid(std::f64::consts::TAU)).abs();
     let d = d.min(std::f64::consts::TAU - d);
     let cell = 1.0 / (1i64 << wb) as f64;
     let err = d / step + (pre as f64).exp2() * len as f64 / 4294967296.0 + cell;
-    (LocateParams::Angle { offset: off, pre }, err)
+    (LocateParams::Angle { offset: off, period, pre }, err)
 }
 
 /// The interpolation parameters of a table for a target with weights of `wb` bits and
@@ -246,8 +246,8 @@ pub fn own_error(p: &Program, v: V, facts: &[Facts], loc_err: &[f64]) -> Iv {
             let t = &p.tables[*table];
             let f = &facts[*table];
             let pr = params.expect("parameters chosen");
-            let fv = interp_frac(t, pr, p.trig.frac(), p.weight_bits);
-            let fc = corner_frac(t, pr.pre, p.trig.frac());
+            let fv = interp_frac(t, pr, p.basis_frac, p.weight_bits);
+            let fc = corner_frac(t, pr.pre, p.basis_frac);
             // each floor in the weights moves at most one unit of weight between two corners
             // that differ along one axis: along axis k (k >= 1) there are 2^k such floors
             let nloc = p.weight_locs(*at).len();

@@ -141,23 +141,23 @@ pub fn verify(p: &Program, facts: &[Facts]) -> Result<Vec<Raw>, Failure> {
                 basis,
                 ..
             } => {
-                let bmax = basis_bound(p.trig.frac());
+                let bmax = basis_bound(p.basis_frac);
                 for &b in basis {
-                    let x = r[b].rescale(frac(b), p.trig.frac());
+                    let x = r[b].rescale(frac(b), p.basis_frac);
                     if x.lo < -bmax || x.hi > bmax {
                         return Err(fail(v, "a basis value exceeds its bound"));
                     }
                 }
                 let t = &p.tables[*table];
                 let pr = params.expect("parameters");
-                let fv = super::params::interp_frac(t, pr, p.trig.frac(), p.weight_bits);
+                let fv = super::params::interp_frac(t, pr, p.basis_frac, p.weight_bits);
                 let corner = match &t.repr {
                     TableRepr::Grid { raw, .. } => Raw::new(
                         *raw.iter().min().unwrap_or(&0) as i128,
                         *raw.iter().max().unwrap_or(&0) as i128,
                     ),
                     TableRepr::Fourier { .. } => {
-                        let a = facts[*table].corner_bound(t, p.trig.frac());
+                        let a = facts[*table].corner_bound(t, p.basis_frac);
                         if !pr.wide_corner && a > i32::MAX as i128 {
                             return Err(fail(v, "a Fourier corner sum exceeds 32 bits"));
                         }

@@ -196,7 +196,7 @@ impl Reference {
 
         // 1. Torque estimate at the model current.
         let x = [st.id_model, st.iq_model];
-        let torque_est = t.eval("torque", x[0], x[1], theta);
+        let torque_est = t.eval_unsliced("torque", x[0], x[1], theta);
 
         // 2. Torque-ripple controller: the PI's unlimited command.
         let mut next = *st;
@@ -309,7 +309,7 @@ impl Reference {
         };
 
         // 4. Behavior-model step: forward Euler with Ts Gamma(m), driven by `v_model`.
-        let m = |q: &str| t.eval(q, x[0], x[1], theta);
+        let m = |q: &str| t.eval_unsliced(q, x[0], x[1], theta);
         let g = [
             [m("ts_gamma_dd"), m("ts_gamma_dq")],
             [m("ts_gamma_qd"), m("ts_gamma_qq")],

@@ -24,7 +24,7 @@ struct Stored {
 #[derive(Clone, Debug)]
 enum StoredAxis {
     Linear { start: f64, step: f64, len: usize },
-    Angle { offset: f64, len: usize },
+    Angle { offset: f64, period: u32, len: usize },
 }
 
 #[derive(Clone, Debug)]
@@ -77,8 +77,9 @@ impl Tables {
                             step,
                             len: ax.len,
                         },
-                        AxisKind::Angle { offset } => StoredAxis::Angle {
+                        AxisKind::Angle { offset, period } => StoredAxis::Angle {
                             offset,
+                            period,
                             len: ax.len,
                         },
                     }
@@ -123,6 +124,17 @@ impl Tables {
     /// `linc_dd_per_ts`, `ts_gamma_qq`, `ld`, ...) at (id, iq, theta). Panics on a quantity
     /// the tables do not hold (a bug of the caller).
     pub fn eval(&self, q: &str, id: f64, iq: f64, theta: f64) -> f64 {
+        self.eval_with(q, id, iq, theta, true)
+    }
+
+    /// As [`Tables::eval`], but never from a table sliced at a constant id: the lookups at
+    /// a variable current (the behavior model's), which the program makes from the full
+    /// table even where that current equals the constant.
+    pub fn eval_unsliced(&self, q: &str, id: f64, iq: f64, theta: f64) -> f64 {
+        self.eval_with(q, id, iq, theta, false)
+    }
+
+    fn eval_with(&self, q: &str, id: f64, iq: f64, theta: f64, sliced: bool) -> f64 {
         match self {
             Tables::Model { model, ts } => {
                 let (qt, k) = model_quantity(model, q, *ts);
@@ -131,7 +143,7 @@ impl Tables {
             Tables::Compiled(list) => {
                 let t = list
                     .iter()
-                    .find(|t| t.0.quantity == q && t.0.slice.is_some_and(|s| s == id))
+                    .find(|t| sliced && t.0.quantity == q && t.0.slice.is_some_and(|s| s == id))
                     .or_else(|| list.iter().find(|t| t.0.quantity == q && t.0.slice.is_none()))
                     .unwrap_or_else(|| panic!("the program stores no table {q} for id = {id}"));
                 eval_stored(&t.0, id, iq, theta)
@@ -171,8 +183,8 @@ fn cell(a: &StoredAxis, x: f64) -> (usize, usize, f64) {
             let i = (p.floor() as usize).min(len - 2);
             (i, i + 1, p - i as f64)
         }
-        StoredAxis::Angle { offset, len } => {
-            let p = (x - offset).rem_euclid(TAU) / TAU * len as f64;
+        StoredAxis::Angle { offset, period, len } => {
+            let p = ((x - offset) * period as f64).rem_euclid(TAU) / TAU * len as f64;
             let i = (p.floor() as usize).min(len - 1);
             (i, (i + 1) % len, p - i as f64)
         }

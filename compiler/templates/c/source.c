@@ -227,6 +227,28 @@ static {{ pf }}_disk_t {{ pf }}_disk(int32_t x, int32_t y, int sx, int sy, int o
 }
 {%- endif %}
 
+{%- if !frame.is_empty() %}
+
+/* Values of the step that the out-of-line table lookups below read: the cell of each
+ * lookup point and the sine and cosine of the harmonics. */
+typedef struct {
+{%- for m in frame %}
+{{ m }}
+{%- endfor %}
+} {{ pf }}_frame_t;
+
+/* The lookups are kept out of line: each one's loads and products then fit one small
+ * function's registers rather than crowd the whole step's. */
+#if defined(__GNUC__) || defined(__clang__)
+#define {{ pf|upper }}_NOINLINE __attribute__((noinline))
+#else
+#define {{ pf|upper }}_NOINLINE
+#endif
+{%- for l in funcs %}
+{{ l }}
+{%- endfor %}
+{%- endif %}
+
 void {{ pf }}_reset({{ pf }}_state_t *s)
 {
 {%- for l in reset %}

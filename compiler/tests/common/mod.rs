@@ -205,10 +205,11 @@ pub fn special_angles(p: &Program) -> Vec<i64> {
         binary_angle(TAU / 3.0) as i64,
     ];
     for a in &p.axes {
-        if let AxisKind::Angle { offset } = a.kind {
+        if let AxisKind::Angle { offset, period } = a.kind {
             let off = binary_angle(offset) as i64;
-            for k in 0..a.len as i64 {
-                let node = (off + k * turn / a.len as i64) % turn;
+            let n = a.len as i64 * period as i64;
+            for k in 0..n {
+                let node = (off + k * turn / n) % turn;
                 v.extend([node, (node + 1) % turn, (node + turn - 1) % turn]);
             }
         }

@@ -92,7 +92,7 @@ pub fn program_for(fl: Flavor, prefix: &str) -> Program {
     let theta_axis = AngleAxis { offset: 0.1, len: 6 };
     let ax_x = b.axis("x", "A", AxisKind::Linear { start: -2.0, step: 0.5 }, 9);
     let ax_y = b.axis("y", "A", AxisKind::Linear { start: 0.0, step: 1.0 }, 4);
-    let ax_t = b.axis("theta", "rad", AxisKind::Angle { offset: 0.1 }, 6);
+    let ax_t = b.axis("theta", "rad", AxisKind::Angle { offset: 0.1, period: 1 }, 6);
 
     let x_in = b.input("x", "A", Ty::Fixed, -2.5, 2.5, "test input x");
     let y_in = b.input("y", "A", Ty::Fixed, -1.0, 4.0, "test input y");
@@ -110,6 +110,7 @@ pub fn program_for(fl: Flavor, prefix: &str) -> Program {
         axes: vec![mx.clone()],
         theta: AngleAxis { offset: 0.0, len: 1 },
         coef: (0..9).map(|k| vec![1.0 + 0.1 * k as f64 - 0.02 * (k * k) as f64]).collect(),
+        test_cache: Default::default(),
     };
     let gain = b.table(table_of(
         "gain",
@@ -137,6 +138,7 @@ pub fn program_for(fl: Flavor, prefix: &str) -> Program {
         axes: vec![mx.clone(), my.clone()],
         theta: theta_axis.clone(),
         coef,
+        test_cache: Default::default(),
     };
     let surf = b.table(table_of(
         "surface",
@@ -152,6 +154,29 @@ pub fn program_for(fl: Flavor, prefix: &str) -> Program {
         vec![ax_x, ax_y],
         compress::fourier_with(&field, &[0, 1, 2, 3], 16),
     ));
+    // A grid over (y, one third of a turn): a field with harmonics 0, 3 and 6 only.
+    let pf = |yv: f64, ph: f64| 0.4 * yv + 0.3 * (3.0 * ph).cos() - 0.1 * yv * (6.0 * ph).sin();
+    let pcoef: Vec<Vec<f64>> = (0..4)
+        .map(|j| spectral::dft(&(0..12).map(|t| pf(my.node(j), TAU * t as f64 / 12.0)).collect::<Vec<_>>()))
+        .collect();
+    let pfield = Field {
+        name: "third".into(),
+        unit: "V",
+        axes: vec![my.clone()],
+        theta: AngleAxis { offset: 0.1, len: 12 },
+        coef: pcoef,
+        test_cache: Default::default(),
+    };
+    assert_eq!(pfield.period(), 3);
+    let pchoice = compress::periodic_grid(&pfield, 8, fl.table_bits);
+    let ax_p = b.axis("theta", "rad", AxisKind::Angle { offset: 0.1, period: 3 }, 8);
+    let third = b.table(table_of(
+        "third",
+        "V",
+        "third(y, theta) = 0.4 y + 0.3 cos 3 - 0.1 y sin 6 (of theta - 0.1), on 8 angles per third of a turn",
+        vec![ax_y, ax_p],
+        pchoice,
+    ));
     let lx = b.locate(ax_x, x);
     let ly = b.locate(ax_y, y);
     let lt = b.locate(ax_t, theta);
@@ -162,6 +187,10 @@ pub fn program_for(fl: Flavor, prefix: &str) -> Program {
     b.name(g, "gain");
     let s = b.interp(surf, w3, vec![]);
     b.name(s, "surface");
+    let lp = b.locate(ax_p, theta);
+    let wp = b.weights(vec![ly, lp]);
+    let th = b.interp(third, wp, vec![]);
+    b.name(th, "third");
     // The basis: the phase of theta - 0.1, its trig, and two rotations (clamped to [-1, 1)).
     let off = 0u32.wrapping_sub(pmsmc::ir::binary_angle(0.1));
     let ph = b.phase(theta, 1, off, (-0.1f64).rem_euclid(TAU));
@@ -177,11 +206,14 @@ pub fn program_for(fl: Flavor, prefix: &str) -> Program {
         let b2 = b.mul(cp, s1, "1");
         let sn = b.add(a2, b2);
         let sn = b.clamp(sn, -1.0, 1.0 - (-30f64).exp2());
-        b.p.nodes[c].basis = true;
-        b.p.nodes[sn].basis = true;
+        b.p.nodes[c].chain = true;
+        b.p.nodes[sn].chain = true;
         cs.push((c, sn));
     }
-    let basis = vec![cs[0].0, cs[0].1, cs[1].0, cs[1].1, cs[2].0];
+    let basis: Vec<_> = [cs[0].0, cs[0].1, cs[1].0, cs[1].1, cs[2].0]
+        .into_iter()
+        .map(|x| b.basis_value(x))
+        .collect();
     let fs = b.interp(four, w2, basis);
     b.name(fs, "series");
 
@@ -215,6 +247,7 @@ pub fn program_for(fl: Flavor, prefix: &str) -> Program {
     b.output("sel", "x > y ? neg : surface", sel, Nb);
     b.output("series", "the Fourier table at (x, y, theta)", rs, Nb);
     b.output("cos3", "cos 3(theta - 0.1) by two rotations", cs[2].0, Nb);
+    b.output("third", "the grid over a third of a turn at (y, theta)", th, Nb);
     b.output("dx", "(a, surface) limited to radius 1.5, first", dx, Nb);
     b.output("dy", "(a, surface) limited to radius 1.5, second", dy, Nb);
     b.output("ds", "the scale factor of that limit", ds, Nb);

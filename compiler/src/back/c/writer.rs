@@ -69,6 +69,9 @@ struct Source<'a> {
     uses_disk64: bool,
     arrays: Vec<CArray>,
     reset: Vec<String>,
+    /// The frame's members (empty: no frame) and the out-of-line lookups.
+    frame: Vec<String>,
+    funcs: Vec<String>,
     body: Vec<String>,
 }
 
@@ -83,6 +86,8 @@ pub(super) struct Writer<'p> {
     /// C names of the arrays.
     arr_names: Vec<String>,
     uses_clamp64: bool,
+    /// Printing a function body (frame locals are `f->x`) rather than the step (`f.x`).
+    in_func: bool,
 }
 
 fn ctype(t: T) -> &'static str {
@@ -126,6 +131,7 @@ impl<'p> Writer<'p> {
             wt,
             arr_names,
             uses_clamp64: false,
+            in_func: false,
         })
     }
 
@@ -134,6 +140,8 @@ impl<'p> Writer<'p> {
         let header_name = format!("{}.h", self.pf);
         let source_name = format!("{}.c", self.pf);
         let body = self.step_body();
+        let funcs = self.funcs();
+        let frame = self.frame();
         let reset = self.reset_body();
         let arrays = self.arrays();
         let render_err =
@@ -186,6 +194,8 @@ impl<'p> Writer<'p> {
             uses_disk64: has(Helper::Disk64),
             arrays,
             reset,
+            frame,
+            funcs,
             body,
         }
         .render()
@@ -326,7 +336,43 @@ impl<'p> Writer<'p> {
             E::MulPow2(a, _) | E::And(a, _) | E::Clamp(a, _, _) => self.ty(a),
             E::Select(_, _, t, _) => self.ty(t),
             E::Table(a, _) => self.lir.arrays[*a].elem,
+            E::Call(_) => T::I32,
         }
+    }
+
+    /// The frame's member declarations, in local order.
+    fn frame(&self) -> Vec<String> {
+        self.lir
+            .locals
+            .iter()
+            .filter(|l| l.frame)
+            .map(|l| format!("    {} {};", ctype(l.ty), l.name))
+            .collect()
+    }
+
+    /// The out-of-line lookups: each reads the frame and returns its value.
+    fn funcs(&mut self) -> Vec<String> {
+        let mut out = vec![];
+        let funcs = self.lir.funcs.clone();
+        self.in_func = true;
+        for f in &funcs {
+            out.push(String::new());
+            out.push(comment(&f.doc, ""));
+            out.push(format!(
+                "static {}_NOINLINE int32_t {}_{}(const {}_frame_t *f)",
+                self.uc, self.pf, f.name, self.pf
+            ));
+            out.push("{".into());
+            let used = used_locals(&f.body, Some(&f.result), self.lir.locals.len());
+            for st in &f.body {
+                self.stmt(st, &used, &mut out);
+            }
+            let r = self.expr(&f.result);
+            out.push(format!("    return {r};"));
+            out.push("}".into());
+        }
+        self.in_func = false;
+        out
     }
 
     fn lit(&self, v: i64, t: T) -> String {
@@ -341,7 +387,15 @@ impl<'p> Writer<'p> {
     /// An expression in C; every operator's operands have the expression's type.
     fn expr(&mut self, e: &E) -> String {
         match e {
-            E::Local(k) => self.lir.locals[*k].name.clone(),
+            E::Local(k) => {
+                let l = &self.lir.locals[*k];
+                match (l.frame, self.in_func) {
+                    (false, _) => l.name.clone(),
+                    (true, false) => format!("f.{}", l.name),
+                    (true, true) => format!("f->{}", l.name),
+                }
+            }
+            E::Call(k) => format!("{}_{}(&f)", self.pf, self.lir.funcs[*k].name),
             E::Input(k) => format!("in->{}", sanitize(&self.p.inputs[*k].name)),
             E::State(k) => format!("s->{}", sanitize(&self.p.states[*k].name)),
             E::Lit(v, t) => self.lit(*v, *t),
@@ -404,37 +458,72 @@ impl<'p> Writer<'p> {
         }
     }
 
+    /// One statement (in the step or a function).
+    fn stmt(&mut self, s: &Stmt, used: &[bool], out: &mut Vec<String>) {
+        match s {
+            Stmt::Comment(c) => out.extend(comment(c, "    ").lines().map(String::from)),
+            Stmt::Let { dst, e } => {
+                let l = self.lir.locals[*dst].clone();
+                let x = self.expr(e);
+                if l.frame {
+                    out.push(format!("    f.{} = {x};", l.name));
+                } else {
+                    out.push(format!("    const {} {} = {};", ctype(l.ty), l.name, x));
+                    if !used[*dst] {
+                        out.push(format!("    (void){};", l.name));
+                    }
+                }
+            }
+            Stmt::Call { dst, helper, args } => {
+                let a: Vec<String> = args.iter().map(|x| self.expr(x)).collect();
+                let names: Vec<String> = dst.iter().map(|&d| self.lir.locals[d].name.clone()).collect();
+                let frame: Vec<bool> = dst.iter().map(|&d| self.lir.locals[d].frame).collect();
+                match helper {
+                    Helper::Trig16 | Helper::Trig32 => {
+                        let f = if *helper == Helper::Trig16 { "trig16_pair" } else { "trig32_pair" };
+                        out.push(format!("    int32_t {}, {};", names[0], names[1]));
+                        out.push(format!("    {}_{f}({}, &{}, &{});", self.pf, a[0], names[0], names[1]));
+                        for (n, fr) in names.iter().zip(&frame).take(2) {
+                            if *fr {
+                                out.push(format!("    f.{n} = {n};"));
+                            }
+                        }
+                    }
+                    Helper::Disk | Helper::Disk64 => {
+                        let tmp = format!("{}_r", names[0].trim_end_matches("_x"));
+                        let f = if *helper == Helper::Disk { "disk" } else { "disk64" };
+                        out.push(format!("    const {}_disk_t {tmp} = {}_{f}({});", self.pf, self.pf, a.join(", ")));
+                        for ((n, f), fr) in names.iter().zip(["x", "y", "s"]).zip(&frame) {
+                            out.push(format!("    const int32_t {n} = {tmp}.{f};"));
+                            if *fr {
+                                out.push(format!("    f.{n} = {n};"));
+                            }
+                        }
+                    }
+                }
+                for (d, n) in dst.iter().zip(&names) {
+                    if !used[*d] {
+                        out.push(format!("    (void){n};"));
+                    }
+                }
+            }
+        }
+    }
+
     fn step_body(&mut self) -> Vec<String> {
         let p = self.p;
         let mut out: Vec<String> = vec![];
         // locals that are never read get a (void) so -Wunused stays quiet
-        let mut used = vec![false; self.lir.locals.len()];
-        fn mark(e: &E, used: &mut [bool]) {
-            match e {
-                E::Local(k) => used[*k] = true,
-                E::Input(_) | E::State(_) | E::Lit(..) => {}
-                E::Cast(_, a) | E::Neg(a) | E::Shr(a, _) | E::MulPow2(a, _) | E::And(a, _) | E::Clamp(a, _, _) => mark(a, used),
-                E::Add(a, b) | E::Sub(a, b) | E::Mul(a, b) => {
-                    mark(a, used);
-                    mark(b, used)
-                }
-                E::Select(a, b, c, d) => {
-                    for x in [a, b, c, d] {
-                        mark(x, used)
-                    }
-                }
-                E::Table(_, i) => mark(i, used),
-            }
-        }
-        for s in &self.lir.body {
-            match s {
-                Stmt::Let { e, .. } => mark(e, &mut used),
-                Stmt::Call { args, .. } => args.iter().for_each(|a| mark(a, &mut used)),
-                Stmt::Comment(_) => {}
-            }
-        }
+        let mut used = used_locals(&self.lir.body, None, self.lir.locals.len());
+        let mut rest = vec![];
         for e in self.lir.outputs.iter().chain(&self.lir.next_state) {
-            mark(e, &mut used);
+            lir::locals_of(e, &mut rest);
+        }
+        for f in &self.lir.funcs {
+            rest.extend(lir::reads(&f.body, Some(&f.result)));
+        }
+        for k in rest {
+            used[k] = true;
         }
         if p.inputs.is_empty() {
             out.push("    (void)in;".into());
@@ -445,43 +534,12 @@ impl<'p> Writer<'p> {
         if p.states.is_empty() {
             out.push("    (void)s;".into());
         }
+        if !self.lir.funcs.is_empty() {
+            out.push(format!("    {}_frame_t f;", self.pf));
+        }
         let body = self.lir.body.clone();
-        for s in &body {
-            match s {
-                Stmt::Comment(c) => out.extend(comment(c, "    ").lines().map(String::from)),
-                Stmt::Let { dst, e } => {
-                    let l = self.lir.locals[*dst].clone();
-                    let x = self.expr(e);
-                    out.push(format!("    const {} {} = {};", ctype(l.ty), l.name, x));
-                    if !used[*dst] {
-                        out.push(format!("    (void){};", l.name));
-                    }
-                }
-                Stmt::Call { dst, helper, args } => {
-                    let a: Vec<String> = args.iter().map(|x| self.expr(x)).collect();
-                    let names: Vec<String> = dst.iter().map(|&d| self.lir.locals[d].name.clone()).collect();
-                    match helper {
-                        Helper::Trig16 | Helper::Trig32 => {
-                            let f = if *helper == Helper::Trig16 { "trig16_pair" } else { "trig32_pair" };
-                            out.push(format!("    int32_t {}, {};", names[0], names[1]));
-                            out.push(format!("    {}_{f}({}, &{}, &{});", self.pf, a[0], names[0], names[1]));
-                        }
-                        Helper::Disk | Helper::Disk64 => {
-                            let tmp = format!("{}_r", names[0].trim_end_matches("_x"));
-                            let f = if *helper == Helper::Disk { "disk" } else { "disk64" };
-                            out.push(format!("    const {}_disk_t {tmp} = {}_{f}({});", self.pf, self.pf, a.join(", ")));
-                            for (n, f) in names.iter().zip(["x", "y", "s"]) {
-                                out.push(format!("    const int32_t {n} = {tmp}.{f};"));
-                            }
-                        }
-                    }
-                    for (d, n) in dst.iter().zip(&names) {
-                        if !used[*d] {
-                            out.push(format!("    (void){n};"));
-                        }
-                    }
-                }
-            }
+        for st in &body {
+            self.stmt(st, &used, &mut out);
         }
         out.push(String::new());
         out.push("    /* outputs */".into());
@@ -499,6 +557,15 @@ impl<'p> Writer<'p> {
         }
         out
     }
+}
+
+/// Which locals `stmts` (and `result`) read.
+fn used_locals(stmts: &[Stmt], result: Option<&E>, n: usize) -> Vec<bool> {
+    let mut used = vec![false; n];
+    for k in lir::reads(stmts, result) {
+        used[k] = true;
+    }
+    used
 }
 
 /// A raw value as a C integer constant (any width up to 32 bits).

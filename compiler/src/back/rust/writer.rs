@@ -285,7 +285,31 @@ impl<'p> Writer<'p> {
             E::MulPow2(a, _) | E::And(a, _) | E::Clamp(a, _, _) => self.ty(a),
             E::Select(_, _, t, _) => self.ty(t),
             E::Table(a, _) => self.lir.arrays[*a].elem,
+            E::Call(_) => T::I32,
         }
+    }
+
+    /// An out-of-line part of the lowering, inline as a block (LLVM allocates registers
+    /// across a large function well; the C back end calls it instead).
+    fn block(&self, k: usize) -> String {
+        let f = &self.lir.funcs[k];
+        let mut o = String::from("{\n");
+        for st in &f.body {
+            match st {
+                Stmt::Comment(c) => {
+                    for l in c.lines() {
+                        let _ = writeln!(o, "            // {l}");
+                    }
+                }
+                Stmt::Let { dst, e } => {
+                    let l = &self.lir.locals[*dst];
+                    let _ = writeln!(o, "            let {}: {} = {};", l.name, rty(l.ty), self.expr(e));
+                }
+                Stmt::Call { .. } => unreachable!("lookups call no helper"),
+            }
+        }
+        let _ = write!(o, "            {}\n        }}", self.expr(&f.result));
+        o
     }
 
     fn lit(v: i64, t: T) -> String {
@@ -299,6 +323,7 @@ impl<'p> Writer<'p> {
     fn expr(&self, e: &E) -> String {
         match e {
             E::Local(k) => self.lir.locals[*k].name.clone(),
+            E::Call(k) => self.block(*k),
             E::Input(k) => format!("i.{}", self.in_field[*k]),
             E::State(k) => format!("s.{}", self.state_field[*k]),
             E::Lit(v, t) => Self::lit(*v, *t),
