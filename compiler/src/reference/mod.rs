@@ -438,6 +438,7 @@ pub(crate) mod fixtures {
             pole_pairs: POLE_PAIRS,
             resistance: R,
             ts: 100e-6,
+            delay_samples: 0,
             vdc: 600.0,
             limit: VoltageLimit::Circle,
             ranges: Ranges {

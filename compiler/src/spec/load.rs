@@ -124,6 +124,7 @@ struct RawMachine {
 #[serde(deny_unknown_fields)]
 struct RawSampling {
     period_s: S<f64>,
+    delay_samples: Option<S<i64>>,
 }
 
 #[derive(Deserialize)]
@@ -1459,6 +1460,21 @@ impl Cx<'_> {
             |x| x > 0.0 && x < 1.0,
             "a sampling period in seconds, > 0 and < 1 (e.g. 50e-6)",
         )?;
+        let delay_samples = match &raw.sampling.delay_samples {
+            None => 0,
+            Some(v) => match *v.get_ref() {
+                d @ (0 | 1) => d as u32,
+                d => {
+                    return Err(self.err(
+                        v,
+                        "sampling.delay_samples",
+                        format!(
+                            "expected 0 (the voltage applies at the sample it is computed from) or 1 (from the next sample, as on an MCU that computes during the period), got {d}"
+                        ),
+                    ))
+                }
+            },
+        };
         let vdc = self.num(
             &raw.inverter.dc_link_v,
             "inverter.dc_link_v",
@@ -1621,6 +1637,7 @@ impl Cx<'_> {
             pole_pairs,
             resistance,
             ts,
+            delay_samples,
             vdc,
             limit,
             ranges,

@@ -280,6 +280,10 @@ pub struct Spec {
     pub resistance: f64,
     /// Sampling period, s.
     pub ts: f64,
+    /// Samples between the measurement a voltage is computed from and the instant it applies
+    /// (`sampling.delay_samples`, 0 or 1): 1 on an MCU that computes during the period and
+    /// updates the PWM at the next sample.
+    pub delay_samples: u32,
     /// DC-link voltage, V.
     pub vdc: f64,
     pub limit: VoltageLimit,
