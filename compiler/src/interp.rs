@@ -152,6 +152,11 @@ impl<'p> Interpreter<'p> {
                     let (c, s) = trig_exact(self.vals[*ph].raw() as u32, p.trig);
                     Val::Pair(c as i64, s as i64, 0)
                 }
+                Op::Advance { theta, turns } => {
+                    let t = self.vals[*theta].raw();
+                    let d = rescale(self.vals[*turns].raw(), p.fmt(*turns).frac, 32);
+                    Val::Raw((t + d).rem_euclid(1i128 << 32) as i64)
+                }
                 Op::Phase {
                     theta, k, offset, ..
                 } => {
@@ -384,24 +389,14 @@ pub fn disk_limit_exact(x: (i128, i32), y: (i128, i32), d: DiskParams, fo: i32) 
 
 /// Evaluate one `Interp` node alone, with the raw values of its locate inputs given (one per
 /// table axis, in the input formats the program chose) and, for Fourier tables, the rotor
-/// angle `theta` from which the step computes the basis values: the lookup the step would
-/// do. (It runs the nodes the lookup depends on with the interpreter.)
+/// angle `theta` at which the lookup is made (the measured angle, or the advanced one the
+/// step computes from it): the lookup the step would do. (It runs the nodes the lookup depends on with the interpreter.)
 pub fn eval_interp(p: &Program, v: V, xs: &[i64], theta: u32) -> i64 {
     let Op::Interp { at, .. } = &p.nodes[v].op else {
         panic!("node {v} is not an interpolation");
     };
     // the nodes v depends on, with the located values and the angle forced
-    let mut need = vec![false; v + 1];
-    need[v] = true;
-    for u in (0..=v).rev() {
-        if need[u] {
-            for o in p.nodes[u].op.operands() {
-                need[o] = true;
-            }
-        }
-    }
     let locs = p.weight_locs(*at).to_vec();
-    let mut it = Interpreter::new(p);
     let mut forced: Vec<(V, i64)> = vec![];
     for (k, &l) in locs.iter().enumerate() {
         let Op::Locate { x, .. } = p.nodes[l].op else {
@@ -409,6 +404,19 @@ pub fn eval_interp(p: &Program, v: V, xs: &[i64], theta: u32) -> i64 {
         };
         forced.push((x, xs[k]));
     }
+    let mut need = vec![false; v + 1];
+    need[v] = true;
+    for u in (0..=v).rev() {
+        // a forced value and an advanced angle (the lookup's angle: `theta` itself here)
+        // are leaves
+        let leaf = forced.iter().any(|(x, _)| *x == u) || matches!(p.nodes[u].op, Op::Advance { .. });
+        if need[u] && !leaf {
+            for o in p.nodes[u].op.operands() {
+                need[o] = true;
+            }
+        }
+    }
+    let mut it = Interpreter::new(p);
     for u in 0..=v {
         if !need[u] {
             continue;
@@ -417,7 +425,7 @@ pub fn eval_interp(p: &Program, v: V, xs: &[i64], theta: u32) -> i64 {
             it.vals[u] = Val::Raw(val);
             continue;
         }
-        if p.nodes[u].ty == Ty::Angle && matches!(p.nodes[u].op, Op::Input(_)) {
+        if p.nodes[u].ty == Ty::Angle && matches!(p.nodes[u].op, Op::Input(_) | Op::Advance { .. }) {
             it.vals[u] = Val::Raw(theta as i64);
             continue;
         }

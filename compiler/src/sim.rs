@@ -66,9 +66,10 @@ pub fn plant(c: &Compiled, rpm: f64) -> crate::error::Result<Machine> {
 
 /// Run `p` (a quantized program of `c`'s model and spec, possibly of a variant of the spec)
 /// for `n` samples at `rpm` against the plant, from reset, with ideal sensors and inverter
-/// and no computation delay. `cmd(k)` gives the commands `[torque_ref, id_ref, iq_ref]` of
+/// and the spec's computation delay. `cmd(k)` gives the commands `[torque_ref, id_ref, iq_ref]` of
 /// sample `k` (each used when the program has that input); `each` sees every sample. Panics
-/// if a result leaves its format (the overflow proof promises none does).
+/// if a result leaves its format (the overflow proof promises none does). The spec's
+/// `sampling.delay_samples` is applied: with 1, the voltage of sample k acts from k + 1.
 pub fn drive(
     c: &Compiled,
     p: &Program,
@@ -86,7 +87,8 @@ pub fn drive(
         let port = p.inputs.iter().find(|x| x.name == name).expect("input");
         p.fmt(port.node)
     };
-    let _ = spec;
+    // With `sampling.delay_samples = 1` the voltage computed from sample k applies from k + 1.
+    let mut pending = [0.0f64; 2];
     for k in 0..n {
         let smp = plant.sample();
         let st = PlantState {
@@ -117,7 +119,9 @@ pub fn drive(
             state: &s,
             plant: st,
         });
-        plant.step(&DqHold([output(p, "vd", &o), output(p, "vq", &o)]));
+        let v = [output(p, "vd", &o), output(p, "vq", &o)];
+        let applied = if spec.delay_samples == 1 { std::mem::replace(&mut pending, v) } else { v };
+        plant.step(&DqHold(applied));
     }
     assert_eq!(it.overflows, 0, "the overflow proof promises no result leaves its format");
 }

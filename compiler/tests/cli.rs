@@ -45,7 +45,7 @@ fn check_prints_the_summary() {
         "grid",
         "36 positions",
         "|err| <=",
-        "bytes in 13 tables",
+        "bytes in 14 tables",
         "compiled in",
     ] {
         assert!(out.contains(want), "check output lacks {want:?}:\n{out}");
@@ -189,10 +189,16 @@ fn too_narrow_range_exits_2_with_location() {
 fn unstable_gain_is_refused_with_its_key_and_line() {
     let d = tmp("magnitude");
     let spec = broken_spec(&d, "kp_d_v_per_a = 1.0", "kp_d_v_per_a = 1e12");
+    let line = std::fs::read_to_string(&spec)
+        .unwrap()
+        .lines()
+        .position(|l| l.starts_with("kp_d_v_per_a"))
+        .unwrap()
+        + 1;
     assert_input_error(
         &spec,
         &d.join("out"),
-        &["pmsmc.toml:52", "current_controller.kp_d_v_per_a", "unstable", "deadbeat"],
+        &[&format!("pmsmc.toml:{line}"), "current_controller.kp_d_v_per_a", "unstable", "deadbeat"],
     );
     // ki in V/(A ms) by mistake: a thousand times too large is still refused.
     let spec = broken_spec(&d, "ki_a_per_nm_s = 20000.0", "ki_a_per_nm_s = 2e7");

@@ -133,15 +133,7 @@ pub fn ref_inputs(p: &Program, raw: &[i64]) -> RefInputs {
 
 /// The reference's state for a raw IR state.
 pub fn ref_state(p: &Program, raw: &[i64]) -> RefState {
-    let mut s = RefState {
-        id_model: 0.0,
-        iq_model: 0.0,
-        torque_integ: 0.0,
-        vd_integ: 0.0,
-        vq_integ: 0.0,
-        id_ref_prev: 0.0,
-        iq_ref_prev: 0.0,
-    };
+    let mut s = RefState::default();
     for (k, st) in p.states.iter().enumerate() {
         let v = p.state_fmt(k).to_f64(raw[k]);
         *state_field(&mut s, &st.name) = v;
@@ -158,6 +150,8 @@ pub fn state_field<'a>(s: &'a mut RefState, name: &str) -> &'a mut f64 {
         "vq_integ" => &mut s.vq_integ,
         "id_ref_prev" => &mut s.id_ref_prev,
         "iq_ref_prev" => &mut s.iq_ref_prev,
+        "id_ref_due" => &mut s.id_ref_due,
+        "iq_ref_due" => &mut s.iq_ref_due,
         other => panic!("unknown state {other}"),
     }
 }
@@ -194,61 +188,176 @@ pub fn variant(tag: &str, edits: &[(&str, &str)]) -> pmsmc::Compiled {
     pmsmc::compile(&spec).unwrap_or_else(|e| panic!("variant {tag}: {e}"))
 }
 
+/// One vector through the interpreter and the f64 reference on the program's stored
+/// tables: per bound entry (outputs, then next states), |fixed - f64|, and whether the
+/// reference's voltage is near the limit (within `margin` V), where the anti-windup switch
+/// may decide differently and the reported jump applies.
+pub struct Compare<'a> {
+    p: &'a Program,
+    reference: pmsmc::reference::Reference,
+    it: pmsmc::interp::Interpreter<'a>,
+    margin: f64,
+}
+
+impl<'a> Compare<'a> {
+    pub fn new(cmp: &'a pmsmc::Compiled) -> Compare<'a> {
+        let p = &cmp.program;
+        let reference = pmsmc::reference::Reference::with_tables(
+            &cmp.spec,
+            &cmp.model,
+            pmsmc::reference::Tables::compiled(p),
+        );
+        // the switch may flip where |v| is within its own error of the limit
+        let b = pmsmc::quantize::bounds(p);
+        let v_err = b
+            .iter()
+            .filter(|x| x.name == "vd" || x.name == "vq")
+            .map(|x| x.total)
+            .sum::<f64>();
+        let margin = 0.01 * reference.vmax() + 2.0 * v_err;
+        Compare {
+            p,
+            reference,
+            it: pmsmc::interp::Interpreter::new(p),
+            margin,
+        }
+    }
+
+    /// (|fixed - f64| per bound entry, fixed values, f64 values, near the switch).
+    pub fn eval(&mut self, inp: &[i64], st: &[i64]) -> (Vec<f64>, Vec<f64>, Vec<f64>, bool) {
+        let p = self.p;
+        let mut s_fix = st.to_vec();
+        let o_fix = self.it.step(&mut s_fix, inp);
+        let mut s_ref = ref_state(p, st);
+        let o_ref = self.reference.step(&mut s_ref, &ref_inputs(p, inp));
+        let near = (o_ref.v_mag - self.reference.vmax()).abs() <= self.margin;
+        let mut fixed = vec![];
+        let mut want = vec![];
+        for (k, out) in p.outputs.iter().enumerate() {
+            fixed.push(p.fmt(out.value).to_f64(o_fix[k]));
+            want.push(ref_output(&o_ref, &out.name));
+        }
+        for (k, sv) in p.states.iter().enumerate() {
+            fixed.push(p.state_fmt(k).to_f64(s_fix[k]));
+            want.push(*state_field(&mut s_ref, &sv.name));
+        }
+        let d = fixed.iter().zip(&want).map(|(a, b)| (a - b).abs()).collect();
+        (d, fixed, want, near)
+    }
+
+    pub fn overflows(&self) -> u64 {
+        self.it.overflows as u64
+    }
+}
+
 /// Run `n` random vectors through the interpreter and the f64 reference on the program's
 /// stored tables; assert every output and next state within the computed bound (plus the
 /// reported jump of a state whose anti-windup switch may decide differently, where the
-/// reference's |v| is within 1 % of the limit). Returns the largest |fixed - f64| per bound
-/// entry, away from the switch.
+/// reference's |v| is within its error of the limit). Returns the largest |fixed - f64| per
+/// bound entry, away from the switch.
 pub fn check_against_reference(cmp: &pmsmc::Compiled, n: usize, seed: u64) -> Vec<f64> {
-    use pmsmc::interp::Interpreter;
     let p = &cmp.program;
     let b = pmsmc::quantize::bounds(p);
-    let reference = pmsmc::reference::Reference::with_tables(
-        &cmp.spec,
-        &cmp.model,
-        pmsmc::reference::Tables::compiled(p),
-    );
-    let mut it = Interpreter::new(p);
+    let mut c = Compare::new(cmp);
     let mut r = rng(seed);
     let mut worst = vec![0.0f64; b.len()];
     for case in 0..n {
         let (inp, st) = random_vector(p, &mut r);
-        let mut s_fix = st.clone();
-        let o_fix = it.step(&mut s_fix, &inp);
-        let mut s_ref = ref_state(p, &st);
-        let o_ref = reference.step(&mut s_ref, &ref_inputs(p, &inp));
-        let near_switch = (o_ref.v_mag - reference.vmax()).abs() <= 0.01 * reference.vmax();
-        let mut check = |j: usize, name: &str, fixed: f64, want: f64| {
-            let d = (fixed - want).abs();
-            let allowed = b[j].total + if near_switch { b[j].jump } else { 0.0 };
-            if !near_switch {
-                worst[j] = worst[j].max(d);
+        let (d, fixed, want, near) = c.eval(&inp, &st);
+        for j in 0..b.len() {
+            let allowed = b[j].total + if near { b[j].jump } else { 0.0 };
+            if !near {
+                worst[j] = worst[j].max(d[j]);
             }
             assert!(
-                d <= allowed * (1.0 + 1e-9) + 1e-12 * want.abs(),
-                "{}: case {case}: {name} = {fixed} vs reference {want}: |diff| {d:.3e} > bound {:.3e} {}; inputs {inp:?} state {st:?}",
-                p.name, allowed, b[j].unit
-            );
-        };
-        for (k, out) in p.outputs.iter().enumerate() {
-            check(
-                k,
-                &out.name,
-                p.fmt(out.value).to_f64(o_fix[k]),
-                ref_output(&o_ref, &out.name),
-            );
-        }
-        for (k, sv) in p.states.iter().enumerate() {
-            let want = *state_field(&mut s_ref, &sv.name);
-            check(
-                p.outputs.len() + k,
-                &format!("next {}", sv.name),
-                p.state_fmt(k).to_f64(s_fix[k]),
-                want,
+                d[j] <= allowed * (1.0 + 1e-9) + 1e-12 * want[j].abs(),
+                "{}: case {case}: {} = {} vs reference {}: |diff| {:.3e} > bound {allowed:.3e} {}; inputs {inp:?} state {st:?}",
+                p.name, b[j].name, fixed[j], want[j], d[j], b[j].unit
             );
         }
     }
-    assert_eq!(it.overflows, 0, "the overflow proof promises no result leaves its format");
+    assert_eq!(c.overflows(), 0, "the overflow proof promises no result leaves its format");
+    worst
+}
+
+/// A random local search for the largest |fixed - f64| of each budgeted bound entry: from
+/// `restarts` random vectors, `steps` perturbations each (one input or state at a time, by
+/// a log-uniform number of LSBs up to a quarter of its range, or to a range corner), each
+/// kept when it raises that entry's error. Every vector visited is also checked against
+/// the bound, like [`check_against_reference`]. Returns the largest error found per entry,
+/// away from the anti-windup switch.
+pub fn search_worst(cmp: &pmsmc::Compiled, restarts: usize, steps: usize, seed: u64) -> Vec<f64> {
+    let p = &cmp.program;
+    let b = pmsmc::quantize::bounds(p);
+    let mut c = Compare::new(cmp);
+    let mut r = rng(seed);
+    let mut worst = vec![0.0f64; b.len()];
+    let targets: Vec<usize> = (0..b.len())
+        .filter(|&j| p.budget.of(b[j].budget).is_some() && b[j].total > 0.0)
+        .collect();
+    let ranges: Vec<(i64, i64)> = p
+        .inputs
+        .iter()
+        .map(|port| (port.node, port.lo, port.hi))
+        .chain(p.states.iter().map(|s| (s.node, s.lo, s.hi)))
+        .map(|(node, lo, hi)| match p.nodes[node].ty {
+            Ty::Angle => (0, u32::MAX as i64),
+            _ => {
+                let f = p.fmt(node);
+                (f.quantize(lo).max(f.min_raw()), f.quantize(hi).min(f.max_raw()))
+            }
+        })
+        .collect();
+    let ni = p.inputs.len();
+    let mut check = |c: &mut Compare, inp: &[i64], st: &[i64], worst: &mut Vec<f64>| -> (Vec<f64>, bool) {
+        let (d, fixed, want, near) = c.eval(inp, st);
+        for j in 0..b.len() {
+            let allowed = b[j].total + if near { b[j].jump } else { 0.0 };
+            assert!(
+                d[j] <= allowed * (1.0 + 1e-9) + 1e-12 * want[j].abs(),
+                "{}: {} = {} vs reference {}: |diff| {:.3e} > bound {allowed:.3e} {}; inputs {inp:?} state {st:?}",
+                p.name, b[j].name, fixed[j], want[j], d[j], b[j].unit
+            );
+            if !near {
+                worst[j] = worst[j].max(d[j]);
+            }
+        }
+        (d, near)
+    };
+    for &j in &targets {
+        for _ in 0..restarts {
+            let (mut inp, mut st) = random_vector(p, &mut r);
+            let (d, near) = check(&mut c, &inp, &st, &mut worst);
+            let mut best = if near { 0.0 } else { d[j] };
+            for _ in 0..steps {
+                let (mut i2, mut s2) = (inp.clone(), st.clone());
+                let k = r.gen_range(0..ni + p.states.len());
+                let (lo, hi) = ranges[k];
+                let slot = if k < ni { &mut i2[k] } else { &mut s2[k - ni] };
+                *slot = match r.gen_range(0..8) {
+                    0 => lo,
+                    1 => hi,
+                    _ => {
+                        let span = ((hi - lo) / 4).max(1) as f64;
+                        let m = span.powf(r.gen::<f64>()).round() as i64;
+                        let m = if r.gen::<bool>() { m } else { -m };
+                        if k < ni && p.nodes[p.inputs[k].node].ty == Ty::Angle {
+                            (*slot + m).rem_euclid(1 << 32)
+                        } else {
+                            (*slot + m).clamp(lo, hi)
+                        }
+                    }
+                };
+                let (d, near) = check(&mut c, &i2, &s2, &mut worst);
+                if !near && d[j] >= best {
+                    best = d[j];
+                    inp = i2;
+                    st = s2;
+                }
+            }
+        }
+    }
+    assert_eq!(c.overflows(), 0, "the overflow proof promises no result leaves its format");
     worst
 }
 

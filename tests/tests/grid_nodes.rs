@@ -32,6 +32,32 @@ fn lookups_at_fea_nodes_return_the_model() {
             }
             let tol = t.error.node_max + 1e-6 * t.error.max_abs + 4.0 * p.fmt(v).lsb();
             let locs = p.weight_locs(*at).to_vec();
+            if t.quantity == "iq_for_torque" {
+                // the torque inversion: at its torque nodes and the angle samples, the current
+                // the reference solves for (by its own bisection on the model)
+                let ax = &p.axes[t.axes[0]];
+                let AxisKind::Linear { start, step } = ax.kind else { unreachable!() };
+                let id_star = cmp.spec.torque_controller.unwrap().id_ref;
+                for j in 0..ax.len {
+                    let tq = start + step * j as f64;
+                    for c in 0..m.theta.len {
+                        let theta = m.theta.node(c);
+                        let Op::Locate { x, .. } = p.nodes[locs[0]].op else { unreachable!() };
+                        let mut xs = vec![p.fmt(x).quantize(tq)];
+                        if locs.len() > 1 {
+                            xs.push(binary_angle(theta) as i64);
+                        }
+                        let got = p.fmt(v).to_f64(eval_interp(p, v, &xs, binary_angle(theta)));
+                        let want = model.torque_inverse(id_star, tq, theta);
+                        assert!(
+                            (got - want).abs() <= tol,
+                            "torque inversion at {tq} Nm, theta {theta:.4}: lookup {got} A vs model {want} A (tolerance {tol:.3e})"
+                        );
+                        checked += 1;
+                    }
+                }
+                continue;
+            }
             for a in 0..m.id.len {
                 let id = m.id.node(a);
                 if t.slice.is_some_and(|s| (s - id).abs() > 1e-9) {

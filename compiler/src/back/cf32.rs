@@ -126,6 +126,9 @@ impl W<'_> {
                 }
                 vec![i, j, w]
             }
+            Op::Advance { theta, turns } => {
+                vec![self.let_f(&name, format!("{} + {} * {}", self.v(*theta), fl(TAU), self.v(*turns)))]
+            }
             Op::Phase { theta, k, exact, .. } => {
                 vec![self.let_f(&name, format!("{}.0f * {} + {}", k, self.v(*theta), fl(*exact)))]
             }

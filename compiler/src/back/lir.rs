@@ -649,6 +649,22 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
             };
             cx.vals[v] = vec![i, j, w];
         }
+        Op::Advance { theta, turns } => {
+            // (theta + rescale(turns, f, 32)) mod 2^32, in 64 bits (no unsigned wrap-around)
+            let f = cx.frac(*turns);
+            let t = cast(T::I64, cx.v(*turns));
+            let d = if f > 32 {
+                E::Shr(t.b(), (f - 32) as u32)
+            } else {
+                E::MulPow2(t.b(), (32 - f) as u32)
+            };
+            let e = cast(
+                T::U32,
+                E::And(E::Add(cast(T::I64, cx.v(*theta)).b(), d.b()).b(), 0xffff_ffff),
+            );
+            let d = cx.let_(name, T::U32, e);
+            cx.vals[v] = vec![d];
+        }
         Op::Phase {
             theta, k, offset, ..
         } => {

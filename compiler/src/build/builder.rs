@@ -266,6 +266,11 @@ impl Builder {
         )
     }
 
+    /// The binary angle `theta + turns` (`turns` in electrical revolutions).
+    pub fn advance(&mut self, theta: V, turns: V) -> V {
+        self.node(Op::Advance { theta, turns }, Ty::Angle, "rad")
+    }
+
     /// The binary angle `k * theta + offset`; `exact` the offset it stands for, rad.
     pub fn phase(&mut self, theta: V, k: u32, offset: u32, exact: f64) -> V {
         self.node(

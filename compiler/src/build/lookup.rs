@@ -31,6 +31,8 @@ use crate::model::{self, BehaviorModel, Quantity};
 pub struct Point {
     pub id: V,
     pub iq: V,
+    /// The rotor angle to look up at (`None`: the measured one).
+    pub theta: Option<V>,
 }
 
 /// A quantity registered for lookup (its IR tables are made when it is looked up).
@@ -64,11 +66,12 @@ pub struct Lookups<'m> {
     axis_cache: Vec<(String, AxisKind, usize, AxisId)>,
     locates: Vec<(AxisId, V, V)>,
     weights: Vec<(Vec<V>, V)>,
-    /// Cosine and sine node per harmonic order (`usize::MAX`: not made yet).
-    basis: Vec<(u32, V, V)>,
+    /// Per angle node and harmonic order, its cosine and sine nodes (`usize::MAX`: not made
+    /// yet).
+    basis: Vec<(V, u32, V, V)>,
     /// The base harmonic (gcd of the model's harmonics) and its cosine and sine.
     base: u32,
-    base_nodes: Option<(V, V)>,
+    base_nodes: Vec<(V, (V, V))>,
     /// Chain values and their rounding to the basis format.
     uses: Vec<(V, V)>,
     /// The binary angle of the tables' angle origin.
@@ -95,7 +98,7 @@ impl<'m> Lookups<'m> {
             weights: vec![],
             basis: vec![],
             base: base_harmonic(model),
-            base_nodes: None,
+            base_nodes: vec![],
             uses: vec![],
             origin: binary_angle(model.theta.offset),
         }
@@ -245,8 +248,8 @@ impl<'m> Lookups<'m> {
     /// comes from a `Trig` of its phase; harmonic `m g` from harmonic `(m-1) g` by one
     /// rotation, `cos(a + b) = cos a cos b - sin a sin b`, `sin(a + b) = sin a cos b +
     /// cos a sin b`, so one sine and cosine per step serve every harmonic.
-    fn basis(&mut self, b: &mut Builder, k: u32, sin: bool) -> V {
-        if let Some(x) = self.basis.iter().find(|x| x.0 == k) {
+    fn basis(&mut self, b: &mut Builder, th: V, k: u32, sin: bool) -> V {
+        if let Some(x) = self.basis.iter().find(|x| x.0 == th && x.1 == k).map(|x| (x.1, x.2, x.3)) {
             let v = if sin { x.2 } else { x.1 };
             if v != usize::MAX {
                 return v;
@@ -254,16 +257,16 @@ impl<'m> Lookups<'m> {
         }
         let g = self.base;
         let node = if k == g {
-            let (c, s) = self.base_pair(b);
+            let (c, s) = self.base_pair(b, th);
             if sin {
                 s
             } else {
                 c
             }
         } else {
-            let (c1, s1) = self.base_pair(b);
-            let cp = self.basis(b, k - g, false);
-            let sp = self.basis(b, k - g, true);
+            let (c1, s1) = self.base_pair(b, th);
+            let cp = self.basis(b, th, k - g, false);
+            let sp = self.basis(b, th, k - g, true);
             let r = if sin {
                 let x = b.mul(sp, c1, "1");
                 let y = b.mul(cp, s1, "1");
@@ -277,24 +280,34 @@ impl<'m> Lookups<'m> {
             // rotation chain's raw intervals from growing in the overflow proof
             let v = b.clamp(r, -1.0, 1.0 - (-30f64).exp2());
             b.p.nodes[v].chain = true;
-            b.name(v, &format!("{}{k}", if sin { "sin" } else { "cos" }));
+            let tag = self.angle_tag(b, th);
+            b.name(v, &format!("{}{k}{tag}", if sin { "sin" } else { "cos" }));
             v
         };
-        match self.basis.iter_mut().find(|x| x.0 == k) {
+        match self.basis.iter_mut().find(|x| x.0 == th && x.1 == k) {
             Some(x) => {
                 if sin {
-                    x.2 = node
+                    x.3 = node
                 } else {
-                    x.1 = node
+                    x.2 = node
                 }
             }
             None => self.basis.push(if sin {
-                (k, usize::MAX, node)
+                (th, k, usize::MAX, node)
             } else {
-                (k, node, usize::MAX)
+                (th, k, node, usize::MAX)
             }),
         }
         node
+    }
+
+    /// A name suffix for the basis values of an angle other than the measured one.
+    fn angle_tag(&self, b: &Builder, th: V) -> String {
+        if Some(th) == self.theta {
+            String::new()
+        } else {
+            format!("_{}", b.p.nodes[th].name.clone().unwrap_or_else(|| format!("a{th}")))
+        }
     }
 
     /// A chain value rounded to the basis format, made once.
@@ -309,22 +322,35 @@ impl<'m> Lookups<'m> {
         v
     }
 
-    /// The cosine and sine of the base harmonic, from one `Trig`.
-    fn base_pair(&mut self, b: &mut Builder) -> (V, V) {
-        if let Some(x) = self.base_nodes {
-            return x;
+    /// The cosine and sine of the base harmonic of angle `theta`, from one `Trig`.
+    fn base_pair(&mut self, b: &mut Builder, theta: V) -> (V, V) {
+        if let Some(x) = self.base_nodes.iter().find(|x| x.0 == theta) {
+            return x.1;
         }
-        let theta = self.theta.expect("Fourier tables exist only for maps with a rotor angle");
         let g = self.base;
         // phase of g (theta - origin): g theta - g origin, mod 2^32
         let off = 0u32.wrapping_sub(g.wrapping_mul(self.origin));
         let exact = (-(g as f64) * self.model.theta.offset).rem_euclid(std::f64::consts::TAU);
         let ph = b.phase(theta, g, off, exact);
         let (c, s) = b.trig(ph);
-        b.name(c, &format!("cos{g}"));
-        b.name(s, &format!("sin{g}"));
-        self.base_nodes = Some((c, s));
+        let tag = self.angle_tag(b, theta);
+        b.name(c, &format!("cos{g}{tag}"));
+        b.name(s, &format!("sin{g}{tag}"));
+        self.base_nodes.push((theta, (c, s)));
         (c, s)
+    }
+
+    /// Register a field of the caller's own (axes other than the model's currents).
+    pub fn table_field(&mut self, field: Field, doc: &str) -> Key {
+        if let Some(k) = self.regs.iter().position(|r| r.name == field.name) {
+            return Key(k);
+        }
+        self.regs.push(Registered {
+            name: field.name.clone(),
+            doc: doc.to_string(),
+            field,
+        });
+        Key(self.regs.len() - 1)
     }
 
     /// Look up `key` at `pt` and the rotor angle.
@@ -333,18 +359,25 @@ impl<'m> Lookups<'m> {
             Op::Const(c) => Some(c),
             _ => None,
         };
-        let (t, axes) = self.made(b, key, slice);
         let coords: Vec<V> = if slice.is_some() {
             vec![pt.iq]
         } else {
             vec![pt.id, pt.iq]
         };
+        self.look_at(b, key, slice, &coords, pt.theta, name)
+    }
+
+    /// Look up `key` (sliced at its first axis' constant `slice`, if any) at the values
+    /// `coords` of its remaining axes and the angle `theta` (`None`: the measured one).
+    pub fn look_at(&mut self, b: &mut Builder, key: Key, slice: Option<f64>, coords: &[V], theta: Option<V>, name: &str) -> V {
+        let (t, axes) = self.made(b, key, slice);
+        let th = theta.or(self.theta);
         let mut locs: Vec<V> = vec![];
         for (k, &a) in axes.iter().enumerate() {
             let x = if k < coords.len() {
                 coords[k]
             } else {
-                self.theta.expect("an angle axis exists only with a rotor angle")
+                th.expect("an angle axis exists only with a rotor angle")
             };
             locs.push(self.locate(b, a, x));
         }
@@ -354,11 +387,12 @@ impl<'m> Lookups<'m> {
             TableRepr::Fourier { harmonics, .. } => {
                 let hs = harmonics.clone();
                 let mut v = vec![];
+                let th = th.expect("Fourier tables exist only for maps with a rotor angle");
                 for h in hs {
-                    let c = self.basis(b, h.k, false);
+                    let c = self.basis(b, th, h.k, false);
                     v.push(self.basis_value(b, c));
                     if !h.cos_only {
-                        let s = self.basis(b, h.k, true);
+                        let s = self.basis(b, th, h.k, true);
                         v.push(self.basis_value(b, s));
                     }
                 }

@@ -75,6 +75,68 @@ pub fn current_step(spec: &Spec, model: &BehaviorModel) -> f64 {
     })
 }
 
+/// The q-axis current that makes the model's torque `T(id*, iq, theta)` equal `T` at every
+/// node of a torque axis over `[t_lo, t_hi]` and every angle sample of the model: the
+/// torque-inversion feed-forward of the torque-ripple controller. Solved by bisection on the
+/// model's own torque (bilinear in current between its nodes, its series in theta), for
+/// `iq` on the model's grid; a torque beyond what the grid reaches gives the grid's edge.
+/// Where `T` is not monotonic in `iq`, the smallest `iq` that reaches it.
+pub fn torque_inverse(model: &BehaviorModel, id_star: f64, t_lo: f64, t_hi: f64) -> compress::Field {
+    let n_t = 2 * model.iq.len - 1;
+    let axis = crate::model::Axis {
+        name: "torque".to_string(),
+        unit: "Nm",
+        start: t_lo,
+        step: (t_hi - t_lo) / (n_t - 1) as f64,
+        len: n_t,
+    };
+    let n_th = model.theta.len;
+    let (lo, hi) = (model.iq.start, model.iq.end());
+    let coef = (0..n_t)
+        .map(|j| {
+            let target = axis.node(j);
+            let samples: Vec<f64> = (0..n_th)
+                .map(|c| {
+                    let th = model.theta.node(c);
+                    let t = |iq: f64| model.eval(&model.torque, id_star, iq, th);
+                    // the first bracket of a scan, then bisection inside it
+                    let n = 64;
+                    let mut a = lo;
+                    if t(a) >= target {
+                        return lo;
+                    }
+                    for k in 1..=n {
+                        let bq = lo + (hi - lo) * k as f64 / n as f64;
+                        if t(bq) >= target {
+                            let (mut x0, mut x1) = (a, bq);
+                            for _ in 0..60 {
+                                let m = 0.5 * (x0 + x1);
+                                if t(m) >= target {
+                                    x1 = m;
+                                } else {
+                                    x0 = m;
+                                }
+                            }
+                            return 0.5 * (x0 + x1);
+                        }
+                        a = bq;
+                    }
+                    hi
+                })
+                .collect();
+            crate::model::spectral::dft(&samples)
+        })
+        .collect();
+    compress::Field {
+        name: "iq_for_torque".to_string(),
+        unit: "A",
+        axes: vec![axis],
+        theta: model.theta.clone(),
+        coef,
+        test_cache: Default::default(),
+    }
+}
+
 /// Build the step program (formats not chosen yet; run `quantize::quantize` next).
 pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
     let (p, sel) = build_with(spec, model, Selection::default());
@@ -213,6 +275,29 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
     let iq_m = b.clamp(iq_in, r.iq.lo, r.iq.hi);
     let omega = b.clamp(omega_in, r.omega.lo, r.omega.hi);
     b.name(omega, "omega_c");
+    // The rotor angle where each part of the step acts (docs/controllers.md, "Delay"): the
+    // voltage computed now applies over [k + d, k + d + 1] (d = sampling.delay_samples), so
+    // the model and the feed-forward use the angle at its middle, the torque estimate the
+    // angle at k + d (where the model current stands), and the torque inversion the angle
+    // at k + d + 1 (where the new command is due).
+    let d = spec.delay_samples as f64;
+    let advanced = |b: &mut Builder, samples: f64, name: &str| -> Option<V> {
+        let th = theta?;
+        if samples == 0.0 {
+            return Some(th);
+        }
+        let k = b.c(
+            samples * ts / std::f64::consts::TAU,
+            "turn s/rad",
+            &format!("{samples} Ts / (2 pi): the turns the rotor moves in {samples} samples per rad/s"),
+        );
+        let t = b.mul(omega, k, "turn");
+        let a = b.advance(th, t);
+        Some(b.name(a, name))
+    };
+    let theta_est = advanced(b, d, "theta_est");
+    let theta_v = advanced(b, d + 0.5, "theta_v");
+    let theta_cmd = advanced(b, d + 1.0, "theta_cmd");
     let torque_ref = emit.torque_ripple.then(|| {
         let t = b.input(
             "torque_ref",
@@ -282,12 +367,20 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
         nearest(giq),
         "behavior-model current i_MB, q axis",
     );
+    // With the torque inversion, the integrator holds a correction to the feed-forward: of
+    // either sign, up to the whole width of the current range.
+    let inversion = spec.torque_controller.is_some_and(|t| t.inversion);
+    let (ti_lo, ti_hi) = if inversion {
+        (-(r.iq.hi - r.iq.lo), r.iq.hi - r.iq.lo)
+    } else {
+        (r.iq.lo, r.iq.hi)
+    };
     let torque_integ = emit.torque_ripple.then(|| {
         b.state(
             "torque_integ",
             "A",
-            r.iq.lo,
-            r.iq.hi,
+            ti_lo,
+            ti_hi,
             0.0,
             "torque PI integrator",
         )
@@ -327,8 +420,22 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
                 r.iq.lo,
                 r.iq.hi,
                 0.0,
-                "previous q-axis command (due now)",
+                if spec.delay_samples == 1 {
+                    "previous q-axis command (due at the next sample, where the voltage computed now starts)"
+                } else {
+                    "previous q-axis command (due now)"
+                },
             ),
+        )
+    });
+    // With a delay of one sample, the command due now is the one before the previous: the
+    // PI compares the measured current with it.
+    let due_state = (emit.current && spec.delay_samples == 1).then(|| {
+        (
+            (!emit.torque_ripple).then(|| {
+                b.state("id_ref_due", "A", r.id.lo, r.id.hi, 0.0, "the d-axis command due now (two samples old)")
+            }),
+            b.state("iq_ref_due", "A", r.iq.lo, r.iq.hi, 0.0, "the q-axis command due now (two samples old)"),
         )
     });
 
@@ -339,7 +446,8 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
     };
 
     // 1. Torque estimate at the model current.
-    let m = Point { id: x_d, iq: x_q };
+    let m = Point { id: x_d, iq: x_q, theta: theta_est };
+    let mv = Point { id: x_d, iq: x_q, theta: theta_v };
     let t_tab = cx.table(
         "torque",
         &model.torque,
@@ -355,6 +463,7 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
     struct TorquePi {
         k: usize,
         kp_e: V,
+        ff: Option<V>,
     }
     let (id_cmd, iq_cmd, tpi) = if let (Some(tr), Some((k_it, it)), Some(tc)) =
         (torque_ref, torque_integ, spec.torque_controller)
@@ -371,7 +480,22 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
         let di = b.mul(ki, e, "A");
         let p = b.mul(kp, e, "A");
         let pi = b.add(p, di);
-        let u = b.add(pi, it);
+        let mut u = b.add(pi, it);
+        let mut ff = None;
+        if inversion {
+            let f = torque_inverse(model, tc.id_ref.clamp(model.id.start, model.id.end()), r.torque.lo, r.torque.hi);
+            let k = cx.lk.table_field(
+                f,
+                &format!(
+                    "the q-axis current for which the model's torque T(id* = {} A, iq, theta) equals the torque axis' value (bisection on the torque table's model at compile time)",
+                    tc.id_ref
+                ),
+            );
+            let v = cx.lk.look_at(&mut cx.b, k, None, &[tr], theta_cmd, "iq_ff");
+            u = cx.b.add(u, v);
+            ff = Some(v);
+        }
+        let b = &mut cx.b;
         let iq = b.clamp(u, r.iq.lo, r.iq.hi);
         b.name(iq, "iq_cmd");
         let id = b.c_signal(
@@ -381,7 +505,7 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
             r.id.lo,
             r.id.hi,
         );
-        (id, iq, Some(TorquePi { k: k_it, kp_e: p }))
+        (id, iq, Some(TorquePi { k: k_it, kp_e: p, ff }))
     } else {
         let (d, q) =
             refs_in.expect("spec: current commands are inputs without the torque controller");
@@ -423,8 +547,11 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
     let iq_ref = cx.b.name(iq_ref, "iq_ref");
     if let Some(t) = tpi {
         let b = &mut cx.b;
-        let tr = b.sub(iq_ref, t.kp_e);
-        let it_next = b.clamp(tr, r.iq.lo, r.iq.hi);
+        let mut tr = b.sub(iq_ref, t.kp_e);
+        if let Some(f) = t.ff {
+            tr = b.sub(tr, f);
+        }
+        let it_next = b.clamp(tr, ti_lo, ti_hi);
         b.name(it_next, "torque_integ_next");
         b.set_next(t.k, it_next);
         b.state_budget(t.k, BudgetKind::Current);
@@ -441,12 +568,20 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
         let c = Point {
             id: id_ref,
             iq: iq_ref,
+            theta: theta_v,
         };
         let (ke_d, ke_q) = cx.ke_tables();
         let b = &mut cx.b;
         let (did, diq) = steps.expect("the rate limit exists with the current controller");
+        // The compensation's current error, limited to twice the largest change the inverter
+        // makes in one sample: more asks for more voltage than the limit lets through.
+        let e_max = 2.0 * current_step(spec, model);
         let cd = b.sub(r_d, x_d);
         let cq = b.sub(r_q, x_q);
+        let cd = b.clamp(cd, -e_max, e_max);
+        let cq = b.clamp(cq, -e_max, e_max);
+        b.name(cd, "comp_err_d");
+        b.name(cq, "comp_err_q");
         let rid = b.mul(rc, id_ref, "V");
         let riq = b.mul(rc, iq_ref, "V");
         let (ff_d, ff_q, comp_d, comp_q) = match cc.feedforward {
@@ -528,8 +663,24 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
         b.name(ff_d, "v_ff_d");
         b.name(ff_q, "v_ff_q");
         // PI feedback on the command due now.
-        let e_d = b.sub(r_d, id_m);
-        let e_q = b.sub(r_q, iq_m);
+        let (due_d, due_q) = match due_state {
+            Some((dd, (k_dq, dq))) => {
+                let d = match dd {
+                    Some((k_dd, v)) => {
+                        b.set_next(k_dd, r_d);
+                        b.state_budget(k_dd, BudgetKind::Current);
+                        v
+                    }
+                    None => r_d,
+                };
+                b.set_next(k_dq, r_q);
+                b.state_budget(k_dq, BudgetKind::Current);
+                (d, dq)
+            }
+            None => (r_d, r_q),
+        };
+        let e_d = b.sub(due_d, id_m);
+        let e_q = b.sub(due_q, iq_m);
         let kp_d = b.c(cc.kp_d, "V/A", "Kp_d = current_controller.kp_d_v_per_a");
         let kp_q = b.c(cc.kp_q, "V/A", "Kp_q = current_controller.kp_q_v_per_a");
         let pd = b.mul(kp_d, e_d, "V");
@@ -627,12 +778,12 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
     let tg_qd = cx.table("ts_gamma_qd", &model.g_qd, ts, "A/V", &ts_how("Gamma_qd"));
     let tg_qq = cx.table("ts_gamma_qq", &model.g_qq, ts, "A/V", &ts_how("Gamma_qq"));
     let (ke_d, ke_q) = cx.ke_tables();
-    let g_dd = cx.look(tg_dd, &m, "ts_gamma_dd");
-    let g_dq = cx.look(tg_dq, &m, "ts_gamma_dq");
-    let g_qd = cx.look(tg_qd, &m, "ts_gamma_qd");
-    let g_qq = cx.look(tg_qq, &m, "ts_gamma_qq");
-    let e_d = cx.look(ke_d, &m, "ke_d_model");
-    let e_q = cx.look(ke_q, &m, "ke_q_model");
+    let g_dd = cx.look(tg_dd, &mv, "ts_gamma_dd");
+    let g_dq = cx.look(tg_dq, &mv, "ts_gamma_dq");
+    let g_qd = cx.look(tg_qd, &mv, "ts_gamma_qd");
+    let g_qq = cx.look(tg_qq, &mv, "ts_gamma_qq");
+    let e_d = cx.look(ke_d, &mv, "ke_d_model");
+    let e_q = cx.look(ke_q, &mv, "ke_q_model");
     let b = &mut cx.b;
     let rx_d = b.mul(rc, x_d, "V");
     let rx_q = b.mul(rc, x_q, "V");

@@ -44,12 +44,3 @@ pub fn fourier(dims: usize, harmonics: &[Harmonic], _bits: u32, mul_64: bool) ->
         basis: harmonics.iter().map(|h| h.k).collect(),
     }
 }
-
-/// Instructions for the sine and cosine of one harmonic, once per step.
-pub fn basis_per_harmonic(mul_64: bool) -> f64 {
-    if mul_64 {
-        16.0
-    } else {
-        24.0
-    }
-}

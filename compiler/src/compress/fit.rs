@@ -1,10 +1,10 @@
 //! Building and measuring the candidate representations of a [`Field`].
 
-use super::cost::{self, Lookup};
+use super::cost;
 use super::{fmt_for, harmonics_of, unflatten, Choice, Field, Options};
 use crate::ir::{Format, TableError, TableRepr};
 use crate::model::spectral;
-use crate::model::{AngleAxis, Axis};
+use crate::model::Axis;
 use std::f64::consts::TAU;
 
 /// A representation, dequantized, for evaluation in f64 (exactly what the stored numbers

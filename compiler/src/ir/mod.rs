@@ -112,6 +112,11 @@ pub enum Op {
         offset: u32,
         exact: f64,
     },
+    /// The binary angle `theta + turns` (mod 2^32): an angle advanced by a signal in turns
+    /// (`turns` a `Fixed` in units of one electrical revolution), e.g. the angle half a
+    /// sample ahead, `theta + omega Ts / (2 pi) / 2`. Exact where `turns` has at most 32
+    /// fraction bits, else floored to the binary angle's resolution.
+    Advance { theta: V, turns: V },
     /// The corner weights of the cell given by one location per axis (the table's axes, in
     /// order).
     Weights(Vec<V>),
@@ -156,6 +161,7 @@ impl Op {
             } => vec![*a, *b, *then, *otherwise],
             Op::Locate { x, .. } => vec![*x],
             Op::Phase { theta, .. } => vec![*theta],
+            Op::Advance { theta, turns } => vec![*theta, *turns],
             Op::Weights(locs) => locs.clone(),
             Op::Interp { at, basis, .. } => {
                 let mut v = vec![*at];
@@ -181,6 +187,7 @@ impl Op {
             } => vec![a, b, then, otherwise],
             Op::Locate { x, .. } => vec![x],
             Op::Phase { theta, .. } => vec![theta],
+            Op::Advance { theta, turns } => vec![theta, turns],
             Op::Weights(locs) => locs.iter_mut().collect(),
             Op::Interp { at, basis, .. } => {
                 let mut v = vec![at];
@@ -205,6 +212,7 @@ impl Op {
             Op::Select { .. } => "select",
             Op::Locate { .. } => "locate",
             Op::Phase { .. } => "phase",
+            Op::Advance { .. } => "advance",
             Op::Trig(_) => "trig",
             Op::Weights(_) => "weights",
             Op::Interp { .. } => "interp",

@@ -88,6 +88,11 @@ pub fn types(p: &Program) -> Result<()> {
                 }
                 Ty::Loc
             }
+            Op::Advance { theta, turns } => {
+                want(*theta, Ty::Angle)?;
+                want(*turns, Ty::Fixed)?;
+                Ty::Angle
+            }
             Op::Phase { theta, .. } => {
                 want(*theta, Ty::Angle)?;
                 Ty::Angle

@@ -147,7 +147,9 @@ pub fn linearize(p: &Program, v: V, r: &[Iv], facts: &[Facts]) -> Lin {
             };
             own(vec![(*x, j)])
         }
-        Op::Phase { theta, .. } => own(vec![(*theta, Iv::ZERO)]),
+        // angles' errors are in rad: a phase of harmonic k moves k times its angle
+        Op::Phase { theta, k, .. } => own(vec![(*theta, Iv::point(*k as f64))]),
+        Op::Advance { theta, turns } => own(vec![(*theta, Iv::ONE), (*turns, Iv::point(std::f64::consts::TAU))]),
         Op::Weights(_) => Lin {
             parts: vec![],
             own: false,

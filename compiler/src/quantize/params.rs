@@ -236,6 +236,14 @@ pub fn own_error(p: &Program, v: V, facts: &[Facts], loc_err: &[f64]) -> Iv {
             then, otherwise, ..
         } => Iv::new(-down(fr(*then)).max(down(fr(*otherwise))), 0.0),
         Op::Locate { .. } => Iv::sym(loc_err[v]),
+        // floored to 2^-32 turn where the turns have more fraction bits
+        Op::Advance { turns, .. } => {
+            if fr(*turns) > 32 {
+                Iv::new(-std::f64::consts::TAU * (-32f64).exp2(), 0.0)
+            } else {
+                Iv::ZERO
+            }
+        }
         Op::Phase { offset, exact, .. } => {
             let d = (angle_rad(*offset) - exact.rem_euclid(std::f64::consts::TAU)).abs();
             Iv::sym(d.min(std::f64::consts::TAU - d))

@@ -73,7 +73,7 @@ pub fn analyse(p: &Program, facts: &[Facts], domain: Domain, state_fmt: &[Format
                     AxisKind::Angle { .. } => Iv::new(0.0, ax.len as f64),
                 }
             }
-            Op::Phase { .. } => Iv::new(0.0, std::f64::consts::TAU),
+            Op::Phase { .. } | Op::Advance { .. } => Iv::new(0.0, std::f64::consts::TAU),
             Op::Weights(_) => Iv::new(0.0, 1.0),
             // the ideal value is the exact evaluation of the table as stored
             Op::Interp { table, .. } => facts[*table].range,

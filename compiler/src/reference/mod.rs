@@ -63,9 +63,13 @@ pub struct RefState {
     /// Current PI integrators, V.
     pub vd_integ: f64,
     pub vq_integ: f64,
-    /// `i*[k-1]`, the command due at this instant, A.
+    /// `i*[k-1]`, the previous command, A: due at this instant without a delay, due at the
+    /// next sample with `delay_samples = 1`.
     pub id_ref_prev: f64,
     pub iq_ref_prev: f64,
+    /// `i*[k-2]`, the command due at this instant with `delay_samples = 1`, A.
+    pub id_ref_due: f64,
+    pub iq_ref_due: f64,
 }
 
 /// The outputs of one control step.
@@ -107,6 +111,8 @@ pub struct Reference {
     step: f64,
     torque: Option<TorqueController>,
     current: Option<CurrentController>,
+    /// Samples between the measurement and the voltage's application (0 or 1).
+    delay: u32,
 }
 
 fn clamp_to(x: f64, r: Range) -> f64 {
@@ -144,6 +150,7 @@ impl Reference {
             step: crate::build::current_step(spec, model),
             torque,
             current,
+            delay: spec.delay_samples,
         }
     }
 
@@ -174,11 +181,29 @@ impl Reference {
         RefState {
             id_model: a.node(a.nearest_to_zero()),
             iq_model: b.node(b.nearest_to_zero()),
-            torque_integ: clamp_to(0.0, rg.iq),
+            torque_integ: clamp_to(0.0, self.integ_range()),
             vd_integ: 0.0,
             vq_integ: 0.0,
             id_ref_prev: clamp_to(0.0, rg.id),
             iq_ref_prev: clamp_to(0.0, rg.iq),
+            id_ref_due: clamp_to(0.0, rg.id),
+            iq_ref_due: clamp_to(0.0, rg.iq),
+        }
+    }
+
+    /// Whether the torque controller adds the torque-inversion feed-forward.
+    fn inversion(&self) -> bool {
+        self.torque.is_some_and(|t| t.inversion)
+    }
+
+    /// The torque integrator's range: the q-axis range, or with the inversion (a correction
+    /// to it) plus or minus the range's width.
+    fn integ_range(&self) -> Range {
+        let q = self.ranges.iq;
+        if self.inversion() {
+            Range { lo: -(q.hi - q.lo), hi: q.hi - q.lo }
+        } else {
+            q
         }
     }
 
@@ -193,23 +218,31 @@ impl Reference {
         let iq = clamp_to(inp.iq, rg.iq);
         let theta = inp.theta.rem_euclid(TAU);
         let omega = clamp_to(inp.omega, rg.omega);
+        // The angle `n` samples ahead. The voltage computed now acts over [k + d, k + d + 1].
+        let d = self.delay as f64;
+        let ahead = |n: f64| theta + n * omega * ts;
+        let (th_est, th_v, th_cmd) = (ahead(d), ahead(d + 0.5), ahead(d + 1.0));
 
-        // 1. Torque estimate at the model current.
+        // 1. Torque estimate at the model current (the current at k + d).
         let x = [st.id_model, st.iq_model];
-        let torque_est = t.eval_unsliced("torque", x[0], x[1], theta);
+        let torque_est = t.eval_unsliced("torque", x[0], x[1], th_est);
 
         // 2. Torque-ripple controller: the PI's unlimited command.
         let mut next = *st;
-        let (cmd, kp_e) = match &self.torque {
+        let (cmd, kp_e, iq_ff) = match &self.torque {
             Some(tc) => {
-                let e_t = clamp_to(inp.torque_ref, rg.torque) - torque_est;
-                let u = tc.kp * e_t + st.torque_integ + tc.ki * ts * e_t;
+                let t_ref = clamp_to(inp.torque_ref, rg.torque);
+                let e_t = t_ref - torque_est;
+                // the feed-forward: the current whose torque is the command where it is due
+                let ff = if tc.inversion { t.torque_inverse(tc.id_ref, t_ref, th_cmd) } else { 0.0 };
+                let u = ff + tc.kp * e_t + st.torque_integ + tc.ki * ts * e_t;
                 (
                     [clamp_to(tc.id_ref, rg.id), clamp_to(u, rg.iq)],
                     Some(tc.kp * e_t),
+                    ff,
                 )
             }
-            None => ([clamp_to(inp.id_ref, rg.id), clamp_to(inp.iq_ref, rg.iq)], None),
+            None => ([clamp_to(inp.id_ref, rg.id), clamp_to(inp.iq_ref, rg.iq)], None, 0.0),
         };
         // The rate limit (with the current controller, which holds the previous command). A
         // constant d-axis command (the torque controller's id*) is its own previous value.
@@ -232,7 +265,7 @@ impl Reference {
         };
         // Tracking anti-windup: the integrator takes what the issued command implies.
         if let Some(kpe) = kp_e {
-            next.torque_integ = clamp_to(istar[1] - kpe, rg.iq);
+            next.torque_integ = clamp_to(istar[1] - kpe - iq_ff, self.integ_range());
         }
 
         // 3. Inverse-model current controller.
@@ -240,12 +273,16 @@ impl Reference {
         let mut v_mag = 0.0;
         let (v_app, v_model) = match &self.current {
             Some(cc) => {
-                let at = |q: &str| t.eval(q, istar[0], istar[1], theta);
+                let at = |q: &str| t.eval(q, istar[0], istar[1], th_v);
                 let (v_ff, l) = match cc.feedforward {
                     FeedForward::FluxMap => {
+                        // the d column multiplies only a d-axis change: with a constant id*
+                        // and no compensation it is not needed (nor stored)
+                        let d_col = di[0] != 0.0 || cc.compensation;
+                        let lz = |q: &str| if d_col { at(q) } else { 0.0 };
                         let l = [
-                            [at("linc_dd_per_ts"), at("linc_dq_per_ts")],
-                            [at("linc_qd_per_ts"), at("linc_qq_per_ts")],
+                            [lz("linc_dd_per_ts"), at("linc_dq_per_ts")],
+                            [lz("linc_qd_per_ts"), at("linc_qq_per_ts")],
                         ];
                         let ke = [at("ke_d"), at("ke_q")];
                         (
@@ -267,7 +304,12 @@ impl Reference {
                         )
                     }
                 };
-                let c = [rr[0] - x[0], rr[1] - x[1]];
+                // the compensated error, at most twice the command rate limit per axis
+                let e_max = 2.0 * self.step;
+                let c = [
+                    (rr[0] - x[0]).clamp(-e_max, e_max),
+                    (rr[1] - x[1]).clamp(-e_max, e_max),
+                ];
                 let v_comp = if cc.compensation {
                     [
                         l[0][0] * c[0] + l[0][1] * c[1],
@@ -276,7 +318,14 @@ impl Reference {
                 } else {
                     [0.0, 0.0]
                 };
-                let e = [rr[0] - id, rr[1] - iq];
+                // the command due now: the previous one, or with a delay the one before
+                let due = if self.delay == 1 {
+                    let due_d = if self.torque.is_some() { rr[0] } else { st.id_ref_due };
+                    [due_d, st.iq_ref_due]
+                } else {
+                    rr
+                };
+                let e = [due[0] - id, due[1] - iq];
                 let v_fb = [cc.kp_d * e[0] + st.vd_integ, cc.kp_q * e[1] + st.vq_integ];
                 let v = [v_ff[0] + v_comp[0] + v_fb[0], v_ff[1] + v_comp[1] + v_fb[1]];
                 let mag2 = v[0] * v[0] + v[1] * v[1];
@@ -290,6 +339,10 @@ impl Reference {
                 }
                 next.id_ref_prev = istar[0];
                 next.iq_ref_prev = istar[1];
+                if self.delay == 1 {
+                    next.id_ref_due = rr[0];
+                    next.iq_ref_due = rr[1];
+                }
                 let applied = [s * v[0], s * v[1]];
                 match cc.model_voltage {
                     ModelVoltage::ModelBased => (
@@ -309,7 +362,7 @@ impl Reference {
         };
 
         // 4. Behavior-model step: forward Euler with Ts Gamma(m), driven by `v_model`.
-        let m = |q: &str| t.eval_unsliced(q, x[0], x[1], theta);
+        let m = |q: &str| t.eval_unsliced(q, x[0], x[1], th_v);
         let g = [
             [m("ts_gamma_dd"), m("ts_gamma_dq")],
             [m("ts_gamma_qd"), m("ts_gamma_qq")],
@@ -464,6 +517,7 @@ pub(crate) mod fixtures {
                 kp: 0.5,
                 ki: 2000.0,
                 id_ref: 0.0,
+                inversion: false,
             }),
             current_controller: Some(CurrentController {
                 feedforward: FeedForward::FluxMap,
@@ -668,6 +722,28 @@ mod tests {
         assert_eq!(oa, ob);
         assert_eq!(a, b);
         assert_eq!((oa.id_ref, oa.iq_ref), (-40.0, 40.0));
+    }
+
+    #[test]
+    fn torque_inversion_gives_the_current_of_the_commanded_torque() {
+        let model = linear_model();
+        let mut spec = fixtures::spec();
+        spec.torque_controller.as_mut().unwrap().inversion = true;
+        spec.delay_samples = 1;
+        let r = Reference::new(&spec, &model);
+        let mut st = r.reset_state();
+        let mut inp = inputs(0.0, 0.0, 1.0, 500.0);
+        inp.torque_ref = 12.0;
+        // the model at the command: the PI's error is zero only at a steady point; take the
+        // first step from reset, where the integrator is 0 and the PI adds kp e + ki ts e
+        let out = r.step(&mut st, &inp);
+        let e = 12.0 - out.torque_est;
+        let ff = out.iq_ref - 0.5 * e - 2000.0 * spec.ts * e;
+        let th = 1.0 + 2.0 * 500.0 * spec.ts; // two samples ahead with the delay
+        let t = model.eval(&model.torque, 0.0, ff, th);
+        assert!((t - 12.0).abs() < 1e-6, "T(ff) = {t}");
+        // the integrator holds only the PI's share
+        assert!(rel(st.torque_integ, 2000.0 * spec.ts * e) < 1e-9);
     }
 
     #[test]

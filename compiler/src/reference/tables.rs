@@ -127,6 +127,50 @@ impl Tables {
         self.eval_with(q, id, iq, theta, true)
     }
 
+    /// The q-axis current for which the torque at `(id_star, iq, theta)` is `t_ref`: the stored
+    /// inversion table of a program, or (on the model) the inverse solved here, by bisection
+    /// over the model's q-axis grid (its edge where the torque is beyond reach; the smallest
+    /// such current where several give it).
+    pub fn torque_inverse(&self, id_star: f64, t_ref: f64, theta: f64) -> f64 {
+        match self {
+            Tables::Model { model, .. } => {
+                let (lo, hi) = (model.iq.start, model.iq.end());
+                let id = id_star.clamp(model.id.start, model.id.end());
+                let t = |iq: f64| model.eval(&model.torque, id, iq, theta);
+                if t(lo) >= t_ref {
+                    return lo;
+                }
+                // scan for the first crossing, then halve the bracket
+                let n = 256;
+                let mut a = lo;
+                for k in 1..=n {
+                    let b = lo + (hi - lo) * k as f64 / n as f64;
+                    if t(b) >= t_ref {
+                        let (mut x0, mut x1) = (a, b);
+                        while x1 - x0 > 1e-9 * (hi - lo) {
+                            let m = 0.5 * (x0 + x1);
+                            if t(m) >= t_ref {
+                                x1 = m
+                            } else {
+                                x0 = m
+                            }
+                        }
+                        return 0.5 * (x0 + x1);
+                    }
+                    a = b;
+                }
+                hi
+            }
+            Tables::Compiled(list) => {
+                let t = list
+                    .iter()
+                    .find(|t| t.0.quantity == "iq_for_torque")
+                    .unwrap_or_else(|| panic!("the program stores no torque inversion"));
+                eval_coords(&t.0, &[t_ref], theta)
+            }
+        }
+    }
+
     /// As [`Tables::eval`], but never from a table sliced at a constant id: the lookups at
     /// a variable current (the behavior model's), which the program makes from the full
     /// table even where that current equals the constant.
@@ -192,15 +236,14 @@ fn cell(a: &StoredAxis, x: f64) -> (usize, usize, f64) {
 }
 
 fn eval_stored(t: &Stored, id: f64, iq: f64, theta: f64) -> f64 {
-    let coords: Vec<f64> = {
-        let mut c = vec![];
-        if t.slice.is_none() {
-            c.push(id);
-        }
-        c.push(iq);
-        c.push(theta);
-        c
-    };
+    let lin: Vec<f64> = if t.slice.is_none() { vec![id, iq] } else { vec![iq] };
+    eval_coords(t, &lin, theta)
+}
+
+/// A stored table at the values `lin` of its linear axes and the angle `theta`.
+fn eval_coords(t: &Stored, lin: &[f64], theta: f64) -> f64 {
+    let mut coords = lin.to_vec();
+    coords.push(theta);
     let n = t.axes.len();
     let cells: Vec<(usize, usize, f64)> = t.axes.iter().zip(&coords).map(|(a, &x)| cell(a, x)).collect();
     let dims: Vec<usize> = t

@@ -151,6 +151,7 @@ struct RawTorque {
     kp_a_per_nm: S<f64>,
     ki_a_per_nm_s: S<f64>,
     id_ref_a: Option<S<f64>>,
+    inversion: Option<S<bool>>,
 }
 
 #[derive(Deserialize)]
@@ -1560,7 +1561,12 @@ impl Cx<'_> {
                         ))
                     }
                 };
-                Some(TorqueController { kp, ki, id_ref })
+                Some(TorqueController {
+                    kp,
+                    ki,
+                    id_ref,
+                    inversion: tc.inversion.as_ref().map(|b| *b.get_ref()).unwrap_or(true),
+                })
             }
             None => None,
         };

@@ -173,6 +173,10 @@ pub struct TorqueController {
     pub ki: f64,
     /// The d-axis current command, A.
     pub id_ref: f64,
+    /// Torque-inversion feed-forward (`torque_controller.inversion`): the q-axis current the
+    /// model says gives the commanded torque at the angle the command is due, with the PI
+    /// correcting what remains.
+    pub inversion: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -10,7 +10,7 @@ use askama::Template;
 
 use super::{CFiles, Options};
 use crate::back::lir::{self, Helper, Lir, Stmt, E, T};
-use crate::back::{const_comment, field_comment, sanitize, table_comment};
+use crate::back::{field_comment, sanitize, table_comment};
 use crate::error::{Diagnostic, Result};
 use crate::ir::*;
 
@@ -81,8 +81,6 @@ pub(super) struct Writer<'p> {
     /// Lower-case symbol prefix, and its upper-case form for macros.
     pf: String,
     uc: String,
-    /// C type of a fixed-point field.
-    wt: &'static str,
     /// C names of the arrays.
     arr_names: Vec<String>,
     uses_clamp64: bool,
@@ -111,7 +109,6 @@ impl<'p> Writer<'p> {
             )));
         }
         let lir = lir::lower(p)?;
-        let wt = ctype(lir.word);
         let mut arr_names: Vec<String> = vec![];
         for (k, a) in lir.arrays.iter().enumerate() {
             let mut n = match a.table {
@@ -128,7 +125,6 @@ impl<'p> Writer<'p> {
             lir,
             uc: pf.to_ascii_uppercase(),
             pf,
-            wt,
             arr_names,
             uses_clamp64: false,
             in_func: false,
