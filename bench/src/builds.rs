@@ -32,6 +32,8 @@ pub struct Board {
     pub cpu: &'static [&'static str],
     /// The board's linker script, relative to `targets/`.
     pub linker_script: &'static str,
+    /// The pmsmc target profile the controller is compiled for on this board.
+    pub profile: &'static str,
 }
 
 pub const BOARDS: [Board; 2] = [
@@ -41,6 +43,7 @@ pub const BOARDS: [Board; 2] = [
         machine: "mps2-an386",
         cpu: &["-mcpu=cortex-m4", "-mthumb"],
         linker_script: "cortex-m4/mps2-an386.ld",
+        profile: "cortex-m4",
     },
     Board {
         target: Target::M0,
@@ -48,6 +51,7 @@ pub const BOARDS: [Board; 2] = [
         machine: "microbit",
         cpu: &["-mcpu=cortex-m0", "-mthumb"],
         linker_script: "cortex-m0/microbit.ld",
+        profile: "cortex-m0",
     },
 ];
 

@@ -100,9 +100,23 @@ pub struct SpecResult {
     pub builds: Vec<BuildResult>,
 }
 
-/// Measure every build of one spec.
-pub fn run_case(case: &Case, o: &Options, log: &mut dyn FnMut(&str)) -> Result<SpecResult> {
-    let c = pmsmc::compile(&case.spec).map_err(|e| error::Error(e.to_string()))?;
+/// The trace and random sections of one compiled program, its expected results and their
+/// description.
+struct Prepared {
+    c: pmsmc::Compiled,
+    sections: Vec<vectors::Section>,
+    want: vectors::Expected,
+    infos: Vec<SectionInfo>,
+}
+
+fn prepare_case(case: &Case, o: &Options, profile: Option<&str>, log: &mut dyn FnMut(&str)) -> Result<Prepared> {
+    let c = pmsmc::compile_with(&case.spec, |s| {
+        if let Some(name) = profile {
+            s.target = s.target.with_profile(name)?;
+        }
+        Ok(())
+    })
+    .map_err(|e| error::Error(e.to_string()))?;
     let p = &c.program;
     let torque = match case.torque_nm {
         Some(t) => t,
@@ -140,28 +154,44 @@ pub fn run_case(case: &Case, o: &Options, log: &mut dyn FnMut(&str)) -> Result<S
         });
     }
     log(&format!(
-        "{}: {} ({})",
+        "{} for {}: {} ({})",
         p.prefix,
+        c.spec.target.name,
         case.spec.display(),
         infos
             .iter()
-            .map(|i| format!(
-                "{} {} steps, {} voltage-limited",
-                i.name, i.steps, i.voltage_limited
-            ))
+            .map(|i| format!("{} {} steps, {} voltage-limited", i.name, i.steps, i.voltage_limited))
             .collect::<Vec<_>>()
             .join("; ")
     ));
+    Ok(Prepared { c, sections, want, infos })
+}
+
+/// Measure every build of one spec: on each board the spec compiled for that board's
+/// target profile (so the M0 runs the program quantized for a core without a 32x32 -> 64
+/// multiply), on the host the spec as written.
+pub fn run_case(case: &Case, o: &Options, log: &mut dyn FnMut(&str)) -> Result<SpecResult> {
+    let own = prepare_case(case, o, None, log)?;
+    let mut per_board = vec![];
+    for board in &o.boards {
+        per_board.push(if own.c.spec.target.name == board.profile {
+            None
+        } else {
+            Some(prepare_case(case, o, Some(board.profile), log)?)
+        });
+    }
+    let p = &own.c.program;
     let mut results = vec![];
     for b in &o.builds {
-        let e = (b.emit)(&c)?;
-        let src = o.work.join(&p.prefix).join(b.name).join("src");
-        let api = measure::prepare(p, &e, &sections, &src)?;
         let mut boards = vec![];
-        for board in &o.boards {
+        for (board, prep) in o.boards.iter().zip(&per_board) {
+            let pr = prep.as_ref().unwrap_or(&own);
+            let e = (b.emit)(&pr.c)?;
+            let src = o.work.join(&p.prefix).join(b.name).join(board.tag).join("src");
+            let api = measure::prepare(&pr.c.program, &e, &pr.sections, &src)?;
             for opt in &o.opt_levels {
                 let r = measure::on_board(
-                    &o.paths, &c, b, &e, &api, &src, &sections, &want, board, opt,
+                    &o.paths, &pr.c, b, &e, &api, &src, &pr.sections, &pr.want, board, opt,
                 )?;
                 log(&format!(
                     "  {} {} {}: {} ({:.1} s in QEMU)",
@@ -179,17 +209,10 @@ pub fn run_case(case: &Case, o: &Options, log: &mut dyn FnMut(&str)) -> Result<S
             }
         }
         let host = if o.host_runs > 0 {
-            let h = measure::on_host(
-                &o.paths,
-                &c,
-                b,
-                &e,
-                &api,
-                &src,
-                &sections,
-                &want,
-                o.host_runs,
-            )?;
+            let e = (b.emit)(&own.c)?;
+            let src = o.work.join(&p.prefix).join(b.name).join("host").join("src");
+            let api = measure::prepare(p, &e, &own.sections, &src)?;
+            let h = measure::on_host(&o.paths, &own.c, b, &e, &api, &src, &own.sections, &own.want, o.host_runs)?;
             log(&format!(
                 "  {} host: {}",
                 b.name,
@@ -211,9 +234,10 @@ pub fn run_case(case: &Case, o: &Options, log: &mut dyn FnMut(&str)) -> Result<S
             host,
         });
     }
+    let infos = own.infos;
     Ok(SpecResult {
         spec: case.spec.display().to_string(),
-        name: c.spec.name.clone(),
+        name: own.c.spec.name.clone(),
         prefix: p.prefix.clone(),
         sections: infos,
         builds: results,

@@ -40,7 +40,14 @@ pub struct Compiled {
 
 /// Load a spec, ingest its tables, build and quantize the controller program.
 pub fn compile(spec_path: &Path) -> error::Result<Compiled> {
-    let (spec, ingest_options) = spec::load_all(spec_path)?;
+    compile_with(spec_path, |_| Ok(()))
+}
+
+/// [`compile`] with the loaded spec changed by `edit` first (tools that compile one spec
+/// for several targets: the benchmark).
+pub fn compile_with(spec_path: &Path, edit: impl FnOnce(&mut spec::Spec) -> error::Result<()>) -> error::Result<Compiled> {
+    let (mut spec, ingest_options) = spec::load_all(spec_path)?;
+    edit(&mut spec)?;
     let (map, notes) = ingest::load(&spec, &ingest_options)?;
     let model = model::BehaviorModel::derive_with(
         &map,

@@ -298,7 +298,17 @@ impl Builder {
     /// A chain value (a sine or cosine) as a Fourier lookup reads it: rounded to the basis
     /// format.
     pub fn basis_value(&mut self, x: V) -> V {
-        let v = self.node(Op::Rescale(x), Ty::Fixed, "1");
+        // a trig output can be exactly 1 (cos 0), which a 16-bit basis format cannot hold:
+        // clamped to just below it (the rotations are clamped so already)
+        let op = match self.p.nodes[x].op {
+            Op::Part(t, _) if matches!(self.p.nodes[t].op, Op::Trig(_)) => Op::Clamp {
+                x,
+                lo: -1.0,
+                hi: 1.0 - (-30f64).exp2(),
+            },
+            _ => Op::Rescale(x),
+        };
+        let v = self.node(op, Ty::Fixed, "1");
         self.p.nodes[v].basis = true;
         v
     }

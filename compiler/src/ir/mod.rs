@@ -584,9 +584,10 @@ pub struct Program {
 impl Program {
     /// The format of the basis values a Fourier lookup reads.
     pub fn basis_format(&self) -> Format {
-        match self.trig {
-            TrigMode::Lerp16 => Format::new(16, self.basis_frac),
-            TrigMode::Taylor32 => Format::new(32, self.basis_frac),
+        match (self.trig, self.basis_frac) {
+            (TrigMode::Lerp16, f) => Format::new(16, f),
+            (TrigMode::Taylor32, f) if f <= 15 => Format::new(16, f),
+            (TrigMode::Taylor32, f) => Format::new(32, f),
         }
     }
     pub fn fmt(&self, v: V) -> Format {

@@ -52,6 +52,10 @@ pub struct Bound {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Precision {
     Cheap,
+    /// For cores without a 32x32 -> 64 multiply: the 32-bit Taylor trig, its values rounded
+    /// to 16-bit basis values (15 fraction bits), 15-bit weights and the 16-bit disk limit,
+    /// so every lookup product is 16x16 -> 32.
+    Mixed15,
     Precise21,
     Precise30,
 }
@@ -67,6 +71,12 @@ fn precision(p: &mut Program, class: Precision) {
         Precision::Cheap => {
             p.weight_bits = 15;
             p.trig = TrigMode::Lerp16;
+            p.disk = DiskMode::Narrow;
+            p.basis_frac = 15;
+        }
+        Precision::Mixed15 => {
+            p.weight_bits = 15;
+            p.trig = TrigMode::Taylor32;
             p.disk = DiskMode::Narrow;
             p.basis_frac = 15;
         }
@@ -102,7 +112,7 @@ fn classes(p: &Program) -> Vec<Precision> {
     } else if p.costs.word_bits < 32 {
         vec![Precision::Cheap]
     } else {
-        vec![Precision::Cheap, Precision::Precise21, Precision::Precise30]
+        vec![Precision::Cheap, Precision::Mixed15, Precision::Precise21, Precision::Precise30]
     }
 }
 

@@ -212,6 +212,23 @@ pub struct Target {
     pub table_bytes_max: Option<usize>,
 }
 
+impl Target {
+    /// This target with the word length and instruction set of profile `name` (the table,
+    /// optimization and byte settings kept).
+    pub fn with_profile(&self, name: &str) -> crate::error::Result<Target> {
+        let p = target_profile(name)?.ok_or_else(|| crate::error::Diagnostic::input(format!("no target profile `{name}`")))?;
+        Ok(Target {
+            name: p.name,
+            word_bits: p.word_bits,
+            table_bits: self.table_bits.min(p.word_bits),
+            mul_64: p.mul_64,
+            hardware_divide: p.hardware_divide,
+            fpu: p.fpu,
+            ..self.clone()
+        })
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Optimize {
     /// The fewest table bytes that meet the table budget.
