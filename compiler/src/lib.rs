@@ -46,9 +46,17 @@ pub fn compile(spec_path: &Path) -> error::Result<Compiled> {
 /// [`compile`] with the loaded spec changed by `edit` first (tools that compile one spec
 /// for several targets: the benchmark).
 pub fn compile_with(spec_path: &Path, edit: impl FnOnce(&mut spec::Spec) -> error::Result<()>) -> error::Result<Compiled> {
+    let t0 = std::time::Instant::now();
+    let timing = std::env::var_os("PMSMC_TIMING").is_some();
+    let mark = |what: &str| {
+        if timing {
+            eprintln!("timing: {what} at {:.3} s", t0.elapsed().as_secs_f64());
+        }
+    };
     let (mut spec, ingest_options) = spec::load_all(spec_path)?;
     edit(&mut spec)?;
     let (map, notes) = ingest::load(&spec, &ingest_options)?;
+    mark("ingest");
     let model = model::BehaviorModel::derive_with(
         &map,
         spec.pole_pairs,
@@ -56,8 +64,10 @@ pub fn compile_with(spec_path: &Path, edit: impl FnOnce(&mut spec::Spec) -> erro
             fit_tolerance: spec.model.fit_tolerance,
         },
     )?;
+    mark("model");
     spec::check_gains(&spec, &model)?;
     let mut program = build::build(&spec, &model);
+    mark("build (tables chosen)");
     if let Some(max) = spec.target.table_bytes_max {
         if program.table_bytes() > max {
             let d = error::Diagnostic::input(format!(

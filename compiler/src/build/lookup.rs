@@ -135,6 +135,7 @@ impl<'m> Lookups<'m> {
             theta: m.theta.clone(),
             coef: q.coef.clone(),
             test_cache: Default::default(),
+        basis_cache: Default::default(),
         };
         self.regs.push(Registered {
             name: name.to_string(),

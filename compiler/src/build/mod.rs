@@ -134,6 +134,7 @@ pub fn torque_inverse(model: &BehaviorModel, id_star: f64, t_lo: f64, t_hi: f64)
         theta: model.theta.clone(),
         coef,
         test_cache: Default::default(),
+        basis_cache: Default::default(),
     }
 }
 

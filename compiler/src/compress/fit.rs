@@ -65,6 +65,7 @@ impl Eval {
                 };
                 corners(axes, x)
                     .into_iter()
+                    .filter(|&(_, w)| w != 0.0)
                     .map(|(n, w)| {
                         let a = vals[n * m + t0];
                         let b = vals[n * m + t1];
@@ -72,8 +73,10 @@ impl Eval {
                     })
                     .sum()
             }
+            // corners of zero weight (a point on a node or cell edge) are skipped
             Eval::Fourier { axes, coef } => corners(axes, x)
                 .into_iter()
+                .filter(|&(_, w)| w != 0.0)
                 .map(|(n, w)| w * spectral::eval(&coef[n], phi))
                 .sum(),
         }
@@ -129,16 +132,29 @@ fn union_points(a: &[Axis], b: &[Axis]) -> Vec<Vec<f64>> {
 }
 
 /// The angles where a representation is measured at the current nodes: the FEA's own
-/// samples and `4 n` angles offset by half their spacing (the midpoints of a grid four times
-/// finer than the FEA's, and off the nodes of every grid candidate).
+/// samples and two angles in every FEA step, at 0.4 and 0.7 of it (off the nodes of every
+/// grid candidate, whose positions are 1, 2, 3 or 4 times the FEA's).
 pub(super) fn test_angles(n: usize) -> Vec<f64> {
     if n < 2 {
         return vec![0.0];
     }
     let mut v: Vec<f64> = (0..n).map(|c| TAU * c as f64 / n as f64).collect();
-    let k = 4 * n;
-    v.extend((0..k).map(|c| TAU * (c as f64 + 0.5) / k as f64));
+    for off in [0.4, 0.7] {
+        v.extend((0..n).map(|c| TAU * (c as f64 + off) / n as f64));
+    }
     v
+}
+
+/// The multipliers of each coefficient of a series of `n` samples at angle `phi` (the
+/// layout of [`spectral`]): `eval(c, phi) = sum_j c[j] row[j]`.
+pub(super) fn basis_row(n: usize, phi: f64) -> Vec<f64> {
+    (0..n)
+        .map(|j| {
+            let mut e = vec![0.0; n];
+            e[j] = 1.0;
+            spectral::eval(&e, phi)
+        })
+        .collect()
 }
 
 /// Max and RMS of |repr - model| at the model's current nodes and the [`test_angles`]: at
@@ -147,12 +163,42 @@ fn node_errors(e: &Eval, f: &Field) -> (f64, f64) {
     let (mut mx, mut ss, mut cnt) = (0.0f64, 0.0, 0usize);
     let want = f.model_at_test_angles();
     let angles = test_angles(f.theta.len);
-    for (node, x) in node_points(&f.axes).iter().enumerate() {
-        for (c, &phi) in angles.iter().enumerate() {
-            let d = e.at(x, phi) - want[node * angles.len() + c];
-            mx = mx.max(d.abs());
-            ss += d * d;
-            cnt += 1;
+    let na = angles.len();
+    match e {
+        Eval::Fourier { axes, coef } => {
+            // the series at a node point is a weighted sum of the stored nodes' series: sum
+            // the coefficients first, then evaluate only the nonzero ones at every angle
+            let rows = f.test_basis();
+            let n = f.theta.len;
+            for (node, x) in node_points(&f.axes).iter().enumerate() {
+                let mut c = vec![0.0; n];
+                for (k, w) in corners(axes, x) {
+                    if w != 0.0 {
+                        for (a, b) in c.iter_mut().zip(&coef[k]) {
+                            *a += w * b;
+                        }
+                    }
+                }
+                let nz: Vec<usize> = (0..n).filter(|&j| c[j] != 0.0).collect();
+                for a in 0..na {
+                    let r = &rows[a];
+                    let v: f64 = nz.iter().map(|&j| c[j] * r[j]).sum();
+                    let d = v - want[node * na + a];
+                    mx = mx.max(d.abs());
+                    ss += d * d;
+                    cnt += 1;
+                }
+            }
+        }
+        Eval::Grid { .. } => {
+            for (node, x) in node_points(&f.axes).iter().enumerate() {
+                for (a, &phi) in angles.iter().enumerate() {
+                    let d = e.at(x, phi) - want[node * na + a];
+                    mx = mx.max(d.abs());
+                    ss += d * d;
+                    cnt += 1;
+                }
+            }
         }
     }
     (mx, (ss / cnt.max(1) as f64).sqrt())
@@ -362,6 +408,7 @@ fn held_out_nodes(f: &Field, make: impl Fn(&Field) -> Eval) -> Option<f64> {
         axes: axes.clone(),
         coef,
         test_cache: Default::default(),
+        basis_cache: Default::default(),
         ..f.clone()
     };
     let e = make(&g);

@@ -36,6 +36,8 @@ pub struct Field {
     pub coef: Vec<Vec<f64>>,
     /// The model at the test angles, computed once per field.
     pub test_cache: std::sync::OnceLock<std::sync::Arc<Vec<f64>>>,
+    /// The basis rows of the test angles, computed once per field.
+    pub basis_cache: std::sync::OnceLock<std::sync::Arc<Vec<Vec<f64>>>>,
 }
 
 impl Field {
@@ -91,6 +93,15 @@ impl Field {
                     v.extend(angles.iter().map(|&phi| spectral::eval(c, phi)));
                 }
                 std::sync::Arc::new(v)
+            })
+            .clone()
+    }
+    /// The basis rows of the test angles (cached).
+    fn test_basis(&self) -> std::sync::Arc<Vec<Vec<f64>>> {
+        self.basis_cache
+            .get_or_init(|| {
+                let n = self.theta.len;
+                std::sync::Arc::new(fit::test_angles(n).into_iter().map(|phi| fit::basis_row(n, phi)).collect())
             })
             .clone()
     }
@@ -157,6 +168,7 @@ impl Field {
             axes,
             coef,
             test_cache: Default::default(),
+            basis_cache: Default::default(),
             ..self.clone()
         }
     }
@@ -182,6 +194,7 @@ impl Field {
             theta: self.theta.clone(),
             coef,
             test_cache: Default::default(),
+            basis_cache: Default::default(),
         }
     }
 }

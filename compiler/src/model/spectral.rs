@@ -70,16 +70,23 @@ pub fn amplitude(c: &[f64], k: usize) -> f64 {
     a.hypot(b)
 }
 
-/// The series at angle `phi` (rad from the first sample).
+/// The series at angle `phi` (rad from the first sample). The harmonics' sines and cosines
+/// come from one `sin_cos` and a rotation per harmonic (accurate to a few ulp times the
+/// order, far below any table's resolution).
 pub fn eval(c: &[f64], phi: f64) -> f64 {
     let n = c.len();
     let mut s = c.first().copied().unwrap_or(0.0);
+    if n < 2 {
+        return s;
+    }
+    let (s1, c1) = phi.sin_cos();
+    let (mut sk, mut ck) = (0.0f64, 1.0f64);
     for k in 1..=n / 2 {
+        let t = ck * c1 - sk * s1;
+        sk = sk * c1 + ck * s1;
+        ck = t;
         let (a, b) = pair(c, k);
-        if a != 0.0 || b != 0.0 {
-            let (sn, cs) = (k as f64 * phi).sin_cos();
-            s += a * cs + b * sn;
-        }
+        s += a * ck + b * sk;
     }
     s
 }

@@ -111,6 +111,7 @@ pub fn program_for(fl: Flavor, prefix: &str) -> Program {
         theta: AngleAxis { offset: 0.0, len: 1 },
         coef: (0..9).map(|k| vec![1.0 + 0.1 * k as f64 - 0.02 * (k * k) as f64]).collect(),
         test_cache: Default::default(),
+        basis_cache: Default::default(),
     };
     let gain = b.table(table_of(
         "gain",
@@ -139,6 +140,7 @@ pub fn program_for(fl: Flavor, prefix: &str) -> Program {
         theta: theta_axis.clone(),
         coef,
         test_cache: Default::default(),
+        basis_cache: Default::default(),
     };
     let surf = b.table(table_of(
         "surface",
@@ -166,6 +168,7 @@ pub fn program_for(fl: Flavor, prefix: &str) -> Program {
         theta: AngleAxis { offset: 0.1, len: 12 },
         coef: pcoef,
         test_cache: Default::default(),
+        basis_cache: Default::default(),
     };
     assert_eq!(pfield.period(), 3);
     let pchoice = compress::periodic_grid(&pfield, 8, fl.table_bits);
