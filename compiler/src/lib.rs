@@ -18,6 +18,7 @@ pub mod plant;
 pub mod output;
 pub mod quantize;
 pub mod reference;
+pub mod scenario;
 pub mod report;
 pub mod sim;
 pub mod spec;

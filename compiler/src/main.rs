@@ -1,4 +1,4 @@
-//! The `pmsmc` command line: `check` and `compile`.
+//! The `pmsmc` command line: `check`, `compile` and `simulate`.
 //!
 //! Exit codes: 0 success, 2 bad input (spec or tables), 1 any other failure.
 
@@ -41,6 +41,38 @@ enum Cmd {
         #[arg(long, value_enum, default_value = "fixed")]
         numeric: Numeric,
     },
+    /// Run closed-loop scenarios on the independent plant (issue 7): the compiled program
+    /// (interpreter) and the f64 controller, each against its own plant, with their
+    /// baselines. Writes SVG plots, metrics.json and summary.md into --out.
+    Simulate {
+        spec: PathBuf,
+        /// Which scenario.
+        #[arg(long, value_enum)]
+        scenario: ScenarioArg,
+        /// Output folder (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+        /// The plant's computation delay in samples, instead of the spec's
+        /// sampling.delay_samples (to measure a controller against a delay it does not know).
+        #[arg(long, value_parser = clap::value_parser!(u32).range(0..=4))]
+        plant_delay: Option<u32>,
+        /// The inverter's dead time, s, instead of 1e-6 (0: no dead time).
+        #[arg(long)]
+        dead_time_s: Option<f64>,
+        /// Exact current and angle readings (no ADC quantization, noise or encoder).
+        #[arg(long)]
+        ideal_sensors: bool,
+    },
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ScenarioArg {
+    Ripple,
+    Harmonics,
+    Step,
+    Mismatch,
+    Startup,
+    All,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -112,7 +144,103 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
             println!("compiled in {:.1} ms", t0.elapsed().as_secs_f64() * 1e3);
             Ok(())
         }
+        Cmd::Simulate {
+            spec,
+            scenario,
+            out,
+            plant_delay,
+            dead_time_s,
+            ideal_sensors,
+        } => simulate(&spec, scenario, &out, plant_delay, dead_time_s, ideal_sensors),
     }
+}
+
+fn simulate(
+    spec: &Path,
+    which: ScenarioArg,
+    out: &Path,
+    plant_delay: Option<u32>,
+    dead_time_s: Option<f64>,
+    ideal_sensors: bool,
+) -> Result<(), Diagnostic> {
+    use pmsmc::scenario::{self, Scenario};
+    let t0 = Instant::now();
+    let c = pmsmc::compile(spec)?;
+    for n in &c.notes {
+        eprintln!("{n}");
+    }
+    let mut bench = scenario::Bench::new(&c)?;
+    if let Some(d) = plant_delay {
+        bench.plant.delay_samples = d as usize;
+    }
+    if let Some(t) = dead_time_s {
+        if !(t.is_finite() && t >= 0.0 && t < c.spec.ts) {
+            return Err(Diagnostic::input(format!(
+                "--dead-time-s must be at least 0 and shorter than the sampling period ({} s), got {t}",
+                c.spec.ts
+            )));
+        }
+        bench.plant.inverter.dead_time = t;
+    }
+    if ideal_sensors {
+        bench.plant.sensors = pmsmc::plant::SensorParams::ideal();
+    }
+    let opts = scenario::Options::default();
+    let list: Vec<Scenario> = match which {
+        ScenarioArg::Ripple => vec![Scenario::Ripple],
+        ScenarioArg::Harmonics => vec![Scenario::Harmonics],
+        ScenarioArg::Step => vec![Scenario::Step],
+        ScenarioArg::Mismatch => vec![Scenario::Mismatch],
+        ScenarioArg::Startup => vec![Scenario::Startup],
+        ScenarioArg::All => Scenario::ALL.to_vec(),
+    };
+    println!(
+        "compiled in {:.1} s; measured on the independent plant (FEA splines, RK4 x{}, delay {} sample(s), SVM with dead time, 12-bit ADC, encoder)",
+        t0.elapsed().as_secs_f64(),
+        bench.plant.substeps,
+        bench.plant.delay_samples
+    );
+    let mut outcomes = vec![];
+    let mut summary = format!(
+        "# pmsmc simulate {} --scenario {}\n\nMeasured on the independent plant (`compiler/src/plant`), not on the controller's model.\n\n",
+        spec.display(),
+        match which {
+            ScenarioArg::Ripple => "ripple",
+            ScenarioArg::Harmonics => "harmonics",
+            ScenarioArg::Step => "step",
+            ScenarioArg::Mismatch => "mismatch",
+            ScenarioArg::Startup => "startup",
+            ScenarioArg::All => "all",
+        }
+    );
+    for s in list {
+        if which == ScenarioArg::All && s.needs_torque_controller() && !c.spec.emit.torque_ripple {
+            eprintln!("skipped {}: the spec does not emit the torque-ripple controller", s.name());
+            continue;
+        }
+        let t = Instant::now();
+        let o = scenario::run(&bench, s, &opts)?;
+        println!("\n{}", o.table);
+        println!("({} in {:.1} s)", s.name(), t.elapsed().as_secs_f64());
+        summary += &format!("## {}\n\n{}\n", s.name(), o.table);
+        outcomes.push(o);
+    }
+    let mut files: Vec<(String, String)> = vec![
+        ("metrics.json".into(), scenario::metrics_file(&bench, &opts, &outcomes)),
+        ("summary.md".into(), summary),
+    ];
+    for o in &outcomes {
+        files.extend(o.plots.iter().cloned());
+    }
+    write_all(out, &files)?;
+    println!(
+        "wrote {} files into {} (metrics.json, summary.md, {} plots) in {:.1} s",
+        files.len(),
+        out.display(),
+        files.len() - 2,
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
 }
 
 /// Write every file to a unique temporary name first, then rename them all
