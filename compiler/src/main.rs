@@ -62,6 +62,9 @@ enum Cmd {
         /// Exact current and angle readings (no ADC quantization, noise or encoder).
         #[arg(long)]
         ideal_sensors: bool,
+        /// Also write every run's time series as CSV (one file per run).
+        #[arg(long)]
+        traces: bool,
     },
 }
 
@@ -151,7 +154,8 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
             plant_delay,
             dead_time_s,
             ideal_sensors,
-        } => simulate(&spec, scenario, &out, plant_delay, dead_time_s, ideal_sensors),
+            traces,
+        } => simulate(&spec, scenario, &out, plant_delay, dead_time_s, ideal_sensors, traces),
     }
 }
 
@@ -162,6 +166,7 @@ fn simulate(
     plant_delay: Option<u32>,
     dead_time_s: Option<f64>,
     ideal_sensors: bool,
+    traces: bool,
 ) -> Result<(), Diagnostic> {
     use pmsmc::scenario::{self, Scenario};
     let t0 = Instant::now();
@@ -219,7 +224,7 @@ fn simulate(
             continue;
         }
         let t = Instant::now();
-        let o = scenario::run(&bench, s, &opts)?;
+        let o = scenario::run(&bench, s, &opts, traces)?;
         println!("\n{}", o.table);
         println!("({} in {:.1} s)", s.name(), t.elapsed().as_secs_f64());
         summary += &format!("## {}\n\n{}\n", s.name(), o.table);
@@ -231,13 +236,15 @@ fn simulate(
     ];
     for o in &outcomes {
         files.extend(o.plots.iter().cloned());
+        files.extend(o.traces.iter().cloned());
     }
     write_all(out, &files)?;
     println!(
-        "wrote {} files into {} (metrics.json, summary.md, {} plots) in {:.1} s",
+        "wrote {} files into {} (metrics.json, summary.md, {} plots, {} traces) in {:.1} s",
         files.len(),
         out.display(),
-        files.len() - 2,
+        outcomes.iter().map(|o| o.plots.len()).sum::<usize>(),
+        outcomes.iter().map(|o| o.traces.len()).sum::<usize>(),
         t0.elapsed().as_secs_f64()
     );
     Ok(())

@@ -78,6 +78,16 @@ pub struct Harmonics {
     pub pi: Trace,
 }
 
+impl Harmonics {
+    pub fn traces(&self) -> Vec<(String, &Trace)> {
+        vec![
+            ("harmonics_inverse_model_fixed".into(), &self.proposed.fixed),
+            ("harmonics_inverse_model_f64".into(), &self.proposed.float),
+            ("harmonics_conventional_pi".into(), &self.pi),
+        ]
+    }
+}
+
 pub fn run(b: &Bench, o: &Options) -> Result<Harmonics> {
     let (from, w) = window(b, o, RPM);
     let n = from + w.samples;
@@ -171,16 +181,16 @@ pub fn plots(r: &Harmonics) -> Result<Vec<(String, String)>> {
             })?,
         ),
         (
-            "harmonics_dq_current.svg".into(),
+            "harmonics_dq_error.svg".into(),
             plot::lines(&Lines {
-                title: format!("harmonics: plant dq current, {} rpm (two periods)", m.rpm),
+                title: format!("harmonics: plant current minus command, {} rpm (two periods)", m.rpm),
                 x_label: "t (ms)".into(),
                 y_label: "A".into(),
                 lines: vec![
-                    Line::new("iq, inverse model", ms(pf), col(pf, |r| r.iq), Pen::Solid(0)),
-                    Line::new("iq, PI", ms(pi), col(pi, |r| r.iq), Pen::Solid(2)),
-                    Line::new("id + 150, inverse model", ms(pf), col(pf, |r| r.id + 150.0), Pen::Solid(1)),
-                    Line::new("id + 150, PI", ms(pi), col(pi, |r| r.id + 150.0), Pen::Solid(4)),
+                    Line::new("id - id*, inverse model", ms(pf), col(pf, |r| r.id - COMMAND_A[0]), Pen::Solid(0)),
+                    Line::new("iq - iq*, inverse model", ms(pf), col(pf, |r| r.iq - COMMAND_A[1]), Pen::Solid(1)),
+                    Line::new("id - id*, PI", ms(pi), col(pi, |r| r.id - COMMAND_A[0]), Pen::Solid(2)),
+                    Line::new("iq - iq*, PI", ms(pi), col(pi, |r| r.iq - COMMAND_A[1]), Pen::Solid(4)),
                 ],
             })?,
         ),

@@ -55,6 +55,31 @@ pub struct Mismatch {
     pub runs: Vec<(ripple::Runs, step::Runs)>,
 }
 
+impl Mismatch {
+    pub fn traces(&self) -> Vec<(String, &super::rig::Trace)> {
+        let mut v = vec![];
+        for ((rr, sr), c) in self.runs.iter().zip(&self.metrics.cases) {
+            let tag = format!("mismatch_{}", slug(c.name));
+            v.extend(rr.traces(&format!("{tag}_ripple")));
+            v.extend(sr.traces(&format!("{tag}_step")));
+        }
+        v
+    }
+}
+
+/// A file-name form of a case name.
+fn slug(s: &str) -> String {
+    let mut out = String::new();
+    for ch in s.chars() {
+        if ch.is_ascii_alphanumeric() {
+            out.push(ch.to_ascii_lowercase());
+        } else if !out.ends_with('_') {
+            out.push('_');
+        }
+    }
+    out.trim_matches('_').to_string()
+}
+
 pub fn run(b: &Bench, o: &Options) -> Result<Mismatch> {
     b.require_torque("mismatch")?;
     let mut cs = vec![];

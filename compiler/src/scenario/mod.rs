@@ -272,30 +272,40 @@ pub struct Outcome {
     pub table: String,
     /// `(file name, SVG)`.
     pub plots: Vec<(String, String)>,
+    /// `(file name, CSV)` of every run's time series, when asked for.
+    pub traces: Vec<(String, String)>,
 }
 
-/// Run one scenario and draw it.
-pub fn run(b: &Bench, which: Scenario, o: &Options) -> Result<Outcome> {
-    let (metrics, table, plots) = match which {
+/// The CSV files of named traces.
+fn csv(list: Vec<(String, &Trace)>) -> Vec<(String, String)> {
+    list.into_iter()
+        .map(|(name, t)| (format!("{name}.csv"), t.csv()))
+        .collect()
+}
+
+/// Run one scenario and draw it; with `traces`, also the CSV time series of every run.
+pub fn run(b: &Bench, which: Scenario, o: &Options, traces: bool) -> Result<Outcome> {
+    let t = |v: Vec<(String, &Trace)>| if traces { csv(v) } else { vec![] };
+    let (metrics, table, plots, traces) = match which {
         Scenario::Ripple => {
             let r = ripple::run(b, o, &b.plant)?;
-            (json(&r.metrics), ripple::table(&r.metrics), ripple::plots(b, &r)?)
+            (json(&r.metrics), ripple::table(&r.metrics), ripple::plots(b, &r)?, t(r.traces()))
         }
         Scenario::Harmonics => {
             let r = harmonics::run(b, o)?;
-            (json(&r.metrics), harmonics::table(&r.metrics), harmonics::plots(&r)?)
+            (json(&r.metrics), harmonics::table(&r.metrics), harmonics::plots(&r)?, t(r.traces()))
         }
         Scenario::Step => {
             let r = step::run(b, o, &b.plant)?;
-            (json(&r.metrics), step::table(&r.metrics), step::plots(b, &r)?)
+            (json(&r.metrics), step::table(&r.metrics), step::plots(b, &r)?, t(r.traces()))
         }
         Scenario::Mismatch => {
             let r = mismatch::run(b, o)?;
-            (json(&r.metrics), mismatch::table(&r.metrics), mismatch::plots(b, &r)?)
+            (json(&r.metrics), mismatch::table(&r.metrics), mismatch::plots(b, &r)?, t(r.traces()))
         }
         Scenario::Startup => {
             let r = startup::run(b, o)?;
-            (json(&r.metrics), startup::table(&r.metrics), startup::plots(b, &r)?)
+            (json(&r.metrics), startup::table(&r.metrics), startup::plots(b, &r)?, t(r.traces()))
         }
     };
     Ok(Outcome {
@@ -303,6 +313,7 @@ pub fn run(b: &Bench, which: Scenario, o: &Options) -> Result<Outcome> {
         metrics,
         table,
         plots,
+        traces,
     })
 }
 

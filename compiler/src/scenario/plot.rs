@@ -84,24 +84,17 @@ pub fn lines(c: &Lines) -> Result<String> {
     {
         let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
-        let xr = span(c.lines.iter().flat_map(|l| l.x.iter().cloned()));
-        let xr = (
-            c.lines
-                .iter()
-                .flat_map(|l| l.x.iter().cloned())
-                .fold(f64::INFINITY, f64::min)
-                .min(xr.1),
-            c.lines
-                .iter()
-                .flat_map(|l| l.x.iter().cloned())
-                .fold(f64::NEG_INFINITY, f64::max)
-                .max(xr.0),
-        );
-        let xr = if xr.0 < xr.1 { xr } else { (xr.0 - 1.0, xr.0 + 1.0) };
+        let xs = || c.lines.iter().flat_map(|l| l.x.iter().cloned()).filter(|x| x.is_finite());
+        let x0 = xs().fold(f64::INFINITY, f64::min);
+        let x1 = xs().fold(f64::NEG_INFINITY, f64::max);
+        let xr = if x0 < x1 { (x0, x1) } else if x0.is_finite() { (x0 - 1.0, x0 + 1.0) } else { (0.0, 1.0) };
         let yr = span(c.lines.iter().flat_map(|l| l.y.iter().cloned()));
+        // Room above the data for the legend (about 22 px a line of a 430 px plot).
+        let yr = (yr.0, yr.1 + (yr.1 - yr.0) * (0.06 * c.lines.len() as f64 + 0.04));
         let mut ch = ChartBuilder::on(&root)
             .caption(&c.title, ("sans-serif", 22))
             .margin(14)
+            .margin_right(34)
             .x_label_area_size(46)
             .y_label_area_size(70)
             .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
@@ -173,7 +166,11 @@ pub fn bars(b: &Bars) -> Result<String> {
             .flat_map(|g| g.1.iter().cloned())
             .filter(|v| v.is_finite())
             .fold(0.0, f64::max);
-        let top = if top > 0.0 { top * 1.12 } else { 1.0 };
+        let top = if top > 0.0 {
+            top * (1.08 + 0.07 * b.groups.len() as f64)
+        } else {
+            1.0
+        };
         let cats = b.categories.clone();
         let mut ch = ChartBuilder::on(&root)
             .caption(&b.title, ("sans-serif", 22))

@@ -281,6 +281,35 @@ pub struct Trace {
 }
 
 impl Trace {
+    /// The rows as CSV (a header line, then one line per sample).
+    pub fn csv(&self) -> String {
+        let mut s = String::from(
+            "k,t_s,theta_rad,id_a,iq_a,torque_nm,ia_a,id_meas_a,iq_meas_a,cmd_torque_nm,id_ref_a,iq_ref_a,vd_v,vq_v,torque_est_nm,id_model_a,iq_model_a\n",
+        );
+        for r in &self.rows {
+            s += &format!(
+                "{},{:.9},{:.9},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+                r.k,
+                r.t,
+                r.theta,
+                r.id,
+                r.iq,
+                r.torque,
+                r.ia,
+                r.id_meas,
+                r.iq_meas,
+                r.cmd_torque,
+                r.id_ref,
+                r.iq_ref,
+                r.vd,
+                r.vq,
+                r.torque_est,
+                r.id_model,
+                r.iq_model
+            );
+        }
+        s
+    }
     pub fn col(&self, f: impl Fn(&Row) -> f64) -> Vec<f64> {
         self.rows.iter().map(f).collect()
     }

@@ -138,6 +138,26 @@ pub struct Ripple {
     pub runs: Vec<Runs>,
 }
 
+impl Runs {
+    /// The runs, named `{tag}_proposed_fixed` and so on.
+    pub fn traces(&self, tag: &str) -> Vec<(String, &Trace)> {
+        vec![
+            (format!("{tag}_proposed_fixed"), &self.proposed.fixed),
+            (format!("{tag}_proposed_f64"), &self.proposed.float),
+            (format!("{tag}_constant_current"), &self.constant_current),
+        ]
+    }
+}
+
+impl Ripple {
+    pub fn traces(&self) -> Vec<(String, &Trace)> {
+        self.runs
+            .iter()
+            .flat_map(|r| r.traces(&format!("ripple_{}rpm", r.rpm)))
+            .collect()
+    }
+}
+
 /// The window of a steady state at `rpm`: its start (sample) and length.
 pub fn window(b: &Bench, o: &Options, rpm: f64) -> (usize, Window) {
     let spp = b.samples_per_period(rpm);
@@ -270,15 +290,17 @@ pub(crate) fn ms(rows: &[Row]) -> Vec<f64> {
 /// The charts of one speed's runs; `tag` goes into file names and titles.
 pub fn speed_plots(b: &Bench, r: &Runs, tag: &str, what: &str) -> Result<Vec<(String, String)>> {
     let w = r.window.samples;
-    let pf = r.proposed.fixed.window(r.from, w);
-    let pq = r.proposed.float.window(r.from, w);
-    let cc = r.constant_current.window(r.from, w);
+    // Waveforms: two electrical periods of the window (spectra: all of it).
+    let two = (2 * w / r.window.periods.max(1)).min(w);
+    let pf = r.proposed.fixed.window(r.from, two);
+    let pq = r.proposed.float.window(r.from, two);
+    let cc = r.constant_current.window(r.from, two);
     let col = |rows: &[Row], f: fn(&Row) -> f64| rows.iter().map(f).collect::<Vec<f64>>();
     let mut out = vec![];
     out.push((
         format!("{tag}_torque.svg"),
         plot::lines(&Lines {
-            title: format!("{what}: plant torque, {} rpm, T* = {TORQUE_NM} Nm", r.rpm),
+            title: format!("{what}: plant torque, {} rpm, T* = {TORQUE_NM} Nm (two periods)", r.rpm),
             x_label: "t (ms)".into(),
             y_label: "torque (Nm)".into(),
             lines: vec![
@@ -291,7 +313,7 @@ pub fn speed_plots(b: &Bench, r: &Runs, tag: &str, what: &str) -> Result<Vec<(St
     out.push((
         format!("{tag}_iq.svg"),
         plot::lines(&Lines {
-            title: format!("{what}: q-axis current, {} rpm", r.rpm),
+            title: format!("{what}: q-axis current, {} rpm (two periods)", r.rpm),
             x_label: "t (ms)".into(),
             y_label: "iq (A)".into(),
             lines: vec![
@@ -327,7 +349,7 @@ pub fn speed_plots(b: &Bench, r: &Runs, tag: &str, what: &str) -> Result<Vec<(St
     out.push((
         format!("{tag}_voltage.svg"),
         plot::lines(&Lines {
-            title: format!("{what}: dq voltage command, {} rpm", r.rpm),
+            title: format!("{what}: dq voltage command, {} rpm (two periods)", r.rpm),
             x_label: "t (ms)".into(),
             y_label: "V".into(),
             lines: vec![

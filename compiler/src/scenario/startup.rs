@@ -21,13 +21,16 @@ pub const FINAL_S: f64 = 0.01;
 
 #[derive(Clone, Copy, Debug, Serialize)]
 pub struct StartRun {
-    /// Largest |i| of the plant, A.
+    /// Largest |i| of the plant before the step (T* = 0 from reset), A: how still the
+    /// plant is when the step comes.
+    pub pre_step_peak_abs_i_a: f64,
+    /// From the step on: largest |i| of the plant, A.
     pub peak_abs_i_a: f64,
     pub id_min_a: f64,
     pub id_max_a: f64,
     pub iq_min_a: f64,
     pub iq_max_a: f64,
-    /// Whether every sample's plant current lies within `ranges.id_a` x `ranges.iq_a`.
+    /// Whether every sample's plant current from the step on lies within `ranges.id_a` x `ranges.iq_a`.
     pub within_declared_ranges: bool,
     /// Whether it lies within the FEA grid.
     pub within_fea_grid: bool,
@@ -44,8 +47,9 @@ pub struct StartRun {
 }
 
 fn start_run(b: &Bench, t: &Trace, k0: usize) -> StartRun {
-    let rows = &t.rows;
-    let after = &rows[k0.min(rows.len())..];
+    let k0 = k0.min(t.rows.len());
+    let rows = &t.rows[k0..];
+    let after = rows;
     let col = |f: fn(&Row) -> f64| rows.iter().map(f).collect::<Vec<f64>>();
     let (id, iq) = (col(|r| r.id), col(|r| r.iq));
     let rg = &b.c.spec.ranges;
@@ -56,6 +60,7 @@ fn start_run(b: &Bench, t: &Trace, k0: usize) -> StartRun {
     let tq: Vec<f64> = after.iter().map(|r| r.torque).collect();
     let peak = max(&tq);
     StartRun {
+        pre_step_peak_abs_i_a: t.rows[..k0].iter().map(|r| r.id.hypot(r.iq)).fold(0.0, f64::max),
         peak_abs_i_a: rows.iter().map(|r| r.id.hypot(r.iq)).fold(0.0, f64::max),
         id_min_a: min(&id),
         id_max_a: max(&id),
@@ -92,6 +97,20 @@ pub struct Startup {
     pub runs: Vec<(f64, usize, Pair<Trace>)>,
 }
 
+impl Startup {
+    pub fn traces(&self) -> Vec<(String, &Trace)> {
+        self.runs
+            .iter()
+            .flat_map(|(rpm, _, p)| {
+                [
+                    (format!("startup_{rpm}rpm_fixed"), &p.fixed),
+                    (format!("startup_{rpm}rpm_f64"), &p.float),
+                ]
+            })
+            .collect()
+    }
+}
+
 pub fn run(b: &Bench, _o: &Options) -> Result<Startup> {
     b.require_torque("startup")?;
     let ts = b.ts();
@@ -123,13 +142,15 @@ pub fn run(b: &Bench, _o: &Options) -> Result<Startup> {
 
 pub fn table(m: &Metrics) -> String {
     let mut t = format!(
-        "startup: torque command 0 -> {TORQUE_NM} Nm\n\n| rpm | controller | peak abs(i) (A) | id min / max (A) | iq min / max (A) | within declared ranges | within FEA grid | torque peak (Nm) | overshoot | beyond ripple | samples to 90 % | final mean / p-p (Nm) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "startup: torque command 0 -> {TORQUE_NM} Nm after {} ms at 0 Nm from reset (figures from the step on)\n\n| rpm | controller | before the step: peak abs(i) (A) | peak abs(i) (A) | id min / max (A) | iq min / max (A) | within declared ranges | within FEA grid | torque peak (Nm) | overshoot | beyond ripple | samples to 90 % | final mean / p-p (Nm) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        PRE_S * 1e3
     );
     for s in &m.speeds {
         for (name, r) in [("fixed point", &s.run.fixed), ("f64", &s.run.float)] {
             t += &format!(
-                "| {} | {name} | {} | {} / {} | {} / {} | {} | {} | {} | {} % | {} % | {} | {} / {} |\n",
+                "| {} | {name} | {} | {} | {} / {} | {} / {} | {} | {} | {} | {} % | {} % | {} | {} / {} |\n",
                 s.rpm,
+                f1(r.pre_step_peak_abs_i_a),
                 f1(r.peak_abs_i_a),
                 f1(r.id_min_a),
                 f1(r.id_max_a),
@@ -153,7 +174,8 @@ pub fn plots(b: &Bench, r: &Startup) -> Result<Vec<(String, String)>> {
     let rg = b.c.spec.ranges;
     let mut out = vec![];
     for (rpm, k0, p) in &r.runs {
-        let from = k0.saturating_sub(20);
+        let from = 0;
+        let _ = k0;
         let f = p.fixed.window(from, usize::MAX);
         let q = p.float.window(from, usize::MAX);
         let col = |rows: &[Row], g: fn(&Row) -> f64| rows.iter().map(g).collect::<Vec<f64>>();
@@ -171,7 +193,8 @@ pub fn plots(b: &Bench, r: &Startup) -> Result<Vec<(String, String)>> {
                     Line::new("iq*", ms(f), col(f, |w| w.iq_ref), Pen::Dashed(5)),
                     Line::new("behavior-model iq", ms(f), col(f, |w| w.iq_model), Pen::Dashed(2)),
                     Line::new("declared iq max", span.clone(), vec![rg.iq.hi; 2], Pen::Dashed(3)),
-                    Line::new("declared id max", span.clone(), vec![rg.id.hi; 2], Pen::Dashed(3)),
+                    Line::new("declared id max", span.clone(), vec![rg.id.hi; 2], Pen::Dashed(1)),
+                    Line::new("declared iq min", span.clone(), vec![rg.iq.lo; 2], Pen::Dashed(0)),
                 ],
             })?,
         ));

@@ -89,6 +89,26 @@ pub struct Step {
     pub runs: Vec<Runs>,
 }
 
+impl Runs {
+    pub fn traces(&self, tag: &str) -> Vec<(String, &Trace)> {
+        vec![
+            (format!("{tag}_inverse_model_fixed"), &self.proposed.fixed),
+            (format!("{tag}_inverse_model_f64"), &self.proposed.float),
+            (format!("{tag}_conventional_pi"), &self.pi),
+            (format!("{tag}_bound"), &self.bound),
+        ]
+    }
+}
+
+impl Step {
+    pub fn traces(&self) -> Vec<(String, &Trace)> {
+        self.runs
+            .iter()
+            .flat_map(|r| r.traces(&format!("step_{}rpm", r.rpm)))
+            .collect()
+    }
+}
+
 fn diff(a: Option<usize>, b: Option<usize>) -> Option<i64> {
     Some(a? as i64 - b? as i64)
 }
