@@ -11,9 +11,10 @@ use super::baseline::ConventionalPi;
 use super::plot::{self, Bars, Line, Lines, Pen};
 use super::rig::{Command, Row, Trace};
 use super::ripple::{ms, window};
-use super::signal::{db, order_spectrum, rel_pct, thd, Window};
+use super::signal::{db, order_spectrum, rel_pct, rms, thd, Window};
 use super::{f2, Bench, Options, Pair};
 use crate::error::Result;
+use crate::spec::FeedForward;
 use serde::Serialize;
 
 pub const RPM: f64 = 1000.0;
@@ -33,6 +34,8 @@ pub struct CurrentFigures {
     pub h13_a: f64,
     /// %.
     pub thd_pct: f64,
+    /// Plant current minus the (constant) command, rms per axis, A.
+    pub current_err_rms_a: [f64; 2],
     #[serde(skip)]
     pub spectrum: Vec<f64>,
 }
@@ -44,7 +47,9 @@ impl CurrentFigures {
 }
 
 pub fn current_figures(t: &Trace, from: usize, w: &Window) -> CurrentFigures {
-    let ia: Vec<f64> = t.window(from, w.samples).iter().map(|r| r.ia).collect();
+    let rows = t.window(from, w.samples);
+    let ia: Vec<f64> = rows.iter().map(|r| r.ia).collect();
+    let err = |f: fn(&Row) -> f64| rms(&rows.iter().map(f).collect::<Vec<f64>>());
     let s = order_spectrum(&ia, w.periods, THD_ORDERS);
     CurrentFigures {
         fundamental_a: s[1],
@@ -53,6 +58,7 @@ pub fn current_figures(t: &Trace, from: usize, w: &Window) -> CurrentFigures {
         h11_a: s[11],
         h13_a: s[13],
         thd_pct: 100.0 * thd(&s),
+        current_err_rms_a: [err(|r| r.id - COMMAND_A[0]), err(|r| r.iq - COMMAND_A[1])],
         spectrum: s,
     }
 }
@@ -63,6 +69,9 @@ pub struct Metrics {
     pub command_a: [f64; 2],
     pub window: Window,
     pub proposed: Pair<CurrentFigures>,
+    /// The same controller with the inductance-form feed-forward (BRIEF eq. 4) instead of
+    /// the flux-map inverse (fixed point).
+    pub inductance_form: CurrentFigures,
     pub conventional_pi: CurrentFigures,
     /// Proposed (fixed point) against the PI, dB per order 5, 7, 11, 13, and for the THD.
     pub proposed_vs_pi_db: [f64; 4],
@@ -75,6 +84,7 @@ pub struct Harmonics {
     pub metrics: Metrics,
     pub from: usize,
     pub proposed: Pair<Trace>,
+    pub inductance_form: Trace,
     pub pi: Trace,
 }
 
@@ -83,6 +93,7 @@ impl Harmonics {
         vec![
             ("harmonics_inverse_model_fixed".into(), &self.proposed.fixed),
             ("harmonics_inverse_model_f64".into(), &self.proposed.float),
+            ("harmonics_inductance_form_fixed".into(), &self.inductance_form),
             ("harmonics_conventional_pi".into(), &self.pi),
         ]
     }
@@ -106,6 +117,19 @@ pub fn run(b: &Bench, o: &Options) -> Result<Harmonics> {
         n,
         &|_| cmd,
     )?;
+    let mut spec = b.current.spec.clone();
+    if let Some(cc) = spec.current_controller.as_mut() {
+        cc.feedforward = FeedForward::Inductance;
+    }
+    let program = crate::sim::program_for(b.c, &spec)?;
+    let ind = b.run(
+        "inductance form",
+        cfg,
+        RPM,
+        &mut super::rig::Fixed::new(&program)?,
+        n,
+        &|_| cmd,
+    )?;
     let f = prop.map(|t| current_figures(t, from, &w));
     let fp = current_figures(&pi, from, &w);
     let (a, z, q) = (f.fixed.orders(), fp.orders(), f.float.orders());
@@ -123,12 +147,14 @@ pub fn run(b: &Bench, o: &Options) -> Result<Harmonics> {
             rel_pct(f.fixed.thd_pct, f.float.thd_pct),
         ],
         proposed: f,
+        inductance_form: current_figures(&ind, from, &w),
         conventional_pi: fp,
     };
     Ok(Harmonics {
         metrics,
         from,
         proposed: prop,
+        inductance_form: ind,
         pi,
     })
 }
@@ -136,24 +162,27 @@ pub fn run(b: &Bench, o: &Options) -> Result<Harmonics> {
 pub fn table(m: &Metrics) -> String {
     let row = |name: &str, c: &CurrentFigures| {
         format!(
-            "| {name} | {} | {} | {} | {} | {} % |\n",
+            "| {name} | {} | {} | {} | {} | {} % | {} / {} |\n",
             f2(c.h5_a),
             f2(c.h7_a),
             f2(c.h11_a),
             f2(c.h13_a),
-            f2(c.thd_pct)
+            f2(c.thd_pct),
+            f2(c.current_err_rms_a[0]),
+            f2(c.current_err_rms_a[1]),
         )
     };
     let mut t = format!(
-        "harmonics: phase current at {} rpm, id* = {} A, iq* = {} A, amplitudes in A\n\n| | 5th | 7th | 11th | 13th | THD |\n|---|---|---|---|---|---|\n",
+        "harmonics: phase current at {} rpm, id* = {} A, iq* = {} A, amplitudes in A\n\n| | 5th | 7th | 11th | 13th | THD | current error rms d / q (A) |\n|---|---|---|---|---|---|---|\n",
         m.rpm, m.command_a[0], m.command_a[1]
     );
     t += &row("inverse model, fixed point", &m.proposed.fixed);
     t += &row("inverse model, f64", &m.proposed.float);
+    t += &row("inverse model, inductance form (eq. 4), fixed point", &m.inductance_form);
     t += &row("conventional PI", &m.conventional_pi);
     let d = m.proposed_vs_pi_db;
     t += &format!(
-        "| inverse model vs PI | {:+.1} dB | {:+.1} dB | {:+.1} dB | {:+.1} dB | {:+.1} dB |\n",
+        "| inverse model vs PI | {:+.1} dB | {:+.1} dB | {:+.1} dB | {:+.1} dB | {:+.1} dB | |\n",
         d[0], d[1], d[2], d[3], m.thd_vs_pi_db
     );
     t

@@ -1,0 +1,322 @@
+//! The closed-loop scenarios of issue 7 on the independent plant (`pmsmc::scenario`): the
+//! compiled program (interpreter) and the f64 controller, each against its own plant, with
+//! their baselines in the same run.
+//!
+//! Every threshold below is what the controller reaches today, with a small margin, so the
+//! tests guard against regressions and can be tightened as the controller improves; the
+//! goal of issue 7 stands beside each and is printed with the measured value. The same
+//! figures come from `pmsmc simulate examples/pm270l8/pmsmc.toml --scenario all --out DIR`.
+
+use pmsmc::scenario::rig::PlantConfig;
+use pmsmc::scenario::{harmonics, mismatch, ripple, startup, step, Bench, Options, Variant};
+use pmsmc::Compiled;
+use std::sync::OnceLock;
+
+// ---- thresholds (today, with a margin) and goals (issue 7) ------------------------------
+
+/// Ripple removed against the constant current, p-p, % at 300 / 1000 / 2000 rpm, 150 Nm.
+const RIPPLE_REMOVED_PP_MIN_PCT: [f64; 3] = [35.0, 45.0, 40.0];
+/// ... and of the 12th electrical harmonic.
+const RIPPLE_REMOVED_H12_MIN_PCT: [f64; 3] = [70.0, 60.0, 42.0];
+const GOAL_RIPPLE_REMOVED_PCT: [f64; 3] = [90.0, 80.0, 70.0];
+
+/// Phase-current harmonics 5, 7, 11, 13 at 1000 rpm, inverse model against the PI, dB.
+const HARMONICS_VS_PI_MAX_DB: [f64; 4] = [8.0, 0.0, -4.0, -10.0];
+const GOAL_HARMONICS_VS_PI_DB: f64 = -20.0;
+
+/// q-axis step at 1000 / 2000 rpm: samples to 90 % beyond the time-optimal bound's, and
+/// overshoot, %.
+const STEP_SAMPLES_BEYOND_BOUND_MAX: [i64; 2] = [3, 46];
+const GOAL_STEP_SAMPLES_BEYOND_BOUND: i64 = 1;
+const STEP_OVERSHOOT_MAX_PCT: [f64; 2] = [3.0, 3.0];
+const GOAL_STEP_OVERSHOOT_PCT: f64 = 5.0;
+
+/// Start-up (0 -> 150 Nm) at standstill / 2000 rpm: peak |i| of the plant (A; goal: within
+/// the declared ranges, iq <= 250 A) and torque overshoot (%).
+const STARTUP_PEAK_I_MAX_A: [f64; 2] = [215.0, 320.0];
+const STARTUP_TORQUE_OVERSHOOT_MAX_PCT: [f64; 2] = [4.0, 95.0];
+const GOAL_STARTUP_TORQUE_OVERSHOOT_PCT: f64 = 5.0;
+
+/// Mismatch at 1000 rpm (R +30 %, magnet -5 %, inductance x0.9, all three): ripple removed
+/// (p-p, %) and step overshoot (%).
+const MISMATCH_REMOVED_PP_MIN_PCT: [f64; 4] = [45.0, 47.0, 55.0, 58.0];
+const MISMATCH_STEP_OVERSHOOT_MAX_PCT: [f64; 4] = [3.0, 7.0, 50.0, 55.0];
+
+/// Fixed point against f64 in the same closed loop: the goal itself.
+const FIXED_VS_F64_MAX_PCT: f64 = 2.0;
+/// Halving the RK4 step: the issue's requirement itself.
+const SUBSTEP_HALVING_MAX_PCT: f64 = 1.0;
+
+// -----------------------------------------------------------------------------------------
+
+fn compiled() -> &'static Compiled {
+    static C: OnceLock<Compiled> = OnceLock::new();
+    C.get_or_init(pmsmc_tests::compiled)
+}
+
+fn bench() -> &'static Bench<'static> {
+    static B: OnceLock<Bench<'static>> = OnceLock::new();
+    B.get_or_init(|| Bench::new(compiled()).expect("the example makes a bench"))
+}
+
+/// Print a figure with its threshold and goal; assert the threshold.
+fn at_least(what: &str, measured: f64, threshold: f64, goal: f64) {
+    println!("{what}: {measured:.2} (threshold >= {threshold}, goal >= {goal})");
+    assert!(
+        measured >= threshold,
+        "{what}: {measured:.3} below the threshold {threshold}"
+    );
+}
+
+fn at_most(what: &str, measured: f64, threshold: f64, goal: f64) {
+    println!("{what}: {measured:.2} (threshold <= {threshold}, goal <= {goal})");
+    assert!(
+        measured <= threshold,
+        "{what}: {measured:.3} above the threshold {threshold}"
+    );
+}
+
+/// `|fixed - f64| / |f64|` within [`FIXED_VS_F64_MAX_PCT`]; figures below `floor` in
+/// magnitude are compared against `floor` (a relative error of a near-zero figure means
+/// nothing).
+fn agree(what: &str, fixed: f64, float: f64, floor: f64) {
+    let d = 100.0 * (fixed - float).abs() / float.abs().max(floor);
+    println!("{what}: fixed {fixed:.4}, f64 {float:.4}, {d:.3} % apart");
+    assert!(
+        d <= FIXED_VS_F64_MAX_PCT,
+        "{what}: fixed point {fixed} and f64 {float} are {d:.2} % apart"
+    );
+}
+
+#[test]
+fn ripple_control_against_the_constant_current() {
+    let b = bench();
+    let r = ripple::run(b, &Options::default(), &b.plant).unwrap();
+    for (k, s) in r.metrics.speeds.iter().enumerate() {
+        let rpm = s.rpm;
+        at_least(
+            &format!("{rpm} rpm: p-p removed, %"),
+            s.removed_pp_pct.fixed,
+            RIPPLE_REMOVED_PP_MIN_PCT[k],
+            GOAL_RIPPLE_REMOVED_PCT[k],
+        );
+        at_least(
+            &format!("{rpm} rpm: 12th harmonic removed, %"),
+            s.removed_h12_pct.fixed,
+            RIPPLE_REMOVED_H12_MIN_PCT[k],
+            GOAL_RIPPLE_REMOVED_PCT[k],
+        );
+        // The mean torque is the command, and the baseline gives the same mean.
+        let (p, c) = (&s.proposed.fixed, &s.constant_current);
+        assert!((p.mean_nm - 150.0).abs() < 3.0, "{rpm} rpm: mean {:.2} Nm", p.mean_nm);
+        assert!(
+            (c.mean_nm - p.mean_nm).abs() < 3.0,
+            "{rpm} rpm: baseline mean {:.2} vs {:.2} Nm",
+            c.mean_nm,
+            p.mean_nm
+        );
+        // The window is a whole number of electrical periods.
+        assert!(s.window.exact);
+        let q = &s.proposed.float;
+        agree(&format!("{rpm} rpm mean torque"), p.mean_nm, q.mean_nm, 1.0);
+        agree(&format!("{rpm} rpm torque p-p"), p.pp_nm, q.pp_nm, 1.0);
+        agree(&format!("{rpm} rpm 12th harmonic"), p.h12_nm, q.h12_nm, 0.5);
+        agree(&format!("{rpm} rpm iq* p-p"), p.iq_ref_pp_a, q.iq_ref_pp_a, 1.0);
+    }
+}
+
+#[test]
+fn current_harmonics_against_the_conventional_pi() {
+    let r = harmonics::run(bench(), &Options::default()).unwrap();
+    let m = &r.metrics;
+    for (k, h) in harmonics::ORDERS.iter().enumerate() {
+        at_most(
+            &format!("order {h}: inverse model vs PI, dB"),
+            m.proposed_vs_pi_db[k],
+            HARMONICS_VS_PI_MAX_DB[k],
+            GOAL_HARMONICS_VS_PI_DB,
+        );
+        agree(
+            &format!("order {h} amplitude"),
+            m.proposed.fixed.orders()[k],
+            m.proposed.float.orders()[k],
+            0.1,
+        );
+    }
+    agree("THD", m.proposed.fixed.thd_pct, m.proposed.float.thd_pct, 0.1);
+    // Both hold the command's fundamental (150 A).
+    for f in [&m.proposed.fixed, &m.conventional_pi] {
+        assert!((f.fundamental_a - 150.0).abs() < 2.0, "fundamental {:.2} A", f.fundamental_a);
+    }
+    // The exact flux-map inverse tracks better than the inductance form (BRIEF eq. 4).
+    let e = |f: &harmonics::CurrentFigures| f.current_err_rms_a[0].hypot(f.current_err_rms_a[1]);
+    println!(
+        "current error rms: flux-map {:.2} A, inductance form {:.2} A",
+        e(&m.proposed.fixed),
+        e(&m.inductance_form)
+    );
+    assert!(e(&m.inductance_form) > 2.0 * e(&m.proposed.fixed));
+}
+
+#[test]
+fn q_axis_step_against_the_time_optimal_bound_and_the_pi() {
+    let b = bench();
+    let r = step::run(b, &Options::default(), &b.plant).unwrap();
+    for (k, s) in r.metrics.speeds.iter().enumerate() {
+        let rpm = s.rpm;
+        let beyond = s
+            .proposed_minus_bound_90
+            .expect("the inverse model and the bound reach 90 %");
+        println!(
+            "{rpm} rpm: samples to 90 %: inverse model {:?}, PI {:?}, bound {:?}",
+            s.proposed.fixed.figures.samples_to_90,
+            s.conventional_pi.figures.samples_to_90,
+            s.bound.samples_to_90
+        );
+        at_most(
+            &format!("{rpm} rpm: samples to 90 % beyond the bound"),
+            beyond as f64,
+            STEP_SAMPLES_BEYOND_BOUND_MAX[k] as f64,
+            GOAL_STEP_SAMPLES_BEYOND_BOUND as f64,
+        );
+        at_most(
+            &format!("{rpm} rpm: overshoot, %"),
+            s.proposed.fixed.figures.overshoot_pct,
+            STEP_OVERSHOOT_MAX_PCT[k],
+            GOAL_STEP_OVERSHOOT_PCT,
+        );
+        // Nothing beats the bound by more than the sample it may gain by being greedy.
+        assert!(s.pi_minus_bound_90.unwrap_or(0) >= -1 && beyond >= -1);
+        assert_eq!(s.fixed_vs_f64_samples_90, Some(0), "{rpm} rpm: samples to 90 %");
+        assert!(s.fixed_vs_f64_overshoot_points.abs() < 0.5);
+    }
+}
+
+#[test]
+fn startup_torque_step() {
+    let r = startup::run(bench(), &Options::default()).unwrap();
+    for (k, s) in r.metrics.speeds.iter().enumerate() {
+        let (f, q) = (&s.run.fixed, &s.run.float);
+        let rpm = s.rpm;
+        println!(
+            "{rpm} rpm: within the declared ranges: {} (goal: yes), within the FEA grid: {}",
+            f.within_declared_ranges, f.within_fea_grid
+        );
+        at_most(
+            &format!("{rpm} rpm: peak |i|, A"),
+            f.peak_abs_i_a,
+            STARTUP_PEAK_I_MAX_A[k],
+            s.declared_iq_a[1],
+        );
+        at_most(
+            &format!("{rpm} rpm: torque overshoot, %"),
+            f.torque_overshoot_pct,
+            STARTUP_TORQUE_OVERSHOOT_MAX_PCT[k],
+            GOAL_STARTUP_TORQUE_OVERSHOOT_PCT,
+        );
+        agree(&format!("{rpm} rpm peak |i|"), f.peak_abs_i_a, q.peak_abs_i_a, 1.0);
+        agree(&format!("{rpm} rpm torque peak"), f.torque_peak_nm, q.torque_peak_nm, 1.0);
+        // It ends at the command.
+        assert!((f.final_mean_nm - 150.0).abs() < 5.0, "{rpm} rpm: {:.1} Nm", f.final_mean_nm);
+    }
+    // At standstill the current stays within the declared ranges today.
+    assert!(r.metrics.speeds[0].run.fixed.within_declared_ranges);
+}
+
+#[test]
+fn mismatched_plants() {
+    let r = mismatch::run(bench(), &Options::default()).unwrap();
+    for (k, c) in r.metrics.cases.iter().enumerate() {
+        at_least(
+            &format!("{}: p-p removed, %", c.name),
+            c.ripple.removed_pp_pct.fixed,
+            MISMATCH_REMOVED_PP_MIN_PCT[k],
+            GOAL_RIPPLE_REMOVED_PCT[1],
+        );
+        at_most(
+            &format!("{}: step overshoot, %", c.name),
+            c.step.proposed.fixed.figures.overshoot_pct,
+            MISMATCH_STEP_OVERSHOOT_MAX_PCT[k],
+            GOAL_STEP_OVERSHOOT_PCT,
+        );
+        let (p, q) = (&c.ripple.proposed.fixed, &c.ripple.proposed.float);
+        agree(&format!("{} torque p-p", c.name), p.pp_nm, q.pp_nm, 1.0);
+        agree(&format!("{} mean torque", c.name), p.mean_nm, q.mean_nm, 1.0);
+    }
+    // The magnet flux -5 % lowers the plant's torque at the same current.
+    let m = &r.metrics.cases[1].ripple.proposed.fixed;
+    assert!(m.mean_nm < 147.0, "magnet -5 %: {:.1} Nm", m.mean_nm);
+}
+
+/// RK4 at Ts/20 against Ts/40: the ripple and step figures at 1000 rpm move by less than
+/// 1 %.
+#[test]
+fn halving_the_plant_step_changes_the_metrics_by_under_one_percent() {
+    let b = bench();
+    let o = Options::default();
+    let fine = PlantConfig {
+        substeps: 2 * b.plant.substeps,
+        ..b.plant
+    };
+    let (r1, _) = ripple::at_speed(b, &o, &b.plant, 1000.0).unwrap();
+    let (r2, _) = ripple::at_speed(b, &o, &fine, 1000.0).unwrap();
+    let close = |what: &str, a: f64, z: f64, floor: f64| {
+        let d = 100.0 * (a - z).abs() / z.abs().max(floor);
+        println!("{what}: Ts/20 {a:.5}, Ts/40 {z:.5}: {d:.4} %");
+        assert!(d < SUBSTEP_HALVING_MAX_PCT, "{what}: {d:.3} %");
+    };
+    for (name, a, z) in [
+        ("proposed", &r1.proposed.fixed, &r2.proposed.fixed),
+        ("constant current", &r1.constant_current, &r2.constant_current),
+    ] {
+        close(&format!("{name} mean"), a.mean_nm, z.mean_nm, 1.0);
+        close(&format!("{name} p-p"), a.pp_nm, z.pp_nm, 1.0);
+        close(&format!("{name} 6th"), a.h6_nm, z.h6_nm, 0.5);
+        close(&format!("{name} 12th"), a.h12_nm, z.h12_nm, 0.5);
+        close(&format!("{name} 24th"), a.h24_nm, z.h24_nm, 0.5);
+    }
+    let (s1, _) = step::at_speed(b, &o, &b.plant, 1000.0).unwrap();
+    let (s2, _) = step::at_speed(b, &o, &fine, 1000.0).unwrap();
+    for (a, z) in [
+        (&s1.proposed.fixed, &s2.proposed.fixed),
+        (&s1.conventional_pi, &s2.conventional_pi),
+    ] {
+        assert_eq!(a.figures.samples_to_90, z.figures.samples_to_90);
+        // The peak (an overshoot of a few tenths of a % is a difference of noise).
+        let peak = |x: &step::StepRun| step::STEP_A * (1.0 + x.figures.overshoot_pct / 100.0);
+        close("step peak iq", peak(a), peak(z), 1.0);
+        close("step peak |id|", a.id_peak_abs_a, z.id_peak_abs_a, 1.0);
+    }
+    assert_eq!(s1.bound.samples_to_90, s2.bound.samples_to_90);
+}
+
+/// Driving the behavior model with the whole applied voltage (the PI's share included)
+/// lets the compensation cancel the PI (docs/controllers.md, step 4): at 2000 rpm the
+/// plant's torque leaves the command, where the default holds it.
+#[test]
+fn model_driven_by_the_whole_applied_voltage_loses_the_command() {
+    use pmsmc::scenario::rig::Command;
+    use pmsmc::spec::ModelVoltage;
+    let b = bench();
+    let c = compiled();
+    let mut spec = c.spec.clone();
+    spec.current_controller.as_mut().unwrap().model_voltage = ModelVoltage::Applied;
+    let applied = Variant {
+        program: pmsmc::sim::program_for(c, &spec).unwrap(),
+        spec,
+    };
+    let cmd = Command {
+        torque: 150.0,
+        ..Command::default()
+    };
+    let n = 4000;
+    let mean = |t: &pmsmc::scenario::rig::Trace| {
+        pmsmc::scenario::signal::mean(&t.window(n - 1200, 1200).iter().map(|r| r.torque).collect::<Vec<_>>())
+    };
+    let good = b.pair("default", &b.proposed, &b.plant, 2000.0, n, &|_| cmd).unwrap();
+    let bad = b.pair("applied", &applied, &b.plant, 2000.0, n, &|_| cmd).unwrap();
+    let (tg, tb) = (mean(&good.fixed), mean(&bad.fixed));
+    println!("plant torque at 2000 rpm: model-based {tg:.2} Nm, applied {tb:.2} Nm (command 150 Nm)");
+    assert!((tg - 150.0).abs() < 3.0, "default: {tg:.2} Nm");
+    assert!((tb - 150.0).abs() > 30.0, "applied: {tb:.2} Nm stays near the command");
+}
