@@ -108,7 +108,11 @@ fn ripple_control_against_the_constant_current() {
         );
         // The mean torque is the command, and the baseline gives the same mean.
         let (p, c) = (&s.proposed.fixed, &s.constant_current);
-        assert!((p.mean_nm - 150.0).abs() < 3.0, "{rpm} rpm: mean {:.2} Nm", p.mean_nm);
+        assert!(
+            (p.mean_nm - 150.0).abs() < 3.0,
+            "{rpm} rpm: mean {:.2} Nm",
+            p.mean_nm
+        );
         assert!(
             (c.mean_nm - p.mean_nm).abs() < 3.0,
             "{rpm} rpm: baseline mean {:.2} vs {:.2} Nm",
@@ -121,7 +125,12 @@ fn ripple_control_against_the_constant_current() {
         agree(&format!("{rpm} rpm mean torque"), p.mean_nm, q.mean_nm, 1.0);
         agree(&format!("{rpm} rpm torque p-p"), p.pp_nm, q.pp_nm, 1.0);
         agree(&format!("{rpm} rpm 12th harmonic"), p.h12_nm, q.h12_nm, 0.5);
-        agree(&format!("{rpm} rpm iq* p-p"), p.iq_ref_pp_a, q.iq_ref_pp_a, 1.0);
+        agree(
+            &format!("{rpm} rpm iq* p-p"),
+            p.iq_ref_pp_a,
+            q.iq_ref_pp_a,
+            1.0,
+        );
     }
 }
 
@@ -143,10 +152,19 @@ fn current_harmonics_against_the_conventional_pi() {
             0.1,
         );
     }
-    agree("THD", m.proposed.fixed.thd_pct, m.proposed.float.thd_pct, 0.1);
+    agree(
+        "THD",
+        m.proposed.fixed.thd_pct,
+        m.proposed.float.thd_pct,
+        0.1,
+    );
     // Both hold the command's fundamental (150 A).
     for f in [&m.proposed.fixed, &m.conventional_pi] {
-        assert!((f.fundamental_a - 150.0).abs() < 2.0, "fundamental {:.2} A", f.fundamental_a);
+        assert!(
+            (f.fundamental_a - 150.0).abs() < 2.0,
+            "fundamental {:.2} A",
+            f.fundamental_a
+        );
     }
     // The exact flux-map inverse tracks better than the inductance form (BRIEF eq. 4).
     let e = |f: &harmonics::CurrentFigures| f.current_err_rms_a[0].hypot(f.current_err_rms_a[1]);
@@ -187,7 +205,11 @@ fn q_axis_step_against_the_time_optimal_bound_and_the_pi() {
         );
         // Nothing beats the bound by more than the sample it may gain by being greedy.
         assert!(s.pi_minus_bound_90.unwrap_or(0) >= -1 && beyond >= -1);
-        assert_eq!(s.fixed_vs_f64_samples_90, Some(0), "{rpm} rpm: samples to 90 %");
+        assert_eq!(
+            s.fixed_vs_f64_samples_90,
+            Some(0),
+            "{rpm} rpm: samples to 90 %"
+        );
         assert!(s.fixed_vs_f64_overshoot_points.abs() < 0.5);
     }
 }
@@ -214,10 +236,24 @@ fn startup_torque_step() {
             STARTUP_TORQUE_OVERSHOOT_MAX_PCT[k],
             GOAL_STARTUP_TORQUE_OVERSHOOT_PCT,
         );
-        agree(&format!("{rpm} rpm peak |i|"), f.peak_abs_i_a, q.peak_abs_i_a, 1.0);
-        agree(&format!("{rpm} rpm torque peak"), f.torque_peak_nm, q.torque_peak_nm, 1.0);
+        agree(
+            &format!("{rpm} rpm peak |i|"),
+            f.peak_abs_i_a,
+            q.peak_abs_i_a,
+            1.0,
+        );
+        agree(
+            &format!("{rpm} rpm torque peak"),
+            f.torque_peak_nm,
+            q.torque_peak_nm,
+            1.0,
+        );
         // It ends at the command.
-        assert!((f.final_mean_nm - 150.0).abs() < 5.0, "{rpm} rpm: {:.1} Nm", f.final_mean_nm);
+        assert!(
+            (f.final_mean_nm - 150.0).abs() < 5.0,
+            "{rpm} rpm: {:.1} Nm",
+            f.final_mean_nm
+        );
     }
     // At standstill the current stays within the declared ranges today.
     assert!(r.metrics.speeds[0].run.fixed.within_declared_ranges);
@@ -241,7 +277,12 @@ fn mismatched_plants() {
         );
         let (p, q) = (&c.ripple.proposed.fixed, &c.ripple.proposed.float);
         agree(&format!("{} torque p-p", c.name), p.pp_nm, q.pp_nm, 1.0);
-        agree(&format!("{} mean torque", c.name), p.mean_nm, q.mean_nm, 1.0);
+        agree(
+            &format!("{} mean torque", c.name),
+            p.mean_nm,
+            q.mean_nm,
+            1.0,
+        );
     }
     // The magnet flux -5 % lowers the plant's torque at the same current.
     let m = &r.metrics.cases[1].ripple.proposed.fixed;
@@ -267,7 +308,11 @@ fn halving_the_plant_step_changes_the_metrics_by_under_one_percent() {
     };
     for (name, a, z) in [
         ("proposed", &r1.proposed.fixed, &r2.proposed.fixed),
-        ("constant current", &r1.constant_current, &r2.constant_current),
+        (
+            "constant current",
+            &r1.constant_current,
+            &r2.constant_current,
+        ),
     ] {
         close(&format!("{name} mean"), a.mean_nm, z.mean_nm, 1.0);
         close(&format!("{name} p-p"), a.pp_nm, z.pp_nm, 1.0);
@@ -311,12 +356,26 @@ fn model_driven_by_the_whole_applied_voltage_loses_the_command() {
     };
     let n = 4000;
     let mean = |t: &pmsmc::scenario::rig::Trace| {
-        pmsmc::scenario::signal::mean(&t.window(n - 1200, 1200).iter().map(|r| r.torque).collect::<Vec<_>>())
+        pmsmc::scenario::signal::mean(
+            &t.window(n - 1200, 1200)
+                .iter()
+                .map(|r| r.torque)
+                .collect::<Vec<_>>(),
+        )
     };
-    let good = b.pair("default", &b.proposed, &b.plant, 2000.0, n, &|_| cmd).unwrap();
-    let bad = b.pair("applied", &applied, &b.plant, 2000.0, n, &|_| cmd).unwrap();
+    let good = b
+        .pair("default", &b.proposed, &b.plant, 2000.0, n, &|_| cmd)
+        .unwrap();
+    let bad = b
+        .pair("applied", &applied, &b.plant, 2000.0, n, &|_| cmd)
+        .unwrap();
     let (tg, tb) = (mean(&good.fixed), mean(&bad.fixed));
-    println!("plant torque at 2000 rpm: model-based {tg:.2} Nm, applied {tb:.2} Nm (command 150 Nm)");
+    println!(
+        "plant torque at 2000 rpm: model-based {tg:.2} Nm, applied {tb:.2} Nm (command 150 Nm)"
+    );
     assert!((tg - 150.0).abs() < 3.0, "default: {tg:.2} Nm");
-    assert!((tb - 150.0).abs() > 30.0, "applied: {tb:.2} Nm stays near the command");
+    assert!(
+        (tb - 150.0).abs() > 30.0,
+        "applied: {tb:.2} Nm stays near the command"
+    );
 }

@@ -130,8 +130,8 @@ impl Controller for ConventionalPi {
         let v = if m > d.vmax_v {
             [v[0] * d.vmax_v / m, v[1] * d.vmax_v / m]
         } else {
-            for a in 0..2 {
-                self.integ[a] = (self.integ[a] + d.ki * self.ts * e[a]).clamp(-d.vmax_v, d.vmax_v);
+            for (x, e) in self.integ.iter_mut().zip(e) {
+                *x = (*x + d.ki * self.ts * e).clamp(-d.vmax_v, d.vmax_v);
             }
             v
         };

@@ -93,7 +93,10 @@ impl Harmonics {
         vec![
             ("harmonics_inverse_model_fixed".into(), &self.proposed.fixed),
             ("harmonics_inverse_model_f64".into(), &self.proposed.float),
-            ("harmonics_inductance_form_fixed".into(), &self.inductance_form),
+            (
+                "harmonics_inductance_form_fixed".into(),
+                &self.inductance_form,
+            ),
             ("harmonics_conventional_pi".into(), &self.pi),
         ]
     }
@@ -178,7 +181,10 @@ pub fn table(m: &Metrics) -> String {
     );
     t += &row("inverse model, fixed point", &m.proposed.fixed);
     t += &row("inverse model, f64", &m.proposed.float);
-    t += &row("inverse model, inductance form (eq. 4), fixed point", &m.inductance_form);
+    t += &row(
+        "inverse model, inductance form (eq. 4), fixed point",
+        &m.inductance_form,
+    );
     t += &row("conventional PI", &m.conventional_pi);
     let d = m.proposed_vs_pi_db;
     t += &format!(
@@ -200,11 +206,19 @@ pub fn plots(r: &Harmonics) -> Result<Vec<(String, String)>> {
         (
             "harmonics_phase_current.svg".into(),
             plot::lines(&Lines {
-                title: format!("harmonics: phase-a current, {} rpm, iq* = {} A (two periods)", m.rpm, m.command_a[1]),
+                title: format!(
+                    "harmonics: phase-a current, {} rpm, iq* = {} A (two periods)",
+                    m.rpm, m.command_a[1]
+                ),
                 x_label: "t (ms)".into(),
                 y_label: "ia (A)".into(),
                 lines: vec![
-                    Line::new("inverse model, fixed point", ms(pf), col(pf, |r| r.ia), Pen::Solid(0)),
+                    Line::new(
+                        "inverse model, fixed point",
+                        ms(pf),
+                        col(pf, |r| r.ia),
+                        Pen::Solid(0),
+                    ),
                     Line::new("conventional PI", ms(pi), col(pi, |r| r.ia), Pen::Dashed(2)),
                 ],
             })?,
@@ -212,21 +226,47 @@ pub fn plots(r: &Harmonics) -> Result<Vec<(String, String)>> {
         (
             "harmonics_dq_error.svg".into(),
             plot::lines(&Lines {
-                title: format!("harmonics: plant current minus command, {} rpm (two periods)", m.rpm),
+                title: format!(
+                    "harmonics: plant current minus command, {} rpm (two periods)",
+                    m.rpm
+                ),
                 x_label: "t (ms)".into(),
                 y_label: "A".into(),
                 lines: vec![
-                    Line::new("id - id*, inverse model", ms(pf), col(pf, |r| r.id - COMMAND_A[0]), Pen::Solid(0)),
-                    Line::new("iq - iq*, inverse model", ms(pf), col(pf, |r| r.iq - COMMAND_A[1]), Pen::Solid(1)),
-                    Line::new("id - id*, PI", ms(pi), col(pi, |r| r.id - COMMAND_A[0]), Pen::Solid(2)),
-                    Line::new("iq - iq*, PI", ms(pi), col(pi, |r| r.iq - COMMAND_A[1]), Pen::Solid(4)),
+                    Line::new(
+                        "id - id*, inverse model",
+                        ms(pf),
+                        col(pf, |r| r.id - COMMAND_A[0]),
+                        Pen::Solid(0),
+                    ),
+                    Line::new(
+                        "iq - iq*, inverse model",
+                        ms(pf),
+                        col(pf, |r| r.iq - COMMAND_A[1]),
+                        Pen::Solid(1),
+                    ),
+                    Line::new(
+                        "id - id*, PI",
+                        ms(pi),
+                        col(pi, |r| r.id - COMMAND_A[0]),
+                        Pen::Solid(2),
+                    ),
+                    Line::new(
+                        "iq - iq*, PI",
+                        ms(pi),
+                        col(pi, |r| r.iq - COMMAND_A[1]),
+                        Pen::Solid(4),
+                    ),
                 ],
             })?,
         ),
         (
             "harmonics_fft.svg".into(),
             plot::bars(&Bars {
-                title: format!("harmonics: phase-current harmonics, {} rpm ({} periods)", m.rpm, m.window.periods),
+                title: format!(
+                    "harmonics: phase-current harmonics, {} rpm ({} periods)",
+                    m.rpm, m.window.periods
+                ),
                 x_label: "electrical order".into(),
                 y_label: "amplitude (A)".into(),
                 categories: orders.iter().map(|h| h.to_string()).collect(),

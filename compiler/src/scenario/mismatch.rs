@@ -30,7 +30,10 @@ pub fn cases(nominal: &PlantConfig) -> Vec<(&'static str, PlantConfig)> {
         ("R +30 %", with(RESISTANCE_SCALE, 1.0, 1.0)),
         ("magnet flux -5 %", with(1.0, MAGNET_SCALE, 1.0)),
         ("inductance x0.9", with(1.0, 1.0, INDUCTANCE_SCALE)),
-        ("all three", with(RESISTANCE_SCALE, MAGNET_SCALE, INDUCTANCE_SCALE)),
+        (
+            "all three",
+            with(RESISTANCE_SCALE, MAGNET_SCALE, INDUCTANCE_SCALE),
+        ),
     ]
 }
 
@@ -98,13 +101,20 @@ pub fn run(b: &Bench, o: &Options) -> Result<Mismatch> {
         runs.push((rr, sr));
     }
     Ok(Mismatch {
-        metrics: Metrics { rpm: RPM, cases: cs },
+        metrics: Metrics {
+            rpm: RPM,
+            cases: cs,
+        },
         runs,
     })
 }
 
 pub fn table(m: &Metrics) -> String {
-    let mut t = format!("mismatch: ripple ({} Nm) and step at {} rpm on a plant unlike the data\n\n", ripple::TORQUE_NM, m.rpm);
+    let mut t = format!(
+        "mismatch: ripple ({} Nm) and step at {} rpm on a plant unlike the data\n\n",
+        ripple::TORQUE_NM,
+        m.rpm
+    );
     t += &ripple::table_head("plant");
     for c in &m.cases {
         t += &ripple::table_row(c.name, &c.ripple);
@@ -123,7 +133,9 @@ pub fn plots(_b: &Bench, r: &Mismatch) -> Result<Vec<(String, String)>> {
     let mut iq = vec![];
     for (j, ((rr, sr), c)) in r.runs.iter().zip(&r.metrics.cases).enumerate() {
         let w = rr.proposed.fixed.window(rr.from, rr.window.samples);
-        let w = &w[..w.len().min(2 * rr.window.samples / rr.window.periods.max(1))];
+        let w = &w[..w
+            .len()
+            .min(2 * rr.window.samples / rr.window.periods.max(1))];
         torque.push(Line::new(
             c.name,
             ripple::ms(w),
@@ -143,22 +155,41 @@ pub fn plots(_b: &Bench, r: &Mismatch) -> Result<Vec<(String, String)>> {
     out.push((
         "mismatch_ripple.svg".into(),
         plot::bars(&Bars {
-            title: format!("mismatch: torque ripple at {} rpm, {} Nm", r.metrics.rpm, ripple::TORQUE_NM),
+            title: format!(
+                "mismatch: torque ripple at {} rpm, {} Nm",
+                r.metrics.rpm,
+                ripple::TORQUE_NM
+            ),
             x_label: "plant".into(),
             y_label: "Nm".into(),
             categories: cats,
             groups: vec![
-                ("p-p, proposed (fixed point)".into(), pick(&|c| c.ripple.proposed.fixed.pp_nm)),
-                ("p-p, constant current".into(), pick(&|c| c.ripple.constant_current.pp_nm)),
-                ("12th, proposed (fixed point)".into(), pick(&|c| c.ripple.proposed.fixed.h12_nm)),
-                ("12th, constant current".into(), pick(&|c| c.ripple.constant_current.h12_nm)),
+                (
+                    "p-p, proposed (fixed point)".into(),
+                    pick(&|c| c.ripple.proposed.fixed.pp_nm),
+                ),
+                (
+                    "p-p, constant current".into(),
+                    pick(&|c| c.ripple.constant_current.pp_nm),
+                ),
+                (
+                    "12th, proposed (fixed point)".into(),
+                    pick(&|c| c.ripple.proposed.fixed.h12_nm),
+                ),
+                (
+                    "12th, constant current".into(),
+                    pick(&|c| c.ripple.constant_current.h12_nm),
+                ),
             ],
         })?,
     ));
     out.push((
         "mismatch_torque.svg".into(),
         plot::lines(&Lines {
-            title: format!("mismatch: plant torque with ripple control, {} rpm (two periods)", r.metrics.rpm),
+            title: format!(
+                "mismatch: plant torque with ripple control, {} rpm (two periods)",
+                r.metrics.rpm
+            ),
             x_label: "t (ms)".into(),
             y_label: "torque (Nm)".into(),
             lines: torque,
@@ -167,7 +198,10 @@ pub fn plots(_b: &Bench, r: &Mismatch) -> Result<Vec<(String, String)>> {
     out.push((
         "mismatch_step_iq.svg".into(),
         plot::lines(&Lines {
-            title: format!("mismatch: q-axis step, inverse model (fixed point), {} rpm", r.metrics.rpm),
+            title: format!(
+                "mismatch: q-axis step, inverse model (fixed point), {} rpm",
+                r.metrics.rpm
+            ),
             x_label: "samples after the step".into(),
             y_label: "plant iq (A)".into(),
             lines: iq,

@@ -68,7 +68,10 @@ impl Scenario {
     /// Whether it needs the torque-ripple controller (the others need the current
     /// controller only).
     pub fn needs_torque_controller(self) -> bool {
-        matches!(self, Scenario::Ripple | Scenario::Mismatch | Scenario::Startup)
+        matches!(
+            self,
+            Scenario::Ripple | Scenario::Mismatch | Scenario::Startup
+        )
     }
 }
 
@@ -222,8 +225,22 @@ impl<'c> Bench<'c> {
         n: usize,
         cmd: &dyn Fn(usize) -> Command,
     ) -> Result<Pair<Trace>> {
-        let fixed = self.run(&format!("{label} (fixed point)"), cfg, rpm, &mut Fixed::new(&v.program)?, n, cmd)?;
-        let float = self.run(&format!("{label} (f64)"), cfg, rpm, &mut Float::new(self.reference(v)), n, cmd)?;
+        let fixed = self.run(
+            &format!("{label} (fixed point)"),
+            cfg,
+            rpm,
+            &mut Fixed::new(&v.program)?,
+            n,
+            cmd,
+        )?;
+        let float = self.run(
+            &format!("{label} (f64)"),
+            cfg,
+            rpm,
+            &mut Float::new(self.reference(v)),
+            n,
+            cmd,
+        )?;
         Ok(Pair { fixed, float })
     }
 }
@@ -289,23 +306,48 @@ pub fn run(b: &Bench, which: Scenario, o: &Options, traces: bool) -> Result<Outc
     let (metrics, table, plots, traces) = match which {
         Scenario::Ripple => {
             let r = ripple::run(b, o, &b.plant)?;
-            (json(&r.metrics), ripple::table(&r.metrics), ripple::plots(b, &r)?, t(r.traces()))
+            (
+                json(&r.metrics),
+                ripple::table(&r.metrics),
+                ripple::plots(b, &r)?,
+                t(r.traces()),
+            )
         }
         Scenario::Harmonics => {
             let r = harmonics::run(b, o)?;
-            (json(&r.metrics), harmonics::table(&r.metrics), harmonics::plots(&r)?, t(r.traces()))
+            (
+                json(&r.metrics),
+                harmonics::table(&r.metrics),
+                harmonics::plots(&r)?,
+                t(r.traces()),
+            )
         }
         Scenario::Step => {
             let r = step::run(b, o, &b.plant)?;
-            (json(&r.metrics), step::table(&r.metrics), step::plots(b, &r)?, t(r.traces()))
+            (
+                json(&r.metrics),
+                step::table(&r.metrics),
+                step::plots(b, &r)?,
+                t(r.traces()),
+            )
         }
         Scenario::Mismatch => {
             let r = mismatch::run(b, o)?;
-            (json(&r.metrics), mismatch::table(&r.metrics), mismatch::plots(b, &r)?, t(r.traces()))
+            (
+                json(&r.metrics),
+                mismatch::table(&r.metrics),
+                mismatch::plots(b, &r)?,
+                t(r.traces()),
+            )
         }
         Scenario::Startup => {
             let r = startup::run(b, o)?;
-            (json(&r.metrics), startup::table(&r.metrics), startup::plots(b, &r)?, t(r.traces()))
+            (
+                json(&r.metrics),
+                startup::table(&r.metrics),
+                startup::plots(b, &r)?,
+                t(r.traces()),
+            )
         }
     };
     Ok(Outcome {

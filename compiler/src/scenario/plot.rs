@@ -84,13 +84,27 @@ pub fn lines(c: &Lines) -> Result<String> {
     {
         let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
-        let xs = || c.lines.iter().flat_map(|l| l.x.iter().cloned()).filter(|x| x.is_finite());
+        let xs = || {
+            c.lines
+                .iter()
+                .flat_map(|l| l.x.iter().cloned())
+                .filter(|x| x.is_finite())
+        };
         let x0 = xs().fold(f64::INFINITY, f64::min);
         let x1 = xs().fold(f64::NEG_INFINITY, f64::max);
-        let xr = if x0 < x1 { (x0, x1) } else if x0.is_finite() { (x0 - 1.0, x0 + 1.0) } else { (0.0, 1.0) };
+        let xr = if x0 < x1 {
+            (x0, x1)
+        } else if x0.is_finite() {
+            (x0 - 1.0, x0 + 1.0)
+        } else {
+            (0.0, 1.0)
+        };
         let yr = span(c.lines.iter().flat_map(|l| l.y.iter().cloned()));
         // Room above the data for the legend (about 22 px a line of a 430 px plot).
-        let yr = (yr.0, yr.1 + (yr.1 - yr.0) * (0.06 * c.lines.len() as f64 + 0.04));
+        let yr = (
+            yr.0,
+            yr.1 + (yr.1 - yr.0) * (0.06 * c.lines.len() as f64 + 0.04),
+        );
         let mut ch = ChartBuilder::on(&root)
             .caption(&c.title, ("sans-serif", 22))
             .margin(14)
@@ -108,13 +122,12 @@ pub fn lines(c: &Lines) -> Result<String> {
             .draw()
             .map_err(err)?;
         for l in &c.lines {
-            let pts: Vec<(f64, f64)> = l
-                .x
-                .iter()
-                .zip(&l.y)
-                .filter(|(x, y)| x.is_finite() && y.is_finite())
-                .map(|(&x, &y)| (x, y))
-                .collect();
+            let pts: Vec<(f64, f64)> =
+                l.x.iter()
+                    .zip(&l.y)
+                    .filter(|(x, y)| x.is_finite() && y.is_finite())
+                    .map(|(&x, &y)| (x, y))
+                    .collect();
             let (col, dashed) = match l.pen {
                 Pen::Solid(k) => (PALETTE[k % PALETTE.len()], false),
                 Pen::Dashed(k) => (PALETTE[k % PALETTE.len()], true),
@@ -239,18 +252,28 @@ mod tests {
             x_label: "t (ms)".into(),
             y_label: "T (Nm)".into(),
             lines: vec![
-                Line::new("proposed", vec![0.0, 1.0, 2.0], vec![1.0, 2.0, 1.5], Pen::Solid(0)),
+                Line::new(
+                    "proposed",
+                    vec![0.0, 1.0, 2.0],
+                    vec![1.0, 2.0, 1.5],
+                    Pen::Solid(0),
+                ),
                 Line::new("limit", vec![0.0, 2.0], vec![2.5, 2.5], Pen::Dashed(3)),
             ],
         })
         .unwrap();
-        assert!(s.starts_with("<svg") && s.contains("torque at 1000 rpm") && s.contains("proposed"));
+        assert!(
+            s.starts_with("<svg") && s.contains("torque at 1000 rpm") && s.contains("proposed")
+        );
         let b = bars(&Bars {
             title: "harmonics".into(),
             x_label: "order".into(),
             y_label: "A".into(),
             categories: vec!["5".into(), "7".into()],
-            groups: vec![("a".into(), vec![1.0, 0.5]), ("b".into(), vec![0.2, f64::NAN])],
+            groups: vec![
+                ("a".into(), vec![1.0, 0.5]),
+                ("b".into(), vec![0.2, f64::NAN]),
+            ],
         })
         .unwrap();
         assert!(b.contains("<rect") && b.contains("harmonics"));

@@ -154,7 +154,13 @@ pub struct Rig {
 
 impl Rig {
     /// A plant at zero current, electrical angle `theta0`, turning at `rpm` (mechanical).
-    pub fn new(flux: &FluxInterp, spec: &Spec, cfg: &PlantConfig, rpm: f64, theta0: f64) -> Result<Rig> {
+    pub fn new(
+        flux: &FluxInterp,
+        spec: &Spec,
+        cfg: &PlantConfig,
+        rpm: f64,
+        theta0: f64,
+    ) -> Result<Rig> {
         let mp = MachineParams {
             resistance: spec.resistance,
             resistance_scale: cfg.resistance_scale,

@@ -274,7 +274,9 @@ pub fn table_row(first: &str, s: &AtSpeed) -> String {
 }
 
 pub fn table(m: &Metrics) -> String {
-    let mut t = format!("ripple: {TORQUE_NM} Nm command, steady-state window of whole electrical periods\n\n");
+    let mut t = format!(
+        "ripple: {TORQUE_NM} Nm command, steady-state window of whole electrical periods\n\n"
+    );
     t += &table_head("rpm");
     for s in &m.speeds {
         t += &table_row(&format!("{}", s.rpm), s);
@@ -300,13 +302,31 @@ pub fn speed_plots(b: &Bench, r: &Runs, tag: &str, what: &str) -> Result<Vec<(St
     out.push((
         format!("{tag}_torque.svg"),
         plot::lines(&Lines {
-            title: format!("{what}: plant torque, {} rpm, T* = {TORQUE_NM} Nm (two periods)", r.rpm),
+            title: format!(
+                "{what}: plant torque, {} rpm, T* = {TORQUE_NM} Nm (two periods)",
+                r.rpm
+            ),
             x_label: "t (ms)".into(),
             y_label: "torque (Nm)".into(),
             lines: vec![
-                Line::new("proposed, fixed point", ms(pf), col(pf, |r| r.torque), Pen::Solid(0)),
-                Line::new("proposed, f64", ms(pq), col(pq, |r| r.torque), Pen::Dashed(1)),
-                Line::new("constant current", ms(cc), col(cc, |r| r.torque), Pen::Solid(2)),
+                Line::new(
+                    "proposed, fixed point",
+                    ms(pf),
+                    col(pf, |r| r.torque),
+                    Pen::Solid(0),
+                ),
+                Line::new(
+                    "proposed, f64",
+                    ms(pq),
+                    col(pq, |r| r.torque),
+                    Pen::Dashed(1),
+                ),
+                Line::new(
+                    "constant current",
+                    ms(cc),
+                    col(cc, |r| r.torque),
+                    Pen::Solid(2),
+                ),
             ],
         })?,
     ));
@@ -317,10 +337,30 @@ pub fn speed_plots(b: &Bench, r: &Runs, tag: &str, what: &str) -> Result<Vec<(St
             x_label: "t (ms)".into(),
             y_label: "iq (A)".into(),
             lines: vec![
-                Line::new("plant iq, proposed", ms(pf), col(pf, |r| r.iq), Pen::Solid(0)),
-                Line::new("iq* (torque loop)", ms(pf), col(pf, |r| r.iq_ref), Pen::Dashed(3)),
-                Line::new("behavior-model iq", ms(pf), col(pf, |r| r.iq_model), Pen::Dashed(4)),
-                Line::new("plant iq, constant current", ms(cc), col(cc, |r| r.iq), Pen::Solid(2)),
+                Line::new(
+                    "plant iq, proposed",
+                    ms(pf),
+                    col(pf, |r| r.iq),
+                    Pen::Solid(0),
+                ),
+                Line::new(
+                    "iq* (torque loop)",
+                    ms(pf),
+                    col(pf, |r| r.iq_ref),
+                    Pen::Dashed(3),
+                ),
+                Line::new(
+                    "behavior-model iq",
+                    ms(pf),
+                    col(pf, |r| r.iq_model),
+                    Pen::Dashed(4),
+                ),
+                Line::new(
+                    "plant iq, constant current",
+                    ms(cc),
+                    col(cc, |r| r.iq),
+                    Pen::Solid(2),
+                ),
             ],
         })?,
     ));
@@ -333,7 +373,10 @@ pub fn speed_plots(b: &Bench, r: &Runs, tag: &str, what: &str) -> Result<Vec<(St
     out.push((
         format!("{tag}_fft.svg"),
         plot::bars(&Bars {
-            title: format!("{what}: torque harmonics, {} rpm ({} periods)", r.rpm, r.window.periods),
+            title: format!(
+                "{what}: torque harmonics, {} rpm ({} periods)",
+                r.rpm, r.window.periods
+            ),
             x_label: "electrical order".into(),
             y_label: "amplitude (Nm)".into(),
             categories: orders.iter().map(|h| h.to_string()).collect(),
@@ -370,12 +413,26 @@ pub fn speed_plots(b: &Bench, r: &Runs, tag: &str, what: &str) -> Result<Vec<(St
     out.push((
         format!("{tag}_settling.svg"),
         plot::lines(&Lines {
-            title: format!("{what}: from reset to the window, {} rpm (window from {:.0} ms)", r.rpm, r.from as f64 * b.ts() * 1e3),
+            title: format!(
+                "{what}: from reset to the window, {} rpm (window from {:.0} ms)",
+                r.rpm,
+                r.from as f64 * b.ts() * 1e3
+            ),
             x_label: "t (ms)".into(),
             y_label: "torque (Nm), iq (A)".into(),
             lines: vec![
-                Line::new("plant torque", ms(all), col(all, |r| r.torque), Pen::Solid(0)),
-                Line::new("torque estimate", ms(all), col(all, |r| r.torque_est), Pen::Dashed(1)),
+                Line::new(
+                    "plant torque",
+                    ms(all),
+                    col(all, |r| r.torque),
+                    Pen::Solid(0),
+                ),
+                Line::new(
+                    "torque estimate",
+                    ms(all),
+                    col(all, |r| r.torque_est),
+                    Pen::Dashed(1),
+                ),
                 Line::new("plant iq", ms(all), col(all, |r| r.iq), Pen::Solid(2)),
             ],
         })?,
@@ -386,7 +443,12 @@ pub fn speed_plots(b: &Bench, r: &Runs, tag: &str, what: &str) -> Result<Vec<(St
 pub fn plots(b: &Bench, r: &Ripple) -> Result<Vec<(String, String)>> {
     let mut out = vec![];
     for x in &r.runs {
-        out.extend(speed_plots(b, x, &format!("ripple_{}rpm", x.rpm), "ripple")?);
+        out.extend(speed_plots(
+            b,
+            x,
+            &format!("ripple_{}rpm", x.rpm),
+            "ripple",
+        )?);
     }
     Ok(out)
 }

@@ -170,7 +170,9 @@ mod tests {
         let x: Vec<f64> = (0..n)
             .map(|k| {
                 let ph = TAU * 3.0 * k as f64 / n as f64;
-                2.0 + 5.0 * (ph + 0.4).sin() + 0.3 * (6.0 * ph).cos() + 0.1 * (12.0 * ph - 1.0).sin()
+                2.0 + 5.0 * (ph + 0.4).sin()
+                    + 0.3 * (6.0 * ph).cos()
+                    + 0.1 * (12.0 * ph - 1.0).sin()
             })
             .collect();
         let s = order_spectrum(&x, 3, 24);

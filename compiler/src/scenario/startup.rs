@@ -5,8 +5,8 @@
 
 use super::plot::{self, Line, Lines, Pen};
 use super::rig::{Command, Row, Trace};
-use super::signal::{max, mean, min, pp};
 use super::ripple::ms;
+use super::signal::{max, mean, min, pp};
 use super::{f1, opt, Bench, Options, Pair};
 use crate::error::Result;
 use serde::Serialize;
@@ -56,11 +56,17 @@ fn start_run(b: &Bench, t: &Trace, k0: usize) -> StartRun {
     let (g_d, g_q) = (b.flux.id_range(), b.flux.iq_range());
     let inside = |lo: f64, hi: f64, v: &[f64]| v.iter().all(|&x| x >= lo && x <= hi);
     let n_final = ((FINAL_S / b.ts()).round() as usize).min(after.len());
-    let fin: Vec<f64> = after[after.len() - n_final..].iter().map(|r| r.torque).collect();
+    let fin: Vec<f64> = after[after.len() - n_final..]
+        .iter()
+        .map(|r| r.torque)
+        .collect();
     let tq: Vec<f64> = after.iter().map(|r| r.torque).collect();
     let peak = max(&tq);
     StartRun {
-        pre_step_peak_abs_i_a: t.rows[..k0].iter().map(|r| r.id.hypot(r.iq)).fold(0.0, f64::max),
+        pre_step_peak_abs_i_a: t.rows[..k0]
+            .iter()
+            .map(|r| r.id.hypot(r.iq))
+            .fold(0.0, f64::max),
         peak_abs_i_a: rows.iter().map(|r| r.id.hypot(r.iq)).fold(0.0, f64::max),
         id_min_a: min(&id),
         id_max_a: max(&id),
@@ -191,10 +197,30 @@ pub fn plots(b: &Bench, r: &Startup) -> Result<Vec<(String, String)>> {
                     Line::new("id, fixed point", ms(f), col(f, |w| w.id), Pen::Solid(1)),
                     Line::new("iq, f64", ms(q), col(q, |w| w.iq), Pen::Dashed(4)),
                     Line::new("iq*", ms(f), col(f, |w| w.iq_ref), Pen::Dashed(5)),
-                    Line::new("behavior-model iq", ms(f), col(f, |w| w.iq_model), Pen::Dashed(2)),
-                    Line::new("declared iq max", span.clone(), vec![rg.iq.hi; 2], Pen::Dashed(3)),
-                    Line::new("declared id max", span.clone(), vec![rg.id.hi; 2], Pen::Dashed(1)),
-                    Line::new("declared iq min", span.clone(), vec![rg.iq.lo; 2], Pen::Dashed(0)),
+                    Line::new(
+                        "behavior-model iq",
+                        ms(f),
+                        col(f, |w| w.iq_model),
+                        Pen::Dashed(2),
+                    ),
+                    Line::new(
+                        "declared iq max",
+                        span.clone(),
+                        vec![rg.iq.hi; 2],
+                        Pen::Dashed(3),
+                    ),
+                    Line::new(
+                        "declared id max",
+                        span.clone(),
+                        vec![rg.id.hi; 2],
+                        Pen::Dashed(1),
+                    ),
+                    Line::new(
+                        "declared iq min",
+                        span.clone(),
+                        vec![rg.iq.lo; 2],
+                        Pen::Dashed(0),
+                    ),
                 ],
             })?,
         ));
@@ -205,9 +231,24 @@ pub fn plots(b: &Bench, r: &Startup) -> Result<Vec<(String, String)>> {
                 x_label: "t (ms)".into(),
                 y_label: "torque (Nm)".into(),
                 lines: vec![
-                    Line::new("plant torque, fixed point", ms(f), col(f, |w| w.torque), Pen::Solid(0)),
-                    Line::new("plant torque, f64", ms(q), col(q, |w| w.torque), Pen::Dashed(1)),
-                    Line::new("torque estimate", ms(f), col(f, |w| w.torque_est), Pen::Dashed(2)),
+                    Line::new(
+                        "plant torque, fixed point",
+                        ms(f),
+                        col(f, |w| w.torque),
+                        Pen::Solid(0),
+                    ),
+                    Line::new(
+                        "plant torque, f64",
+                        ms(q),
+                        col(q, |w| w.torque),
+                        Pen::Dashed(1),
+                    ),
+                    Line::new(
+                        "torque estimate",
+                        ms(f),
+                        col(f, |w| w.torque_est),
+                        Pen::Dashed(2),
+                    ),
                     Line::new("T*", ms(f), col(f, |w| w.cmd_torque), Pen::Dashed(5)),
                 ],
             })?,

@@ -125,7 +125,14 @@ pub fn at_speed(b: &Bench, _o: &Options, cfg: &PlantConfig, rpm: f64) -> Result<
     };
     let vmax = b.c.spec.vmax();
     let prop = b.pair("inverse model", &b.current, cfg, rpm, n, &cmd)?;
-    let pi = b.run("conventional PI", cfg, rpm, &mut ConventionalPi::new(b.pi, ts), n, &cmd)?;
+    let pi = b.run(
+        "conventional PI",
+        cfg,
+        rpm,
+        &mut ConventionalPi::new(b.pi, ts),
+        n,
+        &cmd,
+    )?;
     let mut rig = b.rig(cfg, rpm)?;
     let plant_flux = rig.machine().flux().clone();
     let mut full = FullVoltage::new(&plant_flux, vmax, k0, ConventionalPi::new(b.pi, ts));
@@ -146,7 +153,8 @@ pub fn at_speed(b: &Bench, _o: &Options, cfg: &PlantConfig, rpm: f64) -> Result<
         proposed_minus_bound_90: diff(p.fixed.figures.samples_to_90, bd.samples_to_90),
         pi_minus_bound_90: diff(q.figures.samples_to_90, bd.samples_to_90),
         fixed_vs_f64_samples_90: diff(p.fixed.figures.samples_to_90, p.float.figures.samples_to_90),
-        fixed_vs_f64_overshoot_points: p.fixed.figures.overshoot_pct - p.float.figures.overshoot_pct,
+        fixed_vs_f64_overshoot_points: p.fixed.figures.overshoot_pct
+            - p.float.figures.overshoot_pct,
         proposed: p,
         conventional_pi: q,
         bound: StepFigures {
@@ -197,7 +205,11 @@ pub fn table_rows(first: &str, s: &AtSpeed) -> String {
             f1(r.figures.overshoot_pct),
             opt(r.figures.settling_2pct),
             f1(r.id_peak_abs_a),
-            if r.model_lag_max_a.is_finite() { f1(r.model_lag_max_a) } else { "-".into() },
+            if r.model_lag_max_a.is_finite() {
+                f1(r.model_lag_max_a)
+            } else {
+                "-".into()
+            },
         )
     };
     let mut t = row("inverse model, fixed point", &s.proposed.fixed);
@@ -212,7 +224,8 @@ pub fn table_rows(first: &str, s: &AtSpeed) -> String {
 }
 
 pub fn table(m: &Metrics) -> String {
-    let mut t = format!("step: iq* 0 -> {STEP_A} A under the voltage limit (samples from the step)\n\n");
+    let mut t =
+        format!("step: iq* 0 -> {STEP_A} A under the voltage limit (samples from the step)\n\n");
     t += &table_head("rpm");
     for s in &m.speeds {
         t += &table_rows(&format!("{}", s.rpm), s);
@@ -225,9 +238,18 @@ pub fn speed_plots(b: &Bench, r: &Runs, tag: &str, what: &str) -> Result<Vec<(St
     let show = 160usize;
     let from = r.k0.saturating_sub(10);
     let k = |t: &Trace| -> Vec<Row> { t.window(from, show + 10).to_vec() };
-    let x = |rows: &[Row]| rows.iter().map(|w| w.k as f64 - r.k0 as f64).collect::<Vec<f64>>();
+    let x = |rows: &[Row]| {
+        rows.iter()
+            .map(|w| w.k as f64 - r.k0 as f64)
+            .collect::<Vec<f64>>()
+    };
     let col = |rows: &[Row], f: fn(&Row) -> f64| rows.iter().map(f).collect::<Vec<f64>>();
-    let (pf, pq, pi, bd) = (k(&r.proposed.fixed), k(&r.proposed.float), k(&r.pi), k(&r.bound));
+    let (pf, pq, pi, bd) = (
+        k(&r.proposed.fixed),
+        k(&r.proposed.float),
+        k(&r.pi),
+        k(&r.bound),
+    );
     let vmax = b.c.spec.vmax();
     let mag = |rows: &[Row]| rows.iter().map(|w| w.vd.hypot(w.vq)).collect::<Vec<f64>>();
     Ok(vec![
@@ -238,11 +260,31 @@ pub fn speed_plots(b: &Bench, r: &Runs, tag: &str, what: &str) -> Result<Vec<(St
                 x_label: "samples after the step".into(),
                 y_label: "plant iq (A)".into(),
                 lines: vec![
-                    Line::new("inverse model, fixed point", x(&pf), col(&pf, |w| w.iq), Pen::Solid(0)),
-                    Line::new("inverse model, f64", x(&pq), col(&pq, |w| w.iq), Pen::Dashed(1)),
+                    Line::new(
+                        "inverse model, fixed point",
+                        x(&pf),
+                        col(&pf, |w| w.iq),
+                        Pen::Solid(0),
+                    ),
+                    Line::new(
+                        "inverse model, f64",
+                        x(&pq),
+                        col(&pq, |w| w.iq),
+                        Pen::Dashed(1),
+                    ),
                     Line::new("conventional PI", x(&pi), col(&pi, |w| w.iq), Pen::Solid(2)),
-                    Line::new("time-optimal bound", x(&bd), col(&bd, |w| w.iq), Pen::Solid(3)),
-                    Line::new("behavior-model iq", x(&pf), col(&pf, |w| w.iq_model), Pen::Dashed(4)),
+                    Line::new(
+                        "time-optimal bound",
+                        x(&bd),
+                        col(&bd, |w| w.iq),
+                        Pen::Solid(3),
+                    ),
+                    Line::new(
+                        "behavior-model iq",
+                        x(&pf),
+                        col(&pf, |w| w.iq_model),
+                        Pen::Dashed(4),
+                    ),
                     Line::new("iq*", x(&pf), col(&pf, |w| w.iq_ref), Pen::Dashed(5)),
                 ],
             })?,
@@ -254,9 +296,19 @@ pub fn speed_plots(b: &Bench, r: &Runs, tag: &str, what: &str) -> Result<Vec<(St
                 x_label: "samples after the step".into(),
                 y_label: "plant id (A)".into(),
                 lines: vec![
-                    Line::new("inverse model, fixed point", x(&pf), col(&pf, |w| w.id), Pen::Solid(0)),
+                    Line::new(
+                        "inverse model, fixed point",
+                        x(&pf),
+                        col(&pf, |w| w.id),
+                        Pen::Solid(0),
+                    ),
                     Line::new("conventional PI", x(&pi), col(&pi, |w| w.id), Pen::Solid(2)),
-                    Line::new("time-optimal bound", x(&bd), col(&bd, |w| w.id), Pen::Solid(3)),
+                    Line::new(
+                        "time-optimal bound",
+                        x(&bd),
+                        col(&bd, |w| w.id),
+                        Pen::Solid(3),
+                    ),
                 ],
             })?,
         ),
@@ -267,12 +319,27 @@ pub fn speed_plots(b: &Bench, r: &Runs, tag: &str, what: &str) -> Result<Vec<(St
                 x_label: "samples after the step".into(),
                 y_label: "V".into(),
                 lines: vec![
-                    Line::new("vd, inverse model", x(&pf), col(&pf, |w| w.vd), Pen::Solid(0)),
-                    Line::new("vq, inverse model", x(&pf), col(&pf, |w| w.vq), Pen::Solid(1)),
+                    Line::new(
+                        "vd, inverse model",
+                        x(&pf),
+                        col(&pf, |w| w.vd),
+                        Pen::Solid(0),
+                    ),
+                    Line::new(
+                        "vq, inverse model",
+                        x(&pf),
+                        col(&pf, |w| w.vq),
+                        Pen::Solid(1),
+                    ),
                     Line::new("|v|, inverse model", x(&pf), mag(&pf), Pen::Solid(4)),
                     Line::new("|v|, PI", x(&pi), mag(&pi), Pen::Solid(2)),
                     Line::new("|v|, bound", x(&bd), mag(&bd), Pen::Dashed(3)),
-                    Line::new("limit Vdc/sqrt(3)", vec![-10.0, show as f64], vec![vmax, vmax], Pen::Dashed(5)),
+                    Line::new(
+                        "limit Vdc/sqrt(3)",
+                        vec![-10.0, show as f64],
+                        vec![vmax, vmax],
+                        Pen::Dashed(5),
+                    ),
                 ],
             })?,
         ),

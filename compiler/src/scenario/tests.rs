@@ -76,7 +76,11 @@ fn the_bound_pushes_along_the_q_row_of_the_inverse_inductance() {
     let a0: Action = b.step(&sensed(&m), &c).unwrap();
     assert!(a0.v[1] > 0.0 && a0.v[1] < 300.0);
     let a1 = b.step(&sensed(&m), &c).unwrap();
-    assert!(a1.v[0].abs() < 1e-9 && (a1.v[1] - 300.0).abs() < 1e-9, "{:?}", a1.v);
+    assert!(
+        a1.v[0].abs() < 1e-9 && (a1.v[1] - 300.0).abs() < 1e-9,
+        "{:?}",
+        a1.v
+    );
 }
 
 #[test]
@@ -99,5 +103,55 @@ fn the_pi_tracks_a_linear_motor_and_respects_the_circle() {
         m.step(&crate::plant::DqHold(a.v));
     }
     let i = m.current();
-    assert!((i[0] + 5.0).abs() < 0.05 && (i[1] - 20.0).abs() < 0.05, "{i:?}");
+    assert!(
+        (i[0] + 5.0).abs() < 0.05 && (i[1] - 20.0).abs() < 0.05,
+        "{i:?}"
+    );
+}
+
+#[test]
+fn the_rig_applies_the_spec_delay_and_the_realistic_plant_is_deterministic() {
+    use super::rig::{PlantConfig, Rig};
+    let map = linear_map(0.1, 0.5e-3, 1.0e-3);
+    let flux = FluxInterp::new(&map, 4).unwrap();
+    let mut spec = crate::reference::fixtures::spec();
+    for delay in [0u32, 1] {
+        spec.delay_samples = delay;
+        let cfg = PlantConfig::realistic(&spec);
+        assert_eq!(cfg.delay_samples, delay as usize);
+        let mut rig = Rig::new(&flux, &spec, &cfg, 0.0, 0.0).unwrap();
+        // 100 V on q at sample 0 only: with a delay of 1 it acts over the second sample.
+        let s1 = rig.apply([0.0, 100.0], 0.0);
+        let s2 = rig.apply([0.0, 0.0], 0.0);
+        let s3 = rig.apply([0.0, 0.0], 0.0);
+        if delay == 0 {
+            assert!(s1.iq > 1.0, "{}", s1.iq);
+        } else {
+            assert!(s1.iq.abs() < 1e-9 && s2.iq > 1.0, "{} {}", s1.iq, s2.iq);
+        }
+        assert!(s3.iq < s2.iq.max(s1.iq));
+    }
+    // The same seed gives the same readings: two rigs, the same run.
+    let cfg = PlantConfig::realistic(&spec);
+    let d = PiDesign::from_data(&map, &flux, spec.resistance, spec.vmax());
+    let cmd = |_k: usize| Command {
+        iq: 20.0,
+        ..Command::default()
+    };
+    let go = || {
+        let mut rig = Rig::new(&flux, &spec, &cfg, 1000.0, 0.0).unwrap();
+        super::rig::run(
+            "pi",
+            &mut rig,
+            &mut ConventionalPi::new(d, spec.ts),
+            50,
+            &cmd,
+            None,
+        )
+        .unwrap()
+    };
+    let (a, b) = (go(), go());
+    assert!(a.csv() == b.csv(), "two runs with the same seed differ");
+    // The readings are noisy and quantized: not the plant's exact current.
+    assert!(a.rows.iter().any(|r| r.iq_meas != r.iq));
 }
