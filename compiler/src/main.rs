@@ -44,28 +44,31 @@ enum Cmd {
     /// Run closed-loop scenarios on the independent plant (issue 7): the compiled program
     /// (interpreter) and the f64 controller, each against its own plant, with their
     /// baselines. Writes SVG plots, metrics.json and summary.md into --out.
-    Simulate {
-        spec: PathBuf,
-        /// Which scenario.
-        #[arg(long, value_enum)]
-        scenario: ScenarioArg,
-        /// Output folder (created if missing).
-        #[arg(long)]
-        out: PathBuf,
-        /// The plant's computation delay in samples, instead of the spec's
-        /// sampling.delay_samples (to measure a controller against a delay it does not know).
-        #[arg(long, value_parser = clap::value_parser!(u32).range(0..=4))]
-        plant_delay: Option<u32>,
-        /// The inverter's dead time, s, instead of 1e-6 (0: no dead time).
-        #[arg(long)]
-        dead_time_s: Option<f64>,
-        /// Exact current and angle readings (no ADC quantization, noise or encoder).
-        #[arg(long)]
-        ideal_sensors: bool,
-        /// Also write every run's time series as CSV (one file per run).
-        #[arg(long)]
-        traces: bool,
-    },
+    Simulate(SimulateArgs),
+}
+
+#[derive(clap::Args)]
+struct SimulateArgs {
+    spec: PathBuf,
+    /// Which scenario.
+    #[arg(long, value_enum)]
+    scenario: ScenarioArg,
+    /// Output folder (created if missing).
+    #[arg(long)]
+    out: PathBuf,
+    /// The plant's computation delay in samples, instead of the spec's
+    /// sampling.delay_samples (to measure a controller against a delay it does not know).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=4))]
+    plant_delay: Option<u32>,
+    /// The inverter's dead time, s, instead of 1e-6 (0: no dead time).
+    #[arg(long)]
+    dead_time_s: Option<f64>,
+    /// Exact current and angle readings (no ADC quantization, noise or encoder).
+    #[arg(long)]
+    ideal_sensors: bool,
+    /// Also write every run's time series as CSV (one file per run).
+    #[arg(long)]
+    traces: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -147,38 +150,23 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
             println!("compiled in {:.1} ms", t0.elapsed().as_secs_f64() * 1e3);
             Ok(())
         }
-        Cmd::Simulate {
-            spec,
-            scenario,
-            out,
-            plant_delay,
-            dead_time_s,
-            ideal_sensors,
-            traces,
-        } => simulate(&spec, scenario, &out, plant_delay, dead_time_s, ideal_sensors, traces),
+        Cmd::Simulate(a) => simulate(&a),
     }
 }
 
-fn simulate(
-    spec: &Path,
-    which: ScenarioArg,
-    out: &Path,
-    plant_delay: Option<u32>,
-    dead_time_s: Option<f64>,
-    ideal_sensors: bool,
-    traces: bool,
-) -> Result<(), Diagnostic> {
+fn simulate(a: &SimulateArgs) -> Result<(), Diagnostic> {
     use pmsmc::scenario::{self, Scenario};
+    let (spec, which, out) = (a.spec.as_path(), a.scenario, a.out.as_path());
     let t0 = Instant::now();
     let c = pmsmc::compile(spec)?;
     for n in &c.notes {
         eprintln!("{n}");
     }
     let mut bench = scenario::Bench::new(&c)?;
-    if let Some(d) = plant_delay {
+    if let Some(d) = a.plant_delay {
         bench.plant.delay_samples = d as usize;
     }
-    if let Some(t) = dead_time_s {
+    if let Some(t) = a.dead_time_s {
         if !(t.is_finite() && t >= 0.0 && t < c.spec.ts) {
             return Err(Diagnostic::input(format!(
                 "--dead-time-s must be at least 0 and shorter than the sampling period ({} s), got {t}",
@@ -187,7 +175,7 @@ fn simulate(
         }
         bench.plant.inverter.dead_time = t;
     }
-    if ideal_sensors {
+    if a.ideal_sensors {
         bench.plant.sensors = pmsmc::plant::SensorParams::ideal();
     }
     let opts = scenario::Options::default();
@@ -220,18 +208,24 @@ fn simulate(
     );
     for s in list {
         if which == ScenarioArg::All && s.needs_torque_controller() && !c.spec.emit.torque_ripple {
-            eprintln!("skipped {}: the spec does not emit the torque-ripple controller", s.name());
+            eprintln!(
+                "skipped {}: the spec does not emit the torque-ripple controller",
+                s.name()
+            );
             continue;
         }
         let t = Instant::now();
-        let o = scenario::run(&bench, s, &opts, traces)?;
+        let o = scenario::run(&bench, s, &opts, a.traces)?;
         println!("\n{}", o.table);
         println!("({} in {:.1} s)", s.name(), t.elapsed().as_secs_f64());
         summary += &format!("## {}\n\n{}\n", s.name(), o.table);
         outcomes.push(o);
     }
     let mut files: Vec<(String, String)> = vec![
-        ("metrics.json".into(), scenario::metrics_file(&bench, &opts, &outcomes)),
+        (
+            "metrics.json".into(),
+            scenario::metrics_file(&bench, &opts, &outcomes),
+        ),
         ("summary.md".into(), summary),
     ];
     for o in &outcomes {
