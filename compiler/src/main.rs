@@ -187,15 +187,11 @@ fn simulate(a: &SimulateArgs) -> Result<(), Diagnostic> {
         ScenarioArg::Startup => vec![Scenario::Startup],
         ScenarioArg::All => Scenario::ALL.to_vec(),
     };
-    println!(
-        "compiled in {:.1} s; measured on the independent plant (FEA splines, RK4 x{}, delay {} sample(s), SVM with dead time, 12-bit ADC, encoder)",
-        t0.elapsed().as_secs_f64(),
-        bench.plant.substeps,
-        bench.plant.delay_samples
-    );
+    let about = scenario::describe(&bench);
+    println!("compiled in {:.1} s\n{about}", t0.elapsed().as_secs_f64());
     let mut outcomes = vec![];
-    let mut summary = format!(
-        "# pmsmc simulate {} --scenario {}\n\nMeasured on the independent plant (`compiler/src/plant`), not on the controller's model.\n\n",
+    let mut command = format!(
+        "pmsmc simulate {} --scenario {}",
         spec.display(),
         match which {
             ScenarioArg::Ripple => "ripple",
@@ -205,6 +201,19 @@ fn simulate(a: &SimulateArgs) -> Result<(), Diagnostic> {
             ScenarioArg::Startup => "startup",
             ScenarioArg::All => "all",
         }
+    );
+    if let Some(d) = a.plant_delay {
+        command += &format!(" --plant-delay {d}");
+    }
+    if let Some(t) = a.dead_time_s {
+        command += &format!(" --dead-time-s {t}");
+    }
+    if a.ideal_sensors {
+        command += " --ideal-sensors";
+    }
+    let mut summary = format!(
+        "# Closed-loop scenarios\n\n`{command} --out DIR` writes this file as `DIR/summary.md`, every figure in `DIR/metrics.json` and the plots as SVG files.\n\nMeasured on the independent plant (`compiler/src/plant`), not on the controller's own model. \
+         \"fixed point\" is the compiled program run by the exact interpreter, \"f64\" the reference controller on the same stored tables, each against its own plant.\n\n{about}\n\n"
     );
     for s in list {
         if which == ScenarioArg::All && s.needs_torque_controller() && !c.spec.emit.torque_ripple {

@@ -381,6 +381,40 @@ pub fn metrics_file(b: &Bench, o: &Options, outcomes: &[Outcome]) -> String {
     serde_json::to_string_pretty(&v).unwrap_or_default() + "\n"
 }
 
+/// One paragraph on the plant and the baselines, for the summary.
+pub fn describe(b: &Bench) -> String {
+    let p = &b.plant;
+    let s = &p.sensors;
+    let enc = match s.encoder {
+        Some(e) => format!("a {}-count encoder", e.counts_per_rev),
+        None => "the exact angle".to_string(),
+    };
+    let adc = if s.current.bits == 0 {
+        "exact current readings".to_string()
+    } else {
+        format!(
+            "{}-bit current ADCs over +-{} A with {} A rms noise (seed {})",
+            s.current.bits, s.current.full_scale, s.current.noise_rms, s.seed
+        )
+    };
+    format!(
+        "Plant: the FEA data as bicubic splines in current and trigonometric series in theta, RK4 with {} steps per sample; \
+         computation delay {} sample(s); SVM with the hexagon limit at Vdc = {} V, dead time {} us (sign band {} A); {adc}; {enc}; \
+         constant speed. Conventional PI: Ld = {:.3} mH, Lq = {:.3} mH, psi_pm = {:.4} Vs (grid means), Kp = L wc, Ki = R wc, \
+         wc = 2 pi {:.0} Hz, decoupling on the measured current, the circle limit {:.1} V.",
+        p.substeps,
+        p.delay_samples,
+        p.inverter.vdc,
+        p.inverter.dead_time * 1e6,
+        p.inverter.current_band,
+        b.pi.ld_h * 1e3,
+        b.pi.lq_h * 1e3,
+        b.pi.psi_pm_vs,
+        b.pi.wc_rad_s / std::f64::consts::TAU,
+        b.pi.vmax_v,
+    )
+}
+
 /// Markdown number formatting helpers for the tables.
 pub(crate) fn f1(x: f64) -> String {
     format!("{x:.1}")
