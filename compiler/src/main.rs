@@ -230,6 +230,15 @@ fn simulate(a: &SimulateArgs) -> Result<(), Diagnostic> {
         summary += &format!("## {}\n\n{}\n", s.name(), o.table);
         outcomes.push(o);
     }
+    let goals = scenario::goals::table(&outcomes);
+    if !goals.is_empty() {
+        println!("\nagainst the goals of issue 7:\n\n{goals}");
+        summary = summary.replacen(
+            "\n## ",
+            &format!("\n## Against the goals of issue 7\n\n{goals}\n## "),
+            1,
+        );
+    }
     let mut files: Vec<(String, String)> = vec![
         (
             "metrics.json".into(),

@@ -16,6 +16,7 @@
 //! No I/O: the CLI writes what [`Outcome`] holds.
 
 pub mod baseline;
+pub mod goals;
 pub mod harmonics;
 pub mod mismatch;
 pub mod plot;
