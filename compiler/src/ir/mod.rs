@@ -112,6 +112,11 @@ pub enum Op {
         offset: u32,
         exact: f64,
     },
+    /// The binary angle `theta + turns` (mod 2^32): an angle advanced by a signal in turns
+    /// (`turns` a `Fixed` in units of one electrical revolution), e.g. the angle half a
+    /// sample ahead, `theta + omega Ts / (2 pi) / 2`. Exact where `turns` has at most 32
+    /// fraction bits, else floored to the binary angle's resolution.
+    Advance { theta: V, turns: V },
     /// The corner weights of the cell given by one location per axis (the table's axes, in
     /// order).
     Weights(Vec<V>),
@@ -156,6 +161,7 @@ impl Op {
             } => vec![*a, *b, *then, *otherwise],
             Op::Locate { x, .. } => vec![*x],
             Op::Phase { theta, .. } => vec![*theta],
+            Op::Advance { theta, turns } => vec![*theta, *turns],
             Op::Weights(locs) => locs.clone(),
             Op::Interp { at, basis, .. } => {
                 let mut v = vec![*at];
@@ -181,6 +187,7 @@ impl Op {
             } => vec![a, b, then, otherwise],
             Op::Locate { x, .. } => vec![x],
             Op::Phase { theta, .. } => vec![theta],
+            Op::Advance { theta, turns } => vec![theta, turns],
             Op::Weights(locs) => locs.iter_mut().collect(),
             Op::Interp { at, basis, .. } => {
                 let mut v = vec![at];
@@ -205,6 +212,7 @@ impl Op {
             Op::Select { .. } => "select",
             Op::Locate { .. } => "locate",
             Op::Phase { .. } => "phase",
+            Op::Advance { .. } => "advance",
             Op::Trig(_) => "trig",
             Op::Weights(_) => "weights",
             Op::Interp { .. } => "interp",
@@ -576,9 +584,10 @@ pub struct Program {
 impl Program {
     /// The format of the basis values a Fourier lookup reads.
     pub fn basis_format(&self) -> Format {
-        match self.trig {
-            TrigMode::Lerp16 => Format::new(16, self.basis_frac),
-            TrigMode::Taylor32 => Format::new(32, self.basis_frac),
+        match (self.trig, self.basis_frac) {
+            (TrigMode::Lerp16, f) => Format::new(16, f),
+            (TrigMode::Taylor32, f) if f <= 15 => Format::new(16, f),
+            (TrigMode::Taylor32, f) => Format::new(32, f),
         }
     }
     pub fn fmt(&self, v: V) -> Format {

@@ -173,6 +173,10 @@ pub struct TorqueController {
     pub ki: f64,
     /// The d-axis current command, A.
     pub id_ref: f64,
+    /// Torque-inversion feed-forward (`torque_controller.inversion`): the q-axis current the
+    /// model says gives the commanded torque at the angle the command is due, with the PI
+    /// correcting what remains.
+    pub inversion: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -206,6 +210,23 @@ pub struct Target {
     pub optimize: Optimize,
     /// A limit on the bytes of all tables (`target.table_bytes_max`).
     pub table_bytes_max: Option<usize>,
+}
+
+impl Target {
+    /// This target with the word length and instruction set of profile `name` (the table,
+    /// optimization and byte settings kept).
+    pub fn with_profile(&self, name: &str) -> crate::error::Result<Target> {
+        let p = target_profile(name)?.ok_or_else(|| crate::error::Diagnostic::input(format!("no target profile `{name}`")))?;
+        Ok(Target {
+            name: p.name,
+            word_bits: p.word_bits,
+            table_bits: self.table_bits.min(p.word_bits),
+            mul_64: p.mul_64,
+            hardware_divide: p.hardware_divide,
+            fpu: p.fpu,
+            ..self.clone()
+        })
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
