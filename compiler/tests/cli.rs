@@ -188,7 +188,7 @@ fn too_narrow_range_exits_2_with_location() {
 #[test]
 fn unstable_gain_is_refused_with_its_key_and_line() {
     let d = tmp("magnitude");
-    let spec = broken_spec(&d, "kp_d_v_per_a = 1.0", "kp_d_v_per_a = 1e12");
+    let spec = broken_spec(&d, "kp_d_v_per_a = 3.0", "kp_d_v_per_a = 1e12");
     let line = std::fs::read_to_string(&spec)
         .unwrap()
         .lines()

@@ -152,6 +152,9 @@ pub fn state_field<'a>(s: &'a mut RefState, name: &str) -> &'a mut f64 {
         "iq_ref_prev" => &mut s.iq_ref_prev,
         "id_ref_due" => &mut s.id_ref_due,
         "iq_ref_due" => &mut s.iq_ref_due,
+        "torque_ref_prev" => &mut s.torque_ref_prev,
+        "id_model_prev" => &mut s.id_model_prev,
+        "iq_model_prev" => &mut s.iq_model_prev,
         other => panic!("unknown state {other}"),
     }
 }
@@ -309,7 +312,7 @@ pub fn search_worst(cmp: &pmsmc::Compiled, restarts: usize, steps: usize, seed: 
         })
         .collect();
     let ni = p.inputs.len();
-    let mut check = |c: &mut Compare, inp: &[i64], st: &[i64], worst: &mut Vec<f64>| -> (Vec<f64>, bool) {
+    let check = |c: &mut Compare, inp: &[i64], st: &[i64], worst: &mut Vec<f64>| -> (Vec<f64>, bool) {
         let (d, fixed, want, near) = c.eval(inp, st);
         for j in 0..b.len() {
             let allowed = b[j].total + if near { b[j].jump } else { 0.0 };

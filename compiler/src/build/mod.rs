@@ -79,10 +79,13 @@ pub fn current_step(spec: &Spec, model: &BehaviorModel) -> f64 {
 /// node of a torque axis over `[t_lo, t_hi]` and every angle sample of the model: the
 /// torque-inversion feed-forward of the torque-ripple controller. Solved by bisection on the
 /// model's own torque (bilinear in current between its nodes, its series in theta), for
-/// `iq` on the model's grid; a torque beyond what the grid reaches gives the grid's edge.
-/// Where `T` is not monotonic in `iq`, the smallest `iq` that reaches it.
+/// `iq` on the model's grid. A torque beyond what the grid reaches continues on the line of
+/// the torque's slope over the edge cell (a clamp there would put a kink into the table that
+/// its interpolation turns into an error of several amperes next to the edge: at zero torque
+/// on a grid that starts at zero current). Where `T` is not monotonic in `iq`, the smallest
+/// `iq` that reaches it.
 pub fn torque_inverse(model: &BehaviorModel, id_star: f64, t_lo: f64, t_hi: f64) -> compress::Field {
-    let n_t = 2 * model.iq.len - 1;
+    let n_t = 4 * (model.iq.len - 1) + 1;
     let axis = crate::model::Axis {
         name: "torque".to_string(),
         unit: "Nm",
@@ -99,12 +102,19 @@ pub fn torque_inverse(model: &BehaviorModel, id_star: f64, t_lo: f64, t_hi: f64)
                 .map(|c| {
                     let th = model.theta.node(c);
                     let t = |iq: f64| model.eval(&model.torque, id_star, iq, th);
+                    let h = model.iq.step;
+                    let slope = |x0: f64| (t(x0 + h) - t(x0)) / h;
+                    if t(lo) >= target {
+                        let s = slope(lo);
+                        return if s > 0.0 { lo + (target - t(lo)) / s } else { lo };
+                    }
+                    if t(hi) < target {
+                        let s = slope(hi - h);
+                        return if s > 0.0 { hi + (target - t(hi)) / s } else { hi };
+                    }
                     // the first bracket of a scan, then bisection inside it
                     let n = 64;
                     let mut a = lo;
-                    if t(a) >= target {
-                        return lo;
-                    }
                     for k in 1..=n {
                         let bq = lo + (hi - lo) * k as f64 / n as f64;
                         if t(bq) >= target {
@@ -307,7 +317,30 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
             r.torque.hi,
             "torque command",
         );
-        b.clamp(t, r.torque.lo, r.torque.hi)
+        let t = b.clamp(t, r.torque.lo, r.torque.hi);
+        // the slew limit: the command taken moves at most ranges.torque_step_nm per sample
+        match r.torque_step {
+            Some(step) => {
+                let (k, prev) = b.state(
+                    "torque_ref_prev",
+                    "Nm",
+                    r.torque.lo,
+                    r.torque.hi,
+                    0.0f64.clamp(r.torque.lo, r.torque.hi),
+                    "the torque command taken at the previous sample (slew-limited)",
+                );
+                let dt = b.sub(t, prev);
+                let dt = b.clamp(dt, -step, step);
+                let n = b.add(prev, dt);
+                // prev + d lies between prev and the (in-range) command: the clamp keeps the
+                // state's range exact
+                let n = b.clamp(n, r.torque.lo, r.torque.hi);
+                b.name(n, "torque_cmd");
+                b.set_next(k, n);
+                n
+            }
+            None => t,
+        }
     });
     let refs_in = (!emit.torque_ripple).then(|| {
         let d = b.input(
@@ -348,23 +381,26 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
         (b.clamp(d, -vmax, vmax), b.clamp(q, -vmax, vmax))
     });
 
-    // State.
+    // State. The model current ranges over the grid and the declared range together: it
+    // follows the plant out of the grid (the lookups clamp their coordinates to the grid, so
+    // the tables continue as constants there), and starts at zero current.
     let (gid, giq) = (&model.id, &model.iq);
-    let nearest = |a: &crate::model::Axis| a.node(a.nearest_to_zero());
+    let m_id = (gid.start.min(r.id.lo), gid.end().max(r.id.hi));
+    let m_iq = (giq.start.min(r.iq.lo), giq.end().max(r.iq.hi));
     let (k_xd, x_d) = b.state(
         "id_model",
         "A",
-        gid.start,
-        gid.end(),
-        nearest(gid),
+        m_id.0,
+        m_id.1,
+        0.0f64.clamp(m_id.0, m_id.1),
         "behavior-model current i_MB, d axis",
     );
     let (k_xq, x_q) = b.state(
         "iq_model",
         "A",
-        giq.start,
-        giq.end(),
-        nearest(giq),
+        m_iq.0,
+        m_iq.1,
+        0.0f64.clamp(m_iq.0, m_iq.1),
         "behavior-model current i_MB, q axis",
     );
     // With the torque inversion, the integrator holds a correction to the feed-forward: of
@@ -559,6 +595,8 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
 
     // 3. Inverse-model current controller.
     let rc = cx.b.c(spec.resistance, "ohm", "R = machine.resistance_ohm");
+    // the voltage's scale factor, when the model tracks the measurement while it is limited
+    let mut track: Option<(V, f64)> = None;
     let v_app = if let (
         Some(((k_vi_d, vi_d), (k_vi_q, vi_q), rd_state, (k_rq, r_q))),
         Some(cc),
@@ -697,11 +735,75 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
             u_d = b.add(u_d, c_d);
             u_q = b.add(u_q, c_q);
         }
+        // Dead-time compensation: each phase loses Vdc td / Ts against the sign of its
+        // current; add it back with the sign of the commanded phase current (ramped over
+        // inverter.dead_time_band_a), at the angle where the voltage applies.
+        let mut v_dt = None;
+        if let (true, Some(th)) = (spec.dead_time > 0.0, theta_v) {
+            let vdt = spec.vdc * spec.dead_time / ts;
+            let ph = b.phase(th, 1, 0, 0.0);
+            let (c, s) = b.trig(ph);
+            let ia_1 = b.mul(id_ref, c, "A");
+            let ia_2 = b.mul(iq_ref, s, "A");
+            let i_al = b.sub(ia_1, ia_2);
+            let ib_1 = b.mul(id_ref, s, "A");
+            let ib_2 = b.mul(iq_ref, c, "A");
+            let i_be = b.add(ib_1, ib_2);
+            let half = b.c(0.5, "1", "1/2 (Clarke)");
+            let r32 = b.c(0.75f64.sqrt(), "1", "sqrt(3)/2 (Clarke)");
+            let h_al = b.mul(half, i_al, "A");
+            let r_be = b.mul(r32, i_be, "A");
+            let i_b0 = b.sub(r_be, h_al);
+            let i_c0 = b.neg(h_al);
+            let i_c = b.sub(i_c0, r_be);
+            let kb = b.c(
+                1.0 / spec.dead_time_band,
+                "1/A",
+                "1 / inverter.dead_time_band_a",
+            );
+            let mut sig = [i_al, i_b0, i_c].map(|i| {
+                let x = b.mul(kb, i, "1");
+                b.clamp(x, -1.0, 1.0)
+            });
+            b.name(sig[0], "dt_sign_a");
+            b.name(sig[1], "dt_sign_b");
+            b.name(sig[2], "dt_sign_c");
+            let sbc = b.add(sig[1], sig[2]);
+            let hbc = b.mul(half, sbc, "1");
+            let a0 = b.sub(sig[0], hbc);
+            let k_al = b.c(
+                2.0 / 3.0 * vdt,
+                "V",
+                "2/3 Vdc td / Ts = 2/3 inverter.dc_link_v * inverter.dead_time_s / sampling.period_s",
+            );
+            let k_be = b.c(
+                vdt / 3.0f64.sqrt(),
+                "V",
+                "Vdc td / Ts / sqrt(3) = inverter.dc_link_v * inverter.dead_time_s / sampling.period_s / sqrt(3)",
+            );
+            sig[1] = b.sub(sig[1], sig[2]);
+            let v_al = b.mul(k_al, a0, "V");
+            let v_be = b.mul(k_be, sig[1], "V");
+            let vd_1 = b.mul(v_al, c, "V");
+            let vd_2 = b.mul(v_be, s, "V");
+            let vq_1 = b.mul(v_be, c, "V");
+            let vq_2 = b.mul(v_al, s, "V");
+            let dt_d = b.add(vd_1, vd_2);
+            let dt_q = b.sub(vq_1, vq_2);
+            b.name(dt_d, "v_dt_d");
+            b.name(dt_q, "v_dt_q");
+            u_d = b.add(u_d, dt_d);
+            u_q = b.add(u_q, dt_q);
+            v_dt = Some((dt_d, dt_q));
+        }
         b.name(u_d, "v_sum_d");
         b.name(u_q, "v_sum_q");
         // Circle limit: (vd, vq) = v * min(1, Vmax / |v|), without division.
         let (vd, vq, scale) = b.disk_limit(u_d, u_q, vmax);
         b.name(scale, "v_scale");
+        if cc.model_tracking > 0.0 {
+            track = Some((scale, cc.model_tracking));
+        }
         b.name(vd, "vd");
         b.name(vq, "vq");
         // Anti-windup: integrate only while the voltage is not limited (scale = 1).
@@ -757,13 +859,21 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
             ModelVoltage::ModelBased => {
                 let sfd = b.mul(scale, fb_d, "V");
                 let sfq = b.mul(scale, fb_q, "V");
-                let md = b.sub(vd, sfd);
-                let mq = b.sub(vq, sfq);
+                let mut md = b.sub(vd, sfd);
+                let mut mq = b.sub(vq, sfq);
+                // the dead time takes its share back before the voltage reaches the machine
+                if let Some((dt_d, dt_q)) = v_dt {
+                    md = b.sub(md, dt_d);
+                    mq = b.sub(mq, dt_q);
+                }
                 b.name(md, "v_model_d");
                 b.name(mq, "v_model_q");
                 (md, mq)
             }
-            ModelVoltage::Applied => (vd, vq),
+            ModelVoltage::Applied => match v_dt {
+                Some((dt_d, dt_q)) => (b.sub(vd, dt_d), b.sub(vq, dt_q)),
+                None => (vd, vq),
+            },
         }
     } else {
         v_applied.expect("spec: applied voltage is an input without the current controller")
@@ -797,10 +907,40 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
     b.name(u_q, "v_ind_q");
     let dx_d = b.dot2(g_dd, u_d, g_dq, u_q, "A");
     let dx_q = b.dot2(g_qd, u_d, g_qq, u_q, "A");
-    let nx_d = b.add(x_d, dx_d);
-    let nx_q = b.add(x_q, dx_q);
-    let nx_d = b.clamp(nx_d, gid.start, gid.end());
-    let nx_q = b.clamp(nx_q, giq.start, giq.end());
+    let mut nx_d = b.add(x_d, dx_d);
+    let mut nx_q = b.add(x_q, dx_q);
+    // Model tracking: while the voltage is limited, the model takes back a share of its error
+    // against the measured current (the plant then moves on what the inverter can give, not
+    // on what the model assumed). With a delay the model current stands one sample ahead of
+    // the measurement: the error is against the model's previous value.
+    if let Some((scale, g)) = track {
+        let (at_d, at_q) = if spec.delay_samples == 1 {
+            let (k_pd, p_d) = b.state("id_model_prev", "A", m_id.0, m_id.1, 0.0f64.clamp(m_id.0, m_id.1), "the model current of the previous sample, d axis (where the measurement stands)");
+            let (k_pq, p_q) = b.state("iq_model_prev", "A", m_iq.0, m_iq.1, 0.0f64.clamp(m_iq.0, m_iq.1), "the model current of the previous sample, q axis");
+            b.set_next(k_pd, x_d);
+            b.set_next(k_pq, x_q);
+            b.state_budget(k_pd, BudgetKind::ModelCurrent);
+            b.state_budget(k_pq, BudgetKind::ModelCurrent);
+            (p_d, p_q)
+        } else {
+            (x_d, x_q)
+        };
+        let gk = b.c(g, "1", "current_controller.model_tracking");
+        let one = b.c(1.0, "1", "the scale factor of an unlimited voltage");
+        let zero = b.c(0.0, "A", "no tracking while the voltage is not limited");
+        let ed = b.sub(id_m, at_d);
+        let eq = b.sub(iq_m, at_q);
+        let td = b.mul(gk, ed, "A");
+        let tq = b.mul(gk, eq, "A");
+        let sd = b.select(one, scale, td, zero);
+        let sq = b.select(one, scale, tq, zero);
+        b.name(sd, "model_track_d");
+        b.name(sq, "model_track_q");
+        nx_d = b.add(nx_d, sd);
+        nx_q = b.add(nx_q, sq);
+    }
+    let nx_d = b.clamp(nx_d, m_id.0, m_id.1);
+    let nx_q = b.clamp(nx_q, m_iq.0, m_iq.1);
     b.name(nx_d, "id_model_next");
     b.name(nx_q, "iq_model_next");
     b.set_next(k_xd, nx_d);

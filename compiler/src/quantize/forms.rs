@@ -3,7 +3,9 @@
 //!
 //! The error of node `v` (its fixed-point value minus its ideal value) is written
 //!
-//!     e_v  in  sum_s [c_lo, c_hi]_{v,s} * delta_s  +  [-rem_v, rem_v]  (+ jump_v)
+//! ```text
+//! e_v  in  sum_s [c_lo, c_hi]_{v,s} * delta_s  +  [-rem_v, rem_v]  (+ jump_v)
+//! ```
 //!
 //! where `delta_s` is the error introduced at source `s` (a node's own rounding, a table's
 //! representation error, a constant's quantization) and lies in a known interval, the

@@ -70,6 +70,11 @@ pub struct RefState {
     /// `i*[k-2]`, the command due at this instant with `delay_samples = 1`, A.
     pub id_ref_due: f64,
     pub iq_ref_due: f64,
+    /// The torque command taken at the previous sample (with `ranges.torque_step_nm`), Nm.
+    pub torque_ref_prev: f64,
+    /// The model current of the previous sample (model tracking with a delay), A.
+    pub id_model_prev: f64,
+    pub iq_model_prev: f64,
 }
 
 /// The outputs of one control step.
@@ -111,6 +116,11 @@ pub struct Reference {
     step: f64,
     torque: Option<TorqueController>,
     current: Option<CurrentController>,
+    /// Dead time, s, and the band of its sign, A.
+    dead_time: (f64, f64),
+    vdc_v: f64,
+    /// The map depends on the angle (the program has an angle input).
+    has_angle: bool,
     /// Samples between the measurement and the voltage's application (0 or 1).
     delay: u32,
 }
@@ -151,6 +161,9 @@ impl Reference {
             torque,
             current,
             delay: spec.delay_samples,
+            dead_time: (spec.dead_time, spec.dead_time_band),
+            vdc_v: spec.vdc,
+            has_angle: model.theta.len > 1,
         }
     }
 
@@ -172,15 +185,24 @@ impl Reference {
         self.current.is_some()
     }
 
-    /// The state at reset: all zero, except the model current, which starts at the grid
-    /// node nearest (0, 0).
-    pub fn reset_state(&self) -> RefState {
-        // CHOICE: per axis the node with the smallest |value|, lower index on a tie.
+    /// The model current's range per axis: the grid and the declared range together (the
+    /// model follows the plant out of the grid; the tables continue as constants there).
+    fn model_ranges(&self) -> [Range; 2] {
         let (a, b) = (&self.id_axis, &self.iq_axis);
         let rg = &self.ranges;
+        [
+            Range { lo: a.start.min(rg.id.lo), hi: a.end().max(rg.id.hi) },
+            Range { lo: b.start.min(rg.iq.lo), hi: b.end().max(rg.iq.hi) },
+        ]
+    }
+
+    /// The state at reset: all zero (the model current clamped to its range).
+    pub fn reset_state(&self) -> RefState {
+        let rg = &self.ranges;
+        let mr = self.model_ranges();
         RefState {
-            id_model: a.node(a.nearest_to_zero()),
-            iq_model: b.node(b.nearest_to_zero()),
+            id_model: clamp_to(0.0, mr[0]),
+            iq_model: clamp_to(0.0, mr[1]),
             torque_integ: clamp_to(0.0, self.integ_range()),
             vd_integ: 0.0,
             vq_integ: 0.0,
@@ -188,6 +210,9 @@ impl Reference {
             iq_ref_prev: clamp_to(0.0, rg.iq),
             id_ref_due: clamp_to(0.0, rg.id),
             iq_ref_due: clamp_to(0.0, rg.iq),
+            torque_ref_prev: clamp_to(0.0, rg.torque),
+            id_model_prev: clamp_to(0.0, mr[0]),
+            iq_model_prev: clamp_to(0.0, mr[1]),
         }
     }
 
@@ -231,7 +256,11 @@ impl Reference {
         let mut next = *st;
         let (cmd, kp_e, iq_ff) = match &self.torque {
             Some(tc) => {
-                let t_ref = clamp_to(inp.torque_ref, rg.torque);
+                let mut t_ref = clamp_to(inp.torque_ref, rg.torque);
+                if let Some(s) = rg.torque_step {
+                    t_ref = clamp_to(st.torque_ref_prev + (t_ref - st.torque_ref_prev).clamp(-s, s), rg.torque);
+                    next.torque_ref_prev = t_ref;
+                }
                 let e_t = t_ref - torque_est;
                 // the feed-forward: the current whose torque is the command where it is due
                 let ff = if tc.inversion { t.torque_inverse(tc.id_ref, t_ref, th_cmd) } else { 0.0 };
@@ -327,7 +356,26 @@ impl Reference {
                 };
                 let e = [due[0] - id, due[1] - iq];
                 let v_fb = [cc.kp_d * e[0] + st.vd_integ, cc.kp_q * e[1] + st.vq_integ];
-                let v = [v_ff[0] + v_comp[0] + v_fb[0], v_ff[1] + v_comp[1] + v_fb[1]];
+                // dead-time compensation: Vdc td / Ts per phase with the sign of the
+                // commanded phase current (ramped over the band), at the voltage's angle
+                let v_dt = if self.dead_time.0 > 0.0 && self.has_angle {
+                    let (s, c) = th_v.sin_cos();
+                    let i_al = istar[0] * c - istar[1] * s;
+                    let i_be = istar[0] * s + istar[1] * c;
+                    let r3 = 0.75f64.sqrt();
+                    let ph = [i_al, -0.5 * i_al + r3 * i_be, -0.5 * i_al - r3 * i_be];
+                    let sg = ph.map(|i| (i / self.dead_time.1).clamp(-1.0, 1.0));
+                    let vdt = self.vdc_v * self.dead_time.0 / ts;
+                    let v_al = 2.0 / 3.0 * vdt * (sg[0] - 0.5 * (sg[1] + sg[2]));
+                    let v_be = vdt / 3.0f64.sqrt() * (sg[1] - sg[2]);
+                    [v_al * c + v_be * s, v_be * c - v_al * s]
+                } else {
+                    [0.0, 0.0]
+                };
+                let v = [
+                    v_ff[0] + v_comp[0] + v_fb[0] + v_dt[0],
+                    v_ff[1] + v_comp[1] + v_fb[1] + v_dt[1],
+                ];
                 let mag2 = v[0] * v[0] + v[1] * v[1];
                 v_mag = mag2.sqrt();
                 limited = mag2 > vmax * vmax;
@@ -347,9 +395,14 @@ impl Reference {
                 match cc.model_voltage {
                     ModelVoltage::ModelBased => (
                         applied,
-                        [applied[0] - s * v_fb[0], applied[1] - s * v_fb[1]],
+                        [
+                            applied[0] - s * v_fb[0] - v_dt[0],
+                            applied[1] - s * v_fb[1] - v_dt[1],
+                        ],
                     ),
-                    ModelVoltage::Applied => (applied, applied),
+                    ModelVoltage::Applied => {
+                        (applied, [applied[0] - v_dt[0], applied[1] - v_dt[1]])
+                    }
                 }
             }
             None => {
@@ -372,9 +425,24 @@ impl Reference {
             v_model[0] - r * x[0] - omega * ke[0],
             v_model[1] - r * x[1] - omega * ke[1],
         ];
-        let (a, b) = (&self.id_axis, &self.iq_axis);
-        next.id_model = (x[0] + g[0][0] * u[0] + g[0][1] * u[1]).clamp(a.start, a.end());
-        next.iq_model = (x[1] + g[1][0] * u[0] + g[1][1] * u[1]).clamp(b.start, b.end());
+        let mr = self.model_ranges();
+        // model tracking: while the voltage is limited, a share of the model's error against
+        // the measurement (with a delay, against the model's previous value)
+        let mut tr = [0.0, 0.0];
+        if let Some(cc) = self.current.filter(|c| c.model_tracking > 0.0) {
+            let at = if self.delay == 1 {
+                next.id_model_prev = x[0];
+                next.iq_model_prev = x[1];
+                [st.id_model_prev, st.iq_model_prev]
+            } else {
+                x
+            };
+            if limited {
+                tr = [cc.model_tracking * (id - at[0]), cc.model_tracking * (iq - at[1])];
+            }
+        }
+        next.id_model = clamp_to(x[0] + g[0][0] * u[0] + g[0][1] * u[1] + tr[0], mr[0]);
+        next.iq_model = clamp_to(x[1] + g[1][0] * u[0] + g[1][1] * u[1] + tr[1], mr[1]);
         *st = next;
 
         RefOutputs {
@@ -494,6 +562,8 @@ pub(crate) mod fixtures {
             delay_samples: 0,
             vdc: 600.0,
             limit: VoltageLimit::Circle,
+            dead_time: 0.0,
+            dead_time_band: 2.0,
             ranges: Ranges {
                 id: Range {
                     lo: -40.0,
@@ -512,6 +582,7 @@ pub(crate) mod fixtures {
                     hi: 30.0,
                 },
                 current_step: None,
+                torque_step: None,
             },
             torque_controller: Some(TorqueController {
                 kp: 0.5,
@@ -523,6 +594,7 @@ pub(crate) mod fixtures {
                 feedforward: FeedForward::FluxMap,
                 compensation: true,
                 model_voltage: ModelVoltage::ModelBased,
+                model_tracking: 0.0,
                 kp_d: 1.0,
                 kp_q: 1.0,
                 ki_d: 100.0,
@@ -589,18 +661,21 @@ mod tests {
     }
 
     #[test]
-    fn reset_state_is_zero_with_model_at_nearest_node() {
+    fn reset_state_is_zero_with_the_model_at_zero_current() {
         let model = linear_model();
         let r = Reference::new(&current_only_spec(), &model);
         let st = r.reset_state();
         assert_eq!(st, RefState::default());
-        // A grid without a node at 0: id -30, -10, 10, 30 -> -10 (lower on the tie), iq from 5.
+        // A grid without a node at 0 (id -30, -10, 10, 30; iq from 5): the model current's
+        // range is the grid and the declared range together, and it starts at 0 A.
         let mut m2 = model.clone();
         m2.id.start = -30.0;
         m2.id.len = 4;
         m2.iq.start = 5.0;
-        let st2 = Reference::new(&current_only_spec(), &m2).reset_state();
-        assert_eq!((st2.id_model, st2.iq_model), (-10.0, 5.0));
+        let r2 = Reference::new(&current_only_spec(), &m2);
+        let st2 = r2.reset_state();
+        assert_eq!((st2.id_model, st2.iq_model), (0.0, 0.0));
+        assert_eq!(r2.model_ranges()[1].lo, r2.ranges.iq.lo.min(5.0));
     }
 
     #[test]

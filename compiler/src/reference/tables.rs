@@ -137,8 +137,15 @@ impl Tables {
                 let (lo, hi) = (model.iq.start, model.iq.end());
                 let id = id_star.clamp(model.id.start, model.id.end());
                 let t = |iq: f64| model.eval(&model.torque, id, iq, theta);
+                // beyond the grid: the line of the edge cell's slope
+                let h = model.iq.step;
                 if t(lo) >= t_ref {
-                    return lo;
+                    let s = (t(lo + h) - t(lo)) / h;
+                    return if s > 0.0 { lo + (t_ref - t(lo)) / s } else { lo };
+                }
+                if t(hi) < t_ref {
+                    let s = (t(hi) - t(hi - h)) / h;
+                    return if s > 0.0 { hi + (t_ref - t(hi)) / s } else { hi };
                 }
                 // scan for the first crossing, then halve the bracket
                 let n = 256;

@@ -33,6 +33,11 @@ pub struct PiDesign {
     pub ki: f64,
     /// The circle limit, V.
     pub vmax_v: f64,
+    /// The dead-time compensation it is given, the same as the proposed controller's (so the
+    /// comparison is of the current control, not of who compensates the inverter): the
+    /// voltage lost per phase `Vdc td / Ts`, V (0: none), and the current band of its sign, A.
+    pub dead_time_v: f64,
+    pub dead_time_band_a: f64,
 }
 
 impl PiDesign {
@@ -89,6 +94,8 @@ impl PiDesign {
             kp_q: lq * wc,
             ki: r * wc,
             vmax_v: vmax,
+            dead_time_v: 0.0,
+            dead_time_band_a: 1.0,
         }
     }
 }
@@ -122,9 +129,10 @@ impl Controller for ConventionalPi {
             -s.omega * d.lq_h * s.iq,
             s.omega * (d.ld_h * s.id + d.psi_pm_vs),
         ];
+        let comp = dead_time_dq(d.dead_time_v, d.dead_time_band_a, [c.id, c.iq], s.theta);
         let v = [
-            d.kp_d * e[0] + self.integ[0] + dec[0],
-            d.kp_q * e[1] + self.integ[1] + dec[1],
+            d.kp_d * e[0] + self.integ[0] + dec[0] + comp[0],
+            d.kp_q * e[1] + self.integ[1] + dec[1] + comp[1],
         ];
         let m = v[0].hypot(v[1]);
         let v = if m > d.vmax_v {
@@ -137,6 +145,25 @@ impl Controller for ConventionalPi {
         };
         Ok(Action::voltage(v, c.id, c.iq))
     }
+}
+
+/// The usual dead-time compensation in dq: each phase voltage raised by `vdt` times the
+/// sign of its current (ramped over `band`), the phase currents from the dq command at
+/// `theta`, back to dq by the amplitude-invariant Park transform.
+fn dead_time_dq(vdt: f64, band: f64, i: [f64; 2], theta: f64) -> [f64; 2] {
+    if vdt == 0.0 {
+        return [0.0, 0.0];
+    }
+    let mut v = [0.0, 0.0];
+    for k in 0..3 {
+        let a = theta - k as f64 * 2.0 * std::f64::consts::PI / 3.0;
+        let (sa, ca) = a.sin_cos();
+        let ip = i[0] * ca - i[1] * sa;
+        let u = vdt * (ip / band).clamp(-1.0, 1.0);
+        v[0] += 2.0 / 3.0 * u * ca;
+        v[1] -= 2.0 / 3.0 * u * sa;
+    }
+    v
 }
 
 /// The time-optimal bound of a q-axis current step: from sample `from` on, the full voltage

@@ -76,7 +76,9 @@ pub struct Metrics {
     /// Proposed (fixed point) against the PI, dB per order 5, 7, 11, 13, and for the THD.
     pub proposed_vs_pi_db: [f64; 4],
     pub thd_vs_pi_db: f64,
-    /// `|fixed - f64| / |f64|`, % per order and for the THD.
+    /// Fixed point against f64: per order 5, 7, 11, 13 `|fixed - f64|` in % of the
+    /// fundamental (the scale harmonics are stated on; a relative difference of two
+    /// amplitudes at the noise floor says nothing), and for the THD `|fixed - f64| / f64`, %.
     pub fixed_vs_f64_pct: [f64; 5],
 }
 
@@ -143,10 +145,10 @@ pub fn run(b: &Bench, o: &Options) -> Result<Harmonics> {
         proposed_vs_pi_db: [0, 1, 2, 3].map(|k| db(a[k], z[k])),
         thd_vs_pi_db: db(f.fixed.thd_pct, fp.thd_pct),
         fixed_vs_f64_pct: [
-            rel_pct(a[0], q[0]),
-            rel_pct(a[1], q[1]),
-            rel_pct(a[2], q[2]),
-            rel_pct(a[3], q[3]),
+            100.0 * (a[0] - q[0]).abs() / f.float.fundamental_a,
+            100.0 * (a[1] - q[1]).abs() / f.float.fundamental_a,
+            100.0 * (a[2] - q[2]).abs() / f.float.fundamental_a,
+            100.0 * (a[3] - q[3]).abs() / f.float.fundamental_a,
             rel_pct(f.fixed.thd_pct, f.float.thd_pct),
         ],
         proposed: f,

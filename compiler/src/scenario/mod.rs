@@ -153,7 +153,9 @@ impl<'c> Bench<'c> {
                 program: c.program.clone(),
             }
         };
-        let pi = PiDesign::from_data(&c.map, &flux, spec.resistance, spec.vmax());
+        let mut pi = PiDesign::from_data(&c.map, &flux, spec.resistance, spec.vmax());
+        pi.dead_time_v = spec.vdc * spec.dead_time / spec.ts;
+        pi.dead_time_band_a = spec.dead_time_band;
         Ok(Bench {
             c,
             flux,

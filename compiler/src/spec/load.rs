@@ -132,6 +132,8 @@ struct RawSampling {
 struct RawInverter {
     dc_link_v: S<f64>,
     limit: Option<S<String>>,
+    dead_time_s: Option<S<f64>>,
+    dead_time_band_a: Option<S<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -142,6 +144,7 @@ struct RawRanges {
     speed_rpm: S<Vec<f64>>,
     torque_nm: S<Vec<f64>>,
     current_step_a: Option<S<f64>>,
+    torque_step_nm: Option<S<f64>>,
     grid_check: Option<S<String>>,
 }
 
@@ -160,6 +163,7 @@ struct RawCurrent {
     feedforward: Option<S<String>>,
     compensation: Option<S<bool>>,
     model_voltage: Option<S<String>>,
+    model_tracking: Option<S<f64>>,
     kp_d_v_per_a: S<f64>,
     kp_q_v_per_a: S<f64>,
     ki_d_v_per_a_s: S<f64>,
@@ -1488,6 +1492,24 @@ impl Cx<'_> {
             &[("circle", VoltageLimit::Circle)],
             VoltageLimit::Circle,
         )?;
+        let dead_time = match &raw.inverter.dead_time_s {
+            Some(v) => self.num(
+                v,
+                "inverter.dead_time_s",
+                |x| (0.0..0.25 * ts).contains(&x),
+                "a dead time >= 0 s, under a quarter of sampling.period_s",
+            )?,
+            None => 0.0,
+        };
+        let dead_time_band = match &raw.inverter.dead_time_band_a {
+            Some(v) => self.num(
+                v,
+                "inverter.dead_time_band_a",
+                |x| x > 0.0,
+                "a current band > 0 A",
+            )?,
+            None => 2.0,
+        };
 
         // [ranges]
         let r = &raw.ranges;
@@ -1518,6 +1540,15 @@ impl Cx<'_> {
                     "ranges.current_step_a",
                     |x| x > 0.0,
                     "a current change per sample in A, > 0",
+                )?),
+                None => None,
+            },
+            torque_step: match &raw.ranges.torque_step_nm {
+                Some(v) => Some(self.num(
+                    v,
+                    "ranges.torque_step_nm",
+                    |x| x > 0.0,
+                    "a torque-command change per sample in Nm, > 0",
                 )?),
                 None => None,
             },
@@ -1613,6 +1644,15 @@ impl Cx<'_> {
                         ],
                         ModelVoltage::ModelBased,
                     )?,
+                    model_tracking: match &cc.model_tracking {
+                        Some(v) => self.num(
+                            v,
+                            "current_controller.model_tracking",
+                            |x| (0.0..=1.0).contains(&x),
+                            "a fraction of the model's error per sample, 0 to 1",
+                        )?,
+                        None => 0.0,
+                    },
                     kp_d: gain(&cc.kp_d_v_per_a, "kp_d_v_per_a", "V/A")?,
                     kp_q: gain(&cc.kp_q_v_per_a, "kp_q_v_per_a", "V/A")?,
                     ki_d: gain(&cc.ki_d_v_per_a_s, "ki_d_v_per_a_s", "V/(A s)")?,
@@ -1646,6 +1686,8 @@ impl Cx<'_> {
             delay_samples,
             vdc,
             limit,
+            dead_time,
+            dead_time_band,
             ranges,
             torque_controller,
             current_controller,

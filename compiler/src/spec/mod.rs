@@ -163,6 +163,10 @@ pub struct Ranges {
     /// are rate-limited to it). `None`: the largest step the inverter can make in one
     /// sample at the machine's smallest incremental inductance, `Vmax Ts / L_min`.
     pub current_step: Option<f64>,
+    /// The largest change of the torque command the torque controller takes from one sample
+    /// to the next, Nm (a slew limit: a step command becomes a ramp the inverter can follow).
+    /// `None`: the command is taken as it comes.
+    pub torque_step: Option<f64>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -185,6 +189,10 @@ pub struct CurrentController {
     pub compensation: bool,
     /// What drives the behavior model (docs/controllers.md, step 4).
     pub model_voltage: ModelVoltage,
+    /// While the voltage is limited, the share of the model's error against the measured
+    /// current that the model takes back per sample (`current_controller.model_tracking`,
+    /// 0 to 1; 0: the model never looks at the measurement).
+    pub model_tracking: f64,
     /// V/A
     pub kp_d: f64,
     pub kp_q: f64,
@@ -308,6 +316,13 @@ pub struct Spec {
     /// DC-link voltage, V.
     pub vdc: f64,
     pub limit: VoltageLimit,
+    /// The inverter's dead time, s (`inverter.dead_time_s`; 0: no dead-time compensation).
+    /// The current controller adds the mean voltage it loses per phase, `Vdc td / Ts`, with
+    /// the sign of the commanded phase current.
+    pub dead_time: f64,
+    /// The current band over which the compensation's sign ramps linearly, A
+    /// (`inverter.dead_time_band_a`, default 2 A).
+    pub dead_time_band: f64,
     pub ranges: Ranges,
     pub torque_controller: Option<TorqueController>,
     pub current_controller: Option<CurrentController>,
