@@ -404,7 +404,7 @@ pub fn describe(b: &Bench) -> String {
         "Plant: the FEA data as bicubic splines in current and trigonometric series in theta, RK4 with {} steps per sample; \
          computation delay {} sample(s); SVM with the hexagon limit at Vdc = {} V, dead time {} us (sign band {} A); {adc}; {enc}; \
          constant speed. Conventional PI: Ld = {:.3} mH, Lq = {:.3} mH, psi_pm = {:.4} Vs (grid means), Kp = L wc, Ki = R wc, \
-         wc = 2 pi {:.0} Hz, decoupling on the measured current, the circle limit {:.1} V.",
+         wc = 2 pi {:.0} Hz, decoupling on the measured current, the circle limit {:.1} V, {}.",
         p.substeps,
         p.delay_samples,
         p.inverter.vdc,
@@ -415,6 +415,14 @@ pub fn describe(b: &Bench) -> String {
         b.pi.psi_pm_vs,
         b.pi.wc_rad_s / std::f64::consts::TAU,
         b.pi.vmax_v,
+        if b.pi.dead_time_v > 0.0 {
+            format!(
+                "and the proposed controller's dead-time compensation ({:.1} V per phase, sign band {} A)",
+                b.pi.dead_time_v, b.pi.dead_time_band_a
+            )
+        } else {
+            "no dead-time compensation (the spec has none)".to_string()
+        },
     )
 }
 
