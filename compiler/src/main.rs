@@ -1,4 +1,4 @@
-//! The `pmsmc` command line: `check` and `compile`.
+//! The `pmsmc` command line: `check`, `compile` and `simulate`.
 //!
 //! Exit codes: 0 success, 2 bad input (spec or tables), 1 any other failure.
 
@@ -41,6 +41,44 @@ enum Cmd {
         #[arg(long, value_enum, default_value = "fixed")]
         numeric: Numeric,
     },
+    /// Run closed-loop scenarios on the independent plant (issue 7): the compiled program
+    /// (interpreter) and the f64 controller, each against its own plant, with their
+    /// baselines. Writes SVG plots, metrics.json and summary.md into --out.
+    Simulate(SimulateArgs),
+}
+
+#[derive(clap::Args)]
+struct SimulateArgs {
+    spec: PathBuf,
+    /// Which scenario.
+    #[arg(long, value_enum)]
+    scenario: ScenarioArg,
+    /// Output folder (created if missing).
+    #[arg(long)]
+    out: PathBuf,
+    /// The plant's computation delay in samples, instead of the spec's
+    /// sampling.delay_samples (to measure a controller against a delay it does not know).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=4))]
+    plant_delay: Option<u32>,
+    /// The inverter's dead time, s, instead of 1e-6 (0: no dead time).
+    #[arg(long)]
+    dead_time_s: Option<f64>,
+    /// Exact current and angle readings (no ADC quantization, noise or encoder).
+    #[arg(long)]
+    ideal_sensors: bool,
+    /// Also write every run's time series as CSV (one file per run).
+    #[arg(long)]
+    traces: bool,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ScenarioArg {
+    Ripple,
+    Harmonics,
+    Step,
+    Mismatch,
+    Startup,
+    All,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -112,7 +150,116 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
             println!("compiled in {:.1} ms", t0.elapsed().as_secs_f64() * 1e3);
             Ok(())
         }
+        Cmd::Simulate(a) => simulate(&a),
     }
+}
+
+fn simulate(a: &SimulateArgs) -> Result<(), Diagnostic> {
+    use pmsmc::scenario::{self, Scenario};
+    let (spec, which, out) = (a.spec.as_path(), a.scenario, a.out.as_path());
+    let t0 = Instant::now();
+    let c = pmsmc::compile(spec)?;
+    for n in &c.notes {
+        eprintln!("{n}");
+    }
+    let mut bench = scenario::Bench::new(&c)?;
+    if let Some(d) = a.plant_delay {
+        bench.plant.delay_samples = d as usize;
+    }
+    if let Some(t) = a.dead_time_s {
+        if !(t.is_finite() && t >= 0.0 && t < c.spec.ts) {
+            return Err(Diagnostic::input(format!(
+                "--dead-time-s must be at least 0 and shorter than the sampling period ({} s), got {t}",
+                c.spec.ts
+            )));
+        }
+        bench.plant.inverter.dead_time = t;
+    }
+    if a.ideal_sensors {
+        bench.plant.sensors = pmsmc::plant::SensorParams::ideal();
+    }
+    let opts = scenario::Options::default();
+    let list: Vec<Scenario> = match which {
+        ScenarioArg::Ripple => vec![Scenario::Ripple],
+        ScenarioArg::Harmonics => vec![Scenario::Harmonics],
+        ScenarioArg::Step => vec![Scenario::Step],
+        ScenarioArg::Mismatch => vec![Scenario::Mismatch],
+        ScenarioArg::Startup => vec![Scenario::Startup],
+        ScenarioArg::All => Scenario::ALL.to_vec(),
+    };
+    let about = scenario::describe(&bench);
+    println!("compiled in {:.1} s\n{about}", t0.elapsed().as_secs_f64());
+    let mut outcomes = vec![];
+    let mut command = format!(
+        "pmsmc simulate {} --scenario {}",
+        spec.display(),
+        match which {
+            ScenarioArg::Ripple => "ripple",
+            ScenarioArg::Harmonics => "harmonics",
+            ScenarioArg::Step => "step",
+            ScenarioArg::Mismatch => "mismatch",
+            ScenarioArg::Startup => "startup",
+            ScenarioArg::All => "all",
+        }
+    );
+    if let Some(d) = a.plant_delay {
+        command += &format!(" --plant-delay {d}");
+    }
+    if let Some(t) = a.dead_time_s {
+        command += &format!(" --dead-time-s {t}");
+    }
+    if a.ideal_sensors {
+        command += " --ideal-sensors";
+    }
+    let mut summary = format!(
+        "# Closed-loop scenarios\n\n`{command} --out DIR` writes this file as `DIR/summary.md`, every figure in `DIR/metrics.json` and the plots as SVG files.\n\nMeasured on the independent plant (`compiler/src/plant`), not on the controller's own model. \
+         \"fixed point\" is the compiled program run by the exact interpreter, \"f64\" the reference controller on the same stored tables, each against its own plant.\n\n{about}\n\n"
+    );
+    for s in list {
+        if which == ScenarioArg::All && s.needs_torque_controller() && !c.spec.emit.torque_ripple {
+            eprintln!(
+                "skipped {}: the spec does not emit the torque-ripple controller",
+                s.name()
+            );
+            continue;
+        }
+        let t = Instant::now();
+        let o = scenario::run(&bench, s, &opts, a.traces)?;
+        println!("\n{}", o.table);
+        println!("({} in {:.1} s)", s.name(), t.elapsed().as_secs_f64());
+        summary += &format!("## {}\n\n{}\n", s.name(), o.table);
+        outcomes.push(o);
+    }
+    let goals = scenario::goals::table(&outcomes);
+    if !goals.is_empty() {
+        println!("\nagainst the goals of issue 7:\n\n{goals}");
+        summary = summary.replacen(
+            "\n## ",
+            &format!("\n## Against the goals of issue 7\n\n{goals}\n## "),
+            1,
+        );
+    }
+    let mut files: Vec<(String, String)> = vec![
+        (
+            "metrics.json".into(),
+            scenario::metrics_file(&bench, &opts, &outcomes),
+        ),
+        ("summary.md".into(), summary),
+    ];
+    for o in &outcomes {
+        files.extend(o.plots.iter().cloned());
+        files.extend(o.traces.iter().cloned());
+    }
+    write_all(out, &files)?;
+    println!(
+        "wrote {} files into {} (metrics.json, summary.md, {} plots, {} traces) in {:.1} s",
+        files.len(),
+        out.display(),
+        outcomes.iter().map(|o| o.plots.len()).sum::<usize>(),
+        outcomes.iter().map(|o| o.traces.len()).sum::<usize>(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
 }
 
 /// Write every file to a unique temporary name first, then rename them all
