@@ -21,6 +21,7 @@ pub mod reference;
 pub mod report;
 pub mod sim;
 pub mod spec;
+pub mod vectors;
 
 pub use build_api::Build;
 

@@ -1,4 +1,4 @@
-//! The `pmsmc` command line: `check` and `compile`.
+//! The `pmsmc` command line: `check`, `compile` and `vectors`.
 //!
 //! Exit codes: 0 success, 2 bad input (spec or tables), 1 any other failure.
 
@@ -26,7 +26,7 @@ enum Cmd {
         /// The controller spec (pmsmc.toml).
         spec: PathBuf,
     },
-    /// Compile a spec to C or Rust source.
+    /// Compile a spec to C, Rust or HLS C++ source.
     Compile {
         spec: PathBuf,
         /// The back end.
@@ -41,12 +41,37 @@ enum Cmd {
         #[arg(long, value_enum, default_value = "fixed")]
         numeric: Numeric,
     },
+    /// Write golden vectors (raw inputs and states with the expected outputs and next states)
+    /// and portable C harnesses that check the `--target c` output against them.
+    Vectors {
+        spec: PathBuf,
+        /// Output folder (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+        /// Number of records (steps).
+        #[arg(long, default_value_t = 1000)]
+        count: usize,
+        /// A closed-loop trace from the reset against the plant of the FEA data, instead of
+        /// independent random steps.
+        #[arg(long)]
+        trace: bool,
+    },
 }
+
+/// The seed of the random golden vectors (`pmsmc vectors`, the HLS testbench).
+const VECTOR_SEED: u64 = 0x706d_736d_63;
+/// Records of the HLS testbench: random vectors and closed-loop trace steps.
+const HLS_VECTORS: usize = 10_000;
+const HLS_TRACE: usize = 5_000;
+/// The most records `pmsmc vectors` writes.
+const MAX_VECTORS: usize = 10_000_000;
 
 #[derive(Clone, Copy, ValueEnum)]
 enum Target {
     C,
     Rust,
+    /// HLS C++ for Vitis HLS, with its testbench, vectors, script and estimate.
+    Hls,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -83,9 +108,9 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
             numeric,
         } => {
             let t0 = Instant::now();
-            if numeric == Numeric::F32 && matches!(target, Target::Rust) {
+            if numeric == Numeric::F32 && !matches!(target, Target::C) {
                 return Err(Diagnostic::input(
-                    "--numeric f32 is a C output; for Rust use the fixed-point step (or f32 arithmetic of your own)",
+                    "--numeric f32 is a C output; for Rust and HLS use the fixed-point step (or f32 arithmetic of your own)",
                 ));
             }
             let c = pmsmc::compile(&spec)?;
@@ -104,12 +129,62 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
                     let src = pmsmc::back::rust::source(&c.program, &Default::default())?;
                     vec![(format!("{}.rs", c.program.prefix), src)]
                 }
+                Target::Hls => {
+                    let p = &c.program;
+                    let opts = pmsmc::back::hls::Options {
+                        prefix: None,
+                        hls: c.spec.hls.clone().unwrap_or_default(),
+                    };
+                    let v = pmsmc::vectors::random(p, HLS_VECTORS, true, VECTOR_SEED);
+                    let t = pmsmc::vectors::closed_loop(&c, p, HLS_TRACE)?;
+                    pmsmc::back::hls::folder(p, &opts, &v, &t)?
+                }
             };
             write_all(&out, &files)?;
             for (name, _) in &files {
                 println!("wrote {}", out.join(name).display());
             }
             println!("compiled in {:.1} ms", t0.elapsed().as_secs_f64() * 1e3);
+            Ok(())
+        }
+        Cmd::Vectors {
+            spec,
+            out,
+            count,
+            trace,
+        } => {
+            let t0 = Instant::now();
+            if count == 0 || count > MAX_VECTORS {
+                return Err(Diagnostic::input(format!(
+                    "--count {count}: expected a number of records from 1 to {MAX_VECTORS}"
+                ))
+                .field("--count"));
+            }
+            let c = pmsmc::compile(&spec)?;
+            for n in &c.notes {
+                eprintln!("{n}");
+            }
+            let p = &c.program;
+            let v = if trace {
+                pmsmc::vectors::closed_loop(&c, p, count)?
+            } else {
+                pmsmc::vectors::random(p, count, true, VECTOR_SEED)
+            };
+            let files = pmsmc::vectors::harness::files(p, &v)?;
+            write_all(&out, &files)?;
+            for (name, _) in &files {
+                println!("wrote {}", out.join(name).display());
+            }
+            println!(
+                "{} {} records in {:.1} ms; check the C of `pmsmc compile {} --target c --out {}` with {}_check_file.c (host) or {}_check_embedded.c (board)",
+                count,
+                if trace { "trace" } else { "random" },
+                t0.elapsed().as_secs_f64() * 1e3,
+                spec.display(),
+                out.display(),
+                p.prefix,
+                p.prefix
+            );
             Ok(())
         }
     }

@@ -6,6 +6,7 @@
 
 pub mod c;
 pub mod cf32;
+pub mod hls;
 pub mod lir;
 pub mod rust;
 

@@ -27,6 +27,17 @@ struct RawSpec {
     target: S<RawTarget>,
     budget: Option<RawBudget>,
     model: Option<RawModel>,
+    hls: Option<S<RawHls>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawHls {
+    part: Option<S<String>>,
+    clock_mhz: Option<S<f64>>,
+    setting: Option<S<String>>,
+    ii: Option<S<i64>>,
+    multipliers_max: Option<S<i64>>,
 }
 
 #[derive(Deserialize)]
@@ -276,6 +287,7 @@ const SECTIONS: &[&str] = &[
     "torque_controller",
     "current_controller",
     "target",
+    "hls",
 ];
 
 struct Cx<'a> {
@@ -1627,6 +1639,10 @@ impl Cx<'_> {
         let target = self.target(&raw.target)?;
         let budget = self.budget(raw.budget.as_ref(), &ranges, vdc)?;
         let model = self.model(raw.model.as_ref())?;
+        let hls = match &raw.hls {
+            Some(h) => Some(self.hls(h.get_ref())?),
+            None => None,
+        };
 
         let spec = Spec {
             path: self.path.to_path_buf(),
@@ -1646,6 +1662,7 @@ impl Cx<'_> {
             target,
             budget,
             model,
+            hls,
         };
         Ok((spec, options))
     }
@@ -1803,6 +1820,72 @@ impl Cx<'_> {
                 |x| x > 0.0 && x < 100.0,
                 "a percentage of each table's largest |value|, > 0 and < 100",
             )? / 100.0,
+        })
+    }
+
+    /// `[hls]`: the FPGA target of `--target hls`.
+    fn hls(&self, h: &RawHls) -> Result<Hls> {
+        let part = match &h.part {
+            Some(v) => {
+                let s = v.get_ref();
+                let ok = !s.is_empty()
+                    && s.len() <= 64
+                    && s.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+                if !ok {
+                    return Err(self.err(
+                        v,
+                        "hls.part",
+                        "expected an FPGA part name of letters, digits, `-`, `_` and `.`, at most 64 characters (e.g. \"xczu7ev-ffvc1156-2-e\")",
+                    ));
+                }
+                s.clone()
+            }
+            None => HLS_DEFAULT_PART.to_string(),
+        };
+        let clock_mhz = self.opt_num(
+            &h.clock_mhz,
+            100.0,
+            "hls.clock_mhz",
+            |x| x > 0.0 && x <= 1000.0,
+            "a clock frequency in MHz, > 0 and <= 1000",
+        )?;
+        let setting = self.choice(
+            &h.setting,
+            "hls.setting",
+            &[("throughput", HlsSetting::Throughput), ("area", HlsSetting::Area)],
+            HlsSetting::Throughput,
+        )?;
+        let int = |v: &S<i64>, key: &str, max: i64, what: &str| -> Result<u32> {
+            let x = *v.get_ref();
+            if (1..=max).contains(&x) {
+                Ok(x as u32)
+            } else {
+                Err(self.err(v, key, format!("expected {what} from 1 to {max}, got {x}")))
+            }
+        };
+        let ii = match &h.ii {
+            Some(v) => Some(int(v, "hls.ii", 100_000, "an initiation interval in clock cycles")?),
+            None if setting == HlsSetting::Throughput => Some(1),
+            None => None,
+        };
+        let multipliers_max = match (&h.multipliers_max, setting) {
+            (Some(v), HlsSetting::Area) => Some(int(v, "hls.multipliers_max", 1024, "a number of multipliers")?),
+            (Some(v), HlsSetting::Throughput) => {
+                return Err(self.err(
+                    v,
+                    "hls.multipliers_max",
+                    "`multipliers_max` limits the multipliers of setting = \"area\"; the throughput setting gives every product its own; set `setting = \"area\"` or remove the key",
+                ))
+            }
+            (None, HlsSetting::Area) => Some(4),
+            (None, HlsSetting::Throughput) => None,
+        };
+        Ok(Hls {
+            part,
+            clock_mhz,
+            setting,
+            ii,
+            multipliers_max,
         })
     }
 

@@ -293,6 +293,63 @@ pub struct Spec {
     pub target: Target,
     pub budget: Budget,
     pub model: ModelSpec,
+    /// `[hls]`: the FPGA target of `pmsmc compile --target hls`; `None` without the section
+    /// (the HLS back end then uses [`Hls::default`]).
+    pub hls: Option<Hls>,
+}
+
+/// The part `[hls]` assumes when `part` is not given: a Zynq UltraScale+ (DSP48E2 slices,
+/// BRAM18), the device of the ZCU104 board.
+pub const HLS_DEFAULT_PART: &str = "xczu7ev-ffvc1156-2-e";
+
+/// What the HLS schedule optimizes (`hls.setting`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HlsSetting {
+    /// `PIPELINE II=ii` (1 by default): a new sample every `ii` clocks, every product on its
+    /// own multiplier (multi-axis or hardware-in-the-loop use).
+    Throughput,
+    /// Few multipliers shared through `ALLOCATION` (`multipliers_max`), pipelined only when
+    /// `ii` is given: one control loop with thousands of clocks per sample.
+    Area,
+}
+
+/// `[hls]`, validated.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Hls {
+    /// The FPGA part of `run_hls.tcl` (`set_part`).
+    pub part: String,
+    /// The target clock, MHz (`create_clock -period`).
+    pub clock_mhz: f64,
+    pub setting: HlsSetting,
+    /// The pipeline's initiation interval in clocks; `None`: the step is not pipelined.
+    pub ii: Option<u32>,
+    /// The `ALLOCATION` limit on multiplier instances (area only).
+    pub multipliers_max: Option<u32>,
+}
+
+impl Default for Hls {
+    /// The throughput setting at 100 MHz on [`HLS_DEFAULT_PART`].
+    fn default() -> Self {
+        Hls {
+            part: HLS_DEFAULT_PART.to_string(),
+            clock_mhz: 100.0,
+            setting: HlsSetting::Throughput,
+            ii: Some(1),
+            multipliers_max: None,
+        }
+    }
+}
+
+impl Hls {
+    /// The area setting with `multipliers` shared multipliers, not pipelined, at 100 MHz.
+    pub fn area(multipliers: u32) -> Self {
+        Hls {
+            setting: HlsSetting::Area,
+            ii: None,
+            multipliers_max: Some(multipliers),
+            ..Hls::default()
+        }
+    }
 }
 
 /// How the current axes are given.
