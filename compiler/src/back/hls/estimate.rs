@@ -18,8 +18,9 @@
 //!   constants and casts free) and registers products (3 ns for one slice, 1.5 ns more per
 //!   doubling) and BRAM reads (one cycle);
 //! - in the area setting at most `multipliers_max` products start per clock, each on a
-//!   multiplier at least as wide (the multipliers are sized by the widest products), and a
-//!   ROM serves two reads per clock.
+//!   multiplier at least as wide; the multipliers' sizes (some of the widest product's, the
+//!   others of one smaller size) are those with the fewest DSP slices, then the shortest
+//!   latency; a ROM serves two reads per clock.
 //! LUTs and flip-flops of the datapath are not estimated.
 
 use std::fmt::Write;
@@ -385,6 +386,8 @@ pub struct Setting {
     pub ii: Option<u32>,
     /// Area: the number of shared multipliers, and their DSP slices each.
     pub units: Vec<u32>,
+    /// Area: DSP slices and latency with every multiplier of the widest product's size.
+    pub widest: Option<(u32, u32)>,
     pub dsp: u32,
     pub bram18: u32,
     pub rom_luts: u32,
@@ -529,21 +532,18 @@ fn schedule(g: &Graph, t: f64, units: &[u32], storage: &[Storage]) -> u32 {
     let mut done = vec![f64::NAN; n];
     let mut unit_busy: Vec<Vec<bool>> = vec![vec![]; units.len()];
     let mut port_busy: Vec<Vec<u32>> = vec![vec![]; storage.len()];
-    let mut scheduled = vec![false; n];
-    let mut left = n;
-    let eps = 1e-9;
-    while left > 0 {
-        // the ready node of highest priority
-        let mut best: Option<usize> = None;
-        for k in 0..n {
-            if scheduled[k] || g.nodes[k].deps.iter().any(|&d| !scheduled[d]) {
-                continue;
-            }
-            if best.map_or(true, |b| rest[k] > rest[b]) {
-                best = Some(k);
-            }
+    let mut waiting: Vec<usize> = g.nodes.iter().map(|x| x.deps.len()).collect();
+    let mut users: Vec<Vec<usize>> = vec![vec![]; n];
+    for (k, x) in g.nodes.iter().enumerate() {
+        for &d in &x.deps {
+            users[d].push(k);
         }
-        let k = best.expect("the graph is acyclic");
+    }
+    // the ready nodes, highest priority first (then the lowest index)
+    let mut ready_set: std::collections::BinaryHeap<(u32, std::cmp::Reverse<usize>)> =
+        (0..n).filter(|&k| waiting[k] == 0).map(|k| (rest[k], std::cmp::Reverse(k))).collect();
+    let eps = 1e-9;
+    while let Some((_, std::cmp::Reverse(k))) = ready_set.pop() {
         let ready = g.nodes[k].deps.iter().map(|&d| done[d]).fold(0.0f64, f64::max);
         let first = (ready / t - eps).ceil().max(0.0) as usize;
         done[k] = match g.nodes[k].kind {
@@ -613,8 +613,12 @@ fn schedule(g: &Graph, t: f64, units: &[u32], storage: &[Storage]) -> u32 {
                 }
             }
         };
-        scheduled[k] = true;
-        left -= 1;
+        for &u in &users[k] {
+            waiting[u] -= 1;
+            if waiting[u] == 0 {
+                ready_set.push((rest[u], std::cmp::Reverse(u)));
+            }
+        }
     }
     let end = done.iter().copied().fold(0.0f64, f64::max);
     (end / t - eps).ceil().max(1.0) as u32
@@ -646,14 +650,41 @@ pub fn estimate(p: &Program, lir: &Lir, names: &[String], hls: &Hls) -> Estimate
         HlsSetting::Throughput => 4,
     }
     .max(1) as usize;
-    let mut sizes: Vec<u32> = g.products.iter().map(|x| x.dsp()).collect();
-    sizes.sort_unstable_by(|a, b| b.cmp(a));
-    let units: Vec<u32> = (0..n_units).map(|k| sizes.get(k).copied().unwrap_or(0)).collect();
-    let lat_a = if g.products.is_empty() {
-        schedule(&g, t, &[0], &st_a)
-    } else {
-        schedule(&g, t, &units, &st_a)
-    };
+    // The multipliers' sizes: k of the widest product's size and the others of one smaller
+    // size (every product needs a multiplier at least as wide); the fewest DSP slices, then
+    // the shortest latency. `widest`: all of the widest size, for comparison.
+    let mut classes: Vec<u32> = g.products.iter().map(|x| x.dsp()).collect();
+    classes.sort_unstable();
+    classes.dedup();
+    let top = classes.last().copied().unwrap_or(0);
+    let mut configs: Vec<Vec<u32>> = vec![];
+    for k in 1..=n_units {
+        for &c in &classes {
+            if c < top || k == n_units {
+                let mut u = vec![top; k];
+                u.resize(n_units, c);
+                if !configs.contains(&u) {
+                    configs.push(u);
+                }
+            }
+        }
+    }
+    if configs.is_empty() {
+        configs.push(vec![0; n_units]);
+    }
+    let runs: Vec<(u32, u32, Vec<u32>)> = configs
+        .into_iter()
+        .map(|u| (u.iter().sum::<u32>(), schedule(&g, t, &u, &st_a), u))
+        .collect();
+    let widest = runs
+        .iter()
+        .find(|r| r.2.iter().all(|&x| x == top))
+        .map(|r| (r.0, r.1))
+        .unwrap_or((0, 0));
+    let (_, lat_a, units) = runs
+        .into_iter()
+        .min_by_key(|r| (r.0, r.1))
+        .expect("one configuration at least");
     let area_ii = match hls.setting {
         HlsSetting::Area => hls.ii,
         HlsSetting::Throughput => None,
@@ -673,6 +704,7 @@ pub fn estimate(p: &Program, lir: &Lir, names: &[String], hls: &Hls) -> Estimate
                 HlsSetting::Area => 1,
             }),
             units: vec![],
+            widest: None,
             dsp: dsp_total,
             bram18: bt,
             rom_luts: lt,
@@ -682,6 +714,7 @@ pub fn estimate(p: &Program, lir: &Lir, names: &[String], hls: &Hls) -> Estimate
         area: Setting {
             setting: HlsSetting::Area,
             ii: area_ii,
+            widest: Some(widest),
             dsp: units.iter().sum(),
             units,
             bram18: ba,
@@ -766,6 +799,14 @@ impl Estimate {
         );
         let _ = writeln!(o, "{}", self.line(&self.throughput));
         let _ = writeln!(o, "{}", self.line(&self.area));
+        if let Some((d, l)) = self.area.widest {
+            let _ = writeln!(
+                o,
+                "  (area with all {} multipliers of the widest product's size: {d} DSP48E2, latency {l} clocks = {:.2} us)",
+                self.area.units.len(),
+                l as f64 / self.clock_mhz
+            );
+        }
         let _ = writeln!(o, "{}\n", self.area_goal());
         let n = self.products.len();
         let nh = self.products.iter().filter(|p| p.helper).count();
@@ -822,7 +863,7 @@ impl Estimate {
             "- a product of wa x wb bits (the widths its operands' values need) takes DSP48E2 slices of 27x18 signed tiles, min(n(wa,27) n(wb,18), n(wa,18) n(wb,27)) with n(w,p) = 1 + ceil((w-p)/(p-1)) for w > p; one with an operand under 10 bits is built in fabric;",
             "- a table of more than 2048 bits is a ROM in BRAM18 (2 ports, 1 clock), a smaller one a LUT-ROM (width x ceil(len/64) LUTs per read port); in the throughput setting a table read more than twice per step is partitioned completely (or, above 1024 entries, into dual-port banks);",
             "- operations are chained within a clock (add of w bits 0.6 + 0.035 w ns, selects and clamps 0.4 and 0.8 ns more, a LUT-ROM 1.5 ns); products are registered (3 ns for one slice, 1.5 ns more per doubling), BRAM reads take one clock;",
-            "- area: at most `multipliers_max` products start per clock, each on a multiplier at least as wide (the multipliers are sized by the widest products), a ROM serves two reads per clock.",
+            "- area: at most `multipliers_max` products start per clock, each on a multiplier at least as wide; the multipliers are sized (some of the widest product's size, the others of one smaller size) for the fewest DSP slices, then the shortest latency; a ROM serves two reads per clock.",
             "LUTs and flip-flops of the datapath are not estimated; the synthesis report (csynth) is the measurement.",
         ] {
             let _ = writeln!(o, "{l}");
