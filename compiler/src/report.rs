@@ -255,6 +255,35 @@ pub fn check_summary(c: &Compiled) -> String {
         o,
         "         no division; no result leaves its format for any raw input and state (proved by raw-interval propagation)"
     );
+    if let Some(h) = &s.hls {
+        o.push_str(&hls_summary(p, h));
+    }
+    o
+}
+
+/// The `[hls]` lines of the summary: the estimates of both settings (`back::hls::estimate`).
+pub fn hls_summary(p: &Program, h: &crate::spec::Hls) -> String {
+    let mut o = String::new();
+    match crate::back::hls::estimate(p, h) {
+        Ok(e) => {
+            let _ = writeln!(
+                o,
+                "\nhls      estimates from the IR, not from a synthesis tool ({}, {} MHz; the spec selects {}; `--target hls` writes the details):",
+                h.part,
+                h.clock_mhz,
+                match h.setting {
+                    crate::spec::HlsSetting::Throughput => "throughput",
+                    crate::spec::HlsSetting::Area => "area",
+                }
+            );
+            let _ = writeln!(o, "         {}", e.line(&e.throughput));
+            let _ = writeln!(o, "         {}", e.line(&e.area));
+            let _ = writeln!(o, "         {}", e.area_goal());
+        }
+        Err(err) => {
+            let _ = writeln!(o, "\nhls      no estimate: {err}");
+        }
+    }
     o
 }
 
