@@ -207,8 +207,8 @@ static {{ pf }}_disk_t {{ pf }}_disk(int32_t x, int32_t y, int sx, int sy, int o
     {{ pf }}_disk_t o;
     int h = 0;
     int32_t z = 0, sc = 32768;
-    int sh;
     if (sq != 0u) {
+        int sh;
         z = r_raw * {{ pf }}_rsqrt16(sq, &h);
         sh = ks + h + e;
         sc = sh <= 13 ? 32768 : sh >= 31 ? 0 : (z >> sh) > 32768 ? 32768 : (z >> sh);

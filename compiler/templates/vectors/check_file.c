@@ -119,6 +119,7 @@ int main(int argc, char **argv)
         {{ pf }}_step(&st, &in, &out);
         {{ uc }}_OUTPUT_FIELDS(PMSMC_SAME_OUT)
         {{ uc }}_STATE_FIELDS(PMSMC_SAME_NEXT)
+        (void)k;
         failed += bad;
     }
     fclose(f);
