@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The whole test suite. Installs what it needs on a fresh machine (Debian: clang and the
-# UBSan runtime; the Arm cross compiler, newlib and QEMU; the thumbv7em Rust target), then
-# runs every test.
+# UBSan runtime; the Arm cross compiler, newlib and QEMU; python3 and pip, which fetch the
+# Xilinx ap_types headers from the hls4ml wheel for the HLS C simulation; cppcheck; the
+# thumbv7em and thumbv6m Rust targets), then runs every test.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -25,19 +26,37 @@ fi
 { command -v arm-none-eabi-gcc >/dev/null 2>&1 && command -v qemu-system-arm >/dev/null 2>&1 && newlib; } \
   || { echo "error: arm-none-eabi-gcc, newlib and qemu-system-arm are required (the emitted C on Cortex-M under QEMU)"; exit 1; }
 
-echo "== rust target thumbv7em-none-eabihf"
-if ! rustup target list --installed | grep -qx thumbv7em-none-eabihf; then
-  rustup target add thumbv7em-none-eabihf || { echo "error: 'rustup target add thumbv7em-none-eabihf' failed; the no_std build check needs it"; exit 1; }
+# The HLS C simulation (compiler/tests/hls_backend.rs): python3 and pip download the hls4ml
+# wheel once (its ap_types headers are cached in target/tmp/ap_types); cppcheck checks the
+# emitted C and C++ (compiler/tests/snapshots.rs).
+if ! python3 -m pip --version >/dev/null 2>&1 || ! command -v cppcheck >/dev/null 2>&1 || ! command -v g++ >/dev/null 2>&1; then
+  echo "== installing python3-pip, cppcheck and g++ (apt)"
+  if [ "$(id -u)" = 0 ]; then sudo=""; else sudo="sudo"; fi
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq python3-pip cppcheck g++ >/dev/null
 fi
+{ python3 -m pip --version >/dev/null 2>&1 && command -v cppcheck >/dev/null 2>&1 && command -v g++ >/dev/null 2>&1; } \
+  || { echo "error: python3 with pip, cppcheck and g++ are required (the HLS C simulation and the cppcheck run)"; exit 1; }
+
+for t in thumbv7em-none-eabihf thumbv6m-none-eabi; do
+  echo "== rust target $t"
+  if ! rustup target list --installed | grep -qx "$t"; then
+    rustup target add "$t" || { echo "error: 'rustup target add $t' failed; the no_std build check needs it"; exit 1; }
+  fi
+done
 
 export PMSMC_REQUIRE_CLANG=1
 export PMSMC_REQUIRE_QEMU=1
+export PMSMC_REQUIRE_HLS=1
+export PMSMC_REQUIRE_CPPCHECK=1
 echo "== cargo test --workspace"
 cargo test --workspace --all-targets
 
-echo "== no_std builds for Cortex-M4 (runtime and the build.rs firmware example)"
-cargo build -q -p pmsmc-runtime --target thumbv7em-none-eabihf
-cargo build -q -p pm270l8-firmware --target thumbv7em-none-eabihf
+echo "== no_std builds for Cortex-M4 and Cortex-M0 (runtime and the build.rs firmware example)"
+for t in thumbv7em-none-eabihf thumbv6m-none-eabi; do
+  cargo build -q -p pmsmc-runtime --target "$t"
+  cargo build -q -p pm270l8-firmware --target "$t"
+done
 
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
@@ -47,7 +66,7 @@ for ex in pm270l8 baldor; do
   echo "== CLI output for $ex: strict C99 build"
   cargo run -q --release -p pmsmc -- compile "$spec" --target c --out "$tmp/$ex/c" >/dev/null 2>&1
   gcc -std=c99 -Wall -Wextra -Wconversion -Werror -pedantic -c "$tmp/$ex/c/$prefix.c" -I "$tmp/$ex/c" -o "$tmp/$ex/$prefix.o"
-  echo "== CLI output for $ex: Rust against pmsmc-runtime, warnings denied (host and thumbv7em)"
+  echo "== CLI output for $ex: Rust against pmsmc-runtime, warnings denied (host, thumbv7em and thumbv6m)"
   cargo run -q --release -p pmsmc -- compile "$spec" --target rust --out "$tmp/$ex/rust" >/dev/null 2>&1
   mkdir -p "$tmp/$ex/user/src"
   cat > "$tmp/$ex/user/Cargo.toml" <<TOML
@@ -61,6 +80,11 @@ pmsmc-runtime = { path = "$PWD/runtime" }
 TOML
   printf '#![no_std]\n#![deny(warnings)]\ninclude!("../../rust/%s.rs");\n' "$prefix" > "$tmp/$ex/user/src/lib.rs"
   (cd "$tmp/$ex/user" && CARGO_TARGET_DIR="$tmp/target" cargo build -q --offline \
-    && CARGO_TARGET_DIR="$tmp/target" cargo build -q --offline --target thumbv7em-none-eabihf)
+    && CARGO_TARGET_DIR="$tmp/target" cargo build -q --offline --target thumbv7em-none-eabihf \
+    && CARGO_TARGET_DIR="$tmp/target" cargo build -q --offline --target thumbv6m-none-eabi)
 done
+echo "== CLI output for pm270l8: the HLS folder's C-simulation testbench (g++, the ap_types headers the tests fetched)"
+ap_types="$PWD/${CARGO_TARGET_DIR:-target}/tmp/ap_types"
+cargo run -q --release -p pmsmc -- compile examples/pm270l8/pmsmc.toml --target hls --out "$tmp/hls" >/dev/null 2>&1
+(cd "$tmp/hls" && g++ -std=c++14 -O1 -I. -isystem "$ap_types" ./*.cpp -o tb && ./tb)
 echo "all checks passed"

@@ -207,3 +207,28 @@ fn embedded_trace_on_cortex_m0() {
     let out = run_on_board(&dir, "microbit", &["-mcpu=cortex-m0", "-mthumb"], "cortex-m0/microbit.ld");
     assert_eq!(out.trim(), "PASS pm270: 600 trace records bit-exact, outputs and next state");
 }
+
+/// `pmsmc compile --target hls` writes the whole folder (built and run by `hls_backend.rs`
+/// through the library, and by `scripts/test.sh` from this command).
+#[test]
+fn compile_target_hls_writes_the_folder() {
+    let dir = fresh("hls");
+    let spec = example_spec();
+    let o = pmsmc(&["compile", spec.to_str().unwrap(), "--target", "hls", "--out", dir.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        ["pm270.cpp", "pm270.h", "pm270_estimate.txt", "pm270_trace.txt", "pm270_vectors.txt", "run_hls.tcl", "tb_pm270.cpp"]
+    );
+    let v = std::fs::read_to_string(dir.join("pm270_vectors.txt")).unwrap();
+    assert!(v.contains("\npmsmc-vectors 1 random 6 5 7 10000\n"));
+    let t = std::fs::read_to_string(dir.join("pm270_trace.txt")).unwrap();
+    assert!(t.contains("\npmsmc-vectors 1 trace 6 5 7 5000\n"));
+    let o = pmsmc(&["compile", spec.to_str().unwrap(), "--target", "hls", "--numeric", "f32", "--out", dir.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "--numeric f32 is C only");
+}
