@@ -59,7 +59,7 @@ enum Cmd {
 }
 
 /// The seed of the random golden vectors (`pmsmc vectors`, the HLS testbench).
-const VECTOR_SEED: u64 = 0x706d_736d_63;
+const VECTOR_SEED: u64 = 0x0070_6d73_6d63;
 /// Records of the HLS testbench: random vectors and closed-loop trace steps.
 const HLS_VECTORS: usize = 10_000;
 const HLS_TRACE: usize = 5_000;

@@ -46,7 +46,8 @@ fn ap_types() -> Option<PathBuf> {
     match DIR.get_or_init(fetch_ap_types) {
         Ok(d) => Some(d.clone()),
         Err(why) => {
-            let required = std::env::var_os("CI").is_some() || std::env::var_os("PMSMC_REQUIRE_HLS").is_some();
+            let required =
+                std::env::var_os("CI").is_some() || std::env::var_os("PMSMC_REQUIRE_HLS").is_some();
             assert!(
                 !required,
                 "the HLS C simulation is required here (CI or PMSMC_REQUIRE_HLS is set), but the Xilinx ap_types headers could not be had: {why}"
@@ -67,12 +68,21 @@ fn fetch_ap_types() -> Result<PathBuf, String> {
     if !common::on_path("python3") {
         return Err("python3 is not on PATH (Debian: apt-get install python3 python3-pip)".into());
     }
-    let stage = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("ap_types-fetch-{}", std::process::id()));
+    let stage = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ap_types-fetch-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&stage);
     std::fs::create_dir_all(stage.join("wheel")).map_err(|e| e.to_string())?;
     let t0 = Instant::now();
     let out = Command::new("python3")
-        .args(["-m", "pip", "download", "--no-deps", "--disable-pip-version-check", "--quiet", "-d"])
+        .args([
+            "-m",
+            "pip",
+            "download",
+            "--no-deps",
+            "--disable-pip-version-check",
+            "--quiet",
+            "-d",
+        ])
         .arg(stage.join("wheel"))
         .arg(AP_TYPES_WHEEL)
         .output()
@@ -108,16 +118,27 @@ fn fetch_ap_types() -> Result<PathBuf, String> {
             String::from_utf8_lossy(&out.stderr)
         ));
     }
-    if std::fs::rename(stage.join("ap_types"), &cache).is_err() && !cache.join("ap_int.h").is_file() {
+    if std::fs::rename(stage.join("ap_types"), &cache).is_err() && !cache.join("ap_int.h").is_file()
+    {
         return Err(format!("cannot move the headers to {}", cache.display()));
     }
     let _ = std::fs::remove_dir_all(&stage);
-    eprintln!("fetched the ap_types headers from {AP_TYPES_WHEEL} in {:.1?} into {}", t0.elapsed(), cache.display());
+    eprintln!(
+        "fetched the ap_types headers from {AP_TYPES_WHEEL} in {:.1?} into {}",
+        t0.elapsed(),
+        cache.display()
+    );
     Ok(cache)
 }
 
 /// The flags of the strict build (see the module comment for the two exceptions).
-const STRICT_CXX: &[&str] = &["-std=c++14", "-Wall", "-Wextra", "-Werror", "-Wno-unknown-pragmas"];
+const STRICT_CXX: &[&str] = &[
+    "-std=c++14",
+    "-Wall",
+    "-Wextra",
+    "-Werror",
+    "-Wno-unknown-pragmas",
+];
 
 /// Write the folder and build its testbench as the user would, from inside it. Returns the
 /// folder (the binary is `tb` in it).
@@ -128,12 +149,21 @@ fn build(files: &[(String, String)], tag: &str, ap: &Path) -> PathBuf {
     for (name, text) in files {
         std::fs::write(dir.join(name), text).unwrap();
     }
-    let cpp: Vec<String> = files.iter().map(|f| f.0.clone()).filter(|n| n.ends_with(".cpp")).collect();
+    let cpp: Vec<String> = files
+        .iter()
+        .map(|f| f.0.clone())
+        .filter(|n| n.ends_with(".cpp"))
+        .collect();
     let t0 = Instant::now();
     let mut gxx = Command::new("g++");
     gxx.current_dir(&dir)
         .args(STRICT_CXX)
-        .args(["-O1", "-Wno-uninitialized", "-Wno-maybe-uninitialized", "-I."])
+        .args([
+            "-O1",
+            "-Wno-uninitialized",
+            "-Wno-maybe-uninitialized",
+            "-I.",
+        ])
         .arg("-isystem")
         .arg(ap)
         .args(&cpp)
@@ -149,7 +179,10 @@ fn build(files: &[(String, String)], tag: &str, ap: &Path) -> PathBuf {
             .arg("-isystem")
             .arg(ap)
             .args(&cpp);
-        common::run(&mut clang, &format!("clang++ -fsyntax-only of the HLS folder {tag}"));
+        common::run(
+            &mut clang,
+            &format!("clang++ -fsyntax-only of the HLS folder {tag}"),
+        );
     }
     dir
 }
@@ -163,7 +196,12 @@ fn run_tb(dir: &Path, args: &[&str]) -> (bool, String) {
         .output()
         .expect("run the testbench");
     let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
-    eprintln!("{}: ran in {:.1?}: {}", dir.display(), t0.elapsed(), stdout.trim());
+    eprintln!(
+        "{}: ran in {:.1?}: {}",
+        dir.display(),
+        t0.elapsed(),
+        stdout.trim()
+    );
     if !out.status.success() {
         eprintln!("{}", String::from_utf8_lossy(&out.stderr));
     }
@@ -179,7 +217,11 @@ fn smooth_trace(p: &Program, n: usize, seed: u64) -> Vectors {
         common::Cmd::Step(v) => Some(v.clone()),
         _ => None,
     });
-    vectors::sequence(p, inputs, &format!("{n} steps from reset with smooth inputs"))
+    vectors::sequence(
+        p,
+        inputs,
+        &format!("{n} steps from reset with smooth inputs"),
+    )
 }
 
 /// Emit, build, replay; the testbench must pass with the expected counts.
@@ -187,7 +229,11 @@ fn check(p: &Program, v: &Vectors, t: &Vectors, tag: &str, hls: Hls) -> Option<P
     let ap = ap_types()?;
     let opts = Options { prefix: None, hls };
     let files = hls::folder(p, &opts, v, t).unwrap_or_else(|e| panic!("{tag}: {e}"));
-    assert_eq!(files, hls::folder(p, &opts, v, t).unwrap(), "{tag}: the output is deterministic");
+    assert_eq!(
+        files,
+        hls::folder(p, &opts, v, t).unwrap(),
+        "{tag}: the output is deterministic"
+    );
     let dir = build(&files, tag, &ap);
     let (ok, line) = run_tb(&dir, &[]);
     let want = format!(
@@ -196,7 +242,10 @@ fn check(p: &Program, v: &Vectors, t: &Vectors, tag: &str, hls: Hls) -> Option<P
         v.records.len(),
         t.records.len()
     );
-    assert!(ok && line.starts_with(&want), "{tag}: the testbench says {line:?}, expected {want:?}");
+    assert!(
+        ok && line.starts_with(&want),
+        "{tag}: the testbench says {line:?}, expected {want:?}"
+    );
     assert_eq!(line.lines().count(), 1, "{tag}: one line");
     Some(dir)
 }
@@ -206,7 +255,10 @@ fn check_compiled(c: &pmsmc::Compiled, tag: &str, n: usize, steps: usize) {
     let p = &c.program;
     let v = vectors::random(p, n, true, SEED);
     let t = vectors::closed_loop(c, p, steps).unwrap_or_else(|e| panic!("{e}"));
-    eprintln!("{tag}: {n} vectors and a {steps}-step trace from the interpreter in {:.1?}", t0.elapsed());
+    eprintln!(
+        "{tag}: {n} vectors and a {steps}-step trace from the interpreter in {:.1?}",
+        t0.elapsed()
+    );
     let hls = c.spec.hls.clone().unwrap_or_default();
     check(p, &v, &t, tag, hls);
 }
@@ -226,7 +278,8 @@ fn example_pm270l8() {
 
 #[test]
 fn example_baldor_2d_map() {
-    let c = pmsmc::compile(&root().join("examples/baldor/pmsmc.toml")).unwrap_or_else(|e| panic!("{e}"));
+    let c = pmsmc::compile(&root().join("examples/baldor/pmsmc.toml"))
+        .unwrap_or_else(|e| panic!("{e}"));
     check_compiled(&c, "baldor", 100_000, 10_000);
 }
 
@@ -260,17 +313,30 @@ fn synthetic_32_bit_tables_and_a_failing_testbench() {
         let mut lines: Vec<String> = text.lines().map(String::from).collect();
         let first = lines.iter().position(|l| !l.starts_with('#')).unwrap() + 1;
         // one output of record 7, one bit flipped
-        let mut vals: Vec<i64> = lines[first + 7].split(' ').map(|x| x.parse().unwrap()).collect();
+        let mut vals: Vec<i64> = lines[first + 7]
+            .split(' ')
+            .map(|x| x.parse().unwrap())
+            .collect();
         vals[out_at] ^= 1;
-        lines[first + 7] = vals.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(" ");
+        lines[first + 7] = vals
+            .iter()
+            .map(|v| v.to_string())
+            .collect::<Vec<_>>()
+            .join(" ");
         std::fs::write(&path, lines.join("\n") + "\n").unwrap();
         let (ok, line) = run_tb(&dir, &[]);
-        assert!(!ok && line.starts_with("FAIL hbt: "), "a changed {kind} output must fail: {line:?}");
+        assert!(
+            !ok && line.starts_with("FAIL hbt: "),
+            "a changed {kind} output must fail: {line:?}"
+        );
         std::fs::write(&path, text).unwrap();
     }
     // a limit on the records replayed (co-simulation) and a missing file
     let (ok, line) = run_tb(&dir, &["50"]);
-    assert!(ok && line.starts_with("PASS hbt: 50 random vectors and 50 closed-loop trace steps"), "{line}");
+    assert!(
+        ok && line.starts_with("PASS hbt: 50 random vectors and 50 closed-loop trace steps"),
+        "{line}"
+    );
     std::fs::remove_file(dir.join("hbt_trace.txt")).unwrap();
     let (ok, line) = run_tb(&dir, &[]);
     assert!(!ok && line.contains("cannot open hbt_trace.txt"), "{line}");
@@ -283,11 +349,20 @@ fn emitted_directives_and_script() {
     let v = vectors::random(&p, 10, true, 1);
     let t = smooth_trace(&p, 10, 2);
     let thr = hls::folder(&p, &Options::default(), &v, &t).unwrap();
-    let get = |files: &[(String, String)], n: &str| files.iter().find(|f| f.0 == n).unwrap().1.clone();
+    let get =
+        |files: &[(String, String)], n: &str| files.iter().find(|f| f.0 == n).unwrap().1.clone();
     let names: Vec<&str> = thr.iter().map(|f| f.0.as_str()).collect();
     assert_eq!(
         names,
-        ["hbt.h", "hbt.cpp", "tb_hbt.cpp", "run_hls.tcl", "hbt_estimate.txt", "hbt_vectors.txt", "hbt_trace.txt"]
+        [
+            "hbt.h",
+            "hbt.cpp",
+            "tb_hbt.cpp",
+            "run_hls.tcl",
+            "hbt_estimate.txt",
+            "hbt_vectors.txt",
+            "hbt_trace.txt"
+        ]
     );
     let h = get(&thr, "hbt.h");
     for want in [
@@ -305,7 +380,11 @@ fn emitted_directives_and_script() {
     for port in &p.inputs {
         if port.ty == pmsmc::ir::Ty::Fixed {
             let w = p.fmt(port.node).width;
-            assert!(h.contains(&format!("ap_int<{w}> {};", port.name)), "input {} is not ap_int<{w}>", port.name);
+            assert!(
+                h.contains(&format!("ap_int<{w}> {};", port.name)),
+                "input {} is not ap_int<{w}>",
+                port.name
+            );
         }
     }
     let s = get(&thr, "hbt.cpp");
@@ -322,7 +401,10 @@ fn emitted_directives_and_script() {
     ] {
         assert!(s.contains(want), "source lacks {want:?}");
     }
-    assert!(!s.contains("ALLOCATION"), "the throughput setting shares no multipliers");
+    assert!(
+        !s.contains("ALLOCATION"),
+        "the throughput setting shares no multipliers"
+    );
     let tcl = get(&thr, "run_hls.tcl");
     for want in [
         "set_top hbt_step",
@@ -340,15 +422,34 @@ fn emitted_directives_and_script() {
     a.clock_mhz = 250.0;
     a.part = "xc7z020clg400-1".into();
     a.ii = Some(50);
-    let area = hls::folder(&p, &Options { prefix: None, hls: a }, &v, &t).unwrap();
+    let area = hls::folder(
+        &p,
+        &Options {
+            prefix: None,
+            hls: a,
+        },
+        &v,
+        &t,
+    )
+    .unwrap();
     let s = get(&area, "hbt.cpp");
     assert!(s.contains("#pragma HLS ALLOCATION operation instances=mul limit=3"));
     assert!(s.contains("#pragma HLS PIPELINE II=50") && s.contains("#pragma HLS INLINE\n    // "));
     let tcl = get(&area, "run_hls.tcl");
-    assert!(tcl.contains("set_top hbt_top") && tcl.contains("set_part {xc7z020clg400-1}") && tcl.contains("-period 4.000"));
+    assert!(
+        tcl.contains("set_top hbt_top")
+            && tcl.contains("set_part {xc7z020clg400-1}")
+            && tcl.contains("-period 4.000")
+    );
     let est = get(&area, "hbt_estimate.txt");
-    assert!(est.starts_with("HLS estimates of hbt from the IR (not from a synthesis tool)"), "{est}");
-    assert!(est.contains("area (ALLOCATION mul limit=3, PIPELINE II=50)"), "{est}");
+    assert!(
+        est.starts_with("HLS estimates of hbt from the IR (not from a synthesis tool)"),
+        "{est}"
+    );
+    assert!(
+        est.contains("area (ALLOCATION mul limit=3, PIPELINE II=50)"),
+        "{est}"
+    );
     // the vector files are the library's text
     assert_eq!(get(&thr, "hbt_vectors.txt"), v.to_text(&p));
     assert_eq!(t.kind, Kind::Trace);
@@ -360,9 +461,18 @@ fn example_estimates() {
     let c = pmsmc::compile(&example_spec()).unwrap_or_else(|e| panic!("{e}"));
     let e = hls::estimate(&c.program, &Hls::area(4)).unwrap();
     eprintln!("{}", e.report());
-    assert!(e.throughput.dsp >= e.area.dsp, "sharing never needs more slices");
-    assert!(e.area.latency >= e.throughput.latency, "sharing is never faster");
+    assert!(
+        e.throughput.dsp >= e.area.dsp,
+        "sharing never needs more slices"
+    );
+    assert!(
+        e.area.latency >= e.throughput.latency,
+        "sharing is never faster"
+    );
     assert_eq!(e.area.units.len(), 4);
-    assert!(e.products.iter().all(|p| p.wa >= 1 && p.wb >= 1 && p.wa <= 64 && p.wb <= 64));
+    assert!(e
+        .products
+        .iter()
+        .all(|p| p.wa >= 1 && p.wb >= 1 && p.wa <= 64 && p.wb <= 64));
     assert!(e.path_ops > 10 && e.path_products > 0);
 }

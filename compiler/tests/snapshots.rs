@@ -24,7 +24,9 @@ use common::example_spec;
 use pmsmc::back::{c, hls};
 
 fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(name)
 }
 
 fn check_snapshot(name: &str, text: &str) {
@@ -85,7 +87,11 @@ fn example_c_and_hls() {
 }
 
 fn cppcheck(lang: &str, files: &[PathBuf], dir: &Path, extra: &[&str]) {
-    let std_flag = if lang == "c" { "--std=c99" } else { "--std=c++14" };
+    let std_flag = if lang == "c" {
+        "--std=c99"
+    } else {
+        "--std=c++14"
+    };
     let mut cmd = Command::new("cppcheck");
     cmd.args([
         std_flag,
@@ -108,7 +114,12 @@ fn cppcheck(lang: &str, files: &[PathBuf], dir: &Path, extra: &[&str]) {
 
 #[test]
 fn cppcheck_is_clean() {
-    if !common::tools_available(&["cppcheck"], "PMSMC_REQUIRE_CPPCHECK", "the cppcheck run", "apt-get install cppcheck") {
+    if !common::tools_available(
+        &["cppcheck"],
+        "PMSMC_REQUIRE_CPPCHECK",
+        "the cppcheck run",
+        "apt-get install cppcheck",
+    ) {
         return;
     }
     let c = example();
@@ -140,12 +151,27 @@ fn cppcheck_is_clean() {
     }
     // the HLS C++ and testbench of the example (area) and of a synthetic program (throughput)
     for (tag, p, setting) in [
-        ("hls_example", c.program.clone(), c.spec.hls.clone().unwrap_or_default()),
-        ("hls_w32", synthetic::program_for(synthetic::W32_M0, "cpc"), pmsmc::spec::Hls::default()),
+        (
+            "hls_example",
+            c.program.clone(),
+            c.spec.hls.clone().unwrap_or_default(),
+        ),
+        (
+            "hls_w32",
+            synthetic::program_for(synthetic::W32_M0, "cpc"),
+            pmsmc::spec::Hls::default(),
+        ),
     ] {
         let d = dir.join(tag);
         std::fs::create_dir_all(&d).unwrap();
-        let h = hls::write(&p, &hls::Options { prefix: None, hls: setting }).unwrap();
+        let h = hls::write(
+            &p,
+            &hls::Options {
+                prefix: None,
+                hls: setting,
+            },
+        )
+        .unwrap();
         let mut files = vec![];
         for (name, text) in &h.files {
             std::fs::write(d.join(name), text).unwrap();

@@ -36,9 +36,24 @@ fn cli_vectors(dir: &Path, extra: &[&str]) {
     let mut args = vec!["vectors", spec.to_str().unwrap(), "--out", d];
     args.extend(extra);
     let o = pmsmc(&args);
-    assert!(o.status.success(), "pmsmc vectors: {}", String::from_utf8_lossy(&o.stderr));
-    let o = pmsmc(&["compile", spec.to_str().unwrap(), "--target", "c", "--out", d]);
-    assert!(o.status.success(), "pmsmc compile: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "pmsmc vectors: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let o = pmsmc(&[
+        "compile",
+        spec.to_str().unwrap(),
+        "--target",
+        "c",
+        "--out",
+        d,
+    ]);
+    assert!(
+        o.status.success(),
+        "pmsmc compile: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 }
 
 /// Build the host harness (strict C99) in `dir` and run it on `file`: (success, stdout).
@@ -57,32 +72,56 @@ fn host_check(dir: &Path, file: &str) -> (bool, String) {
         common::run(&mut cc, "gcc of the file harness");
     }
     let out = Command::new(&exe).arg(dir.join(file)).output().unwrap();
-    (out.status.success(), String::from_utf8_lossy(&out.stdout).into_owned())
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+    )
 }
 
 #[test]
 fn file_harness_on_the_host() {
     let dir = fresh("host");
     cli_vectors(&dir, &["--count", "5000"]);
-    for f in ["pm270_vectors.txt", "pm270_check_file.c", "pm270_check_embedded.c", "pm270_vectors.h"] {
+    for f in [
+        "pm270_vectors.txt",
+        "pm270_check_file.c",
+        "pm270_check_embedded.c",
+        "pm270_vectors.h",
+    ] {
         assert!(dir.join(f).is_file(), "{f} is written");
     }
     let text = std::fs::read_to_string(dir.join("pm270_vectors.txt")).unwrap();
     assert!(text.starts_with("# pmsmc golden vectors (format 1) of PM270L8"));
-    assert!(text.contains("\npmsmc-vectors 1 random 6 5 7 5000\n"), "header line");
+    assert!(
+        text.contains("\npmsmc-vectors 1 random 6 5 7 5000\n"),
+        "header line"
+    );
     let (ok, line) = host_check(&dir, "pm270_vectors.txt");
     assert!(ok, "{line}");
-    assert_eq!(line.trim(), format!("PASS pm270: 5000 random records bit-exact, outputs and next state ({})", dir.join("pm270_vectors.txt").display()));
+    assert_eq!(
+        line.trim(),
+        format!(
+            "PASS pm270: 5000 random records bit-exact, outputs and next state ({})",
+            dir.join("pm270_vectors.txt").display()
+        )
+    );
     // one changed bit of an expected next state fails
     let mut lines: Vec<String> = text.lines().map(String::from).collect();
     let last = lines.len() - 1;
     let mut vals: Vec<i64> = lines[last].split(' ').map(|x| x.parse().unwrap()).collect();
     let n = vals.len();
     vals[n - 1] ^= 1;
-    lines[last] = vals.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(" ");
+    lines[last] = vals
+        .iter()
+        .map(|v| v.to_string())
+        .collect::<Vec<_>>()
+        .join(" ");
     std::fs::write(dir.join("bad.txt"), lines.join("\n") + "\n").unwrap();
     let (ok, line) = host_check(&dir, "bad.txt");
-    assert!(!ok && line.starts_with("FAIL pm270: 1 of 5000 random records differ"), "{line}");
+    assert!(
+        !ok && line.starts_with("FAIL pm270: 1 of 5000 random records differ"),
+        "{line}"
+    );
     let (ok, line) = host_check(&dir, "missing.txt");
     assert!(!ok && line.starts_with("FAIL pm270: cannot open"), "{line}");
 }
@@ -92,17 +131,31 @@ fn trace_file_on_the_host() {
     let dir = fresh("trace");
     cli_vectors(&dir, &["--trace", "--count", "3000"]);
     let (ok, line) = host_check(&dir, "pm270_trace.txt");
-    assert!(ok && line.starts_with("PASS pm270: 3000 trace records bit-exact"), "{line}");
+    assert!(
+        ok && line.starts_with("PASS pm270: 3000 trace records bit-exact"),
+        "{line}"
+    );
 }
 
 #[test]
 fn bad_count_exits_2() {
     let dir = fresh("count");
     let spec = example_spec();
-    let o = pmsmc(&["vectors", spec.to_str().unwrap(), "--out", dir.to_str().unwrap(), "--count", "0"]);
+    let o = pmsmc(&[
+        "vectors",
+        spec.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--count",
+        "0",
+    ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--count"));
-    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0, "nothing is written");
+    assert_eq!(
+        std::fs::read_dir(&dir).unwrap().count(),
+        0,
+        "nothing is written"
+    );
 }
 
 const GCC: &str = "arm-none-eabi-gcc";
@@ -117,7 +170,11 @@ fn run_on_board(dir: &Path, machine: &str, cpu: &[&str], ld: &str) -> String {
     cc.args(common::STRICT_C)
         .arg("-O2")
         .args(cpu)
-        .args(["-nostartfiles", "--specs=nano.specs", "-DPMSMC_CHECK=pm270_check_vectors"])
+        .args([
+            "-nostartfiles",
+            "--specs=nano.specs",
+            "-DPMSMC_CHECK=pm270_check_vectors",
+        ])
         .arg("-I")
         .arg(dir)
         .arg("-I")
@@ -155,7 +212,11 @@ fn run_on_board(dir: &Path, machine: &str, cpu: &[&str], ld: &str) -> String {
     let out = child.wait_with_output().unwrap();
     eprintln!("{machine}: QEMU ran {:.1?}", start.elapsed());
     let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
-    assert!(out.status.success(), "{machine}: the check failed: {stdout}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{machine}: the check failed: {stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     stdout
 }
 
@@ -182,7 +243,10 @@ fn embedded_harness_on_cortex_m4() {
         &["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=soft"],
         "cortex-m4/mps2-an386.ld",
     );
-    assert_eq!(out.trim(), "PASS pm270: 1000 random records bit-exact, outputs and next state");
+    assert_eq!(
+        out.trim(),
+        "PASS pm270: 1000 random records bit-exact, outputs and next state"
+    );
 }
 
 /// The example for the Cortex-M0 (its profile), a 600-step closed-loop trace compiled in,
@@ -204,8 +268,16 @@ fn embedded_trace_on_cortex_m0() {
     for f in [&files.header_name, &files.source_name] {
         std::fs::copy(dir.join("c").join(f), dir.join(f)).unwrap();
     }
-    let out = run_on_board(&dir, "microbit", &["-mcpu=cortex-m0", "-mthumb"], "cortex-m0/microbit.ld");
-    assert_eq!(out.trim(), "PASS pm270: 600 trace records bit-exact, outputs and next state");
+    let out = run_on_board(
+        &dir,
+        "microbit",
+        &["-mcpu=cortex-m0", "-mthumb"],
+        "cortex-m0/microbit.ld",
+    );
+    assert_eq!(
+        out.trim(),
+        "PASS pm270: 600 trace records bit-exact, outputs and next state"
+    );
 }
 
 /// `pmsmc compile --target hls` writes the whole folder (built and run by `hls_backend.rs`
@@ -214,7 +286,14 @@ fn embedded_trace_on_cortex_m0() {
 fn compile_target_hls_writes_the_folder() {
     let dir = fresh("hls");
     let spec = example_spec();
-    let o = pmsmc(&["compile", spec.to_str().unwrap(), "--target", "hls", "--out", dir.to_str().unwrap()]);
+    let o = pmsmc(&[
+        "compile",
+        spec.to_str().unwrap(),
+        "--target",
+        "hls",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let mut names: Vec<String> = std::fs::read_dir(&dir)
         .unwrap()
@@ -223,12 +302,29 @@ fn compile_target_hls_writes_the_folder() {
     names.sort();
     assert_eq!(
         names,
-        ["pm270.cpp", "pm270.h", "pm270_estimate.txt", "pm270_trace.txt", "pm270_vectors.txt", "run_hls.tcl", "tb_pm270.cpp"]
+        [
+            "pm270.cpp",
+            "pm270.h",
+            "pm270_estimate.txt",
+            "pm270_trace.txt",
+            "pm270_vectors.txt",
+            "run_hls.tcl",
+            "tb_pm270.cpp"
+        ]
     );
     let v = std::fs::read_to_string(dir.join("pm270_vectors.txt")).unwrap();
     assert!(v.contains("\npmsmc-vectors 1 random 6 5 7 10000\n"));
     let t = std::fs::read_to_string(dir.join("pm270_trace.txt")).unwrap();
     assert!(t.contains("\npmsmc-vectors 1 trace 6 5 7 5000\n"));
-    let o = pmsmc(&["compile", spec.to_str().unwrap(), "--target", "hls", "--numeric", "f32", "--out", dir.to_str().unwrap()]);
+    let o = pmsmc(&[
+        "compile",
+        spec.to_str().unwrap(),
+        "--target",
+        "hls",
+        "--numeric",
+        "f32",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2), "--numeric f32 is C only");
 }

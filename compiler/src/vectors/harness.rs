@@ -115,22 +115,39 @@ pub fn array_header(p: &Program, v: &Vectors, name: &str) -> Result<String> {
         p.outputs.len(),
         p.states.len()
     ));
-    o.push_str(&format!("#ifndef {guard}\n#define {guard}\n\n#include <stdint.h>\n\n"));
-    o.push_str(&format!("#define {uc}_VECTORS_COUNT {}u\n", v.records.len()));
+    o.push_str(&format!(
+        "#ifndef {guard}\n#define {guard}\n\n#include <stdint.h>\n\n"
+    ));
+    o.push_str(&format!(
+        "#define {uc}_VECTORS_COUNT {}u\n",
+        v.records.len()
+    ));
     o.push_str(&format!(
         "/* 1: a trace from the reset (the harness carries its own state); 0: independent records */\n#define {uc}_VECTORS_TRACE {}\n\n",
         u8::from(v.kind == Kind::Trace)
     ));
-    o.push_str(&format!("static const int32_t {pf}_vectors[{}] = {{\n", words.len().max(1)));
+    o.push_str(&format!(
+        "static const int32_t {pf}_vectors[{}] = {{\n",
+        words.len().max(1)
+    ));
     let per = 2 * p.states.len() + p.inputs.len() + p.outputs.len();
     let lits: Vec<String> = words
         .iter()
-        .map(|&w| if w == i32::MIN { "(-2147483647 - 1)".to_string() } else { w.to_string() })
+        .map(|&w| {
+            if w == i32::MIN {
+                "(-2147483647 - 1)".to_string()
+            } else {
+                w.to_string()
+            }
+        })
         .collect();
     if lits.is_empty() {
         o.push_str("    0\n");
     }
-    let rows: Vec<String> = lits.chunks(per.max(1)).map(|r| format!("    {}", r.join(", "))).collect();
+    let rows: Vec<String> = lits
+        .chunks(per.max(1))
+        .map(|r| format!("    {}", r.join(", ")))
+        .collect();
     o.push_str(&rows.join(",\n"));
     o.push_str(&format!("\n}};\n\n#endif /* {guard} */\n"));
     Ok(o)

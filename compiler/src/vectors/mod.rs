@@ -125,7 +125,15 @@ pub fn sequence(p: &Program, inputs: impl IntoIterator<Item = Vec<i64>>, what: &
 }
 
 /// The inputs [`crate::sim::drive`] sets.
-const DRIVEN: [&str; 7] = ["id", "iq", "theta", "omega", "torque_ref", "id_ref", "iq_ref"];
+const DRIVEN: [&str; 7] = [
+    "id",
+    "iq",
+    "theta",
+    "omega",
+    "torque_ref",
+    "id_ref",
+    "iq_ref",
+];
 
 /// A closed loop of `n` steps from reset: the program (run by the interpreter) against the
 /// independent plant of `c`'s FEA data ([`crate::sim::drive`]), at a constant speed of 40 %
@@ -217,9 +225,18 @@ impl Vectors {
              # raw integers in the formats of the emitted API (binary angles as unsigned 32-bit values)\n",
         );
         let names = |v: Vec<&str>| v.join(" ");
-        o.push_str(&format!("# state: {}\n", names(p.states.iter().map(|s| s.name.as_str()).collect())));
-        o.push_str(&format!("# inputs: {}\n", names(p.inputs.iter().map(|s| s.name.as_str()).collect())));
-        o.push_str(&format!("# outputs: {}\n", names(p.outputs.iter().map(|s| s.name.as_str()).collect())));
+        o.push_str(&format!(
+            "# state: {}\n",
+            names(p.states.iter().map(|s| s.name.as_str()).collect())
+        ));
+        o.push_str(&format!(
+            "# inputs: {}\n",
+            names(p.inputs.iter().map(|s| s.name.as_str()).collect())
+        ));
+        o.push_str(&format!(
+            "# outputs: {}\n",
+            names(p.outputs.iter().map(|s| s.name.as_str()).collect())
+        ));
         o.push_str(&format!(
             "pmsmc-vectors {FORMAT_VERSION} {} {} {} {} {}\n",
             match self.kind {
@@ -233,7 +250,13 @@ impl Vectors {
         ));
         for r in &self.records {
             let mut first = true;
-            for v in r.state.iter().chain(&r.inputs).chain(&r.outputs).chain(&r.next) {
+            for v in r
+                .state
+                .iter()
+                .chain(&r.inputs)
+                .chain(&r.outputs)
+                .chain(&r.next)
+            {
                 if !first {
                     o.push(' ');
                 }
@@ -251,13 +274,21 @@ impl Vectors {
     pub fn words(&self) -> Result<Vec<i32>> {
         let mut w = Vec::with_capacity(self.records.len() * 24);
         for r in &self.records {
-            for &v in r.state.iter().chain(&r.inputs).chain(&r.outputs).chain(&r.next) {
+            for &v in r
+                .state
+                .iter()
+                .chain(&r.inputs)
+                .chain(&r.outputs)
+                .chain(&r.next)
+            {
                 let x = if (i32::MIN as i64..=i32::MAX as i64).contains(&v) {
                     v as i32
                 } else if (0..=u32::MAX as i64).contains(&v) {
                     v as u32 as i32
                 } else {
-                    return Err(Diagnostic::internal(format!("golden vector value {v} does not fit 32 bits")));
+                    return Err(Diagnostic::internal(format!(
+                        "golden vector value {v} does not fit 32 bits"
+                    )));
                 };
                 w.push(x);
             }

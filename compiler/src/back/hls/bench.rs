@@ -32,7 +32,10 @@ fn checks(o: &mut String, fun: &str, ty: &str, fields: &[Field]) {
         "// The fields of `x` that differ from `v` (each reported), counted.\nint {fun}(const char *file, long rec, const char *what, const {ty} &x, const long long *v)\n{{\n    int bad = 0;"
     );
     if fields.is_empty() {
-        let _ = writeln!(o, "    (void)file;\n    (void)rec;\n    (void)what;\n    (void)x;\n    (void)v;");
+        let _ = writeln!(
+            o,
+            "    (void)file;\n    (void)rec;\n    (void)what;\n    (void)x;\n    (void)v;"
+        );
     }
     for (k, f) in fields.iter().enumerate() {
         let get = if f.signed {
@@ -79,7 +82,12 @@ pub(super) fn testbench(w: &Writer, header_name: &str, file: &str) -> String {
     loads(&mut o, "load_state", &format!("{pf}_state_t"), &states);
     loads(&mut o, "load_inputs", &format!("{pf}_inputs_t"), &inputs);
     checks(&mut o, "check_state", &format!("{pf}_state_t"), &states);
-    checks(&mut o, "check_outputs", &format!("{pf}_outputs_t"), &outputs);
+    checks(
+        &mut o,
+        "check_outputs",
+        &format!("{pf}_outputs_t"),
+        &outputs,
+    );
     let _ = write!(
         o,
         r#"// The next line of `f` (a longer one is cut, its rest skipped); false at the end.
@@ -240,7 +248,11 @@ pub(super) fn tcl(w: &Writer, source: &str, testbench: &str) -> String {
     let _ = writeln!(o, "add_files -tb {}", names(p, Kind::Trace).data);
     let _ = writeln!(o, "open_solution -reset {solution}");
     let _ = writeln!(o, "set_part {{{}}}", h.part);
-    let _ = writeln!(o, "create_clock -period {:.3} -name default", 1e3 / h.clock_mhz);
+    let _ = writeln!(
+        o,
+        "create_clock -period {:.3} -name default",
+        1e3 / h.clock_mhz
+    );
     let _ = writeln!(o, "csim_design");
     let _ = writeln!(o, "csynth_design");
     let _ = writeln!(o, "cosim_design -argv {{{COSIM_RECORDS}}}");

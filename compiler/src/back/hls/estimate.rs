@@ -21,6 +21,7 @@
 //!   multiplier at least as wide; the multipliers' sizes (some of the widest product's, the
 //!   others of one smaller size) are those with the fewest DSP slices, then the shortest
 //!   latency; a ROM serves two reads per clock.
+//!
 //! LUTs and flip-flops of the datapath are not estimated.
 
 use std::fmt::Write;
@@ -63,11 +64,18 @@ pub struct Storage {
 
 /// BRAM18 blocks for a `len` x `width` ROM (the best aspect ratio).
 fn bram18(len: usize, width: u32) -> u32 {
-    [(16384usize, 1u32), (8192, 2), (4096, 4), (2048, 9), (1024, 18), (512, 36)]
-        .iter()
-        .map(|&(d, w)| width.div_ceil(w) * (len.div_ceil(d) as u32))
-        .min()
-        .unwrap_or(1)
+    [
+        (16384usize, 1u32),
+        (8192, 2),
+        (4096, 4),
+        (2048, 9),
+        (1024, 18),
+        (512, 36),
+    ]
+    .iter()
+    .map(|&(d, w)| width.div_ceil(w) * (len.div_ceil(d) as u32))
+    .min()
+    .unwrap_or(1)
 }
 
 /// The storage of an array read `reads` times per step.
@@ -81,12 +89,20 @@ pub fn storage(name: &str, a: &Array, reads: u32, setting: HlsSetting) -> Storag
             (StorageKind::Complete, 0, reads * lut_port)
         } else {
             let factor = reads.div_ceil(2);
-            (StorageKind::Cyclic { factor }, factor * bram18(len.div_ceil(factor as usize), width), 0)
+            (
+                StorageKind::Cyclic { factor },
+                factor * bram18(len.div_ceil(factor as usize), width),
+                0,
+            )
         }
     } else {
         let ports = reads.clamp(1, 2);
         if bits > LUTROM_MAX_BITS {
-            (StorageKind::Rom { ports, bram: true }, bram18(len, width), 0)
+            (
+                StorageKind::Rom { ports, bram: true },
+                bram18(len, width),
+                0,
+            )
         } else {
             (StorageKind::Rom { ports, bram: false }, 0, ports * lut_port)
         }
@@ -111,10 +127,19 @@ pub fn pragmas(s: &Storage) -> Vec<String> {
             if ports == 1 { "rom_1p" } else { "rom_2p" },
             if bram { "bram" } else { "lutram" }
         )],
-        StorageKind::Complete => vec![format!("#pragma HLS ARRAY_PARTITION variable={} type=complete dim=1", s.name)],
+        StorageKind::Complete => vec![format!(
+            "#pragma HLS ARRAY_PARTITION variable={} type=complete dim=1",
+            s.name
+        )],
         StorageKind::Cyclic { factor } => vec![
-            format!("#pragma HLS ARRAY_PARTITION variable={} type=cyclic factor={factor} dim=1", s.name),
-            format!("#pragma HLS BIND_STORAGE variable={} type=rom_2p impl=bram", s.name),
+            format!(
+                "#pragma HLS ARRAY_PARTITION variable={} type=cyclic factor={factor} dim=1",
+                s.name
+            ),
+            format!(
+                "#pragma HLS BIND_STORAGE variable={} type=rom_2p impl=bram",
+                s.name
+            ),
         ],
     }
 }
@@ -124,7 +149,13 @@ pub fn dsp(wa: u32, wb: u32) -> u32 {
     if wa.min(wb) < DSP_MIN_WIDTH {
         return 0;
     }
-    let n = |w: u32, p: u32| if w <= p { 1 } else { 1 + (w - p).div_ceil(p - 1) };
+    let n = |w: u32, p: u32| {
+        if w <= p {
+            1
+        } else {
+            1 + (w - p).div_ceil(p - 1)
+        }
+    };
     (n(wa, 27) * n(wb, 18)).min(n(wa, 18) * n(wb, 27))
 }
 
@@ -266,12 +297,21 @@ impl Builder<'_, '_> {
         }
     }
     fn arr(&self, name: &str) -> usize {
-        self.helper_arrays.iter().find(|(n, _)| n == name).map(|x| x.1).unwrap_or(0)
+        self.helper_arrays
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|x| x.1)
+            .unwrap_or(0)
     }
     /// A helper as its graph (the C++ of `templates/hls/source.cpp`, operation for operation
     /// on its critical path; the products off it hang on their inputs).
     fn helper(&mut self, h: Helper, args: &[E], deps: Vec<usize>) -> usize {
-        let p = |wa, wb, constant| Product { wa, wb, constant, helper: true };
+        let p = |wa, wb, constant| Product {
+            wa,
+            wb,
+            constant,
+            helper: true,
+        };
         match h {
             Helper::Trig16 => {
                 let t = self.arr(crate::back::lir::TRIG16_ARRAY);
@@ -430,7 +470,12 @@ pub fn reads(lir: &Lir) -> Vec<u32> {
                 walk(i, n)
             }
             E::Local(_) | E::Input(_) | E::State(_) | E::Lit(..) | E::Call(_) => {}
-            E::Cast(_, a) | E::Neg(a) | E::Shr(a, _) | E::MulPow2(a, _) | E::And(a, _) | E::Clamp(a, _, _) => walk(a, n),
+            E::Cast(_, a)
+            | E::Neg(a)
+            | E::Shr(a, _)
+            | E::MulPow2(a, _)
+            | E::And(a, _)
+            | E::Clamp(a, _, _) => walk(a, n),
             E::Add(a, b) | E::Sub(a, b) | E::Mul(a, b) => {
                 walk(a, n);
                 walk(b, n)
@@ -458,7 +503,11 @@ pub fn reads(lir: &Lir) -> Vec<u32> {
                     Helper::Disk => (crate::back::lir::RSQRT_ARRAY, 2),
                     Helper::Disk64 => (crate::back::lir::RSQRT64_ARRAY, 2),
                 };
-                if let Some(k) = lir.arrays.iter().position(|a| a.table.is_none() && a.name == name) {
+                if let Some(k) = lir
+                    .arrays
+                    .iter()
+                    .position(|a| a.table.is_none() && a.name == name)
+                {
                     n[k] += per;
                 }
             }
@@ -476,7 +525,10 @@ fn graph(p: &Program, lir: &Lir) -> Graph {
     let mut b = Builder {
         r: &r,
         lir,
-        g: Graph { nodes: vec![], products: vec![] },
+        g: Graph {
+            nodes: vec![],
+            products: vec![],
+        },
         local: vec![None; lir.locals.len()],
         func: vec![None; lir.funcs.len()],
         helper_arrays: lir
@@ -506,7 +558,7 @@ fn path(g: &Graph) -> (u32, u32) {
     let mut muls = vec![0u32; g.nodes.len()];
     for (k, n) in g.nodes.iter().enumerate() {
         let own = match n.kind {
-            Kind::Comb(ns) if ns == 0.0 => 0,
+            Kind::Comb(ns) => u32::from(ns > 0.0),
             _ => 1,
         };
         let best = n.deps.iter().copied().max_by_key(|&d| (ops[d], muls[d]));
@@ -540,11 +592,17 @@ fn schedule(g: &Graph, t: f64, units: &[u32], storage: &[Storage]) -> u32 {
         }
     }
     // the ready nodes, highest priority first (then the lowest index)
-    let mut ready_set: std::collections::BinaryHeap<(u32, std::cmp::Reverse<usize>)> =
-        (0..n).filter(|&k| waiting[k] == 0).map(|k| (rest[k], std::cmp::Reverse(k))).collect();
+    let mut ready_set: std::collections::BinaryHeap<(u32, std::cmp::Reverse<usize>)> = (0..n)
+        .filter(|&k| waiting[k] == 0)
+        .map(|k| (rest[k], std::cmp::Reverse(k)))
+        .collect();
     let eps = 1e-9;
     while let Some((_, std::cmp::Reverse(k))) = ready_set.pop() {
-        let ready = g.nodes[k].deps.iter().map(|&d| done[d]).fold(0.0f64, f64::max);
+        let ready = g.nodes[k]
+            .deps
+            .iter()
+            .map(|&d| done[d])
+            .fold(0.0f64, f64::max);
         let first = (ready / t - eps).ceil().max(0.0) as usize;
         done[k] = match g.nodes[k].kind {
             Kind::Comb(ns) => {
@@ -564,10 +622,13 @@ fn schedule(g: &Graph, t: f64, units: &[u32], storage: &[Storage]) -> u32 {
                         // the narrowest free unit that is wide enough
                         let mut pick: Option<usize> = None;
                         for (u, &size) in units.iter().enumerate() {
-                            if size >= need && !unit_busy[u].get(c).copied().unwrap_or(false) {
-                                if pick.map_or(true, |q| units[q] > size) {
-                                    pick = Some(u);
-                                }
+                            let free = !unit_busy[u].get(c).copied().unwrap_or(false);
+                            let narrower = match pick {
+                                None => true,
+                                Some(q) => units[q] > size,
+                            };
+                            if size >= need && free && narrower {
+                                pick = Some(u);
                             }
                         }
                         if let Some(u) = pick {
@@ -600,9 +661,15 @@ fn schedule(g: &Graph, t: f64, units: &[u32], storage: &[Storage]) -> u32 {
                     }
                 }
                 match st.kind {
-                    StorageKind::Rom { bram: true, .. } | StorageKind::Cyclic { .. } => (c as f64 + 1.0) * t + 1.0,
+                    StorageKind::Rom { bram: true, .. } | StorageKind::Cyclic { .. } => {
+                        (c as f64 + 1.0) * t + 1.0
+                    }
                     _ => {
-                        let s = if units.is_empty() { ready } else { ready.max(c as f64 * t) };
+                        let s = if units.is_empty() {
+                            ready
+                        } else {
+                            ready.max(c as f64 * t)
+                        };
                         let cc = (s / t - eps).floor().max(0.0);
                         if s + 1.5 > (cc + 1.0) * t + eps {
                             (cc + 1.0) * t + 1.5
@@ -641,7 +708,12 @@ pub fn estimate(p: &Program, lir: &Lir, names: &[String], hls: &Hls) -> Estimate
     let dsp_total: u32 = g.products.iter().map(|x| x.dsp()).sum();
     let st_t = storages(lir, names, HlsSetting::Throughput);
     let st_a = storages(lir, names, HlsSetting::Area);
-    let sum = |s: &[Storage]| (s.iter().map(|x| x.bram18).sum(), s.iter().map(|x| x.luts).sum());
+    let sum = |s: &[Storage]| {
+        (
+            s.iter().map(|x| x.bram18).sum(),
+            s.iter().map(|x| x.luts).sum(),
+        )
+    };
     let (bt, lt) = sum(&st_t);
     let (ba, la) = sum(&st_a);
     let lat_t = schedule(&g, t, &[], &st_t);
@@ -825,7 +897,7 @@ impl Estimate {
                 None => by.push((key, 1, p.dsp())),
             }
         }
-        by.sort_by(|a, b| b.0.cmp(&a.0));
+        by.sort_by_key(|x| std::cmp::Reverse(x.0));
         for ((a, b), count, d) in &by {
             let _ = writeln!(o, "  {count:4} x {a:2}x{b:<2} bits  {d} DSP48E2 each");
         }
@@ -838,14 +910,27 @@ impl Estimate {
             let _ = writeln!(
                 o,
                 "tables, {} setting:",
-                if s.setting == HlsSetting::Throughput { "throughput" } else { "area" }
+                if s.setting == HlsSetting::Throughput {
+                    "throughput"
+                } else {
+                    "area"
+                }
             );
             for t in &s.storage {
                 let place = match t.kind {
-                    StorageKind::Rom { ports, bram: true } => format!("ROM in BRAM18 ({ports} port(s)): {} BRAM18", t.bram18),
-                    StorageKind::Rom { ports, bram: false } => format!("LUT-ROM ({ports} port(s)): {} LUTs", t.luts),
-                    StorageKind::Complete => format!("partitioned completely (a LUT-ROM per read): {} LUTs", t.luts),
-                    StorageKind::Cyclic { factor } => format!("{factor} dual-port banks in BRAM18: {} BRAM18", t.bram18),
+                    StorageKind::Rom { ports, bram: true } => {
+                        format!("ROM in BRAM18 ({ports} port(s)): {} BRAM18", t.bram18)
+                    }
+                    StorageKind::Rom { ports, bram: false } => {
+                        format!("LUT-ROM ({ports} port(s)): {} LUTs", t.luts)
+                    }
+                    StorageKind::Complete => format!(
+                        "partitioned completely (a LUT-ROM per read): {} LUTs",
+                        t.luts
+                    ),
+                    StorageKind::Cyclic { factor } => {
+                        format!("{factor} dual-port banks in BRAM18: {} BRAM18", t.bram18)
+                    }
                 };
                 let _ = writeln!(
                     o,

@@ -53,7 +53,10 @@ pub struct HlsFiles {
 impl HlsFiles {
     /// The text of file `name`.
     pub fn get(&self, name: &str) -> Option<&str> {
-        self.files.iter().find(|(n, _)| n == name).map(|(_, t)| t.as_str())
+        self.files
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, t)| t.as_str())
     }
 }
 
@@ -62,7 +65,11 @@ impl HlsFiles {
 pub fn write(p: &Program, opts: &Options) -> Result<HlsFiles> {
     let w = writer::Writer::new(p, opts)?;
     let pf = w.pf.clone();
-    let (h, s, tb) = (format!("{pf}.h"), format!("{pf}.cpp"), format!("tb_{pf}.cpp"));
+    let (h, s, tb) = (
+        format!("{pf}.h"),
+        format!("{pf}.cpp"),
+        format!("tb_{pf}.cpp"),
+    );
     let header = w.header(&h)?;
     let source = w.source(&h, &s)?;
     let testbench = bench::testbench(&w, &h, &tb);
@@ -93,16 +100,31 @@ pub fn estimate(p: &Program, hls: &Hls) -> Result<estimate::Estimate> {
 
 /// The whole folder: [`write`] and the two vector files the testbench replays (`vectors`:
 /// random records, `trace`: a trace from the reset).
-pub fn folder(p: &Program, opts: &Options, vectors: &Vectors, trace: &Vectors) -> Result<Vec<(String, String)>> {
+pub fn folder(
+    p: &Program,
+    opts: &Options,
+    vectors: &Vectors,
+    trace: &Vectors,
+) -> Result<Vec<(String, String)>> {
     let mut files = write(p, opts)?.files;
-    let bad = |what: &str| crate::error::Diagnostic::internal(format!("HLS back end: the {what} vectors are of the wrong kind"));
+    let bad = |what: &str| {
+        crate::error::Diagnostic::internal(format!(
+            "HLS back end: the {what} vectors are of the wrong kind"
+        ))
+    };
     if vectors.kind != Kind::Random {
         return Err(bad("random"));
     }
     if trace.kind != Kind::Trace {
         return Err(bad("trace"));
     }
-    files.push((crate::vectors::harness::names(p, Kind::Random).data, vectors.to_text(p)));
-    files.push((crate::vectors::harness::names(p, Kind::Trace).data, trace.to_text(p)));
+    files.push((
+        crate::vectors::harness::names(p, Kind::Random).data,
+        vectors.to_text(p),
+    ));
+    files.push((
+        crate::vectors::harness::names(p, Kind::Trace).data,
+        trace.to_text(p),
+    ));
     Ok(files)
 }

@@ -232,9 +232,12 @@ pub fn calls_of(e: &E, out: &mut Vec<usize>) {
     match e {
         E::Call(k) => out.push(*k),
         E::Local(_) | E::Input(_) | E::State(_) | E::Lit(..) => {}
-        E::Cast(_, a) | E::Neg(a) | E::Shr(a, _) | E::MulPow2(a, _) | E::And(a, _) | E::Clamp(a, _, _) => {
-            calls_of(a, out)
-        }
+        E::Cast(_, a)
+        | E::Neg(a)
+        | E::Shr(a, _)
+        | E::MulPow2(a, _)
+        | E::And(a, _)
+        | E::Clamp(a, _, _) => calls_of(a, out),
         E::Add(a, b) | E::Sub(a, b) | E::Mul(a, b) => {
             calls_of(a, out);
             calls_of(b, out)

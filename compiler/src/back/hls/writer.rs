@@ -250,7 +250,11 @@ impl<'p> Writer<'p> {
             h.clock_mhz,
             setting_text(h)
         ));
-        lines.iter().map(|l| comment(l, "")).collect::<Vec<_>>().join("\n")
+        lines
+            .iter()
+            .map(|l| comment(l, ""))
+            .collect::<Vec<_>>()
+            .join("\n")
     }
 
     pub(super) fn fields(&self) -> (Vec<Field>, Vec<Field>, Vec<Field>) {
@@ -268,7 +272,11 @@ impl<'p> Writer<'p> {
                 doc: comment(&field_comment(p, v, lo, hi, doc), "    "),
             }
         };
-        let inputs = p.inputs.iter().map(|i| field(&i.name, i.node, i.lo, i.hi, &i.doc)).collect();
+        let inputs = p
+            .inputs
+            .iter()
+            .map(|i| field(&i.name, i.node, i.lo, i.hi, &i.doc))
+            .collect();
         let outputs = p
             .outputs
             .iter()
@@ -280,7 +288,11 @@ impl<'p> Writer<'p> {
                 field(&o.name, o.value, lo, hi, &o.doc)
             })
             .collect();
-        let states = p.states.iter().map(|s| field(&s.name, s.node, s.lo, s.hi, &s.doc)).collect();
+        let states = p
+            .states
+            .iter()
+            .map(|s| field(&s.name, s.node, s.lo, s.hi, &s.doc))
+            .collect();
         (inputs, outputs, states)
     }
 
@@ -325,8 +337,16 @@ impl<'p> Writer<'p> {
         let mut defines = vec![];
         for (kind, list) in [("IN", &inputs), ("OUT", &outputs), ("STATE", &states)] {
             for f in list.iter().filter(|f| f.signed) {
-                let frac = if f.frac < 0 { format!("({})", f.frac) } else { f.frac.to_string() };
-                defines.push(format!("#define {}_{kind}_{}_FRAC {frac}", self.uc, f.name.to_ascii_uppercase()));
+                let frac = if f.frac < 0 {
+                    format!("({})", f.frac)
+                } else {
+                    f.frac.to_string()
+                };
+                defines.push(format!(
+                    "#define {}_{kind}_{}_FRAC {frac}",
+                    self.uc,
+                    f.name.to_ascii_uppercase()
+                ));
             }
         }
         let (step_role, top_role) = self.roles();
@@ -354,7 +374,10 @@ impl<'p> Writer<'p> {
         let mut pr = Printer {
             w: self,
             r: Ranges::new(p, &self.lir),
-            flags: Flags { clamp32: false, clamp64: false },
+            flags: Flags {
+                clamp32: false,
+                clamp64: false,
+            },
             call_var: vec![None; self.lir.funcs.len()],
             used: used_locals(&self.lir),
         };
@@ -384,7 +407,12 @@ impl<'p> Writer<'p> {
             body.push(format!("    next.{} = {x};", sanitize(&s.name)));
         }
         let helper = |name: &str| -> (String, String) {
-            match self.lir.arrays.iter().position(|a| a.table.is_none() && a.name == name) {
+            match self
+                .lir
+                .arrays
+                .iter()
+                .position(|a| a.table.is_none() && a.name == name)
+            {
                 Some(k) => {
                     let mut s = self.array_decl(k, "    ");
                     for l in estimate::pragmas(&storage[k]) {
@@ -406,7 +434,16 @@ impl<'p> Writer<'p> {
         for (k, (s, f)) in p.states.iter().zip(&states).enumerate() {
             let fm = p.state_fmt(k);
             let raw = fm.quantize(s.init);
-            reset.push(comment(&format!("{}: reset value {} {} as {}", s.name, s.init, s.unit, fm.q()), "    "));
+            reset.push(comment(
+                &format!(
+                    "{}: reset value {} {} as {}",
+                    s.name,
+                    s.init,
+                    s.unit,
+                    fm.q()
+                ),
+                "    ",
+            ));
             reset.push(format!("    s.{} = {}({});", f.name, f.ty, int_lit(raw)));
             init.push(format!("{}({})", f.ty, int_lit(raw)));
         }
@@ -436,7 +473,11 @@ impl<'p> Writer<'p> {
             rsqrt_table,
             rsqrt_name,
             reset,
-            reset_init: if init.is_empty() { "{}".to_string() } else { format!("{{ {} }}", init.join(", ")) },
+            reset_init: if init.is_empty() {
+                "{}".to_string()
+            } else {
+                format!("{{ {} }}", init.join(", "))
+            },
             no_states: p.states.is_empty(),
             step_pragmas,
             top_pragmas,
@@ -449,7 +490,12 @@ impl<'p> Writer<'p> {
         Ok(with_newline(text))
     }
 
-    fn interface_pragmas(&self, inputs: &[Field], outputs: &[Field], states: &[Field]) -> (Vec<String>, Vec<String>) {
+    fn interface_pragmas(
+        &self,
+        inputs: &[Field],
+        outputs: &[Field],
+        states: &[Field],
+    ) -> (Vec<String>, Vec<String>) {
         let h = &self.hls;
         let port = |mode: &str, name: &str, nonempty: bool| -> Vec<String> {
             if nonempty {
@@ -498,7 +544,11 @@ impl<'p> Writer<'p> {
             elem_ctype(a.elem),
             self.arr_names[k],
             a.values.len().max(1),
-            if lits.is_empty() { format!("{indent}    0") } else { rows(&lits, ROW, &format!("{indent}    ")) }
+            if lits.is_empty() {
+                format!("{indent}    0")
+            } else {
+                rows(&lits, ROW, &format!("{indent}    "))
+            }
         )
     }
 }
@@ -597,7 +647,11 @@ impl Printer<'_> {
                     format!("clamp64({x}, {}, {})", lit(*lo, T::I64), lit(*hi, T::I64))
                 } else {
                     self.flags.clamp32 = true;
-                    let c = format!("clamp32(s32({x}), {}, {})", lit(*lo, T::I32), lit(*hi, T::I32));
+                    let c = format!(
+                        "clamp32(s32({x}), {}, {})",
+                        lit(*lo, T::I32),
+                        lit(*hi, T::I32)
+                    );
                     if t == T::I32 {
                         c
                     } else {
@@ -677,17 +731,34 @@ impl Printer<'_> {
             }
             Stmt::Call { dst, helper, args } => {
                 let a: Vec<String> = args.iter().map(|x| self.arg(x)).collect();
-                let names: Vec<String> = dst.iter().map(|&d| self.w.lir.locals[d].name.clone()).collect();
+                let names: Vec<String> = dst
+                    .iter()
+                    .map(|&d| self.w.lir.locals[d].name.clone())
+                    .collect();
                 match helper {
                     Helper::Trig16 | Helper::Trig32 => {
-                        let f = if *helper == Helper::Trig16 { "trig16_pair" } else { "trig32_pair" };
+                        let f = if *helper == Helper::Trig16 {
+                            "trig16_pair"
+                        } else {
+                            "trig32_pair"
+                        };
                         out.push(format!("{indent}s32 {}, {};", names[0], names[1]));
-                        out.push(format!("{indent}{f}({}, {}, {});", a[0], names[0], names[1]));
+                        out.push(format!(
+                            "{indent}{f}({}, {}, {});",
+                            a[0], names[0], names[1]
+                        ));
                     }
                     Helper::Disk | Helper::Disk64 => {
                         let tmp = format!("{}_r", names[0].trim_end_matches("_x"));
-                        let f = if *helper == Helper::Disk { "disk" } else { "disk64" };
-                        out.push(format!("{indent}const disk_t {tmp} = {f}({});", a.join(", ")));
+                        let f = if *helper == Helper::Disk {
+                            "disk"
+                        } else {
+                            "disk64"
+                        };
+                        out.push(format!(
+                            "{indent}const disk_t {tmp} = {f}({});",
+                            a.join(", ")
+                        ));
                         for (n, part) in names.iter().zip(["x", "y", "s"]) {
                             out.push(format!("{indent}const s32 {n} = {tmp}.{part};"));
                         }
