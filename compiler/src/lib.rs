@@ -22,6 +22,7 @@ pub mod scenario;
 pub mod report;
 pub mod sim;
 pub mod spec;
+pub mod vectors;
 
 pub use build_api::Build;
 
