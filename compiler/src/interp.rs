@@ -157,6 +157,24 @@ impl<'p> Interpreter<'p> {
                     let d = rescale(self.vals[*turns].raw(), p.fmt(*turns).frac, 32);
                     Val::Raw((t + d).rem_euclid(1i128 << 32) as i64)
                 }
+                Op::Turns(x) => {
+                    let d = rescale(self.vals[*x].raw(), p.fmt(*x).frac, 32);
+                    Val::Raw(d.rem_euclid(1i128 << 32) as i64)
+                }
+                Op::Status(cs) => {
+                    let mut word = 0i128;
+                    for (k, &c) in cs.iter().enumerate() {
+                        let Op::Clamp { x, lo, hi } = p.nodes[c].op else {
+                            unreachable!("quantize checked status flags")
+                        };
+                        let (l, h) = clamp_bounds(lo, hi, p.fmt(x));
+                        let r = self.vals[x].raw();
+                        if r < l as i128 || r > h as i128 {
+                            word |= 1 << k;
+                        }
+                    }
+                    Val::Raw(self.fit(word, p.fmt(v)))
+                }
                 Op::Phase {
                     theta, k, offset, ..
                 } => {

@@ -13,6 +13,7 @@ use common::{raw_inputs, raw_state, special_angles, Rng};
 use pmsmc::back::rust::{source, Options};
 use pmsmc::interp::Interpreter;
 use pmsmc::ir::Program;
+use pmsmc_runtime::fixed::types::{I3F29, I4F28, I5F27, U0F32};
 
 /// Raw inputs (range corners, special angles, values outside the declared ranges included)
 /// and a raw state inside its declared range; `special` from `special_angles(p)`.
@@ -35,17 +36,17 @@ fn rust_32_bit_matches_interpreter() {
     check_fresh(32);
     let p = synthetic::program(32);
     let mut it = Interpreter::new(&p);
-    assert_eq!(it.reset_state(), vec![synth::State::reset().acc as i64]);
+    assert_eq!(it.reset_state(), vec![synth::State::reset().acc.to_bits() as i64]);
     assert_eq!(synth::State::default(), synth::State::reset());
     let special = special_angles(&p);
     let mut r = Rng(0x1234_5678_9abc_def1);
     for n in 0..200_000 {
         let (inp, mut st) = vector(&p, &special, &mut r);
-        let mut s = synth::State { acc: st[0] as i32 };
+        let mut s = synth::State { acc: I5F27::from_bits(st[0] as i32) };
         let i = synth::Inputs {
-            x: inp[0] as i32,
-            y: inp[1] as i32,
-            theta: inp[2] as u32,
+            x: I3F29::from_bits(inp[0] as i32),
+            y: I4F28::from_bits(inp[1] as i32),
+            theta: U0F32::from_bits(inp[2] as u32),
         };
         assert_eq!(
             (synth::Inputs::from_raw(&inp), synth::State::from_raw(&st)),
@@ -64,7 +65,7 @@ fn rust_16_bit_matches_interpreter() {
     check_fresh(16);
     let p = synthetic::program(16);
     let mut it = Interpreter::new(&p);
-    assert_eq!(it.reset_state(), vec![synth16::State::reset().acc as i64]);
+    assert_eq!(it.reset_state(), vec![synth16::State::reset().acc.to_bits() as i64]);
     let special = special_angles(&p);
     let mut r = Rng(0x0fed_cba9_8765_4321);
     for n in 0..200_000 {
@@ -90,14 +91,14 @@ fn closed_loop_trace_matches_interpreter() {
     for n in 0..10_000 {
         let (inp, _) = vector(&p, &special, &mut r);
         let i = synth::Inputs {
-            x: inp[0] as i32,
-            y: inp[1] as i32,
-            theta: inp[2] as u32,
+            x: I3F29::from_bits(inp[0] as i32),
+            y: I4F28::from_bits(inp[1] as i32),
+            theta: U0F32::from_bits(inp[2] as u32),
         };
         let want = it.step(&mut st, &inp);
         let o = synth::step(&mut s, &i);
-        assert_eq!(o.sel as i64, want[3], "step {n}");
-        assert_eq!(s.acc as i64, st[0], "step {n}");
+        assert_eq!(o.sel.to_bits() as i64, want[3], "step {n}");
+        assert_eq!(s.acc.to_bits() as i64, st[0], "step {n}");
     }
 }
 
@@ -122,4 +123,35 @@ fn runtime_trig_matches_interpreter() {
         let (c, s) = pmsmc_runtime::trig32_pair(ph, &t32);
         assert_eq!((c as i128, s as i128), trig_exact(ph, TrigMode::Taylor32), "Taylor32 at {ph:#x}");
     }
+}
+
+#[test]
+fn boundary_conversions_saturate_never_wrap() {
+    use pmsmc_runtime::fixed::types::{I3F13, I4F12};
+    // x is Q2.29 (|x| < 4), declared [-2.5, 2.5]: 285 saturates at the format's maximum
+    assert_eq!(synth::Inputs::x_from_si(285.0), I3F29::MAX);
+    assert_eq!(synth::Inputs::x_from_si(-285.0), I3F29::MIN);
+    assert_eq!(synth::Inputs::x_from_si(f32::NAN), I3F29::MIN);
+    assert_eq!(synth::Inputs::x_from_si(1.5).to_bits(), 3 << 28);
+    assert_eq!(synth::Inputs::x_from_raw(1 << 40), I3F29::MAX);
+    assert_eq!(synth::Inputs::x_from_raw(-(1 << 40)), I3F29::MIN);
+    assert_eq!(synth::Inputs::x_from_raw(-7).to_bits(), -7);
+    // an angle wraps: -pi/2 is three quarters of a turn
+    let t = synth::Inputs::theta_from_si(-core::f32::consts::FRAC_PI_2).to_bits();
+    assert!((t.wrapping_sub(3 << 30) as i32).abs() < 64, "{t:#x}");
+    assert_eq!(synth::Inputs::theta_from_raw((5i64 << 32) + 9).to_bits(), 9);
+    let i = synth::Inputs::from_si(1.0, -0.5, 0.0);
+    assert_eq!(i.to_raw(), [1 << 29, -(1 << 27), 0]);
+    // the typed fields are the fixed crate's: its arithmetic and conversions work on them
+    assert_eq!(i.x.to_num::<f64>(), 1.0);
+    assert_eq!(i.y.saturating_add(i.y).to_bits(), -(1 << 28));
+    // the step's outputs read back in engineering units
+    let mut s = synth::State::reset();
+    let o = synth::step(&mut s, &i);
+    assert!((o.a_si() - (0.75 * 1.0 - 0.5)).abs() < 1e-6, "{}", o.a_si());
+    assert_eq!(o.a.to_num::<f32>(), o.a_si());
+    // 16-bit fields are FixedI16 of their format
+    let j = synth16::Inputs::from_si(100.0, -100.0, 0.0);
+    let (x, y): (I3F13, I4F12) = (j.x, j.y);
+    assert_eq!((x, y), (I3F13::MAX, I4F12::MIN));
 }

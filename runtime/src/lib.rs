@@ -8,13 +8,22 @@
 //! second, independent implementation of the contract: the compiler's interpreter (the
 //! oracle) uses 128-bit arithmetic, and the tests check the two agree bit for bit.
 //!
-//! Must not: allocate, use floating point, depend on anything, or panic for the arguments the
-//! generated code passes (the compiler proved every intermediate fits its type; the tables are
-//! the generated module's own).
+//! The typed boundary of the generated structs is the `fixed` crate's types (re-exported as
+//! [`fixed`], so a generated module needs this one dependency) and the [`boundary`] helpers:
+//! wrappers for formats `fixed` cannot name, saturating conversions from wider raw integers and,
+//! for the caller's side only, from engineering units in `f32`.
+//!
+//! Must not: allocate, depend on anything but `fixed` (without its default features), use
+//! floating point in anything the step calls (only the caller-side conversions in [`boundary`]
+//! do), or panic for the arguments the generated code passes (the compiler proved every
+//! intermediate fits its type; the tables are the generated module's own).
 
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
+
+pub mod boundary;
+pub use fixed;
 
 /// `x` clamped to `[lo, hi]`; never panics (for `lo > hi` the result is `hi` or `lo`).
 #[inline]

@@ -129,6 +129,19 @@ impl W<'_> {
             Op::Advance { theta, turns } => {
                 vec![self.let_f(&name, format!("{} + {} * {}", self.v(*theta), fl(TAU), self.v(*turns)))]
             }
+            Op::Turns(x) => vec![self.let_f(&name, format!("{} * {}", fl(TAU), self.v(*x)))],
+            Op::Status(cs) => {
+                let mut terms = vec![];
+                for (k, &c) in cs.iter().enumerate() {
+                    let Op::Clamp { x, lo, hi } = p.nodes[c].op else {
+                        unreachable!("quantize checked status flags")
+                    };
+                    let x = self.v(x);
+                    terms.push(format!("(({x} < {} || {x} > {}) ? {}.0f : 0.0f)", fl(lo), fl(hi), 1u64 << k));
+                }
+                let e = if terms.is_empty() { "0.0f".to_string() } else { terms.join(" + ") };
+                vec![self.let_f(&name, e)]
+            }
             Op::Phase { theta, k, exact, .. } => {
                 vec![self.let_f(&name, format!("{}.0f * {} + {}", k, self.v(*theta), fl(*exact)))]
             }

@@ -154,8 +154,11 @@ pub struct Lir {
 }
 
 /// The type of the API field holding node `v` (an input, output or state): `U32` for an
-/// angle, `I16` for a value at most 16 bits wide, else `I32`.
+/// angle and for a status word, `I16` for a value at most 16 bits wide, else `I32`.
 pub fn field_type(p: &Program, v: V) -> T {
+    if matches!(p.nodes[v].op, Op::Status(_)) {
+        return T::U32;
+    }
     match p.nodes[v].ty {
         Ty::Angle => T::U32,
         _ => match p.nodes[v].fmt {
@@ -334,8 +337,9 @@ pub fn lower(p: &Program) -> Result<Lir> {
     }
     for o in &p.outputs {
         let e = cx.v(o.value);
+        let local = cx.lir.locals[cx.vals[o.value][0]].ty;
         let e = match field_type(p, o.value) {
-            T::U32 | T::I32 => e,
+            t if t == local => e,
             t => cast(t, e),
         };
         cx.lir.outputs.push(e);
@@ -663,6 +667,41 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
                 E::And(E::Add(cast(T::I64, cx.v(*theta)).b(), d.b()).b(), 0xffff_ffff),
             );
             let d = cx.let_(name, T::U32, e);
+            cx.vals[v] = vec![d];
+        }
+        Op::Turns(x) => {
+            // rescale(x, f, 32) mod 2^32, in 64 bits (no unsigned wrap-around)
+            let f = cx.frac(*x);
+            let t = cast(T::I64, cx.v(*x));
+            let d = if f > 32 {
+                E::Shr(t.b(), (f - 32) as u32)
+            } else {
+                E::MulPow2(t.b(), (32 - f) as u32)
+            };
+            let d = cx.let_(name, T::U32, cast(T::U32, E::And(d.b(), 0xffff_ffff)));
+            cx.vals[v] = vec![d];
+        }
+        Op::Status(cs) => {
+            // bit k: the operand of clamp k outside the clamp's raw bounds
+            let mut word: Option<E> = None;
+            for (k, &c) in cs.iter().enumerate() {
+                let Op::Clamp { x, lo, hi } = p.nodes[c].op else {
+                    return Err(Diagnostic::internal("lowering: a status flag that is not a clamp"));
+                };
+                let (l, h) = clamp_bounds(lo, hi, p.fmt(x));
+                let bit = lit32(1i64 << k);
+                let e = E::Select(
+                    cx.v(x).b(),
+                    lit32(h).b(),
+                    bit.clone().b(),
+                    E::Select(lit32(l).b(), cx.v(x).b(), bit.b(), lit32(0).b()).b(),
+                );
+                word = Some(match word {
+                    None => e,
+                    Some(w) => E::Add(w.b(), e.b()),
+                });
+            }
+            let d = cx.let_(name, T::I32, word.unwrap_or(lit32(0)));
             cx.vals[v] = vec![d];
         }
         Op::Phase {

@@ -166,3 +166,32 @@ pub fn field_comment(p: &Program, v: V, lo: f64, hi: f64, doc: &str) -> String {
         }
     }
 }
+
+/// An integer field: counts (ADC readings, encoder counts, compare values: unit `counts`,
+/// 0 fraction bits) or a status word. Back ends give these plain integer types.
+pub fn is_integer_field(p: &Program, v: V) -> bool {
+    let n = &p.nodes[v];
+    matches!(n.op, Op::Status(_)) || (n.ty == Ty::Fixed && n.unit == "counts" && n.fmt.is_some_and(|f| f.frac == 0))
+}
+
+/// The flags of the status output, if the program has one: per bit, the name of the input
+/// whose clamp sets it (bit `k` is the `k`-th entry).
+pub fn status_flags(p: &Program) -> Vec<String> {
+    for o in &p.outputs {
+        if let Op::Status(cs) = &p.nodes[o.value].op {
+            return cs
+                .iter()
+                .map(|&c| match p.nodes[c].op {
+                    Op::Clamp { x, .. } => p
+                        .inputs
+                        .iter()
+                        .find(|i| i.node == x)
+                        .map(|i| i.name.clone())
+                        .unwrap_or_else(|| p.value_name(x)),
+                    _ => p.value_name(c),
+                })
+                .collect();
+        }
+    }
+    vec![]
+}

@@ -117,6 +117,15 @@ pub enum Op {
     /// sample ahead, `theta + omega Ts / (2 pi) / 2`. Exact where `turns` has at most 32
     /// fraction bits, else floored to the binary angle's resolution.
     Advance { theta: V, turns: V },
+    /// The binary angle of `x` turns (mod 2^32): `floor(x 2^32) mod 2^32`, e.g. the
+    /// electrical angle from an encoder count, `p (count - offset) / counts_per_rev` turns.
+    /// Exact where `x` has at most 32 fraction bits, else floored like `Advance`.
+    Turns(V),
+    /// The status word: bit `k` is set when clamp `k` (operand `k`, a `Clamp` node) acted,
+    /// that is when its operand's raw value lies outside the clamp's raw bounds. Its format
+    /// is pinned to 32 bits with 0 fraction bits (an integer). Used to flag an input that
+    /// was saturated at its declared range.
+    Status(Vec<V>),
     /// The corner weights of the cell given by one location per axis (the table's axes, in
     /// order).
     Weights(Vec<V>),
@@ -151,7 +160,8 @@ impl Op {
         match self {
             Op::Input(_) | Op::State(_) | Op::Const(_) => vec![],
             Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) => vec![*a, *b],
-            Op::Neg(a) | Op::Rescale(a) | Op::Trig(a) => vec![*a],
+            Op::Neg(a) | Op::Rescale(a) | Op::Trig(a) | Op::Turns(a) => vec![*a],
+            Op::Status(cs) => cs.clone(),
             Op::Clamp { x, .. } => vec![*x],
             Op::Select {
                 a,
@@ -177,7 +187,8 @@ impl Op {
         match self {
             Op::Input(_) | Op::State(_) | Op::Const(_) => vec![],
             Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) => vec![a, b],
-            Op::Neg(a) | Op::Rescale(a) | Op::Trig(a) => vec![a],
+            Op::Neg(a) | Op::Rescale(a) | Op::Trig(a) | Op::Turns(a) => vec![a],
+            Op::Status(cs) => cs.iter_mut().collect(),
             Op::Clamp { x, .. } => vec![x],
             Op::Select {
                 a,
@@ -213,6 +224,8 @@ impl Op {
             Op::Locate { .. } => "locate",
             Op::Phase { .. } => "phase",
             Op::Advance { .. } => "advance",
+            Op::Turns(_) => "turns",
+            Op::Status(_) => "status",
             Op::Trig(_) => "trig",
             Op::Weights(_) => "weights",
             Op::Interp { .. } => "interp",

@@ -97,6 +97,24 @@ pub fn types(p: &Program) -> Result<()> {
                 want(*theta, Ty::Angle)?;
                 Ty::Angle
             }
+            Op::Turns(x) => {
+                want(*x, Ty::Fixed)?;
+                Ty::Angle
+            }
+            Op::Status(cs) => {
+                if cs.len() > 31 {
+                    return bad(v, "a status word holds at most 31 flags".into());
+                }
+                for &c in cs {
+                    if !matches!(p.nodes[c].op, Op::Clamp { .. }) {
+                        return bad(v, format!("status flag {c} is not a clamp"));
+                    }
+                }
+                if n.pin != Some(Format::new(32, 0)) {
+                    return bad(v, "a status word is pinned to 32 bits, 0 fraction bits".into());
+                }
+                Ty::Fixed
+            }
             Op::Trig(ph) => {
                 want(*ph, Ty::Angle)?;
                 Ty::Pair

@@ -150,6 +150,13 @@ pub fn linearize(p: &Program, v: V, r: &[Iv], facts: &[Facts]) -> Lin {
         // angles' errors are in rad: a phase of harmonic k moves k times its angle
         Op::Phase { theta, k, .. } => own(vec![(*theta, Iv::point(*k as f64))]),
         Op::Advance { theta, turns } => own(vec![(*theta, Iv::ONE), (*turns, Iv::point(std::f64::consts::TAU))]),
+        Op::Turns(x) => own(vec![(*x, Iv::point(std::f64::consts::TAU))]),
+        // the flags of clamps of exact values (inputs): no error; of inexact ones a flag may
+        // differ where the value is within its error of a bound (a jump, not an error form)
+        Op::Status(_) => Lin {
+            parts: vec![],
+            own: false,
+        },
         Op::Weights(_) => Lin {
             parts: vec![],
             own: false,

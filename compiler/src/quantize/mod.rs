@@ -239,8 +239,12 @@ pub(crate) fn finalize(p: &mut Program) -> Result<()> {
     for k in 0..p.inputs.len() {
         let port = p.inputs[k].clone();
         if port.ty == Ty::Fixed {
-            let f = Format::fitting(w[port.node], port.lo, port.hi)
-                .ok_or_else(|| magnitude(format!("input {}: unbounded range", port.name)))?;
+            // an input pinned to a format (integer counts) keeps it
+            let f = match p.nodes[port.node].pin {
+                Some(f) => f,
+                None => Format::fitting(w[port.node], port.lo, port.hi)
+                    .ok_or_else(|| magnitude(format!("input {}: unbounded range", port.name)))?,
+            };
             p.nodes[port.node].fmt = Some(f);
         }
     }

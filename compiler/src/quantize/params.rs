@@ -244,6 +244,14 @@ pub fn own_error(p: &Program, v: V, facts: &[Facts], loc_err: &[f64]) -> Iv {
                 Iv::ZERO
             }
         }
+        Op::Turns(x) => {
+            if fr(*x) > 32 {
+                Iv::new(-std::f64::consts::TAU * (-32f64).exp2(), 0.0)
+            } else {
+                Iv::ZERO
+            }
+        }
+        Op::Status(_) => Iv::ZERO,
         Op::Phase { offset, exact, .. } => {
             let d = (angle_rad(*offset) - exact.rem_euclid(std::f64::consts::TAU)).abs();
             Iv::sym(d.min(std::f64::consts::TAU - d))

@@ -132,7 +132,8 @@ pub fn verify(p: &Program, facts: &[Facts]) -> Result<Vec<Raw>, Failure> {
                     .hull(r[*otherwise].rescale(frac(*otherwise), f)))?
             }
             Op::Locate { axis, .. } => Raw::new(0, p.axes[*axis].len as i128 - 1),
-            Op::Phase { .. } | Op::Advance { .. } => Raw::new(0, u32::MAX as i128),
+            Op::Phase { .. } | Op::Advance { .. } | Op::Turns(_) => Raw::new(0, u32::MAX as i128),
+            Op::Status(cs) => out(Raw::new(0, (1i128 << cs.len()) - 1))?,
             Op::Weights(_) => Raw::new(0, 1i128 << p.weight_bits),
             Op::Trig(_) => Raw::new(0, 0),
             Op::Interp {

@@ -9,9 +9,16 @@
 //! The emitted API, for a program with prefix `foo`:
 //! - `pub mod foo { ... }` containing
 //! - `Inputs`, `Outputs`, `State`: `#[repr(C)]`, one field per input port, output and state
-//!   variable, in IR order, named like them; `i32` (`i16` for 16-bit words) for fixed-point
-//!   values, `u32` for binary angles. They are layout-compatible with the C back end's
-//!   `foo_inputs_t`, `foo_outputs_t`, `foo_state_t`.
+//!   variable, in IR order, named like them, typed with the `fixed` crate (re-exported by the
+//!   runtime): `I9F23` (`FixedI32<U23>`) and friends of exactly the field's format (`I*F*` of
+//!   `FixedI16` for 16-bit fields), `U0F32` for binary angles (turns), `RawI32<FRAC>` /
+//!   `RawI16<FRAC>` (`pmsmc_runtime::boundary`) for a format `fixed` cannot name (fraction
+//!   bits below 0 or above the width), plain `i32` for counts and `u32` for the status word.
+//!   Every typed field is `repr(transparent)` over its raw integer, so the structs are
+//!   layout-compatible with the C back end's `foo_inputs_t`, `foo_outputs_t`, `foo_state_t`.
+//! - Caller-side conversions: `Inputs::from_si(..)` and per field `<field>_from_si(f32)`
+//!   (saturating; angles wrap) and `<field>_from_raw(i64)` (saturating); `Outputs::<field>_si()`;
+//!   `status::<INPUT>` bit masks when the program has a status output.
 //! - `State::reset()` (a `const fn`; `Default` is the same) and
 //!   `pub fn step(s: &mut State, i: &Inputs) -> Outputs`.
 //! - `format::<FIELD>_FRAC` (inputs), `format::OUT_<FIELD>_FRAC`, `format::STATE_<FIELD>_FRAC`:

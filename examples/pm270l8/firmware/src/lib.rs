@@ -2,10 +2,11 @@
 //! small wrapper showing how an interrupt handler feeds it.
 //!
 //! The generated module [`pm270`] is all integer code: `pm270::step(&mut state, &inputs)`
-//! takes raw fixed-point inputs in the formats listed in [`pm270::format`]. This crate's
+//! takes `fixed` numbers in the formats listed in [`pm270::format`]. This crate's
 //! [`Controller`] converts the board's measurements (ADC counts, encoder counts, rpm, mN m)
 //! into those formats with constants computed at compile time from the `*_FRAC` values, so
-//! a change of the spec that moves a format needs no edit here.
+//! a change of the spec that moves a format needs no edit here; the generated `*_from_raw`
+//! saturate a value beyond a field's format (it never wraps).
 //!
 //! ```ignore
 //! static CTL: Mutex<RefCell<Controller>> = Mutex::new(RefCell::new(Controller::new()));
@@ -134,10 +135,11 @@ pub struct VoltageCommand {
     pub vq_mv: i32,
 }
 
-/// `(x * k) >> SCALE_BITS`, rounded, saturated to the input word.
+/// `(x * k) >> SCALE_BITS`, rounded: a raw value of the input's format in 64 bits, which the
+/// generated `*_from_raw` saturates to the field (never wraps).
 #[inline]
-fn convert(x: i32, k: i64) -> i32 {
-    sat32(round_shr(x as i64 * k, SCALE_BITS))
+fn convert(x: i32, k: i64) -> i64 {
+    round_shr(x as i64 * k, SCALE_BITS)
 }
 
 impl Measurements {
@@ -146,14 +148,15 @@ impl Measurements {
     pub fn to_inputs(&self) -> pm270::Inputs {
         // Electrical angle = pole pairs x mechanical angle; u32 wrap-around is one turn.
         let mech = self.encoder << (32 - board::ENCODER_BITS);
+        let theta = mech
+            .wrapping_mul(board::POLE_PAIRS)
+            .wrapping_add(board::ENCODER_OFFSET);
         pm270::Inputs {
-            id: convert(self.id_counts, K_ID),
-            iq: convert(self.iq_counts, K_IQ),
-            theta: mech
-                .wrapping_mul(board::POLE_PAIRS)
-                .wrapping_add(board::ENCODER_OFFSET),
-            omega: convert(self.speed_rpm, K_OMEGA),
-            torque_ref: convert(self.torque_cmd_mnm, K_TORQUE),
+            id: pm270::Inputs::id_from_raw(convert(self.id_counts, K_ID)),
+            iq: pm270::Inputs::iq_from_raw(convert(self.iq_counts, K_IQ)),
+            theta: pm270::Inputs::theta_from_raw(theta as i64),
+            omega: pm270::Inputs::omega_from_raw(convert(self.speed_rpm, K_OMEGA)),
+            torque_ref: pm270::Inputs::torque_ref_from_raw(convert(self.torque_cmd_mnm, K_TORQUE)),
         }
     }
 }
@@ -188,8 +191,8 @@ impl Controller {
     pub fn on_sample(&mut self, m: &Measurements) -> VoltageCommand {
         let out = pm270::step(&mut self.state, &m.to_inputs());
         VoltageCommand {
-            vd_mv: sat32(rescale(out.vd as i64 * 1000, format::OUT_VD_FRAC, 0)),
-            vq_mv: sat32(rescale(out.vq as i64 * 1000, format::OUT_VQ_FRAC, 0)),
+            vd_mv: sat32(rescale(out.vd.to_bits() as i64 * 1000, format::OUT_VD_FRAC, 0)),
+            vq_mv: sat32(rescale(out.vq.to_bits() as i64 * 1000, format::OUT_VQ_FRAC, 0)),
         }
     }
 
