@@ -88,7 +88,14 @@ fn check(p: &Program, tag: &str, vectors: usize) {
         c::write(p, &Options::default()).unwrap(),
         "output is deterministic"
     );
-    for text in [&files.header, &files.source] {
+    // the float conversions of the header are the caller's, behind <PF>_NO_FLOAT
+    let uc = files.header_name.trim_end_matches(".h").to_ascii_uppercase();
+    let guard = format!("#ifndef {uc}_NO_FLOAT");
+    let header = match (files.header.find(&guard), files.header.find(&format!("#endif /* {uc}_NO_FLOAT */"))) {
+        (Some(a), Some(b)) => format!("{}{}", &files.header[..a], &files.header[b..]),
+        _ => files.header.clone(),
+    };
+    for text in [&header, &files.source] {
         let code = strip_comments(text);
         for bad in ["float", "double", "malloc", "math.h", "stdlib.h"] {
             assert!(!code.contains(bad), "{tag}: the emitted C uses `{bad}`");
@@ -279,4 +286,105 @@ fn example_baldor_2d_map() {
     let c = pmsmc::compile(&root().join("examples/baldor/pmsmc.toml"))
         .unwrap_or_else(|e| panic!("{e}"));
     check(&c.program, "baldor", 5_000);
+}
+
+/// The header's caller-side conversions: saturating, never wrapping, rounding to nearest
+/// (also where adding 0.5f would round wrongly), angles wrapping; compiled under the strict
+/// flags (with and without the float part) and run under UBSan.
+#[test]
+fn input_conversions_saturate() {
+    for (flavor, tag, max, bits) in [(W32, "cbc", "INT32_MAX", 29), (W16, "cbd", "INT16_MAX", 13)] {
+        let p = program_for(flavor, tag);
+        assert_eq!(p.fmt(p.inputs[0].node).frac, bits, "{tag}: x's format moved; update this test");
+        let f = c::write(&p, &Options::default()).unwrap();
+        // comment lines joined
+        let h = &f.header.replace("\n     * ", " ");
+        for decl in [
+            format!("static inline {} {tag}_in_x_from_raw(int64_t x)", if bits == 29 { "int32_t" } else { "int16_t" }),
+            format!("{tag}_in_x_from_si(float x)"),
+            format!("static inline uint32_t {tag}_in_theta_from_si(float rad)"),
+            format!("#ifndef {}_NO_FLOAT", tag.to_ascii_uppercase()),
+            format!("set with {tag}_in_x_from_raw(int64_t, saturates) or {tag}_in_x_from_si(float A, saturates)"),
+        ] {
+            assert!(h.contains(&decl), "{tag}: header lacks `{decl}`");
+        }
+        let min = max.replace("MAX", "MIN");
+        let test = format!(
+            r#"#include <stdio.h>
+#include "{tag}.h"
+#define CHECK(c) do {{ if (!(c)) {{ printf("failed: %s\n", #c); return 1; }} }} while (0)
+int main(void)
+{{
+    {tag}_state_t st;
+    {tag}_inputs_t in;
+    {tag}_outputs_t out;
+    CHECK({tag}_in_x_from_raw((int64_t)1 << 40) == {max});
+    CHECK({tag}_in_x_from_raw(-((int64_t)1 << 40)) == {min});
+    CHECK({tag}_in_x_from_raw(-7) == -7);
+    CHECK({tag}_in_theta_from_raw(((int64_t)5 << 32) + 9) == 9u);
+#ifndef {uc}_NO_FLOAT
+    CHECK({tag}_in_x_from_si(285.0f) == {max});
+    CHECK({tag}_in_x_from_si(-285.0f) == {min});
+    CHECK({tag}_in_x_from_si(__builtin_nanf("")) == {min});
+    CHECK({tag}_in_x_from_si(__builtin_inff()) == {max});
+    CHECK({tag}_in_x_from_si(1.5f) == 3 << ({bits} - 1));
+    CHECK({tag}_in_x_from_si(-1.5f) == -(3 << ({bits} - 1)));
+    /* one LSB: rounding to nearest, ties away from zero */
+    CHECK({tag}_in_x_from_si(0x1p-{bits}f * 2.5f) == 3);
+    CHECK({tag}_in_x_from_si(0x1p-{bits}f * -2.5f) == -3);
+    CHECK({tag}_in_x_from_si(0x1p-{bits}f * 0.49999997f) == 0);
+    CHECK({tag}_in_x_from_si(0x1p-{bits}f * 2.4999998f) == 2);
+    {{
+        /* the angle wraps: -pi/2 is three quarters of a turn, 7 turns + 1 rad is 1 rad */
+        const uint32_t t = {tag}_in_theta_from_si(-1.57079633f);
+        const uint32_t d = t > (3u << 30) ? t - (3u << 30) : (3u << 30) - t;
+        CHECK(d < 512u);
+        CHECK({tag}_in_theta_from_si(__builtin_nanf("")) == 0u);
+        const int64_t e = (int64_t){tag}_in_theta_from_si(43.9822972f + 1.0f) - (int64_t){tag}_in_theta_from_si(1.0f);
+        CHECK(e > -16384 && e < 16384);
+    }}
+    in.x = {tag}_in_x_from_si(1.0f);
+    in.y = {tag}_in_y_from_si(-0.5f);
+    in.theta = {tag}_in_theta_from_si(0.0f);
+    {tag}_reset(&st);
+    {tag}_step(&st, &in, &out);
+    CHECK({tag}_out_a_to_si(out.a) > 0.2499f && {tag}_out_a_to_si(out.a) < 0.2501f);
+#endif
+    (void)st; (void)in; (void)out;
+    return 0;
+}}
+"#,
+            uc = tag.to_ascii_uppercase()
+        );
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("c_conv_{tag}"));
+        common::write_c(&f, &dir);
+        std::fs::write(dir.join("conv.c"), test).unwrap();
+        let mut builds: Vec<(&str, Vec<String>)> = vec![
+            ("gcc", vec!["-O2".into()]),
+            ("gcc", vec!["-O2".into(), format!("-D{}_NO_FLOAT", tag.to_ascii_uppercase())]),
+        ];
+        if common::tools_available(&["clang"], "PMSMC_REQUIRE_CLANG", "the sanitizer run of the conversions", "apt-get install clang libclang-rt-14-dev") {
+            builds.push(("clang", [&["-O1", "-g"], SANITIZE].concat().iter().map(|s| s.to_string()).collect()));
+        }
+        for (k, (cc, flags)) in builds.iter().enumerate() {
+            let exe = dir.join(format!("conv{k}"));
+            let mut c = Command::new(cc);
+            c.args(common::STRICT_C)
+                .args(flags)
+                .arg("-I")
+                .arg(&dir)
+                .arg(dir.join("conv.c"))
+                .arg(dir.join(&f.source_name))
+                .arg("-o")
+                .arg(&exe);
+            common::run(&mut c, &format!("{cc} {flags:?} conversions {tag}"));
+            let out = Command::new(&exe).output().unwrap();
+            assert!(
+                out.status.success(),
+                "{tag} {cc} {flags:?}: {}{}",
+                String::from_utf8_lossy(&out.stdout),
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+    }
 }

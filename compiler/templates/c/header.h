@@ -41,6 +41,15 @@ typedef struct {
 {%- endif %}
 } {{ pf }}_inputs_t;
 
+/*
+ * Caller-side conversions into the input fields (from a raw value held in a wider integer,
+ * and from engineering units): a value beyond a field's format saturates, it never wraps;
+ * the step then clamps it to the declared range.
+ */
+{%- for l in conversions %}
+{{ l }}
+{%- endfor %}
+
 /* Outputs of one step, raw in their formats. */
 typedef struct {
 {%- for f in outputs %}

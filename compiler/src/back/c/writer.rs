@@ -10,7 +10,7 @@ use askama::Template;
 
 use super::{CFiles, Options};
 use crate::back::lir::{self, Helper, Lir, Stmt, E, T};
-use crate::back::{field_comment, sanitize, table_comment};
+use crate::back::{field_comment, is_integer_field, sanitize, status_flags, table_comment};
 use crate::error::{Diagnostic, Result};
 use crate::ir::*;
 
@@ -41,6 +41,8 @@ struct Header<'a> {
     inputs: Vec<Field>,
     outputs: Vec<Field>,
     states: Vec<Field>,
+    /// The caller-side conversions (integer, then float under a guard), as lines.
+    conversions: Vec<String>,
     /// C99 has no empty structs: a placeholder member for an empty field list.
     no_inputs: bool,
     no_outputs: bool,
@@ -170,6 +172,7 @@ impl<'p> Writer<'p> {
             no_inputs: inputs.is_empty(),
             no_outputs: outputs.is_empty(),
             no_states: states.is_empty(),
+            conversions: self.conversions(),
             inputs,
             outputs,
             states,
@@ -249,7 +252,15 @@ impl<'p> Writer<'p> {
         let inputs = p
             .inputs
             .iter()
-            .map(|i| self.field(&i.name, i.node, i.lo, i.hi, &i.doc))
+            .map(|i| {
+                let name = sanitize(&i.name);
+                let set = if p.nodes[i.node].ty == Ty::Angle {
+                    format!("set with {pf}_in_{name}_from_raw(int64_t: low 32 bits) or {pf}_in_{name}_from_si(float rad, wraps)", pf = self.pf)
+                } else {
+                    format!("set with {pf}_in_{name}_from_raw(int64_t, saturates) or {pf}_in_{name}_from_si(float {}, saturates)", p.nodes[i.node].unit, pf = self.pf)
+                };
+                self.field(&i.name, i.node, i.lo, i.hi, &format!("{}; {set}", i.doc))
+            })
             .collect();
         let outputs = p
             .outputs
@@ -268,6 +279,111 @@ impl<'p> Writer<'p> {
             .map(|s| self.field(&s.name, s.node, s.lo, s.hi, &s.doc))
             .collect();
         (inputs, outputs, states)
+    }
+
+    /// The caller-side conversions of the header: per input field `<pf>_in_<field>_from_raw`
+    /// (a raw value of the field's format in an `int64_t`, saturated; an angle's low 32 bits)
+    /// and, unless `<PF>_NO_FLOAT` is defined, `<pf>_in_<field>_from_si` (engineering units
+    /// in `float`, rounded to nearest with ties away from zero and saturated, NaN to the
+    /// minimum; angles in rad wrap) and per fixed-point output `<pf>_out_<field>_to_si`;
+    /// the status bits as `<PF>_STATUS_<INPUT>`. All `static inline`: not linked unless
+    /// called, and the step never calls them.
+    fn conversions(&self) -> Vec<String> {
+        let p = self.p;
+        let (pf, uc) = (&self.pf, &self.uc);
+        let mut o = vec![];
+        let mut fl = vec![];
+        for port in &p.inputs {
+            let name = sanitize(&port.name);
+            let t = lir::field_type(p, port.node);
+            let ct = ctype(t);
+            if p.nodes[port.node].ty == Ty::Angle {
+                o.push(format!("/* {name}: a raw binary angle's low 32 bits (2^32 per electrical revolution). */"));
+                o.push(format!(
+                    "static inline uint32_t {pf}_in_{name}_from_raw(int64_t x) {{ return (uint32_t)((uint64_t)x & 0xffffffffu); }}"
+                ));
+                fl.push(format!("/* {name} from rad, wrapped to one revolution (to about 2^-24 of |rad|); NaN and infinities give 0. */"));
+                fl.push(format!("static inline uint32_t {pf}_in_{name}_from_si(float rad)
+{{
+    const float t = rad * 0.159154943f; /* turns */
+    if (!(t > -0x1p24f && t < 0x1p24f)) {{
+        return 0u;
+    }}
+    return (uint32_t)((uint64_t)(int64_t)(t * 0x1p32f) & 0xffffffffu);
+}}"));
+                continue;
+            }
+            let (min, max, w) = if t == T::I16 { ("INT16_MIN", "INT16_MAX", 15) } else { ("INT32_MIN", "INT32_MAX", 31) };
+            let frac = p.fmt(port.node).frac;
+            let unit = if p.nodes[port.node].unit.is_empty() { "1" } else { p.nodes[port.node].unit };
+            o.push(format!("/* {name}: a raw value of its format (Q{}.{frac}) in a wider integer, saturated to {ct}. */", w - frac));
+            o.push(format!(
+                "static inline {ct} {pf}_in_{name}_from_raw(int64_t x) {{ return x > {max} ? ({ct}){max} : x < {min} ? ({ct}){min} : ({ct})x; }}"
+            ));
+            if !(-120..=120).contains(&frac) {
+                fl.push(format!("/* {name}: no float conversion (2^{frac} is beyond float's range). */"));
+                continue;
+            }
+            let what = if is_integer_field(p, port.node) { "counts" } else { unit };
+            fl.push(format!("/* {name} from {what} (float), rounded to nearest (ties away from zero), saturated to its format; NaN gives the minimum. */"));
+            fl.push(format!("static inline {ct} {pf}_in_{name}_from_si(float x)
+{{
+    const float y = x * 0x1p{frac}f;
+    if (!(y > -0x1p{w}f)) {{
+        return ({ct}){min};
+    }}
+    if (y >= 0x1p{w}f) {{
+        return ({ct}){max};
+    }}
+    {{
+        /* y - n is exact (adding 0.5f to y would round wrongly near 2^23) */
+        {ct} n = ({ct})y;
+        const float r = y - (float)n;
+        if (r >= 0.5f) {{
+            n++;
+        }} else if (r <= -0.5f) {{
+            n--;
+        }}
+        return n;
+    }}
+}}"));
+        }
+        for out in &p.outputs {
+            let v = out.value;
+            let name = sanitize(&out.name);
+            let ct = ctype(lir::field_type(p, v));
+            if is_integer_field(p, v) {
+                continue;
+            }
+            if p.nodes[v].ty == Ty::Angle {
+                fl.push(format!("/* out.{name} in rad, [0, 2 pi). */"));
+                fl.push(format!("static inline float {pf}_out_{name}_to_si(uint32_t a) {{ return (float)a * (0x1p-32f * 6.28318531f); }}"));
+                continue;
+            }
+            let frac = p.fmt(v).frac;
+            if !(-120..=120).contains(&frac) {
+                continue;
+            }
+            let unit = if p.nodes[v].unit.is_empty() { "1" } else { p.nodes[v].unit };
+            fl.push(format!("/* out.{name} in {unit}. */"));
+            fl.push(format!("static inline float {pf}_out_{name}_to_si({ct} x) {{ return (float)x * 0x1p{}f; }}", -frac));
+        }
+        let flags = status_flags(p);
+        if !flags.is_empty() {
+            o.push("/* The bits of out.status: input k was outside its declared range and the step clamped it. */".into());
+            for (k, f) in flags.iter().enumerate() {
+                o.push(format!("#define {uc}_STATUS_{} (1u << {k})", sanitize(f).to_ascii_uppercase()));
+            }
+        }
+        if !fl.is_empty() {
+            o.push(format!(
+                "/* Engineering units in and out, in float, for parts with a floating-point unit (and host\n * tests); define {uc}_NO_FLOAT to leave them out. The step itself uses no floating point. */"
+            ));
+            o.push(format!("#ifndef {uc}_NO_FLOAT"));
+            o.extend(fl);
+            o.push(format!("#endif /* {uc}_NO_FLOAT */"));
+        }
+        o
     }
 
     fn arrays(&self) -> Vec<CArray> {
