@@ -237,6 +237,9 @@ fn example_variants() {
         ),
         ("current_only", &[("emit", "emit = [\"current\"]")]),
         ("torque_only", &[("emit", "emit = [\"torque-ripple\"]")]),
+        // the status word over the other input sets (the example itself has both controllers)
+        ("current_status", &[("emit", "emit = [\"current\", \"status\"]")]),
+        ("torque_status", &[("emit", "emit = [\"torque-ripple\", \"status\"]")]),
         (
             "word16",
             &[
@@ -349,6 +352,13 @@ int main(void)
     {tag}_reset(&st);
     {tag}_step(&st, &in, &out);
     CHECK({tag}_out_a_to_si(out.a) > 0.2499f && {tag}_out_a_to_si(out.a) < 0.2501f);
+    CHECK(out.status == 0u);
+    in.x = {tag}_in_x_from_si(285.0f);
+    {tag}_step(&st, &in, &out);
+    CHECK(out.status == {uc}_STATUS_X);
+    in.y = {tag}_in_y_from_si(-1.01f);
+    {tag}_step(&st, &in, &out);
+    CHECK(out.status == ({uc}_STATUS_X | {uc}_STATUS_Y));
 #endif
     (void)st; (void)in; (void)out;
     return 0;

@@ -150,6 +150,15 @@ fn boundary_conversions_saturate_never_wrap() {
     let o = synth::step(&mut s, &i);
     assert!((o.a_si() - (0.75 * 1.0 - 0.5)).abs() < 1e-6, "{}", o.a_si());
     assert_eq!(o.a.to_num::<f32>(), o.a_si());
+    // the status word flags an input beyond its declared range (saturated at the boundary
+    // or not), not one at its bound
+    assert_eq!(o.status, 0);
+    let o = synth::step(&mut s, &synth::Inputs::from_si(285.0, -0.5, 0.0));
+    assert_eq!(o.status, synth::status::X);
+    let o = synth::step(&mut s, &synth::Inputs::from_si(-2.6, 4.01, 0.0));
+    assert_eq!(o.status, synth::status::X | synth::status::Y);
+    let o = synth::step(&mut s, &synth::Inputs::from_si(2.5, -1.0, 0.0));
+    assert_eq!(o.status, 0);
     // 16-bit fields are FixedI16 of their format
     let j = synth16::Inputs::from_si(100.0, -100.0, 0.0);
     let (x, y): (I3F13, I4F12) = (j.x, j.y);

@@ -165,6 +165,7 @@ pub fn ref_output(o: &RefOutputs, name: &str) -> f64 {
         "torque_est" => o.torque_est,
         "id_model" => o.id_model,
         "iq_model" => o.iq_model,
+        "status" => o.status as f64,
         other => panic!("unknown output {other}"),
     }
 }

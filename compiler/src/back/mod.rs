@@ -150,6 +150,11 @@ pub fn describe(p: &Program, v: V) -> String {
 /// One-line description of a port or state field: unit, format, declared range, doc.
 pub fn field_comment(p: &Program, v: V, lo: f64, hi: f64, doc: &str) -> String {
     let n = &p.nodes[v];
+    if let Op::Status(cs) = &n.op {
+        let names = status_flags(p);
+        let bits: Vec<String> = names.iter().enumerate().map(|(k, f)| format!("bit {k} {f}")).collect();
+        return format!("{doc}; status word of {} flags: {}", cs.len(), bits.join(", "));
+    }
     match n.ty {
         Ty::Angle => format!("{doc}; binary angle, 2^32 = one electrical revolution"),
         _ => {

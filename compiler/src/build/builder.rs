@@ -234,6 +234,13 @@ impl Builder {
             u,
         )
     }
+    /// The status word over clamps `cs` (each a `Clamp` node): bit `k` set when clamp `k`
+    /// acted. Pinned to 32 bits, 0 fraction bits.
+    pub fn status(&mut self, cs: Vec<V>) -> V {
+        let v = self.node(Op::Status(cs), Ty::Fixed, "");
+        self.pin(v, Format::new(32, 0));
+        v
+    }
     pub fn rescale(&mut self, x: V) -> V {
         let u = self.unit(x);
         self.node(Op::Rescale(x), Ty::Fixed, u)

@@ -347,6 +347,21 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
         );
         (b.clamp(d, -vmax, vmax), b.clamp(q, -vmax, vmax))
     });
+    // The status word (controller.emit has "status"): a bit per clamped input, in input
+    // order (the angle is periodic and has no clamp), set when the input lay outside its
+    // declared range and the clamp acted.
+    let status = emit.status.then(|| {
+        let mut cs = vec![id_m, iq_m, omega];
+        cs.extend(torque_ref);
+        if let Some((d, q)) = refs_in {
+            cs.extend([d, q]);
+        }
+        if let Some((d, q)) = v_applied {
+            cs.extend([d, q]);
+        }
+        let s = b.status(cs);
+        b.name(s, "status")
+    });
 
     // State.
     let (gid, giq) = (&model.id, &model.iq);
@@ -837,6 +852,14 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
         x_q,
         BudgetKind::None,
     );
+    if let Some(s) = status {
+        cx.b.output(
+            "status",
+            "input saturation flags: bit k set when the k-th clamped input (see the status bit list) was outside its declared range and the step clamped it",
+            s,
+            BudgetKind::None,
+        );
+    }
     let mut p = cx.b.p;
     crate::ir::remove_dead(&mut p);
     (p, cx.lk.sel)

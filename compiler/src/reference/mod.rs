@@ -91,6 +91,11 @@ pub struct RefOutputs {
     pub limited: bool,
     /// `|v|` before the limit, V (for tests near the limit).
     pub v_mag: f64,
+    /// The status word (`controller.emit` has `"status"`): bit `k` set when the `k`-th
+    /// clamped input (id, iq, omega, then torque_ref or id_ref and iq_ref, then vd_applied
+    /// and vq_applied where they are inputs; the angle is not clamped) lies outside its
+    /// declared range. Computed whether or not the program emits it.
+    pub status: u32,
 }
 
 /// The f64 reference controller: spec constants and the tables it reads.
@@ -377,7 +382,27 @@ impl Reference {
         next.iq_model = (x[1] + g[1][0] * u[0] + g[1][1] * u[1]).clamp(b.start, b.end());
         *st = next;
 
+        // The status word, from the inputs and the declared ranges.
+        let outside = |x: f64, lo: f64, hi: f64| x < lo || x > hi;
+        let mut flags = vec![
+            outside(inp.id, rg.id.lo, rg.id.hi),
+            outside(inp.iq, rg.iq.lo, rg.iq.hi),
+            outside(inp.omega, rg.omega.lo, rg.omega.hi),
+        ];
+        if self.torque.is_some() {
+            flags.push(outside(inp.torque_ref, rg.torque.lo, rg.torque.hi));
+        } else {
+            flags.push(outside(inp.id_ref, rg.id.lo, rg.id.hi));
+            flags.push(outside(inp.iq_ref, rg.iq.lo, rg.iq.hi));
+        }
+        if self.current.is_none() {
+            flags.push(outside(inp.vd_applied, -vmax, vmax));
+            flags.push(outside(inp.vq_applied, -vmax, vmax));
+        }
+        let status = flags.iter().enumerate().map(|(k, &f)| (f as u32) << k).sum();
+
         RefOutputs {
+            status,
             vd: v_app[0],
             vq: v_app[1],
             id_ref: istar[0],
@@ -468,6 +493,7 @@ pub(crate) mod fixtures {
             emit: Emit {
                 torque_ripple: true,
                 current: true,
+                status: false,
             },
             tables: TableSource {
                 file: PathBuf::from("linear.csv"),

@@ -1207,19 +1207,22 @@ impl Cx<'_> {
         let mut emit = Emit {
             torque_ripple: false,
             current: false,
+            status: false,
         };
         let mut torque_item: Option<&S<String>> = None;
         let mut current_item: Option<&S<String>> = None;
+        let mut status_item: Option<&S<String>> = None;
         for item in c.emit.get_ref() {
             let slot = match item.get_ref().as_str() {
                 "torque-ripple" => (&mut emit.torque_ripple, &mut torque_item),
                 "current" => (&mut emit.current, &mut current_item),
+                "status" => (&mut emit.status, &mut status_item),
                 other => {
                     return Err(self.err(
                         item,
                         "controller.emit",
                         format!(
-                            "unknown controller \"{other}\"; expected \"torque-ripple\" and/or \"current\""
+                            "unknown controller \"{other}\"; expected \"torque-ripple\" and/or \"current\" (and optionally \"status\")"
                         ),
                     ))
                 }

@@ -44,6 +44,9 @@ pub fn key_line(path: &std::path::Path, dotted: &str) -> Option<usize> {
 pub struct Emit {
     pub torque_ripple: bool,
     pub current: bool,
+    /// The `status` output: a bit per clamped input, set when the input was outside its
+    /// declared range (`"status"` in `controller.emit`).
+    pub status: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -254,6 +254,9 @@ pub fn program_for(fl: Flavor, prefix: &str) -> Program {
     b.output("pinned", "x clamped to [0.1, 0.1 + 1e-12], narrower than an LSB", pinned, Nb);
     b.output("theta_out", "the angle, passed through", theta, Nb);
     b.output("acc", "the accumulator before the step", acc, Nb);
+    // The status word: x and y outside their declared ranges (the clamps above acted).
+    let st = b.status(vec![x, y]);
+    b.output("status", "x, y outside their declared ranges", st, Nb);
     let mut p = b.p;
     pmsmc::quantize::quantize(&mut p).unwrap_or_else(|e| panic!("{e}"));
     let _ = Format::new(16, 0);
