@@ -217,22 +217,39 @@ mod tests {
         };
         let i = m.to_inputs();
         let value = |raw: i32, frac: i32| raw as i64 as f64 / (frac as f64).exp2();
-        assert!((value(i.id, format::ID_FRAC) + 150.0).abs() < 1e-6);
-        assert!((value(i.iq, format::IQ_FRAC) - 150.0).abs() < 1e-6);
+        assert!((value(i.id.to_bits(), format::ID_FRAC) + 150.0).abs() < 1e-6);
+        assert!((value(i.iq.to_bits(), format::IQ_FRAC) - 150.0).abs() < 1e-6);
         let omega = 1000.0 * 2.0 * std::f64::consts::PI / 60.0 * 4.0;
         assert!(
-            (value(i.omega, format::OMEGA_FRAC) - omega).abs() < 1e-5,
+            (value(i.omega.to_bits(), format::OMEGA_FRAC) - omega).abs() < 1e-5,
             "{}",
-            value(i.omega, format::OMEGA_FRAC)
+            value(i.omega.to_bits(), format::OMEGA_FRAC)
         );
-        assert!((value(i.torque_ref, format::TORQUE_REF_FRAC) - 100.0).abs() < 1e-6);
+        assert!((value(i.torque_ref.to_bits(), format::TORQUE_REF_FRAC) - 100.0).abs() < 1e-6);
         // A quarter mechanical turn is one electrical turn with 4 pole pairs.
-        assert_eq!(i.theta, 0);
+        assert_eq!(i.theta.to_bits(), 0);
         let m = Measurements {
             encoder: 1 << 9,
             ..m
         };
-        assert_eq!(m.to_inputs().theta, 1 << 29); // 1/32 turn mechanical = 1/8 electrical
+        assert_eq!(m.to_inputs().theta.to_bits(), 1 << 29); // 1/32 turn mechanical = 1/8 electrical
+    }
+
+    #[test]
+    fn out_of_range_current_saturates_and_is_flagged() {
+        // 2047 counts = 300 A, beyond the declared id range [-250, 50] A: clamped and flagged
+        let m = Measurements {
+            id_counts: 2047,
+            ..Default::default()
+        };
+        let mut s = pm270::State::reset();
+        let o = pm270::step(&mut s, &m.to_inputs());
+        assert_eq!(o.status, pm270::status::ID);
+        // far beyond the format (i64 raw): saturates, never wraps to a negative current
+        assert_eq!(pm270::Inputs::id_from_raw(1 << 40), pm270::Inputs::id_from_raw(i64::MAX));
+        assert!(pm270::Inputs::id_from_raw(1 << 40).to_bits() > 0);
+        let o = pm270::step(&mut s, &Measurements::default().to_inputs());
+        assert_eq!(o.status, 0);
     }
 
     #[test]
