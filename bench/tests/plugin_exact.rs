@@ -237,7 +237,7 @@ fn fixed_build_end_to_end_on_a_few_vectors() {
     let h = b.host.as_ref().expect("host figures");
     assert_eq!(h.check.raw_mismatches, 0);
     // The counts are exact: a second run of the same firmware gives the same marks.
-    let elf = work.join("pm270/fixed/m4O2/bench.elf");
+    let elf = work.join("pm270/fixed/m4/m4O2/bench.elf");
     let again = tmp("e2e_again");
     let r1 = plugin::run(
         &o.paths.plugin,
@@ -247,7 +247,7 @@ fn fixed_build_end_to_end_on_a_few_vectors() {
         Duration::from_secs(60),
     )
     .unwrap_or_else(|e| panic!("{e}"));
-    let first = std::fs::read_to_string(work.join("pm270/fixed/m4O2/marks.txt")).unwrap();
+    let first = std::fs::read_to_string(work.join("pm270/fixed/m4/m4O2/marks.txt")).unwrap();
     assert_eq!(
         plugin::Marks::parse(&first).unwrap(),
         r1.marks,

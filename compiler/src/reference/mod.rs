@@ -745,7 +745,10 @@ mod tests {
         inp.iq_ref = 40.0;
         inp.id_ref = -40.0;
         let ob = r.step(&mut b, &inp);
-        assert_eq!(oa, ob);
+        // the status word tells the two apart: omega, id_ref and iq_ref (bits 2, 3, 4 of the
+        // current controller's inputs id, iq, omega, id_ref, iq_ref) were clamped in the first
+        assert_eq!((oa.status, ob.status), (0b11100, 0));
+        assert_eq!(RefOutputs { status: 0, ..oa }, ob);
         assert_eq!(a, b);
         assert_eq!((oa.id_ref, oa.iq_ref), (-40.0, 40.0));
     }
