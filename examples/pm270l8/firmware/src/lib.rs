@@ -2,10 +2,11 @@
 //! small wrapper showing how an interrupt handler feeds it.
 //!
 //! The generated module [`pm270`] is all integer code: `pm270::step(&mut state, &inputs)`
-//! takes raw fixed-point inputs in the formats listed in [`pm270::format`]. This crate's
+//! takes `fixed` numbers in the formats listed in [`pm270::format`]. This crate's
 //! [`Controller`] converts the board's measurements (ADC counts, encoder counts, rpm, mN m)
 //! into those formats with constants computed at compile time from the `*_FRAC` values, so
-//! a change of the spec that moves a format needs no edit here.
+//! a change of the spec that moves a format needs no edit here; the generated `*_from_raw`
+//! saturate a value beyond a field's format (it never wraps).
 //!
 //! ```ignore
 //! static CTL: Mutex<RefCell<Controller>> = Mutex::new(RefCell::new(Controller::new()));
@@ -134,10 +135,11 @@ pub struct VoltageCommand {
     pub vq_mv: i32,
 }
 
-/// `(x * k) >> SCALE_BITS`, rounded, saturated to the input word.
+/// `(x * k) >> SCALE_BITS`, rounded: a raw value of the input's format in 64 bits, which the
+/// generated `*_from_raw` saturates to the field (never wraps).
 #[inline]
-fn convert(x: i32, k: i64) -> i32 {
-    sat32(round_shr(x as i64 * k, SCALE_BITS))
+fn convert(x: i32, k: i64) -> i64 {
+    round_shr(x as i64 * k, SCALE_BITS)
 }
 
 impl Measurements {
@@ -146,14 +148,15 @@ impl Measurements {
     pub fn to_inputs(&self) -> pm270::Inputs {
         // Electrical angle = pole pairs x mechanical angle; u32 wrap-around is one turn.
         let mech = self.encoder << (32 - board::ENCODER_BITS);
+        let theta = mech
+            .wrapping_mul(board::POLE_PAIRS)
+            .wrapping_add(board::ENCODER_OFFSET);
         pm270::Inputs {
-            id: convert(self.id_counts, K_ID),
-            iq: convert(self.iq_counts, K_IQ),
-            theta: mech
-                .wrapping_mul(board::POLE_PAIRS)
-                .wrapping_add(board::ENCODER_OFFSET),
-            omega: convert(self.speed_rpm, K_OMEGA),
-            torque_ref: convert(self.torque_cmd_mnm, K_TORQUE),
+            id: pm270::Inputs::id_from_raw(convert(self.id_counts, K_ID)),
+            iq: pm270::Inputs::iq_from_raw(convert(self.iq_counts, K_IQ)),
+            theta: pm270::Inputs::theta_from_raw(theta as i64),
+            omega: pm270::Inputs::omega_from_raw(convert(self.speed_rpm, K_OMEGA)),
+            torque_ref: pm270::Inputs::torque_ref_from_raw(convert(self.torque_cmd_mnm, K_TORQUE)),
         }
     }
 }
@@ -188,8 +191,8 @@ impl Controller {
     pub fn on_sample(&mut self, m: &Measurements) -> VoltageCommand {
         let out = pm270::step(&mut self.state, &m.to_inputs());
         VoltageCommand {
-            vd_mv: sat32(rescale(out.vd as i64 * 1000, format::OUT_VD_FRAC, 0)),
-            vq_mv: sat32(rescale(out.vq as i64 * 1000, format::OUT_VQ_FRAC, 0)),
+            vd_mv: sat32(rescale(out.vd.to_bits() as i64 * 1000, format::OUT_VD_FRAC, 0)),
+            vq_mv: sat32(rescale(out.vq.to_bits() as i64 * 1000, format::OUT_VQ_FRAC, 0)),
         }
     }
 
@@ -214,22 +217,39 @@ mod tests {
         };
         let i = m.to_inputs();
         let value = |raw: i32, frac: i32| raw as i64 as f64 / (frac as f64).exp2();
-        assert!((value(i.id, format::ID_FRAC) + 150.0).abs() < 1e-6);
-        assert!((value(i.iq, format::IQ_FRAC) - 150.0).abs() < 1e-6);
+        assert!((value(i.id.to_bits(), format::ID_FRAC) + 150.0).abs() < 1e-6);
+        assert!((value(i.iq.to_bits(), format::IQ_FRAC) - 150.0).abs() < 1e-6);
         let omega = 1000.0 * 2.0 * std::f64::consts::PI / 60.0 * 4.0;
         assert!(
-            (value(i.omega, format::OMEGA_FRAC) - omega).abs() < 1e-5,
+            (value(i.omega.to_bits(), format::OMEGA_FRAC) - omega).abs() < 1e-5,
             "{}",
-            value(i.omega, format::OMEGA_FRAC)
+            value(i.omega.to_bits(), format::OMEGA_FRAC)
         );
-        assert!((value(i.torque_ref, format::TORQUE_REF_FRAC) - 100.0).abs() < 1e-6);
+        assert!((value(i.torque_ref.to_bits(), format::TORQUE_REF_FRAC) - 100.0).abs() < 1e-6);
         // A quarter mechanical turn is one electrical turn with 4 pole pairs.
-        assert_eq!(i.theta, 0);
+        assert_eq!(i.theta.to_bits(), 0);
         let m = Measurements {
             encoder: 1 << 9,
             ..m
         };
-        assert_eq!(m.to_inputs().theta, 1 << 29); // 1/32 turn mechanical = 1/8 electrical
+        assert_eq!(m.to_inputs().theta.to_bits(), 1 << 29); // 1/32 turn mechanical = 1/8 electrical
+    }
+
+    #[test]
+    fn out_of_range_current_saturates_and_is_flagged() {
+        // 2047 counts = 300 A, beyond the declared id range [-250, 50] A: clamped and flagged
+        let m = Measurements {
+            id_counts: 2047,
+            ..Default::default()
+        };
+        let mut s = pm270::State::reset();
+        let o = pm270::step(&mut s, &m.to_inputs());
+        assert_eq!(o.status, pm270::status::ID);
+        // far beyond the format (i64 raw): saturates, never wraps to a negative current
+        assert_eq!(pm270::Inputs::id_from_raw(1 << 40), pm270::Inputs::id_from_raw(i64::MAX));
+        assert!(pm270::Inputs::id_from_raw(1 << 40).to_bits() > 0);
+        let o = pm270::step(&mut s, &Measurements::default().to_inputs());
+        assert_eq!(o.status, 0);
     }
 
     #[test]
