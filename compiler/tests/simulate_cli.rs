@@ -117,7 +117,7 @@ fn simulate_bad_input_is_exit_2_located_and_writes_nothing() {
     // No current controller: no scenario runs.
     let s = edited_spec(
         &d,
-        "emit = [\"torque-ripple\", \"current\"]",
+        "emit = [\"torque-ripple\", \"current\", \"status\"]",
         "emit = [\"torque-ripple\"]",
     );
     let err = fails_located(&o(&s, &["--scenario", "harmonics"]), "controller.emit");
@@ -125,7 +125,7 @@ fn simulate_bad_input_is_exit_2_located_and_writes_nothing() {
     // Current controller only: the ripple scenario needs the torque-ripple controller.
     let s = edited_spec(
         &d,
-        "emit = [\"torque-ripple\", \"current\"]",
+        "emit = [\"torque-ripple\", \"current\", \"status\"]",
         "emit = [\"current\"]",
     );
     let err = fails_located(&o(&s, &["--scenario", "ripple"]), "controller.emit");

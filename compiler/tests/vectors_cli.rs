@@ -93,7 +93,7 @@ fn file_harness_on_the_host() {
     let text = std::fs::read_to_string(dir.join("pm270_vectors.txt")).unwrap();
     assert!(text.starts_with("# pmsmc golden vectors (format 1) of PM270L8"));
     assert!(
-        text.contains("\npmsmc-vectors 1 random 6 5 7 5000\n"),
+        text.contains("\npmsmc-vectors 1 random 10 5 8 5000\n"),
         "header line"
     );
     let (ok, line) = host_check(&dir, "pm270_vectors.txt");
@@ -313,9 +313,9 @@ fn compile_target_hls_writes_the_folder() {
         ]
     );
     let v = std::fs::read_to_string(dir.join("pm270_vectors.txt")).unwrap();
-    assert!(v.contains("\npmsmc-vectors 1 random 6 5 7 10000\n"));
+    assert!(v.contains("\npmsmc-vectors 1 random 10 5 8 10000\n"));
     let t = std::fs::read_to_string(dir.join("pm270_trace.txt")).unwrap();
-    assert!(t.contains("\npmsmc-vectors 1 trace 6 5 7 5000\n"));
+    assert!(t.contains("\npmsmc-vectors 1 trace 10 5 8 5000\n"));
     let o = pmsmc(&[
         "compile",
         spec.to_str().unwrap(),

@@ -338,11 +338,14 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
                 let n = b.clamp(n, r.torque.lo, r.torque.hi);
                 b.name(n, "torque_cmd");
                 b.set_next(k, n);
-                n
+                (t, n)
             }
-            None => t,
+            None => (t, t),
         }
     });
+    // the clamped input (the status word's flag) and the command the controller takes
+    let torque_in = torque_ref.map(|t| t.0);
+    let torque_ref = torque_ref.map(|t| t.1);
     let refs_in = (!emit.torque_ripple).then(|| {
         let d = b.input(
             "id_ref",
@@ -386,7 +389,7 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
     // declared range and the clamp acted.
     let status = emit.status.then(|| {
         let mut cs = vec![id_m, iq_m, omega];
-        cs.extend(torque_ref);
+        cs.extend(torque_in);
         if let Some((d, q)) = refs_in {
             cs.extend([d, q]);
         }

@@ -306,7 +306,7 @@ impl<'p> Writer<'p> {
                 fl.push(format!("static inline uint32_t {pf}_in_{name}_from_si(float rad)
 {{
     const float t = rad * 0.159154943f; /* turns */
-    if (!(t > -0x1p24f && t < 0x1p24f)) {{
+    if (!(t > -16777216.0f && t < 16777216.0f)) {{ /* |turns| < 2^24 */
         return 0u;
     }}
     return (uint32_t)((uint64_t)(int64_t)(t * 0x1p32f) & 0xffffffffu);
