@@ -10,3 +10,4 @@ spec=examples/pm270l8/pmsmc.toml
 "$pmsmc" check "$spec"
 "$pmsmc" compile "$spec" --target c --out "$out/c"
 "$pmsmc" compile "$spec" --target rust --out "$out/rust"
+"$pmsmc" simulate "$spec" --scenario all --out "$out/sim"

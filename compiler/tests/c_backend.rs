@@ -12,7 +12,6 @@
 mod common;
 mod synthetic;
 
-use std::f64::consts::TAU;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
