@@ -71,7 +71,9 @@ pub struct Lookups<'m> {
     basis: Vec<(V, u32, V, V)>,
     /// The base harmonic (gcd of the model's harmonics) and its cosine and sine.
     base: u32,
-    base_nodes: Vec<(V, (V, V))>,
+    /// The cosine and sine of harmonic `h` of an angle, each from its own `Trig`: the base
+    /// harmonic, and any harmonic that is not a multiple of it.
+    base_nodes: Vec<(V, u32, (V, V))>,
     /// Chain values and their rounding to the basis format.
     uses: Vec<(V, V)>,
     /// The binary angle of the tables' angle origin.
@@ -257,15 +259,18 @@ impl<'m> Lookups<'m> {
             }
         }
         let g = self.base;
-        let node = if k == g {
-            let (c, s) = self.base_pair(b, th);
+        let node = if k == g || k % g != 0 || k < g {
+            // the base, or a harmonic the rotation chain of the base cannot reach (a table's
+            // own harmonic that the model's flux and torque do not have, e.g. an alias on a
+            // grid whose positions are not a multiple of the symmetry): its own Trig
+            let (c, s) = self.trig_pair(b, th, k);
             if sin {
                 s
             } else {
                 c
             }
         } else {
-            let (c1, s1) = self.base_pair(b, th);
+            let (c1, s1) = self.trig_pair(b, th, g);
             let cp = self.basis(b, th, k - g, false);
             let sp = self.basis(b, th, k - g, true);
             let r = if sin {
@@ -323,12 +328,11 @@ impl<'m> Lookups<'m> {
         v
     }
 
-    /// The cosine and sine of the base harmonic of angle `theta`, from one `Trig`.
-    fn base_pair(&mut self, b: &mut Builder, theta: V) -> (V, V) {
-        if let Some(x) = self.base_nodes.iter().find(|x| x.0 == theta) {
-            return x.1;
+    /// The cosine and sine of harmonic `g` of angle `theta`, from one `Trig`.
+    fn trig_pair(&mut self, b: &mut Builder, theta: V, g: u32) -> (V, V) {
+        if let Some(x) = self.base_nodes.iter().find(|x| x.0 == theta && x.1 == g) {
+            return x.2;
         }
-        let g = self.base;
         // phase of g (theta - origin): g theta - g origin, mod 2^32
         let off = 0u32.wrapping_sub(g.wrapping_mul(self.origin));
         let exact = (-(g as f64) * self.model.theta.offset).rem_euclid(std::f64::consts::TAU);
@@ -337,7 +341,7 @@ impl<'m> Lookups<'m> {
         let tag = self.angle_tag(b, theta);
         b.name(c, &format!("cos{g}{tag}"));
         b.name(s, &format!("sin{g}{tag}"));
-        self.base_nodes.push((theta, (c, s)));
+        self.base_nodes.push((theta, g, (c, s)));
         (c, s)
     }
 

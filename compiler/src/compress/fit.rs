@@ -450,6 +450,20 @@ pub(super) fn harmonic_sets(src: &Field, limit: f64) -> Vec<Vec<usize>> {
         .filter(|(_, a)| *a > 0.0)
         .collect();
     order.sort_by(|x, y| y.1.total_cmp(&x.1).then(x.0.cmp(&y.0)));
+    // The truncation error at the samples, kept incrementally: per node the residual of the
+    // series less its mean and the harmonics kept so far (O(nodes n) per harmonic added,
+    // where re-evaluating every truncated series would be O(nodes n^2)).
+    let harmonic_at = |c: &[f64], k: usize, m: usize| -> f64 {
+        let (a, b) = spectral::pair(c, k);
+        let ph = std::f64::consts::TAU * ((k * m) % n) as f64 / n as f64;
+        a * ph.cos() + b * ph.sin()
+    };
+    let mut residual: Vec<Vec<f64>> = src
+        .coef
+        .iter()
+        .map(|c| spectral::samples(c).iter().map(|v| v - c[0]).collect())
+        .collect();
+    let residual_max = |r: &[Vec<f64>]| r.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
     let trunc_err = |keep: &[usize]| -> f64 {
         let mut mx: f64 = 0.0;
         for c in &src.coef {
@@ -464,8 +478,13 @@ pub(super) fn harmonic_sets(src: &Field, limit: f64) -> Vec<Vec<usize>> {
     let mut keep = vec![0usize];
     let mut found = None;
     for (i, (k, _)) in order.iter().enumerate() {
-        if found.is_none() && trunc_err(&keep) <= limit {
+        if found.is_none() && residual_max(&residual) <= limit {
             found = Some(i);
+        }
+        for (r, c) in residual.iter_mut().zip(&src.coef) {
+            for (m, v) in r.iter_mut().enumerate() {
+                *v -= harmonic_at(c, *k, m);
+            }
         }
         if let Some(f0) = found {
             if i >= f0 + 3 {
@@ -723,6 +742,20 @@ pub(super) fn coarser_grids(axes: &[Axis]) -> Vec<Vec<Axis>> {
             let mut v = vec![a.clone()];
             let mut lens: Vec<usize> = (2..a.len).rev().collect();
             lens.truncate(12);
+            // CHOICE: an axis of more than 24 nodes gets 6 coarser lengths spaced by about
+            // 3/4 (every length of a long axis would make hundreds of grids, each evaluated
+            // at full size: the search would dominate the compile of a JMAG-RT-size map)
+            if a.len > 24 {
+                lens.clear();
+                let mut l = a.len;
+                while lens.len() < 6 {
+                    l = ((l as f64) * 0.75).round() as usize;
+                    if l < 2 {
+                        break;
+                    }
+                    lens.push(l);
+                }
+            }
             for l in lens {
                 v.push(Axis {
                     step: (a.end() - a.start) / (l - 1) as f64,
