@@ -646,7 +646,21 @@ impl BehaviorModel {
         };
         let ke_d = ke("ke_d", &psi_d, &psi_q, -1.0);
         let ke_q = ke("ke_q", &psi_q, &psi_d, 1.0);
-        let q = |n: &str, u: &'static str, g: Grid3| Quantity::from_samples(n, u, g);
+        // Quantities derived sample by sample keep the symmetry of the fluxes: only the
+        // multiples of their base harmonic (the rest are aliases, spectral::keep_multiples).
+        let base = fit
+            .psi_harmonics
+            .iter()
+            .chain(&fit.torque_harmonics)
+            .filter(|&&k| k > 0)
+            .fold(0usize, |g, &k| gcd_usize(g, k as usize));
+        let q = |n: &str, u: &'static str, g: Grid3| {
+            let mut x = Quantity::from_samples(n, u, g);
+            for c in &mut x.coef {
+                spectral::keep_multiples(c, base);
+            }
+            x
+        };
         Ok(BehaviorModel {
             source: map.source.clone(),
             pole_pairs,
@@ -700,5 +714,13 @@ impl BehaviorModel {
         let lo = s(a0, b0) + (s(a0, b1) - s(a0, b0)) * wb;
         let hi = s(a1, b0) + (s(a1, b1) - s(a1, b0)) * wb;
         lo + (hi - lo) * wa
+    }
+}
+
+fn gcd_usize(a: usize, b: usize) -> usize {
+    if b == 0 {
+        a
+    } else {
+        gcd_usize(b, a % b)
     }
 }

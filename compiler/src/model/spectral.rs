@@ -91,6 +91,28 @@ pub fn eval(c: &[f64], phi: f64) -> f64 {
     s
 }
 
+/// Zero every harmonic that is not a multiple of `g` (the machine's symmetry: a quantity
+/// derived from the fluxes sample by sample, such as the inverse inductance, has only the
+/// multiples of the fluxes' base harmonic; the others are aliases of its higher harmonics on
+/// a number of samples that is not a multiple of the symmetry).
+pub fn keep_multiples(c: &mut [f64], g: usize) {
+    let n = c.len();
+    if g <= 1 {
+        return;
+    }
+    for k in orders(n).skip(1) {
+        if k % g == 0 {
+            continue;
+        }
+        if 2 * k == n {
+            c[n - 1] = 0.0;
+        } else {
+            c[2 * k - 1] = 0.0;
+            c[2 * k] = 0.0;
+        }
+    }
+}
+
 /// The series evaluated at its own `n` sample angles.
 pub fn samples(c: &[f64]) -> Vec<f64> {
     let n = c.len();
@@ -131,6 +153,28 @@ pub fn truncate(c: &[f64], keep: &[usize]) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// 1/(2 + cos 6p) has every multiple of 6; on 65 samples its 36th, 42nd, ... harmonics
+    /// alias to 29, 23, ...: keep_multiples removes exactly those, and what remains is close
+    /// to the true function between the samples, where the aliased series is not.
+    #[test]
+    fn keep_multiples_removes_the_aliases_of_a_symmetric_quantity() {
+        let n = 65;
+        let f = |p: f64| 1.0 / (2.0 + (6.0 * p).cos());
+        let mut c = dft(&(0..n).map(|m| f(TAU * m as f64 / n as f64)).collect::<Vec<_>>());
+        assert!(amplitude(&c, 29) > 1e-4, "the alias of the 36th is there");
+        let aliased = c.clone();
+        keep_multiples(&mut c, 6);
+        for k in orders(n) {
+            if k % 6 != 0 {
+                assert_eq!(amplitude(&c, k), 0.0, "order {k}");
+            } else {
+                assert_eq!(amplitude(&c, k), amplitude(&aliased, k), "order {k}");
+            }
+        }
+        let worst = |c: &[f64]| (0..997).map(|j| j as f64 * TAU / 997.0).map(|p| (eval(c, p) - f(p)).abs()).fold(0.0, f64::max);
+        assert!(worst(&c) < worst(&aliased), "{} vs {}", worst(&c), worst(&aliased));
+    }
 
     #[test]
     fn series_passes_through_the_samples_and_is_band_limited() {
