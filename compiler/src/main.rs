@@ -25,6 +25,9 @@ enum Cmd {
     Check {
         /// The controller spec (pmsmc.toml).
         spec: PathBuf,
+        /// Also write the tables, their errors and bytes, and every result's bound as JSON.
+        #[arg(long)]
+        report: Option<PathBuf>,
     },
     /// Compile a spec to C, Rust or HLS C++ source.
     Compile {
@@ -131,12 +134,30 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<(), Diagnostic> {
     match cli.cmd {
-        Cmd::Check { spec } => {
+        Cmd::Check { spec, report } => {
             let t0 = Instant::now();
             let c = pmsmc::compile(&spec)?;
             let dt = t0.elapsed();
             print!("{}", pmsmc::report::check_summary(&c));
             println!("         compiled in {:.1} ms", dt.as_secs_f64() * 1e3);
+            if let Some(path) = report {
+                if path.is_dir() {
+                    return Err(Diagnostic::input(format!(
+                        "--report {}: is a folder; expected the name of the JSON file to write",
+                        path.display()
+                    ))
+                    .field("--report"));
+                }
+                let name = path
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .ok_or_else(|| Diagnostic::input(format!("--report {}: expected a file name", path.display())).field("--report"))?;
+                let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+                let text = serde_json::to_string_pretty(&pmsmc::report::check_json(&c))
+                    .map_err(|e| Diagnostic::internal(format!("report: {e}")))?;
+                write_all(dir, &[(name, text + "\n")])?;
+                println!("wrote {}", path.display());
+            }
             Ok(())
         }
         Cmd::Compile {

@@ -7,6 +7,74 @@ use crate::ir::*;
 use crate::Compiled;
 use std::fmt::Write;
 
+/// The `pmsmc check --report FILE.json` document: the tables (representation, bytes, errors
+/// against the model, absolute and in % of the quantity's largest |value|), their total, and
+/// every output's and next state's format, proven range and error bound with its budget.
+/// The same figures as [`check_summary`], machine-readable.
+pub fn check_json(c: &Compiled) -> serde_json::Value {
+    use serde_json::json;
+    let p = &c.program;
+    let pct = |x: f64, m: f64| if m > 0.0 { json!(100.0 * x / m) } else { serde_json::Value::Null };
+    let tables: Vec<serde_json::Value> = p
+        .tables
+        .iter()
+        .map(|t| {
+            let e = &t.error;
+            let opt = |x: Option<f64>| x.map_or(serde_json::Value::Null, |v| json!(v));
+            let opt_pct = |x: Option<f64>| x.map_or(serde_json::Value::Null, |v| pct(v, e.max_abs));
+            json!({
+                "name": t.name,
+                "unit": t.unit,
+                "bytes": t.bytes(),
+                "representation": t.choice,
+                "max_abs": e.max_abs,
+                "node_max": e.node_max,
+                "node_rms": e.node_rms,
+                "bound": e.bound,
+                "held_out_theta": opt(e.held_out_theta),
+                "held_out_current": opt(e.held_out_current),
+                "node_max_pct": pct(e.node_max, e.max_abs),
+                "node_rms_pct": pct(e.node_rms, e.max_abs),
+                "bound_pct": pct(e.bound, e.max_abs),
+                "held_out_theta_pct": opt_pct(e.held_out_theta),
+                "held_out_current_pct": opt_pct(e.held_out_current),
+            })
+        })
+        .collect();
+    let bounds = crate::quantize::bounds(p);
+    let fmt_of = |v: crate::ir::V| {
+        let f = p.fmt(v);
+        json!({ "bits": f.width, "frac": f.frac })
+    };
+    let budget = |k: BudgetKind| p.budget.of(k).map_or(serde_json::Value::Null, |b| json!(b));
+    let mut results = vec![];
+    for (k, out) in p.outputs.iter().enumerate() {
+        let i = p.info(out.value);
+        let b = &bounds[k];
+        results.push(json!({
+            "name": out.name, "kind": "output", "unit": b.unit, "format": fmt_of(out.value),
+            "lo": i.lo, "hi": i.hi, "bound": b.arithmetic, "jump": b.jump, "budget": budget(b.budget),
+        }));
+    }
+    for (k, st) in p.states.iter().enumerate() {
+        let b = &bounds[p.outputs.len() + k];
+        results.push(json!({
+            "name": st.name, "kind": "next state", "unit": b.unit, "format": fmt_of(st.node),
+            "lo": st.lo, "hi": st.hi, "bound": b.arithmetic, "jump": b.jump, "budget": budget(b.budget),
+        }));
+    }
+    json!({
+        "pmsmc": env!("CARGO_PKG_VERSION"),
+        "controller": c.spec.name,
+        "prefix": p.prefix,
+        "target": c.spec.target.name,
+        "tables": tables,
+        "table_bytes": p.table_bytes(),
+        "fixed_table_bytes": fixed_table_bytes(p),
+        "results": results,
+    })
+}
+
 /// Counts of the arithmetic a step performs (for the summary).
 pub fn op_counts(p: &Program) -> Vec<(&'static str, usize)> {
     let mut names: Vec<&'static str> = vec![];
