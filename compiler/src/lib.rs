@@ -97,14 +97,36 @@ pub fn compile_with(spec_path: &Path, edit: impl FnOnce(&mut spec::Spec) -> erro
                 None => d,
             }
         }
-        (error::Kind::Input, None) => error::Diagnostic::input(format!(
-            "{}; the spec's ranges, gains and machine constants are too far apart in magnitude \
-             for {}-bit fixed point (check their units)",
-            e.message, spec.target.word_bits
-        ))
-        .file(&spec.path),
+        (error::Kind::Input, None) => {
+            let d = error::Diagnostic::input(format!(
+                "{}; the spec's ranges, gains and machine constants are too far apart in magnitude \
+                 for {}-bit fixed point (check their units)",
+                e.message, spec.target.word_bits
+            ))
+            .file(&spec.path);
+            // name the declared range whose magnitude causes it, where shrinking one helps
+            match blame_range(&spec, &model, true, |_| 0.0) {
+                Some(key) => located(&spec, d.field(key), key),
+                None => d,
+            }
+        }
         (error::Kind::Internal, _) => e,
     })?;
+    // A bound larger than its output's whole range says nothing about the output: refused,
+    // with the declared range whose magnitude drives it.
+    if let Some((name, bound, width, unit)) = worst_bound(&program).filter(|w| w.1 > w.2) {
+        let d = error::Diagnostic::input(format!(
+            "the error bound of {name}, {bound:.3e} {unit}, is larger than its whole range ({width:.3e} {unit}): the fixed point \
+             could not say anything about it; a declared range far beyond the machine's (check its magnitude and unit) \
+             or a loose budget causes it"
+        ))
+        .file(&spec.path);
+        let ratio = |p: &ir::Program| worst_bound(p).map_or(0.0, |w| w.1 / w.2);
+        return Err(match blame_range(&spec, &model, false, ratio) {
+            Some(key) => located(&spec, d.field(key), key),
+            None => d,
+        });
+    }
     Ok(Compiled {
         spec,
         map,
@@ -112,4 +134,79 @@ pub fn compile_with(spec_path: &Path, edit: impl FnOnce(&mut spec::Spec) -> erro
         program,
         notes,
     })
+}
+
+/// A diagnostic with the line of `key` in the spec, where it has one.
+fn located(spec: &spec::Spec, d: error::Diagnostic, key: &str) -> error::Diagnostic {
+    match spec::key_line(&spec.path, key) {
+        Some(l) => d.line(l),
+        None => d,
+    }
+}
+
+/// The output with a budget whose bound is the largest share of its range: (name, bound,
+/// range width, unit).
+fn worst_bound(p: &ir::Program) -> Option<(String, f64, f64, &'static str)> {
+    let bounds = quantize::bounds(p);
+    p.outputs
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| p.budget.of(bounds[*k].budget).is_some())
+        .map(|(k, o)| {
+            let i = p.info(o.value);
+            (o.name.clone(), bounds[k].arithmetic, (i.hi - i.lo).max(f64::MIN_POSITIVE), bounds[k].unit)
+        })
+        .max_by(|a, b| (a.1 / a.2).total_cmp(&(b.1 / b.2)))
+}
+
+/// The declared range whose magnitude drives a refusal or a bound: each range shrunk
+/// toward zero in turn (tenfold, then a millionfold) and the program rebuilt; `score` rates a program that
+/// quantizes (lower is better); with `magnitude` a refusal of a budget (the magnitudes fit)
+/// counts as 1, another refusal does not count. The key whose shrinking helps
+/// most, or none.
+fn blame_range(
+    spec: &spec::Spec,
+    model: &model::BehaviorModel,
+    magnitude: bool,
+    score: impl Fn(&ir::Program) -> f64,
+) -> Option<&'static str> {
+    // tenfold first; a range many orders too large (a unit slip) needs more
+    for factor in [0.1, 1e-6] {
+        if let Some(k) = blame_range_by(spec, model, &score, magnitude, factor) {
+            return Some(k);
+        }
+    }
+    None
+}
+
+fn blame_range_by(
+    spec: &spec::Spec,
+    model: &model::BehaviorModel,
+    score: &impl Fn(&ir::Program) -> f64,
+    magnitude: bool,
+    factor: f64,
+) -> Option<&'static str> {
+    let mut best: Option<(&'static str, f64)> = None;
+    for key in ["ranges.speed_rpm", "ranges.torque_nm", "ranges.id_a", "ranges.iq_a"] {
+        let mut s = spec.clone();
+        let r = match key {
+            "ranges.speed_rpm" => &mut s.ranges.omega,
+            "ranges.torque_nm" => &mut s.ranges.torque,
+            "ranges.id_a" => &mut s.ranges.id,
+            _ => &mut s.ranges.iq,
+        };
+        r.lo *= factor;
+        r.hi *= factor;
+        let mut p = build::build(&s, model);
+        let v = match quantize::quantize(&mut p) {
+            Ok(()) => score(&p),
+            // for a magnitude refusal (`score` None), a budget refusal means the magnitudes fit
+            Err(e) if magnitude && e.kind == error::Kind::Input && e.field.is_some() => 1.0,
+            Err(_) => continue,
+        };
+        if best.is_none_or(|b| v < b.1) {
+            best = Some((key, v));
+        }
+    }
+    best.map(|b| b.0)
 }
