@@ -145,16 +145,18 @@ fn located(spec: &spec::Spec, d: error::Diagnostic, key: &str) -> error::Diagnos
 }
 
 /// The output with a budget whose bound is the largest share of its range: (name, bound,
-/// range width, unit).
+/// its range's width, unit); for a constant output (a range of zero width) its budget.
 fn worst_bound(p: &ir::Program) -> Option<(String, f64, f64, &'static str)> {
     let bounds = quantize::bounds(p);
     p.outputs
         .iter()
         .enumerate()
-        .filter(|(k, _)| p.budget.of(bounds[*k].budget).is_some())
-        .map(|(k, o)| {
+        .filter_map(|(k, o)| {
+            let budget = p.budget.of(bounds[k].budget)?;
             let i = p.info(o.value);
-            (o.name.clone(), bounds[k].arithmetic, (i.hi - i.lo).max(f64::MIN_POSITIVE), bounds[k].unit)
+            let w = i.hi - i.lo;
+            let scale = if w > 0.0 { w } else { budget.max(f64::MIN_POSITIVE) };
+            Some((o.name.clone(), bounds[k].arithmetic, scale, bounds[k].unit))
         })
         .max_by(|a, b| (a.1 / a.2).total_cmp(&(b.1 / b.2)))
 }
