@@ -105,7 +105,7 @@ pub fn compile_with(spec_path: &Path, edit: impl FnOnce(&mut spec::Spec) -> erro
             ))
             .file(&spec.path);
             // name the declared range whose magnitude causes it, where shrinking one helps
-            match blame_range(&spec, &model, true, |_| 0.0) {
+            match blame_range(&spec, &model, true, f64::INFINITY, |_| 0.0) {
                 Some(key) => located(&spec, d.field(key), key),
                 None => d,
             }
@@ -122,7 +122,8 @@ pub fn compile_with(spec_path: &Path, edit: impl FnOnce(&mut spec::Spec) -> erro
         ))
         .file(&spec.path);
         let ratio = |p: &ir::Program| worst_bound(p).map_or(0.0, |w| w.1 / w.2);
-        return Err(match blame_range(&spec, &model, false, ratio) {
+        // blamed only where shrinking it at least halves the bound's share of the range
+        return Err(match blame_range(&spec, &model, false, 0.5 * bound / width, ratio) {
             Some(key) => located(&spec, d.field(key), key),
             None => d,
         });
@@ -164,17 +165,18 @@ fn worst_bound(p: &ir::Program) -> Option<(String, f64, f64, &'static str)> {
 /// The declared range whose magnitude drives a refusal or a bound: each range shrunk
 /// toward zero in turn (tenfold, then a millionfold) and the program rebuilt; `score` rates a program that
 /// quantizes (lower is better); with `magnitude` a refusal of a budget (the magnitudes fit)
-/// counts as 1, another refusal does not count. The key whose shrinking helps
+/// counts as 1, another refusal does not count. Only a key scoring at most `limit` is named. The key whose shrinking helps
 /// most, or none.
 fn blame_range(
     spec: &spec::Spec,
     model: &model::BehaviorModel,
     magnitude: bool,
+    limit: f64,
     score: impl Fn(&ir::Program) -> f64,
 ) -> Option<&'static str> {
     // tenfold first; a range many orders too large (a unit slip) needs more
     for factor in [0.1, 1e-6] {
-        if let Some(k) = blame_range_by(spec, model, &score, magnitude, factor) {
+        if let Some(k) = blame_range_by(spec, model, &score, magnitude, limit, factor) {
             return Some(k);
         }
     }
@@ -186,6 +188,7 @@ fn blame_range_by(
     model: &model::BehaviorModel,
     score: &impl Fn(&ir::Program) -> f64,
     magnitude: bool,
+    limit: f64,
     factor: f64,
 ) -> Option<&'static str> {
     let mut best: Option<(&'static str, f64)> = None;
@@ -210,5 +213,5 @@ fn blame_range_by(
             best = Some((key, v));
         }
     }
-    best.map(|b| b.0)
+    best.filter(|b| b.1 <= limit).map(|b| b.0)
 }

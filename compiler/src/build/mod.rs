@@ -82,8 +82,9 @@ pub fn current_step(spec: &Spec, model: &BehaviorModel) -> f64 {
 /// `iq` on the model's grid. A torque beyond what the grid reaches continues on the line of
 /// the torque's slope over the edge cell (a clamp there would put a kink into the table that
 /// its interpolation turns into an error of several amperes next to the edge: at zero torque
-/// on a grid that starts at zero current). Where `T` is not monotonic in `iq`, the smallest
-/// `iq` that reaches it.
+/// on a grid that starts at zero current), its slope at least a quarter of the mean slope. Within the
+/// torques the grid reaches, where `T` is not monotonic in `iq`, the smallest `iq` that
+/// reaches it.
 pub fn torque_inverse(model: &BehaviorModel, id_star: f64, t_lo: f64, t_hi: f64) -> compress::Field {
     let n_t = 4 * (model.iq.len - 1) + 1;
     let axis = crate::model::Axis {
@@ -104,12 +105,15 @@ pub fn torque_inverse(model: &BehaviorModel, id_star: f64, t_lo: f64, t_hi: f64)
                     let t = |iq: f64| model.eval(&model.torque, id_star, iq, th);
                     let h = model.iq.step;
                     let slope = |x0: f64| (t(x0 + h) - t(x0)) / h;
+                    // the line beyond the grid, its slope at least a quarter of the mean slope
+                    // over the grid (a flat edge cell would send the line far out)
+                    let floor = 0.25 * (t(hi) - t(lo)) / (hi - lo);
                     if t(lo) >= target {
-                        let s = slope(lo);
+                        let s = slope(lo).max(floor);
                         return if s > 0.0 { lo + (target - t(lo)) / s } else { lo };
                     }
                     if t(hi) < target {
-                        let s = slope(hi - h);
+                        let s = slope(hi - h).max(floor);
                         return if s > 0.0 { hi + (target - t(hi)) / s } else { hi };
                     }
                     // the first bracket of a scan, then bisection inside it
@@ -338,6 +342,7 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
                 let n = b.clamp(n, r.torque.lo, r.torque.hi);
                 b.name(n, "torque_cmd");
                 b.set_next(k, n);
+                b.state_budget(k, BudgetKind::Torque);
                 (t, n)
             }
             None => (t, t),

@@ -129,8 +129,9 @@ impl Tables {
 
     /// The q-axis current for which the torque at `(id_star, iq, theta)` is `t_ref`: the stored
     /// inversion table of a program, or (on the model) the inverse solved here, by bisection
-    /// over the model's q-axis grid (its edge where the torque is beyond reach; the smallest
-    /// such current where several give it).
+    /// over the model's q-axis grid (beyond the torques the grid reaches, the line of the edge
+    /// cell's slope, at least a quarter of the mean slope; the smallest such current where
+    /// several give it).
     pub fn torque_inverse(&self, id_star: f64, t_ref: f64, theta: f64) -> f64 {
         match self {
             Tables::Model { model, .. } => {
@@ -139,12 +140,14 @@ impl Tables {
                 let t = |iq: f64| model.eval(&model.torque, id, iq, theta);
                 // beyond the grid: the line of the edge cell's slope
                 let h = model.iq.step;
+                // the slope at least a quarter of the mean slope over the grid
+                let floor = 0.25 * (t(hi) - t(lo)) / (hi - lo);
                 if t(lo) >= t_ref {
-                    let s = (t(lo + h) - t(lo)) / h;
+                    let s = ((t(lo + h) - t(lo)) / h).max(floor);
                     return if s > 0.0 { lo + (t_ref - t(lo)) / s } else { lo };
                 }
                 if t(hi) < t_ref {
-                    let s = (t(hi) - t(hi - h)) / h;
+                    let s = ((t(hi) - t(hi - h)) / h).max(floor);
                     return if s > 0.0 { hi + (t_ref - t(hi)) / s } else { hi };
                 }
                 // scan for the first crossing, then halve the bracket

@@ -38,6 +38,9 @@ pub struct PiDesign {
     /// voltage lost per phase `Vdc td / Ts`, V (0: none), and the current band of its sign, A.
     pub dead_time_v: f64,
     pub dead_time_band_a: f64,
+    /// The compensation's angle is advanced by `omega` times this, s: to the middle of the
+    /// interval its voltage applies over, `(delay + 1/2) Ts`, as the proposed controller does.
+    pub dead_time_advance_s: f64,
 }
 
 impl PiDesign {
@@ -96,6 +99,7 @@ impl PiDesign {
             vmax_v: vmax,
             dead_time_v: 0.0,
             dead_time_band_a: 1.0,
+            dead_time_advance_s: 0.0,
         }
     }
 }
@@ -129,7 +133,8 @@ impl Controller for ConventionalPi {
             -s.omega * d.lq_h * s.iq,
             s.omega * (d.ld_h * s.id + d.psi_pm_vs),
         ];
-        let comp = dead_time_dq(d.dead_time_v, d.dead_time_band_a, [c.id, c.iq], s.theta);
+        let at = s.theta + s.omega * d.dead_time_advance_s;
+        let comp = dead_time_dq(d.dead_time_v, d.dead_time_band_a, [c.id, c.iq], at);
         let v = [
             d.kp_d * e[0] + self.integ[0] + dec[0] + comp[0],
             d.kp_q * e[1] + self.integ[1] + dec[1] + comp[1],

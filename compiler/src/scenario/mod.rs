@@ -156,6 +156,7 @@ impl<'c> Bench<'c> {
         let mut pi = PiDesign::from_data(&c.map, &flux, spec.resistance, spec.vmax());
         pi.dead_time_v = spec.vdc * spec.dead_time / spec.ts;
         pi.dead_time_band_a = spec.dead_time_band;
+        pi.dead_time_advance_s = (spec.delay_samples as f64 + 0.5) * spec.ts;
         Ok(Bench {
             c,
             flux,
