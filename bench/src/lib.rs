@@ -109,7 +109,12 @@ struct Prepared {
     infos: Vec<SectionInfo>,
 }
 
-fn prepare_case(case: &Case, o: &Options, profile: Option<&str>, log: &mut dyn FnMut(&str)) -> Result<Prepared> {
+fn prepare_case(
+    case: &Case,
+    o: &Options,
+    profile: Option<&str>,
+    log: &mut dyn FnMut(&str),
+) -> Result<Prepared> {
     let c = pmsmc::compile_with(&case.spec, |s| {
         if let Some(name) = profile {
             s.target = s.target.with_profile(name)?;
@@ -160,11 +165,19 @@ fn prepare_case(case: &Case, o: &Options, profile: Option<&str>, log: &mut dyn F
         case.spec.display(),
         infos
             .iter()
-            .map(|i| format!("{} {} steps, {} voltage-limited", i.name, i.steps, i.voltage_limited))
+            .map(|i| format!(
+                "{} {} steps, {} voltage-limited",
+                i.name, i.steps, i.voltage_limited
+            ))
             .collect::<Vec<_>>()
             .join("; ")
     ));
-    Ok(Prepared { c, sections, want, infos })
+    Ok(Prepared {
+        c,
+        sections,
+        want,
+        infos,
+    })
 }
 
 /// Measure every build of one spec: on each board the spec compiled for that board's
@@ -187,11 +200,25 @@ pub fn run_case(case: &Case, o: &Options, log: &mut dyn FnMut(&str)) -> Result<S
         for (board, prep) in o.boards.iter().zip(&per_board) {
             let pr = prep.as_ref().unwrap_or(&own);
             let e = (b.emit)(&pr.c)?;
-            let src = o.work.join(&p.prefix).join(b.name).join(board.tag).join("src");
+            let src = o
+                .work
+                .join(&p.prefix)
+                .join(b.name)
+                .join(board.tag)
+                .join("src");
             let api = measure::prepare(&pr.c.program, &e, &pr.sections, &src)?;
             for opt in &o.opt_levels {
                 let r = measure::on_board(
-                    &o.paths, &pr.c, b, &e, &api, &src, &pr.sections, &pr.want, board, opt,
+                    &o.paths,
+                    &pr.c,
+                    b,
+                    &e,
+                    &api,
+                    &src,
+                    &pr.sections,
+                    &pr.want,
+                    board,
+                    opt,
                 )?;
                 log(&format!(
                     "  {} {} {}: {} ({:.1} s in QEMU)",
@@ -212,7 +239,17 @@ pub fn run_case(case: &Case, o: &Options, log: &mut dyn FnMut(&str)) -> Result<S
             let e = (b.emit)(&own.c)?;
             let src = o.work.join(&p.prefix).join(b.name).join("host").join("src");
             let api = measure::prepare(p, &e, &own.sections, &src)?;
-            let h = measure::on_host(&o.paths, &own.c, b, &e, &api, &src, &own.sections, &own.want, o.host_runs)?;
+            let h = measure::on_host(
+                &o.paths,
+                &own.c,
+                b,
+                &e,
+                &api,
+                &src,
+                &own.sections,
+                &own.want,
+                o.host_runs,
+            )?;
             log(&format!(
                 "  {} host: {}",
                 b.name,

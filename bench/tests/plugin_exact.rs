@@ -227,7 +227,10 @@ fn fixed_build_end_to_end_on_a_few_vectors() {
             assert!(s.all.min > 500 && s.all.max < 100_000, "{s:?}");
         }
         // .rodata holds at least the tables pmsmc reports.
-        let tables = pmsmc::compile(&root().join("examples/pm270l8/pmsmc.toml")).unwrap().program.table_bytes();
+        let tables = pmsmc::compile(&root().join("examples/pm270l8/pmsmc.toml"))
+            .unwrap()
+            .program
+            .table_bytes();
         assert!(
             x.sizes.text > 0 && x.sizes.rodata as usize >= tables,
             "{:?} for {tables} bytes of tables",

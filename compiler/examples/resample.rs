@@ -10,7 +10,11 @@ fn main() {
         std::process::exit(2);
     }
     let spec_path = std::path::Path::new(&a[1]);
-    let (n0, n1, n2): (usize, usize, usize) = (a[2].parse().unwrap(), a[3].parse().unwrap(), a[4].parse().unwrap());
+    let (n0, n1, n2): (usize, usize, usize) = (
+        a[2].parse().unwrap(),
+        a[3].parse().unwrap(),
+        a[4].parse().unwrap(),
+    );
     let out = std::path::Path::new(&a[5]);
     let c = pmsmc::compile(spec_path).unwrap_or_else(|e| panic!("{e}"));
     let f = pmsmc::plant::FluxInterp::new(&c.map, c.spec.pole_pairs).unwrap();
@@ -26,7 +30,11 @@ fn main() {
                 let th = off + std::f64::consts::TAU * k as f64 / n2 as f64;
                 let [pd, pq] = f.psi(id, iq, th);
                 let t = f.torque(id, iq, th);
-                let _ = writeln!(csv, "{id:.6},{iq:.6},{:.6},{pd:.9},{pq:.9},{t:.6}", th.to_degrees());
+                let _ = writeln!(
+                    csv,
+                    "{id:.6},{iq:.6},{:.6},{pd:.9},{pq:.9},{t:.6}",
+                    th.to_degrees()
+                );
             }
         }
     }
@@ -56,5 +64,9 @@ fn main() {
         let _ = writeln!(s, "{l}");
     }
     std::fs::write(out.join("pmsmc.toml"), s).unwrap();
-    println!("wrote {} and {}", out.join(&name).display(), out.join("pmsmc.toml").display());
+    println!(
+        "wrote {} and {}",
+        out.join(&name).display(),
+        out.join("pmsmc.toml").display()
+    );
 }

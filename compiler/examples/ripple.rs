@@ -16,14 +16,20 @@ fn main() {
     if args.iter().any(|a| a == "noinv") {
         spec.torque_controller.as_mut().unwrap().inversion = false;
     }
-    let c = pmsmc::Compiled { spec: spec.clone(), ..c };
+    let c = pmsmc::Compiled {
+        spec: spec.clone(),
+        ..c
+    };
     let p = program_for(&c, &spec).unwrap_or_else(|e| panic!("{e}"));
     let n = 8000;
     for rpm in [300.0, 1000.0, 2000.0] {
         let r = simulate(&c, &p, rpm, [150.0, 0.0, 0.0], n);
         let mut base = spec.clone();
         base.emit.torque_ripple = false;
-        let cb = pmsmc::Compiled { spec: base.clone(), ..c.clone() };
+        let cb = pmsmc::Compiled {
+            spec: base.clone(),
+            ..c.clone()
+        };
         let pb = program_for(&cb, &base).unwrap();
         let b = simulate(&cb, &pb, rpm, [0.0, r.mean_id_ref, r.mean_iq_ref], n);
         let mean = r.torque.iter().sum::<f64>() / r.torque.len() as f64;

@@ -14,10 +14,17 @@ use crate::ir::*;
 pub enum Val {
     Raw(i64),
     /// A location: lower node, upper node, weight of the upper node.
-    Loc { i: usize, j: usize, w: i64 },
+    Loc {
+        i: usize,
+        j: usize,
+        w: i64,
+    },
     /// Corner weights (corner bit k selects the upper node on axis k) and the (lower, upper)
     /// nodes per axis.
-    Weights { nodes: Vec<(usize, usize)>, w: Vec<i64> },
+    Weights {
+        nodes: Vec<(usize, usize)>,
+        w: Vec<i64>,
+    },
     /// Limited vector and the scale factor (15 fraction bits).
     Pair(i64, i64, i64),
 }
@@ -107,7 +114,11 @@ impl<'p> Interpreter<'p> {
                     let fo = p.fmt(v);
                     let x = rescale(self.vals[*a].raw(), f(*a), fo.frac);
                     let y = rescale(self.vals[*b].raw(), f(*b), fo.frac);
-                    let s = if matches!(node.op, Op::Add(..)) { x + y } else { x - y };
+                    let s = if matches!(node.op, Op::Add(..)) {
+                        x + y
+                    } else {
+                        x - y
+                    };
                     Val::Raw(self.fit(s, fo))
                 }
                 Op::Neg(a) => {
@@ -146,7 +157,12 @@ impl<'p> Interpreter<'p> {
                 }
                 Op::Locate { axis, x, params } => {
                     let len = p.axes[*axis].len;
-                    locate_exact(self.vals[*x].raw(), len, params.expect("quantized"), p.weight_bits)
+                    locate_exact(
+                        self.vals[*x].raw(),
+                        len,
+                        params.expect("quantized"),
+                        p.weight_bits,
+                    )
                 }
                 Op::Trig(ph) => {
                     let (c, s) = trig_exact(self.vals[*ph].raw() as u32, p.trig);
@@ -267,13 +283,22 @@ pub fn locate_exact(x: i128, len: usize, params: LocateParams, wb: u32) -> Val {
                 w: w as i64,
             }
         }
-        LocateParams::Angle { offset, period, pre } => {
-            let t = ((x - offset as i128).rem_euclid(1i128 << 32) * period as i128).rem_euclid(1i128 << 32);
+        LocateParams::Angle {
+            offset,
+            period,
+            pre,
+        } => {
+            let t = ((x - offset as i128).rem_euclid(1i128 << 32) * period as i128)
+                .rem_euclid(1i128 << 32);
             let post = 32 - wb - pre;
             let pos = floor_shr(floor_shr(t, pre) * len as i128, post);
             let i = pos.div_euclid(one);
             let w = pos - i * one;
-            let j = if i as usize + 1 == len { 0 } else { i as usize + 1 };
+            let j = if i as usize + 1 == len {
+                0
+            } else {
+                i as usize + 1
+            };
             Val::Loc {
                 i: i as usize,
                 j,
@@ -305,7 +330,14 @@ pub fn weights_exact(locs: &[(usize, usize, i64)], wb: u32) -> Val {
 }
 
 /// `Op::Interp` by the contract, exactly: the raw result with `fo` fraction bits.
-pub fn interp_exact(p: &Program, t: &Table, at: &Val, basis: &[i128], prm: InterpParams, fo: i32) -> i128 {
+pub fn interp_exact(
+    p: &Program,
+    t: &Table,
+    at: &Val,
+    basis: &[i128],
+    prm: InterpParams,
+    fo: i32,
+) -> i128 {
     let Val::Weights { nodes, w } = at else {
         unreachable!("quantize checked operand types")
     };
@@ -325,7 +357,11 @@ pub fn interp_exact(p: &Program, t: &Table, at: &Val, basis: &[i128], prm: Inter
             let acc: i128 = (0..1usize << n)
                 .map(|c| w[c] as i128 * raw[index(c)] as i128)
                 .sum();
-            rescale(floor_shr(acc, prm.post), fmt.frac + p.weight_bits as i32 - prm.post as i32, fo)
+            rescale(
+                floor_shr(acc, prm.post),
+                fmt.frac + p.weight_bits as i32 - prm.post as i32,
+                fo,
+            )
         }
         TableRepr::Fourier {
             mean_fmt,
@@ -355,7 +391,12 @@ pub fn interp_exact(p: &Program, t: &Table, at: &Val, basis: &[i128], prm: Inter
 /// `Op::DiskLimit` by the contract, exactly: operands `(raw, frac)`, result raws with `fo`
 /// fraction bits, and the scale factor with the mode's scale fraction (one when not
 /// limited).
-pub fn disk_limit_exact(x: (i128, i32), y: (i128, i32), d: DiskParams, fo: i32) -> (i128, i128, i128) {
+pub fn disk_limit_exact(
+    x: (i128, i32),
+    y: (i128, i32),
+    d: DiskParams,
+    fo: i32,
+) -> (i128, i128, i128) {
     let xf = rescale(x.0, x.1, d.f);
     let yf = rescale(y.0, y.1, d.f);
     let full = 1i128 << d.mode.scale_frac();
@@ -427,7 +468,8 @@ pub fn eval_interp(p: &Program, v: V, xs: &[i64], theta: u32) -> i64 {
     for u in (0..=v).rev() {
         // a forced value and an advanced angle (the lookup's angle: `theta` itself here)
         // are leaves
-        let leaf = forced.iter().any(|(x, _)| *x == u) || matches!(p.nodes[u].op, Op::Advance { .. });
+        let leaf =
+            forced.iter().any(|(x, _)| *x == u) || matches!(p.nodes[u].op, Op::Advance { .. });
         if need[u] && !leaf {
             for o in p.nodes[u].op.operands() {
                 need[o] = true;
@@ -443,7 +485,8 @@ pub fn eval_interp(p: &Program, v: V, xs: &[i64], theta: u32) -> i64 {
             it.vals[u] = Val::Raw(val);
             continue;
         }
-        if p.nodes[u].ty == Ty::Angle && matches!(p.nodes[u].op, Op::Input(_) | Op::Advance { .. }) {
+        if p.nodes[u].ty == Ty::Angle && matches!(p.nodes[u].op, Op::Input(_) | Op::Advance { .. })
+        {
             it.vals[u] = Val::Raw(theta as i64);
             continue;
         }

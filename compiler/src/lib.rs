@@ -14,12 +14,12 @@ pub mod ingest;
 pub mod interp;
 pub mod ir;
 pub mod model;
-pub mod plant;
 pub mod output;
+pub mod plant;
 pub mod quantize;
 pub mod reference;
-pub mod scenario;
 pub mod report;
+pub mod scenario;
 pub mod sim;
 pub mod spec;
 pub mod vectors;
@@ -47,7 +47,10 @@ pub fn compile(spec_path: &Path) -> error::Result<Compiled> {
 
 /// [`compile`] with the loaded spec changed by `edit` first (tools that compile one spec
 /// for several targets: the benchmark).
-pub fn compile_with(spec_path: &Path, edit: impl FnOnce(&mut spec::Spec) -> error::Result<()>) -> error::Result<Compiled> {
+pub fn compile_with(
+    spec_path: &Path,
+    edit: impl FnOnce(&mut spec::Spec) -> error::Result<()>,
+) -> error::Result<Compiled> {
     let t0 = std::time::Instant::now();
     let timing = std::env::var_os("PMSMC_TIMING").is_some();
     let mark = |what: &str| {
@@ -123,10 +126,12 @@ pub fn compile_with(spec_path: &Path, edit: impl FnOnce(&mut spec::Spec) -> erro
         .file(&spec.path);
         let ratio = |p: &ir::Program| worst_bound(p).map_or(0.0, |w| w.1 / w.2);
         // blamed only where shrinking it at least halves the bound's share of the range
-        return Err(match blame_range(&spec, &model, false, 0.5 * bound / width, ratio) {
-            Some(key) => located(&spec, d.field(key), key),
-            None => d,
-        });
+        return Err(
+            match blame_range(&spec, &model, false, 0.5 * bound / width, ratio) {
+                Some(key) => located(&spec, d.field(key), key),
+                None => d,
+            },
+        );
     }
     Ok(Compiled {
         spec,
@@ -156,7 +161,11 @@ fn worst_bound(p: &ir::Program) -> Option<(String, f64, f64, &'static str)> {
             let budget = p.budget.of(bounds[k].budget)?;
             let i = p.info(o.value);
             let w = i.hi - i.lo;
-            let scale = if w > 0.0 { w } else { budget.max(f64::MIN_POSITIVE) };
+            let scale = if w > 0.0 {
+                w
+            } else {
+                budget.max(f64::MIN_POSITIVE)
+            };
             Some((o.name.clone(), bounds[k].arithmetic, scale, bounds[k].unit))
         })
         .max_by(|a, b| (a.1 / a.2).total_cmp(&(b.1 / b.2)))
@@ -192,7 +201,12 @@ fn blame_range_by(
     factor: f64,
 ) -> Option<&'static str> {
     let mut best: Option<(&'static str, f64)> = None;
-    for key in ["ranges.speed_rpm", "ranges.torque_nm", "ranges.id_a", "ranges.iq_a"] {
+    for key in [
+        "ranges.speed_rpm",
+        "ranges.torque_nm",
+        "ranges.id_a",
+        "ranges.iq_a",
+    ] {
         let mut s = spec.clone();
         let r = match key {
             "ranges.speed_rpm" => &mut s.ranges.omega,

@@ -151,8 +151,17 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
                 let name = path
                     .file_name()
                     .map(|n| n.to_string_lossy().into_owned())
-                    .ok_or_else(|| Diagnostic::input(format!("--report {}: expected a file name", path.display())).field("--report"))?;
-                let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+                    .ok_or_else(|| {
+                        Diagnostic::input(format!(
+                            "--report {}: expected a file name",
+                            path.display()
+                        ))
+                        .field("--report")
+                    })?;
+                let dir = path
+                    .parent()
+                    .filter(|d| !d.as_os_str().is_empty())
+                    .unwrap_or(Path::new("."));
                 let text = serde_json::to_string_pretty(&pmsmc::report::check_json(&c))
                     .map_err(|e| Diagnostic::internal(format!("report: {e}")))?;
                 write_all(dir, &[(name, text + "\n")])?;

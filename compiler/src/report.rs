@@ -14,7 +14,13 @@ use std::fmt::Write;
 pub fn check_json(c: &Compiled) -> serde_json::Value {
     use serde_json::json;
     let p = &c.program;
-    let pct = |x: f64, m: f64| if m > 0.0 { json!(100.0 * x / m) } else { serde_json::Value::Null };
+    let pct = |x: f64, m: f64| {
+        if m > 0.0 {
+            json!(100.0 * x / m)
+        } else {
+            serde_json::Value::Null
+        }
+    };
     let tables: Vec<serde_json::Value> = p
         .tables
         .iter()
@@ -155,7 +161,12 @@ pub fn check_summary(c: &Compiled) -> String {
         let _ = writeln!(o, "  theta  none: a 2-D map without position dependence");
     }
     let f = &m.fit;
-    let ks = |v: &[usize]| v.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(", ");
+    let ks = |v: &[usize]| {
+        v.iter()
+            .map(|k| k.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
     let _ = writeln!(
         o,
         "\nmodel    series in theta with harmonics {{{}}} (flux) and {{{}}} (torque), fitted within {:.2} % of each quantity's max |value|",
@@ -261,7 +272,10 @@ pub fn check_summary(c: &Compiled) -> String {
     for (k, st) in p.states.iter().enumerate() {
         let b = &bounds[p.outputs.len() + k];
         let jump = if b.jump > 0.0 {
-            format!("; may also jump by <= {:.3e} {} where the anti-windup switch decides differently", b.jump, b.unit)
+            format!(
+                "; may also jump by <= {:.3e} {} where the anti-windup switch decides differently",
+                b.jump, b.unit
+            )
         } else {
             String::new()
         };

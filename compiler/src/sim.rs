@@ -120,10 +120,17 @@ pub fn drive(
             plant: st,
         });
         let v = [output(p, "vd", &o), output(p, "vq", &o)];
-        let applied = if spec.delay_samples == 1 { std::mem::replace(&mut pending, v) } else { v };
+        let applied = if spec.delay_samples == 1 {
+            std::mem::replace(&mut pending, v)
+        } else {
+            v
+        };
         plant.step(&DqHold(applied));
     }
-    assert_eq!(it.overflows, 0, "the overflow proof promises no result leaves its format");
+    assert_eq!(
+        it.overflows, 0,
+        "the overflow proof promises no result leaves its format"
+    );
 }
 
 /// [`drive`] with constant commands; the statistics of the last tenth of the run.

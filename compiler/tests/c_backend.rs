@@ -88,9 +88,15 @@ fn check(p: &Program, tag: &str, vectors: usize) {
         "output is deterministic"
     );
     // the float conversions of the header are the caller's, behind <PF>_NO_FLOAT
-    let uc = files.header_name.trim_end_matches(".h").to_ascii_uppercase();
+    let uc = files
+        .header_name
+        .trim_end_matches(".h")
+        .to_ascii_uppercase();
     let guard = format!("#ifndef {uc}_NO_FLOAT");
-    let header = match (files.header.find(&guard), files.header.find(&format!("#endif /* {uc}_NO_FLOAT */"))) {
+    let header = match (
+        files.header.find(&guard),
+        files.header.find(&format!("#endif /* {uc}_NO_FLOAT */")),
+    ) {
         (Some(a), Some(b)) => format!("{}{}", &files.header[..a], &files.header[b..]),
         _ => files.header.clone(),
     };
@@ -131,7 +137,8 @@ fn synthetic_programs_reach_the_contract_corners() {
                 let f = p.fmt(x);
                 let _ = v;
                 let (l, h) = pmsmc::ir::clamp_bounds(lo, hi, f);
-                l == h && (lo * (f.frac as f64).exp2()).ceil() > (hi * (f.frac as f64).exp2()).floor()
+                l == h
+                    && (lo * (f.frac as f64).exp2()).ceil() > (hi * (f.frac as f64).exp2()).floor()
             }
             _ => false,
         });
@@ -237,8 +244,14 @@ fn example_variants() {
         ("current_only", &[("emit", "emit = [\"current\"]")]),
         ("torque_only", &[("emit", "emit = [\"torque-ripple\"]")]),
         // the status word over the other input sets (the example itself has both controllers)
-        ("current_status", &[("emit", "emit = [\"current\", \"status\"]")]),
-        ("torque_status", &[("emit", "emit = [\"torque-ripple\", \"status\"]")]),
+        (
+            "current_status",
+            &[("emit", "emit = [\"current\", \"status\"]")],
+        ),
+        (
+            "torque_status",
+            &[("emit", "emit = [\"torque-ripple\", \"status\"]")],
+        ),
         (
             "word16",
             &[
@@ -297,7 +310,11 @@ fn example_baldor_2d_map() {
 fn input_conversions_saturate() {
     for (flavor, tag, max, bits) in [(W32, "cbc", "INT32_MAX", 29), (W16, "cbd", "INT16_MAX", 13)] {
         let p = program_for(flavor, tag);
-        assert_eq!(p.fmt(p.inputs[0].node).frac, bits, "{tag}: x's format moved; update this test");
+        assert_eq!(
+            p.fmt(p.inputs[0].node).frac,
+            bits,
+            "{tag}: x's format moved; update this test"
+        );
         let f = c::write(&p, &Options::default()).unwrap();
         // comment lines joined
         let h = &f.header.replace("\n     * ", " ");
@@ -370,10 +387,28 @@ int main(void)
         std::fs::write(dir.join("conv.c"), test).unwrap();
         let mut builds: Vec<(&str, Vec<String>)> = vec![
             ("gcc", vec!["-O2".into()]),
-            ("gcc", vec!["-O2".into(), format!("-D{}_NO_FLOAT", tag.to_ascii_uppercase())]),
+            (
+                "gcc",
+                vec![
+                    "-O2".into(),
+                    format!("-D{}_NO_FLOAT", tag.to_ascii_uppercase()),
+                ],
+            ),
         ];
-        if common::tools_available(&["clang"], "PMSMC_REQUIRE_CLANG", "the sanitizer run of the conversions", "apt-get install clang libclang-rt-14-dev") {
-            builds.push(("clang", [&["-O1", "-g"], SANITIZE].concat().iter().map(|s| s.to_string()).collect()));
+        if common::tools_available(
+            &["clang"],
+            "PMSMC_REQUIRE_CLANG",
+            "the sanitizer run of the conversions",
+            "apt-get install clang libclang-rt-14-dev",
+        ) {
+            builds.push((
+                "clang",
+                [&["-O1", "-g"], SANITIZE]
+                    .concat()
+                    .iter()
+                    .map(|s| s.to_string())
+                    .collect(),
+            ));
         }
         for (k, (cc, flags)) in builds.iter().enumerate() {
             let exe = dir.join(format!("conv{k}"));

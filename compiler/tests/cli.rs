@@ -59,20 +59,33 @@ fn check_report_is_the_summary_as_json() {
     let d = tmp("report");
     let file = d.join("sub").join("check.json");
     std::fs::create_dir_all(file.parent().unwrap()).unwrap();
-    let o = pmsmc(&["check", example().to_str().unwrap(), "--report", file.to_str().unwrap()]);
+    let o = pmsmc(&[
+        "check",
+        example().to_str().unwrap(),
+        "--report",
+        file.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = String::from_utf8_lossy(&o.stdout);
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
     let tables = v["tables"].as_array().unwrap();
     let sum: u64 = tables.iter().map(|t| t["bytes"].as_u64().unwrap()).sum();
     assert_eq!(v["table_bytes"].as_u64(), Some(sum));
     assert!(
-        text.contains(&format!("total            {sum} bytes in {} tables", tables.len())),
+        text.contains(&format!(
+            "total            {sum} bytes in {} tables",
+            tables.len()
+        )),
         "the summary's total"
     );
     for t in tables {
         let pct = t["node_max_pct"].as_f64().unwrap();
-        assert!(pct > 0.0 && pct <= 0.5, "{}: {pct} % (budget.tables_percent = 0.5)", t["name"]);
+        assert!(
+            pct > 0.0 && pct <= 0.5,
+            "{}: {pct} % (budget.tables_percent = 0.5)",
+            t["name"]
+        );
         assert!(t["representation"].as_str().unwrap().len() > 5);
     }
     let results = v["results"].as_array().unwrap();
@@ -80,8 +93,18 @@ fn check_report_is_the_summary_as_json() {
     assert!(vd["bound"].as_f64().unwrap() > 0.0 && vd["bound"].as_f64() <= vd["budget"].as_f64());
     assert!(results.iter().any(|r| r["kind"] == "next state"));
     // a folder in place of the file: exit 2, nothing else written
-    let o = pmsmc(&["check", example().to_str().unwrap(), "--report", d.to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = pmsmc(&[
+        "check",
+        example().to_str().unwrap(),
+        "--report",
+        d.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 }
 
 #[test]
@@ -230,11 +253,20 @@ fn unstable_gain_is_refused_with_its_key_and_line() {
     assert_input_error(
         &spec,
         &d.join("out"),
-        &[&format!("pmsmc.toml:{line}"), "current_controller.kp_d_v_per_a", "unstable", "deadbeat"],
+        &[
+            &format!("pmsmc.toml:{line}"),
+            "current_controller.kp_d_v_per_a",
+            "unstable",
+            "deadbeat",
+        ],
     );
     // ki in V/(A ms) by mistake: a thousand times too large is still refused.
     let spec = broken_spec(&d, "ki_a_per_nm_s = 20000.0", "ki_a_per_nm_s = 2e7");
-    assert_input_error(&spec, &d.join("out"), &["torque_controller.ki_a_per_nm_s", "torque loop unstable"]);
+    assert_input_error(
+        &spec,
+        &d.join("out"),
+        &["torque_controller.ki_a_per_nm_s", "torque loop unstable"],
+    );
 }
 
 /// The files of a folder (name, bytes), sorted.

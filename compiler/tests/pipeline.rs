@@ -46,12 +46,32 @@ fn a_2d_map_has_no_angle_input() {
     let c = pmsmc::compile(&spec).expect("the Baldor example compiles");
     let names: Vec<&str> = c.program.inputs.iter().map(|p| p.name.as_str()).collect();
     assert!(!names.contains(&"theta"), "inputs {names:?}");
-    assert!(names.contains(&"id") && names.contains(&"omega"), "inputs {names:?}");
+    assert!(
+        names.contains(&"id") && names.contains(&"omega"),
+        "inputs {names:?}"
+    );
     let files = pmsmc::back::c::write(&c.program, &Default::default()).expect("C");
-    let inputs = files.header.split("_inputs_t;").next().expect("the input struct");
-    assert!(inputs.contains(" omega;"), "the C input struct is where expected");
-    assert!(!inputs.contains(" theta;"), "the C input struct has no theta");
+    let inputs = files
+        .header
+        .split("_inputs_t;")
+        .next()
+        .expect("the input struct");
+    assert!(
+        inputs.contains(" omega;"),
+        "the C input struct is where expected"
+    );
+    assert!(
+        !inputs.contains(" theta;"),
+        "the C input struct has no theta"
+    );
     let rust = pmsmc::back::rust::source(&c.program, &Default::default()).expect("Rust");
-    let inp = rust.split("pub struct Inputs").nth(1).and_then(|s| s.split('}').next()).expect("Inputs");
-    assert!(!inp.contains("theta"), "the Rust Inputs have no theta: {inp}");
+    let inp = rust
+        .split("pub struct Inputs")
+        .nth(1)
+        .and_then(|s| s.split('}').next())
+        .expect("Inputs");
+    assert!(
+        !inp.contains("theta"),
+        "the Rust Inputs have no theta: {inp}"
+    );
 }

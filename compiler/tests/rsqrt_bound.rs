@@ -37,6 +37,12 @@ fn rsqrt64_relative_error_is_within_the_analysis_bound() {
     for x in [1i128, 2, 3, 1 << 40, (1 << 62) + 12345, (1i128 << 63) - 1] {
         worst = worst.max(rel_err(x, 20));
     }
-    println!("worst relative error {worst:.3e} (2^{:.1}), bound {RSQRT64_REL:.3e}", worst.log2());
-    assert!(worst < RSQRT64_REL, "rsqrt64 relative error {worst:e} exceeds {RSQRT64_REL:e}");
+    println!(
+        "worst relative error {worst:.3e} (2^{:.1}), bound {RSQRT64_REL:.3e}",
+        worst.log2()
+    );
+    assert!(
+        worst < RSQRT64_REL,
+        "rsqrt64 relative error {worst:e} exceeds {RSQRT64_REL:e}"
+    );
 }

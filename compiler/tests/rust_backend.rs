@@ -66,18 +66,39 @@ fn output_is_deterministic_and_documented() {
     // No floating point in the step, the state and the tables (the doc comments may show
     // engineering values): floats appear only in the caller-side conversions, the blocks
     // whose doc says so.
-    let code: Vec<&str> = src.lines().filter(|l| !l.trim_start().starts_with("//")).collect();
-    let step_at = code.iter().position(|l| l.contains("pub fn step(")).unwrap();
+    let code: Vec<&str> = src
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("//"))
+        .collect();
+    let step_at = code
+        .iter()
+        .position(|l| l.contains("pub fn step("))
+        .unwrap();
     let step_end = step_at + code[step_at..].iter().position(|l| *l == "    }").unwrap();
     for f in ["f32", "f64"] {
-        assert!(!code[step_at..=step_end].join("\n").contains(f), "the step uses {f}");
-        assert!(!code[step_end..].join("\n").contains(f), "the tables use {f}");
+        assert!(
+            !code[step_at..=step_end].join("\n").contains(f),
+            "the step uses {f}"
+        );
+        assert!(
+            !code[step_end..].join("\n").contains(f),
+            "the tables use {f}"
+        );
     }
-    let float_fns: Vec<usize> = code.iter().enumerate().filter(|(_, l)| l.contains("f32")).map(|(k, _)| k).collect();
+    let float_fns: Vec<usize> = code
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| l.contains("f32"))
+        .map(|(k, _)| k)
+        .collect();
     for k in float_fns {
         let l = code[k];
         assert!(
-            l.contains("from_si(") || l.contains("_si(&self) -> f32") || l.contains("from_f32(x)") || l.contains("to_num::<f32>()") || l.trim().ends_with(": f32,"),
+            l.contains("from_si(")
+                || l.contains("_si(&self) -> f32")
+                || l.contains("from_f32(x)")
+                || l.contains("to_num::<f32>()")
+                || l.trim().ends_with(": f32,"),
             "float outside the caller-side conversions: {l}"
         );
     }

@@ -36,13 +36,18 @@ fn rust_32_bit_matches_interpreter() {
     check_fresh(32);
     let p = synthetic::program(32);
     let mut it = Interpreter::new(&p);
-    assert_eq!(it.reset_state(), vec![synth::State::reset().acc.to_bits() as i64]);
+    assert_eq!(
+        it.reset_state(),
+        vec![synth::State::reset().acc.to_bits() as i64]
+    );
     assert_eq!(synth::State::default(), synth::State::reset());
     let special = special_angles(&p);
     let mut r = Rng(0x1234_5678_9abc_def1);
     for n in 0..200_000 {
         let (inp, mut st) = vector(&p, &special, &mut r);
-        let mut s = synth::State { acc: I5F27::from_bits(st[0] as i32) };
+        let mut s = synth::State {
+            acc: I5F27::from_bits(st[0] as i32),
+        };
         let i = synth::Inputs {
             x: I3F29::from_bits(inp[0] as i32),
             y: I4F28::from_bits(inp[1] as i32),
@@ -65,7 +70,10 @@ fn rust_16_bit_matches_interpreter() {
     check_fresh(16);
     let p = synthetic::program(16);
     let mut it = Interpreter::new(&p);
-    assert_eq!(it.reset_state(), vec![synth16::State::reset().acc.to_bits() as i64]);
+    assert_eq!(
+        it.reset_state(),
+        vec![synth16::State::reset().acc.to_bits() as i64]
+    );
     let special = special_angles(&p);
     let mut r = Rng(0x0fed_cba9_8765_4321);
     for n in 0..200_000 {
@@ -117,11 +125,23 @@ fn runtime_trig_matches_interpreter() {
     }
     let mut r = Rng(99);
     for n in 0..400_000u32 {
-        let ph = if n < 4096 { n.wrapping_mul(1 << 20).wrapping_add(n >> 1).wrapping_sub(2) } else { r.next() as u32 };
+        let ph = if n < 4096 {
+            n.wrapping_mul(1 << 20).wrapping_add(n >> 1).wrapping_sub(2)
+        } else {
+            r.next() as u32
+        };
         let (c, s) = pmsmc_runtime::trig16_pair(ph, &t16);
-        assert_eq!((c as i128, s as i128), trig_exact(ph, TrigMode::Lerp16), "Lerp16 at {ph:#x}");
+        assert_eq!(
+            (c as i128, s as i128),
+            trig_exact(ph, TrigMode::Lerp16),
+            "Lerp16 at {ph:#x}"
+        );
         let (c, s) = pmsmc_runtime::trig32_pair(ph, &t32);
-        assert_eq!((c as i128, s as i128), trig_exact(ph, TrigMode::Taylor32), "Taylor32 at {ph:#x}");
+        assert_eq!(
+            (c as i128, s as i128),
+            trig_exact(ph, TrigMode::Taylor32),
+            "Taylor32 at {ph:#x}"
+        );
     }
 }
 

@@ -195,7 +195,8 @@ mod tests {
     fn angles_wrap() {
         assert_eq!(angle_from_rad(0.0).to_bits(), 0);
         // f32 pi is 8.7e-8 rad above pi: 60 binary-angle units
-        let near = |x: f32, want: u32| (angle_from_rad(x).to_bits().wrapping_sub(want) as i32).abs() < 100;
+        let near =
+            |x: f32, want: u32| (angle_from_rad(x).to_bits().wrapping_sub(want) as i32).abs() < 100;
         assert!(near(core::f32::consts::PI, 1 << 31));
         assert!(near(-core::f32::consts::FRAC_PI_2, 3 << 30));
         assert_eq!(angle_from_rad(f32::NAN).to_bits(), 0);

@@ -108,7 +108,11 @@ fn log2_32(x: u32) -> i32 {
 fn rsqrt16(sq: u32, seed: &[u16; 97]) -> (i32, i32) {
     let e = log2_32(sq);
     let s = if e % 2 == 0 { e - 14 } else { e - 15 };
-    let m = if s >= 0 { (sq >> s) as i32 } else { (sq << -s) as i32 };
+    let m = if s >= 0 {
+        (sq >> s) as i32
+    } else {
+        (sq << -s) as i32
+    };
     let d = m - 16384;
     let i = (d >> 9) as usize;
     let r = d & 511;
@@ -173,8 +177,16 @@ pub fn disk(
 #[inline]
 fn rsqrt64(x: u64, fx: i32, fo: i32, seed: &[i32; 25]) -> i64 {
     let e = 63 - x.leading_zeros() as i32;
-    let s = if (e - 30 - fx) % 2 == 0 { e - 30 } else { e - 31 };
-    let m = if s >= 0 { (x >> s) as i64 } else { (x << -s) as i64 };
+    let s = if (e - 30 - fx) % 2 == 0 {
+        e - 30
+    } else {
+        e - 31
+    };
+    let m = if s >= 0 {
+        (x >> s) as i64
+    } else {
+        (x << -s) as i64
+    };
     let q = s + 30 - fx;
     let d = m - (1 << 30);
     let k = (d >> 27) as usize;
@@ -222,7 +234,11 @@ pub fn disk64(
         return (scale(x, ox), scale(y, oy), 1 << 30);
     }
     let sc = ((r_raw * rsqrt64(sq, fsq, fw, seed)) >> rs).min(1 << 30);
-    (((xf * sc) >> sh) as i32, ((yf * sc) >> sh) as i32, sc as i32)
+    (
+        ((xf * sc) >> sh) as i32,
+        ((yf * sc) >> sh) as i32,
+        sc as i32,
+    )
 }
 
 #[cfg(test)]
@@ -255,9 +271,13 @@ mod tests {
         while ph < 1 << 32 {
             let a = ph as f64 * std::f64::consts::TAU / 4294967296.0;
             let (c, s) = trig16_pair(ph as u32, &t16);
-            w16 = w16.max((c as f64 / 32768.0 - a.cos()).abs()).max((s as f64 / 32768.0 - a.sin()).abs());
+            w16 = w16
+                .max((c as f64 / 32768.0 - a.cos()).abs())
+                .max((s as f64 / 32768.0 - a.sin()).abs());
             let (c, s) = trig32_pair(ph as u32, &t32);
-            w32 = w32.max((c as f64 / 1073741824.0 - a.cos()).abs()).max((s as f64 / 1073741824.0 - a.sin()).abs());
+            w32 = w32
+                .max((c as f64 / 1073741824.0 - a.cos()).abs())
+                .max((s as f64 / 1073741824.0 - a.sin()).abs());
             ph += 65521;
         }
         assert!(w16 < 1.6e-4, "{w16}");

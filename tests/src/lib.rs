@@ -245,7 +245,11 @@ impl<'a> Compare<'a> {
             fixed.push(p.state_fmt(k).to_f64(s_fix[k]));
             want.push(*state_field(&mut s_ref, &sv.name));
         }
-        let d = fixed.iter().zip(&want).map(|(a, b)| (a - b).abs()).collect();
+        let d = fixed
+            .iter()
+            .zip(&want)
+            .map(|(a, b)| (a - b).abs())
+            .collect();
         (d, fixed, want, near)
     }
 
@@ -280,7 +284,11 @@ pub fn check_against_reference(cmp: &pmsmc::Compiled, n: usize, seed: u64) -> Ve
             );
         }
     }
-    assert_eq!(c.overflows(), 0, "the overflow proof promises no result leaves its format");
+    assert_eq!(
+        c.overflows(),
+        0,
+        "the overflow proof promises no result leaves its format"
+    );
     worst
 }
 
@@ -308,12 +316,19 @@ pub fn search_worst(cmp: &pmsmc::Compiled, restarts: usize, steps: usize, seed: 
             Ty::Angle => (0, u32::MAX as i64),
             _ => {
                 let f = p.fmt(node);
-                (f.quantize(lo).max(f.min_raw()), f.quantize(hi).min(f.max_raw()))
+                (
+                    f.quantize(lo).max(f.min_raw()),
+                    f.quantize(hi).min(f.max_raw()),
+                )
             }
         })
         .collect();
     let ni = p.inputs.len();
-    let check = |c: &mut Compare, inp: &[i64], st: &[i64], worst: &mut Vec<f64>| -> (Vec<f64>, bool) {
+    let check = |c: &mut Compare,
+                 inp: &[i64],
+                 st: &[i64],
+                 worst: &mut Vec<f64>|
+     -> (Vec<f64>, bool) {
         let (d, fixed, want, near) = c.eval(inp, st);
         for j in 0..b.len() {
             let allowed = b[j].total + if near { b[j].jump } else { 0.0 };
@@ -361,7 +376,11 @@ pub fn search_worst(cmp: &pmsmc::Compiled, restarts: usize, steps: usize, seed: 
             }
         }
     }
-    assert_eq!(c.overflows(), 0, "the overflow proof promises no result leaves its format");
+    assert_eq!(
+        c.overflows(),
+        0,
+        "the overflow proof promises no result leaves its format"
+    );
     worst
 }
 
@@ -376,7 +395,11 @@ pub fn edit_line(text: &str, key: &str, line: &str) -> String {
     let mut out = String::new();
     let mut done = false;
     for l in text.lines() {
-        if !done && section.as_deref().is_some_and(|s| l.trim_start().starts_with(s)) {
+        if !done
+            && section
+                .as_deref()
+                .is_some_and(|s| l.trim_start().starts_with(s))
+        {
             inside = true;
         }
         if !done && inside && l.split('=').next().map(str::trim) == Some(name) {

@@ -48,7 +48,10 @@ fn twelfth_harmonic_of_the_back_emf_within_one_percent_of_the_data() {
         }
     }
     let top = data.iter().fold(0.0f64, |m, x| m.max(x.2).max(x.3));
-    assert!(top > 1e-3, "the data has a 12th harmonic in ke: {top:.3e} Vs");
+    assert!(
+        top > 1e-3,
+        "the data has a 12th harmonic in ke: {top:.3e} Vs"
+    );
     // the compiled table sampled finely over one revolution (a Fourier table is exact in
     // the angle; a grid one would show its interpolation here)
     let fine = 4 * n;
@@ -60,10 +63,21 @@ fn twelfth_harmonic_of_the_back_emf_within_one_percent_of_the_data() {
             if want < 0.1 * top {
                 continue;
             }
-            let model = if name == "ke_d" { &c.model.ke_d } else { &c.model.ke_q };
+            let model = if name == "ke_d" {
+                &c.model.ke_d
+            } else {
+                &c.model.ke_q
+            };
             let m = pmsmc::model::spectral::amplitude(model.node(a, b), k);
             let x: Vec<f64> = (0..fine)
-                .map(|j| tables.eval(name, id, iq, map.theta.offset + TAU * j as f64 / fine as f64))
+                .map(|j| {
+                    tables.eval(
+                        name,
+                        id,
+                        iq,
+                        map.theta.offset + TAU * j as f64 / fine as f64,
+                    )
+                })
                 .collect();
             let (sr, si) = dft_k(&x, k);
             let stored = sr.hypot(si);
@@ -73,7 +87,10 @@ fn twelfth_harmonic_of_the_back_emf_within_one_percent_of_the_data() {
                 let rel = (got - want).abs() / if what == "model" { want } else { top };
                 let w = &mut worst[(what != "model") as usize];
                 if rel > w.0 {
-                    *w = (rel, format!("{name} at id {id} A, iq {iq} A: {got:.5e} vs data {want:.5e} Vs"));
+                    *w = (
+                        rel,
+                        format!("{name} at id {id} A, iq {iq} A: {got:.5e} vs data {want:.5e} Vs"),
+                    );
                 }
                 assert!(
                     rel <= 0.01,

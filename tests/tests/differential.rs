@@ -43,7 +43,10 @@ fn random_vectors_bit_exact() {
             "C vs interpreter next state, case {case}"
         );
     }
-    assert_eq!(it.overflows, 0, "the overflow proof promises no result leaves its format");
+    assert_eq!(
+        it.overflows, 0,
+        "the overflow proof promises no result leaves its format"
+    );
 }
 
 #[test]

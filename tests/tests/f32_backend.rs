@@ -24,7 +24,16 @@ fn build(c: &pmsmc::Compiled, tag: &str) -> PathBuf {
     let pf = files.header_name.trim_end_matches(".h").to_string();
     let exe = dir.join("harness");
     let out = Command::new("gcc")
-        .args(["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-Wconversion", "-Wshadow", "-pedantic"])
+        .args([
+            "-std=c99",
+            "-O2",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-Wconversion",
+            "-Wshadow",
+            "-pedantic",
+        ])
         .arg(format!("-DPMSMC_PREFIX={pf}"))
         .arg(format!("-DPMSMC_PREFIX_UC={}", pf.to_ascii_uppercase()))
         .arg(format!("-DPMSMC_HEADER=\"{}\"", files.header_name))
@@ -36,19 +45,34 @@ fn build(c: &pmsmc::Compiled, tag: &str) -> PathBuf {
         .arg(&exe)
         .output()
         .expect("gcc runs");
-    assert!(out.status.success(), "{tag}: gcc failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{tag}: gcc failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     exe
 }
 
 fn check(c: &pmsmc::Compiled, tag: &str, n: usize) {
     let p = &c.program;
-    let src = pmsmc::back::cf32::write(p, &Default::default()).unwrap().source;
+    let src = pmsmc::back::cf32::write(p, &Default::default())
+        .unwrap()
+        .source;
     let code: String = src
         .split("/*")
         .enumerate()
-        .map(|(k, part)| if k == 0 { part } else { part.split_once("*/").map_or("", |x| x.1) })
+        .map(|(k, part)| {
+            if k == 0 {
+                part
+            } else {
+                part.split_once("*/").map_or("", |x| x.1)
+            }
+        })
         .collect();
-    assert!(!code.contains("math.h") && !code.contains('/'), "{tag}: libm or a division in the float step");
+    assert!(
+        !code.contains("math.h") && !code.contains('/'),
+        "{tag}: libm or a division in the float step"
+    );
     let exe = build(c, tag);
     let reference = Reference::with_tables(&c.spec, &c.model, Tables::compiled(p));
     let bounds = pmsmc::quantize::bounds(p);
@@ -57,8 +81,12 @@ fn check(c: &pmsmc::Compiled, tag: &str, n: usize) {
     let mut script = String::new();
     for _ in 0..n {
         let (inp, st) = random_vector(p, &mut r);
-        let s: Vec<String> = (0..p.states.len()).map(|k| format!("{:e}", p.state_fmt(k).to_f64(st[k]))).collect();
-        let i: Vec<String> = (0..p.inputs.len()).map(|k| format!("{:e}", input_value(p, k, inp[k]))).collect();
+        let s: Vec<String> = (0..p.states.len())
+            .map(|k| format!("{:e}", p.state_fmt(k).to_f64(st[k])))
+            .collect();
+        let i: Vec<String> = (0..p.inputs.len())
+            .map(|k| format!("{:e}", input_value(p, k, inp[k])))
+            .collect();
         script.push_str(&format!("s {}\ni {}\n", s.join(" "), i.join(" ")));
         cases.push((inp, st));
     }
@@ -75,19 +103,32 @@ fn check(c: &pmsmc::Compiled, tag: &str, n: usize) {
     let text = String::from_utf8(out.stdout).unwrap();
     let mut worst = vec![0.0f64; bounds.len()];
     for (line, (inp, st)) in text.lines().zip(&cases) {
-        let got: Vec<f64> = line.split_whitespace().skip(1).map(|x| x.parse().unwrap()).collect();
+        let got: Vec<f64> = line
+            .split_whitespace()
+            .skip(1)
+            .map(|x| x.parse().unwrap())
+            .collect();
         let mut s_ref = ref_state(p, st);
         let o_ref = reference.step(&mut s_ref, &ref_inputs(p, inp));
         let near_switch = (o_ref.v_mag - reference.vmax()).abs() <= 0.01 * reference.vmax();
-        let mut want: Vec<f64> = p.outputs.iter().map(|o| ref_output(&o_ref, &o.name)).collect();
+        let mut want: Vec<f64> = p
+            .outputs
+            .iter()
+            .map(|o| ref_output(&o_ref, &o.name))
+            .collect();
         want.extend(p.states.iter().map(|s| *state_field(&mut s_ref, &s.name)));
         for (j, (g, w)) in got.iter().zip(&want).enumerate() {
             let b = &bounds[j];
-            let Some(budget) = p.budget.of(b.budget) else { continue };
+            let Some(budget) = p.budget.of(b.budget) else {
+                continue;
+            };
             let d = (g - w).abs();
             if !near_switch {
                 if d > worst[j] && std::env::var_os("PMSMC_F32_WHERE").is_some() {
-                    println!("{tag}: {} new worst {d:e}: f32 {got:?} f64 {want:?} limited {} vmag {}", b.name, o_ref.limited, o_ref.v_mag);
+                    println!(
+                        "{tag}: {} new worst {d:e}: f32 {got:?} f64 {want:?} limited {} vmag {}",
+                        b.name, o_ref.limited, o_ref.v_mag
+                    );
                 }
                 worst[j] = worst[j].max(d);
             }
@@ -100,10 +141,17 @@ fn check(c: &pmsmc::Compiled, tag: &str, n: usize) {
             );
         }
     }
-    assert_eq!(text.lines().count(), cases.len(), "{tag}: one answer per step");
+    assert_eq!(
+        text.lines().count(),
+        cases.len(),
+        "{tag}: one answer per step"
+    );
     for (b, w) in bounds.iter().zip(&worst) {
         if let Some(budget) = p.budget.of(b.budget) {
-            println!("{tag}: {:<14} largest |f32 - f64| {w:.3e} {} (budget {budget:.3e})", b.name, b.unit);
+            println!(
+                "{tag}: {:<14} largest |f32 - f64| {w:.3e} {} (budget {budget:.3e})",
+                b.name, b.unit
+            );
         }
     }
 }
@@ -111,6 +159,17 @@ fn check(c: &pmsmc::Compiled, tag: &str, n: usize) {
 #[test]
 fn f32_step_tracks_the_reference() {
     check(&compiled(), "pm270l8", 20_000);
-    check(&variant("inductance", &[("feedforward", "feedforward = \"inductance\"")]), "pm270l8_inductance", 5_000);
-    check(&variant("torque_only", &[("emit", "emit = [\"torque-ripple\"]")]), "pm270l8_torque_only", 5_000);
+    check(
+        &variant(
+            "inductance",
+            &[("feedforward", "feedforward = \"inductance\"")],
+        ),
+        "pm270l8_inductance",
+        5_000,
+    );
+    check(
+        &variant("torque_only", &[("emit", "emit = [\"torque-ripple\"]")]),
+        "pm270l8_torque_only",
+        5_000,
+    );
 }

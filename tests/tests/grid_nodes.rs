@@ -36,13 +36,17 @@ fn lookups_at_fea_nodes_return_the_model() {
                 // the torque inversion: at its torque nodes and the angle samples, the current
                 // the reference solves for (by its own bisection on the model)
                 let ax = &p.axes[t.axes[0]];
-                let AxisKind::Linear { start, step } = ax.kind else { unreachable!() };
+                let AxisKind::Linear { start, step } = ax.kind else {
+                    unreachable!()
+                };
                 let id_star = cmp.spec.torque_controller.unwrap().id_ref;
                 for j in 0..ax.len {
                     let tq = start + step * j as f64;
                     for c in 0..m.theta.len {
                         let theta = m.theta.node(c);
-                        let Op::Locate { x, .. } = p.nodes[locs[0]].op else { unreachable!() };
+                        let Op::Locate { x, .. } = p.nodes[locs[0]].op else {
+                            unreachable!()
+                        };
                         let mut xs = vec![p.fmt(x).quantize(tq)];
                         if locs.len() > 1 {
                             xs.push(binary_angle(theta) as i64);

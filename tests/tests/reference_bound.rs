@@ -19,7 +19,11 @@ fn example_within_computed_bound_of_f64_reference() {
         .filter(|b| cmp.program.budget.of(b.budget).is_some() && b.total > 0.0)
         .count();
     let searched = search_worst(&cmp, 20, 300_000 / (20 * targets.max(1)), 0x5ea);
-    let worst: Vec<f64> = random.iter().zip(&searched).map(|(a, b)| a.max(*b)).collect();
+    let worst: Vec<f64> = random
+        .iter()
+        .zip(&searched)
+        .map(|(a, b)| a.max(*b))
+        .collect();
     let mut loose = vec![];
     for (b, w) in bounds(&cmp.program).iter().zip(&worst) {
         println!(
@@ -32,16 +36,27 @@ fn example_within_computed_bound_of_f64_reference() {
         // CHOICE: issue 5 asks for 10x everywhere; the voltages and the model currents sum
         // about 15 worst-case first-order terms (the lookups, the disk limit's scale, the
         // model tracking's switch) that never all meet, and stay within 150x of what is seen.
-        let limit = if matches!(b.budget, pmsmc::ir::BudgetKind::Voltage | pmsmc::ir::BudgetKind::ModelCurrent) && !b.name.contains("integ") {
+        let limit = if matches!(
+            b.budget,
+            pmsmc::ir::BudgetKind::Voltage | pmsmc::ir::BudgetKind::ModelCurrent
+        ) && !b.name.contains("integ")
+        {
             150.0
         } else {
             10.0
         };
         if b.total > 0.0 && cmp.program.budget.of(b.budget).is_some() && b.total > limit * w {
-            loose.push(format!("{} (bound {:.3e}, seen {w:.3e}, limit {limit}x)", b.name, b.total));
+            loose.push(format!(
+                "{} (bound {:.3e}, seen {w:.3e}, limit {limit}x)",
+                b.name, b.total
+            ));
         }
     }
-    assert!(loose.is_empty(), "bounds looser than their limit: {}", loose.join(", "));
+    assert!(
+        loose.is_empty(),
+        "bounds looser than their limit: {}",
+        loose.join(", ")
+    );
 }
 
 #[test]

@@ -61,9 +61,14 @@ impl W<'_> {
         let p = self.p;
         let n = &p.nodes[v];
         let name = self.name(v);
-        self.body.push(format!("    /* {} */", super::describe_plain(p, v).replace("*/", "* /")));
+        self.body.push(format!(
+            "    /* {} */",
+            super::describe_plain(p, v).replace("*/", "* /")
+        ));
         let vals = match &n.op {
-            Op::Input(k) => vec![self.let_f(&name, format!("in->{}", sanitize(&p.inputs[*k].name)))],
+            Op::Input(k) => {
+                vec![self.let_f(&name, format!("in->{}", sanitize(&p.inputs[*k].name)))]
+            }
             Op::State(k) => vec![self.let_f(&name, format!("s->{}", sanitize(&p.states[*k].name)))],
             Op::Const(c) => vec![self.let_f(&name, fl(*c))],
             Op::Add(a, b) => vec![self.let_f(&name, format!("{} + {}", self.v(*a), self.v(*b)))],
@@ -74,11 +79,25 @@ impl W<'_> {
             Op::Clamp { x, lo, hi } => {
                 self.uses_clamp = true;
                 let x = self.v(*x);
-                vec![self.let_f(&name, format!("{pf}_clampf({x}, {}, {})", fl(*lo), fl(*hi), pf = self.pf))]
+                vec![self.let_f(
+                    &name,
+                    format!("{pf}_clampf({x}, {}, {})", fl(*lo), fl(*hi), pf = self.pf),
+                )]
             }
-            Op::Select { a, b, then, otherwise } => vec![self.let_f(
+            Op::Select {
+                a,
+                b,
+                then,
+                otherwise,
+            } => vec![self.let_f(
                 &name,
-                format!("{} > {} ? {} : {}", self.v(*a), self.v(*b), self.v(*then), self.v(*otherwise)),
+                format!(
+                    "{} > {} ? {} : {}",
+                    self.v(*a),
+                    self.v(*b),
+                    self.v(*then),
+                    self.v(*otherwise)
+                ),
             )],
             Op::Locate { axis, x, .. } => {
                 self.uses_locate = true;
@@ -86,7 +105,11 @@ impl W<'_> {
                 let ax = &p.axes[*axis];
                 let len = ax.len;
                 let x = self.v(*x);
-                let (i, j, w) = (format!("{name}_i"), format!("{name}_j"), format!("{name}_w"));
+                let (i, j, w) = (
+                    format!("{name}_i"),
+                    format!("{name}_j"),
+                    format!("{name}_w"),
+                );
                 match ax.kind {
                     AxisKind::Linear { start, step } => {
                         let top = (len.max(2) - 2) as i64;
@@ -102,7 +125,8 @@ impl W<'_> {
                             pf = self.pf
                         ));
                         self.body.push(format!("    const int32_t {j} = {i} + 1;"));
-                        self.body.push(format!("    const float {w} = {name}_p - (float){i};"));
+                        self.body
+                            .push(format!("    const float {w} = {name}_p - (float){i};"));
                     }
                     AxisKind::Angle { offset, period } => {
                         self.uses_wrap = true;
@@ -120,14 +144,20 @@ impl W<'_> {
                             len - 1,
                             pf = self.pf
                         ));
-                        self.body.push(format!("    const int32_t {j} = {i} + 1 == {len} ? 0 : {i} + 1;"));
-                        self.body.push(format!("    const float {w} = {name}_p - (float){i};"));
+                        self.body.push(format!(
+                            "    const int32_t {j} = {i} + 1 == {len} ? 0 : {i} + 1;"
+                        ));
+                        self.body
+                            .push(format!("    const float {w} = {name}_p - (float){i};"));
                     }
                 }
                 vec![i, j, w]
             }
             Op::Advance { theta, turns } => {
-                vec![self.let_f(&name, format!("{} + {} * {}", self.v(*theta), fl(TAU), self.v(*turns)))]
+                vec![self.let_f(
+                    &name,
+                    format!("{} + {} * {}", self.v(*theta), fl(TAU), self.v(*turns)),
+                )]
             }
             Op::Turns(x) => vec![self.let_f(&name, format!("{} * {}", fl(TAU), self.v(*x)))],
             Op::Status(cs) => {
@@ -137,13 +167,27 @@ impl W<'_> {
                         unreachable!("quantize checked status flags")
                     };
                     let x = self.v(x);
-                    terms.push(format!("(({x} < {} || {x} > {}) ? {}.0f : 0.0f)", fl(lo), fl(hi), 1u64 << k));
+                    terms.push(format!(
+                        "(({x} < {} || {x} > {}) ? {}.0f : 0.0f)",
+                        fl(lo),
+                        fl(hi),
+                        1u64 << k
+                    ));
                 }
-                let e = if terms.is_empty() { "0.0f".to_string() } else { terms.join(" + ") };
+                let e = if terms.is_empty() {
+                    "0.0f".to_string()
+                } else {
+                    terms.join(" + ")
+                };
                 vec![self.let_f(&name, e)]
             }
-            Op::Phase { theta, k, exact, .. } => {
-                vec![self.let_f(&name, format!("{}.0f * {} + {}", k, self.v(*theta), fl(*exact)))]
+            Op::Phase {
+                theta, k, exact, ..
+            } => {
+                vec![self.let_f(
+                    &name,
+                    format!("{}.0f * {} + {}", k, self.v(*theta), fl(*exact)),
+                )]
             }
             Op::Weights(locs) => {
                 // as the contract orders them: axis by axis, the upper node's share split off
@@ -169,10 +213,16 @@ impl W<'_> {
                 self.uses_trig = true;
                 let (c, s) = (format!("{name}_c"), format!("{name}_s"));
                 self.body.push(format!("    float {c}, {s};"));
-                self.body.push(format!("    {}_sincosf({}, &{c}, &{s});", self.pf, self.v(*ph)));
+                self.body.push(format!(
+                    "    {}_sincosf({}, &{c}, &{s});",
+                    self.pf,
+                    self.v(*ph)
+                ));
                 vec![c, s]
             }
-            Op::Interp { table, at, basis, .. } => {
+            Op::Interp {
+                table, at, basis, ..
+            } => {
                 let t = &p.tables[*table];
                 let locs = p.weight_locs(*at).to_vec();
                 let dims: Vec<usize> = t.axes.iter().map(|&a| p.axes[a].len).collect();
@@ -211,7 +261,11 @@ impl W<'_> {
                             self.body.push(format!("    const int32_t {node} = {ix};"));
                             let mut s = format!("{tab}_mean[{node}]");
                             for (h, &b) in basis.iter().enumerate() {
-                                let hi = if rec == 1 { node.clone() } else { format!("{node} * {rec} + {h}") };
+                                let hi = if rec == 1 {
+                                    node.clone()
+                                } else {
+                                    format!("{node} * {rec} + {h}")
+                                };
                                 let _ = write!(s, " + {tab}_harm[{hi}] * {}", self.v(b));
                             }
                             self.let_f(&format!("{name}_c{c}"), s)
@@ -227,7 +281,12 @@ impl W<'_> {
                 let m2 = self.let_f(&format!("{name}_m2"), format!("{x} * {x} + {y} * {y}"));
                 let sc = self.let_f(
                     &format!("{name}_s"),
-                    format!("{m2} > {} ? {} * {}_rsqrtf({m2}) : 1.0f", fl(r * r), fl(*r), self.pf),
+                    format!(
+                        "{m2} > {} ? {} * {}_rsqrtf({m2}) : 1.0f",
+                        fl(r * r),
+                        fl(*r),
+                        self.pf
+                    ),
                 );
                 let a = self.let_f(&format!("{name}_x"), format!("{x} * {sc}"));
                 let b = self.let_f(&format!("{name}_y"), format!("{y} * {sc}"));
@@ -246,7 +305,10 @@ fn void_unused(body: Vec<String>, tail: &[String]) -> Vec<String> {
     let reads = |line: &str, name: &str| {
         line.match_indices(name).any(|(k, _)| {
             let before = line[..k].chars().next_back().is_none_or(|c| !ident(c));
-            let after = line[k + name.len()..].chars().next().is_none_or(|c| !ident(c));
+            let after = line[k + name.len()..]
+                .chars()
+                .next()
+                .is_none_or(|c| !ident(c));
             before && after
         })
     };
@@ -257,17 +319,26 @@ fn void_unused(body: Vec<String>, tail: &[String]) -> Vec<String> {
         } else if let Some(r) = t.strip_prefix("const int32_t ") {
             r
         } else if let Some(r) = t.strip_prefix("float ") {
-            return r.trim_end_matches(';').split(", ").map(str::to_string).collect();
+            return r
+                .trim_end_matches(';')
+                .split(", ")
+                .map(str::to_string)
+                .collect();
         } else {
             return vec![];
         };
-        rest.split(" =").next().map(|n| vec![n.to_string()]).unwrap_or_default()
+        rest.split(" =")
+            .next()
+            .map(|n| vec![n.to_string()])
+            .unwrap_or_default()
     };
     let mut out = vec![];
     for (k, line) in body.iter().enumerate() {
         out.push(line.clone());
         for n in declared(line) {
-            let later = body[k + 1..].iter().any(|l| !l.trim_start().starts_with("/*") && reads(l, &n))
+            let later = body[k + 1..]
+                .iter()
+                .any(|l| !l.trim_start().starts_with("/*") && reads(l, &n))
                 || tail.iter().any(|l| reads(l, &n));
             let written_by_call = body[k + 1..].iter().any(|l| l.contains(&format!("&{n}")));
             if !later && !written_by_call {
@@ -292,7 +363,9 @@ fn array(out: &mut String, name: &str, vals: &[f64], doc: &str) {
 pub fn write(p: &Program, opts: &Options) -> Result<CFiles> {
     let pf = sanitize(opts.prefix.as_deref().unwrap_or(&p.prefix));
     if pf.is_empty() || pf.starts_with(|c: char| c.is_ascii_digit()) {
-        return Err(Diagnostic::internal(format!("f32 C back end: prefix `{pf}` is not a C identifier")));
+        return Err(Diagnostic::internal(format!(
+            "f32 C back end: prefix `{pf}` is not a C identifier"
+        )));
     }
     let uc = pf.to_ascii_uppercase();
     let mut w = W {
@@ -346,22 +419,39 @@ pub fn write(p: &Program, opts: &Options) -> Result<CFiles> {
         if names.is_empty() {
             let _ = writeln!(h, "    char unused;");
         }
-        let _ = writeln!(h, "}} {pf}_{}_t;\n", if what == "state" { "state".to_string() } else { format!("{what}s") });
+        let _ = writeln!(
+            h,
+            "}} {pf}_{}_t;\n",
+            if what == "state" {
+                "state".to_string()
+            } else {
+                format!("{what}s")
+            }
+        );
     };
     list(
         &mut h,
         "input",
-        p.inputs.iter().map(|i| (sanitize(&i.name), format!("{} [{}]", i.doc, i.unit))).collect(),
+        p.inputs
+            .iter()
+            .map(|i| (sanitize(&i.name), format!("{} [{}]", i.doc, i.unit)))
+            .collect(),
     );
     list(
         &mut h,
         "output",
-        p.outputs.iter().map(|o| (sanitize(&o.name), o.doc.clone())).collect(),
+        p.outputs
+            .iter()
+            .map(|o| (sanitize(&o.name), o.doc.clone()))
+            .collect(),
     );
     list(
         &mut h,
         "state",
-        p.states.iter().map(|s| (sanitize(&s.name), format!("{} [{}]", s.doc, s.unit))).collect(),
+        p.states
+            .iter()
+            .map(|s| (sanitize(&s.name), format!("{} [{}]", s.doc, s.unit)))
+            .collect(),
     );
     let _ = writeln!(
         h,
@@ -374,7 +464,10 @@ pub fn write(p: &Program, opts: &Options) -> Result<CFiles> {
         let _ = writeln!(c, "\nstatic float {pf}_clampf(float x, float lo, float hi)\n{{\n    return x < lo ? lo : (x > hi ? hi : x);\n}}");
     }
     if w.uses_locate {
-        let _ = writeln!(c, "\nstatic int32_t {pf}_mini(int32_t a, int32_t b)\n{{\n    return a < b ? a : b;\n}}");
+        let _ = writeln!(
+            c,
+            "\nstatic int32_t {pf}_mini(int32_t a, int32_t b)\n{{\n    return a < b ? a : b;\n}}"
+        );
     }
     if w.uses_wrap {
         let _ = writeln!(
@@ -390,15 +483,34 @@ pub fn write(p: &Program, opts: &Options) -> Result<CFiles> {
                 let v: Vec<f64> = raw.iter().map(|&r| fmt.to_f64(r)).collect();
                 array(&mut c, &name, &v, &doc);
             }
-            TableRepr::Fourier { mean_fmt, harm_fmt, raw, .. } => {
+            TableRepr::Fourier {
+                mean_fmt,
+                harm_fmt,
+                raw,
+                ..
+            } => {
                 let rec = t.repr.record();
-                let m: Vec<f64> = raw.iter().step_by(rec).map(|&r| mean_fmt.to_f64(r)).collect();
+                let m: Vec<f64> = raw
+                    .iter()
+                    .step_by(rec)
+                    .map(|&r| mean_fmt.to_f64(r))
+                    .collect();
                 let hs: Vec<f64> = raw
                     .chunks(rec)
                     .flat_map(|x| x[1..].iter().map(|&r| harm_fmt.to_f64(r)))
                     .collect();
-                array(&mut c, &format!("{name}_mean"), &m, &format!("{doc} (mean)"));
-                array(&mut c, &format!("{name}_harm"), &hs, &format!("{doc} (harmonics)"));
+                array(
+                    &mut c,
+                    &format!("{name}_mean"),
+                    &m,
+                    &format!("{doc} (mean)"),
+                );
+                array(
+                    &mut c,
+                    &format!("{name}_harm"),
+                    &hs,
+                    &format!("{doc} (harmonics)"),
+                );
             }
         }
     }
@@ -409,7 +521,12 @@ pub fn write(p: &Program, opts: &Options) -> Result<CFiles> {
             v.push(a.cos());
             v.push(a.sin());
         }
-        array(&mut c, &format!("{pf}_sector"), &v, "cos, sin of 2 pi i / 64, i = 0..63");
+        array(
+            &mut c,
+            &format!("{pf}_sector"),
+            &v,
+            "cos, sin of 2 pi i / 64, i = 0..63",
+        );
         let _ = writeln!(
             c,
             "\n/* cos and sin of ph (rad, |ph| below 2^20): the nearest of 64 sectors and a Taylor step\n * over the rest (at most pi/64): fourth order in the cosine, third in the sine. */\nstatic void {pf}_sincosf(float ph, float *c, float *s)\n{{\n    const float x = ph * {k} + 0.5f;\n    int32_t n = (int32_t)x;\n    if ((float)n > x) {{\n        n -= 1;\n    }}\n    const float l = (x - 0.5f - (float)n) * {step};\n    const float l2 = l * l;\n    const float a = l2 * (0.5f - l2 * {k24});\n    const float b = l * (1.0f - l2 * {k6});\n    const uint32_t i = ((uint32_t)n & 63u) * 2u;\n    const float c0 = {pf}_sector[i], s0 = {pf}_sector[i + 1u];\n    *c = c0 - c0 * a - s0 * b;\n    *s = s0 - s0 * a + c0 * b;\n}}",
@@ -432,7 +549,10 @@ pub fn write(p: &Program, opts: &Options) -> Result<CFiles> {
     if p.states.is_empty() {
         let _ = writeln!(c, "    (void)s;");
     }
-    let _ = writeln!(c, "}}\n\nvoid {pf}_step({pf}_state_t *s, const {pf}_inputs_t *in, {pf}_outputs_t *out)\n{{");
+    let _ = writeln!(
+        c,
+        "}}\n\nvoid {pf}_step({pf}_state_t *s, const {pf}_inputs_t *in, {pf}_outputs_t *out)\n{{"
+    );
     for l in &w.body {
         let _ = writeln!(c, "{l}");
     }

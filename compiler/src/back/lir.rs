@@ -118,8 +118,15 @@ pub struct Func {
 pub enum Stmt {
     /// A comment line (or several, separated by newlines).
     Comment(String),
-    Let { dst: usize, e: E },
-    Call { dst: Vec<usize>, helper: Helper, args: Vec<E> },
+    Let {
+        dst: usize,
+        e: E,
+    },
+    Call {
+        dst: Vec<usize>,
+        helper: Helper,
+        args: Vec<E>,
+    },
 }
 
 /// A table as an array.
@@ -222,7 +229,11 @@ fn rs64(x: E, from: i32, to: i32) -> E {
 
 impl<'p> Cx<'p> {
     fn local(&mut self, name: String, ty: T) -> usize {
-        self.lir.locals.push(Local { name, ty, frame: false });
+        self.lir.locals.push(Local {
+            name,
+            ty,
+            frame: false,
+        });
         self.lir.locals.len() - 1
     }
     fn let_(&mut self, name: String, ty: T, e: E) -> usize {
@@ -258,7 +269,9 @@ pub fn lower(p: &Program) -> Result<Lir> {
     };
     for (v, n) in p.nodes.iter().enumerate() {
         if matches!(n.ty, Ty::Fixed) && n.fmt.is_none() {
-            return Err(bad(format!("node {v} has no format (program not quantized)")));
+            return Err(bad(format!(
+                "node {v} has no format (program not quantized)"
+            )));
         }
         if let Some(f) = n.fmt {
             if f.width > 32 {
@@ -399,9 +412,12 @@ pub fn locals_of(e: &E, out: &mut Vec<usize>) {
     match e {
         E::Local(k) => out.push(*k),
         E::Input(_) | E::State(_) | E::Lit(..) | E::Call(_) => {}
-        E::Cast(_, a) | E::Neg(a) | E::Shr(a, _) | E::MulPow2(a, _) | E::And(a, _) | E::Clamp(a, _, _) => {
-            locals_of(a, out)
-        }
+        E::Cast(_, a)
+        | E::Neg(a)
+        | E::Shr(a, _)
+        | E::MulPow2(a, _)
+        | E::And(a, _)
+        | E::Clamp(a, _, _) => locals_of(a, out),
         E::Add(a, b) | E::Sub(a, b) | E::Mul(a, b) => {
             locals_of(a, out);
             locals_of(b, out)
@@ -556,7 +572,8 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
         }
         Op::Locate { axis, x, params } => {
             let len = p.axes[*axis].len as i64;
-            let prm = params.ok_or_else(|| Diagnostic::internal("lowering: locate without parameters"))?;
+            let prm = params
+                .ok_or_else(|| Diagnostic::internal("lowering: locate without parameters"))?;
             let pos = match prm {
                 LocateParams::Linear {
                     x0,
@@ -566,7 +583,8 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
                     s2,
                 } => {
                     let x1 = x0 + t_max;
-                    let fits = x0 >= i32::MIN as i64 && x1 <= i32::MAX as i64 && t_max <= i32::MAX as i64;
+                    let fits =
+                        x0 >= i32::MIN as i64 && x1 <= i32::MAX as i64 && t_max <= i32::MAX as i64;
                     // t >> s1 fits 31 bits (quantize chose s1 so)
                     let t = if fits {
                         E::Sub(E::Clamp(cx.v(*x).b(), x0, x1).b(), lit32(x0).b())
@@ -599,7 +617,11 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
                     } else {
                         // u >= 0 (31 bits) times k < 2^15 from 16-bit halves, all terms >= 0
                         let hi = cx.let_(format!("{name}_uh"), T::I32, E::Shr(E::Local(u).b(), 16));
-                        let lo = cx.let_(format!("{name}_ul"), T::I32, E::And(E::Local(u).b(), 0xffff));
+                        let lo = cx.let_(
+                            format!("{name}_ul"),
+                            T::I32,
+                            E::And(E::Local(u).b(), 0xffff),
+                        );
                         let ph = E::Mul(E::Local(hi).b(), lit32(k).b());
                         let pl = E::Mul(E::Local(lo).b(), lit32(k).b());
                         if s2 >= 16 {
@@ -610,7 +632,11 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
                     };
                     cx.let_(format!("{name}_pos"), T::I32, e)
                 }
-                LocateParams::Angle { offset, period, pre } => {
+                LocateParams::Angle {
+                    offset,
+                    period,
+                    pre,
+                } => {
                     let post = 32 - wb - pre;
                     // ((theta - offset) period) mod 2^32, without unsigned wrap-around
                     let d = E::Add(
@@ -625,7 +651,10 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
                     let t = cast(T::U32, E::And(d.b(), 0xffff_ffff));
                     let e = cast(
                         T::I32,
-                        E::Shr(E::Mul(E::Shr(t.b(), pre).b(), E::Lit(len, T::U32).b()).b(), post),
+                        E::Shr(
+                            E::Mul(E::Shr(t.b(), pre).b(), E::Lit(len, T::U32).b()).b(),
+                            post,
+                        ),
                     );
                     cx.let_(format!("{name}_pos"), T::I32, e)
                 }
@@ -637,9 +666,11 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
                 E::And(E::Local(pos).b(), (1i64 << wb) - 1),
             );
             let j = match p.axes[*axis].kind {
-                AxisKind::Linear { .. } => {
-                    cx.let_(format!("{name}_j"), T::I32, E::Add(E::Local(i).b(), lit32(1).b()))
-                }
+                AxisKind::Linear { .. } => cx.let_(
+                    format!("{name}_j"),
+                    T::I32,
+                    E::Add(E::Local(i).b(), lit32(1).b()),
+                ),
                 AxisKind::Angle { .. } => cx.let_(
                     format!("{name}_j"),
                     T::I32,
@@ -664,7 +695,10 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
             };
             let e = cast(
                 T::U32,
-                E::And(E::Add(cast(T::I64, cx.v(*theta)).b(), d.b()).b(), 0xffff_ffff),
+                E::And(
+                    E::Add(cast(T::I64, cx.v(*theta)).b(), d.b()).b(),
+                    0xffff_ffff,
+                ),
             );
             let d = cx.let_(name, T::U32, e);
             cx.vals[v] = vec![d];
@@ -686,7 +720,9 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
             let mut word: Option<E> = None;
             for (k, &c) in cs.iter().enumerate() {
                 let Op::Clamp { x, lo, hi } = p.nodes[c].op else {
-                    return Err(Diagnostic::internal("lowering: a status flag that is not a clamp"));
+                    return Err(Diagnostic::internal(
+                        "lowering: a status flag that is not a clamp",
+                    ));
                 };
                 let (l, h) = clamp_bounds(lo, hi, p.fmt(x));
                 let bit = lit32(1i64 << k);
@@ -711,7 +747,11 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
                 T::U32,
                 E::And(
                     E::Add(
-                        E::Mul(cast(T::U64, cx.v(*theta)).b(), E::Lit(*k as i64, T::U64).b()).b(),
+                        E::Mul(
+                            cast(T::U64, cx.v(*theta)).b(),
+                            E::Lit(*k as i64, T::U64).b(),
+                        )
+                        .b(),
                         E::Lit(*offset as i64, T::U64).b(),
                     )
                     .b(),
@@ -739,7 +779,11 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
         Op::Weights(locs) => {
             let one = 1i64 << wb;
             let w0 = E::Local(cx.vals[locs[0]][2]);
-            let a = cx.let_(format!("{name}_w0"), T::I32, E::Sub(lit32(one).b(), w0.clone().b()));
+            let a = cx.let_(
+                format!("{name}_w0"),
+                T::I32,
+                E::Sub(lit32(one).b(), w0.clone().b()),
+            );
             let b = cx.let_(format!("{name}_w1"), T::I32, w0);
             let mut ws = vec![a, b];
             for (k, &l) in locs.iter().enumerate().skip(1) {
@@ -753,7 +797,11 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
                         cast(
                             T::I32,
                             E::Shr(
-                                E::Mul(cast(T::I64, E::Local(wm)).b(), cast(T::I64, wk.clone()).b()).b(),
+                                E::Mul(
+                                    cast(T::I64, E::Local(wm)).b(),
+                                    cast(T::I64, wk.clone()).b(),
+                                )
+                                .b(),
                                 wb,
                             ),
                         )
@@ -777,7 +825,8 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
             basis,
             params,
         } => {
-            let prm = params.ok_or_else(|| Diagnostic::internal("lowering: interp without parameters"))?;
+            let prm = params
+                .ok_or_else(|| Diagnostic::internal("lowering: interp without parameters"))?;
             let t = &p.tables[*table];
             let outer = std::mem::take(&mut cx.lir.body);
             let locs = p.weight_locs(*at).to_vec();
@@ -794,7 +843,11 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
                 let mut e: Option<E> = None;
                 for k in 0..nax {
                     let node = E::Local(cx.vals[locs[k]][0]);
-                    let term = if stride[k] == 1 { node } else { E::Mul(node.b(), lit32(stride[k]).b()) };
+                    let term = if stride[k] == 1 {
+                        node
+                    } else {
+                        E::Mul(node.b(), lit32(stride[k]).b())
+                    };
                     e = Some(match e {
                         None => term,
                         Some(x) => E::Add(x.b(), term.b()),
@@ -826,7 +879,11 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
                             None => off += stride[k] * rec,
                             Some(d) => {
                                 let m = stride[k] * rec;
-                                let term = if m == 1 { E::Local(d) } else { E::Mul(E::Local(d).b(), lit32(m).b()) };
+                                let term = if m == 1 {
+                                    E::Local(d)
+                                } else {
+                                    E::Mul(E::Local(d).b(), lit32(m).b())
+                                };
                                 e = E::Add(e.b(), term.b());
                             }
                         }
@@ -869,18 +926,35 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
                     let lim = 1i128 << 31;
                     let bb = basis_bound(fb);
                     let r = rec as usize;
-                    let max_mean = raw.iter().step_by(r).map(|v| v.unsigned_abs() as i128).max().unwrap_or(0);
-                    let max_harm = raw
-                        .chunks(r)
-                        .map(|x| x[1..].iter().map(|v| v.unsigned_abs() as i128).sum::<i128>() * bb)
+                    let max_mean = raw
+                        .iter()
+                        .step_by(r)
+                        .map(|v| v.unsigned_abs() as i128)
                         .max()
                         .unwrap_or(0);
-                    let split = shift >= prm.pre && (max_mean << (shift - prm.pre)) < lim && (max_harm >> prm.pre) < lim;
+                    let max_harm = raw
+                        .chunks(r)
+                        .map(|x| {
+                            x[1..]
+                                .iter()
+                                .map(|v| v.unsigned_abs() as i128)
+                                .sum::<i128>()
+                                * bb
+                        })
+                        .max()
+                        .unwrap_or(0);
+                    let split = shift >= prm.pre
+                        && (max_mean << (shift - prm.pre)) < lim
+                        && (max_harm >> prm.pre) < lim;
                     let ht = if max_harm < lim { T::I32 } else { T::I64 };
                     let hbase = if rec - 1 == 1 {
                         base
                     } else {
-                        cx.let_(format!("{name}_h"), T::I32, E::Mul(E::Local(base).b(), lit32(rec - 1).b()))
+                        cx.let_(
+                            format!("{name}_h"),
+                            T::I32,
+                            E::Mul(E::Local(base).b(), lit32(rec - 1).b()),
+                        )
                     };
                     let mut out = vec![];
                     for c in 0..1usize << nax {
@@ -908,7 +982,10 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
                             E::Shr(sum.b(), prm.pre)
                         };
                         let a = if split {
-                            E::Add(E::MulPow2(cast(T::I32, mean).b(), shift - prm.pre).b(), shifted.b())
+                            E::Add(
+                                E::MulPow2(cast(T::I32, mean).b(), shift - prm.pre).b(),
+                                shifted.b(),
+                            )
                         } else {
                             shifted
                         };
@@ -944,7 +1021,8 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
             cx.vals[v] = vec![d];
         }
         Op::DiskLimit { x, y, params, .. } => {
-            let d = params.ok_or_else(|| Diagnostic::internal("lowering: disk limit without parameters"))?;
+            let d = params
+                .ok_or_else(|| Diagnostic::internal("lowering: disk limit without parameters"))?;
             let (fx, fy, fo) = (cx.frac(*x), cx.frac(*y), cx.frac(v));
             let helper = match d.mode {
                 DiskMode::Narrow => Helper::Disk,
@@ -968,16 +1046,16 @@ fn lower_node(cx: &mut Cx, v: V, helpers: &mut Vec<Helper>) -> Result<()> {
                 ]
             } else {
                 vec![
-                cx.v(*x),
-                cx.v(*y),
-                lit32((fx - d.f) as i64),
-                lit32((fy - d.f) as i64),
-                lit32((fo - fx) as i64),
-                lit32((fo - fy) as i64),
-                lit32(d.r_raw),
-                lit32((d.fr - d.f) as i64),
-                lit32((d.fr - fo) as i64),
-            ]
+                    cx.v(*x),
+                    cx.v(*y),
+                    lit32((fx - d.f) as i64),
+                    lit32((fy - d.f) as i64),
+                    lit32((fo - fx) as i64),
+                    lit32((fo - fy) as i64),
+                    lit32(d.r_raw),
+                    lit32((d.fr - d.f) as i64),
+                    lit32((d.fr - fo) as i64),
+                ]
             };
             let a = cx.local(format!("{name}_x"), T::I32);
             let b = cx.local(format!("{name}_y"), T::I32);

@@ -107,8 +107,14 @@ pub fn describe_plain(p: &Program, v: V) -> String {
         s.push_str(&format!(" [{}]", n.unit));
     }
     match &n.op {
-        Op::Const(c) => s.push_str(&format!(": {} = {c}", n.doc.as_deref().unwrap_or("constant"))),
-        Op::Locate { axis, .. } => s.push_str(&format!(": on axis {} ({} nodes)", p.axes[*axis].name, p.axes[*axis].len)),
+        Op::Const(c) => s.push_str(&format!(
+            ": {} = {c}",
+            n.doc.as_deref().unwrap_or("constant")
+        )),
+        Op::Locate { axis, .. } => s.push_str(&format!(
+            ": on axis {} ({} nodes)",
+            p.axes[*axis].name, p.axes[*axis].len
+        )),
         Op::Interp { table, .. } => s.push_str(&format!(": table {}", p.tables[*table].name)),
         _ => {}
     }
@@ -153,8 +159,16 @@ pub fn field_comment(p: &Program, v: V, lo: f64, hi: f64, doc: &str) -> String {
     let n = &p.nodes[v];
     if let Op::Status(cs) = &n.op {
         let names = status_flags(p);
-        let bits: Vec<String> = names.iter().enumerate().map(|(k, f)| format!("bit {k} {f}")).collect();
-        return format!("{doc}; status word of {} flags: {}", cs.len(), bits.join(", "));
+        let bits: Vec<String> = names
+            .iter()
+            .enumerate()
+            .map(|(k, f)| format!("bit {k} {f}"))
+            .collect();
+        return format!(
+            "{doc}; status word of {} flags: {}",
+            cs.len(),
+            bits.join(", ")
+        );
     }
     match n.ty {
         Ty::Angle => format!("{doc}; binary angle, 2^32 = one electrical revolution"),
@@ -177,7 +191,8 @@ pub fn field_comment(p: &Program, v: V, lo: f64, hi: f64, doc: &str) -> String {
 /// 0 fraction bits) or a status word. Back ends give these plain integer types.
 pub fn is_integer_field(p: &Program, v: V) -> bool {
     let n = &p.nodes[v];
-    matches!(n.op, Op::Status(_)) || (n.ty == Ty::Fixed && n.unit == "counts" && n.fmt.is_some_and(|f| f.frac == 0))
+    matches!(n.op, Op::Status(_))
+        || (n.ty == Ty::Fixed && n.unit == "counts" && n.fmt.is_some_and(|f| f.frac == 0))
 }
 
 /// The flags of the status output, if the program has one: per bit, the name of the input

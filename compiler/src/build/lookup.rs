@@ -87,7 +87,12 @@ fn file_name(p: &std::path::Path) -> String {
 }
 
 impl<'m> Lookups<'m> {
-    pub fn new(model: &'m BehaviorModel, opts: compress::Options, theta: Option<V>, sel: Selection) -> Self {
+    pub fn new(
+        model: &'m BehaviorModel,
+        opts: compress::Options,
+        theta: Option<V>,
+        sel: Selection,
+    ) -> Self {
         Lookups {
             model,
             sel,
@@ -108,7 +113,14 @@ impl<'m> Lookups<'m> {
 
     /// Register quantity `q` times `scale` under `name` (once; later calls return the same
     /// key).
-    pub fn table(&mut self, name: &str, q: &Quantity, scale: f64, unit: &'static str, how: &str) -> Key {
+    pub fn table(
+        &mut self,
+        name: &str,
+        q: &Quantity,
+        scale: f64,
+        unit: &'static str,
+        how: &str,
+    ) -> Key {
         if let Some(k) = self.regs.iter().position(|r| r.name == name) {
             return Key(k);
         }
@@ -137,7 +149,7 @@ impl<'m> Lookups<'m> {
             theta: m.theta.clone(),
             coef: q.coef.clone(),
             test_cache: Default::default(),
-        basis_cache: Default::default(),
+            basis_cache: Default::default(),
         };
         self.regs.push(Registered {
             name: name.to_string(),
@@ -147,7 +159,14 @@ impl<'m> Lookups<'m> {
         Key(self.regs.len() - 1)
     }
 
-    fn axis(&mut self, b: &mut Builder, name: &str, unit: &'static str, kind: AxisKind, len: usize) -> AxisId {
+    fn axis(
+        &mut self,
+        b: &mut Builder,
+        name: &str,
+        unit: &'static str,
+        kind: AxisKind,
+        len: usize,
+    ) -> AxisId {
         if let Some(a) = self
             .axis_cache
             .iter()
@@ -223,7 +242,16 @@ impl<'m> Lookups<'m> {
         let quantity = reg.name.clone();
         let mut axes: Vec<AxisId> = choice.axes.iter().map(|a| self.ir_axis(b, a)).collect();
         if let Some(t) = &choice.theta {
-            let ax = self.axis(b, "theta", "rad", AxisKind::Angle { offset: t.offset, period: t.period }, t.len);
+            let ax = self.axis(
+                b,
+                "theta",
+                "rad",
+                AxisKind::Angle {
+                    offset: t.offset,
+                    period: t.period,
+                },
+                t.len,
+            );
             axes.push(ax);
         }
         let t = b.table(Table {
@@ -252,7 +280,12 @@ impl<'m> Lookups<'m> {
     /// rotation, `cos(a + b) = cos a cos b - sin a sin b`, `sin(a + b) = sin a cos b +
     /// cos a sin b`, so one sine and cosine per step serve every harmonic.
     fn basis(&mut self, b: &mut Builder, th: V, k: u32, sin: bool) -> V {
-        if let Some(x) = self.basis.iter().find(|x| x.0 == th && x.1 == k).map(|x| (x.1, x.2, x.3)) {
+        if let Some(x) = self
+            .basis
+            .iter()
+            .find(|x| x.0 == th && x.1 == k)
+            .map(|x| (x.1, x.2, x.3))
+        {
             let v = if sin { x.2 } else { x.1 };
             if v != usize::MAX {
                 return v;
@@ -312,7 +345,13 @@ impl<'m> Lookups<'m> {
         if Some(th) == self.theta {
             String::new()
         } else {
-            format!("_{}", b.p.nodes[th].name.clone().unwrap_or_else(|| format!("a{th}")))
+            format!(
+                "_{}",
+                b.p.nodes[th]
+                    .name
+                    .clone()
+                    .unwrap_or_else(|| format!("a{th}"))
+            )
         }
     }
 
@@ -374,7 +413,15 @@ impl<'m> Lookups<'m> {
 
     /// Look up `key` (sliced at its first axis' constant `slice`, if any) at the values
     /// `coords` of its remaining axes and the angle `theta` (`None`: the measured one).
-    pub fn look_at(&mut self, b: &mut Builder, key: Key, slice: Option<f64>, coords: &[V], theta: Option<V>, name: &str) -> V {
+    pub fn look_at(
+        &mut self,
+        b: &mut Builder,
+        key: Key,
+        slice: Option<f64>,
+        coords: &[V],
+        theta: Option<V>,
+        name: &str,
+    ) -> V {
         let (t, axes) = self.made(b, key, slice);
         let th = theta.or(self.theta);
         let mut locs: Vec<V> = vec![];

@@ -31,7 +31,14 @@ struct Ctx<'a> {
 }
 
 impl Ctx<'_> {
-    fn table(&mut self, name: &str, q: &Quantity, scale: f64, unit: &'static str, how: &str) -> Key {
+    fn table(
+        &mut self,
+        name: &str,
+        q: &Quantity,
+        scale: f64,
+        unit: &'static str,
+        how: &str,
+    ) -> Key {
         self.lk.table(name, q, scale, unit, how)
     }
     fn look(&mut self, t: Key, pt: &Point, name: &str) -> V {
@@ -85,7 +92,12 @@ pub fn current_step(spec: &Spec, model: &BehaviorModel) -> f64 {
 /// on a grid that starts at zero current), its slope at least a quarter of the mean slope. Within the
 /// torques the grid reaches, where `T` is not monotonic in `iq`, the smallest `iq` that
 /// reaches it.
-pub fn torque_inverse(model: &BehaviorModel, id_star: f64, t_lo: f64, t_hi: f64) -> compress::Field {
+pub fn torque_inverse(
+    model: &BehaviorModel,
+    id_star: f64,
+    t_lo: f64,
+    t_hi: f64,
+) -> compress::Field {
     let n_t = 4 * (model.iq.len - 1) + 1;
     let axis = crate::model::Axis {
         name: "torque".to_string(),
@@ -110,11 +122,19 @@ pub fn torque_inverse(model: &BehaviorModel, id_star: f64, t_lo: f64, t_hi: f64)
                     let floor = 0.25 * (t(hi) - t(lo)) / (hi - lo);
                     if t(lo) >= target {
                         let s = slope(lo).max(floor);
-                        return if s > 0.0 { lo + (target - t(lo)) / s } else { lo };
+                        return if s > 0.0 {
+                            lo + (target - t(lo)) / s
+                        } else {
+                            lo
+                        };
                     }
                     if t(hi) < target {
                         let s = slope(hi - h).max(floor);
-                        return if s > 0.0 { hi + (target - t(hi)) / s } else { hi };
+                        return if s > 0.0 {
+                            hi + (target - t(hi)) / s
+                        } else {
+                            hi
+                        };
                     }
                     // the first bracket of a scan, then bisection inside it
                     let n = 64;
@@ -173,12 +193,17 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Program {
 /// candidate of every table, repeatedly take the change that saves the most bytes per
 /// instruction added, until the tables fit (or nothing saves more).
 fn fit_bytes(sel: &Selection, max: usize) -> std::collections::HashMap<String, usize> {
-    let mut pick: std::collections::HashMap<String, usize> = sel.made.iter().map(|n| (n.clone(), 0)).collect();
+    let mut pick: std::collections::HashMap<String, usize> =
+        sel.made.iter().map(|n| (n.clone(), 0)).collect();
     let total = |pick: &std::collections::HashMap<String, usize>| -> usize {
         pick.iter()
             .map(|(n, &k)| {
                 let c = &sel.cache[n];
-                if c.passing.is_empty() { c.finish(0).bytes() } else { c.cost(k).0 }
+                if c.passing.is_empty() {
+                    c.finish(0).bytes()
+                } else {
+                    c.cost(k).0
+                }
             })
             .sum()
     };
@@ -304,7 +329,9 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
         let k = b.c(
             samples * ts / std::f64::consts::TAU,
             "turn s/rad",
-            &format!("{samples} Ts / (2 pi): the turns the rotor moves in {samples} samples per rad/s"),
+            &format!(
+                "{samples} Ts / (2 pi): the turns the rotor moves in {samples} samples per rad/s"
+            ),
         );
         let t = b.mul(omega, k, "turn");
         let a = b.advance(th, t);
@@ -493,9 +520,23 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
     let due_state = (emit.current && spec.delay_samples == 1).then(|| {
         (
             (!emit.torque_ripple).then(|| {
-                b.state("id_ref_due", "A", r.id.lo, r.id.hi, 0.0, "the d-axis command due now (two samples old)")
+                b.state(
+                    "id_ref_due",
+                    "A",
+                    r.id.lo,
+                    r.id.hi,
+                    0.0,
+                    "the d-axis command due now (two samples old)",
+                )
             }),
-            b.state("iq_ref_due", "A", r.iq.lo, r.iq.hi, 0.0, "the q-axis command due now (two samples old)"),
+            b.state(
+                "iq_ref_due",
+                "A",
+                r.iq.lo,
+                r.iq.hi,
+                0.0,
+                "the q-axis command due now (two samples old)",
+            ),
         )
     });
 
@@ -506,8 +547,16 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
     };
 
     // 1. Torque estimate at the model current.
-    let m = Point { id: x_d, iq: x_q, theta: theta_est };
-    let mv = Point { id: x_d, iq: x_q, theta: theta_v };
+    let m = Point {
+        id: x_d,
+        iq: x_q,
+        theta: theta_est,
+    };
+    let mv = Point {
+        id: x_d,
+        iq: x_q,
+        theta: theta_v,
+    };
     let t_tab = cx.table(
         "torque",
         &model.torque,
@@ -543,7 +592,12 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
         let mut u = b.add(pi, it);
         let mut ff = None;
         if inversion {
-            let f = torque_inverse(model, tc.id_ref.clamp(model.id.start, model.id.end()), r.torque.lo, r.torque.hi);
+            let f = torque_inverse(
+                model,
+                tc.id_ref.clamp(model.id.start, model.id.end()),
+                r.torque.lo,
+                r.torque.hi,
+            );
             let k = cx.lk.table_field(
                 f,
                 &format!(
@@ -565,7 +619,15 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
             r.id.lo,
             r.id.hi,
         );
-        (id, iq, Some(TorquePi { k: k_it, kp_e: p, ff }))
+        (
+            id,
+            iq,
+            Some(TorquePi {
+                k: k_it,
+                kp_e: p,
+                ff,
+            }),
+        )
     } else {
         let (d, q) =
             refs_in.expect("spec: current commands are inputs without the torque controller");
@@ -621,10 +683,8 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
     let rc = cx.b.c(spec.resistance, "ohm", "R = machine.resistance_ohm");
     // the voltage's scale factor, when the model tracks the measurement while it is limited
     let mut track: Option<(V, f64)> = None;
-    let v_app = if let (
-        Some(((k_vi_d, vi_d), (k_vi_q, vi_q), rd_state, (k_rq, r_q))),
-        Some(cc),
-    ) = (current_state, spec.current_controller)
+    let v_app = if let (Some(((k_vi_d, vi_d), (k_vi_q, vi_q), rd_state, (k_rq, r_q))), Some(cc)) =
+        (current_state, spec.current_controller)
     {
         let r_d = r_d.expect("the command due now exists with the current controller");
         let c = Point {
@@ -939,8 +999,22 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
     // the measurement: the error is against the model's previous value.
     if let Some((scale, g)) = track {
         let (at_d, at_q) = if spec.delay_samples == 1 {
-            let (k_pd, p_d) = b.state("id_model_prev", "A", m_id.0, m_id.1, 0.0f64.clamp(m_id.0, m_id.1), "the model current of the previous sample, d axis (where the measurement stands)");
-            let (k_pq, p_q) = b.state("iq_model_prev", "A", m_iq.0, m_iq.1, 0.0f64.clamp(m_iq.0, m_iq.1), "the model current of the previous sample, q axis");
+            let (k_pd, p_d) = b.state(
+                "id_model_prev",
+                "A",
+                m_id.0,
+                m_id.1,
+                0.0f64.clamp(m_id.0, m_id.1),
+                "the model current of the previous sample, d axis (where the measurement stands)",
+            );
+            let (k_pq, p_q) = b.state(
+                "iq_model_prev",
+                "A",
+                m_iq.0,
+                m_iq.1,
+                0.0f64.clamp(m_iq.0, m_iq.1),
+                "the model current of the previous sample, q axis",
+            );
             b.set_next(k_pd, x_d);
             b.set_next(k_pq, x_q);
             b.state_budget(k_pd, BudgetKind::ModelCurrent);

@@ -37,7 +37,11 @@ pub fn fourier(dims: usize, harmonics: &[Harmonic], _bits: u32, mul_64: bool) ->
             .iter()
             .map(|h| if h.cos_only { 1.0 } else { 2.0 })
             .sum::<f64>();
-    let per_corner = if mul_64 { 1.5 * coefs + 1.0 } else { 4.0 * coefs };
+    let per_corner = if mul_64 {
+        1.5 * coefs + 1.0
+    } else {
+        4.0 * coefs
+    };
     let blend = if mul_64 { 2.0 * corners } else { 4.0 * corners };
     Lookup {
         instructions: corners * per_corner + blend + 2.0,

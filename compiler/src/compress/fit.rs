@@ -14,9 +14,17 @@ enum Eval {
     /// Values at the nodes of `axes` x `m` angle positions over `2pi/period` (`m == 1`:
     /// no angle axis), node-major, the angle fastest; linear interpolation in every
     /// direction.
-    Grid { axes: Vec<Axis>, m: usize, period: u32, vals: Vec<f64> },
+    Grid {
+        axes: Vec<Axis>,
+        m: usize,
+        period: u32,
+        vals: Vec<f64>,
+    },
     /// Per node of `axes`, a series in the spectral layout of `n` samples.
-    Fourier { axes: Vec<Axis>, coef: Vec<Vec<f64>> },
+    Fourier {
+        axes: Vec<Axis>,
+        coef: Vec<Vec<f64>>,
+    },
 }
 
 fn pos(a: &Axis, x: f64) -> (usize, f64) {
@@ -55,7 +63,12 @@ fn corners(axes: &[Axis], x: &[f64]) -> Vec<(usize, f64)> {
 impl Eval {
     fn at(&self, x: &[f64], phi: f64) -> f64 {
         match self {
-            Eval::Grid { axes, m, period, vals } => {
+            Eval::Grid {
+                axes,
+                m,
+                period,
+                vals,
+            } => {
                 let (t0, t1, wt) = if *m > 1 {
                     let p = (phi * *period as f64).rem_euclid(TAU) / TAU * *m as f64;
                     let i = (p.floor() as usize).min(m - 1);
@@ -205,7 +218,12 @@ fn node_errors(e: &Eval, f: &Field) -> (f64, f64) {
 }
 
 /// Max |repr - model| at the points `pts` (current) and the angles of samples `cs`.
-fn errors_at(e: &Eval, f: &Field, pts: &[Vec<f64>], cs: impl Iterator<Item = usize> + Clone) -> f64 {
+fn errors_at(
+    e: &Eval,
+    f: &Field,
+    pts: &[Vec<f64>],
+    cs: impl Iterator<Item = usize> + Clone,
+) -> f64 {
     let mut mx: f64 = 0.0;
     for x in pts {
         let mc = f.coef_at_current(x);
@@ -227,7 +245,15 @@ fn curvature(c: &[f64]) -> f64 {
 /// The grid candidate: the model on `src`'s current axes at `m` angle positions over one
 /// period `2pi/period` of the angle (every harmonic of the field a multiple of `period`),
 /// `bits` wide.
-pub(super) fn grid(f: &Field, src: &Field, m: usize, period: u32, bits: u32, o: &Options, full: bool) -> Choice {
+pub(super) fn grid(
+    f: &Field,
+    src: &Field,
+    m: usize,
+    period: u32,
+    bits: u32,
+    o: &Options,
+    full: bool,
+) -> Choice {
     let n = f.theta.len;
     let m = if n > 1 { m } else { 1 };
     let period = if n > 1 { period.max(1) } else { 1 };
@@ -257,7 +283,11 @@ pub(super) fn grid(f: &Field, src: &Field, m: usize, period: u32, bits: u32, o: 
     // Sound bound: at the union of both current grids (the difference is multilinear in
     // current between them), the angle values' error plus the chord error of the series.
     let mut bound: f64 = 0.0;
-    let pts = if full { union_points(&f.axes, &src.axes) } else { vec![] };
+    let pts = if full {
+        union_points(&f.axes, &src.axes)
+    } else {
+        vec![]
+    };
     for x in pts {
         let mc = f.coef_at_current(&x);
         let tc = corners(e.axes(), &x);
@@ -511,7 +541,14 @@ pub(super) fn harmonic_sets(src: &Field, limit: f64) -> Vec<Vec<usize>> {
 
 /// The Fourier candidate: the harmonics `orders` of `src` at every node, mean 16 bits,
 /// harmonics `bits` wide, with a scale that keeps every corner sum within 32 bits.
-pub(super) fn fourier(f: &Field, src: &Field, orders: &[usize], bits: u32, o: &Options, full: bool) -> Choice {
+pub(super) fn fourier(
+    f: &Field,
+    src: &Field,
+    orders: &[usize],
+    bits: u32,
+    o: &Options,
+    full: bool,
+) -> Choice {
     let n = f.theta.len;
     let harmonics = harmonics_of(orders, n);
     let nodes = src.nodes();
@@ -533,13 +570,19 @@ pub(super) fn fourier(f: &Field, src: &Field, orders: &[usize], bits: u32, o: &O
     // stays below 2^31 (with a margin of one LSB of the mean per node).
     let fit = fmt_for(bits, -hmax, hmax).frac;
     let limit = if smax > 0.0 {
-        ((1u64 << 31) as f64 / (1.02 * smax + mean_fmt.lsb())).log2().floor() as i32 - 15
+        ((1u64 << 31) as f64 / (1.02 * smax + mean_fmt.lsb()))
+            .log2()
+            .floor() as i32
+            - 15
     } else {
         fit
     };
     let fh = fit.min(limit).max(mean_fmt.frac - 15);
     let harm_fmt = Format::new(bits, fh);
-    let rec = 1 + harmonics.iter().map(|h| if h.cos_only { 1 } else { 2 }).sum::<usize>();
+    let rec = 1 + harmonics
+        .iter()
+        .map(|h| if h.cos_only { 1 } else { 2 })
+        .sum::<usize>();
     let mut raw = Vec::with_capacity(nodes * rec);
     let mut deq = Vec::with_capacity(nodes);
     for c in &src.coef {
@@ -570,7 +613,11 @@ pub(super) fn fourier(f: &Field, src: &Field, orders: &[usize], bits: u32, o: &O
     let (node_max, node_rms) = node_errors(&e, f);
     // Sound bound: at the union current grid, the amplitudes of the coefficient differences.
     let mut bound: f64 = 0.0;
-    let pts = if full { union_points(&f.axes, &src.axes) } else { vec![] };
+    let pts = if full {
+        union_points(&f.axes, &src.axes)
+    } else {
+        vec![]
+    };
     for x in pts {
         let mc = f.coef_at_current(&x);
         let mut rc = vec![0.0; n];
@@ -585,7 +632,11 @@ pub(super) fn fourier(f: &Field, src: &Field, orders: &[usize], bits: u32, o: &O
             .sum();
         bound = bound.max(b);
     }
-    let held_out_theta = if full { held_out_fourier_theta(src, f, orders) } else { None };
+    let held_out_theta = if full {
+        held_out_fourier_theta(src, f, orders)
+    } else {
+        None
+    };
     let held_out_current = if !full {
         None
     } else {
@@ -647,7 +698,9 @@ fn held_out_fourier_theta(src: &Field, f: &Field, orders: &[usize]) -> Option<f6
             cols.push((k, true));
         }
     }
-    let rows: Vec<f64> = (0..n / 2).map(|p| TAU * (2 * p) as f64 / n as f64).collect();
+    let rows: Vec<f64> = (0..n / 2)
+        .map(|p| TAU * (2 * p) as f64 / n as f64)
+        .collect();
     if cols.len() > rows.len() {
         return None;
     }
@@ -663,10 +716,16 @@ fn held_out_fourier_theta(src: &Field, f: &Field, orders: &[usize]) -> Option<f6
     let mut ata = vec![vec![0.0; m]; m];
     for (i, &(ki, si)) in cols.iter().enumerate() {
         for (j, &(kj, sj)) in cols.iter().enumerate() {
-            ata[i][j] = rows.iter().map(|&p| basis(ki, si, p) * basis(kj, sj, p)).sum();
+            ata[i][j] = rows
+                .iter()
+                .map(|&p| basis(ki, si, p) * basis(kj, sj, p))
+                .sum();
         }
     }
-    let scale = ata.iter().map(|r| r.iter().fold(0.0f64, |a, b| a.max(b.abs()))).fold(0.0, f64::max);
+    let scale = ata
+        .iter()
+        .map(|r| r.iter().fold(0.0f64, |a, b| a.max(b.abs())))
+        .fold(0.0, f64::max);
     let lu = factor(ata, 1e-9 * scale)?;
     let mut worst: f64 = 0.0;
     let fdims: Vec<usize> = f.axes.iter().map(|a| a.len).collect();
@@ -680,7 +739,11 @@ fn held_out_fourier_theta(src: &Field, f: &Field, orders: &[usize]) -> Option<f6
         let x = lu.solve(aty);
         for q in (1..n).step_by(2) {
             let phi = TAU * q as f64 / n as f64;
-            let v: f64 = cols.iter().zip(&x).map(|(&(k, s), a)| a * basis(k, s, phi)).sum();
+            let v: f64 = cols
+                .iter()
+                .zip(&x)
+                .map(|(&(k, s), a)| a * basis(k, s, phi))
+                .sum();
             worst = worst.max((v - spectral::eval(c, phi)).abs());
         }
         let _ = node;
@@ -771,7 +834,12 @@ pub(super) fn coarser_grids(axes: &[Axis]) -> Vec<Vec<Axis>> {
     let total: usize = dims.iter().product();
     for n in 1..total {
         let idx = unflatten(n, &dims);
-        out.push(idx.iter().zip(&options).map(|(&i, v)| v[i].clone()).collect());
+        out.push(
+            idx.iter()
+                .zip(&options)
+                .map(|(&i, v)| v[i].clone())
+                .collect(),
+        );
     }
     out
 }

@@ -101,7 +101,12 @@ impl Field {
         self.basis_cache
             .get_or_init(|| {
                 let n = self.theta.len;
-                std::sync::Arc::new(fit::test_angles(n).into_iter().map(|phi| fit::basis_row(n, phi)).collect())
+                std::sync::Arc::new(
+                    fit::test_angles(n)
+                        .into_iter()
+                        .map(|phi| fit::basis_row(n, phi))
+                        .collect(),
+                )
             })
             .clone()
     }
@@ -333,11 +338,19 @@ impl Candidates {
         let o = &self.opts;
         let mut best = match r {
             Recipe::Grid(axes, m, g, bits) => {
-                let src = if axes == &f.axes { f.clone() } else { f.resampled(axes.clone()) };
+                let src = if axes == &f.axes {
+                    f.clone()
+                } else {
+                    f.resampled(axes.clone())
+                };
                 fit::grid(f, &src, *m, *g, *bits, o, true)
             }
             Recipe::Fourier(axes, hs, hb) => {
-                let src = if axes == &f.axes { f.clone() } else { f.resampled(axes.clone()) };
+                let src = if axes == &f.axes {
+                    f.clone()
+                } else {
+                    f.resampled(axes.clone())
+                };
                 fit::fourier(f, &src, hs, *hb, o, true)
             }
         };
@@ -347,7 +360,12 @@ impl Candidates {
             .take(6)
             .map(|&i| {
                 let c = &self.made[i].0;
-                format!("{} bytes, ~{:.0} instr: {}", c.bytes(), c.cost.instructions, c.desc)
+                format!(
+                    "{} bytes, ~{:.0} instr: {}",
+                    c.bytes(),
+                    c.cost.instructions,
+                    c.desc
+                )
             })
             .collect();
         best
@@ -358,7 +376,10 @@ impl Candidates {
 pub fn candidates(f: &Field, o: &Options) -> Candidates {
     let max_abs = f.max_abs();
     let limit = o.tolerance * max_abs;
-    let widths: Vec<u32> = [8, 16, 32].into_iter().filter(|&b| b <= o.max_bits.max(8)).collect();
+    let widths: Vec<u32> = [8, 16, 32]
+        .into_iter()
+        .filter(|&b| b <= o.max_bits.max(8))
+        .collect();
     let mut grids: Vec<Vec<Axis>> = vec![f.axes.clone()];
     if o.allow_coarse {
         grids.extend(fit::coarser_grids(&f.axes));
@@ -384,7 +405,10 @@ pub fn candidates(f: &Field, o: &Options) -> Candidates {
         }
         for &m in &positions {
             for &bits in &widths {
-                made.push((fit::grid(f, &src, m, g, bits, o, false), Recipe::Grid(axes.clone(), m, g, bits)));
+                made.push((
+                    fit::grid(f, &src, m, g, bits, o, false),
+                    Recipe::Grid(axes.clone(), m, g, bits),
+                ));
             }
         }
         if o.allow_fourier && n > 1 {
@@ -393,7 +417,10 @@ pub fn candidates(f: &Field, o: &Options) -> Candidates {
                     if hb == 32 {
                         continue;
                     }
-                    made.push((fit::fourier(f, &src, &hs, hb, o, false), Recipe::Fourier(axes.clone(), hs.clone(), hb)));
+                    made.push((
+                        fit::fourier(f, &src, &hs, hb, o, false),
+                        Recipe::Fourier(axes.clone(), hs.clone(), hb),
+                    ));
                 }
             }
         }
@@ -404,14 +431,25 @@ pub fn candidates(f: &Field, o: &Options) -> Candidates {
         Prefer::Speed => (c.cost.instructions, c.bytes() as f64),
     };
     let mut passing: Vec<usize> = (0..made.len()).filter(|&i| ok(&made[i].0)).collect();
-    passing.sort_by(|&a, &b| key(&made[a].0).partial_cmp(&key(&made[b].0)).unwrap_or(std::cmp::Ordering::Equal));
+    passing.sort_by(|&a, &b| {
+        key(&made[a].0)
+            .partial_cmp(&key(&made[b].0))
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
     let fallback = (0..made.len())
         .filter(|&i| {
             let c = &made[i].0;
-            c.theta.as_ref().map(|t| t.len * t.period as usize) == Some(f.theta.len) || c.theta.is_none()
+            c.theta.as_ref().map(|t| t.len * t.period as usize) == Some(f.theta.len)
+                || c.theta.is_none()
         })
         .filter(|&i| matches!(made[i].0.repr, TableRepr::Grid { .. }))
-        .min_by(|&a, &b| made[a].0.error.node_max.total_cmp(&made[b].0.error.node_max))
+        .min_by(|&a, &b| {
+            made[a]
+                .0
+                .error
+                .node_max
+                .total_cmp(&made[b].0.error.node_max)
+        })
         .expect("a grid candidate exists");
     Candidates {
         field: f.clone(),

@@ -279,7 +279,10 @@ mod tests {
 
     #[test]
     fn trig_modes_meet_their_bounds() {
-        for mode in [super::super::TrigMode::Lerp16, super::super::TrigMode::Taylor32] {
+        for mode in [
+            super::super::TrigMode::Lerp16,
+            super::super::TrigMode::Taylor32,
+        ] {
             let sc = (mode.frac() as f64).exp2();
             let mut worst: f64 = 0.0;
             let mut ph: u64 = 0;
@@ -294,7 +297,10 @@ mod tests {
             }
             let bound = trig_err(mode);
             assert!(worst < bound, "{mode:?}: {worst:e} over {bound:e}");
-            assert!(worst > bound / 10.0, "{mode:?}: bound {bound:e} loose for {worst:e}");
+            assert!(
+                worst > bound / 10.0,
+                "{mode:?}: bound {bound:e} loose for {worst:e}"
+            );
         }
     }
 

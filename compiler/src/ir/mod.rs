@@ -90,7 +90,11 @@ pub enum Op {
     /// 32x32 -> 64 multiply.
     Rescale(V),
     /// Clamp to constant bounds (engineering units; quantized inwards).
-    Clamp { x: V, lo: f64, hi: f64 },
+    Clamp {
+        x: V,
+        lo: f64,
+        hi: f64,
+    },
     /// `if a > b { then } else { otherwise }`, compared at the coarser operand's scale.
     Select {
         a: V,
@@ -116,7 +120,10 @@ pub enum Op {
     /// (`turns` a `Fixed` in units of one electrical revolution), e.g. the angle half a
     /// sample ahead, `theta + omega Ts / (2 pi) / 2`. Exact where `turns` has at most 32
     /// fraction bits, else floored to the binary angle's resolution.
-    Advance { theta: V, turns: V },
+    Advance {
+        theta: V,
+        turns: V,
+    },
     /// The binary angle of `x` turns (mod 2^32): `floor(x 2^32) mod 2^32`, e.g. the
     /// electrical angle from an encoder count, `p (count - offset) / counts_per_rev` turns.
     /// Exact where `x` has at most 32 fraction bits, else floored like `Advance`.
@@ -680,7 +687,11 @@ pub fn remove_dead(p: &mut Program) {
     // tables
     let mut tmap = vec![usize::MAX; p.tables.len()];
     let used_tables: Vec<bool> = (0..p.tables.len())
-        .map(|t| p.nodes.iter().any(|x| matches!(x.op, Op::Interp { table, .. } if table == t)))
+        .map(|t| {
+            p.nodes
+                .iter()
+                .any(|x| matches!(x.op, Op::Interp { table, .. } if table == t))
+        })
         .collect();
     let mut tables = vec![];
     for (t, tab) in std::mem::take(&mut p.tables).into_iter().enumerate() {

@@ -177,7 +177,6 @@ pub struct FluxMap {
     pub torque: Option<Grid3>,
 }
 
-
 /// One model quantity over (id, iq, theta): its values at the FEA sample positions and, per
 /// current node, the coefficients of its series in theta (layout in [`spectral`]). The
 /// model's value between nodes is the bilinear interpolation in current of the series
@@ -215,11 +214,19 @@ impl Quantity {
     }
 
     /// The quantity with the given series per node (its samples are the series' values).
-    pub fn from_coef(name: &str, unit: &'static str, dims: [usize; 3], coef: Vec<Vec<f64>>) -> Quantity {
+    pub fn from_coef(
+        name: &str,
+        unit: &'static str,
+        dims: [usize; 3],
+        coef: Vec<Vec<f64>>,
+    ) -> Quantity {
         let mut samples = Grid3::zeros(name, unit, dims);
         for a in 0..dims[0] {
             for b in 0..dims[1] {
-                for (c, v) in spectral::samples(&coef[a * dims[1] + b]).into_iter().enumerate() {
+                for (c, v) in spectral::samples(&coef[a * dims[1] + b])
+                    .into_iter()
+                    .enumerate()
+                {
                     samples.set(a, b, c, v);
                 }
             }
@@ -462,7 +469,11 @@ impl BehaviorModel {
     }
 
     /// [`BehaviorModel::derive`] with explicit options.
-    pub fn derive_with(map: &FluxMap, pole_pairs: u32, opts: &ModelOptions) -> Result<BehaviorModel> {
+    pub fn derive_with(
+        map: &FluxMap,
+        pole_pairs: u32,
+        opts: &ModelOptions,
+    ) -> Result<BehaviorModel> {
         let dims = [map.id.len, map.iq.len, map.theta.len];
         if dims[0] < 2 || dims[1] < 2 {
             return Err(Diagnostic::input(format!(
@@ -507,9 +518,21 @@ impl BehaviorModel {
         let torque = truncated(&raw_t, &torque_harmonics);
         let mut fit = Fit {
             residual: vec![
-                ("psi_d".to_string(), residual(&raw_d, &psi_harmonics).0, residual(&raw_d, &psi_harmonics).1),
-                ("psi_q".to_string(), residual(&raw_q, &psi_harmonics).0, residual(&raw_q, &psi_harmonics).1),
-                ("torque".to_string(), residual(&raw_t, &torque_harmonics).0, residual(&raw_t, &torque_harmonics).1),
+                (
+                    "psi_d".to_string(),
+                    residual(&raw_d, &psi_harmonics).0,
+                    residual(&raw_d, &psi_harmonics).1,
+                ),
+                (
+                    "psi_q".to_string(),
+                    residual(&raw_q, &psi_harmonics).0,
+                    residual(&raw_q, &psi_harmonics).1,
+                ),
+                (
+                    "torque".to_string(),
+                    residual(&raw_t, &torque_harmonics).0,
+                    residual(&raw_t, &torque_harmonics).1,
+                ),
             ],
             psi_harmonics,
             torque_harmonics,
@@ -558,7 +581,11 @@ impl BehaviorModel {
                 v(1),
                 v(2),
                 v(3),
-                if linc == LincMethod::Spline { "" } else { ", by local differences too" }
+                if linc == LincMethod::Spline {
+                    ""
+                } else {
+                    ", by local differences too"
+                }
             ))
             .file(&map.source.file));
         }

@@ -161,7 +161,9 @@ mod tests {
     fn keep_multiples_removes_the_aliases_of_a_symmetric_quantity() {
         let n = 65;
         let f = |p: f64| 1.0 / (2.0 + (6.0 * p).cos());
-        let mut c = dft(&(0..n).map(|m| f(TAU * m as f64 / n as f64)).collect::<Vec<_>>());
+        let mut c = dft(&(0..n)
+            .map(|m| f(TAU * m as f64 / n as f64))
+            .collect::<Vec<_>>());
         assert!(amplitude(&c, 29) > 1e-4, "the alias of the 36th is there");
         let aliased = c.clone();
         keep_multiples(&mut c, 6);
@@ -172,8 +174,18 @@ mod tests {
                 assert_eq!(amplitude(&c, k), amplitude(&aliased, k), "order {k}");
             }
         }
-        let worst = |c: &[f64]| (0..997).map(|j| j as f64 * TAU / 997.0).map(|p| (eval(c, p) - f(p)).abs()).fold(0.0, f64::max);
-        assert!(worst(&c) < worst(&aliased), "{} vs {}", worst(&c), worst(&aliased));
+        let worst = |c: &[f64]| {
+            (0..997)
+                .map(|j| j as f64 * TAU / 997.0)
+                .map(|p| (eval(c, p) - f(p)).abs())
+                .fold(0.0, f64::max)
+        };
+        assert!(
+            worst(&c) < worst(&aliased),
+            "{} vs {}",
+            worst(&c),
+            worst(&aliased)
+        );
     }
 
     #[test]
@@ -191,7 +203,9 @@ mod tests {
         // A pure harmonic below Nyquist is reproduced between the samples too.
         let n = 36;
         let f = |p: f64| 0.4 * (6.0 * p).cos() - 0.2 * (12.0 * p + 0.3).sin();
-        let c = dft(&(0..n).map(|m| f(TAU * m as f64 / n as f64)).collect::<Vec<_>>());
+        let c = dft(&(0..n)
+            .map(|m| f(TAU * m as f64 / n as f64))
+            .collect::<Vec<_>>());
         for j in 0..100 {
             let p = j as f64 * 0.0731;
             assert!((eval(&c, p) - f(p)).abs() < 1e-12);
@@ -205,7 +219,9 @@ mod tests {
         let n = 36;
         let f = |p: f64| 1.0 + 0.4 * (6.0 * p).cos() + 0.1 * (17.0 * p).sin();
         let df = |p: f64| -2.4 * (6.0 * p).sin() + 1.7 * (17.0 * p).cos();
-        let c = dft(&(0..n).map(|m| f(TAU * m as f64 / n as f64)).collect::<Vec<_>>());
+        let c = dft(&(0..n)
+            .map(|m| f(TAU * m as f64 / n as f64))
+            .collect::<Vec<_>>());
         let d = derivative(&c);
         for j in 0..50 {
             let p = j as f64 * 0.113;

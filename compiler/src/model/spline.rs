@@ -146,7 +146,10 @@ mod tests {
         assert!(s.iter().any(|&d| d <= 0.0), "{s:?}");
         let l = Derivative::local(6, 1.0).apply(|k| y[k]);
         assert!(l.iter().all(|&d| d > 0.0), "{l:?}");
-        assert!((l[0] - 1.0).abs() < 1e-12 && (l[2] - 0.505).abs() < 1e-12, "{l:?}");
+        assert!(
+            (l[0] - 1.0).abs() < 1e-12 && (l[2] - 0.505).abs() < 1e-12,
+            "{l:?}"
+        );
     }
 
     #[test]
@@ -164,7 +167,10 @@ mod tests {
                 } else {
                     df(x)
                 };
-                assert!((v - want).abs() < 1e-9 * (1.0 + want.abs()), "n {n} node {k}: {v} vs {want}");
+                assert!(
+                    (v - want).abs() < 1e-9 * (1.0 + want.abs()),
+                    "n {n} node {k}: {v} vs {want}"
+                );
             }
         }
     }
@@ -172,7 +178,9 @@ mod tests {
     #[test]
     fn parabola_and_line_for_short_axes() {
         let d = Derivative::new(3, 2.0).apply(|k| (k as f64 * 2.0).powi(2));
-        assert!((d[0] - 0.0).abs() < 1e-12 && (d[1] - 4.0).abs() < 1e-12 && (d[2] - 8.0).abs() < 1e-12);
+        assert!(
+            (d[0] - 0.0).abs() < 1e-12 && (d[1] - 4.0).abs() < 1e-12 && (d[2] - 8.0).abs() < 1e-12
+        );
         let d = Derivative::new(2, 0.5).apply(|k| [1.0, 2.0][k]);
         assert_eq!(d, vec![2.0, 2.0]);
         assert_eq!(Derivative::new(1, 1.0).apply(|_| 5.0), vec![0.0]);

@@ -20,7 +20,10 @@ pub fn types(p: &Program) -> Result<()> {
         let ty = |o: V| p.nodes[o].ty;
         let want = |o: V, t: Ty| -> Result<()> {
             if ty(o) != t {
-                return bad(v, format!("expects a {t:?} operand, node {o} is {:?}", ty(o)));
+                return bad(
+                    v,
+                    format!("expects a {t:?} operand, node {o} is {:?}", ty(o)),
+                );
             }
             Ok(())
         };
@@ -111,7 +114,10 @@ pub fn types(p: &Program) -> Result<()> {
                     }
                 }
                 if n.pin != Some(Format::new(32, 0)) {
-                    return bad(v, "a status word is pinned to 32 bits, 0 fraction bits".into());
+                    return bad(
+                        v,
+                        "a status word is pinned to 32 bits, 0 fraction bits".into(),
+                    );
                 }
                 Ty::Fixed
             }
@@ -137,11 +143,22 @@ pub fn types(p: &Program) -> Result<()> {
                 want(*at, Ty::Weights)?;
                 let locs = p.weight_locs(*at);
                 if locs.len() != t.axes.len() {
-                    return bad(v, format!("{} locations for the {} axes of table {}", locs.len(), t.axes.len(), t.name));
+                    return bad(
+                        v,
+                        format!(
+                            "{} locations for the {} axes of table {}",
+                            locs.len(),
+                            t.axes.len(),
+                            t.name
+                        ),
+                    );
                 }
                 for (&l, &a) in locs.iter().zip(&t.axes) {
                     if !matches!(p.nodes[l].op, Op::Locate { axis, .. } if axis == a) {
-                        return bad(v, format!("location {l} is not on axis {a} of table {}", t.name));
+                        return bad(
+                            v,
+                            format!("location {l} is not on axis {a} of table {}", t.name),
+                        );
                     }
                 }
                 let dims: usize = t.axes.iter().map(|&a| p.axes[a].len).product();
@@ -159,7 +176,10 @@ pub fn types(p: &Program) -> Result<()> {
                         ..
                     } => {
                         if mean_fmt.width != 16 || !matches!(harm_fmt.width, 8 | 16) {
-                            return bad(v, "Fourier table widths: mean 16, harmonics 8 or 16".into());
+                            return bad(
+                                v,
+                                "Fourier table widths: mean 16, harmonics 8 or 16".into(),
+                            );
                         }
                         if harm_fmt.frac + p.basis_frac < mean_fmt.frac {
                             return bad(v, "Fourier harmonic scale coarser than the mean's by more than the basis".into());
@@ -171,15 +191,28 @@ pub fn types(p: &Program) -> Result<()> {
                     }
                 };
                 if nodes != dims {
-                    return bad(v, format!("table {} has {nodes} nodes for a {dims}-node grid", t.name));
+                    return bad(
+                        v,
+                        format!("table {} has {nodes} nodes for a {dims}-node grid", t.name),
+                    );
                 }
                 if basis.len() != need_basis {
-                    return bad(v, format!("{} basis values for table {} (needs {need_basis})", basis.len(), t.name));
+                    return bad(
+                        v,
+                        format!(
+                            "{} basis values for table {} (needs {need_basis})",
+                            basis.len(),
+                            t.name
+                        ),
+                    );
                 }
                 for &b in basis {
                     want(b, Ty::Fixed)?;
                     if !p.nodes[b].basis {
-                        return bad(v, "a basis value must be a cosine, a sine or a rotation of them".into());
+                        return bad(
+                            v,
+                            "a basis value must be a cosine, a sine or a rotation of them".into(),
+                        );
                     }
                 }
                 Ty::Fixed
@@ -199,7 +232,10 @@ pub fn types(p: &Program) -> Result<()> {
                     _ => false,
                 };
                 if !ok {
-                    return bad(v, "part of something that is not a disk limit or a trig".into());
+                    return bad(
+                        v,
+                        "part of something that is not a disk limit or a trig".into(),
+                    );
                 }
                 Ty::Fixed
             }
@@ -210,12 +246,18 @@ pub fn types(p: &Program) -> Result<()> {
     }
     for s in &p.states {
         if p.nodes[s.next].ty != Ty::Fixed {
-            return Err(Diagnostic::internal(format!("state {}: next value is not a number", s.name)));
+            return Err(Diagnostic::internal(format!(
+                "state {}: next value is not a number",
+                s.name
+            )));
         }
     }
     for o in &p.outputs {
         if !matches!(p.nodes[o.value].ty, Ty::Fixed | Ty::Angle) {
-            return Err(Diagnostic::internal(format!("output {} is not a number", o.name)));
+            return Err(Diagnostic::internal(format!(
+                "output {} is not a number",
+                o.name
+            )));
         }
     }
     Ok(())

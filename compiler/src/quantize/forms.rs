@@ -128,7 +128,10 @@ pub fn linearize(p: &Program, v: V, r: &[Iv], facts: &[Facts]) -> Lin {
         }
         Op::Select {
             then, otherwise, ..
-        } => own(vec![(*then, Iv::new(0.0, 1.0)), (*otherwise, Iv::new(0.0, 1.0))]),
+        } => own(vec![
+            (*then, Iv::new(0.0, 1.0)),
+            (*otherwise, Iv::new(0.0, 1.0)),
+        ]),
         Op::Locate { axis, x, .. } => {
             let ax = &p.axes[*axis];
             let j = match ax.kind {
@@ -151,7 +154,10 @@ pub fn linearize(p: &Program, v: V, r: &[Iv], facts: &[Facts]) -> Lin {
         }
         // angles' errors are in rad: a phase of harmonic k moves k times its angle
         Op::Phase { theta, k, .. } => own(vec![(*theta, Iv::point(*k as f64))]),
-        Op::Advance { theta, turns } => own(vec![(*theta, Iv::ONE), (*turns, Iv::point(std::f64::consts::TAU))]),
+        Op::Advance { theta, turns } => own(vec![
+            (*theta, Iv::ONE),
+            (*turns, Iv::point(std::f64::consts::TAU)),
+        ]),
         Op::Turns(x) => own(vec![(*x, Iv::point(std::f64::consts::TAU))]),
         // the flags of clamps of exact values (inputs): no error; of inexact ones a flag may
         // differ where the value is within its error of a bound (a jump, not an error form)

@@ -66,7 +66,11 @@ fn precision(p: &mut Program, class: Precision) {
             p.weight_bits = 24;
             p.trig = TrigMode::Taylor32;
             p.disk = DiskMode::Wide;
-            p.basis_frac = if class == Precision::Precise21 { 21 } else { 30 };
+            p.basis_frac = if class == Precision::Precise21 {
+                21
+            } else {
+                30
+            };
         }
         Precision::Cheap => {
             p.weight_bits = 15;
@@ -112,7 +116,12 @@ fn classes(p: &Program) -> Vec<Precision> {
     } else if p.costs.word_bits < 32 {
         vec![Precision::Cheap]
     } else {
-        vec![Precision::Cheap, Precision::Mixed15, Precision::Precise21, Precision::Precise30]
+        vec![
+            Precision::Cheap,
+            Precision::Mixed15,
+            Precision::Precise21,
+            Precision::Precise30,
+        ]
     }
 }
 
@@ -129,13 +138,27 @@ pub fn quantize(p: &mut Program) -> Result<()> {
         if std::env::var_os("PMSMC_EXPLAIN_CLASS").is_some() {
             eprintln!("class {class:?}: {} nodes", q.nodes.len());
             for b in bounds(&q) {
-                eprintln!("  {:<16} arithmetic {:.3e} tables {:.3e} jump {:.3e} {}", b.name, b.arithmetic, b.tables, b.jump, b.unit);
+                eprintln!(
+                    "  {:<16} arithmetic {:.3e} tables {:.3e} jump {:.3e} {}",
+                    b.name, b.arithmetic, b.tables, b.jump, b.unit
+                );
             }
             if std::env::var("PMSMC_EXPLAIN_CLASS").as_deref() == Ok("nodes") {
                 for (v, n) in q.nodes.iter().enumerate() {
                     if let (Some(i), Some(f)) = (n.info, n.fmt) {
-                        let ops: Vec<String> = n.op.operands().iter().map(|o| format!("{o}")).collect();
-                        eprintln!("  {v:4} {:<9} {:<22} {:<8} w{} [{:.3e}, {:.3e}] err {:.3e}  <- {}", n.op.mnemonic(), q.value_name(v), f.q(), f.width, i.lo, i.hi, i.err, ops.join(","));
+                        let ops: Vec<String> =
+                            n.op.operands().iter().map(|o| format!("{o}")).collect();
+                        eprintln!(
+                            "  {v:4} {:<9} {:<22} {:<8} w{} [{:.3e}, {:.3e}] err {:.3e}  <- {}",
+                            n.op.mnemonic(),
+                            q.value_name(v),
+                            f.q(),
+                            f.width,
+                            i.lo,
+                            i.hi,
+                            i.err,
+                            ops.join(",")
+                        );
                     }
                 }
             }
@@ -186,7 +209,13 @@ impl Analysis {
     }
     /// The error interval of node `v`, from the sources `keep` selects, first order only.
     pub fn first_order(&self, p: &Program, v: V, keep: impl Fn(Src) -> bool) -> Iv {
-        self.forms[v].eval(|s| if keep(s) { self.delta_of(p, s) } else { Iv::ZERO })
+        self.forms[v].eval(|s| {
+            if keep(s) {
+                self.delta_of(p, s)
+            } else {
+                Iv::ZERO
+            }
+        })
     }
 }
 
@@ -221,12 +250,10 @@ fn exact_frac(p: &Program, v: V) -> i32 {
         Op::Select {
             then, otherwise, ..
         } => f(*then).max(f(*otherwise)),
-        Op::Interp { table, params, .. } => {
-            match params {
-                Some(q) => params::interp_frac(&p.tables[*table], *q, p.basis_frac, p.weight_bits),
-                None => i32::MAX,
-            }
-        }
+        Op::Interp { table, params, .. } => match params {
+            Some(q) => params::interp_frac(&p.tables[*table], *q, p.basis_frac, p.weight_bits),
+            None => i32::MAX,
+        },
         _ => i32::MAX,
     }
 }
@@ -259,7 +286,10 @@ pub(crate) fn finalize(p: &mut Program) -> Result<()> {
     let safe = ranges::analyse(p, &facts, ranges::Domain::Safety, &state_fmt);
     for (v, r) in decl.iter().enumerate() {
         if p.nodes[v].ty == Ty::Fixed && !(r.lo.is_finite() && r.hi.is_finite()) {
-            return Err(magnitude(format!("{}: unbounded value range", p.value_name(v))));
+            return Err(magnitude(format!(
+                "{}: unbounded value range",
+                p.value_name(v)
+            )));
         }
     }
     let fm = forms::forms(p, &decl, &facts);
@@ -359,9 +389,8 @@ fn choose_formats(
                 }
             }
             let need = need.widen(1e-9 * need.mag());
-            let f = Format::fitting(w[v], need.lo, need.hi).ok_or_else(|| {
-                magnitude(format!("{}: unbounded value range", p.value_name(v)))
-            })?;
+            let f = Format::fitting(w[v], need.lo, need.hi)
+                .ok_or_else(|| magnitude(format!("{}: unbounded value range", p.value_name(v))))?;
             let cap = if matches!(node.op, Op::Const(_) | Op::DiskLimit { .. }) {
                 i32::MAX
             } else {
@@ -375,7 +404,13 @@ fn choose_formats(
         match node.op.clone() {
             Op::Interp { table, .. } => {
                 let wide_ok = mul_64 || p.weight_bits > 15;
-                let pr = params::interp(&p.tables[table], &an.facts[table], wide_ok, p.weight_bits, p.basis_frac);
+                let pr = params::interp(
+                    &p.tables[table],
+                    &an.facts[table],
+                    wide_ok,
+                    p.weight_bits,
+                    p.basis_frac,
+                );
                 if let Op::Interp { params: slot, .. } = &mut p.nodes[v].op {
                     *slot = Some(pr);
                 }
@@ -406,18 +441,27 @@ fn choose_formats(
             let ax = p.axes[axis].clone();
             let prm = match ax.kind {
                 AxisKind::Linear { start, step } => {
-                    params::locate_linear(start, step, ax.len, p.fmt(x).frac, !mul_64 && p.weight_bits <= 15, p.weight_bits)
-                        .map_err(|e| {
-                            magnitude(format!(
-                                "{} (the locate of {} on axis {})",
-                                e.message,
-                                p.value_name(x),
-                                ax.name
-                            ))
-                        })?
-                        .0
+                    params::locate_linear(
+                        start,
+                        step,
+                        ax.len,
+                        p.fmt(x).frac,
+                        !mul_64 && p.weight_bits <= 15,
+                        p.weight_bits,
+                    )
+                    .map_err(|e| {
+                        magnitude(format!(
+                            "{} (the locate of {} on axis {})",
+                            e.message,
+                            p.value_name(x),
+                            ax.name
+                        ))
+                    })?
+                    .0
                 }
-                AxisKind::Angle { offset, period } => params::locate_angle(offset, period, ax.len, p.weight_bits).0,
+                AxisKind::Angle { offset, period } => {
+                    params::locate_angle(offset, period, ax.len, p.weight_bits).0
+                }
             };
             if let Op::Locate { params: slot, .. } = &mut p.nodes[v].op {
                 *slot = Some(prm);
@@ -436,18 +480,28 @@ fn bounds_of(p: &Program, an: &Analysis) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<I
         if let Op::Locate { axis, x, .. } = node.op {
             let ax = &p.axes[axis];
             loc_err[v] = match ax.kind {
-                AxisKind::Linear { start, step } => {
-                    params::locate_linear(start, step, ax.len, p.fmt(x).frac, !p.costs.mul_64 && p.weight_bits <= 15, p.weight_bits)
-                        .map(|r| r.1)
-                        .unwrap_or(f64::INFINITY)
+                AxisKind::Linear { start, step } => params::locate_linear(
+                    start,
+                    step,
+                    ax.len,
+                    p.fmt(x).frac,
+                    !p.costs.mul_64 && p.weight_bits <= 15,
+                    p.weight_bits,
+                )
+                .map(|r| r.1)
+                .unwrap_or(f64::INFINITY),
+                AxisKind::Angle { offset, period } => {
+                    params::locate_angle(offset, period, ax.len, p.weight_bits).1
                 }
-                AxisKind::Angle { offset, period } => params::locate_angle(offset, period, ax.len, p.weight_bits).1,
             };
         }
     }
     let delta: Vec<Iv> = (0..n)
         .map(|v| {
-            let lin_own = !matches!(p.nodes[v].op, Op::Input(_) | Op::State(_) | Op::Weights(_) | Op::DiskLimit { .. });
+            let lin_own = !matches!(
+                p.nodes[v].op,
+                Op::Input(_) | Op::State(_) | Op::Weights(_) | Op::DiskLimit { .. }
+            );
             if lin_own {
                 params::own_error(p, v, &an.facts, &loc_err)
             } else {
@@ -495,7 +549,9 @@ fn bounds_of(p: &Program, an: &Analysis) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<I
                 let overlap = an.decl[*a].widen(bound[*a]).hi >= an.decl[*b].widen(bound[*b]).lo
                     && an.decl[*b].widen(bound[*b]).hi >= an.decl[*a].widen(bound[*a]).lo;
                 if inexact && overlap {
-                    jp += an.decl[*then].sub(an.decl[*otherwise]).mag() + bound[*then] + bound[*otherwise];
+                    jp += an.decl[*then].sub(an.decl[*otherwise]).mag()
+                        + bound[*then]
+                        + bound[*otherwise];
                 }
             }
             _ => {}
@@ -646,14 +702,25 @@ fn explain(p: &Program, an: &Analysis, name: &str) {
         .map(|&(s, c)| {
             let d = an.delta_of(p, s);
             let what = match s {
-                Src::Node(u) => format!("node {u} {} {}", p.nodes[u].op.mnemonic(), p.value_name(u)),
+                Src::Node(u) => {
+                    format!("node {u} {} {}", p.nodes[u].op.mnemonic(), p.value_name(u))
+                }
                 Src::Table(t) => format!("table {}", p.tables[t].name),
             };
-            (c.mul(d).mag(), format!("{what}: coef [{:.3e}, {:.3e}] delta [{:.3e}, {:.3e}]", c.lo, c.hi, d.lo, d.hi))
+            (
+                c.mul(d).mag(),
+                format!(
+                    "{what}: coef [{:.3e}, {:.3e}] delta [{:.3e}, {:.3e}]",
+                    c.lo, c.hi, d.lo, d.hi
+                ),
+            )
         })
         .collect();
     terms.sort_by(|a, b| b.0.total_cmp(&a.0));
-    eprintln!("{name}: bound {:.3e}, rem {:.3e}, jump {:.3e}", an.bound[v], an.rem[v], an.jump[v]);
+    eprintln!(
+        "{name}: bound {:.3e}, rem {:.3e}, jump {:.3e}",
+        an.bound[v], an.rem[v], an.jump[v]
+    );
     for (m, t) in terms.iter().take(12) {
         eprintln!("   {m:.3e}  {t}");
     }

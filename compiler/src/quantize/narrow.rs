@@ -44,7 +44,11 @@ pub fn narrow(p: &mut Program) -> Result<()> {
     // operand times the other operand's range, through the product's own error).
     let outputs = budgeted(&base);
     let an_forms = {
-        let facts: Vec<_> = base.tables.iter().map(|t| super::tables::facts(&base, t)).collect();
+        let facts: Vec<_> = base
+            .tables
+            .iter()
+            .map(|t| super::tables::facts(&base, t))
+            .collect();
         let decl: Vec<Iv> = base
             .nodes
             .iter()
@@ -148,7 +152,12 @@ fn outputs_named(p: &Program, outputs: &[(V, f64)], name: &str) -> Option<usize>
         .iter()
         .find(|o| o.name == name)
         .map(|o| o.value)
-        .or_else(|| p.states.iter().find(|s| format!("{}'", s.name) == name).map(|s| s.next))?;
+        .or_else(|| {
+            p.states
+                .iter()
+                .find(|s| format!("{}'", s.name) == name)
+                .map(|s| s.next)
+        })?;
     outputs.iter().position(|&(v, _)| v == node)
 }
 
@@ -196,7 +205,8 @@ fn apply(p: &mut Program, cands: &[Cand], on: &[bool]) {
             };
             for k in 0..2 {
                 let square = old_ops[0] == old_ops[1];
-                let hit = want.binary_search(&(v, k)).is_ok() || (square && k == 1 && want.binary_search(&(v, 0)).is_ok());
+                let hit = want.binary_search(&(v, k)).is_ok()
+                    || (square && k == 1 && want.binary_search(&(v, 0)).is_ok());
                 if !hit {
                     continue;
                 }

@@ -52,7 +52,7 @@ pub fn locate_linear(
     }
     let x0 = x0 as i64;
     let end = (len as i64 - 1) * one; // positions: at most end - 1
-    // largest u = floor(t / 2^s1) with u k < end 2^s2
+                                      // largest u = floor(t / 2^s1) with u k < end 2^s2
     let lim = (end as i128) << s2;
     let u_max = (lim - 1) / k as i128;
     let t_max = ((u_max + 1) << s1) - 1;
@@ -89,7 +89,14 @@ pub fn locate_angle(offset: f64, period: u32, len: usize, wb: u32) -> (LocatePar
     let d = d.min(std::f64::consts::TAU - d);
     let cell = 1.0 / (1i64 << wb) as f64;
     let err = d / step + (pre as f64).exp2() * len as f64 / 4294967296.0 + cell;
-    (LocateParams::Angle { offset: off, period, pre }, err)
+    (
+        LocateParams::Angle {
+            offset: off,
+            period,
+            pre,
+        },
+        err,
+    )
 }
 
 /// The interpolation parameters of a table for a target with weights of `wb` bits and
@@ -183,7 +190,9 @@ pub fn disk(fx: i32, fy: i32, fo: i32, r: f64, mode: DiskMode) -> Result<DiskPar
             let fw = Format::fitting(32, 0.0, (1.0 + 1e-6) / r)
                 .ok_or_else(|| bad("radius".into()))?
                 .frac;
-            let fr = Format::fitting(32, 0.0, r).ok_or_else(|| bad("radius".into()))?.frac;
+            let fr = Format::fitting(32, 0.0, r)
+                .ok_or_else(|| bad("radius".into()))?
+                .frac;
             let r_raw = (r * (fr as f64).exp2()).round() as i64;
             if r2 >= 2f64.powi(63) || fr + fw - 30 < 1 || r2 < 1.0 || 30 + f - fo < 0 {
                 return Err(bad("constants out of range".into()));
@@ -218,7 +227,9 @@ pub fn own_error(p: &Program, v: V, facts: &[Facts], loc_err: &[f64]) -> Iv {
     };
     let fr = |o: V| p.nodes[o].fmt.map(|f| f.frac).unwrap_or(0);
     match &n.op {
-        Op::Input(_) | Op::State(_) | Op::Weights(_) | Op::DiskLimit { .. } | Op::Trig(_) => Iv::ZERO,
+        Op::Input(_) | Op::State(_) | Op::Weights(_) | Op::DiskLimit { .. } | Op::Trig(_) => {
+            Iv::ZERO
+        }
         Op::Const(c) => {
             let f = fo.expect("formats chosen");
             Iv::point(f.to_f64(f.quantize(*c)) - c)
@@ -288,7 +299,11 @@ pub fn own_error(p: &Program, v: V, facts: &[Facts], loc_err: &[f64]) -> Iv {
                 return Iv::sym(trig_err(p.trig)).add(Iv::new(-down(p.trig.frac()), 0.0));
             };
             let f = p.nodes[*a].fmt.expect("formats chosen");
-            let fxy = p.nodes[x].fmt.expect("formats").frac.min(p.nodes[y].fmt.expect("formats").frac);
+            let fxy = p.nodes[x]
+                .fmt
+                .expect("formats")
+                .frac
+                .min(p.nodes[y].fmt.expect("formats").frac);
             let op_lsb = (-(fxy as f64)).exp2();
             // relative error of the scale: the reciprocal square root, the truncations of
             // the operands and of the scale's mantissa, the radius constant
@@ -327,8 +342,14 @@ mod tests {
                 worst = worst.max((got / want - 1.0).abs());
             }
         }
-        assert!(worst < RSQRT16_REL, "measured {worst:e} exceeds the bound {RSQRT16_REL:e}");
-        assert!(worst > RSQRT16_REL / 20.0, "the bound {RSQRT16_REL:e} is far from the measured {worst:e}");
+        assert!(
+            worst < RSQRT16_REL,
+            "measured {worst:e} exceeds the bound {RSQRT16_REL:e}"
+        );
+        assert!(
+            worst > RSQRT16_REL / 20.0,
+            "the bound {RSQRT16_REL:e} is far from the measured {worst:e}"
+        );
     }
 
     #[test]
@@ -336,7 +357,16 @@ mod tests {
         for narrow in [false, true] {
             let (lp, err) = locate_linear(-200.0, 40.0, 6, 23, narrow, 15).expect("fits");
             const ONE: i64 = 1 << 15;
-            let LocateParams::Linear { x0, t_max, s1, k, s2 } = lp else { panic!() };
+            let LocateParams::Linear {
+                x0,
+                t_max,
+                s1,
+                k,
+                s2,
+            } = lp
+            else {
+                panic!()
+            };
             let pos = |x: f64| -> i128 {
                 let raw = (x * 8388608.0).round() as i128;
                 let t = raw.clamp(x0 as i128, x0 as i128 + t_max as i128) - x0 as i128;

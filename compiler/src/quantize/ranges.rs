@@ -73,7 +73,9 @@ pub fn analyse(p: &Program, facts: &[Facts], domain: Domain, state_fmt: &[Format
                     AxisKind::Angle { .. } => Iv::new(0.0, ax.len as f64),
                 }
             }
-            Op::Phase { .. } | Op::Advance { .. } | Op::Turns(_) => Iv::new(0.0, std::f64::consts::TAU),
+            Op::Phase { .. } | Op::Advance { .. } | Op::Turns(_) => {
+                Iv::new(0.0, std::f64::consts::TAU)
+            }
             Op::Status(cs) => Iv::new(0.0, ((1u64 << cs.len()) - 1) as f64),
             Op::Weights(_) => Iv::new(0.0, 1.0),
             // the ideal value is the exact evaluation of the table as stored

@@ -36,7 +36,12 @@ impl Raw {
         self.lo >= i32::MIN as i128 && self.hi <= i32::MAX as i128
     }
     fn mul(self, o: Raw) -> Raw {
-        let p = [self.lo * o.lo, self.lo * o.hi, self.hi * o.lo, self.hi * o.hi];
+        let p = [
+            self.lo * o.lo,
+            self.lo * o.hi,
+            self.hi * o.lo,
+            self.hi * o.hi,
+        ];
         Raw {
             lo: *p.iter().min().unwrap_or(&0),
             hi: *p.iter().max().unwrap_or(&0),
@@ -89,7 +94,10 @@ pub fn verify(p: &Program, facts: &[Facts]) -> Result<Vec<Raw>, Failure> {
                 let x = r[*a].rescale(frac(*a), f);
                 let y = r[*b].rescale(frac(*b), f);
                 if !x.fits32() || !y.fits32() {
-                    return Err(fail(v, "an operand rescaled to the result's scale exceeds 32 bits"));
+                    return Err(fail(
+                        v,
+                        "an operand rescaled to the result's scale exceeds 32 bits",
+                    ));
                 }
                 let s = if matches!(n.op, Op::Add(..)) {
                     Raw::new(x.lo + y.lo, x.hi + y.hi)
@@ -180,13 +188,21 @@ pub fn verify(p: &Program, facts: &[Facts]) -> Result<Vec<Raw>, Failure> {
                 }
                 out(vv.rescale(fv, fo.expect("format").frac))?
             }
-            Op::DiskLimit { x, y, r: rad, params } => {
+            Op::DiskLimit {
+                x,
+                y,
+                r: rad,
+                params,
+            } => {
                 let d = params.expect("parameters");
                 let mut sq: i128 = 0;
                 for o in [*x, *y] {
                     let q = r[o].rescale(frac(o), d.f);
                     if !q.fits32() || q.lo == i32::MIN as i128 {
-                        return Err(fail(v, "a disk-limit operand exceeds 31 bits at the common scale"));
+                        return Err(fail(
+                            v,
+                            "a disk-limit operand exceeds 31 bits at the common scale",
+                        ));
                     }
                     sq += q.lo.abs().max(q.hi.abs()).pow(2);
                 }
@@ -210,7 +226,9 @@ pub fn verify(p: &Program, facts: &[Facts]) -> Result<Vec<Raw>, Failure> {
                     // |sin| <= 1 + the mode's error
                     let m = match p.trig {
                         TrigMode::Lerp16 => 32767,
-                        TrigMode::Taylor32 => one + (one as f64 * trig_err(p.trig)).ceil() as i128 + 2,
+                        TrigMode::Taylor32 => {
+                            one + (one as f64 * trig_err(p.trig)).ceil() as i128 + 2
+                        }
                     };
                     let x = Raw::new(-m, m).rescale(p.trig.frac(), f.frac);
                     out(x)?
@@ -232,7 +250,10 @@ pub fn verify(p: &Program, facts: &[Facts]) -> Result<Vec<Raw>, Failure> {
         if !nx.fits(sf) {
             return Err(Failure {
                 node: s.next,
-                what: format!("the next value of state {} exceeds the state's format", s.name),
+                what: format!(
+                    "the next value of state {} exceeds the state's format",
+                    s.name
+                ),
             });
         }
     }

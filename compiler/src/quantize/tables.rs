@@ -169,7 +169,9 @@ pub fn facts(p: &Program, t: &Table) -> Facts {
             let val: Vec<f64> = raw.iter().map(|&r| fmt.to_f64(r)).collect();
             let (lo, hi) = val
                 .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| (l.min(x), h.max(x)));
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| {
+                    (l.min(x), h.max(x))
+                });
             let slope: Vec<Iv> = (0..dims.len())
                 .map(|k| {
                     pairs(k)
@@ -305,9 +307,11 @@ fn cell_spread(dims: &[usize], st: &[usize], periodic: &[bool], val: impl Fn(usi
         if !ok {
             continue;
         }
-        let (lo, hi) = idx.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &i| {
-            (l.min(val(i)), h.max(val(i)))
-        });
+        let (lo, hi) = idx
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &i| {
+                (l.min(val(i)), h.max(val(i)))
+            });
         worst = worst.max(hi - lo);
     }
     worst

@@ -196,8 +196,14 @@ impl Reference {
         let (a, b) = (&self.id_axis, &self.iq_axis);
         let rg = &self.ranges;
         [
-            Range { lo: a.start.min(rg.id.lo), hi: a.end().max(rg.id.hi) },
-            Range { lo: b.start.min(rg.iq.lo), hi: b.end().max(rg.iq.hi) },
+            Range {
+                lo: a.start.min(rg.id.lo),
+                hi: a.end().max(rg.id.hi),
+            },
+            Range {
+                lo: b.start.min(rg.iq.lo),
+                hi: b.end().max(rg.iq.hi),
+            },
         ]
     }
 
@@ -231,7 +237,10 @@ impl Reference {
     fn integ_range(&self) -> Range {
         let q = self.ranges.iq;
         if self.inversion() {
-            Range { lo: -(q.hi - q.lo), hi: q.hi - q.lo }
+            Range {
+                lo: -(q.hi - q.lo),
+                hi: q.hi - q.lo,
+            }
         } else {
             q
         }
@@ -263,12 +272,19 @@ impl Reference {
             Some(tc) => {
                 let mut t_ref = clamp_to(inp.torque_ref, rg.torque);
                 if let Some(s) = rg.torque_step {
-                    t_ref = clamp_to(st.torque_ref_prev + (t_ref - st.torque_ref_prev).clamp(-s, s), rg.torque);
+                    t_ref = clamp_to(
+                        st.torque_ref_prev + (t_ref - st.torque_ref_prev).clamp(-s, s),
+                        rg.torque,
+                    );
                     next.torque_ref_prev = t_ref;
                 }
                 let e_t = t_ref - torque_est;
                 // the feed-forward: the current whose torque is the command where it is due
-                let ff = if tc.inversion { t.torque_inverse(tc.id_ref, t_ref, th_cmd) } else { 0.0 };
+                let ff = if tc.inversion {
+                    t.torque_inverse(tc.id_ref, t_ref, th_cmd)
+                } else {
+                    0.0
+                };
                 let u = ff + tc.kp * e_t + st.torque_integ + tc.ki * ts * e_t;
                 (
                     [clamp_to(tc.id_ref, rg.id), clamp_to(u, rg.iq)],
@@ -276,7 +292,11 @@ impl Reference {
                     ff,
                 )
             }
-            None => ([clamp_to(inp.id_ref, rg.id), clamp_to(inp.iq_ref, rg.iq)], None, 0.0),
+            None => (
+                [clamp_to(inp.id_ref, rg.id), clamp_to(inp.iq_ref, rg.iq)],
+                None,
+                0.0,
+            ),
         };
         // The rate limit (with the current controller, which holds the previous command). A
         // constant d-axis command (the torque controller's id*) is its own previous value.
@@ -354,7 +374,11 @@ impl Reference {
                 };
                 // the command due now: the previous one, or with a delay the one before
                 let due = if self.delay == 1 {
-                    let due_d = if self.torque.is_some() { rr[0] } else { st.id_ref_due };
+                    let due_d = if self.torque.is_some() {
+                        rr[0]
+                    } else {
+                        st.id_ref_due
+                    };
                     [due_d, st.iq_ref_due]
                 } else {
                     rr
@@ -443,7 +467,10 @@ impl Reference {
                 x
             };
             if limited {
-                tr = [cc.model_tracking * (id - at[0]), cc.model_tracking * (iq - at[1])];
+                tr = [
+                    cc.model_tracking * (id - at[0]),
+                    cc.model_tracking * (iq - at[1]),
+                ];
             }
         }
         next.id_model = clamp_to(x[0] + g[0][0] * u[0] + g[0][1] * u[1] + tr[0], mr[0]);
@@ -467,7 +494,11 @@ impl Reference {
             flags.push(outside(inp.vd_applied, -vmax, vmax));
             flags.push(outside(inp.vq_applied, -vmax, vmax));
         }
-        let status = flags.iter().enumerate().map(|(k, &f)| (f as u32) << k).sum();
+        let status = flags
+            .iter()
+            .enumerate()
+            .map(|(k, &f)| (f as u32) << k)
+            .sum();
 
         RefOutputs {
             status,
@@ -873,7 +904,11 @@ mod tests {
             let o = r.step(&mut st, &inp);
             assert!(o.iq_ref <= 40.0);
         }
-        assert!((st.torque_integ - (40.0 - 0.5 * e)).abs() < 1e-9, "{}", st.torque_integ);
+        assert!(
+            (st.torque_integ - (40.0 - 0.5 * e)).abs() < 1e-9,
+            "{}",
+            st.torque_integ
+        );
     }
 
     #[test]

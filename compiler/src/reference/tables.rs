@@ -23,8 +23,16 @@ struct Stored {
 
 #[derive(Clone, Debug)]
 enum StoredAxis {
-    Linear { start: f64, step: f64, len: usize },
-    Angle { offset: f64, period: u32, len: usize },
+    Linear {
+        start: f64,
+        step: f64,
+        len: usize,
+    },
+    Angle {
+        offset: f64,
+        period: u32,
+        len: usize,
+    },
 }
 
 #[derive(Clone, Debug)]
@@ -86,7 +94,9 @@ impl Tables {
                 })
                 .collect();
             let kind = match &t.repr {
-                TableRepr::Grid { fmt, raw } => Kind::Grid(raw.iter().map(|&r| fmt.to_f64(r)).collect()),
+                TableRepr::Grid { fmt, raw } => {
+                    Kind::Grid(raw.iter().map(|&r| fmt.to_f64(r)).collect())
+                }
                 TableRepr::Fourier {
                     harmonics,
                     origin,
@@ -103,7 +113,13 @@ impl Tables {
                             .map(|c| {
                                 c.iter()
                                     .enumerate()
-                                    .map(|(j, &x)| if j == 0 { mean_fmt.to_f64(x) } else { harm_fmt.to_f64(x) })
+                                    .map(|(j, &x)| {
+                                        if j == 0 {
+                                            mean_fmt.to_f64(x)
+                                        } else {
+                                            harm_fmt.to_f64(x)
+                                        }
+                                    })
                                     .collect()
                             })
                             .collect(),
@@ -144,11 +160,19 @@ impl Tables {
                 let floor = 0.25 * (t(hi) - t(lo)) / (hi - lo);
                 if t(lo) >= t_ref {
                     let s = ((t(lo + h) - t(lo)) / h).max(floor);
-                    return if s > 0.0 { lo + (t_ref - t(lo)) / s } else { lo };
+                    return if s > 0.0 {
+                        lo + (t_ref - t(lo)) / s
+                    } else {
+                        lo
+                    };
                 }
                 if t(hi) < t_ref {
                     let s = ((t(hi) - t(hi - h)) / h).max(floor);
-                    return if s > 0.0 { hi + (t_ref - t(hi)) / s } else { hi };
+                    return if s > 0.0 {
+                        hi + (t_ref - t(hi)) / s
+                    } else {
+                        hi
+                    };
                 }
                 // scan for the first crossing, then halve the bracket
                 let n = 256;
@@ -198,7 +222,10 @@ impl Tables {
                 let t = list
                     .iter()
                     .find(|t| sliced && t.0.quantity == q && t.0.slice.is_some_and(|s| s == id))
-                    .or_else(|| list.iter().find(|t| t.0.quantity == q && t.0.slice.is_none()))
+                    .or_else(|| {
+                        list.iter()
+                            .find(|t| t.0.quantity == q && t.0.slice.is_none())
+                    })
                     .unwrap_or_else(|| panic!("the program stores no table {q} for id = {id}"));
                 eval_stored(&t.0, id, iq, theta)
             }
@@ -237,7 +264,11 @@ fn cell(a: &StoredAxis, x: f64) -> (usize, usize, f64) {
             let i = (p.floor() as usize).min(len - 2);
             (i, i + 1, p - i as f64)
         }
-        StoredAxis::Angle { offset, period, len } => {
+        StoredAxis::Angle {
+            offset,
+            period,
+            len,
+        } => {
             let p = ((x - offset) * period as f64).rem_euclid(TAU) / TAU * len as f64;
             let i = (p.floor() as usize).min(len - 1);
             (i, (i + 1) % len, p - i as f64)
@@ -246,7 +277,11 @@ fn cell(a: &StoredAxis, x: f64) -> (usize, usize, f64) {
 }
 
 fn eval_stored(t: &Stored, id: f64, iq: f64, theta: f64) -> f64 {
-    let lin: Vec<f64> = if t.slice.is_none() { vec![id, iq] } else { vec![iq] };
+    let lin: Vec<f64> = if t.slice.is_none() {
+        vec![id, iq]
+    } else {
+        vec![iq]
+    };
     eval_coords(t, &lin, theta)
 }
 
@@ -255,7 +290,12 @@ fn eval_coords(t: &Stored, lin: &[f64], theta: f64) -> f64 {
     let mut coords = lin.to_vec();
     coords.push(theta);
     let n = t.axes.len();
-    let cells: Vec<(usize, usize, f64)> = t.axes.iter().zip(&coords).map(|(a, &x)| cell(a, x)).collect();
+    let cells: Vec<(usize, usize, f64)> = t
+        .axes
+        .iter()
+        .zip(&coords)
+        .map(|(a, &x)| cell(a, x))
+        .collect();
     let dims: Vec<usize> = t
         .axes
         .iter()
@@ -269,7 +309,11 @@ fn eval_coords(t: &Stored, lin: &[f64], theta: f64) -> f64 {
         let mut idx = 0;
         for k in 0..n {
             let (i, j, f) = cells[k];
-            let (node, wk) = if c >> k & 1 == 1 { (j, f) } else { (i, 1.0 - f) };
+            let (node, wk) = if c >> k & 1 == 1 {
+                (j, f)
+            } else {
+                (i, 1.0 - f)
+            };
             w *= wk;
             idx = idx * dims[k] + node;
         }
@@ -278,7 +322,11 @@ fn eval_coords(t: &Stored, lin: &[f64], theta: f64) -> f64 {
         }
         let v = match &t.kind {
             Kind::Grid(vals) => vals[idx],
-            Kind::Fourier { orders, origin, rec } => {
+            Kind::Fourier {
+                orders,
+                origin,
+                rec,
+            } => {
                 let r = &rec[idx];
                 let phi = theta - origin;
                 let mut s = r[0];

@@ -28,7 +28,8 @@ fn refuse(spec: &Spec, key: &str, message: String) -> Diagnostic {
 /// Per-sample loop gains of each controller gain, at the most forgiving operating point.
 pub fn check(spec: &Spec, model: &BehaviorModel) -> Result<()> {
     let ts = spec.ts;
-    let max = |q: &crate::model::Quantity| q.samples.data.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let max =
+        |q: &crate::model::Quantity| q.samples.data.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     if let Some(cc) = &spec.current_controller {
         for (axis, l, kp, ki) in [
             ("d", max(&model.l_dd), cc.kp_d, cc.ki_d),
@@ -37,7 +38,11 @@ pub fn check(spec: &Spec, model: &BehaviorModel) -> Result<()> {
             let deadbeat = l / ts;
             for (key, g, unit) in [
                 (format!("current_controller.kp_{axis}_v_per_a"), kp, "V/A"),
-                (format!("current_controller.ki_{axis}_v_per_a_s"), ki * ts, "V/(A s)"),
+                (
+                    format!("current_controller.ki_{axis}_v_per_a_s"),
+                    ki * ts,
+                    "V/(A s)",
+                ),
             ] {
                 let shown = if unit == "V/A" { g } else { g / ts };
                 if g / deadbeat > LIMIT {

@@ -1854,9 +1854,27 @@ impl Cx<'_> {
         let Some(b) = raw else { return Ok(d) };
         let pos = |x: f64| x > 0.0;
         Ok(Budget {
-            voltage_v: self.opt_num(&b.voltage_v, d.voltage_v, "budget.voltage_v", pos, "a voltage error in V, > 0")?,
-            torque_nm: self.opt_num(&b.torque_nm, d.torque_nm, "budget.torque_nm", pos, "a torque error in Nm, > 0")?,
-            current_a: self.opt_num(&b.current_a, d.current_a, "budget.current_a", pos, "a current error in A, > 0")?,
+            voltage_v: self.opt_num(
+                &b.voltage_v,
+                d.voltage_v,
+                "budget.voltage_v",
+                pos,
+                "a voltage error in V, > 0",
+            )?,
+            torque_nm: self.opt_num(
+                &b.torque_nm,
+                d.torque_nm,
+                "budget.torque_nm",
+                pos,
+                "a torque error in Nm, > 0",
+            )?,
+            current_a: self.opt_num(
+                &b.current_a,
+                d.current_a,
+                "budget.current_a",
+                pos,
+                "a current error in A, > 0",
+            )?,
             model_current_a: self.opt_num(
                 &b.model_current_a,
                 d.model_current_a,
@@ -1881,7 +1899,8 @@ impl Cx<'_> {
                 let s = v.get_ref();
                 let ok = !s.is_empty()
                     && s.len() <= 64
-                    && s.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+                    && s.chars()
+                        .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
                 if !ok {
                     return Err(self.err(
                         v,
@@ -1903,7 +1922,10 @@ impl Cx<'_> {
         let setting = self.choice(
             &h.setting,
             "hls.setting",
-            &[("throughput", HlsSetting::Throughput), ("area", HlsSetting::Area)],
+            &[
+                ("throughput", HlsSetting::Throughput),
+                ("area", HlsSetting::Area),
+            ],
             HlsSetting::Throughput,
         )?;
         let int = |v: &S<i64>, key: &str, max: i64, what: &str| -> Result<u32> {
@@ -1915,7 +1937,12 @@ impl Cx<'_> {
             }
         };
         let ii = match &h.ii {
-            Some(v) => Some(int(v, "hls.ii", 100_000, "an initiation interval in clock cycles")?),
+            Some(v) => Some(int(
+                v,
+                "hls.ii",
+                100_000,
+                "an initiation interval in clock cycles",
+            )?),
             None if setting == HlsSetting::Throughput => Some(1),
             None => None,
         };

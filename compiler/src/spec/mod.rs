@@ -227,7 +227,9 @@ impl Target {
     /// This target with the word length and instruction set of profile `name` (the table,
     /// optimization and byte settings kept).
     pub fn with_profile(&self, name: &str) -> crate::error::Result<Target> {
-        let p = target_profile(name)?.ok_or_else(|| crate::error::Diagnostic::input(format!("no target profile `{name}`")))?;
+        let p = target_profile(name)?.ok_or_else(|| {
+            crate::error::Diagnostic::input(format!("no target profile `{name}`"))
+        })?;
         Ok(Target {
             name: p.name,
             word_bits: p.word_bits,

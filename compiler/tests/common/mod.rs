@@ -320,7 +320,11 @@ pub fn edit_line(text: &str, key: &str, line: &str) -> String {
     let mut out = String::new();
     let mut done = false;
     for l in text.lines() {
-        if !done && section.as_deref().is_some_and(|s| l.trim_start().starts_with(s)) {
+        if !done
+            && section
+                .as_deref()
+                .is_some_and(|s| l.trim_start().starts_with(s))
+        {
             inside = true;
         }
         if !done && inside && l.split('=').next().map(str::trim) == Some(name) {

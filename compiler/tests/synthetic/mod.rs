@@ -55,7 +55,13 @@ fn lin(name: &str, start: f64, step: f64, len: usize) -> Axis {
     }
 }
 
-fn table_of(name: &str, unit: &'static str, doc: &str, axes: Vec<usize>, c: compress::Choice) -> Table {
+fn table_of(
+    name: &str,
+    unit: &'static str,
+    doc: &str,
+    axes: Vec<usize>,
+    c: compress::Choice,
+) -> Table {
     Table {
         name: name.to_string(),
         unit,
@@ -89,10 +95,37 @@ pub fn program_for(fl: Flavor, prefix: &str) -> Program {
     )];
     let mx = lin("x", -2.0, 0.5, 9);
     let my = lin("y", 0.0, 1.0, 4);
-    let theta_axis = AngleAxis { offset: 0.1, len: 6 };
-    let ax_x = b.axis("x", "A", AxisKind::Linear { start: -2.0, step: 0.5 }, 9);
-    let ax_y = b.axis("y", "A", AxisKind::Linear { start: 0.0, step: 1.0 }, 4);
-    let ax_t = b.axis("theta", "rad", AxisKind::Angle { offset: 0.1, period: 1 }, 6);
+    let theta_axis = AngleAxis {
+        offset: 0.1,
+        len: 6,
+    };
+    let ax_x = b.axis(
+        "x",
+        "A",
+        AxisKind::Linear {
+            start: -2.0,
+            step: 0.5,
+        },
+        9,
+    );
+    let ax_y = b.axis(
+        "y",
+        "A",
+        AxisKind::Linear {
+            start: 0.0,
+            step: 1.0,
+        },
+        4,
+    );
+    let ax_t = b.axis(
+        "theta",
+        "rad",
+        AxisKind::Angle {
+            offset: 0.1,
+            period: 1,
+        },
+        6,
+    );
 
     let x_in = b.input("x", "A", Ty::Fixed, -2.5, 2.5, "test input x");
     let y_in = b.input("y", "A", Ty::Fixed, -1.0, 4.0, "test input y");
@@ -108,8 +141,13 @@ pub fn program_for(fl: Flavor, prefix: &str) -> Program {
         name: "gain".into(),
         unit: "1",
         axes: vec![mx.clone()],
-        theta: AngleAxis { offset: 0.0, len: 1 },
-        coef: (0..9).map(|k| vec![1.0 + 0.1 * k as f64 - 0.02 * (k * k) as f64]).collect(),
+        theta: AngleAxis {
+            offset: 0.0,
+            len: 1,
+        },
+        coef: (0..9)
+            .map(|k| vec![1.0 + 0.1 * k as f64 - 0.02 * (k * k) as f64])
+            .collect(),
         test_cache: Default::default(),
         basis_cache: Default::default(),
     };
@@ -122,7 +160,8 @@ pub fn program_for(fl: Flavor, prefix: &str) -> Program {
     ));
     // A 3-axis grid over (x, y, theta), and a Fourier table of a field with harmonics 1, 2, 3.
     let f = |xv: f64, yv: f64, ph: f64| {
-        0.3 * xv - 0.2 * yv + 0.5 * ph.sin() + 0.1 * xv * (2.0 * ph).cos() - 0.05 * yv * (3.0 * ph).cos()
+        0.3 * xv - 0.2 * yv + 0.5 * ph.sin() + 0.1 * xv * (2.0 * ph).cos()
+            - 0.05 * yv * (3.0 * ph).cos()
     };
     let mut coef = vec![];
     for i in 0..9 {
@@ -159,20 +198,37 @@ pub fn program_for(fl: Flavor, prefix: &str) -> Program {
     // A grid over (y, one third of a turn): a field with harmonics 0, 3 and 6 only.
     let pf = |yv: f64, ph: f64| 0.4 * yv + 0.3 * (3.0 * ph).cos() - 0.1 * yv * (6.0 * ph).sin();
     let pcoef: Vec<Vec<f64>> = (0..4)
-        .map(|j| spectral::dft(&(0..12).map(|t| pf(my.node(j), TAU * t as f64 / 12.0)).collect::<Vec<_>>()))
+        .map(|j| {
+            spectral::dft(
+                &(0..12)
+                    .map(|t| pf(my.node(j), TAU * t as f64 / 12.0))
+                    .collect::<Vec<_>>(),
+            )
+        })
         .collect();
     let pfield = Field {
         name: "third".into(),
         unit: "V",
         axes: vec![my.clone()],
-        theta: AngleAxis { offset: 0.1, len: 12 },
+        theta: AngleAxis {
+            offset: 0.1,
+            len: 12,
+        },
         coef: pcoef,
         test_cache: Default::default(),
         basis_cache: Default::default(),
     };
     assert_eq!(pfield.period(), 3);
     let pchoice = compress::periodic_grid(&pfield, 8, fl.table_bits);
-    let ax_p = b.axis("theta", "rad", AxisKind::Angle { offset: 0.1, period: 3 }, 8);
+    let ax_p = b.axis(
+        "theta",
+        "rad",
+        AxisKind::Angle {
+            offset: 0.1,
+            period: 3,
+        },
+        8,
+    );
     let third = b.table(table_of(
         "third",
         "V",
@@ -250,11 +306,21 @@ pub fn program_for(fl: Flavor, prefix: &str) -> Program {
     b.output("sel", "x > y ? neg : surface", sel, Nb);
     b.output("series", "the Fourier table at (x, y, theta)", rs, Nb);
     b.output("cos3", "cos 3(theta - 0.1) by two rotations", cs[2].0, Nb);
-    b.output("third", "the grid over a third of a turn at (y, theta)", th, Nb);
+    b.output(
+        "third",
+        "the grid over a third of a turn at (y, theta)",
+        th,
+        Nb,
+    );
     b.output("dx", "(a, surface) limited to radius 1.5, first", dx, Nb);
     b.output("dy", "(a, surface) limited to radius 1.5, second", dy, Nb);
     b.output("ds", "the scale factor of that limit", ds, Nb);
-    b.output("pinned", "x clamped to [0.1, 0.1 + 1e-12], narrower than an LSB", pinned, Nb);
+    b.output(
+        "pinned",
+        "x clamped to [0.1, 0.1 + 1e-12], narrower than an LSB",
+        pinned,
+        Nb,
+    );
     b.output("theta_out", "the angle, passed through", theta, Nb);
     b.output("acc", "the accumulator before the step", acc, Nb);
     // The status word: x and y outside their declared ranges (the clamps above acted).

@@ -303,30 +303,47 @@ impl<'p> Writer<'p> {
                     "static inline uint32_t {pf}_in_{name}_from_raw(int64_t x) {{ return (uint32_t)((uint64_t)x & 0xffffffffu); }}"
                 ));
                 fl.push(format!("/* {name} from rad, wrapped to one revolution (to about 2^-24 of |rad|); NaN and infinities give 0. */"));
-                fl.push(format!("static inline uint32_t {pf}_in_{name}_from_si(float rad)
+                fl.push(format!(
+                    "static inline uint32_t {pf}_in_{name}_from_si(float rad)
 {{
     const float t = rad * 0.159154943f; /* turns */
     if (!(t > -16777216.0f && t < 16777216.0f)) {{ /* |turns| < 2^24 */
         return 0u;
     }}
     return (uint32_t)((uint64_t)(int64_t)(t * 0x1p32f) & 0xffffffffu);
-}}"));
+}}"
+                ));
                 continue;
             }
-            let (min, max, w) = if t == T::I16 { ("INT16_MIN", "INT16_MAX", 15) } else { ("INT32_MIN", "INT32_MAX", 31) };
+            let (min, max, w) = if t == T::I16 {
+                ("INT16_MIN", "INT16_MAX", 15)
+            } else {
+                ("INT32_MIN", "INT32_MAX", 31)
+            };
             let frac = p.fmt(port.node).frac;
-            let unit = if p.nodes[port.node].unit.is_empty() { "1" } else { p.nodes[port.node].unit };
+            let unit = if p.nodes[port.node].unit.is_empty() {
+                "1"
+            } else {
+                p.nodes[port.node].unit
+            };
             o.push(format!("/* {name}: a raw value of its format (Q{}.{frac}) in a wider integer, saturated to {ct}. */", w - frac));
             o.push(format!(
                 "static inline {ct} {pf}_in_{name}_from_raw(int64_t x) {{ return x > {max} ? ({ct}){max} : x < {min} ? ({ct}){min} : ({ct})x; }}"
             ));
             if !(-120..=120).contains(&frac) {
-                fl.push(format!("/* {name}: no float conversion (2^{frac} is beyond float's range). */"));
+                fl.push(format!(
+                    "/* {name}: no float conversion (2^{frac} is beyond float's range). */"
+                ));
                 continue;
             }
-            let what = if is_integer_field(p, port.node) { "counts" } else { unit };
+            let what = if is_integer_field(p, port.node) {
+                "counts"
+            } else {
+                unit
+            };
             fl.push(format!("/* {name} from {what} (float), rounded to nearest (ties away from zero), saturated to its format; NaN gives the minimum. */"));
-            fl.push(format!("static inline {ct} {pf}_in_{name}_from_si(float x)
+            fl.push(format!(
+                "static inline {ct} {pf}_in_{name}_from_si(float x)
 {{
     const float y = x * 0x1p{frac}f;
     if (!(y > -0x1p{w}f)) {{
@@ -346,7 +363,8 @@ impl<'p> Writer<'p> {
         }}
         return n;
     }}
-}}"));
+}}"
+            ));
         }
         for out in &p.outputs {
             let v = out.value;
@@ -364,7 +382,11 @@ impl<'p> Writer<'p> {
             if !(-120..=120).contains(&frac) {
                 continue;
             }
-            let unit = if p.nodes[v].unit.is_empty() { "1" } else { p.nodes[v].unit };
+            let unit = if p.nodes[v].unit.is_empty() {
+                "1"
+            } else {
+                p.nodes[v].unit
+            };
             fl.push(format!("/* out.{name} in {unit}. */"));
             fl.push(format!("static inline float {pf}_out_{name}_to_si({ct} x) {{ return (float)x * 0x1p{}f; }}", -frac));
         }
@@ -372,7 +394,10 @@ impl<'p> Writer<'p> {
         if !flags.is_empty() {
             o.push("/* The bits of out.status: input k was outside its declared range and the step clamped it. */".into());
             for (k, f) in flags.iter().enumerate() {
-                o.push(format!("#define {uc}_STATUS_{} (1u << {k})", sanitize(f).to_ascii_uppercase()));
+                o.push(format!(
+                    "#define {uc}_STATUS_{} (1u << {k})",
+                    sanitize(f).to_ascii_uppercase()
+                ));
             }
         }
         if !fl.is_empty() {
@@ -588,13 +613,23 @@ impl<'p> Writer<'p> {
             }
             Stmt::Call { dst, helper, args } => {
                 let a: Vec<String> = args.iter().map(|x| self.expr(x)).collect();
-                let names: Vec<String> = dst.iter().map(|&d| self.lir.locals[d].name.clone()).collect();
+                let names: Vec<String> = dst
+                    .iter()
+                    .map(|&d| self.lir.locals[d].name.clone())
+                    .collect();
                 let frame: Vec<bool> = dst.iter().map(|&d| self.lir.locals[d].frame).collect();
                 match helper {
                     Helper::Trig16 | Helper::Trig32 => {
-                        let f = if *helper == Helper::Trig16 { "trig16_pair" } else { "trig32_pair" };
+                        let f = if *helper == Helper::Trig16 {
+                            "trig16_pair"
+                        } else {
+                            "trig32_pair"
+                        };
                         out.push(format!("    int32_t {}, {};", names[0], names[1]));
-                        out.push(format!("    {}_{f}({}, &{}, &{});", self.pf, a[0], names[0], names[1]));
+                        out.push(format!(
+                            "    {}_{f}({}, &{}, &{});",
+                            self.pf, a[0], names[0], names[1]
+                        ));
                         for (n, fr) in names.iter().zip(&frame).take(2) {
                             if *fr {
                                 out.push(format!("    f.{n} = {n};"));
@@ -603,8 +638,17 @@ impl<'p> Writer<'p> {
                     }
                     Helper::Disk | Helper::Disk64 => {
                         let tmp = format!("{}_r", names[0].trim_end_matches("_x"));
-                        let f = if *helper == Helper::Disk { "disk" } else { "disk64" };
-                        out.push(format!("    const {}_disk_t {tmp} = {}_{f}({});", self.pf, self.pf, a.join(", ")));
+                        let f = if *helper == Helper::Disk {
+                            "disk"
+                        } else {
+                            "disk64"
+                        };
+                        out.push(format!(
+                            "    const {}_disk_t {tmp} = {}_{f}({});",
+                            self.pf,
+                            self.pf,
+                            a.join(", ")
+                        ));
                         for ((n, f), fr) in names.iter().zip(["x", "y", "s"]).zip(&frame) {
                             out.push(format!("    const int32_t {n} = {tmp}.{f};"));
                             if *fr {

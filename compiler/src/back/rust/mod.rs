@@ -62,7 +62,9 @@ pub fn tokens(p: &Program, opts: &Options) -> TokenStream {
     match writer::Writer::new(p, opts) {
         Ok(w) => match w.module_text().parse::<TokenStream>() {
             Ok(t) => t,
-            Err(e) => err(format!("pmsmc: the Rust back end produced invalid tokens: {e}")),
+            Err(e) => err(format!(
+                "pmsmc: the Rust back end produced invalid tokens: {e}"
+            )),
         },
         Err(e) => err(e.to_string()),
     }

@@ -130,15 +130,29 @@ impl<'p> Writer<'p> {
         }
         if p.nodes[v].ty == Ty::Angle {
             let t = "rt::fixed::types::U0F32".to_string();
-            return FieldTy::Typed { ty: t.clone(), path: t, bits, kind: Typed::Angle };
+            return FieldTy::Typed {
+                ty: t.clone(),
+                path: t,
+                bits,
+                kind: Typed::Angle,
+            };
         }
         let f = p.fmt(v);
         let w: i32 = if bits == "i16" { 16 } else { 32 };
         if (0..=w).contains(&f.frac) {
             let t = format!("rt::fixed::types::I{}F{}", w - f.frac, f.frac);
-            FieldTy::Typed { ty: t.clone(), path: t, bits, kind: Typed::Fixed }
+            FieldTy::Typed {
+                ty: t.clone(),
+                path: t,
+                bits,
+                kind: Typed::Fixed,
+            }
         } else {
-            let arg = if f.frac < 0 { format!("{{ {} }}", f.frac) } else { f.frac.to_string() };
+            let arg = if f.frac < 0 {
+                format!("{{ {} }}", f.frac)
+            } else {
+                f.frac.to_string()
+            };
             FieldTy::Typed {
                 ty: format!("rt::boundary::RawI{w}<{arg}>"),
                 path: format!("rt::boundary::RawI{w}::<{arg}>"),
@@ -156,8 +170,12 @@ impl<'p> Writer<'p> {
         let module = opts.module.clone().unwrap_or_else(|| p.prefix.clone());
         syn::parse_str::<syn::Ident>(&module)
             .map_err(|_| bad(format!("module name `{module}` is not a Rust identifier")))?;
-        syn::parse_str::<syn::Path>(&opts.runtime)
-            .map_err(|_| bad(format!("runtime path `{}` is not a Rust path", opts.runtime)))?;
+        syn::parse_str::<syn::Path>(&opts.runtime).map_err(|_| {
+            bad(format!(
+                "runtime path `{}` is not a Rust path",
+                opts.runtime
+            ))
+        })?;
         let fields = |names: Vec<&str>, what: &str| -> Result<Vec<String>> {
             let ids: Vec<String> = names.iter().map(|n| field_ident(n)).collect();
             for (k, a) in ids.iter().enumerate() {
@@ -168,7 +186,10 @@ impl<'p> Writer<'p> {
             Ok(ids)
         };
         let in_field = fields(p.inputs.iter().map(|x| x.name.as_str()).collect(), "input")?;
-        let out_field = fields(p.outputs.iter().map(|x| x.name.as_str()).collect(), "output")?;
+        let out_field = fields(
+            p.outputs.iter().map(|x| x.name.as_str()).collect(),
+            "output",
+        )?;
         let state_field = fields(p.states.iter().map(|x| x.name.as_str()).collect(), "state")?;
         let mut arr: Vec<String> = vec![];
         for (k, a) in lir.arrays.iter().enumerate() {
@@ -229,8 +250,16 @@ impl<'p> Writer<'p> {
                 let _ = writeln!(o, "    //! {l}");
             }
         }
-        let _ = writeln!(o, "    #[allow(unused_imports)]\n    use {} as rt;", self.runtime);
-        let _ = writeln!(o, "    /// Signal word length in bits.\n    pub const WORD_BITS: u32 = {};", p.costs.word_bits);
+        let _ = writeln!(
+            o,
+            "    #[allow(unused_imports)]\n    use {} as rt;",
+            self.runtime
+        );
+        let _ = writeln!(
+            o,
+            "    /// Signal word length in bits.\n    pub const WORD_BITS: u32 = {};",
+            p.costs.word_bits
+        );
         let _ = writeln!(
             o,
             "    /// Fraction bits of locations and interpolation weights.\n    pub const WEIGHT_BITS: u32 = {};",
@@ -250,16 +279,29 @@ impl<'p> Writer<'p> {
         let derive = "    #[repr(C)]\n    #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]\n";
         let _ = writeln!(o, "    /// The inputs of one step, each a `fixed` number of its format (or an integer count).\n{derive}    pub struct Inputs {{");
         for (port, f) in p.inputs.iter().zip(&self.in_field) {
-            o.push_str(&doc(&field_comment(p, port.node, port.lo, port.hi, &port.doc), "        "));
+            o.push_str(&doc(
+                &field_comment(p, port.node, port.lo, port.hi, &port.doc),
+                "        ",
+            ));
             let _ = writeln!(o, "        pub {f}: {},", self.field_kind(port.node).ty());
         }
         let _ = writeln!(o, "    }}");
-        o.push_str(&self.raw_impl("Inputs", &self.in_field, p.inputs.iter().map(|x| x.node).collect()));
+        o.push_str(&self.raw_impl(
+            "Inputs",
+            &self.in_field,
+            p.inputs.iter().map(|x| x.node).collect(),
+        ));
         o.push_str(&self.input_conversions());
         let _ = writeln!(o, "    /// The outputs of one step, each a `fixed` number of its format (or an integer).\n{derive}    pub struct Outputs {{");
         for (out, f) in p.outputs.iter().zip(&self.out_field) {
-            let (lo, hi) = p.nodes[out.value].info.map(|i| (i.lo, i.hi)).unwrap_or((f64::NAN, f64::NAN));
-            o.push_str(&doc(&field_comment(p, out.value, lo, hi, &out.doc), "        "));
+            let (lo, hi) = p.nodes[out.value]
+                .info
+                .map(|i| (i.lo, i.hi))
+                .unwrap_or((f64::NAN, f64::NAN));
+            o.push_str(&doc(
+                &field_comment(p, out.value, lo, hi, &out.doc),
+                "        ",
+            ));
             let _ = writeln!(o, "        pub {f}: {},", self.field_kind(out.value).ty());
         }
         let _ = writeln!(o, "    }}");
@@ -274,7 +316,10 @@ impl<'p> Writer<'p> {
             "    /// The controller state carried from one step to the next, in its formats.\n    /// `Default` is [`State::reset`].\n    #[repr(C)]\n    #[derive(Clone, Copy, Debug, PartialEq, Eq)]\n    pub struct State {{"
         );
         for (s, f) in p.states.iter().zip(&self.state_field) {
-            o.push_str(&doc(&field_comment(p, s.node, s.lo, s.hi, &s.doc), "        "));
+            o.push_str(&doc(
+                &field_comment(p, s.node, s.lo, s.hi, &s.doc),
+                "        ",
+            ));
             let _ = writeln!(o, "        pub {f}: {},", self.field_kind(s.node).ty());
         }
         let _ = writeln!(o, "    }}");
@@ -285,7 +330,10 @@ impl<'p> Writer<'p> {
             .zip(&self.state_field)
             .map(|((k, s), f)| {
                 let fk = self.field_kind(s.node);
-                format!("{f}: {}", fk.from_bits(&format!("{}{}", p.state_fmt(k).quantize(s.init), fk.bits())))
+                format!(
+                    "{f}: {}",
+                    fk.from_bits(&format!("{}{}", p.state_fmt(k).quantize(s.init), fk.bits()))
+                )
             })
             .collect();
         let what = if p.states.is_empty() {
@@ -302,7 +350,11 @@ impl<'p> Writer<'p> {
             "    impl State {{\n        /// The state after reset: {what}.\n        pub const fn reset() -> State {{\n            State {{ {} }}\n        }}\n    }}",
             resets.join(", ")
         );
-        o.push_str(&self.raw_impl("State", &self.state_field, p.states.iter().map(|s| s.node).collect()));
+        o.push_str(&self.raw_impl(
+            "State",
+            &self.state_field,
+            p.states.iter().map(|s| s.node).collect(),
+        ));
         let _ = writeln!(o, "    impl Default for State {{\n        fn default() -> State {{\n            State::reset()\n        }}\n    }}");
         o
     }
@@ -321,13 +373,18 @@ impl<'p> Writer<'p> {
             let ty = fk.ty();
             let unit = if port.unit.is_empty() { "1" } else { port.unit };
             let (si, si_arg) = match &fk {
-                FieldTy::Plain(_) => (
-                    format!("rt::boundary::sat_{}(x)", fk.bits()),
-                    "i64",
-                ),
-                FieldTy::Typed { kind: Typed::Fixed, .. } => ("rt::boundary::from_f32(x)".to_string(), "f32"),
-                FieldTy::Typed { kind: Typed::Angle, .. } => ("rt::boundary::angle_from_rad(x)".to_string(), "f32"),
-                FieldTy::Typed { kind: Typed::Raw, path, .. } => (format!("{path}::saturating_from_f32(x)"), "f32"),
+                FieldTy::Plain(_) => (format!("rt::boundary::sat_{}(x)", fk.bits()), "i64"),
+                FieldTy::Typed {
+                    kind: Typed::Fixed, ..
+                } => ("rt::boundary::from_f32(x)".to_string(), "f32"),
+                FieldTy::Typed {
+                    kind: Typed::Angle, ..
+                } => ("rt::boundary::angle_from_rad(x)".to_string(), "f32"),
+                FieldTy::Typed {
+                    kind: Typed::Raw,
+                    path,
+                    ..
+                } => (format!("{path}::saturating_from_f32(x)"), "f32"),
             };
             let what = match &fk {
                 FieldTy::Plain(_) => "counts, saturated to the field's integer type".to_string(),
@@ -338,11 +395,27 @@ impl<'p> Writer<'p> {
             let _ = writeln!(o, "        #[inline]\n        pub fn {name}_from_si(x: {si_arg}) -> {ty} {{\n            {si}\n        }}");
             let raw = match &fk {
                 FieldTy::Plain(_) => format!("rt::boundary::sat_{}(x)", fk.bits()),
-                FieldTy::Typed { kind: Typed::Angle, path, .. } => format!("{path}::from_bits(x as u32)"),
-                FieldTy::Typed { kind: Typed::Raw, path, .. } => format!("{path}::saturating_from_raw(x)"),
-                FieldTy::Typed { path, .. } => format!("{path}::from_bits(rt::boundary::sat_{}(x))", fk.bits()),
+                FieldTy::Typed {
+                    kind: Typed::Angle,
+                    path,
+                    ..
+                } => format!("{path}::from_bits(x as u32)"),
+                FieldTy::Typed {
+                    kind: Typed::Raw,
+                    path,
+                    ..
+                } => format!("{path}::saturating_from_raw(x)"),
+                FieldTy::Typed { path, .. } => {
+                    format!("{path}::from_bits(rt::boundary::sat_{}(x))", fk.bits())
+                }
             };
-            let rawdoc = if matches!(fk, FieldTy::Typed { kind: Typed::Angle, .. }) {
+            let rawdoc = if matches!(
+                fk,
+                FieldTy::Typed {
+                    kind: Typed::Angle,
+                    ..
+                }
+            ) {
                 "the low 32 bits of a raw binary angle (2^32 per revolution)"
             } else {
                 "a raw value of its format held in a wider integer, saturated"
@@ -355,7 +428,13 @@ impl<'p> Writer<'p> {
         let list: Vec<String> = p
             .inputs
             .iter()
-            .map(|port| format!("`{}` [{}]", port.name, if port.unit.is_empty() { "1" } else { port.unit }))
+            .map(|port| {
+                format!(
+                    "`{}` [{}]",
+                    port.name,
+                    if port.unit.is_empty() { "1" } else { port.unit }
+                )
+            })
             .collect();
         let _ = writeln!(
             o,
@@ -384,11 +463,21 @@ impl<'p> Writer<'p> {
             let name = f.trim_start_matches("r#");
             let e = match &fk {
                 FieldTy::Plain(_) => continue,
-                FieldTy::Typed { kind: Typed::Fixed, .. } => format!("self.{f}.to_num::<f32>()"),
-                FieldTy::Typed { kind: Typed::Angle, .. } => format!("rt::boundary::angle_to_rad(self.{f})"),
-                FieldTy::Typed { kind: Typed::Raw, .. } => format!("self.{f}.to_f32()"),
+                FieldTy::Typed {
+                    kind: Typed::Fixed, ..
+                } => format!("self.{f}.to_num::<f32>()"),
+                FieldTy::Typed {
+                    kind: Typed::Angle, ..
+                } => format!("rt::boundary::angle_to_rad(self.{f})"),
+                FieldTy::Typed {
+                    kind: Typed::Raw, ..
+                } => format!("self.{f}.to_f32()"),
             };
-            let unit = if p.nodes[out.value].unit.is_empty() { "1" } else { p.nodes[out.value].unit };
+            let unit = if p.nodes[out.value].unit.is_empty() {
+                "1"
+            } else {
+                p.nodes[out.value].unit
+            };
             let _ = writeln!(o, "        /// `{name}` in {unit}.\n        #[inline]\n        pub fn {name}_si(&self) -> f32 {{\n            {e}\n        }}");
         }
         o.push_str("    }\n");
@@ -402,7 +491,12 @@ impl<'p> Writer<'p> {
         let to: Vec<String> = fields
             .iter()
             .zip(&tys)
-            .map(|(f, &v)| format!("{} as i64", self.field_kind(v).bits_of(&format!("self.{f}"))))
+            .map(|(f, &v)| {
+                format!(
+                    "{} as i64",
+                    self.field_kind(v).bits_of(&format!("self.{f}"))
+                )
+            })
             .collect();
         let from: Vec<String> = fields
             .iter()
@@ -410,7 +504,10 @@ impl<'p> Writer<'p> {
             .enumerate()
             .map(|(k, (f, &v))| {
                 let fk = self.field_kind(v);
-                format!("{f}: {}", fk.from_bits(&format!("at({k}) as {}", fk.bits())))
+                format!(
+                    "{f}: {}",
+                    fk.from_bits(&format!("at({k}) as {}", fk.bits()))
+                )
             })
             .collect();
         let at = if fields.is_empty() {
@@ -437,7 +534,10 @@ impl<'p> Writer<'p> {
             }
             let name = format!("{prefix}{}_FRAC", upper(&field.replace("r#", "")));
             o.push_str(&doc(
-                &format!("Fraction bits of `{what}::{field}`: {}", field_comment(p, v, lo, hi, d)),
+                &format!(
+                    "Fraction bits of `{what}::{field}`: {}",
+                    field_comment(p, v, lo, hi, d)
+                ),
                 "        ",
             ));
             let _ = writeln!(o, "        pub const {name}: i32 = {};", p.fmt(v).frac);
@@ -446,7 +546,10 @@ impl<'p> Writer<'p> {
             one("", "Inputs", f, port.node, port.lo, port.hi, &port.doc);
         }
         for (out, f) in p.outputs.iter().zip(&self.out_field) {
-            let (lo, hi) = p.nodes[out.value].info.map(|i| (i.lo, i.hi)).unwrap_or((f64::NAN, f64::NAN));
+            let (lo, hi) = p.nodes[out.value]
+                .info
+                .map(|i| (i.lo, i.hi))
+                .unwrap_or((f64::NAN, f64::NAN));
             one("OUT_", "Outputs", f, out.value, lo, hi, &out.doc);
         }
         for (s, f) in p.states.iter().zip(&self.state_field) {
@@ -484,7 +587,13 @@ impl<'p> Writer<'p> {
                 }
                 Stmt::Let { dst, e } => {
                     let l = &self.lir.locals[*dst];
-                    let _ = writeln!(o, "            let {}: {} = {};", l.name, rty(l.ty), self.expr(e));
+                    let _ = writeln!(
+                        o,
+                        "            let {}: {} = {};",
+                        l.name,
+                        rty(l.ty),
+                        self.expr(e)
+                    );
                 }
                 Stmt::Call { .. } => unreachable!("lookups call no helper"),
             }
@@ -505,8 +614,12 @@ impl<'p> Writer<'p> {
         match e {
             E::Local(k) => self.lir.locals[*k].name.clone(),
             E::Call(k) => self.block(*k),
-            E::Input(k) => self.field_kind(self.p.inputs[*k].node).bits_of(&format!("i.{}", self.in_field[*k])),
-            E::State(k) => self.field_kind(self.p.states[*k].node).bits_of(&format!("s.{}", self.state_field[*k])),
+            E::Input(k) => self
+                .field_kind(self.p.inputs[*k].node)
+                .bits_of(&format!("i.{}", self.in_field[*k])),
+            E::State(k) => self
+                .field_kind(self.p.states[*k].node)
+                .bits_of(&format!("s.{}", self.state_field[*k])),
             E::Lit(v, t) => Self::lit(*v, *t),
             E::Cast(t, a) => format!("({} as {})", self.expr(a), rty(*t)),
             E::Add(a, b) => format!("({} + {})", self.expr(a), self.expr(b)),
@@ -545,7 +658,12 @@ impl<'p> Writer<'p> {
                 self.expr(t),
                 self.expr(o)
             ),
-            E::Table(arr, i) => format!("({}[{} as usize] as {})", self.arr[*arr], self.expr(i), rty(self.lir.arrays[*arr].elem)),
+            E::Table(arr, i) => format!(
+                "({}[{} as usize] as {})",
+                self.arr[*arr],
+                self.expr(i),
+                rty(self.lir.arrays[*arr].elem)
+            ),
         }
     }
 
@@ -563,10 +681,19 @@ impl<'p> Writer<'p> {
                 }
                 Stmt::Let { dst, e } => {
                     let l = &self.lir.locals[*dst];
-                    let _ = writeln!(o, "        let {}: {} = {};", l.name, rty(l.ty), self.expr(e));
+                    let _ = writeln!(
+                        o,
+                        "        let {}: {} = {};",
+                        l.name,
+                        rty(l.ty),
+                        self.expr(e)
+                    );
                 }
                 Stmt::Call { dst, helper, args } => {
-                    let names: Vec<&str> = dst.iter().map(|&d| self.lir.locals[d].name.as_str()).collect();
+                    let names: Vec<&str> = dst
+                        .iter()
+                        .map(|&d| self.lir.locals[d].name.as_str())
+                        .collect();
                     let a: Vec<String> = args.iter().map(|x| self.expr(x)).collect();
                     let (f, table) = match helper {
                         Helper::Trig16 => ("trig16_pair", lir::TRIG16_ARRAY),
@@ -593,14 +720,25 @@ impl<'p> Writer<'p> {
         let _ = writeln!(o, "        // next state, in the state formats");
         for (k, e) in self.lir.next_state.iter().enumerate() {
             let fk = self.field_kind(p.states[k].node);
-            let _ = writeln!(o, "        s.{} = {};", self.state_field[k], fk.from_bits(&self.expr(e)));
+            let _ = writeln!(
+                o,
+                "        s.{} = {};",
+                self.state_field[k],
+                fk.from_bits(&self.expr(e))
+            );
         }
         let outs: Vec<String> = self
             .lir
             .outputs
             .iter()
             .enumerate()
-            .map(|(k, e)| format!("{}: {}", self.out_field[k], self.field_kind(p.outputs[k].value).from_bits(&self.expr(e))))
+            .map(|(k, e)| {
+                format!(
+                    "{}: {}",
+                    self.out_field[k],
+                    self.field_kind(p.outputs[k].value).from_bits(&self.expr(e))
+                )
+            })
             .collect();
         let _ = writeln!(o, "        Outputs {{ {} }}", outs.join(", "));
         let _ = p;

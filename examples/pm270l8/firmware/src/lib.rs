@@ -191,8 +191,16 @@ impl Controller {
     pub fn on_sample(&mut self, m: &Measurements) -> VoltageCommand {
         let out = pm270::step(&mut self.state, &m.to_inputs());
         VoltageCommand {
-            vd_mv: sat32(rescale(out.vd.to_bits() as i64 * 1000, format::OUT_VD_FRAC, 0)),
-            vq_mv: sat32(rescale(out.vq.to_bits() as i64 * 1000, format::OUT_VQ_FRAC, 0)),
+            vd_mv: sat32(rescale(
+                out.vd.to_bits() as i64 * 1000,
+                format::OUT_VD_FRAC,
+                0,
+            )),
+            vq_mv: sat32(rescale(
+                out.vq.to_bits() as i64 * 1000,
+                format::OUT_VQ_FRAC,
+                0,
+            )),
         }
     }
 
@@ -246,7 +254,10 @@ mod tests {
         let o = pm270::step(&mut s, &m.to_inputs());
         assert_eq!(o.status, pm270::status::ID);
         // far beyond the format (i64 raw): saturates, never wraps to a negative current
-        assert_eq!(pm270::Inputs::id_from_raw(1 << 40), pm270::Inputs::id_from_raw(i64::MAX));
+        assert_eq!(
+            pm270::Inputs::id_from_raw(1 << 40),
+            pm270::Inputs::id_from_raw(i64::MAX)
+        );
         assert!(pm270::Inputs::id_from_raw(1 << 40).to_bits() > 0);
         let o = pm270::step(&mut s, &Measurements::default().to_inputs());
         assert_eq!(o.status, 0);
