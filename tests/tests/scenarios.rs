@@ -8,7 +8,7 @@
 //! figures come from `pmsmc simulate examples/pm270l8/pmsmc.toml --scenario all --out DIR`.
 
 use pmsmc::scenario::rig::PlantConfig;
-use pmsmc::scenario::{harmonics, mismatch, ripple, startup, step, Bench, Options, Variant};
+use pmsmc::scenario::{goals, harmonics, mismatch, ripple, startup, step, Bench, Options, Variant};
 use pmsmc::Compiled;
 use std::sync::OnceLock;
 
@@ -18,24 +18,28 @@ use std::sync::OnceLock;
 const RIPPLE_REMOVED_PP_MIN_PCT: [f64; 3] = [87.0, 84.0, 85.0];
 /// ... and of the 12th electrical harmonic.
 const RIPPLE_REMOVED_H12_MIN_PCT: [f64; 3] = [95.0, 94.0, 93.0];
-const GOAL_RIPPLE_REMOVED_PCT: [f64; 3] = [90.0, 80.0, 70.0];
+const GOAL_RIPPLE_REMOVED_PCT: [f64; 3] = [
+    goals::RIPPLE_REMOVED_PCT[0].1,
+    goals::RIPPLE_REMOVED_PCT[1].1,
+    goals::RIPPLE_REMOVED_PCT[2].1,
+];
 
 /// Phase-current harmonics 5, 7, 11, 13 at 1000 rpm, inverse model against the PI, dB.
 const HARMONICS_VS_PI_MAX_DB: [f64; 4] = [-15.0, -15.0, -28.0, -21.0];
-const GOAL_HARMONICS_VS_PI_DB: f64 = -20.0;
+const GOAL_HARMONICS_VS_PI_DB: f64 = goals::HARMONICS_VS_PI_DB;
 
 /// q-axis step at 1000 / 2000 rpm: samples to 90 % beyond the time-optimal bound's, and
 /// overshoot, %.
 const STEP_SAMPLES_BEYOND_BOUND_MAX: [i64; 2] = [1, 1];
-const GOAL_STEP_SAMPLES_BEYOND_BOUND: i64 = 1;
+const GOAL_STEP_SAMPLES_BEYOND_BOUND: f64 = goals::STEP_SAMPLES_BEYOND_BOUND;
 const STEP_OVERSHOOT_MAX_PCT: [f64; 2] = [9.0, 3.0];
-const GOAL_STEP_OVERSHOOT_PCT: f64 = 5.0;
+const GOAL_STEP_OVERSHOOT_PCT: f64 = goals::STEP_OVERSHOOT_PCT;
 
 /// Start-up (0 -> 150 Nm) at standstill / 2000 rpm: peak |i| of the plant (A; goal: within
 /// the declared ranges, iq <= 250 A) and torque overshoot (%).
 const STARTUP_PEAK_I_MAX_A: [f64; 2] = [195.0, 195.0];
 const STARTUP_TORQUE_OVERSHOOT_MAX_PCT: [f64; 2] = [4.0, 4.0];
-const GOAL_STARTUP_TORQUE_OVERSHOOT_PCT: f64 = 5.0;
+const GOAL_STARTUP_TORQUE_OVERSHOOT_PCT: f64 = goals::STARTUP_OVERSHOOT_PCT;
 
 /// Mismatch at 1000 rpm (R +30 %, magnet -5 %, inductance x0.9, all three): ripple removed
 /// (p-p, %) and step overshoot (%).
@@ -43,7 +47,7 @@ const MISMATCH_REMOVED_PP_MIN_PCT: [f64; 4] = [83.0, 82.0, 83.0, 82.0];
 const MISMATCH_STEP_OVERSHOOT_MAX_PCT: [f64; 4] = [9.5, 8.5, 10.5, 10.0];
 
 /// Fixed point against f64 in the same closed loop: the goal itself.
-const FIXED_VS_F64_MAX_PCT: f64 = 2.0;
+const FIXED_VS_F64_MAX_PCT: f64 = goals::FIXED_VS_F64_PCT;
 /// Halving the RK4 step: the requirement itself.
 const SUBSTEP_HALVING_MAX_PCT: f64 = 1.0;
 
@@ -197,7 +201,7 @@ fn q_axis_step_against_the_time_optimal_bound_and_the_pi() {
             &format!("{rpm} rpm: samples to 90 % beyond the bound"),
             beyond as f64,
             STEP_SAMPLES_BEYOND_BOUND_MAX[k] as f64,
-            GOAL_STEP_SAMPLES_BEYOND_BOUND as f64,
+            GOAL_STEP_SAMPLES_BEYOND_BOUND,
         );
         at_most(
             &format!("{rpm} rpm: overshoot, %"),

@@ -207,7 +207,8 @@ pub fn plots(b: &Bench, r: &Startup) -> Result<Vec<(String, String)>> {
                         "declared iq max",
                         span.clone(),
                         vec![rg.iq.hi; 2],
-                        Pen::Dashed(3),
+                        // the colour of the current it limits, as the other two limits
+                        Pen::Dashed(0),
                     ),
                     Line::new(
                         "declared id max",
