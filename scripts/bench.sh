@@ -33,5 +33,7 @@ CARGO_BUILD_JOBS=${CARGO_BUILD_JOBS:-1} cargo build -q --release -p pmsmc-bench
 target/release/pmsmc-bench \
   --work "$out" --plugin "$out/insn_count.so" --json "$out/bench.json" \
   examples/pm270l8/pmsmc.toml:1000:150 \
+  examples/pm270l8/pmsmc.toml:1000:150@grid \
+  examples/pm270l8/pmsmc.toml:1000:150@raw \
   examples/baldor/pmsmc.toml:1000:20 \
   "$@" | tee "$out/bench.md"

@@ -33,11 +33,44 @@ pub struct Case {
     pub rpm: f64,
     /// `None`: a third of the upper end of the torque command's range.
     pub torque_nm: Option<f64>,
+    /// `target.tables` overridden (`@grid`, `@raw`; `raw` also sets `table_bits` to the
+    /// word length): the table-storage baselines of the same spec.
+    pub tables: Option<pmsmc::spec::TableForms>,
 }
 
 impl Case {
-    /// `PATH` or `PATH:RPM:NM`.
+    /// `PATH`, `PATH:RPM:NM`, either followed by `@auto`, `@grid` or `@raw`.
     pub fn parse(s: &str) -> Result<Case> {
+        let (s, tables) = match s.rsplit_once('@') {
+            Some((head, form)) => {
+                let t = match form {
+                    "auto" => pmsmc::spec::TableForms::Auto,
+                    "grid" => pmsmc::spec::TableForms::Grid,
+                    "raw" => pmsmc::spec::TableForms::Raw,
+                    _ => {
+                        return err(format!(
+                            "'{s}': unknown table form '{form}' (auto, grid, raw)"
+                        ))
+                    }
+                };
+                (head, Some(t))
+            }
+            None => (s, None),
+        };
+        let mut c = Case::parse_point(s)?;
+        c.tables = tables;
+        Ok(c)
+    }
+
+    /// What the results are labelled with: the prefix, and the table form if overridden.
+    pub fn label(&self, prefix: &str) -> String {
+        match self.tables {
+            None => prefix.to_string(),
+            Some(t) => format!("{prefix}@{}", form_name(t)),
+        }
+    }
+
+    fn parse_point(s: &str) -> Result<Case> {
         let parts: Vec<&str> = s.rsplitn(3, ':').collect();
         if parts.len() == 3 {
             if let (Ok(nm), Ok(rpm)) = (parts[0].parse::<f64>(), parts[1].parse::<f64>()) {
@@ -48,6 +81,7 @@ impl Case {
                     spec: PathBuf::from(parts[2]),
                     rpm,
                     torque_nm: Some(nm),
+                    tables: None,
                 });
             }
         }
@@ -55,7 +89,17 @@ impl Case {
             spec: PathBuf::from(s),
             rpm: 1000.0,
             torque_nm: None,
+            tables: None,
         })
+    }
+}
+
+/// The spec spelling of a table form.
+pub fn form_name(t: pmsmc::spec::TableForms) -> &'static str {
+    match t {
+        pmsmc::spec::TableForms::Auto => "auto",
+        pmsmc::spec::TableForms::Grid => "grid",
+        pmsmc::spec::TableForms::Raw => "raw",
     }
 }
 
@@ -95,9 +139,46 @@ pub struct BuildResult {
 pub struct SpecResult {
     pub spec: String,
     pub name: String,
+    /// The program's prefix, with `@form` when the table form was overridden.
     pub prefix: String,
+    /// The tables as compiled for the spec's own target.
+    pub tables: TablesInfo,
     pub sections: Vec<SectionInfo>,
     pub builds: Vec<BuildResult>,
+}
+
+/// The stored tables of a program: the form asked for, bytes, and the worst errors against
+/// the model as percentages of each quantity's largest |value| (see `pmsmc check`).
+#[derive(Clone, Debug, Serialize)]
+pub struct TablesInfo {
+    pub form: String,
+    pub bytes: usize,
+    pub count: usize,
+    /// At the current nodes, at the FEA angles and between them.
+    pub node_max_pct: f64,
+    /// Refitted without every other angle sample (`None` where some table cannot be: a
+    /// Fourier table whose harmonics the halved sampling cannot hold).
+    pub held_out_theta_pct: Option<f64>,
+    /// Refitted without every other current node.
+    pub held_out_current_pct: Option<f64>,
+}
+
+fn tables_info(p: &pmsmc::ir::Program, form: pmsmc::spec::TableForms) -> TablesInfo {
+    let pct = |x: f64, t: &pmsmc::ir::Table| 100.0 * x / t.error.max_abs.max(f64::MIN_POSITIVE);
+    let worst = |g: &dyn Fn(&pmsmc::ir::Table) -> Option<f64>| -> Option<f64> {
+        p.tables
+            .iter()
+            .map(|t| g(t).map(|x| pct(x, t)))
+            .try_fold(0.0f64, |m, x| x.map(|x| m.max(x)))
+    };
+    TablesInfo {
+        form: form_name(form).to_string(),
+        bytes: p.table_bytes(),
+        count: p.tables.len(),
+        node_max_pct: worst(&|t| Some(t.error.node_max)).unwrap_or(0.0),
+        held_out_theta_pct: worst(&|t| t.error.held_out_theta),
+        held_out_current_pct: worst(&|t| t.error.held_out_current),
+    }
 }
 
 /// The trace and random sections of one compiled program, its expected results and their
@@ -118,6 +199,12 @@ fn prepare_case(
     let c = pmsmc::compile_with(&case.spec, |s| {
         if let Some(name) = profile {
             s.target = s.target.with_profile(name)?;
+        }
+        if let Some(t) = case.tables {
+            s.target.tables = t;
+            if t == pmsmc::spec::TableForms::Raw {
+                s.target.table_bits = s.target.word_bits;
+            }
         }
         Ok(())
     })
@@ -194,6 +281,7 @@ pub fn run_case(case: &Case, o: &Options, log: &mut dyn FnMut(&str)) -> Result<S
         });
     }
     let p = &own.c.program;
+    let label = case.label(&p.prefix);
     let mut results = vec![];
     for b in &o.builds {
         let mut boards = vec![];
@@ -202,7 +290,7 @@ pub fn run_case(case: &Case, o: &Options, log: &mut dyn FnMut(&str)) -> Result<S
             let e = (b.emit)(&pr.c)?;
             let src = o
                 .work
-                .join(&p.prefix)
+                .join(&label)
                 .join(b.name)
                 .join(board.tag)
                 .join("src");
@@ -237,7 +325,7 @@ pub fn run_case(case: &Case, o: &Options, log: &mut dyn FnMut(&str)) -> Result<S
         }
         let host = if o.host_runs > 0 {
             let e = (b.emit)(&own.c)?;
-            let src = o.work.join(&p.prefix).join(b.name).join("host").join("src");
+            let src = o.work.join(&label).join(b.name).join("host").join("src");
             let api = measure::prepare(p, &e, &own.sections, &src)?;
             let h = measure::on_host(
                 &o.paths,
@@ -275,7 +363,8 @@ pub fn run_case(case: &Case, o: &Options, log: &mut dyn FnMut(&str)) -> Result<S
     Ok(SpecResult {
         spec: case.spec.display().to_string(),
         name: own.c.spec.name.clone(),
-        prefix: p.prefix.clone(),
+        prefix: label,
+        tables: tables_info(p, case.tables.unwrap_or(own.c.spec.target.tables)),
         sections: infos,
         builds: results,
     })

@@ -56,6 +56,7 @@ pub fn markdown(results: &[SpecResult]) -> String {
             .collect();
         let _ = writeln!(m, "- {} ({}): {}", r.prefix, r.spec, secs.join("; "));
     }
+    storage(&mut m, results);
     let host: Vec<_> = results
         .iter()
         .flat_map(|r| r.builds.iter().map(move |b| (r, b)))
@@ -95,6 +96,78 @@ pub fn markdown(results: &[SpecResult]) -> String {
         }
     }
     m
+}
+
+/// Mean instructions per step over the trace of `build` on `core` at `opt`.
+fn trace_mean(r: &SpecResult, build: &str, core: &str, opt: &str) -> Option<f64> {
+    let b = r.builds.iter().find(|b| b.build == build)?;
+    let x = b
+        .boards
+        .iter()
+        .find(|x| format!("{:?}", x.target) == core && x.opt == opt)?;
+    find(&x.sections, "trace").map(|s| s.all.mean)
+}
+
+/// The table-storage comparison (issue 6): every spec's tables with their bytes, errors and
+/// the M4 -O2 instructions, and the ratios of each spec's own choice (`auto`) against the
+/// baselines of the same spec (`@grid`, `@raw`).
+fn storage(m: &mut String, results: &[SpecResult]) {
+    if !results.iter().any(|r| r.tables.form != "auto") {
+        return;
+    }
+    m.push_str(
+        "\nTable storage: `auto` is pmsmc's choice under `budget.tables_percent`; `grid` the FEA's own grid, no change of basis, \
+         the narrowest word per table whose rounding meets the budget (a lookup-table word-length optimizer); `raw` the FEA's grid \
+         in 32 bits (its f32 build: raw f32 tables at FEA resolution). Errors against the model, worst table, % of the quantity's largest |value|: \
+         at the current nodes, at and between the FEA angles; held out: refitted without every other angle sample / current node \
+         (n/a: a Fourier table whose harmonics the halved sampling cannot hold). Instructions: Cortex-M4, -O2, trace mean.\n\n",
+    );
+    m.push_str("| spec | tables | bytes | error | held out (angle / current) | fixed M4 instr | f32 M4 instr |\n");
+    m.push_str("|---|---|---:|---:|---:|---:|---:|\n");
+    let fmt_opt = |x: Option<f64>| x.map_or("n/a".to_string(), |v| format!("{v:.2} %"));
+    let fmt_n = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.1}"));
+    for r in results {
+        let t = &r.tables;
+        let _ = writeln!(
+            m,
+            "| {} | {} | {} | {:.2} % | {} / {} | {} | {} |",
+            r.prefix,
+            t.form,
+            t.bytes,
+            t.node_max_pct,
+            fmt_opt(t.held_out_theta_pct),
+            fmt_opt(t.held_out_current_pct),
+            fmt_n(trace_mean(r, "fixed", "M4", "-O2")),
+            fmt_n(trace_mean(r, "f32", "M4", "-O2")),
+        );
+    }
+    m.push('\n');
+    for a in results.iter().filter(|r| r.tables.form == "auto") {
+        for b in results
+            .iter()
+            .filter(|r| r.spec == a.spec && r.tables.form != "auto")
+        {
+            let instr = match (
+                trace_mean(a, "fixed", "M4", "-O2"),
+                trace_mean(b, "fixed", "M4", "-O2"),
+            ) {
+                (Some(x), Some(y)) if y > 0.0 => format!(", {:.2}x its M4 instructions", x / y),
+                _ => String::new(),
+            };
+            let _ = writeln!(
+                m,
+                "- {} against {}: {:.1}x fewer table bytes ({} / {}) at {:.2} % against {:.2} % error{}",
+                a.prefix,
+                b.prefix,
+                b.tables.bytes as f64 / a.tables.bytes.max(1) as f64,
+                b.tables.bytes,
+                a.tables.bytes,
+                a.tables.node_max_pct,
+                b.tables.node_max_pct,
+                instr
+            );
+        }
+    }
 }
 
 /// Everything, as JSON.

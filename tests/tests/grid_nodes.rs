@@ -18,6 +18,33 @@ fn lookups_at_fea_nodes_return_the_model() {
         )
         .unwrap_or_else(|e| panic!("{e}")),
     ] {
+        check_nodes(&cmp, false);
+    }
+}
+
+/// `target.tables = "raw"` (the benchmark's uncompressed baseline): the FEA's grid in 32
+/// bits, so at the FEA nodes and angles every lookup is the model's value to within the
+/// rounding alone (no representation error allowed in the tolerance).
+#[test]
+fn the_raw_grid_at_fea_nodes_is_the_model_to_32_bits() {
+    let cmp = pmsmc::compile_with(&pmsmc_tests::spec_path(), |s| {
+        s.target.tables = pmsmc::spec::TableForms::Raw;
+        s.target.table_bits = 32;
+        Ok(())
+    })
+    .unwrap_or_else(|e| panic!("{e}"));
+    let p = &cmp.program;
+    assert!(p.tables.iter().all(|t| matches!(
+        &t.repr,
+        pmsmc::ir::TableRepr::Grid { fmt, .. } if fmt.width == 32
+    )));
+    check_nodes(&cmp, true);
+}
+
+/// Every lookup at every FEA node against the model: within the table's measured error
+/// (`strict`: within the rounding only).
+fn check_nodes(cmp: &pmsmc::Compiled, strict: bool) {
+    {
         let p = &cmp.program;
         let m = &cmp.model;
         let model = Tables::model(m, cmp.spec.ts);
@@ -30,7 +57,9 @@ fn lookups_at_fea_nodes_return_the_model() {
             if t.quantity.is_empty() {
                 continue;
             }
-            let tol = t.error.node_max + 1e-6 * t.error.max_abs + 4.0 * p.fmt(v).lsb();
+            let tol = if strict { 0.0 } else { t.error.node_max }
+                + 1e-6 * t.error.max_abs
+                + 4.0 * p.fmt(v).lsb();
             let locs = p.weight_locs(*at).to_vec();
             if t.quantity == "iq_for_torque" {
                 // the torque inversion: at its torque nodes and the angle samples, the current

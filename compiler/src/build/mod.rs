@@ -267,6 +267,8 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
         },
         mul_64: spec.target.mul_64,
         max_bits: spec.target.table_bits,
+        fea_grid: spec.target.tables != crate::spec::TableForms::Auto,
+        exact_bits: spec.target.tables == crate::spec::TableForms::Raw,
         ..compress::Options::default()
     };
     let r = &spec.ranges;

@@ -247,6 +247,11 @@ pub struct Options {
     /// The widest storage of a table value tried (8, 16 or 32); every narrower one of
     /// 8, 16, 32 is tried too (harmonic coefficients stop at 16).
     pub max_bits: u32,
+    /// Only the field's own grid in current and angle (every FEA position, no period, no
+    /// change of basis): the baselines of `target.tables = "grid"` and `"raw"`.
+    pub fea_grid: bool,
+    /// Only `max_bits`, no narrower storage (`target.tables = "raw"`).
+    pub exact_bits: bool,
 }
 
 impl Default for Options {
@@ -259,6 +264,8 @@ impl Default for Options {
             allow_resample: true,
             allow_coarse: true,
             max_bits: 16,
+            fea_grid: false,
+            exact_bits: false,
         }
     }
 }
@@ -378,9 +385,36 @@ pub fn candidates(f: &Field, o: &Options) -> Candidates {
     let limit = o.tolerance * max_abs;
     let widths: Vec<u32> = [8, 16, 32]
         .into_iter()
-        .filter(|&b| b <= o.max_bits.max(8))
+        .filter(|&b| b <= o.max_bits.max(8) && (!o.exact_bits || b == o.max_bits))
         .collect();
     let mut grids: Vec<Vec<Axis>> = vec![f.axes.clone()];
+    if o.fea_grid {
+        let mut made: Vec<(Choice, Recipe)> = vec![];
+        let n = f.theta.len;
+        for &bits in &widths {
+            made.push((
+                fit::grid(f, f, n, 1, bits, o, false),
+                Recipe::Grid(f.axes.clone(), n, 1, bits),
+            ));
+        }
+        // a word-length optimizer looks at the stored values only: the narrowest width
+        // whose rounding (half an LSB) meets the budget; the errors between the FEA angles
+        // (the linear interpolation of the harmonics) are reported, not optimized
+        let rounding = |c: &Choice| match &c.repr {
+            TableRepr::Grid { fmt, .. } => fmt.lsb() / 2.0,
+            _ => f64::INFINITY,
+        };
+        let k = (0..made.len())
+            .find(|&i| rounding(&made[i].0) <= limit)
+            .unwrap_or(made.len() - 1);
+        return Candidates {
+            field: f.clone(),
+            opts: *o,
+            made,
+            passing: vec![k],
+            fallback: k,
+        };
+    }
     if o.allow_coarse {
         grids.extend(fit::coarser_grids(&f.axes));
     }
@@ -425,6 +459,11 @@ pub fn candidates(f: &Field, o: &Options) -> Candidates {
             }
         }
     }
+    rank(f, o, made, limit)
+}
+
+/// The candidates `made` of `f`, the passing ones ranked by `o.prefer`.
+fn rank(f: &Field, o: &Options, made: Vec<(Choice, Recipe)>, limit: f64) -> Candidates {
     let ok = |c: &Choice| c.error.node_max <= limit && c.error.node_max.is_finite();
     let key = |c: &Choice| match o.prefer {
         Prefer::Size => (c.bytes() as f64, c.cost.instructions),

@@ -666,6 +666,7 @@ pub(crate) mod fixtures {
                 fpu: false,
                 optimize: Optimize::Size,
                 table_bytes_max: None,
+                tables: crate::spec::TableForms::Auto,
             },
             budget: Budget::defaults(600.0 / 3f64.sqrt(), 40.0, 30.0),
             model: ModelSpec::default(),

@@ -192,6 +192,7 @@ struct RawTarget {
     fpu: Option<S<bool>>,
     optimize: Option<S<String>>,
     table_bytes_max: Option<S<i64>>,
+    tables: Option<S<String>>,
 }
 
 /// The largest spec file read, bytes (a spec is a page of text; this bounds memory and time).
@@ -1828,6 +1829,16 @@ impl Cx<'_> {
             }
             None => None,
         };
+        let tables = self.choice(
+            &t.tables,
+            "target.tables",
+            &[
+                ("auto", TableForms::Auto),
+                ("grid", TableForms::Grid),
+                ("raw", TableForms::Raw),
+            ],
+            TableForms::Auto,
+        )?;
         Ok(Target {
             name,
             word_bits,
@@ -1837,6 +1848,7 @@ impl Cx<'_> {
             fpu,
             optimize,
             table_bytes_max,
+            tables,
         })
     }
 

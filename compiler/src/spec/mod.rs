@@ -221,6 +221,8 @@ pub struct Target {
     pub optimize: Optimize,
     /// A limit on the bytes of all tables (`target.table_bytes_max`).
     pub table_bytes_max: Option<usize>,
+    /// The table forms allowed (`target.tables`).
+    pub tables: TableForms,
 }
 
 impl Target {
@@ -240,6 +242,20 @@ impl Target {
             ..self.clone()
         })
     }
+}
+
+/// The table forms `compress` may choose from (`target.tables`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TableForms {
+    /// Every form: Fourier series in the angle, grids over one period, coarser current
+    /// grids, 8 to `table_bits` bits.
+    Auto,
+    /// The FEA's own grid in current and angle, no change of basis, the narrowest of 8, 16,
+    /// 32 bits (up to `table_bits`) that meets the table budget: what a lookup-table word
+    /// length optimizer gives (a baseline).
+    Grid,
+    /// The FEA's own grid at exactly `table_bits` (with 32, the uncompressed tables).
+    Raw,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
