@@ -288,12 +288,7 @@ pub fn run_case(case: &Case, o: &Options, log: &mut dyn FnMut(&str)) -> Result<S
         for (board, prep) in o.boards.iter().zip(&per_board) {
             let pr = prep.as_ref().unwrap_or(&own);
             let e = (b.emit)(&pr.c)?;
-            let src = o
-                .work
-                .join(&label)
-                .join(b.name)
-                .join(board.tag)
-                .join("src");
+            let src = o.work.join(&label).join(b.name).join(board.tag).join("src");
             let api = measure::prepare(&pr.c.program, &e, &pr.sections, &src)?;
             for opt in &o.opt_levels {
                 let r = measure::on_board(

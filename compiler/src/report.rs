@@ -201,14 +201,22 @@ pub fn check_summary(c: &Compiled) -> String {
     );
     let _ = writeln!(
         o,
-        "\ntarget   {} ({}-bit words, {} 32x32->64 multiply): weights of {} bits, sine and cosine by {:?} (basis values with {} fraction bits), disk limit {:?}",
+        "\ntarget   {} ({}-bit words, {} 32x32->64 multiply): weights of {} bits, sine and cosine by {:?} (basis values with {} fraction bits), disk limit {:?}{}",
         s.target.name,
         p.costs.word_bits,
         if p.costs.mul_64 { "with" } else { "without" },
         p.weight_bits,
         p.trig,
         p.basis_frac,
-        p.disk
+        p.disk,
+        if p.mul_hi {
+            format!(
+                "; 32x32 products keep the high word where that costs at most {} bits",
+                crate::ir::MUL_HI_LOSS
+            )
+        } else {
+            String::new()
+        }
     );
     let _ = writeln!(
         o,

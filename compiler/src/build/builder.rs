@@ -19,6 +19,7 @@ impl Builder {
                 trig: TrigMode::Lerp16,
                 basis_frac: 15,
                 disk: DiskMode::Narrow,
+                mul_hi: false,
                 provenance: vec![],
                 inputs: vec![],
                 states: vec![],

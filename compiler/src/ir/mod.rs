@@ -574,6 +574,9 @@ pub struct Costs {
     pub mul_64: bool,
 }
 
+/// The most fraction bits a product gives up to keep its high word (`Program::mul_hi`).
+pub const MUL_HI_LOSS: i32 = 3;
+
 /// A whole controller step.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Program {
@@ -591,6 +594,10 @@ pub struct Program {
     pub basis_frac: i32,
     /// How disk limits compute (chosen by `quantize`).
     pub disk: DiskMode,
+    /// A product of two 32-bit words keeps its high word (a shift of 32: one `SMULL` on a
+    /// Cortex-M4, no shift) where that costs at most [`MUL_HI_LOSS`] fraction bits of the
+    /// best format (chosen by `quantize`).
+    pub mul_hi: bool,
     /// Provenance: spec and table files, for comments.
     pub provenance: Vec<String>,
     pub inputs: Vec<Port>,

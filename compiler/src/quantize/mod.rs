@@ -56,20 +56,24 @@ pub enum Precision {
     /// to 16-bit basis values (15 fraction bits), 15-bit weights and the 16-bit disk limit,
     /// so every lookup product is 16x16 -> 32.
     Mixed15,
+    /// `Precise21` with the high word of every 32x32 product where it costs at most
+    /// `MUL_HI_LOSS` bits (no shift after the multiply).
+    Precise21Hi,
     Precise21,
     Precise30,
 }
 
 fn precision(p: &mut Program, class: Precision) {
+    p.mul_hi = class == Precision::Precise21Hi;
     match class {
-        Precision::Precise21 | Precision::Precise30 => {
+        Precision::Precise21Hi | Precision::Precise21 | Precision::Precise30 => {
             p.weight_bits = 24;
             p.trig = TrigMode::Taylor32;
             p.disk = DiskMode::Wide;
-            p.basis_frac = if class == Precision::Precise21 {
-                21
-            } else {
+            p.basis_frac = if class == Precision::Precise30 {
                 30
+            } else {
+                21
             };
         }
         Precision::Cheap => {
@@ -112,7 +116,11 @@ fn precision(p: &mut Program, class: Precision) {
 /// class saves nothing over the precise ones, so it is not tried there.
 fn classes(p: &Program) -> Vec<Precision> {
     if p.costs.mul_64 && p.costs.word_bits >= 32 {
-        vec![Precision::Precise21, Precision::Precise30]
+        vec![
+            Precision::Precise21Hi,
+            Precision::Precise21,
+            Precision::Precise30,
+        ]
     } else if p.costs.word_bits < 32 {
         vec![Precision::Cheap]
     } else {
@@ -396,7 +404,21 @@ fn choose_formats(
             } else {
                 exact_frac(p, v)
             };
-            let frac = f.frac.min(cap) - coarsen[v];
+            let mut best = f.frac.min(cap);
+            if let Op::Mul(a, b) = node.op {
+                let (fa, fb) = (p.fmt(a), p.fmt(b));
+                let hi = fa.frac + fb.frac - 32;
+                if p.mul_hi
+                    && fa.width == 32
+                    && fb.width == 32
+                    && w[v] == 32
+                    && hi < best
+                    && best - hi <= MUL_HI_LOSS
+                {
+                    best = hi;
+                }
+            }
+            let frac = best - coarsen[v];
             p.nodes[v].fmt = Some(Format::new(w[v], frac));
         }
         // the derived constants of the node, for the formats just chosen
