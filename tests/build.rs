@@ -5,29 +5,32 @@ use std::path::PathBuf;
 
 fn main() {
     let root = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap()).join("..");
-    let spec = root.join("examples/pm270l8/pmsmc.toml");
     let out = PathBuf::from(std::env::var("OUT_DIR").unwrap());
-    let c = match pmsmc::compile(&spec) {
-        Ok(c) => c,
-        Err(e) => {
+    // the example (dq interface) and its drop-in variant (counts in, compare values out)
+    for (spec, lib) in [("pmsmc.toml", "pm270_c"), ("drive.toml", "pm270drive_c")] {
+        let spec = root.join("examples/pm270l8").join(spec);
+        let c = match pmsmc::compile(&spec) {
+            Ok(c) => c,
+            Err(e) => {
+                eprintln!("{e}");
+                std::process::exit(1);
+            }
+        };
+        for f in c.spec.inputs() {
+            println!("cargo:rerun-if-changed={}", f.display());
+        }
+        let files = pmsmc::back::c::write(&c.program, &Default::default()).unwrap_or_else(|e| {
             eprintln!("{e}");
             std::process::exit(1);
-        }
-    };
-    for f in c.spec.inputs() {
-        println!("cargo:rerun-if-changed={}", f.display());
+        });
+        std::fs::write(out.join(&files.header_name), &files.header).unwrap();
+        std::fs::write(out.join(&files.source_name), &files.source).unwrap();
+        cc::Build::new()
+            .file(out.join(&files.source_name))
+            .include(&out)
+            .flag_if_supported("-std=c99")
+            .warnings(true)
+            .opt_level(2)
+            .compile(lib);
     }
-    let files = pmsmc::back::c::write(&c.program, &Default::default()).unwrap_or_else(|e| {
-        eprintln!("{e}");
-        std::process::exit(1);
-    });
-    std::fs::write(out.join(&files.header_name), &files.header).unwrap();
-    std::fs::write(out.join(&files.source_name), &files.source).unwrap();
-    cc::Build::new()
-        .file(out.join(&files.source_name))
-        .include(&out)
-        .flag_if_supported("-std=c99")
-        .warnings(true)
-        .opt_level(2)
-        .compile("pm270_c");
 }

@@ -8,7 +8,10 @@
 
 use crate::interp::Interpreter;
 use crate::ir::{binary_angle, Program};
-use crate::plant::{DqHold, FluxInterp, Machine, MachineParams};
+use crate::plant::{
+    DqHold, FluxInterp, Inverter, InverterParams, Limit, Machine, MachineParams, MachineSample,
+    Modulation,
+};
 use crate::Compiled;
 
 /// The plant's current and torque at one instant.
@@ -64,9 +67,47 @@ pub fn plant(c: &Compiled, rpm: f64) -> crate::error::Result<Machine> {
     Ok(m)
 }
 
+/// The counts a program with `[sensors]` reads at a plant sample: each phase current
+/// through an ADC (`round(i / gain + offset)`, saturated to the ADC's range) and the
+/// mechanical angle through the encoder (`(offset + floor(theta_mech N / 2 pi)) mod N`).
+/// Independent of the IR: the spec's numbers and the plant's sample only.
+pub fn sensor_counts(sn: &crate::spec::Sensors, smp: &MachineSample) -> ([f64; 3], f64) {
+    let adc = |i: f64| {
+        (i / sn.a_per_count + sn.offset_counts)
+            .round()
+            .clamp(0.0, sn.adc_max())
+    };
+    let counts = smp.i_abc.map(adc);
+    let n = sn.encoder_counts as f64;
+    let e = (sn.encoder_offset as f64 + (smp.theta_mech / std::f64::consts::TAU * n).floor())
+        .rem_euclid(n);
+    (counts, e)
+}
+
+/// The inverter a program with `[pwm]` drives: the legs' duties are the compare values over
+/// the compare value of 100 % duty; the spec's DC link and dead time (hard current sign).
+pub fn pwm_inverter(spec: &crate::spec::Spec) -> Inverter {
+    Inverter::new(InverterParams {
+        dead_time: spec.dead_time,
+        limit: Limit::Hexagon,
+        ..InverterParams::ideal(spec.vdc, spec.ts)
+    })
+    .expect("a validated spec makes an inverter")
+}
+
+/// The modulation of three compare values.
+pub fn modulation_of(pw: &crate::spec::Pwm, cmp: [f64; 3]) -> Modulation {
+    Modulation {
+        duties: cmp.map(|c| (c / pw.full()).clamp(0.0, 1.0)),
+        ..Modulation::zero()
+    }
+}
+
 /// Run `p` (a quantized program of `c`'s model and spec, possibly of a variant of the spec)
 /// for `n` samples at `rpm` against the plant, from reset, with ideal sensors and inverter
-/// and the spec's computation delay. `cmd(k)` gives the commands `[torque_ref, id_ref, iq_ref]` of
+/// and the spec's computation delay. A program with `[sensors]` reads ADC and encoder counts
+/// ([`sensor_counts`]); one with `[pwm]` drives the plant through the inverter
+/// ([`pwm_inverter`]) with its compare values. `cmd(k)` gives the commands `[torque_ref, id_ref, iq_ref]` of
 /// sample `k` (each used when the program has that input); `each` sees every sample. Panics
 /// if a result leaves its format (the overflow proof promises none does). The spec's
 /// `sampling.delay_samples` is applied: with 1, the voltage of sample k acts from k + 1.
@@ -89,6 +130,8 @@ pub fn drive(
     };
     // With `sampling.delay_samples = 1` the voltage computed from sample k applies from k + 1.
     let mut pending = [0.0f64; 2];
+    let inverter = pwm_inverter(spec);
+    let mut pending_m = Modulation::zero();
     for k in 0..n {
         let smp = plant.sample();
         let st = PlantState {
@@ -97,10 +140,21 @@ pub fn drive(
             torque: smp.torque,
         };
         let cm = cmd(k);
+        let counts = spec.sensors.map(|sn| sensor_counts(&sn, &smp));
+        let count = |name: &str| -> i64 {
+            let (adc, enc) = counts.expect("a program with count inputs has [sensors]");
+            match name {
+                "ia_counts" => adc[0] as i64,
+                "ib_counts" => adc[1] as i64,
+                "ic_counts" => adc[2] as i64,
+                _ => enc as i64,
+            }
+        };
         let inp: Vec<i64> = p
             .inputs
             .iter()
             .map(|port| match port.name.as_str() {
+                n @ ("ia_counts" | "ib_counts" | "ic_counts" | "encoder_count") => count(n),
                 "id" => fin("id").quantize(st.id),
                 "iq" => fin("iq").quantize(st.iq),
                 "theta" => binary_angle(smp.theta) as i64,
@@ -119,6 +173,17 @@ pub fn drive(
             state: &s,
             plant: st,
         });
+        if let Some(pw) = spec.pwm {
+            let cmp = ["cmp_a", "cmp_b", "cmp_c"].map(|n| output(p, n, &o));
+            let m = modulation_of(&pw, cmp);
+            let applied = if spec.delay_samples == 1 {
+                std::mem::replace(&mut pending_m, m)
+            } else {
+                m
+            };
+            plant.step(&inverter.applied(&applied));
+            continue;
+        }
         let v = [output(p, "vd", &o), output(p, "vq", &o)];
         let applied = if spec.delay_samples == 1 {
             std::mem::replace(&mut pending, v)

@@ -29,6 +29,27 @@ pub mod c {
     }
 }
 
+pmsmc_macros::controller!("../examples/pm270l8/drive.toml");
+
+/// The drop-in variant's emitted C (`examples/pm270l8/drive.toml`), linked by build.rs.
+pub mod c_drive {
+    use super::pm270drive::{Inputs, Outputs, State};
+    extern "C" {
+        pub fn pm270drive_reset(s: *mut State);
+        pub fn pm270drive_step(s: *mut State, i: *const Inputs, o: *mut Outputs);
+    }
+    pub fn reset() -> State {
+        let mut s = State::default();
+        unsafe { pm270drive_reset(&mut s) };
+        s
+    }
+    pub fn step(s: &mut State, i: &Inputs) -> Outputs {
+        let mut o = Outputs::default();
+        unsafe { pm270drive_step(s, i, &mut o) };
+        o
+    }
+}
+
 pub fn spec_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/pm270l8/pmsmc.toml")
 }

@@ -275,6 +275,11 @@ impl Builder {
     }
 
     /// The binary angle `theta + turns` (`turns` in electrical revolutions).
+    /// The binary angle of `x` turns.
+    pub fn turns(&mut self, x: V) -> V {
+        self.node(Op::Turns(x), Ty::Angle, "rad")
+    }
+
     pub fn advance(&mut self, theta: V, turns: V) -> V {
         self.node(Op::Advance { theta, turns }, Ty::Angle, "rad")
     }

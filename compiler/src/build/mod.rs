@@ -237,6 +237,308 @@ fn fit_bytes(sel: &Selection, max: usize) -> std::collections::HashMap<String, u
     pick
 }
 
+/// The `[sensors]` stage: phase-current ADC counts to dq currents (offset, gain, Clarke,
+/// Park at the encoder's angle), the encoder count to the electrical angle, and the speed
+/// from the count difference through a first-order low-pass. Every clamp that can act on a
+/// reading out of range joins `flags` (the status word). Returns the measured `(id, iq)`,
+/// the angle and the speed, each clamped to its declared range.
+fn sensor_stage(
+    b: &mut Builder,
+    spec: &Spec,
+    sn: &crate::spec::Sensors,
+    flags: &mut Vec<V>,
+) -> (V, V, Option<V>, V) {
+    use std::f64::consts::TAU;
+    let r = &spec.ranges;
+    let ts = spec.ts;
+    let p = spec.pole_pairs as f64;
+    let adc_max = sn.adc_max();
+    let int = Format::new(32, 0);
+    let off = b.c(
+        sn.offset_counts,
+        "count",
+        "the count at 0 A = sensors.current_offset_counts",
+    );
+    let gain = b.c(sn.a_per_count, "A/count", "sensors.current_a_per_count");
+    let mut i_ph = vec![];
+    for ph in ["a", "b", "c"].iter().take(sn.phases as usize) {
+        let c = b.input(
+            &format!("i{ph}_counts"),
+            "count",
+            Ty::Fixed,
+            0.0,
+            adc_max,
+            &format!(
+                "phase {ph} current, ADC counts (0 ..= {adc_max}; {} A at sensors.current_offset_counts = {}, sensors.current_a_per_count = {} A per count)",
+                0, sn.offset_counts, sn.a_per_count
+            ),
+        );
+        b.pin(c, int);
+        let cc = b.clamp(c, 0.0, adc_max);
+        flags.push(cc);
+        let d = b.sub(cc, off);
+        let i = b.mul(d, gain, "A");
+        b.name(i, &format!("i_{ph}"));
+        i_ph.push(i);
+    }
+    // Clarke (amplitude-invariant): two phases with c = -a - b, or all three
+    let (i_al, i_be) = if sn.phases == 2 {
+        let k1 = b.c(1.0 / 3f64.sqrt(), "1", "1/sqrt(3) (Clarke, two phases)");
+        let k2 = b.c(2.0 / 3f64.sqrt(), "1", "2/sqrt(3) (Clarke, two phases)");
+        let x = b.mul(k1, i_ph[0], "A");
+        let y = b.mul(k2, i_ph[1], "A");
+        (i_ph[0], b.add(x, y))
+    } else {
+        let k23 = b.c(2.0 / 3.0, "1", "2/3 (Clarke)");
+        let k13 = b.c(1.0 / 3.0, "1", "1/3 (Clarke)");
+        let kr = b.c(1.0 / 3f64.sqrt(), "1", "1/sqrt(3) (Clarke)");
+        let a2 = b.mul(k23, i_ph[0], "A");
+        let bc = b.add(i_ph[1], i_ph[2]);
+        let bc3 = b.mul(k13, bc, "A");
+        let al = b.sub(a2, bc3);
+        let d = b.sub(i_ph[1], i_ph[2]);
+        (al, b.mul(kr, d, "A"))
+    };
+    b.name(i_al, "i_alpha");
+    b.name(i_be, "i_beta");
+    // the electrical angle from the encoder count
+    let n = sn.encoder_counts as f64;
+    let e = b.input(
+        "encoder_count",
+        "count",
+        Ty::Fixed,
+        0.0,
+        n - 1.0,
+        &format!(
+            "encoder count, 0 ..= {} per mechanical revolution (sensors.encoder_counts)",
+            n - 1.0
+        ),
+    );
+    b.pin(e, int);
+    let ec = b.clamp(e, 0.0, n - 1.0);
+    flags.push(ec);
+    let e_off = b.c(
+        sn.encoder_offset as f64,
+        "count",
+        "sensors.encoder_offset_counts: the count where the electrical angle is 0",
+    );
+    let rel = b.sub(ec, e_off);
+    let k_turn = b.c(
+        p / n,
+        "turn/count",
+        "machine.pole_pairs / sensors.encoder_counts: electrical turns per count",
+    );
+    let turns = b.mul(rel, k_turn, "turn");
+    let theta = b.turns(turns);
+    b.name(theta, "theta");
+    // Park at the measurement's angle
+    let ph = b.phase(theta, 1, 0, 0.0);
+    let (c, s) = b.trig(ph);
+    let d1 = b.mul(i_al, c, "A");
+    let d2 = b.mul(i_be, s, "A");
+    let q1 = b.mul(i_be, c, "A");
+    let q2 = b.mul(i_al, s, "A");
+    let id = b.add(d1, d2);
+    let iq = b.sub(q1, q2);
+    // (the status word names a flag after its clamp's operand)
+    b.name(id, "id_measured");
+    b.name(iq, "iq_measured");
+    let id_m = b.clamp(id, r.id.lo, r.id.hi);
+    let iq_m = b.clamp(iq, r.iq.lo, r.iq.hi);
+    b.name(id_m, "id");
+    b.name(iq_m, "iq");
+    flags.extend([id_m, iq_m]);
+    // the speed: the count difference since the previous sample, unwrapped to half a
+    // revolution, limited to what the declared speed range moves in one sample
+    let (k_prev, prev) = b.state(
+        "encoder_prev",
+        "count",
+        0.0,
+        n - 1.0,
+        0.0,
+        "the encoder count of the previous sample",
+    );
+    let (k_ok, ok) = b.state(
+        "encoder_valid",
+        "1",
+        0.0,
+        1.0,
+        0.0,
+        "1 once a previous count exists (after reset the first count gives no speed)",
+    );
+    // counts are integers: the previous count and the flag as integers, the difference
+    // exact, so no rounding can move it across the unwrapping's thresholds (the clamp
+    // never acts on a state the step wrote; it bounds the difference for the overflow proof)
+    b.pin(prev, int);
+    b.pin(ok, int);
+    let prev = b.clamp(prev, 0.0, n - 1.0);
+    let dc = b.sub(ec, prev);
+    let half = b.c(
+        n / 2.0,
+        "count",
+        "half a revolution, sensors.encoder_counts / 2",
+    );
+    let m_half = b.c(-n / 2.0, "count", "minus half a revolution");
+    let full = b.c(n, "count", "one revolution, sensors.encoder_counts");
+    let dn = b.sub(dc, full);
+    let w1 = b.select(dc, half, dn, dc);
+    let dp = b.add(w1, full);
+    let w2 = b.select(m_half, w1, dp, w1);
+    // one format for the whole unwrapping (its values are integers within +-2 revolutions):
+    // every comparison exact
+    for v in [half, m_half, full, dc, dn, w1, dp, w2] {
+        b.pin(v, int);
+    }
+    let w_max = r.omega.lo.abs().max(r.omega.hi.abs());
+    let d_max = (w_max / p * ts * n / TAU).ceil() + 1.0;
+    b.name(w2, "encoder_step");
+    let w3 = b.clamp(w2, -d_max, d_max);
+    b.name(w3, "encoder_step_c");
+    flags.push(w3);
+    let zero = b.c(0.0, "count", "no speed from the first count after reset");
+    let no = b.c(0.0, "1", "the flag's value before the first count");
+    b.pin(no, int);
+    b.pin(zero, int);
+    let w4 = b.select(ok, no, w3, zero);
+    let kw = b.c(
+        TAU * p / (n * ts),
+        "rad/s/count",
+        "2 pi machine.pole_pairs / (sensors.encoder_counts sampling.period_s): electrical rad/s per count per sample",
+    );
+    let w_raw = b.mul(w4, kw, "rad/s");
+    b.name(w_raw, "omega_encoder");
+    let one = b.c(1.0, "1", "a previous count exists");
+    b.set_next(k_ok, one);
+    b.set_next(k_prev, ec);
+    let omega = if sn.speed_filter_s > 0.0 {
+        let (k_wf, wf) = b.state(
+            "omega_filt",
+            "rad/s",
+            r.omega.lo,
+            r.omega.hi,
+            0.0,
+            "the encoder speed through the first-order low-pass of sensors.speed_filter_s",
+        );
+        let alpha = ts / (sn.speed_filter_s + ts);
+        let a = b.c(
+            alpha,
+            "1",
+            "Ts / (sensors.speed_filter_s + Ts): the low-pass gain per sample (backward Euler)",
+        );
+        let e = b.sub(w_raw, wf);
+        let de = b.mul(a, e, "rad/s");
+        let wn = b.add(wf, de);
+        let wn = b.clamp(wn, r.omega.lo, r.omega.hi);
+        b.set_next(k_wf, wn);
+        b.state_budget(k_wf, BudgetKind::None);
+        wn
+    } else {
+        b.clamp(w_raw, r.omega.lo, r.omega.hi)
+    };
+    b.name(omega, "omega_c");
+    (id_m, iq_m, Some(theta), omega)
+}
+
+/// The `[pwm]` stage: the voltage limit of the modulator and the three compare values.
+/// Space vector: the phase voltages of `u` at the voltage's angle, their span limited to
+/// Vdc (the hexagon, by the division-free disk limit of the span), the min-max zero
+/// sequence; sine: the circle Vdc/2. Compare value = full (1/2 + v_x / Vdc), rounded to
+/// the nearest count, clamped to 0 ..= full. Returns (vd, vq, the limit's scale factor, the
+/// compare values).
+fn pwm_stage(
+    b: &mut Builder,
+    spec: &Spec,
+    pw: &crate::spec::Pwm,
+    u_d: V,
+    u_q: V,
+    (c, s): (V, V),
+) -> (V, V, V, Option<[V; 3]>) {
+    use crate::spec::Modulation;
+    let vdc = spec.vdc;
+    let vmax = spec.vmax();
+    let full = pw.full();
+    let int = Format::new(32, 0);
+    // inverse Park and Clarke of a dq voltage: the three phase voltages
+    let phases = |b: &mut Builder, x: V, y: V| -> [V; 3] {
+        let a1 = b.mul(x, c, "V");
+        let a2 = b.mul(y, s, "V");
+        let al = b.sub(a1, a2);
+        let b1 = b.mul(x, s, "V");
+        let b2 = b.mul(y, c, "V");
+        let be = b.add(b1, b2);
+        let half = b.c(0.5, "1", "1/2 (inverse Clarke)");
+        let r32 = b.c(0.75f64.sqrt(), "1", "sqrt(3)/2 (inverse Clarke)");
+        let h = b.mul(half, al, "V");
+        let r = b.mul(r32, be, "V");
+        let vb0 = b.neg(h);
+        let vb = b.add(vb0, r);
+        let vc = b.sub(vb0, r);
+        [al, vb, vc]
+    };
+    let (vd, vq, scale, v_abc) = match pw.modulation {
+        Modulation::Svm => {
+            // first the circle around the hexagon (2/3 Vdc): it bounds the phase voltages,
+            // so the span limit's scale multiplies bounded values
+            let (w_d, w_q, s1) = b.disk_limit(u_d, u_q, vmax);
+            let v = phases(b, w_d, w_q);
+            let max_ab = b.select(v[0], v[1], v[0], v[1]);
+            let mx = b.select(max_ab, v[2], max_ab, v[2]);
+            let min_ab = b.select(v[0], v[1], v[1], v[0]);
+            let mn = b.select(min_ab, v[2], v[2], min_ab);
+            let span = b.sub(mx, mn);
+            b.name(span, "v_span");
+            let zero = b.c(0.0, "V", "the span limit is one-dimensional");
+            let (_, _, s2) = b.disk_limit(span, zero, vdc);
+            // the zero sequence -(max + min)/2 takes every phase into the middle of the link
+            let mid = b.add(mx, mn);
+            let m_half = b.c(-0.5, "1", "-1/2 (min-max zero sequence)");
+            let v0 = b.mul(m_half, mid, "V");
+            b.name(v0, "v_zero_seq");
+            let v_abc = v.map(|x| {
+                let y = b.add(x, v0);
+                b.mul(s2, y, "V")
+            });
+            let vd = b.mul(s2, w_d, "V");
+            let vq = b.mul(s2, w_q, "V");
+            // the whole limit's scale: 1 exactly when neither limit acted
+            let scale = b.mul(s1, s2, "1");
+            // |v| <= 2/3 of the span: the clamps never act on the exact value, they restore
+            // the range the hexagon gives
+            let vd = b.clamp(vd, -vmax, vmax);
+            let vq = b.clamp(vq, -vmax, vmax);
+            (vd, vq, scale, v_abc)
+        }
+        Modulation::Sine => {
+            let (vd, vq, scale) = b.disk_limit(u_d, u_q, vmax);
+            let v_abc = phases(b, vd, vq);
+            (vd, vq, scale, v_abc)
+        }
+    };
+    let k = b.c(
+        full / vdc,
+        "count/V",
+        "the compare value of 100 % duty (pwm.timer_top, + 1 edge-aligned) / inverter.dc_link_v",
+    );
+    let c0 = b.c(
+        full / 2.0 + 0.5,
+        "count",
+        "half the compare value of 100 % duty, plus 1/2 to round to the nearest count",
+    );
+    let cmp = v_abc.map(|v| {
+        let x = b.mul(k, v, "count");
+        let y = b.add(c0, x);
+        let r = b.rescale(y);
+        b.pin(r, int);
+        let cl = b.clamp(r, 0.0, full);
+        b.pin(cl, int);
+        cl
+    });
+    for (k, v) in cmp.iter().enumerate() {
+        b.name(*v, &format!("cmp_{}", ["a", "b", "c"][k]));
+    }
+    (vd, vq, scale, Some(cmp))
+}
+
 fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, Selection) {
     let costs = Costs {
         target: spec.target.name.clone(),
@@ -276,47 +578,61 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
     let ts = spec.ts;
     let emit = spec.emit;
 
-    // Inputs, clamped to their declared ranges.
+    // Inputs, clamped to their declared ranges: the measured dq currents, rotor angle and
+    // speed, or (with [sensors]) the ADC and encoder counts they are computed from.
     let b = &mut bld;
-    let id_in = b.input(
-        "id",
-        "A",
-        Ty::Fixed,
-        r.id.lo,
-        r.id.hi,
-        "measured d-axis current",
-    );
-    let iq_in = b.input(
-        "iq",
-        "A",
-        Ty::Fixed,
-        r.iq.lo,
-        r.iq.hi,
-        "measured q-axis current",
-    );
-    // A map without position dependence has no angle input.
-    let theta = (model.theta.len > 1).then(|| {
-        b.input(
-            "theta",
-            "rad",
-            Ty::Angle,
-            0.0,
-            std::f64::consts::TAU,
-            "electrical rotor angle, binary angle (2^32 = one revolution), frame of the tables",
-        )
-    });
-    let omega_in = b.input(
-        "omega",
-        "rad/s",
-        Ty::Fixed,
-        r.omega.lo,
-        r.omega.hi,
-        "electrical angular speed",
-    );
-    let id_m = b.clamp(id_in, r.id.lo, r.id.hi);
-    let iq_m = b.clamp(iq_in, r.iq.lo, r.iq.hi);
-    let omega = b.clamp(omega_in, r.omega.lo, r.omega.hi);
-    b.name(omega, "omega_c");
+    let has_angle = model.theta.len > 1;
+    let needs_angle = has_angle || spec.sensors.is_some() || spec.pwm.is_some();
+    // the clamps whose action the status word reports, in order
+    let mut flags: Vec<V> = vec![];
+    let (id_m, iq_m, angle, omega) = match spec.sensors {
+        Some(sn) => sensor_stage(b, spec, &sn, &mut flags),
+        None => {
+            let id_in = b.input(
+                "id",
+                "A",
+                Ty::Fixed,
+                r.id.lo,
+                r.id.hi,
+                "measured d-axis current",
+            );
+            let iq_in = b.input(
+                "iq",
+                "A",
+                Ty::Fixed,
+                r.iq.lo,
+                r.iq.hi,
+                "measured q-axis current",
+            );
+            // A map without position dependence has no angle input (unless [pwm] needs it).
+            let theta = needs_angle.then(|| {
+                b.input(
+                    "theta",
+                    "rad",
+                    Ty::Angle,
+                    0.0,
+                    std::f64::consts::TAU,
+                    "electrical rotor angle, binary angle (2^32 = one revolution), frame of the tables",
+                )
+            });
+            let omega_in = b.input(
+                "omega",
+                "rad/s",
+                Ty::Fixed,
+                r.omega.lo,
+                r.omega.hi,
+                "electrical angular speed",
+            );
+            let id_m = b.clamp(id_in, r.id.lo, r.id.hi);
+            let iq_m = b.clamp(iq_in, r.iq.lo, r.iq.hi);
+            let omega = b.clamp(omega_in, r.omega.lo, r.omega.hi);
+            b.name(omega, "omega_c");
+            flags.extend([id_m, iq_m, omega]);
+            (id_m, iq_m, theta, omega)
+        }
+    };
+    // the angle the lookups read (none for a map without position dependence)
+    let theta = if has_angle { angle } else { None };
     // The rotor angle where each part of the step acts (docs/controllers.md, "Delay"): the
     // voltage computed now applies over [k + d, k + d + 1] (d = sampling.delay_samples), so
     // the model and the feed-forward use the angle at its middle, the torque estimate the
@@ -324,7 +640,7 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
     // at k + d + 1 (where the new command is due).
     let d = spec.delay_samples as f64;
     let advanced = |b: &mut Builder, samples: f64, name: &str| -> Option<V> {
-        let th = theta?;
+        let th = angle?;
         if samples == 0.0 {
             return Some(th);
         }
@@ -339,9 +655,12 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
         let a = b.advance(th, t);
         Some(b.name(a, name))
     };
-    let theta_est = advanced(b, d, "theta_est");
-    let theta_v = advanced(b, d + 0.5, "theta_v");
-    let theta_cmd = advanced(b, d + 1.0, "theta_cmd");
+    let theta_est = advanced(b, d, "theta_est").filter(|_| has_angle);
+    // the voltage's angle: the lookups' (with position dependence), the dead-time
+    // compensation's and the modulator's
+    let theta_v_any = advanced(b, d + 0.5, "theta_v");
+    let theta_v = theta_v_any.filter(|_| has_angle);
+    let theta_cmd = advanced(b, d + 1.0, "theta_cmd").filter(|_| has_angle);
     let torque_ref = emit.torque_ripple.then(|| {
         let t = b.input(
             "torque_ref",
@@ -422,7 +741,7 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
     // order (the angle is periodic and has no clamp), set when the input lay outside its
     // declared range and the clamp acted.
     let status = emit.status.then(|| {
-        let mut cs = vec![id_m, iq_m, omega];
+        let mut cs = flags.clone();
         cs.extend(torque_in);
         if let Some((d, q)) = refs_in {
             cs.extend([d, q]);
@@ -825,10 +1144,15 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
         // current; add it back with the sign of the commanded phase current (ramped over
         // inverter.dead_time_band_a), at the angle where the voltage applies.
         let mut v_dt = None;
-        if let (true, Some(th)) = (spec.dead_time > 0.0, theta_v) {
+        // the cosine and sine of the voltage's angle (dead time, modulator)
+        let v_trig = theta_v_any
+            .filter(|_| spec.dead_time > 0.0 || spec.pwm.is_some())
+            .map(|th| {
+                let ph = b.phase(th, 1, 0, 0.0);
+                b.trig(ph)
+            });
+        if let (true, Some((c, s))) = (spec.dead_time > 0.0, v_trig) {
             let vdt = spec.vdc * spec.dead_time / ts;
-            let ph = b.phase(th, 1, 0, 0.0);
-            let (c, s) = b.trig(ph);
             let ia_1 = b.mul(id_ref, c, "A");
             let ia_2 = b.mul(iq_ref, s, "A");
             let i_al = b.sub(ia_1, ia_2);
@@ -884,8 +1208,15 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
         }
         b.name(u_d, "v_sum_d");
         b.name(u_q, "v_sum_q");
-        // Circle limit: (vd, vq) = v * min(1, Vmax / |v|), without division.
-        let (vd, vq, scale) = b.disk_limit(u_d, u_q, vmax);
+        // The voltage limit: without [pwm] and with sine PWM the circle, (vd, vq) =
+        // v * min(1, Vmax / |v|), without division; with space-vector PWM the hexagon.
+        let (vd, vq, scale, cmp) = match (spec.pwm, v_trig) {
+            (Some(pw), Some(cs)) => pwm_stage(b, spec, &pw, u_d, u_q, cs),
+            _ => {
+                let (vd, vq, scale) = b.disk_limit(u_d, u_q, vmax);
+                (vd, vq, scale, None)
+            }
+        };
         b.name(scale, "v_scale");
         if cc.model_tracking > 0.0 {
             track = Some((scale, cc.model_tracking));
@@ -937,6 +1268,17 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
             vq,
             BudgetKind::Voltage,
         );
+        if let Some(cmp) = cmp {
+            for (k, c) in cmp.into_iter().enumerate() {
+                let ph = ["a", "b", "c"][k];
+                b.output(
+                    &format!("cmp_{ph}"),
+                    &format!("PWM compare value of phase {ph}, timer counts (0 ..= the compare value of 100 % duty; see [pwm])"),
+                    c,
+                    BudgetKind::None,
+                );
+            }
+        }
         // The model is driven by the model-based share of the applied voltage: the applied
         // voltage less the PI's (limited) share. Driving it with the PI's share as well would
         // move i_MB by Ts Gamma v_fb, and the compensation would take that voltage back one

@@ -285,8 +285,12 @@ pub(crate) fn finalize(p: &mut Program) -> Result<()> {
     }
     let mut state_fmt = vec![];
     for s in p.states.clone() {
-        let f = Format::fitting(w[s.node], s.lo, s.hi)
-            .ok_or_else(|| magnitude(format!("state {}: unbounded range", s.name)))?;
+        // a state pinned to a format (integer counts) keeps it
+        let f = match p.nodes[s.node].pin {
+            Some(f) => f,
+            None => Format::fitting(w[s.node], s.lo, s.hi)
+                .ok_or_else(|| magnitude(format!("state {}: unbounded range", s.name)))?,
+        };
         p.nodes[s.node].fmt = Some(f);
         state_fmt.push(f);
     }
@@ -567,7 +571,11 @@ fn bounds_of(p: &Program, an: &Analysis) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<I
             } => {
                 let fa = p.fmt(*a).frac;
                 let fb = p.fmt(*b).frac;
-                let inexact = bound[*a] > 0.0 || bound[*b] > 0.0 || fa != fb;
+                // max(a, b) or min(a, b) is continuous: where rounding may flip the
+                // comparison the two are within their errors of each other, which the
+                // linear part already carries
+                let minmax = (*then == *a && *otherwise == *b) || (*then == *b && *otherwise == *a);
+                let inexact = !minmax && (bound[*a] > 0.0 || bound[*b] > 0.0 || fa != fb);
                 let overlap = an.decl[*a].widen(bound[*a]).hi >= an.decl[*b].widen(bound[*b]).lo
                     && an.decl[*b].widen(bound[*b]).hi >= an.decl[*a].widen(bound[*a]).lo;
                 if inexact && overlap {

@@ -239,9 +239,16 @@ pub fn own_error(p: &Program, v: V, facts: &[Facts], loc_err: &[f64]) -> Iv {
         Op::Neg(a) => Iv::new(0.0, down(fr(*a))),
         Op::Mul(a, b) => Iv::new(-down(fr(*a) + fr(*b)), 0.0),
         Op::Rescale(a) => Iv::new(-down(fr(*a)), 0.0),
-        Op::Clamp { x, .. } => {
+        Op::Clamp { x, lo, hi } => {
+            // bounds are quantized inwards, by up to an LSB unless the format holds them
             let fx = p.nodes[*x].fmt.expect("formats chosen");
-            Iv::new(-lsb(fx) - down(fx.frac), lsb(fx))
+            let exact = |b: f64| fx.to_f64(fx.quantize(b)) == b;
+            let q = if exact(*lo) && exact(*hi) {
+                0.0
+            } else {
+                lsb(fx)
+            };
+            Iv::new(-q - down(fx.frac), q)
         }
         Op::Select {
             then, otherwise, ..

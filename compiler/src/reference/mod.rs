@@ -671,6 +671,8 @@ pub(crate) mod fixtures {
             budget: Budget::defaults(600.0 / 3f64.sqrt(), 40.0, 30.0),
             model: ModelSpec::default(),
             hls: None,
+            sensors: None,
+            pwm: None,
         }
     }
 

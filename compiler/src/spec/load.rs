@@ -28,6 +28,28 @@ struct RawSpec {
     budget: Option<RawBudget>,
     model: Option<RawModel>,
     hls: Option<S<RawHls>>,
+    sensors: Option<S<RawSensors>>,
+    pwm: Option<S<RawPwm>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSensors {
+    current_phases: Option<S<i64>>,
+    current_adc_bits: Option<S<i64>>,
+    current_a_per_count: S<f64>,
+    current_offset_counts: Option<S<f64>>,
+    encoder_counts: S<i64>,
+    encoder_offset_counts: Option<S<i64>>,
+    speed_filter_s: S<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPwm {
+    timer_top: S<i64>,
+    alignment: Option<S<String>>,
+    modulation: Option<S<String>>,
 }
 
 #[derive(Deserialize)]
@@ -1693,6 +1715,23 @@ impl Cx<'_> {
             Some(h) => Some(self.hls(h.get_ref())?),
             None => None,
         };
+        let pwm = match &raw.pwm {
+            Some(p) => {
+                if let Some(l) = &raw.inverter.limit {
+                    return Err(self.err(
+                        l,
+                        "inverter.limit",
+                        "with [pwm] the modulator sets the voltage limit (the hexagon for modulation = \"svm\", the circle Vdc/2 for \"sine\"); remove `inverter.limit`",
+                    ));
+                }
+                Some(self.pwm(p.get_ref())?)
+            }
+            None => None,
+        };
+        let sensors = match &raw.sensors {
+            Some(x) => Some(self.sensors(x, &ranges, pole_pairs, ts)?),
+            None => None,
+        };
 
         let spec = Spec {
             path: self.path.to_path_buf(),
@@ -1715,6 +1754,8 @@ impl Cx<'_> {
             budget,
             model,
             hls,
+            sensors,
+            pwm,
         };
         Ok((spec, options))
     }
@@ -1905,6 +1946,159 @@ impl Cx<'_> {
     }
 
     /// `[hls]`: the FPGA target of `--target hls`.
+    /// `[sensors]`, checked against the declared ranges: the ADC must read the largest
+    /// declared current, and the encoder's count difference per sample must stay below half
+    /// a revolution at the largest declared speed (else the speed is ambiguous).
+    fn sensors(
+        &self,
+        raw: &S<RawSensors>,
+        ranges: &Ranges,
+        pole_pairs: u32,
+        ts: f64,
+    ) -> Result<Sensors> {
+        let x = raw.get_ref();
+        let int = |v: &S<i64>, key: &str, lo: i64, hi: i64, what: &str| -> Result<i64> {
+            let n = *v.get_ref();
+            if (lo..=hi).contains(&n) {
+                Ok(n)
+            } else {
+                Err(self.err(
+                    v,
+                    key,
+                    format!("expected {what} from {lo} to {hi}, got {n}"),
+                ))
+            }
+        };
+        let phases = match &x.current_phases {
+            Some(v) => int(
+                v,
+                "sensors.current_phases",
+                2,
+                3,
+                "a number of measured phases",
+            )? as u32,
+            None => 2,
+        };
+        let adc_bits = match &x.current_adc_bits {
+            Some(v) => int(
+                v,
+                "sensors.current_adc_bits",
+                8,
+                16,
+                "an ADC word length in bits",
+            )? as u32,
+            None => 12,
+        };
+        let adc_max = ((1u64 << adc_bits) - 1) as f64;
+        let a_per_count = self.num(
+            &x.current_a_per_count,
+            "sensors.current_a_per_count",
+            |g| g != 0.0 && g.abs() < 1e3,
+            "A per ADC count, nonzero (negative for an inverting sensor), |gain| < 1000",
+        )?;
+        let offset_counts = self.opt_num(
+            &x.current_offset_counts,
+            (1u64 << (adc_bits - 1)) as f64,
+            "sensors.current_offset_counts",
+            |o| o > 0.0 && o < adc_max,
+            &format!("the count that reads 0 A, strictly between 0 and {adc_max}"),
+        )?;
+        let encoder_counts = int(
+            &x.encoder_counts,
+            "sensors.encoder_counts",
+            4,
+            1 << 24,
+            "encoder counts per mechanical revolution",
+        )? as u32;
+        let encoder_offset = match &x.encoder_offset_counts {
+            Some(v) => int(
+                v,
+                "sensors.encoder_offset_counts",
+                0,
+                encoder_counts as i64 - 1,
+                "the count where the electrical angle is 0",
+            )? as u32,
+            None => 0,
+        };
+        let speed_filter_s = self.num(
+            &x.speed_filter_s,
+            "sensors.speed_filter_s",
+            |t| (0.0..=10.0).contains(&t),
+            "a filter time constant in s, 0 (no filter) to 10",
+        )?;
+        let s = Sensors {
+            phases,
+            adc_bits,
+            a_per_count,
+            offset_counts,
+            encoder_counts,
+            encoder_offset,
+            speed_filter_s,
+        };
+        let i_max = [ranges.id.lo, ranges.id.hi]
+            .iter()
+            .flat_map(|d| [ranges.iq.lo, ranges.iq.hi].map(|q| d.hypot(q)))
+            .fold(0.0f64, f64::max);
+        if s.full_scale_a() < i_max {
+            return Err(self.err(
+                &x.current_a_per_count,
+                "sensors.current_a_per_count",
+                format!(
+                    "the ADC reads at most {:.4} A ({} counts of {} A from the offset {}), less than the {:.4} A phase current the declared ranges reach (ranges.id_a, ranges.iq_a); raise the gain or narrow the ranges",
+                    s.full_scale_a(),
+                    offset_counts.min(adc_max - offset_counts),
+                    a_per_count.abs(),
+                    offset_counts,
+                    i_max
+                ),
+            ));
+        }
+        let w_max = ranges.omega.lo.abs().max(ranges.omega.hi.abs());
+        let per_sample =
+            w_max / pole_pairs as f64 * ts * encoder_counts as f64 / std::f64::consts::TAU;
+        if per_sample >= encoder_counts as f64 / 4.0 {
+            return Err(self.err(
+                &x.encoder_counts,
+                "sensors.encoder_counts",
+                format!(
+                    "at the largest declared speed the rotor moves {per_sample:.1} counts per sample, a quarter revolution or more: the speed from the count difference would be ambiguous (ranges.speed_rpm, sampling.period_s)"
+                ),
+            ));
+        }
+        Ok(s)
+    }
+
+    fn pwm(&self, p: &RawPwm) -> Result<Pwm> {
+        let top = *p.timer_top.get_ref();
+        if !(2..=1 << 20).contains(&top) {
+            return Err(self.err(
+                &p.timer_top,
+                "pwm.timer_top",
+                format!(
+                    "expected the timer's auto-reload value from 2 to {}, got {top}",
+                    1 << 20
+                ),
+            ));
+        }
+        let alignment = self.choice(
+            &p.alignment,
+            "pwm.alignment",
+            &[("center", Alignment::Center), ("edge", Alignment::Edge)],
+            Alignment::Center,
+        )?;
+        let modulation = self.choice(
+            &p.modulation,
+            "pwm.modulation",
+            &[("svm", Modulation::Svm), ("sine", Modulation::Sine)],
+            Modulation::Svm,
+        )?;
+        Ok(Pwm {
+            timer_top: top as u32,
+            alignment,
+            modulation,
+        })
+    }
+
     fn hls(&self, h: &RawHls) -> Result<Hls> {
         let part = match &h.part {
             Some(v) => {

@@ -353,6 +353,81 @@ pub struct Spec {
     /// `[hls]`: the FPGA target of `pmsmc compile --target hls`; `None` without the section
     /// (the HLS back end then uses [`Hls::default`]).
     pub hls: Option<Hls>,
+    /// `[sensors]`: the step takes ADC and encoder counts instead of dq currents, angle and
+    /// speed; `None`: the dq interface.
+    pub sensors: Option<Sensors>,
+    /// `[pwm]`: the step returns the timer's three compare values, and the voltage limit is
+    /// the modulator's; `None`: dq voltages only, limited by `inverter.limit`.
+    pub pwm: Option<Pwm>,
+}
+
+/// `[sensors]`, validated: phase-current ADCs and an incremental encoder.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sensors {
+    /// Phases with a current ADC: 2 (a, b; c = -a - b) or 3.
+    pub phases: u32,
+    /// ADC word length: counts run 0 ..= 2^bits - 1.
+    pub adc_bits: u32,
+    /// A per count (the sign of the current sensor included).
+    pub a_per_count: f64,
+    /// The count that reads 0 A.
+    pub offset_counts: f64,
+    /// Encoder counts per mechanical revolution.
+    pub encoder_counts: u32,
+    /// The count at which the electrical angle (the tables' frame) is 0.
+    pub encoder_offset: u32,
+    /// Time constant of the first-order low-pass on the speed from the encoder's count
+    /// difference, s (0: no filter).
+    pub speed_filter_s: f64,
+}
+
+impl Sensors {
+    /// The largest count of the current ADC.
+    pub fn adc_max(&self) -> f64 {
+        ((1u64 << self.adc_bits) - 1) as f64
+    }
+    /// The largest phase current the ADC reads without saturating, A (either sign).
+    pub fn full_scale_a(&self) -> f64 {
+        self.a_per_count.abs() * self.offset_counts.min(self.adc_max() - self.offset_counts)
+    }
+}
+
+/// Timer counting for `[pwm]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Alignment {
+    /// Up-down counting between 0 and `timer_top`: a compare value of `timer_top` is 100 %.
+    Center,
+    /// Up counting from 0 to `timer_top`: a period of `timer_top + 1` counts, a compare
+    /// value of `timer_top + 1` is 100 %.
+    Edge,
+}
+
+/// The modulation of `[pwm]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Modulation {
+    /// Space vector (min-max zero sequence): the hexagon, |phase-voltage span| <= Vdc.
+    Svm,
+    /// Sine: the circle |v| <= Vdc / 2.
+    Sine,
+}
+
+/// `[pwm]`, validated.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pwm {
+    /// The timer's auto-reload value.
+    pub timer_top: u32,
+    pub alignment: Alignment,
+    pub modulation: Modulation,
+}
+
+impl Pwm {
+    /// The compare value of 100 % duty.
+    pub fn full(&self) -> f64 {
+        match self.alignment {
+            Alignment::Center => self.timer_top as f64,
+            Alignment::Edge => self.timer_top as f64 + 1.0,
+        }
+    }
 }
 
 /// The part `[hls]` assumes when `part` is not given: a Zynq UltraScale+ (DSP48E2 slices,
@@ -564,8 +639,14 @@ pub const DEFAULT_FLUX_RANGE: Range = Range { lo: 1e-4, hi: 10.0 };
 
 impl Spec {
     /// Peak phase voltage the inverter can apply in the linear range, V.
+    /// The largest |v| the voltage limit lets through: the circle's radius, or the hexagon's
+    /// corner (2/3 Vdc) with space-vector PWM.
     pub fn vmax(&self) -> f64 {
-        self.vdc / 3f64.sqrt()
+        match self.pwm.map(|p| p.modulation) {
+            Some(Modulation::Svm) => 2.0 * self.vdc / 3.0,
+            Some(Modulation::Sine) => self.vdc / 2.0,
+            None => self.vdc / 3f64.sqrt(),
+        }
     }
     /// Every input file the spec depends on (spec itself, tables), for rebuild tracking.
     pub fn inputs(&self) -> Vec<PathBuf> {
