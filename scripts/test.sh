@@ -60,9 +60,9 @@ done
 
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-for ex in pm270l8 baldor; do
-  spec=examples/$ex/pmsmc.toml
+for spec in examples/pm270l8/pmsmc.toml examples/pm270l8/drive.toml examples/baldor/pmsmc.toml; do
   prefix=$(sed -n 's/^prefix *= *"\([A-Za-z0-9_]*\)".*/\1/p' "$spec")
+  ex=$prefix
   echo "== CLI output for $ex: strict C99 build"
   cargo run -q --release -p pmsmc -- compile "$spec" --target c --out "$tmp/$ex/c" >/dev/null 2>&1
   gcc -std=c99 -Wall -Wextra -Wconversion -Werror -pedantic -c "$tmp/$ex/c/$prefix.c" -I "$tmp/$ex/c" -o "$tmp/$ex/$prefix.o"
@@ -83,8 +83,17 @@ TOML
     && CARGO_TARGET_DIR="$tmp/target" cargo build -q --offline --target thumbv7em-none-eabihf \
     && CARGO_TARGET_DIR="$tmp/target" cargo build -q --offline --target thumbv6m-none-eabi)
 done
-echo "== CLI output for pm270l8: the HLS folder's C-simulation testbench (g++, the ap_types headers the tests fetched)"
+echo "== the README's C firmware example (examples/pm270l8/firmware-c) against the emitted header, strict, host and Cortex-M4"
+gcc -std=c99 -Wall -Wextra -Wconversion -Werror -pedantic -I "$tmp/pm270drive/c" \
+  -c examples/pm270l8/firmware-c/pwm_isr.c -o "$tmp/pwm_isr.o"
+arm-none-eabi-gcc -std=c99 -Wall -Wextra -Wconversion -Werror -pedantic -mcpu=cortex-m4 -mthumb \
+  -mfloat-abi=hard -mfpu=fpv4-sp-d16 -O2 -I "$tmp/pm270drive/c" \
+  -c examples/pm270l8/firmware-c/pwm_isr.c -o "$tmp/pwm_isr_m4.o"
 ap_types="$PWD/${CARGO_TARGET_DIR:-target}/tmp/ap_types"
-cargo run -q --release -p pmsmc -- compile examples/pm270l8/pmsmc.toml --target hls --out "$tmp/hls" >/dev/null 2>&1
-(cd "$tmp/hls" && g++ -std=c++14 -O1 -I. -isystem "$ap_types" ./*.cpp -o tb && ./tb)
+for spec in examples/pm270l8/pmsmc.toml examples/pm270l8/drive.toml; do
+  echo "== CLI output for $spec: the HLS folder's C-simulation testbench (g++, the ap_types headers the tests fetched)"
+  rm -rf "$tmp/hls"
+  cargo run -q --release -p pmsmc -- compile "$spec" --target hls --out "$tmp/hls" >/dev/null 2>&1
+  (cd "$tmp/hls" && g++ -std=c++14 -O1 -I. -isystem "$ap_types" ./*.cpp -o tb && ./tb)
+done
 echo "all checks passed"

@@ -125,7 +125,7 @@ pub fn sequence(p: &Program, inputs: impl IntoIterator<Item = Vec<i64>>, what: &
 }
 
 /// The inputs [`crate::sim::drive`] sets.
-const DRIVEN: [&str; 7] = [
+const DRIVEN: [&str; 11] = [
     "id",
     "iq",
     "theta",
@@ -133,6 +133,10 @@ const DRIVEN: [&str; 7] = [
     "torque_ref",
     "id_ref",
     "iq_ref",
+    "ia_counts",
+    "ib_counts",
+    "ic_counts",
+    "encoder_count",
 ];
 
 /// A closed loop of `n` steps from reset: the program (run by the interpreter) against the

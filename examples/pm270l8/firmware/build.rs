@@ -1,10 +1,14 @@
-//! Compiles the controller from `../pmsmc.toml` (and the FEA table file it names) into
-//! `$OUT_DIR/pm270.rs`, which `src/lib.rs` includes. pmsmc tells cargo to rerun this only
-//! when the spec or the tables change, and leaves the output untouched when it is the same.
+//! Compiles the controllers from `../pmsmc.toml` (dq interface) and `../drive.toml` (counts
+//! in, compare values out), with the FEA table file they name, into `$OUT_DIR/pm270.rs` and
+//! `$OUT_DIR/pm270drive.rs`, which `src/lib.rs` and `src/drive.rs` include. pmsmc tells cargo
+//! to rerun this only when a spec or the tables change, and leaves an output untouched when
+//! it is the same.
 
 fn main() {
-    if let Err(e) = pmsmc::Build::new("../pmsmc.toml").compile() {
-        eprintln!("{e}");
-        std::process::exit(1);
+    for spec in ["../pmsmc.toml", "../drive.toml"] {
+        if let Err(e) = pmsmc::Build::new(spec).compile() {
+            eprintln!("{e}");
+            std::process::exit(1);
+        }
     }
 }

@@ -26,6 +26,9 @@
 
 include!(concat!(env!("OUT_DIR"), "/pm270.rs"));
 
+/// The drop-in form: counts in, compare values out (no conversions written by hand).
+pub mod drive;
+
 use pm270::format;
 /// `x` saturated to `i32`.
 const fn sat32(x: i64) -> i32 {
