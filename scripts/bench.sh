@@ -28,6 +28,26 @@ mkdir -p "$out"
 echo "== building the QEMU plugin ($out/insn_count.so)" >&2
 gcc -shared -fPIC -O2 -Wall -Wextra -Werror -o "$out/insn_count.so" targets/qemu-plugin/insn_count.c
 
+# The drop-in stages, one at a time: examples/pm270l8/drive.toml without [pwm], without
+# [sensors], and without both (the dq interface with the same budgets), each with its own
+# prefix and the table file by absolute path.
+specs="$out/specs"
+mkdir -p "$specs"
+variant() { # variant NAME PREFIX SECTION...
+  local name=$1 prefix=$2
+  shift 2
+  awk -v drop="$*" -v prefix="$prefix" -v csv="$PWD/examples/pm270l8/data/psidq_theta.csv" '
+    BEGIN { n = split(drop, d, " ") }
+    /^\[/ { skip = 0; for (i = 1; i <= n; i++) if ($1 == "[" d[i] "]") skip = 1 }
+    skip { next }
+    /^prefix *=/ { print "prefix = \"" prefix "\""; next }
+    /^file *=/ { print "file = \"" csv "\""; next }
+    { print }' examples/pm270l8/drive.toml > "$specs/$name.toml"
+}
+variant dq pm270dq sensors pwm
+variant sensors pm270sens pwm
+variant pwm pm270pwm sensors
+
 echo "== pmsmc-bench" >&2
 CARGO_BUILD_JOBS=${CARGO_BUILD_JOBS:-1} cargo build -q --release -p pmsmc-bench
 target/release/pmsmc-bench \
@@ -36,4 +56,6 @@ target/release/pmsmc-bench \
   examples/pm270l8/pmsmc.toml:1000:150@grid \
   examples/pm270l8/pmsmc.toml:1000:150@raw \
   examples/baldor/pmsmc.toml:1000:20 \
-  "$@" | tee "$out/bench.md"
+  "$specs/dq.toml:1000:150" "$specs/sensors.toml:1000:150" "$specs/pwm.toml:1000:150" \
+  examples/pm270l8/drive.toml:1000:150 \
+  --added-over pm270dq:pm270sens,pm270pwm,pm270drive "$@" | tee "$out/bench.md"

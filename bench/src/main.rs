@@ -51,6 +51,10 @@ struct Args {
     /// Host timing runs per section (median reported); 0 skips the host figures.
     #[arg(long, default_value_t = 11)]
     host_runs: usize,
+    /// `BASE:A,B,...`: prefixes among the specs measured; a table of the instructions specs
+    /// A, B, ... add to BASE (the drop-in stages against the dq interface).
+    #[arg(long)]
+    added_over: Option<String>,
 }
 
 fn repo_root() -> PathBuf {
@@ -177,7 +181,11 @@ fn main_result(a: &Args) -> Result<()> {
     let json = a.json.clone().unwrap_or_else(|| o.work.join("bench.json"));
     std::fs::write(&json, report::json(&results))
         .context(|| format!("writing {}", json.display()))?;
-    print!("{}", report::markdown(&results));
+    let mut md = report::markdown(&results);
+    if let Some(base) = &a.added_over {
+        md.push_str(&report::added_over(&results, base)?);
+    }
+    print!("{md}");
     eprintln!(
         "wrote {} ({:.1} s)",
         json.display(),

@@ -170,6 +170,46 @@ fn storage(m: &mut String, results: &[SpecResult]) {
     }
 }
 
+/// The instructions each spec adds to spec `base` (by prefix), trace mean, per core and
+/// optimization level: what the `[sensors]` and `[pwm]` stages cost.
+pub fn added_over(results: &[SpecResult], arg: &str) -> crate::error::Result<String> {
+    let (base, rest) = arg.split_once(':').unwrap_or((arg, ""));
+    let others: Vec<&str> = rest.split(',').filter(|x| !x.is_empty()).collect();
+    let Some(b) = results.iter().find(|r| r.prefix == base) else {
+        return crate::error::err(format!(
+            "--added-over {base}: no spec with that prefix was measured"
+        ));
+    };
+    let mut m = String::new();
+    let _ = writeln!(
+        m,
+        "\nInstructions per step each spec adds to `{base}` ({}), fixed point, trace mean (the closed loop at the same operating point, through counts and compare values where the spec has them):\n",
+        b.spec
+    );
+    let cols = [("M4", "-O2"), ("M4", "-Os"), ("M0", "-O2"), ("M0", "-Os")];
+    m.push_str("| spec | M4 -O2 | M4 -Os | M0 -O2 | M0 -Os |\n|---|---:|---:|---:|---:|\n");
+    let _ = writeln!(
+        m,
+        "| {base} (itself) | {} |",
+        cols.map(|(c, o)| trace_mean(b, "fixed", c, o).map_or("-".into(), |x| format!("{x:.1}")))
+            .join(" | ")
+    );
+    for r in results
+        .iter()
+        .filter(|r| others.contains(&r.prefix.as_str()))
+    {
+        let cells =
+            cols.map(
+                |(c, o)| match (trace_mean(r, "fixed", c, o), trace_mean(b, "fixed", c, o)) {
+                    (Some(x), Some(y)) => format!("{x:.1} ({:+.1})", x - y),
+                    _ => "-".into(),
+                },
+            );
+        let _ = writeln!(m, "| {} | {} |", r.prefix, cells.join(" | "));
+    }
+    Ok(m)
+}
+
 /// Everything, as JSON.
 pub fn json(results: &[SpecResult]) -> String {
     let v = serde_json::json!({

@@ -44,16 +44,11 @@ pub struct Section {
 /// zero current commands where the program takes them), driven by `pmsmc::sim::drive`.
 pub fn trace(c: &pmsmc::Compiled, rpm: f64, torque_nm: f64, n: usize) -> Result<Section> {
     let p = &c.program;
-    const DRIVEN: [&str; 7] = [
-        "id",
-        "iq",
-        "theta",
-        "omega",
-        "torque_ref",
-        "id_ref",
-        "iq_ref",
-    ];
-    if let Some(port) = p.inputs.iter().find(|x| !DRIVEN.contains(&x.name.as_str())) {
+    if let Some(port) = p
+        .inputs
+        .iter()
+        .find(|x| !pmsmc::sim::DRIVEN_INPUTS.contains(&x.name.as_str()))
+    {
         return err(format!(
             "{}: input {} is not one the closed-loop driver (pmsmc::sim::drive) sets",
             p.prefix, port.name

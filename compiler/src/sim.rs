@@ -67,6 +67,21 @@ pub fn plant(c: &Compiled, rpm: f64) -> crate::error::Result<Machine> {
     Ok(m)
 }
 
+/// The inputs [`drive`] sets (any program's inputs are among them).
+pub const DRIVEN_INPUTS: [&str; 11] = [
+    "id",
+    "iq",
+    "theta",
+    "omega",
+    "torque_ref",
+    "id_ref",
+    "iq_ref",
+    "ia_counts",
+    "ib_counts",
+    "ic_counts",
+    "encoder_count",
+];
+
 /// The counts a program with `[sensors]` reads at a plant sample: each phase current
 /// through an ADC (`round(i / gain + offset)`, saturated to the ADC's range) and the
 /// mechanical angle through the encoder (`(offset + floor(theta_mech N / 2 pi)) mod N`).

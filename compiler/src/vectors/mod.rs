@@ -125,19 +125,7 @@ pub fn sequence(p: &Program, inputs: impl IntoIterator<Item = Vec<i64>>, what: &
 }
 
 /// The inputs [`crate::sim::drive`] sets.
-const DRIVEN: [&str; 11] = [
-    "id",
-    "iq",
-    "theta",
-    "omega",
-    "torque_ref",
-    "id_ref",
-    "iq_ref",
-    "ia_counts",
-    "ib_counts",
-    "ic_counts",
-    "encoder_count",
-];
+const DRIVEN: [&str; 11] = crate::sim::DRIVEN_INPUTS;
 
 /// A closed loop of `n` steps from reset: the program (run by the interpreter) against the
 /// independent plant of `c`'s FEA data ([`crate::sim::drive`]), at a constant speed of 40 %
