@@ -68,7 +68,7 @@ pub fn plant(c: &Compiled, rpm: f64) -> crate::error::Result<Machine> {
 }
 
 /// The inputs [`drive`] sets (any program's inputs are among them).
-pub const DRIVEN_INPUTS: [&str; 11] = [
+pub const DRIVEN_INPUTS: [&str; 12] = [
     "id",
     "iq",
     "theta",
@@ -80,6 +80,7 @@ pub const DRIVEN_INPUTS: [&str; 11] = [
     "ib_counts",
     "ic_counts",
     "encoder_count",
+    "vdc_counts",
 ];
 
 /// The counts a program with `[sensors]` reads at a plant sample: each phase current
@@ -100,12 +101,13 @@ pub fn sensor_counts(sn: &crate::spec::Sensors, smp: &MachineSample) -> ([f64; 3
 }
 
 /// The inverter a program with `[pwm]` drives: the legs' duties are the compare values over
-/// the compare value of 100 % duty; the spec's DC link and dead time (hard current sign).
-pub fn pwm_inverter(spec: &crate::spec::Spec) -> Inverter {
+/// the compare value of 100 % duty; a DC link of `vdc` and the spec's dead time (hard
+/// current sign).
+pub fn pwm_inverter(spec: &crate::spec::Spec, vdc: f64) -> Inverter {
     Inverter::new(InverterParams {
         dead_time: spec.dead_time,
         limit: Limit::Hexagon,
-        ..InverterParams::ideal(spec.vdc, spec.ts)
+        ..InverterParams::ideal(vdc, spec.ts)
     })
     .expect("a validated spec makes an inverter")
 }
@@ -132,6 +134,22 @@ pub fn drive(
     rpm: f64,
     n: usize,
     cmd: impl Fn(usize) -> [f64; 3],
+    each: impl FnMut(&Sample),
+) {
+    drive_on_bus(c, p, rpm, n, cmd, |_| c.spec.vdc, each)
+}
+
+/// [`drive`] with the DC link at `bus(k)` volts in sample `k`: what a program with a
+/// measured DC link reads (`vdc_counts`, through the ADC model) and what the inverter
+/// gives. A program without that input assumes `inverter.dc_link_v`; the plant's inverter
+/// still has `bus(k)`.
+pub fn drive_on_bus(
+    c: &Compiled,
+    p: &Program,
+    rpm: f64,
+    n: usize,
+    cmd: impl Fn(usize) -> [f64; 3],
+    bus: impl Fn(usize) -> f64,
     mut each: impl FnMut(&Sample),
 ) {
     let spec = &c.spec;
@@ -145,7 +163,6 @@ pub fn drive(
     };
     // With `sampling.delay_samples = 1` the voltage computed from sample k applies from k + 1.
     let mut pending = [0.0f64; 2];
-    let inverter = pwm_inverter(spec);
     let mut pending_m = Modulation::zero();
     for k in 0..n {
         let smp = plant.sample();
@@ -165,11 +182,22 @@ pub fn drive(
                 _ => enc as i64,
             }
         };
+        let vdc = bus(k);
+        let vdc_counts = || -> i64 {
+            let d = spec
+                .sensors
+                .and_then(|s| s.dc_link)
+                .expect("a program with vdc_counts measures the DC link");
+            (vdc / d.v_per_count)
+                .round()
+                .clamp(0.0, ((1u64 << d.adc_bits) - 1) as f64) as i64
+        };
         let inp: Vec<i64> = p
             .inputs
             .iter()
             .map(|port| match port.name.as_str() {
                 n @ ("ia_counts" | "ib_counts" | "ic_counts" | "encoder_count") => count(n),
+                "vdc_counts" => vdc_counts(),
                 "id" => fin("id").quantize(st.id),
                 "iq" => fin("iq").quantize(st.iq),
                 "theta" => binary_angle(smp.theta) as i64,
@@ -196,6 +224,7 @@ pub fn drive(
             } else {
                 m
             };
+            let inverter = pwm_inverter(spec, vdc);
             plant.step(&inverter.applied(&applied));
             continue;
         }

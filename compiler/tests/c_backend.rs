@@ -303,6 +303,15 @@ fn example_baldor_2d_map() {
     check(&c.program, "baldor", 5_000);
 }
 
+/// The drop-in example: counts in, compare values out ([sensors], [pwm]), strict and under
+/// UBSan, against the interpreter.
+#[test]
+fn example_drive_counts_and_compare_values() {
+    let c = pmsmc::compile(&root().join("examples/pm270l8/drive.toml"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    check(&c.program, "pm270drive", 5_000);
+}
+
 /// The header's caller-side conversions: saturating, never wrapping, rounding to nearest
 /// (also where adding 0.5f would round wrongly), angles wrapping; compiled under the strict
 /// flags (with and without the float part) and run under UBSan.

@@ -7,11 +7,14 @@
 //!     only the spec's sensor and PWM numbers, never the IR). The interpreter, the emitted C
 //!     (FFI) and the emitted Rust (proc-macro) give identical bits at every step, and the
 //!     loop makes the commanded torque.
+//!     The DC link sags from 800 V to 620 V halfway: the measured bus moves the limit and the
+//!     modulator's gain with it.
 //! (b) The same three agree on random vectors over the declared ranges (out-of-range counts
-//!     included), and such counts saturate and set their status bit instead of wrapping.
+//!     included), and such counts saturate and set their status bit instead of wrapping; the
+//!     voltage never leaves the hexagon of the bus as measured.
 
 use pmsmc::interp::Interpreter;
-use pmsmc::sim::{drive, output};
+use pmsmc::sim::{drive_on_bus, output};
 use pmsmc_tests::{c_drive, pm270drive, random_vector, rng};
 
 fn compiled() -> pmsmc::Compiled {
@@ -30,12 +33,13 @@ fn closed_loop_from_counts_to_compare_values_is_bit_exact_and_makes_the_torque()
     let mut outs = vec![];
     let (mut t_sum, mut t_min, mut t_max, mut count) = (0.0, f64::MAX, f64::MIN, 0usize);
     let status = p.outputs.iter().position(|o| o.name == "status").unwrap();
-    drive(
+    drive_on_bus(
         &cmp,
         p,
         1000.0,
         n,
         |_| [150.0, 0.0, 0.0],
+        |k| if k < n / 2 { 800.0 } else { 620.0 },
         |smp| {
             trace.push(smp.inputs.to_vec());
             outs.push((smp.outputs.to_vec(), smp.state.to_vec()));
@@ -47,7 +51,7 @@ fn closed_loop_from_counts_to_compare_values_is_bit_exact_and_makes_the_torque()
                     smp.k
                 );
             }
-            if smp.k >= n / 2 {
+            if smp.k >= n / 2 + n / 10 {
                 t_sum += smp.plant.torque;
                 t_min = t_min.min(smp.plant.torque);
                 t_max = t_max.max(smp.plant.torque);
@@ -93,7 +97,14 @@ fn random_counts_bit_exact_and_out_of_range_counts_saturate_and_are_flagged() {
     let mut r = rng(0xd21e);
     let status = p.outputs.iter().position(|o| o.name == "status").unwrap();
     let port = |name: &str| p.inputs.iter().position(|x| x.name == name).unwrap();
-    let (ia, enc) = (port("ia_counts"), port("encoder_count"));
+    let (ia, enc, vdc) = (port("ia_counts"), port("encoder_count"), port("vdc_counts"));
+    let gain = cmp
+        .spec
+        .sensors
+        .and_then(|s| s.dc_link)
+        .unwrap()
+        .v_per_count;
+    let mut limited = 0usize;
     let mut flagged = [0usize; 2];
     for case in 0..30_000 {
         let (mut inp, st) = random_vector(p, &mut r);
@@ -115,6 +126,17 @@ fn random_counts_bit_exact_and_out_of_range_counts_saturate_and_are_flagged() {
         assert_eq!(o_c.to_raw()[..], o_i[..], "C outputs, case {case}");
         assert_eq!(s_r.to_raw()[..], s_i[..], "Rust state, case {case}");
         assert_eq!(s_c.to_raw()[..], s_i[..], "C state, case {case}");
+        // the voltage stays within the hexagon of the measured bus (its corner, 2/3 Vdc),
+        // at most a count of the ADC and the bound of vd, vq beyond it
+        let bus = (inp[vdc].clamp(0, 4095) as f64 * gain).clamp(560.0, 1023.75);
+        let v = output(p, "vd", &o_i).hypot(output(p, "vq", &o_i));
+        assert!(
+            v <= 2.0 / 3.0 * (bus + gain) + 1.0,
+            "|v| = {v} V beyond the hexagon of a {bus} V bus, case {case}"
+        );
+        if v > 0.55 * bus {
+            limited += 1;
+        }
         let word = o_i[status];
         if case % 10 == 3 {
             assert_ne!(word & 1, 0, "ia_counts {} not flagged", inp[ia]);
@@ -126,5 +148,6 @@ fn random_counts_bit_exact_and_out_of_range_counts_saturate_and_are_flagged() {
         }
     }
     assert!(flagged.iter().all(|&f| f > 1000));
+    assert!(limited > 1000, "{limited} cases near the limit");
     assert_eq!(it.overflows, 0, "the overflow proof promises no wrap");
 }

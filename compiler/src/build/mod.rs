@@ -247,7 +247,7 @@ fn sensor_stage(
     spec: &Spec,
     sn: &crate::spec::Sensors,
     flags: &mut Vec<V>,
-) -> (V, V, Option<V>, V) {
+) -> (V, V, Option<V>, V, Option<V>) {
     use std::f64::consts::TAU;
     let r = &spec.ranges;
     let ts = spec.ts;
@@ -436,28 +436,114 @@ fn sensor_stage(
         b.clamp(w_raw, r.omega.lo, r.omega.hi)
     };
     b.name(omega, "omega_c");
-    (id_m, iq_m, Some(theta), omega)
+    // the DC link: counts times the gain, within the range the controller works in
+    let vdc = sn.dc_link.map(|d| {
+        let full = ((1u64 << d.adc_bits) - 1) as f64;
+        let c = b.input(
+            "vdc_counts",
+            "count",
+            Ty::Fixed,
+            0.0,
+            full,
+            &format!(
+                "DC-link voltage, ADC counts (0 ..= {full}; sensors.dc_link_v_per_count = {} V per count)",
+                d.v_per_count
+            ),
+        );
+        b.pin(c, int);
+        let cc = b.clamp(c, 0.0, full);
+        flags.push(cc);
+        let g = b.c(d.v_per_count, "V/count", "sensors.dc_link_v_per_count");
+        let v = b.mul(cc, g, "V");
+        b.name(v, "vdc_measured");
+        let v = b.clamp(v, d.min_v, d.max_v);
+        flags.push(v);
+        b.name(v, "vdc")
+    });
+    (id_m, iq_m, Some(theta), omega, vdc)
 }
 
-/// The `[pwm]` stage: the voltage limit of the modulator and the three compare values.
-/// Space vector: the phase voltages of `u` at the voltage's angle, their span limited to
-/// Vdc (the hexagon, by the division-free disk limit of the span), the min-max zero
-/// sequence; sine: the circle Vdc/2. Compare value = full (1/2 + v_x / Vdc), rounded to
-/// the nearest count, clamped to 0 ..= full. Returns (vd, vq, the limit's scale factor, the
-/// compare values).
-fn pwm_stage(
+/// The DC link the voltage limit and the modulator work with: the constant
+/// `inverter.dc_link_v`, or a measured one. A measured bus `vdc` enters as the pair
+/// `r = vmin / vdc` (the disk limit of `(vdc, 0)` to `vmin`: a reciprocal without division)
+/// and `k = vdc / vmin`; the limit then acts on the command scaled to a bus of `vmin`,
+/// `r u`, with the constant radii of that bus, and scales back by `k`.
+struct Bus {
+    /// `(r, k)` of a measured bus.
+    norm: Option<(V, V)>,
+    /// The bus the radii and the modulator's gain are computed for, V.
+    vref: f64,
+    /// The measured bus, V (for the dead-time compensation).
+    vdc: Option<V>,
+}
+
+impl Bus {
+    fn new(b: &mut Builder, spec: &Spec, vdc: Option<V>) -> Bus {
+        match (vdc, spec.sensors.and_then(|s| s.dc_link)) {
+            (Some(v), Some(d)) => {
+                let zero = b.c(0.0, "V", "the bus is one-dimensional");
+                let (_, _, r) = b.disk_limit(v, zero, d.min_v);
+                b.name(r, "vdc_recip");
+                let inv = b.c(1.0 / d.min_v, "1/V", "1 / sensors.dc_link_min_v");
+                let k = b.mul(v, inv, "1");
+                b.name(k, "vdc_ratio");
+                Bus {
+                    norm: Some((r, k)),
+                    vref: d.min_v,
+                    vdc: Some(v),
+                }
+            }
+            _ => Bus {
+                norm: None,
+                vref: spec.vdc,
+                vdc: None,
+            },
+        }
+    }
+}
+
+/// The voltage limit and, with `[pwm]`, the three compare values. Without `[pwm]` and
+/// with sine PWM the circle (Vdc/sqrt(3), Vdc/2); with space-vector PWM the hexagon: first
+/// the circle 2/3 Vdc around it (it bounds the phase voltages), then the span of the phase
+/// voltages limited to Vdc by the division-free disk limit of the span, and the min-max
+/// zero sequence. Compare value = full (1/2 + v_x / Vdc), rounded to the nearest count,
+/// clamped to 0 ..= full. Returns (vd, vq, the limit's scale factor, the compare values).
+fn limit_stage(
     b: &mut Builder,
     spec: &Spec,
-    pw: &crate::spec::Pwm,
-    u_d: V,
-    u_q: V,
-    (c, s): (V, V),
+    pwm: Option<&crate::spec::Pwm>,
+    (u_d, u_q): (V, V),
+    trig: Option<(V, V)>,
+    bus: &Bus,
 ) -> (V, V, V, Option<[V; 3]>) {
     use crate::spec::Modulation;
-    let vdc = spec.vdc;
     let vmax = spec.vmax();
-    let full = pw.full();
+    let vref = bus.vref;
     let int = Format::new(32, 0);
+    // the command on the bus of vref, and back
+    let (u_d, u_q) = match bus.norm {
+        Some((r, _)) => (b.mul(r, u_d, "V"), b.mul(r, u_q, "V")),
+        None => (u_d, u_q),
+    };
+    let back = |b: &mut Builder, w: V| -> V {
+        match bus.norm {
+            Some((_, k)) => {
+                let v = b.mul(k, w, "V");
+                b.clamp(v, -vmax, vmax)
+            }
+            None => w,
+        }
+    };
+    let (pw, (c, s)) = match (pwm, trig) {
+        (Some(pw), Some(cs)) => (pw, cs),
+        _ => {
+            let (w_d, w_q, scale) = b.disk_limit(u_d, u_q, vref / 3f64.sqrt());
+            let vd = back(b, w_d);
+            let vq = back(b, w_q);
+            return (vd, vq, scale, None);
+        }
+    };
+    let full = pw.full();
     // inverse Park and Clarke of a dq voltage: the three phase voltages
     let phases = |b: &mut Builder, x: V, y: V| -> [V; 3] {
         let a1 = b.mul(x, c, "V");
@@ -479,7 +565,7 @@ fn pwm_stage(
         Modulation::Svm => {
             // first the circle around the hexagon (2/3 Vdc): it bounds the phase voltages,
             // so the span limit's scale multiplies bounded values
-            let (w_d, w_q, s1) = b.disk_limit(u_d, u_q, vmax);
+            let (w_d, w_q, s1) = b.disk_limit(u_d, u_q, 2.0 * vref / 3.0);
             let v = phases(b, w_d, w_q);
             let max_ab = b.select(v[0], v[1], v[0], v[1]);
             let mx = b.select(max_ab, v[2], max_ab, v[2]);
@@ -488,7 +574,7 @@ fn pwm_stage(
             let span = b.sub(mx, mn);
             b.name(span, "v_span");
             let zero = b.c(0.0, "V", "the span limit is one-dimensional");
-            let (_, _, s2) = b.disk_limit(span, zero, vdc);
+            let (_, _, s2) = b.disk_limit(span, zero, vref);
             // the zero sequence -(max + min)/2 takes every phase into the middle of the link
             let mid = b.add(mx, mn);
             let m_half = b.c(-0.5, "1", "-1/2 (min-max zero sequence)");
@@ -500,24 +586,28 @@ fn pwm_stage(
             });
             let vd = b.mul(s2, w_d, "V");
             let vq = b.mul(s2, w_q, "V");
-            // the whole limit's scale: 1 exactly when neither limit acted
-            let scale = b.mul(s1, s2, "1");
             // |v| <= 2/3 of the span: the clamps never act on the exact value, they restore
             // the range the hexagon gives
             let vd = b.clamp(vd, -vmax, vmax);
             let vq = b.clamp(vq, -vmax, vmax);
-            (vd, vq, scale, v_abc)
+            // the whole limit's scale: 1 exactly when neither limit acted
+            let scale = b.mul(s1, s2, "1");
+            (back(b, vd), back(b, vq), scale, v_abc)
         }
         Modulation::Sine => {
-            let (vd, vq, scale) = b.disk_limit(u_d, u_q, vmax);
-            let v_abc = phases(b, vd, vq);
-            (vd, vq, scale, v_abc)
+            let (w_d, w_q, scale) = b.disk_limit(u_d, u_q, vref / 2.0);
+            let v_abc = phases(b, w_d, w_q);
+            (back(b, w_d), back(b, w_q), scale, v_abc)
         }
     };
     let k = b.c(
-        full / vdc,
+        full / vref,
         "count/V",
-        "the compare value of 100 % duty (pwm.timer_top, + 1 edge-aligned) / inverter.dc_link_v",
+        if bus.norm.is_some() {
+            "the compare value of 100 % duty (pwm.timer_top, + 1 edge-aligned) / sensors.dc_link_min_v (the voltages are scaled to that bus)"
+        } else {
+            "the compare value of 100 % duty (pwm.timer_top, + 1 edge-aligned) / inverter.dc_link_v"
+        },
     );
     let c0 = b.c(
         full / 2.0 + 0.5,
@@ -585,7 +675,7 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
     let needs_angle = has_angle || spec.sensors.is_some() || spec.pwm.is_some();
     // the clamps whose action the status word reports, in order
     let mut flags: Vec<V> = vec![];
-    let (id_m, iq_m, angle, omega) = match spec.sensors {
+    let (id_m, iq_m, angle, omega, vdc_in) = match spec.sensors {
         Some(sn) => sensor_stage(b, spec, &sn, &mut flags),
         None => {
             let id_in = b.input(
@@ -628,9 +718,10 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
             let omega = b.clamp(omega_in, r.omega.lo, r.omega.hi);
             b.name(omega, "omega_c");
             flags.extend([id_m, iq_m, omega]);
-            (id_m, iq_m, theta, omega)
+            (id_m, iq_m, theta, omega, None)
         }
     };
+    let bus = Bus::new(b, spec, vdc_in);
     // the angle the lookups read (none for a map without position dependence)
     let theta = if has_angle { angle } else { None };
     // The rotor angle where each part of the step acts (docs/controllers.md, "Delay"): the
@@ -1181,16 +1272,33 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
             let sbc = b.add(sig[1], sig[2]);
             let hbc = b.mul(half, sbc, "1");
             let a0 = b.sub(sig[0], hbc);
-            let k_al = b.c(
-                2.0 / 3.0 * vdt,
-                "V",
-                "2/3 Vdc td / Ts = 2/3 inverter.dc_link_v * inverter.dead_time_s / sampling.period_s",
-            );
-            let k_be = b.c(
-                vdt / 3.0f64.sqrt(),
-                "V",
-                "Vdc td / Ts / sqrt(3) = inverter.dc_link_v * inverter.dead_time_s / sampling.period_s / sqrt(3)",
-            );
+            let (k_al, k_be) = match bus.vdc {
+                Some(v) => {
+                    let a = b.c(
+                        2.0 / 3.0 * spec.dead_time / ts,
+                        "1",
+                        "2/3 td / Ts = 2/3 inverter.dead_time_s / sampling.period_s",
+                    );
+                    let c = b.c(
+                        spec.dead_time / ts / 3.0f64.sqrt(),
+                        "1",
+                        "td / Ts / sqrt(3) = inverter.dead_time_s / sampling.period_s / sqrt(3)",
+                    );
+                    (b.mul(v, a, "V"), b.mul(v, c, "V"))
+                }
+                None => (
+                    b.c(
+                        2.0 / 3.0 * vdt,
+                        "V",
+                        "2/3 Vdc td / Ts = 2/3 inverter.dc_link_v * inverter.dead_time_s / sampling.period_s",
+                    ),
+                    b.c(
+                        vdt / 3.0f64.sqrt(),
+                        "V",
+                        "Vdc td / Ts / sqrt(3) = inverter.dc_link_v * inverter.dead_time_s / sampling.period_s / sqrt(3)",
+                    ),
+                ),
+            };
             sig[1] = b.sub(sig[1], sig[2]);
             let v_al = b.mul(k_al, a0, "V");
             let v_be = b.mul(k_be, sig[1], "V");
@@ -1210,13 +1318,8 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
         b.name(u_q, "v_sum_q");
         // The voltage limit: without [pwm] and with sine PWM the circle, (vd, vq) =
         // v * min(1, Vmax / |v|), without division; with space-vector PWM the hexagon.
-        let (vd, vq, scale, cmp) = match (spec.pwm, v_trig) {
-            (Some(pw), Some(cs)) => pwm_stage(b, spec, &pw, u_d, u_q, cs),
-            _ => {
-                let (vd, vq, scale) = b.disk_limit(u_d, u_q, vmax);
-                (vd, vq, scale, None)
-            }
-        };
+        let (vd, vq, scale, cmp) =
+            limit_stage(b, spec, spec.pwm.as_ref(), (u_d, u_q), v_trig, &bus);
         b.name(scale, "v_scale");
         if cc.model_tracking > 0.0 {
             track = Some((scale, cc.model_tracking));

@@ -42,6 +42,9 @@ struct RawSensors {
     encoder_counts: S<i64>,
     encoder_offset_counts: Option<S<i64>>,
     speed_filter_s: S<f64>,
+    dc_link_v_per_count: Option<S<f64>>,
+    dc_link_adc_bits: Option<S<i64>>,
+    dc_link_min_v: Option<S<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -1729,7 +1732,7 @@ impl Cx<'_> {
             None => None,
         };
         let sensors = match &raw.sensors {
-            Some(x) => Some(self.sensors(x, &ranges, pole_pairs, ts)?),
+            Some(x) => Some(self.sensors(x, &ranges, pole_pairs, ts, vdc)?),
             None => None,
         };
 
@@ -1955,6 +1958,7 @@ impl Cx<'_> {
         ranges: &Ranges,
         pole_pairs: u32,
         ts: f64,
+        vdc: f64,
     ) -> Result<Sensors> {
         let x = raw.get_ref();
         let int = |v: &S<i64>, key: &str, lo: i64, hi: i64, what: &str| -> Result<i64> {
@@ -2026,6 +2030,79 @@ impl Cx<'_> {
             |t| (0.0..=10.0).contains(&t),
             "a filter time constant in s, 0 (no filter) to 10",
         )?;
+        let dc_link = match &x.dc_link_v_per_count {
+            Some(g) => {
+                let v_per_count = self.num(
+                    g,
+                    "sensors.dc_link_v_per_count",
+                    |v| v > 0.0 && v < 1e3,
+                    "V per DC-link ADC count, > 0 and < 1000",
+                )?;
+                let bits = match &x.dc_link_adc_bits {
+                    Some(v) => int(
+                        v,
+                        "sensors.dc_link_adc_bits",
+                        8,
+                        16,
+                        "an ADC word length in bits",
+                    )? as u32,
+                    None => adc_bits,
+                };
+                let max_v = v_per_count * ((1u64 << bits) - 1) as f64;
+                if max_v < vdc {
+                    return Err(self.err(
+                        g,
+                        "sensors.dc_link_v_per_count",
+                        format!(
+                            "the DC-link ADC reads at most {max_v:.4} V ({} counts of {v_per_count} V), below the nominal inverter.dc_link_v = {vdc} V; raise the gain",
+                            (1u64 << bits) - 1
+                        ),
+                    ));
+                }
+                let min_v = self.opt_num(
+                    &x.dc_link_min_v,
+                    0.5 * vdc,
+                    "sensors.dc_link_min_v",
+                    |v| v > 0.0 && v < vdc,
+                    &format!("the lowest bus voltage the controller works at, V, > 0 and below inverter.dc_link_v = {vdc}"),
+                )?;
+                if max_v / min_v > 64.0 {
+                    return Err(self.err(
+                        x.dc_link_min_v.as_ref().unwrap_or(g),
+                        "sensors.dc_link_min_v",
+                        format!("the bus may range from {min_v} V to the ADC's {max_v:.1} V, more than 64:1; raise dc_link_min_v"),
+                    ));
+                }
+                Some(DcLinkSensor {
+                    v_per_count,
+                    adc_bits: bits,
+                    min_v,
+                    max_v,
+                })
+            }
+            None => {
+                let stray = [
+                    (
+                        "dc_link_adc_bits",
+                        x.dc_link_adc_bits.as_ref().map(|v| v.span().start),
+                    ),
+                    (
+                        "dc_link_min_v",
+                        x.dc_link_min_v.as_ref().map(|v| v.span().start),
+                    ),
+                ];
+                for (k, at) in stray {
+                    if let Some(at) = at {
+                        return Err(self.diag_at(
+                            at,
+                            &format!("sensors.{k}"),
+                            "a DC-link measurement needs `dc_link_v_per_count` (without it the DC link is inverter.dc_link_v)".to_string(),
+                        ));
+                    }
+                }
+                None
+            }
+        };
         let s = Sensors {
             phases,
             adc_bits,
@@ -2034,6 +2111,7 @@ impl Cx<'_> {
             encoder_counts,
             encoder_offset,
             speed_filter_s,
+            dc_link,
         };
         let i_max = [ranges.id.lo, ranges.id.hi]
             .iter()

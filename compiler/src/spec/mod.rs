@@ -379,6 +379,23 @@ pub struct Sensors {
     /// Time constant of the first-order low-pass on the speed from the encoder's count
     /// difference, s (0: no filter).
     pub speed_filter_s: f64,
+    /// A measured DC link: the input `vdc_counts` read as `counts * v_per_count`, clamped to
+    /// `[min_v, max_v]`; `None`: the DC link is `inverter.dc_link_v`.
+    pub dc_link: Option<DcLinkSensor>,
+}
+
+/// The DC-link voltage measurement of `[sensors]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DcLinkSensor {
+    /// V per count.
+    pub v_per_count: f64,
+    /// ADC word length.
+    pub adc_bits: u32,
+    /// The lowest bus voltage the controller works at (readings below are clamped to it
+    /// and flagged), V.
+    pub min_v: f64,
+    /// The ADC's full-scale reading, V.
+    pub max_v: f64,
 }
 
 impl Sensors {
@@ -642,10 +659,20 @@ impl Spec {
     /// The largest |v| the voltage limit lets through: the circle's radius, or the hexagon's
     /// corner (2/3 Vdc) with space-vector PWM.
     pub fn vmax(&self) -> f64 {
+        let vdc = self.vdc_max();
         match self.pwm.map(|p| p.modulation) {
-            Some(Modulation::Svm) => 2.0 * self.vdc / 3.0,
-            Some(Modulation::Sine) => self.vdc / 2.0,
-            None => self.vdc / 3f64.sqrt(),
+            Some(Modulation::Svm) => 2.0 * vdc / 3.0,
+            Some(Modulation::Sine) => vdc / 2.0,
+            None => vdc / 3f64.sqrt(),
+        }
+    }
+
+    /// The largest DC-link voltage the step sees: the measurement's full scale, or the
+    /// constant `inverter.dc_link_v`.
+    pub fn vdc_max(&self) -> f64 {
+        match self.sensors.and_then(|s| s.dc_link) {
+            Some(d) => d.max_v,
+            None => self.vdc,
         }
     }
     /// Every input file the spec depends on (spec itself, tables), for rebuild tracking.

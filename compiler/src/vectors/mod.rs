@@ -125,7 +125,7 @@ pub fn sequence(p: &Program, inputs: impl IntoIterator<Item = Vec<i64>>, what: &
 }
 
 /// The inputs [`crate::sim::drive`] sets.
-const DRIVEN: [&str; 11] = crate::sim::DRIVEN_INPUTS;
+const DRIVEN: [&str; 12] = crate::sim::DRIVEN_INPUTS;
 
 /// A closed loop of `n` steps from reset: the program (run by the interpreter) against the
 /// independent plant of `c`'s FEA data ([`crate::sim::drive`]), at a constant speed of 40 %

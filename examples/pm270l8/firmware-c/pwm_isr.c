@@ -10,7 +10,7 @@
 #include <stdint.h>
 #include "pm270drive.h"
 
-extern volatile uint32_t ADC1_DR, ADC2_DR, TIM2_CNT, TIM1_CCR1, TIM1_CCR2, TIM1_CCR3;
+extern volatile uint32_t ADC1_DR, ADC2_DR, ADC3_DR, TIM2_CNT, TIM1_CCR1, TIM1_CCR2, TIM1_CCR3;
 extern volatile float torque_cmd_nm; /* from the speed loop or the bus */
 volatile uint32_t sensor_faults;
 
@@ -22,6 +22,7 @@ void TIM1_UP_IRQHandler(void) /* 20 kHz, at the counter's valley */
     pm270drive_outputs_t out;
     in.ia_counts = pm270drive_in_ia_counts_from_raw(ADC1_DR);
     in.ib_counts = pm270drive_in_ib_counts_from_raw(ADC2_DR);
+    in.vdc_counts = pm270drive_in_vdc_counts_from_raw(ADC3_DR);
     in.encoder_count = pm270drive_in_encoder_count_from_raw(TIM2_CNT);
     in.torque_ref = pm270drive_in_torque_ref_from_si(torque_cmd_nm);
     pm270drive_step(&state, &in, &out);

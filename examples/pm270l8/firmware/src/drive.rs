@@ -9,18 +9,19 @@ include!(concat!(env!("OUT_DIR"), "/pm270drive.rs"));
 use pm270drive::{step, Inputs, State};
 
 /// The body of the PWM-synchronous interrupt (20 kHz, at the counter's valley): the two
-/// phase-current ADC results, the encoder counter and the torque command (Nm; converted and
+/// phase-current and the DC-link ADC results, the encoder counter and the torque command (Nm; converted and
 /// saturated caller side, the step itself has no floating point) in; the timer's
 /// compare values for phases a, b, c and the status word (0: every reading in range) out.
 pub fn on_pwm_interrupt(
     state: &mut State,
-    adc: [u16; 2],
+    adc: [u16; 3],
     encoder: u16,
     torque_nm: f32,
 ) -> ([u32; 3], u32) {
     let inputs = Inputs {
         ia_counts: Inputs::ia_counts_from_raw(adc[0].into()),
         ib_counts: Inputs::ib_counts_from_raw(adc[1].into()),
+        vdc_counts: Inputs::vdc_counts_from_raw(adc[2].into()),
         encoder_count: Inputs::encoder_count_from_raw(encoder.into()),
         torque_ref: Inputs::torque_ref_from_si(torque_nm),
     };
@@ -36,13 +37,13 @@ mod tests {
     #[test]
     fn compare_values_are_centred_and_a_bad_reading_is_flagged() {
         let mut s = State::reset();
-        let (cmp, status) = on_pwm_interrupt(&mut s, [2048, 2048], 0, 0.0);
+        let (cmp, status) = on_pwm_interrupt(&mut s, [2048, 2048, 3200], 0, 0.0);
         assert_eq!(status, 0);
         // space-vector PWM centres the phases: (max + min) / 2 is half of timer_top = 4250
         let (mx, mn) = (cmp.iter().max().unwrap(), cmp.iter().min().unwrap());
         assert!((mx + mn).abs_diff(4250) <= 2, "{cmp:?}");
         // a 16-bit reading from a 12-bit ADC: saturated at 4095 and reported, never wrapped
-        let (_, status) = on_pwm_interrupt(&mut s, [65535, 2048], 0, 0.0);
+        let (_, status) = on_pwm_interrupt(&mut s, [65535, 2048, 3200], 0, 0.0);
         assert_eq!(status & 1, 1, "status {status:#x}");
     }
 }
