@@ -178,6 +178,11 @@ fn disk_limited(p: &Program, it: &Interpreter) -> bool {
         else {
             return false;
         };
+        // the reciprocal of a measured DC link is a disk limit that always limits; it limits
+        // no voltage
+        if p.nodes[x].name.as_deref() == Some("vdc") {
+            return false;
+        }
         let raw = |n: usize| match it.value(n) {
             Val::Raw(r) => r as i128,
             _ => 0,

@@ -510,14 +510,12 @@ impl Bus {
 /// clamped to 0 ..= full. Returns (vd, vq, the limit's scale factor, the compare values).
 fn limit_stage(
     b: &mut Builder,
-    spec: &Spec,
     pwm: Option<&crate::spec::Pwm>,
     (u_d, u_q): (V, V),
     trig: Option<(V, V)>,
     bus: &Bus,
 ) -> (V, V, V, Option<[V; 3]>) {
     use crate::spec::Modulation;
-    let vmax = spec.vmax();
     let vref = bus.vref;
     let int = Format::new(32, 0);
     // the command on the bus of vref, and back
@@ -525,12 +523,10 @@ fn limit_stage(
         Some((r, _)) => (b.mul(r, u_d, "V"), b.mul(r, u_q, "V")),
         None => (u_d, u_q),
     };
+    // (|k w| <= vmax by the ranges of k and w: no clamp needed)
     let back = |b: &mut Builder, w: V| -> V {
         match bus.norm {
-            Some((_, k)) => {
-                let v = b.mul(k, w, "V");
-                b.clamp(v, -vmax, vmax)
-            }
+            Some((_, k)) => b.mul(k, w, "V"),
             None => w,
         }
     };
@@ -584,12 +580,9 @@ fn limit_stage(
                 let y = b.add(x, v0);
                 b.mul(s2, y, "V")
             });
+            // s2 <= 1 and |w| <= 2/3 vref: within the hexagon's corner by the ranges
             let vd = b.mul(s2, w_d, "V");
             let vq = b.mul(s2, w_q, "V");
-            // |v| <= 2/3 of the span: the clamps never act on the exact value, they restore
-            // the range the hexagon gives
-            let vd = b.clamp(vd, -vmax, vmax);
-            let vq = b.clamp(vq, -vmax, vmax);
             // the whole limit's scale: 1 exactly when neither limit acted
             let scale = b.mul(s1, s2, "1");
             (back(b, vd), back(b, vq), scale, v_abc)
@@ -1318,8 +1311,7 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
         b.name(u_q, "v_sum_q");
         // The voltage limit: without [pwm] and with sine PWM the circle, (vd, vq) =
         // v * min(1, Vmax / |v|), without division; with space-vector PWM the hexagon.
-        let (vd, vq, scale, cmp) =
-            limit_stage(b, spec, spec.pwm.as_ref(), (u_d, u_q), v_trig, &bus);
+        let (vd, vq, scale, cmp) = limit_stage(b, spec.pwm.as_ref(), (u_d, u_q), v_trig, &bus);
         b.name(scale, "v_scale");
         if cc.model_tracking > 0.0 {
             track = Some((scale, cc.model_tracking));
