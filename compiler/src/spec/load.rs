@@ -1727,6 +1727,13 @@ impl Cx<'_> {
                         "with [pwm] the modulator sets the voltage limit (the hexagon for modulation = \"svm\", the circle Vdc/2 for \"sine\"); remove `inverter.limit`",
                     ));
                 }
+                if !emit.current {
+                    return Err(self.err(
+                        &p.get_ref().timer_top,
+                        "pwm.timer_top",
+                        "[pwm] turns the current controller's voltage into compare values, but controller.emit has no \"current\"; add it or remove [pwm]",
+                    ));
+                }
                 Some(self.pwm(p.get_ref())?)
             }
             None => None,
