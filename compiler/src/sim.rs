@@ -140,9 +140,9 @@ pub fn drive(
 }
 
 /// [`drive`] with the DC link at `bus(k)` volts in sample `k`: what a program with a
-/// measured DC link reads (`vdc_counts`, through the ADC model) and what the inverter
-/// gives. A program without that input assumes `inverter.dc_link_v`; the plant's inverter
-/// still has `bus(k)`.
+/// measured DC link reads (`vdc_counts`, through the ADC model) and, with `[pwm]`, what
+/// the inverter gives. A program without that input assumes `inverter.dc_link_v`; one
+/// without `[pwm]` drives the plant with its dq voltages directly (no inverter).
 pub fn drive_on_bus(
     c: &Compiled,
     p: &Program,
