@@ -151,3 +151,64 @@ fn random_counts_bit_exact_and_out_of_range_counts_saturate_and_are_flagged() {
     assert!(limited > 1000, "{limited} cases near the limit");
     assert_eq!(it.overflows, 0, "the overflow proof promises no wrap");
 }
+
+/// Three current ADCs (`current_phases = 3`, the three-phase Clarke transform) and sine PWM:
+/// the interpreter's closed loop through counts and compare values makes the torque, and a
+/// phase reading out of range is flagged.
+#[test]
+fn three_phase_currents_and_sine_pwm_close_the_loop() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let data = root.join("examples/pm270l8/data/psidq_theta.csv");
+    let mut text = std::fs::read_to_string(root.join("examples/pm270l8/drive.toml"))
+        .unwrap()
+        .replace(
+            "\"data/psidq_theta.csv\"",
+            &format!("{:?}", data.display().to_string()),
+        );
+    for (key, line) in [
+        ("current_phases", "current_phases = 3"),
+        ("modulation", "modulation = \"sine\""),
+    ] {
+        text = pmsmc_tests::edit_line(&text, key, line);
+    }
+    let dir = std::env::temp_dir().join(format!("pmsmc-drive3-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let spec = dir.join("pmsmc.toml");
+    std::fs::write(&spec, text).unwrap();
+    let cmp = pmsmc::compile(&spec).unwrap_or_else(|e| panic!("{e}"));
+    let p = &cmp.program;
+    assert!(p.inputs.iter().any(|x| x.name == "ic_counts"));
+    let n = 4000;
+    let (mut t_sum, mut count) = (0.0, 0usize);
+    drive_on_bus(
+        &cmp,
+        p,
+        1000.0,
+        n,
+        |_| [150.0, 0.0, 0.0],
+        |_| 800.0,
+        |smp| {
+            if smp.k >= n / 2 {
+                t_sum += smp.plant.torque;
+                count += 1;
+            }
+        },
+    );
+    let mean = t_sum / count as f64;
+    assert!(
+        (mean - 150.0).abs() < 3.0,
+        "three phases, sine PWM: mean torque {mean:.2} Nm"
+    );
+    let mut it = Interpreter::new(p);
+    let mut s = it.reset_state();
+    let ic = p.inputs.iter().position(|x| x.name == "ic_counts").unwrap();
+    let status = p.outputs.iter().position(|o| o.name == "status").unwrap();
+    let mut inp: Vec<i64> = p.inputs.iter().map(|_| 2048).collect();
+    inp[ic] = 5000;
+    let o = it.step(&mut s, &inp);
+    assert_ne!(
+        o[status] & 4,
+        0,
+        "ic_counts 5000 of a 12-bit ADC not flagged"
+    );
+}

@@ -269,8 +269,8 @@ fn sensor_stage(
             0.0,
             adc_max,
             &format!(
-                "phase {ph} current, ADC counts (0 ..= {adc_max}; {} A at sensors.current_offset_counts = {}, sensors.current_a_per_count = {} A per count)",
-                0, sn.offset_counts, sn.a_per_count
+                "phase {ph} current, ADC counts (0 ..= {adc_max}; 0 A at sensors.current_offset_counts = {}, sensors.current_a_per_count = {} A per count)",
+                sn.offset_counts, sn.a_per_count
             ),
         );
         b.pin(c, int);
