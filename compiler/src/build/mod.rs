@@ -1353,13 +1353,21 @@ fn build_with(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
         b.state_budget(k_rq, BudgetKind::Current);
         b.output(
             "vd",
-            "d-axis voltage command, limited to the inverter's circle",
+            if spec.pwm.is_some() {
+                "d-axis voltage command, limited by the modulator ([pwm])"
+            } else {
+                "d-axis voltage command, limited to the inverter's circle"
+            },
             vd,
             BudgetKind::Voltage,
         );
         b.output(
             "vq",
-            "q-axis voltage command, limited to the inverter's circle",
+            if spec.pwm.is_some() {
+                "q-axis voltage command, limited by the modulator ([pwm])"
+            } else {
+                "q-axis voltage command, limited to the inverter's circle"
+            },
             vq,
             BudgetKind::Voltage,
         );
