@@ -197,11 +197,16 @@ pub fn ref_output(o: &RefOutputs, name: &str) -> f64 {
 /// The example spec with whole-line edits (`(key, new line)` replaces the line of `key`),
 /// written to a temporary folder with the table path made absolute; compiled.
 pub fn variant(tag: &str, edits: &[(&str, &str)]) -> pmsmc::Compiled {
+    variant_of(&spec_path(), tag, edits)
+}
+
+/// [`variant`] of another spec of `examples/pm270l8/` (one that names the same table file).
+pub fn variant_of(base: &std::path::Path, tag: &str, edits: &[(&str, &str)]) -> pmsmc::Compiled {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let dir = std::env::temp_dir().join(format!("pmsmc-variant-{}-{tag}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let data = root.join("examples/pm270l8/data/psidq_theta.csv");
-    let mut text = std::fs::read_to_string(spec_path()).unwrap().replace(
+    let mut text = std::fs::read_to_string(base).unwrap().replace(
         "\"data/psidq_theta.csv\"",
         &format!("{:?}", data.display().to_string()),
     );

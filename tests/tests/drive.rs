@@ -157,25 +157,16 @@ fn random_counts_bit_exact_and_out_of_range_counts_saturate_and_are_flagged() {
 /// phase reading out of range is flagged.
 #[test]
 fn three_phase_currents_and_sine_pwm_close_the_loop() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let data = root.join("examples/pm270l8/data/psidq_theta.csv");
-    let mut text = std::fs::read_to_string(root.join("examples/pm270l8/drive.toml"))
-        .unwrap()
-        .replace(
-            "\"data/psidq_theta.csv\"",
-            &format!("{:?}", data.display().to_string()),
-        );
-    for (key, line) in [
-        ("current_phases", "current_phases = 3"),
-        ("modulation", "modulation = \"sine\""),
-    ] {
-        text = pmsmc_tests::edit_line(&text, key, line);
-    }
-    let dir = std::env::temp_dir().join(format!("pmsmc-drive3-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let spec = dir.join("pmsmc.toml");
-    std::fs::write(&spec, text).unwrap();
-    let cmp = pmsmc::compile(&spec).unwrap_or_else(|e| panic!("{e}"));
+    let base =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/pm270l8/drive.toml");
+    let cmp = pmsmc_tests::variant_of(
+        &base,
+        "drive3",
+        &[
+            ("current_phases", "current_phases = 3"),
+            ("modulation", "modulation = \"sine\""),
+        ],
+    );
     let p = &cmp.program;
     assert!(p.inputs.iter().any(|x| x.name == "ic_counts"));
     let n = 4000;
