@@ -67,8 +67,13 @@ pub fn compile_with(
     )?;
     mark("model");
     spec::check_gains(&spec, &model)?;
-    let mut program = controller::build(&spec, &model)
-        .map_err(|e| located(&spec, e.file(&spec.path), "target.table_bytes_max"))?;
+    let mut program = controller::build(&spec, &model).map_err(|e| {
+        let key = e
+            .field
+            .clone()
+            .unwrap_or_else(|| "target.table_bytes_max".to_string());
+        located(&spec, e.file(&spec.path), &key)
+    })?;
     mark("build (tables chosen)");
     // What quantize refuses because of the spec (an input-kind error) is reported against
     // the spec: a budget that cannot be met names its key and line; a magnitude refusal says

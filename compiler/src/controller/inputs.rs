@@ -211,8 +211,9 @@ fn torque_command(b: &mut Builder, env: &Env) -> (V, V) {
 
 /// The status word (`controller.emit` has "status"): a bit per clamped input, in input
 /// order (the angle is periodic and has no clamp), set when the input lay outside its
-/// declared range and the clamp acted.
-pub(super) fn status(b: &mut Builder, flags: &[V], c: &Commands) -> V {
+/// declared range and the clamp acted; then a bit per controller clamp in `controller`
+/// (with the `"mtpa"` reference: the torque command saturated at the envelope).
+pub(super) fn status(b: &mut Builder, flags: &[V], c: &Commands, controller: &[V]) -> V {
     let mut cs = flags.to_vec();
     cs.extend(c.torque.map(|t| t.0));
     if let Some((d, q)) = c.currents {
@@ -221,6 +222,7 @@ pub(super) fn status(b: &mut Builder, flags: &[V], c: &Commands) -> V {
     if let Some((d, q)) = c.v_applied {
         cs.extend([d, q]);
     }
+    cs.extend_from_slice(controller);
     let s = b.status(cs);
     b.name(s, "status")
 }

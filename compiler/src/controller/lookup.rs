@@ -43,6 +43,8 @@ struct Registered {
     name: String,
     doc: String,
     field: Field,
+    /// A tighter table budget than the spec's, as a fraction of the field's largest |value|.
+    tolerance: Option<f64>,
 }
 
 /// One IR table made for a registered quantity, at a given slicing.
@@ -155,6 +157,7 @@ impl<'m> Lookups<'m> {
             name: name.to_string(),
             doc,
             field,
+            tolerance: None,
         });
         Key(self.regs.len() - 1)
     }
@@ -228,7 +231,10 @@ impl<'m> Lookups<'m> {
             ),
             None => (reg.name.clone(), reg.doc.clone()),
         };
-        let opts = self.opts;
+        let mut opts = self.opts;
+        if let Some(t) = reg.tolerance {
+            opts.tolerance = opts.tolerance.min(t);
+        }
         let cands = self
             .sel
             .cache
@@ -386,6 +392,17 @@ impl<'m> Lookups<'m> {
 
     /// Register a field of the caller's own (axes other than the model's currents).
     pub fn table_field(&mut self, field: Field, doc: &str) -> Key {
+        self.register_field(field, doc, None)
+    }
+
+    /// [`Lookups::table_field`] stored within `tolerance` of the field's largest |value|
+    /// where that is tighter than the spec's table budget (a table whose error another
+    /// stage amplifies).
+    pub fn table_field_within(&mut self, field: Field, doc: &str, tolerance: f64) -> Key {
+        self.register_field(field, doc, Some(tolerance))
+    }
+
+    fn register_field(&mut self, field: Field, doc: &str, tolerance: Option<f64>) -> Key {
         if let Some(k) = self.regs.iter().position(|r| r.name == field.name) {
             return Key(k);
         }
@@ -393,6 +410,7 @@ impl<'m> Lookups<'m> {
             name: field.name.clone(),
             doc: doc.to_string(),
             field,
+            tolerance,
         });
         Key(self.regs.len() - 1)
     }

@@ -17,11 +17,13 @@ mod inputs;
 mod limit;
 mod lookup;
 mod model_step;
+pub mod mtpa;
 mod sensors;
 mod states;
 mod torque;
 
 pub use builder::Builder;
+pub use mtpa::{trajectory, Trajectory};
 pub use torque::inverse as torque_inverse;
 
 use crate::compress;
@@ -139,7 +141,12 @@ pub fn current_step(spec: &Spec, model: &BehaviorModel) -> f64 {
 /// pass builds with that pick. Tables that fit no limit are an input error naming
 /// `target.table_bytes_max`.
 pub fn build(spec: &Spec, model: &BehaviorModel) -> Result<Program> {
-    let (p, sel) = build_pass(spec, model, Selection::default());
+    let traj = match spec.torque_controller.and_then(|t| t.mtpa()) {
+        Some(_) if spec.emit.torque_ripple => Some(mtpa::trajectory(spec, model)?),
+        _ => None,
+    };
+    let traj = traj.as_ref();
+    let (p, sel) = build_pass(spec, model, Selection::default(), traj);
     let p = match (spec.target.optimize, spec.target.table_bytes_max) {
         (crate::spec::Optimize::Speed, Some(max)) if p.table_bytes() > max => {
             let plan = fit_bytes(&sel, max);
@@ -148,7 +155,7 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Result<Program> {
                 plan,
                 made: vec![],
             };
-            build_pass(spec, model, sel).0
+            build_pass(spec, model, sel, traj).0
         }
         _ => p,
     };
@@ -211,8 +218,14 @@ fn fit_bytes(sel: &Selection, max: usize) -> std::collections::HashMap<String, u
     pick
 }
 
-/// One pass of the builder: the stages in the order the step runs them.
-fn build_pass(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, Selection) {
+/// One pass of the builder: the stages in the order the step runs them (`traj`: the tables
+/// of the `"mtpa"` current reference).
+fn build_pass(
+    spec: &Spec,
+    model: &BehaviorModel,
+    sel: Selection,
+    traj: Option<&Trajectory>,
+) -> (Program, Selection) {
     let env = Env { spec, model };
     let mut b = new_program(spec, model);
     // the clamps whose action the status word reports, in order
@@ -224,10 +237,6 @@ fn build_pass(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
     let bus = limit::Bus::new(&mut b, spec, m.vdc);
     let angles = inputs::angles(&mut b, &env, &m);
     let cmd = inputs::commands(&mut b, &env);
-    let status = spec
-        .emit
-        .status
-        .then(|| inputs::status(&mut b, &flags, &cmd));
     let st = states::declare(&mut b, &env);
     // the angle the lookups read (none for a map without position dependence)
     let theta = m.theta.filter(|_| env.has_angle());
@@ -247,9 +256,12 @@ fn build_pass(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
     };
     let t_est = torque::estimate(&mut cx, &at_est);
     // 2. Torque-ripple controller, or the current commands as inputs.
+    let mut saturated = None;
     let (cmds, tpi) = match (cmd.torque, st.torque_integ) {
         (Some((_, taken)), Some(integ)) => {
-            let (c, t) = torque::pi(&mut cx, taken, t_est, integ, angles.cmd);
+            let (c, t, flag) =
+                torque::pi(&mut cx, taken, t_est, integ, angles.cmd, (m.omega, traj));
+            saturated = flag;
             (c, Some(t))
         }
         _ => (
@@ -276,6 +288,10 @@ fn build_pass(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
     };
     // 4. Behavior-model step, driven by the applied voltage.
     model_step::step(&mut cx, &st, v_model, track, &m, angles.v, rc);
+    let status = spec
+        .emit
+        .status
+        .then(|| inputs::status(&mut cx.b, &flags, &cmd, saturated.as_slice()));
     outputs(&mut cx.b, (id_ref, iq_ref), t_est, x, status);
     let mut p = cx.b.p;
     crate::ir::remove_dead(&mut p);

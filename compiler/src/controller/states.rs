@@ -86,7 +86,10 @@ fn current_states(b: &mut Builder, env: &Env) -> CurrentStates {
     let spec = env.spec;
     let r = &spec.ranges;
     let vmax = spec.vmax();
-    let torque_ripple = spec.emit.torque_ripple;
+    // with the torque controller's constant id* the d-axis command needs no state; the
+    // `"mtpa"` reference's does
+    let torque_ripple =
+        spec.emit.torque_ripple && spec.torque_controller.is_some_and(|t| t.mtpa().is_none());
     let vi_d = b.state(
         "vd_integ",
         "V",
@@ -103,7 +106,6 @@ fn current_states(b: &mut Builder, env: &Env) -> CurrentStates {
         0.0,
         "current PI integrator, q axis",
     );
-    // with the torque controller id* is a constant: it needs no state
     let r_d = (!torque_ripple).then(|| {
         b.state(
             "id_ref_prev",

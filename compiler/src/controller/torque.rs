@@ -33,19 +33,25 @@ pub(super) struct TorquePi {
 }
 
 /// The torque PI: `iq_cmd = clamp(iq_ff(T*, theta_cmd) + Kp e + integ + Ki Ts e)`, `id_cmd =
-/// id*`. Returns `(id_cmd, iq_cmd)` and what the integrator's update needs.
+/// id*`. With the `"mtpa"` reference (`traj`), `T*` is first limited to the envelope at the
+/// speed `omega`, and `id*` and the feed-forward come from [`super::mtpa`]. Returns `(id_cmd,
+/// iq_cmd)`, what the integrator's update needs and the torque-saturation clamp (the status
+/// flag), if any.
 pub(super) fn pi(
     cx: &mut Ctx,
     torque_cmd: V,
     t_est: V,
     integ: State,
     theta_cmd: Option<V>,
-) -> ((V, V), TorquePi) {
+    (omega, traj): (V, Option<&super::mtpa::Trajectory>),
+) -> ((V, V), TorquePi, Option<V>) {
     let (spec, model) = (cx.env.spec, cx.env.model);
     let tc = spec
         .torque_controller
         .expect("spec: the torque-ripple controller has its section");
     let r = &spec.ranges;
+    let reference = traj.map(|tr| super::mtpa::stage(cx, tr, torque_cmd, omega, theta_cmd));
+    let torque_cmd = reference.as_ref().map_or(torque_cmd, |x| x.torque);
     let b = &mut cx.b;
     let e = b.sub(torque_cmd, t_est);
     b.name(e, "torque_err");
@@ -59,8 +65,10 @@ pub(super) fn pi(
     let p = b.mul(kp, e, "A");
     let s = b.add(p, di);
     let mut u = b.add(s, integ.1);
-    let mut ff = None;
-    if tc.inversion {
+    let mut ff = reference.as_ref().and_then(|x| x.iq_ff);
+    if let Some(v) = ff {
+        u = cx.b.add(u, v);
+    } else if tc.inversion {
         let f = inverse(
             model,
             tc.id_ref.clamp(model.id.start, model.id.end()),
@@ -83,13 +91,16 @@ pub(super) fn pi(
     let b = &mut cx.b;
     let iq = b.clamp(u, r.iq.lo, r.iq.hi);
     b.name(iq, "iq_cmd");
-    let id = b.c_signal(
-        tc.id_ref,
-        "A",
-        "id* = torque_controller.id_ref_a",
-        r.id.lo,
-        r.id.hi,
-    );
+    let id = match &reference {
+        Some(x) => x.id,
+        None => b.c_signal(
+            tc.id_ref,
+            "A",
+            "id* = torque_controller.id_ref_a",
+            r.id.lo,
+            r.id.hi,
+        ),
+    };
     (
         (id, iq),
         TorquePi {
@@ -97,6 +108,7 @@ pub(super) fn pi(
             kp_e: p,
             ff,
         },
+        reference.and_then(|x| x.flag),
     )
 }
 
@@ -154,7 +166,7 @@ pub fn inverse(model: &BehaviorModel, id_star: f64, t_lo: f64, t_hi: f64) -> com
 }
 
 /// The smallest `iq` with `T(id*, iq, th) = target` (see [`inverse`]).
-fn iq_for(model: &BehaviorModel, id_star: f64, th: f64, target: f64) -> f64 {
+pub(super) fn iq_for(model: &BehaviorModel, id_star: f64, th: f64, target: f64) -> f64 {
     let (lo, hi) = (model.iq.start, model.iq.end());
     let t = |iq: f64| model.eval(&model.torque, id_star, iq, th);
     let h = model.iq.step;

@@ -13,6 +13,7 @@
 //! Conventions: currents are peak values in A (amplitude-invariant dq), flux linkages in Vs,
 //! torque in Nm, the rotor angle is electrical, in rad, in the frame of the tables.
 
+pub mod operating;
 pub mod spectral;
 pub mod spline;
 
@@ -738,6 +739,47 @@ impl BehaviorModel {
         let (a0, a1, wa) = split(self.id.position(id), self.id.len);
         let (b0, b1, wb) = split(self.iq.position(iq), self.iq.len);
         let s = |a: usize, b: usize| spectral::eval(q.node(a, b), phi);
+        let lo = s(a0, b0) + (s(a0, b1) - s(a0, b0)) * wb;
+        let hi = s(a1, b0) + (s(a1, b1) - s(a1, b0)) * wb;
+        lo + (hi - lo) * wa
+    }
+
+    /// The model's series in theta at (id, iq) (layout of [`spectral`]): the series
+    /// [`BehaviorModel::eval`] evaluates at an angle, interpolated in current the same way
+    /// (currents clamped to the grid, bilinear). Its coefficient 0 is the mean over the
+    /// period.
+    pub fn series_at(&self, q: &Quantity, id: f64, iq: f64) -> Vec<f64> {
+        let split = |p: f64, n: usize| -> (usize, usize, f64) {
+            let i = (p.floor() as usize).min(n - 2);
+            (i, i + 1, p - i as f64)
+        };
+        let (a0, a1, wa) = split(self.id.position(id), self.id.len);
+        let (b0, b1, wb) = split(self.iq.position(iq), self.iq.len);
+        let (s00, s01, s10, s11) = (
+            q.node(a0, b0),
+            q.node(a0, b1),
+            q.node(a1, b0),
+            q.node(a1, b1),
+        );
+        (0..s00.len())
+            .map(|k| {
+                let lo = s00[k] + (s01[k] - s00[k]) * wb;
+                let hi = s10[k] + (s11[k] - s10[k]) * wb;
+                lo + (hi - lo) * wa
+            })
+            .collect()
+    }
+
+    /// The mean over one electrical period of `q` at (id, iq): coefficient 0 of
+    /// [`BehaviorModel::series_at`].
+    pub fn mean_at(&self, q: &Quantity, id: f64, iq: f64) -> f64 {
+        let split = |p: f64, n: usize| -> (usize, usize, f64) {
+            let i = (p.floor() as usize).min(n - 2);
+            (i, i + 1, p - i as f64)
+        };
+        let (a0, a1, wa) = split(self.id.position(id), self.id.len);
+        let (b0, b1, wb) = split(self.iq.position(iq), self.iq.len);
+        let s = |a: usize, b: usize| q.node(a, b)[0];
         let lo = s(a0, b0) + (s(a0, b1) - s(a0, b0)) * wb;
         let hi = s(a1, b0) + (s(a1, b1) - s(a1, b0)) * wb;
         lo + (hi - lo) * wa

@@ -191,6 +191,9 @@ struct RawTorque {
     ki_a_per_nm_s: S<f64>,
     id_ref_a: Option<S<f64>>,
     inversion: Option<S<bool>>,
+    current_reference: Option<S<String>>,
+    current_max_a: Option<S<f64>>,
+    voltage_margin_pct: Option<S<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -1610,7 +1613,9 @@ impl Cx<'_> {
                     |x| x >= 0.0,
                     "a gain >= 0 A/(Nm s)",
                 )?;
+                let reference = self.current_reference(tc, &ranges)?;
                 let id_ref = match &tc.id_ref_a {
+                    _ if reference != CurrentReference::Constant => 0.0,
                     Some(v) => self.num(
                         v,
                         "torque_controller.id_ref_a",
@@ -1637,6 +1642,7 @@ impl Cx<'_> {
                     kp,
                     ki,
                     id_ref,
+                    reference,
                     inversion: tc.inversion.as_ref().map(|b| *b.get_ref()).unwrap_or(true),
                 })
             }
@@ -1768,6 +1774,74 @@ impl Cx<'_> {
             pwm,
         };
         Ok((spec, options))
+    }
+
+    /// `torque_controller.current_reference` and the keys of `"mtpa"`.
+    fn current_reference(&self, tc: &RawTorque, ranges: &Ranges) -> Result<CurrentReference> {
+        let kind = self.choice(
+            &tc.current_reference,
+            "torque_controller.current_reference",
+            &[("constant", false), ("mtpa", true)],
+            false,
+        )?;
+        if !kind {
+            let only = "applies to current_reference = \"mtpa\" only (the constant reference is id_ref_a): remove it or set current_reference = \"mtpa\"";
+            if let Some(v) = &tc.current_max_a {
+                return Err(self.err(
+                    v,
+                    "torque_controller.current_max_a",
+                    format!("current_max_a {only}"),
+                ));
+            }
+            if let Some(v) = &tc.voltage_margin_pct {
+                return Err(self.err(
+                    v,
+                    "torque_controller.voltage_margin_pct",
+                    format!("voltage_margin_pct {only}"),
+                ));
+            }
+            return Ok(CurrentReference::Constant);
+        }
+        if let Some(v) = &tc.id_ref_a {
+            return Err(self.err(
+                v,
+                "torque_controller.id_ref_a",
+                "with current_reference = \"mtpa\" the d-axis current comes from the behavior model; id_ref_a is the constant reference's: remove it",
+            ));
+        }
+        let reach = (-ranges.id.lo).min(ranges.iq.hi);
+        let current_max = match &tc.current_max_a {
+            Some(v) => self.num(
+                v,
+                "torque_controller.current_max_a",
+                |x| x > 0.0 && x <= reach,
+                &format!(
+                    "a current magnitude > 0 A within the declared ranges (at most min(-ranges.id_a lo, ranges.iq_a hi) = {reach} A)"
+                ),
+            )?,
+            None if reach > 0.0 => reach,
+            None => {
+                return Err(self.err(
+                    tc.current_reference.as_ref().expect("the choice was given"),
+                    "torque_controller.current_reference",
+                    format!(
+                        "the minimum-current reference needs negative d-axis and positive q-axis currents, but ranges.id_a starts at {} A and ranges.iq_a ends at {} A; widen the ranges",
+                        ranges.id.lo, ranges.iq.hi
+                    ),
+                ))
+            }
+        };
+        let voltage_margin = self.opt_num(
+            &tc.voltage_margin_pct,
+            5.0,
+            "torque_controller.voltage_margin_pct",
+            |x| (0.0..50.0).contains(&x),
+            "a share of the voltage limit from 0 to under 50 %",
+        )? / 100.0;
+        Ok(CurrentReference::Mtpa(Mtpa {
+            current_max,
+            voltage_margin,
+        }))
     }
 
     fn target(&self, raw: &S<RawTarget>) -> Result<Target> {

@@ -178,12 +178,48 @@ pub struct TorqueController {
     pub kp: f64,
     /// A/(Nm s)
     pub ki: f64,
-    /// The d-axis current command, A.
+    /// The d-axis current command with `current_reference = "constant"`, A (0 with
+    /// `"mtpa"`, where it is not used).
     pub id_ref: f64,
+    /// How the d-axis current is chosen (`torque_controller.current_reference`).
+    pub reference: CurrentReference,
     /// Torque-inversion feed-forward (`torque_controller.inversion`): the q-axis current the
     /// model says gives the commanded torque at the angle the command is due, with the PI
     /// correcting what remains.
     pub inversion: bool,
+}
+
+/// How the torque controller chooses the d-axis current (`torque_controller.current_reference`,
+/// docs/controllers.md, "The current reference").
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CurrentReference {
+    /// `id* = torque_controller.id_ref_a`, a constant.
+    Constant,
+    /// From the behavior model at compile time: the least current for the commanded mean
+    /// torque (MTPA); where the speed and the DC link leave too little voltage for it, the
+    /// current on the constant-torque curve whose voltage stays within the limit less the
+    /// margin (field weakening); past the maximum torque per voltage, the torque saturates.
+    Mtpa(Mtpa),
+}
+
+/// The limits of the `"mtpa"` reference.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Mtpa {
+    /// The largest current magnitude the reference uses, A (`torque_controller.current_max_a`).
+    pub current_max: f64,
+    /// The share of the modulator's steady-state voltage limit kept free for the current
+    /// controller (`torque_controller.voltage_margin_pct` / 100).
+    pub voltage_margin: f64,
+}
+
+impl TorqueController {
+    /// The limits of the `"mtpa"` reference, if it is chosen.
+    pub fn mtpa(&self) -> Option<Mtpa> {
+        match self.reference {
+            CurrentReference::Mtpa(m) => Some(m),
+            CurrentReference::Constant => None,
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]

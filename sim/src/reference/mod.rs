@@ -645,6 +645,7 @@ pub(crate) mod fixtures {
                 kp: 0.5,
                 ki: 2000.0,
                 id_ref: 0.0,
+                reference: CurrentReference::Constant,
                 inversion: false,
             }),
             current_controller: Some(CurrentController {
