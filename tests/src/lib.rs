@@ -133,6 +133,7 @@ pub fn ref_inputs(p: &Program, raw: &[i64]) -> RefInputs {
         iq_ref: 0.0,
         vd_applied: 0.0,
         vq_applied: 0.0,
+        vdc: 0.0,
     };
     for (k, port) in p.inputs.iter().enumerate() {
         let v = input_value(p, k, raw[k]);

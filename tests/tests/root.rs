@@ -7,5 +7,6 @@ mod differential;
 mod drive;
 mod f32_backend;
 mod grid_nodes;
+mod mtpa;
 mod reference_bound;
 mod scenarios;

@@ -21,6 +21,7 @@
 //! - "Grid point nearest (0, 0)": per axis the node with the smallest |value|; on a tie the
 //!   lower index (the more negative current).
 
+pub mod mtpa;
 pub mod tables;
 
 use pmsmc::model::BehaviorModel;
@@ -50,6 +51,10 @@ pub struct RefInputs {
     /// The voltage the user's own current loop applies, V (current controller not emitted).
     pub vd_applied: f64,
     pub vq_applied: f64,
+    /// The measured DC link, V, where the spec measures it (`[sensors]`
+    /// `dc_link_v_per_count`; clamped to `[dc_link_min_v, full scale]`); otherwise ignored
+    /// (`inverter.dc_link_v`).
+    pub vdc: f64,
 }
 
 /// The state carried from step k to k+1 (`docs/controllers.md`, "State").
@@ -124,6 +129,13 @@ pub struct Reference {
     /// Dead time, s, and the band of its sign, A.
     dead_time: (f64, f64),
     vdc_v: f64,
+    /// A measured DC link: its lowest and highest reading, V.
+    bus: Option<(f64, f64)>,
+    /// The `"mtpa"` current reference: its limits, the torque at the current limit, and
+    /// whether the step saturates the torque (and flags it).
+    mtpa: Option<(mtpa::Limits, f64, bool)>,
+    /// The model (the `"mtpa"` reference's own solve, on [`Tables::Model`]).
+    model: Box<BehaviorModel>,
     /// The map depends on the angle (the program has an angle input).
     has_angle: bool,
     /// Samples between the measurement and the voltage's application (0 or 1).
@@ -140,6 +152,11 @@ impl Reference {
         Reference::with_tables(spec, model, Tables::model(model, spec.ts))
     }
 
+    /// The spec's DC link, `inverter.dc_link_v`, V.
+    pub fn vdc(&self) -> f64 {
+        self.vdc_v
+    }
+
     /// The reference on the given tables (`Tables::compiled(&program)` for what a program
     /// stores).
     pub fn with_tables(spec: &Spec, model: &BehaviorModel, tables: Tables) -> Reference {
@@ -154,7 +171,29 @@ impl Reference {
         } else {
             None
         };
+        let bus = spec
+            .sensors
+            .and_then(|s| s.dc_link)
+            .filter(|_| spec.pwm.is_none())
+            .map(|d| (d.min_v, d.max_v));
+        let mtpa = torque
+            .and_then(|_| mtpa::Limits::new(spec, model))
+            .map(|l| {
+                let solve = mtpa::Solve::new(model, l);
+                let t_hi = spec.ranges.torque.hi;
+                let cap = solve.torque_cap(t_hi);
+                let w_max = spec.ranges.omega.lo.abs().max(spec.ranges.omega.hi.abs());
+                let saturates = cap < t_hi
+                    || match &tables {
+                        Tables::Compiled(_) => tables.has("torque_max"),
+                        Tables::Model { .. } => !solve.feasible(cap, w_max),
+                    };
+                (l, cap, saturates)
+            });
         Reference {
+            bus,
+            mtpa,
+            model: Box::new(model.clone()),
             tables,
             id_axis: model.id.clone(),
             iq_axis: model.iq.clone(),
@@ -250,7 +289,17 @@ impl Reference {
     pub fn step(&self, st: &mut RefState, inp: &RefInputs) -> RefOutputs {
         let t = &self.tables;
         let rg = &self.ranges;
-        let (r, ts, vmax) = (self.r, self.ts, self.vmax);
+        let r = self.r;
+        let ts = self.ts;
+        // the DC link: the measured one (clamped to its range) or the spec's; the circle limit
+        // follows a measured bus
+        let (vdc, vmax) = match self.bus {
+            Some((lo, hi)) => {
+                let v = inp.vdc.clamp(lo, hi);
+                (v, v / 3f64.sqrt())
+            }
+            None => (self.vdc_v, self.vmax),
+        };
 
         // Inputs, clamped to their declared ranges. CHOICE: theta is reduced, not clamped.
         let id = clamp_to(inp.id, rg.id);
@@ -268,6 +317,7 @@ impl Reference {
 
         // 2. Torque-ripple controller: the PI's unlimited command.
         let mut next = *st;
+        let mut saturated = false;
         let (cmd, kp_e, iq_ff) = match &self.torque {
             Some(tc) => {
                 let mut t_ref = clamp_to(inp.torque_ref, rg.torque);
@@ -278,16 +328,29 @@ impl Reference {
                     );
                     next.torque_ref_prev = t_ref;
                 }
-                let e_t = t_ref - torque_est;
+                // the current reference: the constant id*, or with "mtpa" the command within
+                // the envelope at the speed scaled to the reference bus, id* from the tables
+                // at the command, the feed-forward at (the command within the envelope, id*)
+                let (t_lim, id_star) = match &self.mtpa {
+                    Some((l, cap, flags)) => {
+                        let u = omega.abs() * l.vref / vdc;
+                        let solve = mtpa::Solve::new(&self.model, *l);
+                        let t_max = t.envelope(u, *cap, &solve);
+                        saturated = *flags && t_ref > t_max;
+                        (t_ref.min(t_max), t.d_axis(t_ref, u, *cap, &solve))
+                    }
+                    None => (t_ref, tc.id_ref),
+                };
+                let e_t = t_lim - torque_est;
                 // the feed-forward: the current whose torque is the command where it is due
-                let ff = if tc.inversion {
-                    t.torque_inverse(tc.id_ref, t_ref, th_cmd)
-                } else {
-                    0.0
+                let ff = match (&self.mtpa, tc.inversion) {
+                    (_, false) => 0.0,
+                    (Some(_), true) => t.feedforward(id_star, t_lim, th_cmd),
+                    (None, true) => t.torque_inverse(tc.id_ref, t_lim, th_cmd),
                 };
                 let u = ff + tc.kp * e_t + st.torque_integ + tc.ki * ts * e_t;
                 (
-                    [clamp_to(tc.id_ref, rg.id), clamp_to(u, rg.iq)],
+                    [clamp_to(id_star, rg.id), clamp_to(u, rg.iq)],
                     Some(tc.kp * e_t),
                     ff,
                 )
@@ -300,7 +363,8 @@ impl Reference {
         };
         // The rate limit (with the current controller, which holds the previous command). A
         // constant d-axis command (the torque controller's id*) is its own previous value.
-        let rr = if self.torque.is_some() {
+        let constant_id = self.torque.is_some() && self.mtpa.is_none();
+        let rr = if constant_id {
             [cmd[0], st.iq_ref_prev]
         } else {
             [st.id_ref_prev, st.iq_ref_prev]
@@ -374,11 +438,7 @@ impl Reference {
                 };
                 // the command due now: the previous one, or with a delay the one before
                 let due = if self.delay == 1 {
-                    let due_d = if self.torque.is_some() {
-                        rr[0]
-                    } else {
-                        st.id_ref_due
-                    };
+                    let due_d = if constant_id { rr[0] } else { st.id_ref_due };
                     [due_d, st.iq_ref_due]
                 } else {
                     rr
@@ -394,7 +454,7 @@ impl Reference {
                     let r3 = 0.75f64.sqrt();
                     let ph = [i_al, -0.5 * i_al + r3 * i_be, -0.5 * i_al - r3 * i_be];
                     let sg = ph.map(|i| (i / self.dead_time.1).clamp(-1.0, 1.0));
-                    let vdt = self.vdc_v * self.dead_time.0 / ts;
+                    let vdt = vdc * self.dead_time.0 / ts;
                     let v_al = 2.0 / 3.0 * vdt * (sg[0] - 0.5 * (sg[1] + sg[2]));
                     let v_be = vdt / 3.0f64.sqrt() * (sg[1] - sg[2]);
                     [v_al * c + v_be * s, v_be * c - v_al * s]
@@ -493,6 +553,9 @@ impl Reference {
         if self.current.is_none() {
             flags.push(outside(inp.vd_applied, -vmax, vmax));
             flags.push(outside(inp.vq_applied, -vmax, vmax));
+        }
+        if self.mtpa.is_some_and(|m| m.2) {
+            flags.push(saturated);
         }
         let status = flags
             .iter()

@@ -205,6 +205,74 @@ impl Tables {
         }
     }
 
+    /// Whether the tables hold quantity `q` (the model holds every quantity).
+    pub fn has(&self, q: &str) -> bool {
+        match self {
+            Tables::Model { .. } => true,
+            Tables::Compiled(list) => list.iter().any(|t| t.0.quantity == q),
+        }
+    }
+
+    fn stored(&self, q: &str) -> Option<&Stored> {
+        match self {
+            Tables::Model { .. } => None,
+            Tables::Compiled(list) => list.iter().find(|t| t.0.quantity == q).map(|t| &t.0),
+        }
+    }
+
+    /// The `"mtpa"` reference's envelope at the scaled speed `u`: `min(t_cap, torque_max(u))`
+    /// from the stored table (`t_cap` alone without one), or solved on the model.
+    pub fn envelope(&self, u: f64, t_cap: f64, solve: &super::mtpa::Solve) -> f64 {
+        match self {
+            Tables::Model { .. } => solve.envelope(u, t_cap),
+            Tables::Compiled(_) => match self.stored("torque_max") {
+                Some(t) => eval_coords(t, &[u], 0.0).min(t_cap),
+                None => t_cap,
+            },
+        }
+    }
+
+    /// The `"mtpa"` reference's id* at the torque command `t` (before the envelope) and the
+    /// scaled speed `u`: `min(id_mtpa(t), id_fw(t, u))` of the stored tables (`id_mtpa` alone
+    /// without a field-weakening table), or solved on the model.
+    pub fn d_axis(&self, t: f64, u: f64, t_cap: f64, solve: &super::mtpa::Solve) -> f64 {
+        match self {
+            Tables::Model { .. } => {
+                let t_max = solve.envelope(u, t_cap);
+                solve
+                    .id_mtpa_node(t, t_cap)
+                    .min(solve.id_fw_node(t, u, t_max, t_cap))
+            }
+            Tables::Compiled(_) => {
+                let m = eval_coords(
+                    self.stored("id_mtpa")
+                        .unwrap_or_else(|| panic!("the program stores no id_mtpa table")),
+                    &[t],
+                    0.0,
+                );
+                match self.stored("id_fw") {
+                    Some(f) => m.min(eval_coords(f, &[t, u], 0.0)),
+                    None => m,
+                }
+            }
+        }
+    }
+
+    /// The `"mtpa"` reference's q-axis feed-forward: the current for which the torque at
+    /// `(id, iq, theta)` is `t` (the stored table over torque and id, or the model's
+    /// inversion at `id`).
+    pub fn feedforward(&self, id: f64, t: f64, theta: f64) -> f64 {
+        match self {
+            Tables::Model { .. } => self.torque_inverse(id, t, theta),
+            Tables::Compiled(_) => eval_coords(
+                self.stored("iq_for_torque_id")
+                    .unwrap_or_else(|| panic!("the program stores no feed-forward table")),
+                &[t, id],
+                theta,
+            ),
+        }
+    }
+
     /// As [`Tables::eval`], but never from a table sliced at a constant id: the lookups at
     /// a variable current (the behavior model's), which the program makes from the full
     /// table even where that current equals the constant.

@@ -518,6 +518,8 @@ impl Controller for Float {
                 torque_ref: c.torque,
                 id_ref: c.id,
                 iq_ref: c.iq,
+                // the rig's bus is the spec's constant one (a measured bus reads it too)
+                vdc: self.r.vdc(),
                 ..RefInputs::default()
             },
         );

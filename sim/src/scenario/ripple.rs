@@ -34,6 +34,9 @@ pub struct TorqueFigures {
     /// The plant's mean current, A.
     pub id_mean_a: f64,
     pub iq_mean_a: f64,
+    /// The plant's mean current magnitude `mean |i|`, A (the minimum-current reference's
+    /// figure: the least current for the mean torque).
+    pub i_mag_mean_a: f64,
     /// The current command: mean and p-p, A.
     pub iq_ref_mean_a: f64,
     pub iq_ref_pp_a: f64,
@@ -65,6 +68,7 @@ pub fn figures(t: &Trace, from: usize, w: &Window) -> TorqueFigures {
         h24_nm: s[24],
         id_mean_a: mean(&rows.iter().map(|r| r.id).collect::<Vec<_>>()),
         iq_mean_a: mean(&rows.iter().map(|r| r.iq).collect::<Vec<_>>()),
+        i_mag_mean_a: mean(&rows.iter().map(|r| r.id.hypot(r.iq)).collect::<Vec<_>>()),
         iq_ref_mean_a: mean(&iq_ref),
         iq_ref_pp_a: pp(&iq_ref),
         current_err_rms_a: err,
@@ -244,7 +248,7 @@ pub fn run(b: &Bench, o: &Options, cfg: &PlantConfig) -> Result<Ripple> {
 /// Table header and one row per speed (shared with `mismatch`).
 pub fn table_head(first: &str) -> String {
     format!(
-        "| {first} | mean T (Nm) | T p-p fixed / f64 (Nm) | p-p % | constant current p-p (Nm) | p-p removed | 6th / 12th / 24th (Nm) | constant current 6th / 12th / 24th (Nm) | 12th removed | fixed vs f64 (mean, p-p, 12th) |\n|---|---|---|---|---|---|---|---|---|---|\n"
+        "| {first} | mean T (Nm) | mean abs(i) (A) | T p-p fixed / f64 (Nm) | p-p % | constant current p-p (Nm) | p-p removed | 6th / 12th / 24th (Nm) | constant current 6th / 12th / 24th (Nm) | 12th removed | fixed vs f64 (mean, p-p, 12th) |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
 }
 
@@ -253,8 +257,9 @@ pub fn table_row(first: &str, s: &AtSpeed) -> String {
     let q = &s.proposed.float;
     let c = &s.constant_current;
     format!(
-        "| {first} | {} | {} / {} | {} % | {} | {} % | {} / {} / {} | {} / {} / {} | {} % | {:.2} / {:.2} / {:.2} % |\n",
+        "| {first} | {} | {} | {} / {} | {} % | {} | {} % | {} / {} / {} | {} / {} / {} | {} % | {:.2} / {:.2} / {:.2} % |\n",
         f1(p.mean_nm),
+        f1(p.i_mag_mean_a),
         f2(p.pp_nm),
         f2(q.pp_nm),
         f2(p.pp_pct),
