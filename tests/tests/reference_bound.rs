@@ -50,8 +50,9 @@ fn worst_seen(cmp: &pmsmc::Compiled) -> Vec<f64> {
         .collect()
 }
 
-/// The bound is tight at the constant reference (id* = 0): at most 10x the largest error
-/// seen (150x for the voltages and the model currents). CHOICE: at the minimum-current
+/// The bound is tight at the constant reference (id* = 0, the example's torque PI and
+/// model-current budget before it moved to the least current): at most 10x the largest
+/// error seen (150x for the voltages and the model currents). CHOICE: at the minimum-current
 /// reference the commands' bounds are 13x to 27x what a search finds (the id* and iq*
 /// lookups' first-order terms at the torque command's full range), so the ratio is
 /// asserted here and printed there.
@@ -63,6 +64,9 @@ fn example_bound_is_tight_at_the_constant_reference() {
             ("current_reference", "id_ref_a = 0.0"),
             ("current_max_a", ""),
             ("voltage_margin_pct", ""),
+            ("kp_a_per_nm", "kp_a_per_nm = 0.3"),
+            ("ki_a_per_nm_s", "ki_a_per_nm_s = 20000.0"),
+            ("budget.model_current_a", "model_current_a = 0.1"),
         ],
     );
     let worst = worst_seen(&cmp);

@@ -16,10 +16,11 @@ use std::sync::OnceLock;
 
 // ---- thresholds (today, with a margin) and goals (issue 7) ------------------------------
 
-/// Ripple removed against the constant current, p-p, % at 300 / 1000 / 2000 rpm, 150 Nm.
-const RIPPLE_REMOVED_PP_MIN_PCT: [f64; 3] = [87.0, 84.0, 85.0];
-/// ... and of the 12th electrical harmonic.
-const RIPPLE_REMOVED_H12_MIN_PCT: [f64; 3] = [95.0, 94.0, 93.0];
+/// Ripple removed against the constant current, p-p, % at 300 / 1000 / 2000 rpm, 150 Nm, at
+/// the example's least-current reference (measured 90.0 / 88.5 / 84.2 %).
+const RIPPLE_REMOVED_PP_MIN_PCT: [f64; 3] = [87.0, 85.0, 81.0];
+/// ... and of the 12th electrical harmonic (measured 92.3 / 91.1 / 89.4 %).
+const RIPPLE_REMOVED_H12_MIN_PCT: [f64; 3] = [89.0, 88.0, 86.0];
 const GOAL_RIPPLE_REMOVED_PCT: [f64; 3] = [
     goals::RIPPLE_REMOVED_PCT[0].1,
     goals::RIPPLE_REMOVED_PCT[1].1,
@@ -40,12 +41,12 @@ const GOAL_STEP_OVERSHOOT_PCT: f64 = goals::STEP_OVERSHOOT_PCT;
 /// Start-up (0 -> 150 Nm) at standstill / 2000 rpm: peak |i| of the plant (A; goal: within
 /// the declared ranges, iq <= 250 A) and torque overshoot (%).
 const STARTUP_PEAK_I_MAX_A: [f64; 2] = [195.0, 195.0];
-const STARTUP_TORQUE_OVERSHOOT_MAX_PCT: [f64; 2] = [4.0, 4.0];
+const STARTUP_TORQUE_OVERSHOOT_MAX_PCT: [f64; 2] = [4.0, 5.0];
 const GOAL_STARTUP_TORQUE_OVERSHOOT_PCT: f64 = goals::STARTUP_OVERSHOOT_PCT;
 
 /// Mismatch at 1000 rpm (R +30 %, magnet -5 %, inductance x0.9, all three): ripple removed
 /// (p-p, %) and step overshoot (%).
-const MISMATCH_REMOVED_PP_MIN_PCT: [f64; 4] = [83.0, 82.0, 83.0, 82.0];
+const MISMATCH_REMOVED_PP_MIN_PCT: [f64; 4] = [85.0, 81.0, 87.0, 85.0];
 const MISMATCH_STEP_OVERSHOOT_MAX_PCT: [f64; 4] = [9.5, 8.5, 10.5, 10.0];
 
 /// Fixed point against f64 in the same closed loop: the goal itself.
@@ -297,9 +298,16 @@ fn mismatched_plants() {
             1.0,
         );
     }
-    // The magnet flux -5 % lowers the plant's torque at the same current.
+    // The magnet flux -5 % lowers the plant's torque at the same current (against the
+    // plant with only R changed, which leaves it).
     let m = &r.metrics.cases[1].ripple.proposed.fixed;
-    assert!(m.mean_nm < 147.0, "magnet -5 %: {:.1} Nm", m.mean_nm);
+    let r30 = &r.metrics.cases[0].ripple.proposed.fixed;
+    assert!(
+        m.mean_nm < r30.mean_nm - 2.0,
+        "magnet -5 %: {:.1} Nm against {:.1} Nm",
+        m.mean_nm,
+        r30.mean_nm
+    );
 }
 
 /// RK4 at Ts/20 against Ts/40: the ripple and step figures at 1000 rpm move by less than
@@ -350,14 +358,25 @@ fn halving_the_plant_step_changes_the_metrics_by_under_one_percent() {
 
 /// Driving the behavior model with the whole applied voltage (the PI's share included)
 /// lets the compensation cancel the PI (docs/controllers.md, step 4): at 2000 rpm the
-/// plant's torque sits several times further from the command than with the default.
+/// plant's torque sits several times further from the command than with the default. At the
+/// constant reference id* = 0 (at the least current the model's mean torque, bilinear
+/// between the FEA's current nodes, is 1.5 % below the plant's splines, which the default
+/// keeps as well).
 #[test]
 fn model_driven_by_the_whole_applied_voltage_holds_the_command_worse() {
-    use pmsmc::spec::ModelVoltage;
+    use pmsmc::spec::{CurrentReference, ModelVoltage};
     use pmsmc_sim::scenario::rig::Command;
     let b = bench();
     let c = compiled();
-    let mut spec = c.spec.clone();
+    let mut base = c.spec.clone();
+    let tc = base.torque_controller.as_mut().unwrap();
+    tc.reference = CurrentReference::Constant;
+    tc.id_ref = 0.0;
+    let default = Variant {
+        program: pmsmc_sim::drive::program_for(c, &base).unwrap(),
+        spec: base.clone(),
+    };
+    let mut spec = base;
     spec.current_controller.as_mut().unwrap().model_voltage = ModelVoltage::Applied;
     let applied = Variant {
         program: pmsmc_sim::drive::program_for(c, &spec).unwrap(),
@@ -377,7 +396,7 @@ fn model_driven_by_the_whole_applied_voltage_holds_the_command_worse() {
         )
     };
     let good = b
-        .pair("default", &b.proposed, &b.plant, 2000.0, n, &|_| cmd)
+        .pair("default", &default, &b.plant, 2000.0, n, &|_| cmd)
         .unwrap();
     let bad = b
         .pair("applied", &applied, &b.plant, 2000.0, n, &|_| cmd)
