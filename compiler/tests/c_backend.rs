@@ -255,6 +255,11 @@ fn example_variants() {
         (
             "word16",
             &[
+                // at the constant reference: the minimum-current lookups at 16 bits leave
+                // vq's bound above its whole range (refused)
+                ("current_reference", "id_ref_a = 0.0"),
+                ("current_max_a", ""),
+                ("voltage_margin_pct", ""),
                 ("profile", "word_bits = 16"),
                 ("budget.voltage_v", "voltage_v = 1e4"),
                 ("budget.torque_nm", "torque_nm = 1e3"),
@@ -280,7 +285,14 @@ fn example_variants() {
                 ("kp_q_v_per_a", "kp_q_v_per_a = 1.75"),
             ],
         ),
-        ("constant_id_ref", &[("id_ref_a", "id_ref_a = -1e-6")]),
+        (
+            "constant_id_ref",
+            &[
+                ("current_reference", "id_ref_a = -1e-6"),
+                ("current_max_a", ""),
+                ("voltage_margin_pct", ""),
+            ],
+        ),
         (
             "model_voltage_applied",
             &[(

@@ -28,7 +28,25 @@ fn base() -> String {
         1,
     );
     assert_ne!(out, text, "the example spec names data/psidq_theta.csv");
-    out
+    constant_reference(&out)
+}
+
+/// The example at the constant reference `id_ref_a = 0.0` (the cases below edit that key).
+fn constant_reference(text: &str) -> String {
+    let t = replace_line(text, "current_reference =", "id_ref_a = 0.0");
+    let t = replace_line(&t, "current_max_a", "");
+    replace_line(&t, "voltage_margin_pct", "")
+}
+
+/// The example as written: the minimum-current reference and its keys.
+fn base_mtpa() -> String {
+    let text = std::fs::read_to_string(example_path()).expect("example spec");
+    let csv = root().join("examples/pm270l8/data/psidq_theta.csv");
+    text.replacen(
+        "file = \"data/psidq_theta.csv\"",
+        &format!("file = \"{}\"", csv.to_string_lossy().replace('\\', "/")),
+        1,
+    )
 }
 
 fn write_spec(tag: &str, text: &str) -> PathBuf {
@@ -163,7 +181,14 @@ fn example_loads_in_si() {
     assert_eq!(cc.feedforward, FeedForward::FluxMap);
     assert!(cc.compensation);
     let tc = s.torque_controller.expect("torque controller");
-    assert_eq!((tc.kp, tc.ki, tc.id_ref), (0.3, 20000.0, 0.0));
+    assert_eq!((tc.kp, tc.ki, tc.id_ref), (0.2, 5000.0, 0.0));
+    assert_eq!(
+        tc.mtpa(),
+        Some(pmsmc::spec::Mtpa {
+            current_max: 250.0,
+            voltage_margin: 0.05
+        })
+    );
     let t = &s.target;
     // table_bits as written in the example (it is tuned there, not fixed here).
     let table_bits: u32 = text
@@ -693,4 +718,50 @@ fn syntax_error_and_unreadable_file() {
         d.file.as_deref(),
         Some(Path::new("/nonexistent/pmsmc.toml"))
     );
+}
+
+/// The keys of the minimum-current reference: each refused where it does not apply or out
+/// of its range, located at its line.
+#[test]
+fn current_reference_keys() {
+    let m = base_mtpa();
+    let t = replace_line(&m, "current_max_a", "current_max_a = 250.0\nid_ref_a = 0.0");
+    let d = expect(
+        "mtpa-idref",
+        &t,
+        line_of(&t, "id_ref_a"),
+        "torque_controller.id_ref_a",
+    );
+    assert!(d.message.contains("remove it"), "{d}");
+    let t = replace_line(&m, "current_max_a", "current_max_a = 300.0");
+    let d = expect(
+        "mtpa-imax",
+        &t,
+        line_of(&t, "current_max_a"),
+        "torque_controller.current_max_a",
+    );
+    assert!(d.message.contains("250"), "{d}");
+    let t = replace_line(&m, "voltage_margin_pct", "voltage_margin_pct = 60.0");
+    expect(
+        "mtpa-margin",
+        &t,
+        line_of(&t, "voltage_margin_pct"),
+        "torque_controller.voltage_margin_pct",
+    );
+    let t = replace_line(&m, "current_reference =", "current_reference = \"mtpv\"");
+    expect(
+        "mtpa-kind",
+        &t,
+        line_of(&t, "current_reference"),
+        "torque_controller.current_reference",
+    );
+    // a key of "mtpa" with the constant reference
+    let t = replace_line(&m, "current_reference =", "id_ref_a = 0.0");
+    let d = expect(
+        "constant-imax",
+        &t,
+        line_of(&t, "current_max_a"),
+        "torque_controller.current_max_a",
+    );
+    assert!(d.message.contains("mtpa"), "{d}");
 }

@@ -4,7 +4,9 @@
 //! Owns: one control step in exact-as-f64 arithmetic ([`Reference`]) and the f64 evaluation
 //! of the tables it reads ([`tables`]): either the behavior model itself (the series in theta
 //! at every current node, bilinear in current) or the tables as the compiler stored them
-//! (their dequantized numbers: the f64 meaning of what the fixed-point step evaluates).
+//! (their dequantized numbers: the f64 meaning of what the fixed-point step evaluates); with
+//! `current_reference = "mtpa"` the reference's tables read back, or its own solve on the
+//! model ([`mtpa`]).
 //! Must not: use the IR's nodes, the quantizer, the interpreter or any fixed-point code.
 //! The reference is the independent second implementation the compiled controller is
 //! compared against: against the stored tables, the difference is the fixed-point
