@@ -54,7 +54,14 @@ fn check_nodes(cmp: &pmsmc::Compiled, strict: bool) {
                 continue;
             };
             let t = &p.tables[*table];
-            if t.quantity.is_empty() {
+            // the minimum-current reference's tables are not on the FEA grid: their nodes are
+            // checked against the reference's own solve in `mtpa.rs`
+            if t.quantity.is_empty()
+                || matches!(
+                    t.quantity.as_str(),
+                    "id_mtpa" | "id_fw" | "torque_max" | "iq_for_torque_id"
+                )
+            {
                 continue;
             }
             let tol = if strict { 0.0 } else { t.error.node_max }
