@@ -214,9 +214,9 @@ fn closed_loop_current_at_150_nm_is_the_least_current() {
 /// sets it (1000 and 1500 rpm): the torque reached is within 5 % of the reference's envelope
 /// (at the speed scaled to the reference bus), the status word's last bit (the torque
 /// saturation) is set in every sample, and |v| stays within the measured bus's circle.
-/// Where the voltage limit sets the envelope (from about 2500 rpm at 800 V, 2000 rpm at
-/// 560 V) the closed loop does not reach it: the current controller runs into the voltage
-/// limit and the plant's id stays far above id* (README, "Known limits").
+/// Where the voltage limit sets the envelope the closed loop commanded past it does not
+/// reach it (at 3000 rpm and 800 V): the current controller runs into the voltage limit and
+/// the plant's id stays far above id* (README, "Known limits").
 #[test]
 fn torque_reached_against_the_envelope_at_800_and_560_v() {
     let cmp = example("highspeed.toml");
