@@ -206,8 +206,8 @@ pub fn trajectory(spec: &Spec, model: &BehaviorModel) -> Result<Trajectory> {
         } else {
             0.0
         };
-        for k in 0..k0 {
-            t[k] = t0 + slope * (speed.node(k) - w0);
+        for (k, v) in t.iter_mut().enumerate().take(k0) {
+            *v = t0 + slope * (speed.node(k) - w0);
         }
         t
     });
