@@ -108,7 +108,7 @@ fn trace_mean(r: &SpecResult, build: &str, core: &str, opt: &str) -> Option<f64>
     find(&x.sections, "trace").map(|s| s.all.mean)
 }
 
-/// The table-storage comparison (issue 6): every spec's tables with their bytes, errors and
+/// The table-storage comparison: every spec's tables with their bytes, errors and
 /// the M4 -O2 instructions, and the ratios of each spec's own choice (`auto`) against the
 /// baselines of the same spec (`@grid`, `@raw`).
 fn storage(m: &mut String, results: &[SpecResult]) {

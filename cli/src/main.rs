@@ -47,7 +47,7 @@ enum Cmd {
         #[arg(long, value_enum, default_value = "fixed")]
         numeric: Numeric,
     },
-    /// Run closed-loop scenarios on the independent plant (issue 7): the compiled program
+    /// Run closed-loop scenarios on the independent plant: the compiled program
     /// (interpreter) and the f64 controller, each against its own plant, with their
     /// baselines. Writes SVG plots, metrics.json and summary.md into --out.
     Simulate(SimulateArgs),
@@ -396,10 +396,10 @@ fn simulate(a: &SimulateArgs) -> Result<(), Diagnostic> {
     }
     let goals = scenario::goals::table(&outcomes);
     if !goals.is_empty() {
-        println!("\nagainst the goals of issue 7:\n\n{goals}");
+        println!("\nagainst the scenario goals:\n\n{goals}");
         summary = summary.replacen(
             "\n## ",
-            &format!("\n## Against the goals of issue 7\n\n{goals}\n## "),
+            &format!("\n## Against the scenario goals\n\n{goals}\n## "),
             1,
         );
     }

@@ -11,6 +11,7 @@ use std::fmt::Write;
 /// against the model, absolute and in % of the quantity's largest |value|), their total, and
 /// every output's and next state's format, proven range and error bound with its budget.
 /// The same figures as [`check_summary`], machine-readable.
+#[cfg(feature = "json")]
 pub fn check_json(c: &Compiled) -> serde_json::Value {
     use serde_json::json;
     let p = &c.program;

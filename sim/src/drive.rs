@@ -1,10 +1,10 @@
 //! Closed loops of the compiled program (run by the exact interpreter) with the independent
-//! plant ([`crate::plant`]), at a constant speed: the experiments of BRIEF §1, with their
+//! plant ([`crate::plant`]), at a constant speed: the experiments of the method, with their
 //! statistics.
 //!
 //! Owns: driving the program's inputs from the plant and a command (`drive`), collecting
 //! the signals of the last tenth of a run (`simulate`). Must not: know about any back end
-//! (the interpreter is bit for bit what they run). The scenarios of issue 7 grow here.
+//! (the interpreter is bit for bit what they run). The scenarios grow here.
 
 use crate::plant::{
     DqHold, FluxInterp, Inverter, InverterParams, Limit, Machine, MachineParams, MachineSample,

@@ -1,4 +1,4 @@
-//! The back-EMF keeps the harmonics the ripple controller exists for (issue 6): at every
+//! The back-EMF keeps the harmonics the ripple controller exists for: at every
 //! current node of the PM270L8 data where the 12th electrical harmonic of ke matters (at
 //! least a tenth of its largest amplitude), its amplitude in the behavior model is within 1 %
 //! of the spectral value of the raw FEA samples, and in the compiled (stored, compressed)

@@ -1,4 +1,4 @@
-//! The drop-in stages (issue 10) of `examples/pm270l8/drive.toml`: ADC and encoder counts
+//! The drop-in stages of `examples/pm270l8/drive.toml`: ADC and encoder counts
 //! in, PWM compare values out.
 //!
 //! (a) A closed loop from counts to compare values: the independent plant's phase currents

@@ -33,7 +33,7 @@ fn example_within_computed_bound_of_f64_reference() {
             b.total,
             b.total / w.max(1e-300)
         );
-        // CHOICE: issue 5 asks for 10x everywhere; the voltages and the model currents sum
+        // CHOICE: the goal is for 10x everywhere; the voltages and the model currents sum
         // about 15 worst-case first-order terms (the lookups, the disk limit's scale, the
         // model tracking's switch) that never all meet, and stay within 150x of what is seen.
         let limit = if matches!(

@@ -1,10 +1,10 @@
-//! The closed-loop scenarios of issue 7 on the independent plant (`pmsmc_sim::scenario`): the
+//! The closed-loop scenarios on the independent plant (`pmsmc_sim::scenario`): the
 //! compiled program (interpreter) and the f64 controller, each against its own plant, with
 //! their baselines in the same run.
 //!
 //! Every threshold below is what the controller reaches today, with a small margin, so the
 //! tests guard against regressions and can be tightened as the controller improves; the
-//! goal of issue 7 stands beside each and is printed with the measured value. The same
+//! goal stands beside each and is printed with the measured value. The same
 //! figures come from `pmsmc simulate examples/pm270l8/pmsmc.toml --scenario all --out DIR`.
 
 use pmsmc::Compiled;
@@ -14,7 +14,7 @@ use pmsmc_sim::scenario::{
 };
 use std::sync::OnceLock;
 
-// ---- thresholds (today, with a margin) and goals (issue 7) ------------------------------
+// ---- thresholds (today, with a margin) and goals ------------------------------
 
 /// Ripple removed against the constant current, p-p, % at 300 / 1000 / 2000 rpm, 150 Nm.
 const RIPPLE_REMOVED_PP_MIN_PCT: [f64; 3] = [87.0, 84.0, 85.0];
@@ -174,7 +174,7 @@ fn current_harmonics_against_the_conventional_pi() {
             f.fundamental_a
         );
     }
-    // The exact flux-map inverse tracks better than the inductance form (BRIEF eq. 4).
+    // The exact flux-map inverse tracks better than the inductance form.
     let e = |f: &harmonics::CurrentFigures| f.current_err_rms_a[0].hypot(f.current_err_rms_a[1]);
     println!(
         "current error rms: flux-map {:.2} A, inductance form {:.2} A",

@@ -49,88 +49,6 @@ impl NamedArray {
     }
 }
 
-/// The numeric arrays of a JSON object (`{"id_A": [...], "psi_d_Vs": [[...], ...], ...}`).
-pub(crate) fn json_arrays(file: &std::path::Path, bytes: &[u8]) -> Result<Vec<NamedArray>> {
-    let v: serde_json::Value = serde_json::from_slice(bytes).map_err(|e| {
-        Diagnostic::input(format!("cannot read the file as JSON: {e}"))
-            .file(file)
-            .at(e.line().max(1), e.column().max(1))
-    })?;
-    let serde_json::Value::Object(obj) = v else {
-        return Err(Diagnostic::input(
-            "expected a JSON object whose members are the named arrays (e.g. {\"id_A\": [...], \
-             \"psi_d_Vs\": [[...]]})",
-        )
-        .file(file)
-        .line(1));
-    };
-    let mut out = Vec::new();
-    for (name, val) in obj {
-        let mut dims = Vec::new();
-        let mut data = Vec::new();
-        // Non-numeric members are not arrays of the map: skip them (metadata), unless mapped.
-        if shape(&val, 0, &mut dims).is_err() {
-            out.push(NamedArray {
-                name: format!("{name}\u{0}not numeric"),
-                dims: vec![],
-                data: vec![],
-                column_major: false,
-            });
-            continue;
-        }
-        flatten(&val, &mut data);
-        if dims.is_empty() {
-            dims.push(1);
-        }
-        out.push(NamedArray {
-            name,
-            dims,
-            data,
-            column_major: false,
-        });
-    }
-    Ok(out)
-}
-
-/// The dimensions of a rectangular nested array of numbers.
-fn shape(
-    v: &serde_json::Value,
-    depth: usize,
-    dims: &mut Vec<usize>,
-) -> std::result::Result<(), ()> {
-    match v {
-        serde_json::Value::Number(_) => {
-            if depth < dims.len() {
-                return Err(());
-            }
-            Ok(())
-        }
-        serde_json::Value::Array(items) => {
-            if depth == dims.len() {
-                dims.push(items.len());
-            } else if dims.get(depth) != Some(&items.len()) {
-                return Err(());
-            }
-            for it in items {
-                shape(it, depth + 1, dims)?;
-            }
-            if items.is_empty() {
-                return Err(());
-            }
-            Ok(())
-        }
-        _ => Err(()),
-    }
-}
-
-fn flatten(v: &serde_json::Value, out: &mut Vec<f64>) {
-    match v {
-        serde_json::Value::Number(n) => out.push(n.as_f64().unwrap_or(f64::NAN)),
-        serde_json::Value::Array(items) => items.iter().for_each(|x| flatten(x, out)),
-        _ => {}
-    }
-}
-
 pub(super) fn read_mat(
     src: &TableSource,
     opts: &IngestOptions,
@@ -147,7 +65,7 @@ pub(super) fn read_json(
     pole_pairs: u32,
     bytes: &[u8],
 ) -> Result<RawTable> {
-    let arrays = json_arrays(&src.file, bytes)?;
+    let arrays = super::json::arrays(&src.file, bytes)?;
     to_rows(src, opts, pole_pairs, &arrays, "member")
 }
 
@@ -575,15 +493,18 @@ mod tests {
         assert_eq!(visit_order(Some(&th), 6), vec![0, 2, 4, 1, 3, 5]);
     }
 
+    #[cfg(feature = "json")]
     #[test]
     fn json_shapes() {
         let f = std::path::Path::new("x.json");
-        let a = json_arrays(f, br#"{"a": [[1, 2, 3], [4, 5, 6]], "b": 3, "c": "text"}"#).unwrap();
+        let a =
+            super::super::json::arrays(f, br#"{"a": [[1, 2, 3], [4, 5, 6]], "b": 3, "c": "text"}"#)
+                .unwrap();
         assert_eq!(a[0].dims, vec![2, 3]);
         assert_eq!(a[1].dims, vec![1]);
         assert!(a[2].name.contains('\u{0}'));
-        assert!(json_arrays(f, b"[1, 2]").is_err());
+        assert!(super::super::json::arrays(f, b"[1, 2]").is_err());
         let deep = format!("{{\"a\": {}1{}}}", "[".repeat(100_000), "]".repeat(100_000));
-        assert!(json_arrays(f, deep.as_bytes()).is_err());
+        assert!(super::super::json::arrays(f, deep.as_bytes()).is_err());
     }
 }

@@ -50,7 +50,7 @@ pub(super) fn inductance_to_flux(
     }
     let mut msg = format!(
         "inductance form converted to flux linkages: psi_d = Ld id + Psi, psi_q = Lq iq (Ld, Lq \
-         apparent inductances as in BRIEF eq. 4); {at_zero} rows at id = 0 take psi_d = Psi \
+         apparent inductances); {at_zero} rows at id = 0 take psi_d = Psi \
          there, so their Ld does not enter the map"
     );
     if ill > 0 {

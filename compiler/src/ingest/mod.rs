@@ -21,6 +21,7 @@ mod checks;
 mod csv;
 mod femag;
 mod grid;
+mod json;
 mod mat;
 mod polar;
 

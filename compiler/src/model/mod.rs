@@ -343,7 +343,7 @@ pub struct BehaviorModel {
     /// derivative of the flux series.
     pub ke_d: Quantity,
     pub ke_q: Quantity,
-    /// Apparent-inductance form (BRIEF eq. 4): psi_d = Ld id + Psi, psi_q = Lq iq.
+    /// Apparent-inductance form: psi_d = Ld id + Psi, psi_q = Lq iq.
     pub ld_app: Quantity,
     pub lq_app: Quantity,
     pub psi_m: Quantity,

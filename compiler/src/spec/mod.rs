@@ -133,7 +133,7 @@ pub enum VoltageLimit {
 pub enum FeedForward {
     /// Exact inverse of the flux-map model: R i* + dpsi/di di*/dt + w (dpsi/dtheta + J psi).
     FluxMap,
-    /// BRIEF eq. (4): apparent Ld, Lq and Psi.
+    /// Apparent Ld, Lq and Psi.
     Inductance,
 }
 
@@ -564,7 +564,7 @@ pub struct Resample {
 pub enum Values {
     /// psi_d and psi_q.
     Flux { psi_d: Column, psi_q: Column },
-    /// The apparent-inductance form of BRIEF eq. (4): psi_d = Ld id + Psi, psi_q = Lq iq.
+    /// The apparent-inductance form: psi_d = Ld id + Psi, psi_q = Lq iq.
     Inductance {
         ld: Column,
         lq: Column,

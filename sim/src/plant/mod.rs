@@ -1,5 +1,5 @@
 //! The plant: a smooth FEA machine, an inverter and sensors, written from the physics and
-//! independent of the controller (issue 7).
+//! independent of the controller.
 //!
 //! Owns: the plant's flux interpolant ([`flux`]: not-a-knot bicubic splines in current,
 //! trigonometric interpolation in theta, exact derivatives, linear continuation outside the

@@ -1,5 +1,5 @@
 //! The f64 reference controller: the control step of `docs/controllers.md`, written directly
-//! in double precision from that page and BRIEF §1.
+//! in double precision from that page and the published method.
 //!
 //! Owns: one control step in exact-as-f64 arithmetic ([`Reference`]) and the f64 evaluation
 //! of the tables it reads ([`tables`]): either the behavior model itself (the series in theta

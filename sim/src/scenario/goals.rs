@@ -1,4 +1,4 @@
-//! The figures of a set of outcomes against the goals of issue 7, as one Markdown table.
+//! The figures of a set of outcomes against the scenario goals, as one Markdown table.
 //!
 //! Owns: the goal values and the table. Must not: measure anything; it reads the metrics
 //! JSON of [`super::Outcome`]s (so it works on any subset of the scenarios).
@@ -148,6 +148,6 @@ pub fn table(outcomes: &[Outcome]) -> String {
         met(agreement <= FIXED_VS_F64_PCT)
     );
     format!(
-        "| scenario | proposed controller (fixed point) | baseline, same run | goal (issue 7) | |\n|---|---|---|---|---|\n{rows}"
+        "| scenario | proposed controller (fixed point) | baseline, same run | goal | |\n|---|---|---|---|---|\n{rows}"
     )
 }

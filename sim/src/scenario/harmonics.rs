@@ -69,7 +69,7 @@ pub struct Metrics {
     pub command_a: [f64; 2],
     pub window: Window,
     pub proposed: Pair<CurrentFigures>,
-    /// The same controller with the inductance-form feed-forward (BRIEF eq. 4) instead of
+    /// The same controller with the inductance-form feed-forward instead of
     /// the flux-map inverse (fixed point).
     pub inductance_form: CurrentFigures,
     pub conventional_pi: CurrentFigures,

@@ -1,4 +1,4 @@
-//! The closed-loop scenarios of issue 7: the paper's experiments on the independent plant,
+//! The closed-loop scenarios: the paper's experiments on the independent plant,
 //! with metrics, time series and plots.
 //!
 //! Owns: the five scenarios ([`ripple`], [`harmonics`], [`step`], [`mismatch`], [`startup`]),
