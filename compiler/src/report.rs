@@ -133,6 +133,21 @@ pub fn check_summary(c: &Compiled) -> String {
     for n in &c.notes {
         let _ = writeln!(o, "  {n}");
     }
+    summary_grid(&mut o, m);
+    summary_model(&mut o, m);
+    summary_target(&mut o, c);
+    summary_ports(&mut o, p);
+    summary_results(&mut o, p);
+    summary_tables(&mut o, p);
+    summary_step(&mut o, p);
+    if let Some(h) = &s.hls {
+        o.push_str(&hls_summary(p, h));
+    }
+    o
+}
+
+/// The grid of the tables: its axes and nodes.
+fn summary_grid(o: &mut String, m: &crate::model::BehaviorModel) {
     let _ = writeln!(o, "\ngrid");
     let _ = writeln!(
         o,
@@ -161,6 +176,11 @@ pub fn check_summary(c: &Compiled) -> String {
     } else {
         let _ = writeln!(o, "  theta  none: a 2-D map without position dependence");
     }
+}
+
+/// The behaviour model: the fit of the series in theta, how the inductances were derived,
+/// the reciprocity of the map.
+fn summary_model(o: &mut String, m: &crate::model::BehaviorModel) {
     let f = &m.fit;
     let ks = |v: &[usize]| {
         v.iter()
@@ -200,6 +220,11 @@ pub fn check_summary(c: &Compiled) -> String {
         "         reciprocity: largest |L_dq - L_qd| {:.3e} H, |Gamma_dq - Gamma_qd| {:.3e} 1/H (a lossless field has them equal; both are stored)",
         m.asymmetry_l.0, m.asymmetry_g.0
     );
+}
+
+/// The target's arithmetic and the machine's constants.
+fn summary_target(o: &mut String, c: &Compiled) {
+    let (p, m, s) = (&c.program, &c.model, &c.spec);
     let _ = writeln!(
         o,
         "\ntarget   {} ({}-bit words, {} 32x32->64 multiply): weights of {} bits, sine and cosine by {:?} (basis values with {} fraction bits), disk limit {:?}{}",
@@ -229,6 +254,10 @@ pub fn check_summary(c: &Compiled) -> String {
         s.vmax(),
         crate::controller::current_step(s, m)
     );
+}
+
+/// The inputs and the state with their ranges and formats.
+fn summary_ports(o: &mut String, p: &Program) {
     let _ = writeln!(o, "\ninputs (clamped to the declared range)");
     for port in &p.inputs {
         let _ = writeln!(
@@ -253,6 +282,10 @@ pub fn check_summary(c: &Compiled) -> String {
             fmt_field(p, st.node)
         );
     }
+}
+
+/// The outputs and the next state: format, range, proven error bound and budget.
+fn summary_results(o: &mut String, p: &Program) {
     let bounds = crate::quantize::bounds(p);
     let _ = writeln!(
         o,
@@ -301,6 +334,10 @@ pub fn check_summary(c: &Compiled) -> String {
             jump
         );
     }
+}
+
+/// The tables: bytes, errors against the model at and between the samples, held out.
+fn summary_tables(o: &mut String, p: &Program) {
     let _ = writeln!(
         o,
         "\ntables (error against the model: at the FEA samples, anywhere; held out: refitted without every other angle sample / current node)"
@@ -337,6 +374,10 @@ pub fn check_summary(c: &Compiled) -> String {
         p.tables.len(),
         fixed
     );
+}
+
+/// The step: its nodes and operations.
+fn summary_step(o: &mut String, p: &Program) {
     let ops: Vec<String> = op_counts(p)
         .iter()
         .map(|(n, c)| format!("{c} {n}"))
@@ -346,10 +387,6 @@ pub fn check_summary(c: &Compiled) -> String {
         o,
         "         no division; no result leaves its format for any raw input and state (proved by raw-interval propagation)"
     );
-    if let Some(h) = &s.hls {
-        o.push_str(&hls_summary(p, h));
-    }
-    o
 }
 
 /// The `[hls]` lines of the summary: the estimates of both settings (`back::hls::estimate`).

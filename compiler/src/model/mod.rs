@@ -486,197 +486,11 @@ impl BehaviorModel {
             ))
             .file(&map.source.file));
         }
-        let raw_d = Quantity::from_samples("psi_d", "Vs", map.psi_d.clone());
-        let raw_q = Quantity::from_samples("psi_q", "Vs", map.psi_q.clone());
-        let tol = opts.fit_tolerance_percent / 100.0;
-        let psi_harmonics = choose_harmonics(&[&raw_d, &raw_q], tol);
-        let psi_d = truncated(&raw_d, &psi_harmonics);
-        let psi_q = truncated(&raw_q, &psi_harmonics);
-        let raw_t = match &map.torque {
-            Some(t) => Quantity::from_samples("T", "Nm", t.clone()),
-            None => {
-                let mut t = Grid3::zeros("T", "Nm", dims);
-                for a in 0..dims[0] {
-                    for b in 0..dims[1] {
-                        let (id, iq) = (map.id.node(a), map.iq.node(b));
-                        for c in 0..dims[2] {
-                            t.set(
-                                a,
-                                b,
-                                c,
-                                1.5 * pole_pairs as f64
-                                    * (psi_d.samples.at(a, b, c) * iq
-                                        - psi_q.samples.at(a, b, c) * id),
-                            );
-                        }
-                    }
-                }
-                Quantity::from_samples("T", "Nm", t)
-            }
-        };
-        let torque_harmonics = if map.torque.is_some() {
-            choose_harmonics(&[&raw_t], tol)
-        } else {
-            psi_harmonics.clone()
-        };
-        let torque = truncated(&raw_t, &torque_harmonics);
-        let mut fit = Fit {
-            residual: vec![
-                (
-                    "psi_d".to_string(),
-                    residual(&raw_d, &psi_harmonics).0,
-                    residual(&raw_d, &psi_harmonics).1,
-                ),
-                (
-                    "psi_q".to_string(),
-                    residual(&raw_q, &psi_harmonics).0,
-                    residual(&raw_q, &psi_harmonics).1,
-                ),
-                (
-                    "torque".to_string(),
-                    residual(&raw_t, &torque_harmonics).0,
-                    residual(&raw_t, &torque_harmonics).1,
-                ),
-            ],
-            psi_harmonics,
-            torque_harmonics,
-            fit_tolerance_percent: opts.fit_tolerance_percent,
-            linc: LincMethod::Spline,
-        };
-
-        let at = |[a, b, c]: [usize; 3]| {
-            format!(
-                "id = {} A, iq = {} A, theta = {:.2} deg",
-                map.id.node(a),
-                map.iq.node(b),
-                map.theta.node(c).to_degrees()
-            )
-        };
-        let incremental = |d_id: &spline::Derivative, d_iq: &spline::Derivative| {
-            [
-                along(&psi_d, "L_dd", "H", 0, d_id),
-                along(&psi_d, "L_dq", "H", 1, d_iq),
-                along(&psi_q, "L_qd", "H", 0, d_id),
-                along(&psi_q, "L_qq", "H", 1, d_iq),
-            ]
-        };
-        let mut linc = LincMethod::Spline;
-        let mut ls = incremental(
-            &spline::Derivative::new(dims[0], map.id.step),
-            &spline::Derivative::new(dims[1], map.iq.step),
-        );
-        if let Some(bad) = indefinite(&ls) {
-            linc = LincMethod::Local {
-                spline_failed_at: at(bad),
-            };
-            ls = incremental(
-                &spline::Derivative::local(dims[0], map.id.step),
-                &spline::Derivative::local(dims[1], map.iq.step),
-            );
-        }
-        if let Some(bad @ [a, b, c]) = indefinite(&ls) {
-            let v = |k: usize| ls[k].samples.at(a, b, c);
-            return Err(Diagnostic::input(format!(
-                "the flux map is not physically consistent at {}: the incremental inductance \
-                 matrix [[{:.3e}, {:.3e}], [{:.3e}, {:.3e}]] H is not positive definite (psi_d \
-                 must rise with id and psi_q with iq{})",
-                at(bad),
-                v(0),
-                v(1),
-                v(2),
-                v(3),
-                if linc == LincMethod::Spline {
-                    ""
-                } else {
-                    ", by local differences too"
-                }
-            ))
-            .file(&map.source.file));
-        }
-        let [l_dd, l_dq, l_qd, l_qq] = ls;
+        let (psi_d, psi_q, torque, mut fit) = fitted(map, pole_pairs, opts);
+        let ([l_dd, l_dq, l_qd, l_qq], linc) = incremental_inductances(map, &psi_d, &psi_q)?;
         fit.linc = linc;
-
-        let z = |n: &str, u: &'static str| Grid3::zeros(n, u, dims);
-        let (mut g_dd, mut g_dq, mut g_qd, mut g_qq) = (
-            z("Gamma_dd", "1/H"),
-            z("Gamma_dq", "1/H"),
-            z("Gamma_qd", "1/H"),
-            z("Gamma_qq", "1/H"),
-        );
-        let (mut ld_app, mut lq_app, mut psi_m) = (z("Ld", "H"), z("Lq", "H"), z("Psi", "Vs"));
-        let mut asym_l = (0.0, [0; 3]);
-        let mut asym_g = (0.0, [0; 3]);
-        let p0 = map.id.position(0.0);
-        for a in 0..dims[0] {
-            for b in 0..dims[1] {
-                for c in 0..dims[2] {
-                    let ldd = l_dd.samples.at(a, b, c);
-                    let ldq = l_dq.samples.at(a, b, c);
-                    let lqd = l_qd.samples.at(a, b, c);
-                    let lqq = l_qq.samples.at(a, b, c);
-                    let det = ldd * lqq - ldq * lqd;
-                    g_dd.set(a, b, c, lqq / det);
-                    g_dq.set(a, b, c, -ldq / det);
-                    g_qd.set(a, b, c, -lqd / det);
-                    g_qq.set(a, b, c, ldd / det);
-                    if (ldq - lqd).abs() > asym_l.0 {
-                        asym_l = ((ldq - lqd).abs(), [a, b, c]);
-                    }
-                    if ((ldq - lqd) / det).abs() > asym_g.0 {
-                        asym_g = (((ldq - lqd) / det).abs(), [a, b, c]);
-                    }
-                    // Apparent form. Psi is psi_d at id = 0 (interpolated along id, clamped),
-                    // for the same iq and theta; at id = 0 or iq = 0 the apparent inductance
-                    // is its limit, the incremental one.
-                    let (id, iq) = (map.id.node(a), map.iq.node(b));
-                    let pd = |k: usize| psi_d.samples.at(k, b, c);
-                    let pm = {
-                        let i = (p0.floor() as usize).min(dims[0] - 2);
-                        let w = p0 - i as f64;
-                        pd(i) + (pd(i + 1) - pd(i)) * w
-                    };
-                    psi_m.set(a, b, c, pm);
-                    ld_app.set(
-                        a,
-                        b,
-                        c,
-                        if id.abs() < 1e-6 * map.id.step {
-                            ldd
-                        } else {
-                            (pd(a) - pm) / id
-                        },
-                    );
-                    lq_app.set(
-                        a,
-                        b,
-                        c,
-                        if iq.abs() < 1e-6 * map.iq.step {
-                            lqq
-                        } else {
-                            psi_q.samples.at(a, b, c) / iq
-                        },
-                    );
-                }
-            }
-        }
-        // Back-EMF: the exact derivative of the flux series plus J psi.
-        let ke = |name: &str, dpsi: &Quantity, other: &Quantity, sign: f64| {
-            let coef = dpsi
-                .coef
-                .iter()
-                .zip(&other.coef)
-                .map(|(c, o)| {
-                    spectral::derivative(c)
-                        .iter()
-                        .zip(o)
-                        .map(|(d, v)| d + sign * v)
-                        .collect()
-                })
-                .collect();
-            Quantity::from_coef(name, "Vs", dims, coef)
-        };
-        let ke_d = ke("ke_d", &psi_d, &psi_q, -1.0);
-        let ke_q = ke("ke_q", &psi_q, &psi_d, 1.0);
+        let pw = Pointwise::of(map, [&l_dd, &l_dq, &l_qd, &l_qq], &psi_d, &psi_q);
+        let (ke_d, ke_q) = back_emf(dims, &psi_d, &psi_q);
         // Quantities derived sample by sample keep the symmetry of the fluxes: only the
         // multiples of their base harmonic (the rest are aliases, spectral::keep_multiples).
         let base = fit
@@ -706,17 +520,17 @@ impl BehaviorModel {
             l_dq,
             l_qd,
             l_qq,
-            g_dd: q("Gamma_dd", "1/H", g_dd),
-            g_dq: q("Gamma_dq", "1/H", g_dq),
-            g_qd: q("Gamma_qd", "1/H", g_qd),
-            g_qq: q("Gamma_qq", "1/H", g_qq),
+            g_dd: q("Gamma_dd", "1/H", pw.g_dd),
+            g_dq: q("Gamma_dq", "1/H", pw.g_dq),
+            g_qd: q("Gamma_qd", "1/H", pw.g_qd),
+            g_qq: q("Gamma_qq", "1/H", pw.g_qq),
             ke_d,
             ke_q,
-            ld_app: q("Ld", "H", ld_app),
-            lq_app: q("Lq", "H", lq_app),
-            psi_m: q("Psi", "Vs", psi_m),
-            asymmetry_l: asym_l,
-            asymmetry_g: asym_g,
+            ld_app: q("Ld", "H", pw.ld_app),
+            lq_app: q("Lq", "H", pw.lq_app),
+            psi_m: q("Psi", "Vs", pw.psi_m),
+            asymmetry_l: pw.asym_l,
+            asymmetry_g: pw.asym_g,
         })
     }
 
@@ -746,6 +560,241 @@ impl BehaviorModel {
         let hi = s(a1, b0) + (s(a1, b1) - s(a1, b0)) * wb;
         lo + (hi - lo) * wa
     }
+}
+
+/// The flux linkages and the torque of a map as truncated Fourier series in theta (the
+/// harmonics that meet the fit tolerance), with the fit's residuals. Without a torque table,
+/// the torque is 1.5 p (psi_d iq - psi_q id).
+fn fitted(
+    map: &FluxMap,
+    pole_pairs: u32,
+    opts: &ModelOptions,
+) -> (Quantity, Quantity, Quantity, Fit) {
+    let dims = [map.id.len, map.iq.len, map.theta.len];
+    let raw_d = Quantity::from_samples("psi_d", "Vs", map.psi_d.clone());
+    let raw_q = Quantity::from_samples("psi_q", "Vs", map.psi_q.clone());
+    let tol = opts.fit_tolerance_percent / 100.0;
+    let psi_harmonics = choose_harmonics(&[&raw_d, &raw_q], tol);
+    let psi_d = truncated(&raw_d, &psi_harmonics);
+    let psi_q = truncated(&raw_q, &psi_harmonics);
+    let raw_t = match &map.torque {
+        Some(t) => Quantity::from_samples("T", "Nm", t.clone()),
+        None => {
+            let mut t = Grid3::zeros("T", "Nm", dims);
+            for a in 0..dims[0] {
+                for b in 0..dims[1] {
+                    let (id, iq) = (map.id.node(a), map.iq.node(b));
+                    for c in 0..dims[2] {
+                        t.set(
+                            a,
+                            b,
+                            c,
+                            1.5 * pole_pairs as f64
+                                * (psi_d.samples.at(a, b, c) * iq - psi_q.samples.at(a, b, c) * id),
+                        );
+                    }
+                }
+            }
+            Quantity::from_samples("T", "Nm", t)
+        }
+    };
+    let torque_harmonics = if map.torque.is_some() {
+        choose_harmonics(&[&raw_t], tol)
+    } else {
+        psi_harmonics.clone()
+    };
+    let torque = truncated(&raw_t, &torque_harmonics);
+    let fit = Fit {
+        residual: vec![
+            (
+                "psi_d".to_string(),
+                residual(&raw_d, &psi_harmonics).0,
+                residual(&raw_d, &psi_harmonics).1,
+            ),
+            (
+                "psi_q".to_string(),
+                residual(&raw_q, &psi_harmonics).0,
+                residual(&raw_q, &psi_harmonics).1,
+            ),
+            (
+                "torque".to_string(),
+                residual(&raw_t, &torque_harmonics).0,
+                residual(&raw_t, &torque_harmonics).1,
+            ),
+        ],
+        psi_harmonics,
+        torque_harmonics,
+        fit_tolerance_percent: opts.fit_tolerance_percent,
+        linc: LincMethod::Spline,
+    };
+
+    (psi_d, psi_q, torque, fit)
+}
+
+/// The incremental inductances (the derivatives of the flux series along id and iq): by the
+/// C1 spline, or by local differences where the spline's matrix is not positive definite.
+/// Fails where neither is.
+fn incremental_inductances(
+    map: &FluxMap,
+    psi_d: &Quantity,
+    psi_q: &Quantity,
+) -> Result<([Quantity; 4], LincMethod)> {
+    let dims = [map.id.len, map.iq.len, map.theta.len];
+    let at = |[a, b, c]: [usize; 3]| {
+        format!(
+            "id = {} A, iq = {} A, theta = {:.2} deg",
+            map.id.node(a),
+            map.iq.node(b),
+            map.theta.node(c).to_degrees()
+        )
+    };
+    let incremental = |d_id: &spline::Derivative, d_iq: &spline::Derivative| {
+        [
+            along(&psi_d, "L_dd", "H", 0, d_id),
+            along(&psi_d, "L_dq", "H", 1, d_iq),
+            along(&psi_q, "L_qd", "H", 0, d_id),
+            along(&psi_q, "L_qq", "H", 1, d_iq),
+        ]
+    };
+    let mut linc = LincMethod::Spline;
+    let mut ls = incremental(
+        &spline::Derivative::new(dims[0], map.id.step),
+        &spline::Derivative::new(dims[1], map.iq.step),
+    );
+    if let Some(bad) = indefinite(&ls) {
+        linc = LincMethod::Local {
+            spline_failed_at: at(bad),
+        };
+        ls = incremental(
+            &spline::Derivative::local(dims[0], map.id.step),
+            &spline::Derivative::local(dims[1], map.iq.step),
+        );
+    }
+    if let Some(bad @ [a, b, c]) = indefinite(&ls) {
+        let v = |k: usize| ls[k].samples.at(a, b, c);
+        return Err(Diagnostic::input(format!(
+            "the flux map is not physically consistent at {}: the incremental inductance \
+             matrix [[{:.3e}, {:.3e}], [{:.3e}, {:.3e}]] H is not positive definite (psi_d \
+             must rise with id and psi_q with iq{})",
+            at(bad),
+            v(0),
+            v(1),
+            v(2),
+            v(3),
+            if linc == LincMethod::Spline {
+                ""
+            } else {
+                ", by local differences too"
+            }
+        ))
+        .file(&map.source.file));
+    }
+
+    Ok((ls, linc))
+}
+
+/// The quantities derived node by node from the incremental inductances and the fluxes: the
+/// inverse matrix Gamma = Linc^-1, the apparent form (Ld, Lq, Psi) and the largest asymmetry
+/// of Linc and of Gamma with where it is.
+struct Pointwise {
+    g_dd: Grid3,
+    g_dq: Grid3,
+    g_qd: Grid3,
+    g_qq: Grid3,
+    ld_app: Grid3,
+    lq_app: Grid3,
+    psi_m: Grid3,
+    asym_l: (f64, [usize; 3]),
+    asym_g: (f64, [usize; 3]),
+}
+
+impl Pointwise {
+    fn of(map: &FluxMap, ls: [&Quantity; 4], psi_d: &Quantity, psi_q: &Quantity) -> Pointwise {
+        let dims = [map.id.len, map.iq.len, map.theta.len];
+        let [l_dd, l_dq, l_qd, l_qq] = ls;
+        let z = |n: &str, u: &'static str| Grid3::zeros(n, u, dims);
+        let mut o = Pointwise {
+            g_dd: z("Gamma_dd", "1/H"),
+            g_dq: z("Gamma_dq", "1/H"),
+            g_qd: z("Gamma_qd", "1/H"),
+            g_qq: z("Gamma_qq", "1/H"),
+            ld_app: z("Ld", "H"),
+            lq_app: z("Lq", "H"),
+            psi_m: z("Psi", "Vs"),
+            asym_l: (0.0, [0; 3]),
+            asym_g: (0.0, [0; 3]),
+        };
+        let p0 = map.id.position(0.0);
+        for a in 0..dims[0] {
+            for b in 0..dims[1] {
+                for c in 0..dims[2] {
+                    let ldd = l_dd.samples.at(a, b, c);
+                    let ldq = l_dq.samples.at(a, b, c);
+                    let lqd = l_qd.samples.at(a, b, c);
+                    let lqq = l_qq.samples.at(a, b, c);
+                    let det = ldd * lqq - ldq * lqd;
+                    o.g_dd.set(a, b, c, lqq / det);
+                    o.g_dq.set(a, b, c, -ldq / det);
+                    o.g_qd.set(a, b, c, -lqd / det);
+                    o.g_qq.set(a, b, c, ldd / det);
+                    if (ldq - lqd).abs() > o.asym_l.0 {
+                        o.asym_l = ((ldq - lqd).abs(), [a, b, c]);
+                    }
+                    if ((ldq - lqd) / det).abs() > o.asym_g.0 {
+                        o.asym_g = (((ldq - lqd) / det).abs(), [a, b, c]);
+                    }
+                    // Apparent form. Psi is psi_d at id = 0 (interpolated along id, clamped),
+                    // for the same iq and theta; at id = 0 or iq = 0 the apparent inductance
+                    // is its limit, the incremental one.
+                    let (id, iq) = (map.id.node(a), map.iq.node(b));
+                    let pd = |k: usize| psi_d.samples.at(k, b, c);
+                    let pm = {
+                        let i = (p0.floor() as usize).min(dims[0] - 2);
+                        let w = p0 - i as f64;
+                        pd(i) + (pd(i + 1) - pd(i)) * w
+                    };
+                    o.psi_m.set(a, b, c, pm);
+                    let ld = if id.abs() < 1e-6 * map.id.step {
+                        ldd
+                    } else {
+                        (pd(a) - pm) / id
+                    };
+                    o.ld_app.set(a, b, c, ld);
+                    let lq = if iq.abs() < 1e-6 * map.iq.step {
+                        lqq
+                    } else {
+                        psi_q.samples.at(a, b, c) / iq
+                    };
+                    o.lq_app.set(a, b, c, lq);
+                }
+            }
+        }
+        o
+    }
+}
+
+/// The back-EMF constants: the exact derivative in theta of the flux series plus J psi
+/// (ke_d = dpsi_d/dtheta - psi_q, ke_q = dpsi_q/dtheta + psi_d).
+fn back_emf(dims: [usize; 3], psi_d: &Quantity, psi_q: &Quantity) -> (Quantity, Quantity) {
+    let ke = |name: &str, dpsi: &Quantity, other: &Quantity, sign: f64| {
+        let coef = dpsi
+            .coef
+            .iter()
+            .zip(&other.coef)
+            .map(|(c, o)| {
+                spectral::derivative(c)
+                    .iter()
+                    .zip(o)
+                    .map(|(d, v)| d + sign * v)
+                    .collect()
+            })
+            .collect();
+        Quantity::from_coef(name, "Vs", dims, coef)
+    };
+    (
+        ke("ke_d", psi_d, psi_q, -1.0),
+        ke("ke_q", psi_q, psi_d, 1.0),
+    )
 }
 
 fn gcd_usize(a: usize, b: usize) -> usize {
