@@ -231,7 +231,7 @@ fn blame_range_by(
             Err(e) if magnitude && e.kind == error::Kind::Input && e.field.is_some() => 1.0,
             Err(_) => continue,
         };
-        if best.map_or(true, |b| v < b.1) {
+        if best.is_none_or(|b| v < b.1) {
             best = Some((key, v));
         }
     }

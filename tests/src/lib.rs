@@ -280,7 +280,7 @@ impl<'a> Compare<'a> {
     }
 
     pub fn overflows(&self) -> u64 {
-        self.it.overflows as u64
+        self.it.overflows
     }
 }
 

@@ -319,7 +319,7 @@ pub(super) fn grid(
             vals: half,
         };
         Some(errors_at(&h, f, &node_points(&f.axes), (1..n).step_by(2)))
-    } else if n > 1 && n % 2 == 0 {
+    } else if n > 1 && n.is_multiple_of(2) {
         // A grid resampled from the series: the series refitted from the even samples.
         let reduced = refit_even_samples(src);
         let h = Eval::Grid {
@@ -359,7 +359,7 @@ pub(super) fn grid(
     Choice {
         repr: TableRepr::Grid { fmt, raw },
         axes: src.axes.clone(),
-        theta: (m > 1).then(|| super::GridAngle {
+        theta: (m > 1).then_some(super::GridAngle {
             offset: f.theta.offset,
             period,
             len: m,
@@ -417,7 +417,7 @@ fn held_out_nodes(f: &Field, make: impl Fn(&Field) -> Eval) -> Option<f64> {
         .iter()
         .map(|a| Axis {
             step: 2.0 * a.step,
-            len: (a.len + 1) / 2,
+            len: a.len.div_ceil(2),
             ..a.clone()
         })
         .collect();

@@ -77,7 +77,7 @@ impl Field {
         }
         // the grid's positions per period must tile the FEA's samples
         let g = g.max(1);
-        if n % g == 0 {
+        if n.is_multiple_of(g) {
             g as u32
         } else {
             1

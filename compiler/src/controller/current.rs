@@ -80,6 +80,7 @@ struct FeedForwardV {
 /// The whole current controller. Returns the voltage that drives the model and, when the
 /// model tracks the measurement while the voltage is limited, the limit's scale factor and
 /// the tracking gain.
+#[allow(clippy::too_many_arguments)] // the stage's inputs, each a different signal group
 pub(super) fn controller(
     cx: &mut Ctx,
     cc: CurrentController,

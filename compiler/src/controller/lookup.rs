@@ -292,7 +292,7 @@ impl<'m> Lookups<'m> {
             }
         }
         let g = self.base;
-        let node = if k == g || k % g != 0 || k < g {
+        let node = if k == g || !k.is_multiple_of(g) || k < g {
             // the base, or a harmonic the rotation chain of the base cannot reach (a table's
             // own harmonic that the model's flux and torque do not have, e.g. an alias on a
             // grid whose positions are not a multiple of the symmetry): its own Trig

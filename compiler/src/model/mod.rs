@@ -498,7 +498,7 @@ impl BehaviorModel {
             .iter()
             .chain(&fit.torque_harmonics)
             .filter(|&&k| k > 0)
-            .fold(0usize, |g, &k| gcd_usize(g, k as usize));
+            .fold(0usize, |g, &k| gcd_usize(g, k));
         let q = |n: &str, u: &'static str, g: Grid3| {
             let mut x = Quantity::from_samples(n, u, g);
             for c in &mut x.coef {
@@ -650,10 +650,10 @@ fn incremental_inductances(
     };
     let incremental = |d_id: &spline::Derivative, d_iq: &spline::Derivative| {
         [
-            along(&psi_d, "L_dd", "H", 0, d_id),
-            along(&psi_d, "L_dq", "H", 1, d_iq),
-            along(&psi_q, "L_qd", "H", 0, d_id),
-            along(&psi_q, "L_qq", "H", 1, d_iq),
+            along(psi_d, "L_dd", "H", 0, d_id),
+            along(psi_d, "L_dq", "H", 1, d_iq),
+            along(psi_q, "L_qd", "H", 0, d_id),
+            along(psi_q, "L_qq", "H", 1, d_iq),
         ]
     };
     let mut linc = LincMethod::Spline;

@@ -34,7 +34,7 @@ pub fn dft(x: &[f64]) -> Vec<f64> {
         c[2 * k - 1] = 2.0 * a / nf;
         c[2 * k] = 2.0 * b / nf;
     }
-    if n % 2 == 0 && n >= 2 {
+    if n.is_multiple_of(2) && n >= 2 {
         c[n - 1] = x
             .iter()
             .enumerate()

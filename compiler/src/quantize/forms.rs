@@ -52,7 +52,7 @@ impl Form {
                 terms.push((s, j.mul(c)));
             }
         }
-        terms.sort_by(|a, b| a.0.cmp(&b.0));
+        terms.sort_by_key(|a| a.0);
         let mut out: Vec<(Src, Iv)> = vec![];
         for (s, c) in terms {
             match out.last_mut() {
@@ -67,7 +67,7 @@ impl Form {
             Some((_, lc)) => *lc = lc.add(c),
             None => {
                 self.terms.push((s, c));
-                self.terms.sort_by(|a, b| a.0.cmp(&b.0));
+                self.terms.sort_by_key(|a| a.0);
             }
         }
         self

@@ -258,10 +258,11 @@ fn exact_frac(p: &Program, v: V) -> i32 {
         Op::Select {
             then, otherwise, ..
         } => f(*then).max(f(*otherwise)),
-        Op::Interp { table, params, .. } => match params {
-            Some(q) => params::interp_frac(&p.tables[*table], *q, p.basis_frac, p.weight_bits),
-            None => i32::MAX,
-        },
+        Op::Interp {
+            table,
+            params: Some(q),
+            ..
+        } => params::interp_frac(&p.tables[*table], *q, p.basis_frac, p.weight_bits),
         _ => i32::MAX,
     }
 }
@@ -663,7 +664,7 @@ pub fn over_budget(p: &Program) -> Vec<(String, f64, f64, &'static str)> {
         .into_iter()
         .filter_map(|b| {
             let lim = p.budget.of(b.budget)?;
-            (b.arithmetic > lim).then(|| (b.name, b.arithmetic, lim, b.unit))
+            (b.arithmetic > lim).then_some((b.name, b.arithmetic, lim, b.unit))
         })
         .collect()
 }

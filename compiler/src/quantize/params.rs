@@ -382,8 +382,8 @@ mod tests {
             assert!(err < 1e-3, "{err}");
             assert_eq!(pos(-200.0), 0);
             assert_eq!(pos(-300.0), 0);
-            assert!(pos(0.0) <= 5 * ONE as i128 - 1 && pos(0.0) >= 5 * ONE as i128 - 3);
-            assert!(pos(10.0) <= 5 * ONE as i128 - 1);
+            assert!(pos(0.0) < 5 * ONE as i128 && pos(0.0) >= 5 * ONE as i128 - 3);
+            assert!(pos(10.0) < 5 * ONE as i128);
             let mid = pos(-100.0) as f64 / ONE as f64;
             assert!((mid - 2.5).abs() < 1e-3, "{mid}");
         }

@@ -10,6 +10,9 @@ pub struct Iv {
     pub hi: f64,
 }
 
+// Interval operations are called by name (a.add(b)) in the range analysis, beside the
+// builder's node constructors of the same names; the operator traits would hide which is which.
+#[allow(clippy::should_implement_trait)]
 impl Iv {
     pub const ZERO: Iv = Iv { lo: 0.0, hi: 0.0 };
     pub const ONE: Iv = Iv { lo: 1.0, hi: 1.0 };

@@ -366,7 +366,7 @@ impl TrigAxis {
             out[2 * h - 1] = 2.0 * inv * a;
             out[2 * h] = 2.0 * inv * b;
         }
-        if n % 2 == 0 && n >= 2 {
+        if n.is_multiple_of(2) && n >= 2 {
             let alt: f64 = samples
                 .iter()
                 .enumerate()
@@ -380,7 +380,7 @@ impl TrigAxis {
 
 /// `sin(2 pi j / n)`, symmetric with the cosine table (exact zeros where they belong).
 fn sin_exact(j: usize, n: usize, cos_table: &[f64]) -> f64 {
-    if n % 4 == 0 {
+    if n.is_multiple_of(4) {
         // sin(x) = cos(x - pi/2): index j - n/4 (mod n).
         cos_table[(j + 3 * n / 4) % n]
     } else {
@@ -551,7 +551,7 @@ impl<const Q: usize> Interp3<Q> {
             sh = sh * c1 + ch * s1;
             ch = next_c;
         }
-        if nt % 2 == 0 {
+        if nt.is_multiple_of(2) {
             // Here (ch, sh) = (cos, sin)(N/2 phi).
             let blk = &c[nt - 1];
             for q in 0..Q {
@@ -699,7 +699,7 @@ fn trig_basis(axis: &TrigAxis, theta: f64) -> Vec<f64> {
         sh = sh * c1 + ch * s1;
         ch = next;
     }
-    if n % 2 == 0 {
+    if n.is_multiple_of(2) {
         b[n - 1] = ch;
     }
     b
@@ -723,7 +723,7 @@ fn trig_series(axis: &TrigAxis, c: &[f64], theta: f64) -> (f64, f64) {
         sh = sh * c1 + ch * s1;
         ch = next;
     }
-    if n % 2 == 0 {
+    if n.is_multiple_of(2) {
         v += c[n - 1] * ch;
         d -= (n / 2) as f64 * c[n - 1] * sh;
     }

@@ -328,7 +328,7 @@ pub struct Delay<T: Clone> {
 impl<T: Clone> Delay<T> {
     pub fn new(delay: usize, initial: T) -> Delay<T> {
         Delay {
-            queue: std::iter::repeat(initial).take(delay).collect(),
+            queue: std::iter::repeat_n(initial, delay).collect(),
         }
     }
     pub fn push(&mut self, x: T) -> T {

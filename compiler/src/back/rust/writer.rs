@@ -97,7 +97,7 @@ impl FieldTy {
         }
     }
     /// The field from the raw integer expression `e`.
-    fn from_bits(&self, e: &str) -> String {
+    fn wrap_bits(&self, e: &str) -> String {
         match self {
             FieldTy::Plain(_) => e.to_string(),
             FieldTy::Typed { path, .. } => format!("{path}::from_bits({e})"),
@@ -315,7 +315,7 @@ impl<'p> Writer<'p> {
                 let fk = self.field_kind(s.node);
                 format!(
                     "{f}: {}",
-                    fk.from_bits(&format!("{}{}", p.state_fmt(k).quantize(s.init), fk.bits()))
+                    fk.wrap_bits(&format!("{}{}", p.state_fmt(k).quantize(s.init), fk.bits()))
                 )
             })
             .collect();
@@ -490,7 +490,7 @@ impl<'p> Writer<'p> {
                 let fk = self.field_kind(v);
                 format!(
                     "{f}: {}",
-                    fk.from_bits(&format!("at({k}) as {}", fk.bits()))
+                    fk.wrap_bits(&format!("at({k}) as {}", fk.bits()))
                 )
             })
             .collect();
@@ -500,7 +500,7 @@ impl<'p> Writer<'p> {
             "let at = |k: usize| match raw.get(k) { Some(&x) => x, None => 0 };".to_string()
         };
         format!(
-            "    impl {name} {{\n        /// Number of fields.\n        pub const LEN: usize = {n};\n        /// The fields in declaration (IR) order as `i64`, angles as their `u32` value: the\n        /// interpreter's representation.\n        pub const fn to_raw(&self) -> [i64; {n}] {{\n            [{}]\n        }}\n        /// From raw values in declaration (IR) order, each truncated to its field type (the\n        /// caller passes in-range values); missing values are 0.\n        pub fn from_raw(raw: &[i64]) -> {name} {{\n            {at}\n            {name} {{ {} }}\n        }}\n    }}\n",
+            "    impl {name} {{\n        /// Number of fields.\n        pub const LEN: usize = {n};\n        /// The fields in declaration (IR) order as `i64`, angles as their `u32` value: the\n        /// interpreter's representation.\n        pub const fn to_raw(self) -> [i64; {n}] {{\n            [{}]\n        }}\n        /// From raw values in declaration (IR) order, each truncated to its field type (the\n        /// caller passes in-range values); missing values are 0.\n        pub fn from_raw(raw: &[i64]) -> {name} {{\n            {at}\n            {name} {{ {} }}\n        }}\n    }}\n",
             to.join(", "),
             from.join(", ")
         )
@@ -676,7 +676,7 @@ impl<'p> Writer<'p> {
                 o,
                 "        s.{} = {};",
                 self.state_field[k],
-                fk.from_bits(&self.expr(e))
+                fk.wrap_bits(&self.expr(e))
             );
         }
         let outs: Vec<String> = self
@@ -688,7 +688,7 @@ impl<'p> Writer<'p> {
                 format!(
                     "{}: {}",
                     self.out_field[k],
-                    self.field_kind(p.outputs[k].value).from_bits(&self.expr(e))
+                    self.field_kind(p.outputs[k].value).wrap_bits(&self.expr(e))
                 )
             })
             .collect();

@@ -42,7 +42,7 @@ pub mod angles {
         pub const LEN: usize = 3;
         /// The fields in declaration (IR) order as `i64`, angles as their `u32` value: the
         /// interpreter's representation.
-        pub const fn to_raw(&self) -> [i64; 3] {
+        pub const fn to_raw(self) -> [i64; 3] {
             [
                 self.count.to_bits() as i64,
                 self.omega.to_bits() as i64,
@@ -140,7 +140,7 @@ pub mod angles {
         pub const LEN: usize = 6;
         /// The fields in declaration (IR) order as `i64`, angles as their `u32` value: the
         /// interpreter's representation.
-        pub const fn to_raw(&self) -> [i64; 6] {
+        pub const fn to_raw(self) -> [i64; 6] {
             [
                 self.theta_enc.to_bits() as i64,
                 self.theta_next.to_bits() as i64,
@@ -218,7 +218,7 @@ pub mod angles {
         pub const LEN: usize = 1;
         /// The fields in declaration (IR) order as `i64`, angles as their `u32` value: the
         /// interpreter's representation.
-        pub const fn to_raw(&self) -> [i64; 1] {
+        pub const fn to_raw(self) -> [i64; 1] {
             [self.count_prev.to_bits() as i64]
         }
         /// From raw values in declaration (IR) order, each truncated to its field type (the

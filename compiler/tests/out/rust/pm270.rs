@@ -48,7 +48,7 @@ pub mod pm270 {
         pub const LEN: usize = 5;
         /// The fields in declaration (IR) order as `i64`, angles as their `u32` value: the
         /// interpreter's representation.
-        pub const fn to_raw(&self) -> [i64; 5] {
+        pub const fn to_raw(self) -> [i64; 5] {
             [
                 self.id.to_bits() as i64,
                 self.iq.to_bits() as i64,
@@ -186,7 +186,7 @@ pub mod pm270 {
         pub const LEN: usize = 8;
         /// The fields in declaration (IR) order as `i64`, angles as their `u32` value: the
         /// interpreter's representation.
-        pub const fn to_raw(&self) -> [i64; 8] {
+        pub const fn to_raw(self) -> [i64; 8] {
             [
                 self.vd.to_bits() as i64,
                 self.vq.to_bits() as i64,
@@ -305,7 +305,7 @@ pub mod pm270 {
         pub const LEN: usize = 10;
         /// The fields in declaration (IR) order as `i64`, angles as their `u32` value: the
         /// interpreter's representation.
-        pub const fn to_raw(&self) -> [i64; 10] {
+        pub const fn to_raw(self) -> [i64; 10] {
             [
                 self.torque_ref_prev.to_bits() as i64,
                 self.id_model.to_bits() as i64,

@@ -42,7 +42,7 @@ pub mod synth32 {
         pub const LEN: usize = 3;
         /// The fields in declaration (IR) order as `i64`, angles as their `u32` value: the
         /// interpreter's representation.
-        pub const fn to_raw(&self) -> [i64; 3] {
+        pub const fn to_raw(self) -> [i64; 3] {
             [
                 self.x.to_bits() as i64,
                 self.y.to_bits() as i64,
@@ -156,7 +156,7 @@ pub mod synth32 {
         pub const LEN: usize = 14;
         /// The fields in declaration (IR) order as `i64`, angles as their `u32` value: the
         /// interpreter's representation.
-        pub const fn to_raw(&self) -> [i64; 14] {
+        pub const fn to_raw(self) -> [i64; 14] {
             [
                 self.a.to_bits() as i64,
                 self.neg.to_bits() as i64,
@@ -290,7 +290,7 @@ pub mod synth32 {
         pub const LEN: usize = 1;
         /// The fields in declaration (IR) order as `i64`, angles as their `u32` value: the
         /// interpreter's representation.
-        pub const fn to_raw(&self) -> [i64; 1] {
+        pub const fn to_raw(self) -> [i64; 1] {
             [self.acc.to_bits() as i64]
         }
         /// From raw values in declaration (IR) order, each truncated to its field type (the
