@@ -531,3 +531,70 @@ pub fn eval_interp(p: &Program, v: V, xs: &[i64], theta: u32) -> i64 {
     }
     it.vals[v].raw() as i64
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The contract's text, whose worked examples the code must compute.
+    const CONTRACT: &str = include_str!("../../docs/numeric-contract.md");
+
+    /// The integers of a comma-separated list (`"-6, 3, 1"`).
+    fn ints(s: &str) -> Vec<i128> {
+        s.split(',')
+            .map(|x| {
+                x.trim()
+                    .parse()
+                    .unwrap_or_else(|_| panic!("not an integer: {x:?}"))
+            })
+            .collect()
+    }
+
+    /// The examples `` `<name>(<args>) = <result>` `` of the contract (its other spans that
+    /// name the function are formulas): (args, result).
+    fn examples(name: &str) -> Vec<(&'static str, &'static str)> {
+        let open = format!("`{name}(");
+        CONTRACT
+            .match_indices(&open)
+            .filter_map(|(at, _)| {
+                let rest = &CONTRACT[at + open.len()..];
+                let end = rest.find('`').expect("a closing backquote");
+                rest[..end].split_once(") = ")
+            })
+            .collect()
+    }
+
+    /// The floor of `rescale` (never round half up) and the split of the corner weights, as
+    /// the contract's examples state them: a change to either the text or the code fails.
+    #[test]
+    fn contract_examples_hold() {
+        let rs = examples("rescale");
+        assert!(rs.len() >= 4, "the contract's rescale examples: {rs:?}");
+        // one example must tell floor from round-half-up: an exact half, negative
+        assert!(rs.iter().any(|(a, _)| ints(a)[..] == [-6, 3, 1]));
+        for (args, result) in rs {
+            let a = ints(args);
+            let got = rescale(a[0], a[1] as i32, a[2] as i32);
+            assert_eq!(got, ints(result)[0], "rescale({args})");
+        }
+        let ws = examples("weights");
+        assert_eq!(ws.len(), 1, "the contract's weights example");
+        let (args, result) = ws[0];
+        let (wb, w) = args
+            .strip_prefix("WB = ")
+            .and_then(|r| r.split_once(", w = ["))
+            .expect("`weights(WB = <bits>, w = [..])`");
+        let locs: Vec<(usize, usize, i64)> = ints(w.trim_end_matches(']'))
+            .iter()
+            .map(|&x| (0, 1, x as i64))
+            .collect();
+        let Val::Weights { w, .. } = weights_exact(&locs, wb.parse().expect("WB")) else {
+            unreachable!("weights_exact gives weights")
+        };
+        let want: Vec<i64> = ints(result.trim_matches(|c| c == '[' || c == ']'))
+            .iter()
+            .map(|&x| x as i64)
+            .collect();
+        assert_eq!(w, want, "weights({args})");
+    }
+}

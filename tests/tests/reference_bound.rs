@@ -4,7 +4,7 @@
 //! output's largest error (about 50,000 more vectors), on each other configuration 20,000
 //! random vectors; and on the example the bound is tight: at most 10x the largest error
 //! seen for the torque estimate, the commands and the integrators, and at most 80x for the
-//! voltages and the model current (the goal is 10x; docs/numeric-contract.md, "Bounds", says
+//! voltages and the model current (the goal is 10x; docs/numeric-contract.md, "Error bounds", says
 //! why the first-order bound stays above the errors a search finds there).
 
 use pmsmc::quantize::bounds;
