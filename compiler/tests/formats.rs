@@ -134,7 +134,7 @@ fn femag_file_agrees_with_the_csv_within_its_printed_precision() {
     );
     let all = all_notes(&notes);
     assert!(
-        all.contains("FEMAG result file: 37 operating points of 37 positions, p = 4"),
+        all.contains("FEMAG result file (\"Fast Psid-Psiq-Identification\"): 37 operating points of 37 positions, p = 4"),
         "{all}"
     );
     assert!(all.contains("149.998 deg"), "{all}");
@@ -243,8 +243,8 @@ fn polar_grid_is_resampled_with_a_c1_method() {
             }
         }
     }
-    // Catmull-Rom is third order: with 40 A and 9 deg steps about 1e-4 Vs (0.04 % of the
-    // largest flux) at the worst node.
+    // Cubic splines in beta, then a C1 curve in I from the no-load point: with 40 A and 9 deg
+    // steps about 1e-4 Vs (0.04 % of the largest flux) at the worst node.
     assert!(ed < 2e-4, "flux resampling error {ed:e} Vs");
     assert!(
         et < 1e-3 * tmax,
@@ -267,8 +267,8 @@ fn polar_grid_is_resampled_with_a_c1_method() {
     }
     assert!(worst < 0.02, "inductance error {worst}");
     let all = all_notes(&notes);
-    assert!(all.contains("bicubic Catmull-Rom"), "{all}");
-    assert!(all.contains("held-out check"), "{all}");
+    assert!(all.contains("cubic splines (not-a-knot) in beta"), "{all}");
+    assert!(all.contains("held-out error"), "{all}");
     assert!(all.contains("beta convention \"from-q\""), "{all}");
 }
 

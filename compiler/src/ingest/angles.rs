@@ -9,24 +9,24 @@
 use super::grid::{deg, g, pct, round_to, ColRef, Nodes, RawTable, Run, QUANTITY};
 use crate::error::{Diagnostic, Note, Result};
 use crate::model::AngleAxis;
-use crate::spec::TableSource;
+use crate::spec::{Positions, TableSource};
 use std::f64::consts::TAU;
 
 /// What the steps of the angle axis share.
-struct Cx<'a> {
-    src: &'a TableSource,
-    pole_pairs: u32,
-    t: &'a RawTable,
+pub(super) struct Cx<'a> {
+    pub(super) src: &'a TableSource,
+    pub(super) pole_pairs: u32,
+    pub(super) t: &'a RawTable,
     /// The angle column.
-    tc: &'a ColRef,
-    nodes: &'a Nodes<'a>,
+    pub(super) tc: &'a ColRef,
+    pub(super) nodes: &'a Nodes<'a>,
     /// The snap tolerance, electrical rad.
-    snap: f64,
+    pub(super) snap: f64,
 }
 
 impl Cx<'_> {
     /// An error at `line` of the angle column.
-    fn at(&self, line: usize, msg: String) -> Diagnostic {
+    pub(super) fn at(&self, line: usize, msg: String) -> Diagnostic {
         Diagnostic::input(msg)
             .file(&self.src.file)
             .at(line, self.tc.index)
@@ -39,8 +39,10 @@ type Cluster = (f64, f64, f64, usize, usize);
 
 /// The angle axis of a 3-D map: unwrap and check each run, fit the uniform periodic grid,
 /// drop the repeated period-end position, and fill `run.vals` by angle node.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn axis(
     src: &TableSource,
+    positions: Positions,
     pole_pairs: u32,
     t: &RawTable,
     tc: &ColRef,
@@ -58,7 +60,17 @@ pub(super) fn axis(
     };
     unwrap(&cx, runs)?;
     let clusters = clusters(&cx, runs);
-    let axis = periodic_grid(&cx, runs, &clusters)?;
+    let axis = match periodic_grid(&cx, runs, &clusters) {
+        Ok(axis) => axis,
+        Err(e) => {
+            if positions == Positions::DropPartial {
+                if let Some(axis) = super::open_step::resample(&cx, runs, notes)? {
+                    return Ok(axis);
+                }
+            }
+            return Err(e);
+        }
+    };
     let placed = place(&cx, runs, &axis)?;
     placed.notes(&cx, &axis, notes);
     Ok(axis)
@@ -268,15 +280,15 @@ fn steps_in_file(cx: &Cx, runs: &[Run]) -> (&'static str, String) {
 
 /// What placing the runs on the grid found, for the notes.
 #[derive(Default)]
-struct Placed {
+pub(super) struct Placed {
     snapped: usize,
     max_jitter: f64,
     jitter_line: usize,
     /// Runs whose repeated period-end position was dropped, the first one's line, and the
     /// largest mismatch per quantity (a share of its largest |value|).
-    dropped: usize,
-    dropped_line: Option<usize>,
-    worst_mismatch: [f64; 3],
+    pub(super) dropped: usize,
+    pub(super) dropped_line: Option<usize>,
+    pub(super) worst_mismatch: [f64; 3],
 }
 
 /// Step 3: each run on the grid: node indices, the repeated last position, missing nodes; then
@@ -365,7 +377,7 @@ fn run_nodes(
 
 /// The last row of `run` repeats its first position one period later: its values must match
 /// the first row's within `tables.periodicity_tolerance` (the caller drops it).
-fn period_end(cx: &Cx, run: &Run, max_abs: &[f64], placed: &mut Placed) -> Result<()> {
+pub(super) fn period_end(cx: &Cx, run: &Run, max_abs: &[f64], placed: &mut Placed) -> Result<()> {
     let t = cx.t;
     let tol = cx.src.periodicity_tolerance;
     let (first, last) = (&t.rows[run.rows[0]], &t.rows[run.rows[run.rows.len() - 1]]);
@@ -451,7 +463,7 @@ fn every_position(cx: &Cx, run: &Run, axis: &AngleAxis, node0: usize, ks: &[i64]
 
 impl Placed {
     /// The notes on the snapped jitter and the dropped period-end positions.
-    fn notes(&self, cx: &Cx, axis: &AngleAxis, notes: &mut Vec<Note>) {
+    pub(super) fn notes(&self, cx: &Cx, axis: &AngleAxis, notes: &mut Vec<Note>) {
         let file = Some(cx.src.file.clone());
         let n = axis.len;
         if self.snapped > 0 {

@@ -10,7 +10,9 @@
 use super::grid::{g, RawTable};
 use crate::error::{Diagnostic, Note, Result};
 use crate::model::{FluxMap, Grid3};
-use crate::spec::{Currents, GridCheck, IngestOptions, Repair, Spec, TableSource, Values};
+use crate::spec::{
+    BetaConvention, Currents, GridCheck, IngestOptions, Repair, Spec, TableSource, Values,
+};
 
 fn note(src: &TableSource, line: Option<usize>, message: String) -> Note {
     Note {
@@ -31,7 +33,11 @@ pub(super) fn inductance_to_flux(
 ) -> Result<()> {
     let to_dq = |a: f64, b: f64| match &opts.currents {
         Currents::Dq { .. } => (a, b),
-        Currents::Polar { convention, .. } => convention.to_dq(a, b),
+        Currents::Polar { .. } => opts
+            .polar
+            .convention
+            .unwrap_or(BetaConvention::FromQ)
+            .to_dq(a, b),
     };
     let (mut at_zero, mut ill, mut ill_max, mut first_line) = (0usize, 0usize, 0.0f64, None);
     for r in t.rows.iter_mut() {
@@ -93,23 +99,28 @@ fn node_text(map: &FluxMap, a: usize, b: usize, c: Option<usize>) -> String {
 }
 
 /// Flux magnitude, repair, positive definite inductance, torque identity; then a note with
-/// the assumptions made.
+/// the assumptions made. A map pmsmc `resampled` from an (I, beta) grid (whose own nodes
+/// `polar.rs` checked) is not refused as the user's data: its torque identity holds by
+/// construction, and an inductance that is not positive definite is the resampling's.
 pub(super) fn physical(
     src: &TableSource,
     opts: &IngestOptions,
     pole_pairs: u32,
+    resampled: bool,
     map: &mut FluxMap,
     lines: &[usize],
     notes: &mut Vec<Note>,
 ) -> Result<()> {
     flux_magnitude(src, opts, map, lines, notes)?;
-    torque_identity(src, opts, pole_pairs, map, lines, notes)?;
+    if !resampled {
+        torque_identity(src, opts, pole_pairs, map, lines, None, notes)?;
+    }
     match opts.repair {
         Repair::None => {}
         Repair::Smooth => smooth(src, map, lines, notes)?,
         Repair::Monotone => monotone(src, map, lines, notes)?,
     }
-    positive_definite(src, opts, map, lines)?;
+    positive_definite(src, opts, map, lines, resampled)?;
     Ok(())
 }
 
@@ -183,13 +194,15 @@ fn flux_magnitude(
     Ok(())
 }
 
-/// Mean torque over the period against 1.5 p (psi_d iq - psi_q id) at every operating point.
-fn torque_identity(
+/// Mean torque over the period against 1.5 p (psi_d iq - psi_q id) at every operating point;
+/// with `polar`, the map is over (I, beta) in that convention.
+pub(super) fn torque_identity(
     src: &TableSource,
     opts: &IngestOptions,
     pole_pairs: u32,
     map: &FluxMap,
     lines: &[usize],
+    polar: Option<BetaConvention>,
     notes: &mut Vec<Note>,
 ) -> Result<()> {
     let Some(t) = &map.torque else {
@@ -203,7 +216,20 @@ fn torque_identity(
         ));
         return Ok(());
     };
-    let r = identity_residuals(map, t, pole_pairs);
+    let r = match polar {
+        None => identity_residuals(map, t, pole_pairs),
+        Some(c) => identity_with(map, t, pole_pairs, |a, b| {
+            c.to_dq(map.id.node(a), map.iq.node(b))
+        }),
+    };
+    let node_text = |map: &FluxMap, a: usize, b: usize, c: Option<usize>| match polar {
+        None => node_text(map, a, b, c),
+        Some(_) => format!(
+            "I = {} A, beta = {} deg",
+            g(map.id.node(a)),
+            g(map.iq.node(b).to_degrees())
+        ),
+    };
     let tol = opts.torque_tolerance_pct / 100.0;
     let allowed = |m: f64, scale: f64| tol * m.abs().max(0.1 * scale);
     let scale = r.iter().fold(0.0f64, |s, x| s.max(x.mean.abs()));
@@ -414,6 +440,7 @@ fn positive_definite(
     opts: &IngestOptions,
     map: &FluxMap,
     lines: &[usize],
+    resampled: bool,
 ) -> Result<()> {
     let bad = bad_nodes(map);
     if bad.is_empty() {
@@ -463,6 +490,11 @@ fn positive_definite(
         })
         .collect();
     let total = map.id.len * map.iq.len * map.theta.len;
+    if resampled {
+        return Err(resample_not_positive(
+            src, opts, map, &bad, &items, first_line,
+        ));
+    }
     let repair = match opts.repair {
         Repair::None => ": fix the data, or set tables.repair = \"smooth\" or \"monotone\" \
                          (docs/spec.md says what each changes)"
@@ -494,6 +526,48 @@ fn positive_definite(
         d = d.line(l);
     }
     Err(d)
+}
+
+/// The map resampled from an (I, beta) grid whose own nodes passed the inductance check is
+/// not positive definite between them: the resampling's doing, not the data's.
+fn resample_not_positive(
+    src: &TableSource,
+    opts: &IngestOptions,
+    map: &FluxMap,
+    bad: &[(usize, usize, usize, Incremental)],
+    items: &[String],
+    first_line: Option<usize>,
+) -> Diagnostic {
+    let total = map.id.len * map.iq.len * map.theta.len;
+    let repair = match opts.repair {
+        Repair::None => ", or set tables.repair = \"monotone\" or \"smooth\"",
+        _ => "",
+    };
+    let more = match bad.len().saturating_sub(items.len()) {
+        0 => String::new(),
+        n => format!("; and {n} more"),
+    };
+    let mut d = Diagnostic::input(format!(
+        "the map resampled from the (I, beta) grid is not positive definite at {} of {total} \
+         (id, iq) nodes although the (I, beta) data are at their own nodes: the resampling \
+         overshoots between them (a sharp saturation knee between the file's current steps); \
+         resample onto fewer or other nodes (tables.resample, now id = {}..{} A with {} nodes, \
+         iq = {}..{} A with {} nodes){repair}; it is not at {}{more}",
+        bad.len(),
+        g(map.id.start),
+        g(map.id.end()),
+        map.id.len,
+        g(map.iq.start),
+        g(map.iq.end()),
+        map.iq.len,
+        items.join("; ")
+    ))
+    .file(&src.file)
+    .field("tables.resample");
+    if let Some(l) = first_line {
+        d = d.line(l);
+    }
+    d
 }
 
 /// One pass of the linear-preserving [1 2 1]/4 filter along id (axis 0) or iq (axis 1).

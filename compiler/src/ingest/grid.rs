@@ -5,7 +5,7 @@
 
 use crate::error::{Diagnostic, Note, Result};
 use crate::model::{AngleAxis, Axis, FluxMap, Grid3, Source};
-use crate::spec::{DuplicateRule, TableSource};
+use crate::spec::{DuplicateRule, IngestOptions, TableSource};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -478,6 +478,7 @@ type Chosen = BTreeMap<(usize, usize), (Vec<[f64; 3]>, Vec<usize>)>;
 /// `axes` names the two current axes and `snaps` gives their snap tolerances (SI).
 pub(crate) fn assemble(
     src: &TableSource,
+    opts: &IngestOptions,
     t: RawTable,
     mut source: Source,
     axes: [AxisSpec; 2],
@@ -505,7 +506,16 @@ pub(crate) fn assemble(
                 len: 1,
             }
         }
-        Some(tc) => super::angles::axis(src, pole_pairs, &t, tc, &mut runs, &nodes, &mut notes)?,
+        Some(tc) => super::angles::axis(
+            src,
+            opts.positions,
+            pole_pairs,
+            &t,
+            tc,
+            &mut runs,
+            &nodes,
+            &mut notes,
+        )?,
     };
     let chosen = resolve_duplicates(src, &t, &runs, theta.len, &nodes, &mut notes)?;
     let dims = [fid.axis.len, fiq.axis.len, theta.len];

@@ -19,16 +19,21 @@ mod angles;
 mod arrays;
 mod checks;
 mod csv;
+mod curves;
 mod femag;
 mod grid;
 mod mat;
+mod open_step;
 mod polar;
 
 use crate::error::{Diagnostic, Note, Result};
 use crate::model::{FluxMap, Source};
-use crate::spec::{Currents, IngestOptions, Spec, TableFormat, TableSource, Values};
+use crate::spec::{
+    BetaConvention, Currents, IngestOptions, Spec, TableFormat, TableSource, Values,
+};
+use femag::Layout;
 
-pub use femag::{parse as parse_femag, FemagPoint, FemagRun};
+pub use femag::{parse as parse_femag, FemagPoint, FemagRun, RunKind, Summary, SummaryRow};
 
 /// The largest table file read, bytes.
 pub const MAX_TABLE_BYTES: u64 = 256 << 20;
@@ -94,11 +99,23 @@ fn process(
     bytes: &[u8],
 ) -> Result<(FluxMap, Vec<Note>, Vec<usize>)> {
     let mut notes = Vec::new();
-    let mut table = match src.format {
-        TableFormat::Csv => csv::read(src, opts, pole_pairs, bytes)?,
-        TableFormat::Femag => femag::read(src, pole_pairs, bytes, &mut notes)?,
-        TableFormat::Mat => arrays::read_mat(src, opts, pole_pairs, bytes)?,
-        TableFormat::Json => arrays::read_json(src, opts, pole_pairs, bytes)?,
+    let polar_layout = || match &opts.currents {
+        Currents::Dq { .. } => Layout::Dq,
+        Currents::Polar { .. } => {
+            Layout::Polar(opts.polar.convention.unwrap_or(BetaConvention::FromQ))
+        }
+    };
+    let (mut table, layout) = match src.format {
+        TableFormat::Csv => (csv::read(src, opts, pole_pairs, bytes)?, polar_layout()),
+        TableFormat::Femag => femag::read(src, opts, pole_pairs, bytes, &mut notes)?,
+        TableFormat::Mat => (
+            arrays::read_mat(src, opts, pole_pairs, bytes)?,
+            polar_layout(),
+        ),
+        TableFormat::Json => (
+            arrays::read_json(src, opts, pole_pairs, bytes)?,
+            polar_layout(),
+        ),
     };
     if table.rows.len() > MAX_ROWS {
         return Err(Diagnostic::input(format!(
@@ -115,6 +132,62 @@ fn process(
     if let Values::Inductance { .. } = &opts.values {
         checks::inductance_to_flux(src, opts, &mut table, &mut notes)?;
     }
+    theta_note(src, pole_pairs, &mut notes);
+    let (mut map, lines, resampled) = match layout {
+        Layout::Dq => {
+            if let (TableFormat::Femag, Some(_)) = (src.format, &opts.polar.resample) {
+                return Err(Diagnostic::input(
+                    "tables.resample applies to a run over current amplitude and angle (an ldq \
+                     run); this FEMAG file is a psid-q run, already on an (id, iq) grid: remove \
+                     tables.resample",
+                )
+                .file(&src.file)
+                .field("tables.resample"));
+            }
+            let a = grid::assemble(
+                src,
+                opts,
+                table,
+                source,
+                [grid::ID_AXIS, grid::IQ_AXIS],
+                [src.snap_current, src.snap_current],
+                pole_pairs,
+            )?;
+            notes.extend(a.notes);
+            (a.map, a.lines, false)
+        }
+        Layout::Polar(convention) => {
+            let a = grid::assemble(
+                src,
+                opts,
+                table,
+                source,
+                [polar::I_AXIS, polar::BETA_AXIS],
+                [src.snap_current, src.snap_angle],
+                pole_pairs,
+            )?;
+            notes.extend(a.notes);
+            let (m, l) = polar::resample(
+                src,
+                &a.map,
+                &a.lines,
+                convention,
+                opts.polar.resample.as_ref(),
+                pole_pairs,
+                opts,
+                &mut notes,
+            )?;
+            (m, l, true)
+        }
+    };
+    checks::physical(
+        src, opts, pole_pairs, resampled, &mut map, &lines, &mut notes,
+    )?;
+    Ok((map, notes, lines))
+}
+
+/// The note on the rotor angle column: its frame and offset, or that there is none.
+fn theta_note(src: &TableSource, pole_pairs: u32, notes: &mut Vec<Note>) {
     if let (Some(t), false) = (&src.columns.theta, src.format == TableFormat::Femag) {
         let frame = match src.columns.theta_frame {
             crate::spec::AngleFrame::Electrical => "electrical".to_string(),
@@ -141,47 +214,6 @@ fn process(
                 .to_string(),
         });
     }
-    let (mut map, lines) = match &opts.currents {
-        Currents::Dq { .. } => {
-            let a = grid::assemble(
-                src,
-                table,
-                source,
-                [grid::ID_AXIS, grid::IQ_AXIS],
-                [src.snap_current, src.snap_current],
-                pole_pairs,
-            )?;
-            notes.extend(a.notes);
-            (a.map, a.lines)
-        }
-        Currents::Polar {
-            convention,
-            resample,
-            ..
-        } => {
-            let a = grid::assemble(
-                src,
-                table,
-                source,
-                [polar::I_AXIS, polar::BETA_AXIS],
-                [src.snap_current, src.snap_angle],
-                pole_pairs,
-            )?;
-            notes.extend(a.notes);
-            polar::resample(
-                src,
-                &a.map,
-                &a.lines,
-                *convention,
-                resample,
-                pole_pairs,
-                opts,
-                &mut notes,
-            )?
-        }
-    };
-    checks::physical(src, opts, pole_pairs, &mut map, &lines, &mut notes)?;
-    Ok((map, notes, lines))
 }
 
 /// The most rows a table may have.

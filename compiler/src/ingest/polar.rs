@@ -1,16 +1,24 @@
-//! (I, beta) tables: tables over current amplitude and phase (as JMAG-RT and the source paper
-//! give them), resampled onto the uniform (id, iq) grid of `tables.resample`.
+//! (I, beta) tables: tables over current amplitude and phase (JMAG-RT, the source paper,
+//! FEMAG's ldq runs), resampled onto a uniform (id, iq) grid.
 //!
-//! Owns: the sign convention check against the torque identity, the coverage check (every
-//! (id, iq) node inside the polar grid), the C1 resampling (bicubic Catmull-Rom in (I, beta),
-//! evaluated at the (id, iq) nodes) and the held-out error report. Must not: change values at
-//! (I, beta) nodes, or extrapolate outside the polar grid.
+//! Owns: the checks of the (I, beta) data themselves (the sign convention against the torque
+//! identity, the positive definite incremental inductance at its nodes), the (id, iq) grid
+//! (`tables.resample`, or the largest rectangle inside the (I, beta) grid), the coverage
+//! check, the resampling and its held-out error. The resampling: cubic splines in beta at
+//! each I, then in I; with an I = 0 row, every beta's I = 0 node is the one no-load point
+//! (their mean, exact at the (0, 0) node), and the spline in I starts there with the slope of
+//! one gradient fitted to every beta, so the flux is C1 in the (id, iq) plane at zero current
+//! as well. The torque is the torque identity of the resampled flux plus the resampled
+//! residual of the file's torque against its own flux. Must not: change values at (I, beta)
+//! nodes, or extrapolate outside the (I, beta) grid.
 
-use super::checks::identity_with;
+use super::checks::{identity_with, torque_identity};
+use super::curves::Spline;
 use super::grid::{g, AxisSpec};
 use crate::error::{Diagnostic, Note, Result};
 use crate::model::{Axis, FluxMap, Grid3};
-use crate::spec::{BetaConvention, IngestOptions, Resample, TableSource};
+use crate::spec::{BetaConvention, IngestOptions, Range, Repair, Resample, TableSource};
+use std::f64::consts::{FRAC_PI_2, TAU};
 
 pub(super) const I_AXIS: AxisSpec = AxisSpec {
     name: "I",
@@ -23,87 +31,91 @@ pub(super) const BETA_AXIS: AxisSpec = AxisSpec {
     scale: 180.0 / std::f64::consts::PI,
 };
 
-/// Catmull-Rom on a uniform, non-periodic grid at fractional index `x` in `[0, n-1]`, with
-/// linear extrapolation for the missing outer neighbours (C1 everywhere).
-fn cubic(f: impl Fn(usize) -> f64, n: usize, x: f64) -> f64 {
-    if n == 1 {
-        return f(0);
-    }
-    let k = (x.floor().max(0.0) as usize).min(n - 2);
-    let t = x - k as f64;
-    let p1 = f(k);
-    let p2 = f(k + 1);
-    let p0 = if k == 0 { 2.0 * p1 - p2 } else { f(k - 1) };
-    let p3 = if k + 2 >= n { 2.0 * p2 - p1 } else { f(k + 2) };
-    0.5 * (2.0 * p1
-        + (p2 - p0) * t
-        + (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3) * t * t
-        + (3.0 * p1 - p0 - 3.0 * p2 + p3) * t * t * t)
-}
-
-/// Bicubic in (I, beta) at fractional indices (x, y), rotor position node c.
-fn bicubic(grid: &Grid3, x: f64, y: f64, c: usize) -> f64 {
-    let [n0, n1, _] = grid.dims;
-    cubic(|a| cubic(|b| grid.at(a, b, c), n1, y), n0, x)
-}
-
-/// The same on the sub-grid of every other node (held-out check): node k of the sub-grid is
-/// node 2k of `grid`.
-fn bicubic_sub(grid: &Grid3, x: f64, y: f64, c: usize) -> f64 {
-    let [n0, n1, _] = grid.dims;
-    let (m0, m1) = (n0.div_ceil(2), n1.div_ceil(2));
-    cubic(
-        |a| cubic(|b| grid.at(2 * a, 2 * b, c), m1, y / 2.0),
-        m0,
-        x / 2.0,
-    )
-}
-
-/// The (I, beta) map `polar` (file lines `plines`) resampled onto the (id, iq) grid of `rs`,
-/// after its sign convention is checked against the torque identity and its coverage of the
-/// grid; the notes say what was checked and the held-out error.
+/// The (I, beta) map `polar` (file lines `plines`) resampled onto the (id, iq) grid of `rs`
+/// (or the largest rectangle inside it), after the data's own checks; the notes say what was
+/// checked, chosen and the held-out error.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn resample(
     src: &TableSource,
     polar: &FluxMap,
     plines: &[usize],
     convention: BetaConvention,
-    rs: &Resample,
+    rs: Option<&Resample>,
     pole_pairs: u32,
     opts: &IngestOptions,
     notes: &mut Vec<Note>,
 ) -> Result<(FluxMap, Vec<usize>)> {
     notes.push(check_convention(src, polar, convention, pole_pairs, opts)?);
-    let (id_axis, iq_axis, pos) = coverage(src, polar, convention, rs)?;
-    let (n_id, n_iq, n_th) = (id_axis.len, iq_axis.len, polar.theta.len);
-    let dims = [n_id, n_iq, n_th];
-    let sample = |grid: &Grid3| {
-        let mut out = Grid3::zeros(&grid.name, grid.unit, dims);
-        for a in 0..n_id {
-            for b in 0..n_iq {
-                let (x, y) = pos[a * n_iq + b];
-                for c in 0..n_th {
-                    out.set(a, b, c, bicubic(grid, x, y, c));
+    torque_identity(
+        src,
+        opts,
+        pole_pairs,
+        polar,
+        plines,
+        Some(convention),
+        notes,
+    )?;
+    if opts.repair == Repair::None {
+        positive_definite(src, polar, plines, convention)?;
+    }
+    let mut polar = polar.clone();
+    let origin = no_load_point(src, &mut polar, notes);
+    let (id_axis, iq_axis, targets) = match rs {
+        Some(rs) => coverage(src, &polar, convention, rs, pole_pairs, opts)?,
+        None => {
+            let (rs, note) = auto_rectangle(src, &polar, convention)?;
+            notes.push(note);
+            coverage(src, &polar, convention, &rs, pole_pairs, opts)?
+        }
+    };
+    let (ia, ba) = (&polar.id, &polar.iq);
+    let rsm = Resampler::new(ia, ba, convention, origin);
+    let n_th = polar.theta.len;
+    let dims = [id_axis.len, iq_axis.len, n_th];
+    let residual = polar
+        .torque
+        .as_ref()
+        .map(|t| residual(&polar, t, convention, pole_pairs));
+    let mut psi_d = Grid3::zeros(&polar.psi_d.name, polar.psi_d.unit, dims);
+    let mut psi_q = Grid3::zeros(&polar.psi_q.name, polar.psi_q.unit, dims);
+    let mut torque = polar
+        .torque
+        .as_ref()
+        .map(|t| Grid3::zeros(&t.name, t.unit, dims));
+    let p15 = 1.5 * pole_pairs as f64;
+    for a in 0..id_axis.len {
+        for b in 0..iq_axis.len {
+            let (i, beta) = targets[a * iq_axis.len + b];
+            let w = rsm.weights(i, beta);
+            let (id, iq) = (id_axis.node(a), iq_axis.node(b));
+            for c in 0..n_th {
+                let d = apply(&w, &polar.psi_d, c);
+                let q = apply(&w, &polar.psi_q, c);
+                psi_d.set(a, b, c, d);
+                psi_q.set(a, b, c, q);
+                if let (Some(t), Some(r)) = (torque.as_mut(), residual.as_ref()) {
+                    t.set(a, b, c, p15 * (d * iq - q * id) + apply(&w, r, c));
                 }
             }
         }
-        out
-    };
-    let psi_d = sample(&polar.psi_d);
-    let psi_q = sample(&polar.psi_q);
-    let torque = polar.torque.as_ref().map(sample);
+    }
     // Each resampled node takes the file lines of the polar node nearest to it.
-    let mut lines = vec![0usize; n_id * n_iq * n_th];
-    for a in 0..n_id {
-        for b in 0..n_iq {
-            let (x, y) = pos[a * n_iq + b];
-            let (pa, pb) = (x.round() as usize, y.round() as usize);
+    let mut lines = vec![0usize; id_axis.len * iq_axis.len * n_th];
+    for a in 0..id_axis.len {
+        for b in 0..iq_axis.len {
+            let (i, beta) = targets[a * iq_axis.len + b];
+            let (pa, pb) = (
+                ia.position(i).round() as usize,
+                ba.position(beta).round() as usize,
+            );
             for c in 0..n_th {
-                lines[(a * n_iq + b) * n_th + c] = plines[(pa * polar.iq.len + pb) * n_th + c];
+                lines[(a * iq_axis.len + b) * n_th + c] = plines[(pa * ba.len + pb) * n_th + c];
             }
         }
     }
-    notes.push(resample_note(src, polar, rs));
+    notes.push(resample_note(
+        src, &polar, &rsm, convention, pole_pairs, &id_axis, &iq_axis,
+    ));
     Ok((
         FluxMap {
             source: polar.source.clone(),
@@ -118,8 +130,175 @@ pub(super) fn resample(
     ))
 }
 
-/// Step 1: the sign convention against the torque identity: refused when the other convention
-/// fits and this one does not.
+/// `sum_k w_k f_k` over the (I, beta) nodes at rotor position node `c`.
+fn apply(w: &[f64], f: &Grid3, c: usize) -> f64 {
+    let [n_i, n_b, _] = f.dims;
+    let mut s = 0.0;
+    for a in 0..n_i {
+        for b in 0..n_b {
+            let x = w[a * n_b + b];
+            if x != 0.0 {
+                s += x * f.at(a, b, c);
+            }
+        }
+    }
+    s
+}
+
+/// The torque less its identity with the flux, 1.5 p (psi_d iq - psi_q id), at every node.
+fn residual(polar: &FluxMap, t: &Grid3, conv: BetaConvention, pole_pairs: u32) -> Grid3 {
+    let mut r = t.clone();
+    let [n_i, n_b, n_th] = t.dims;
+    for a in 0..n_i {
+        for b in 0..n_b {
+            let (id, iq) = conv.to_dq(polar.id.node(a), polar.iq.node(b));
+            for c in 0..n_th {
+                let ident = 1.5
+                    * pole_pairs as f64
+                    * (polar.psi_d.at(a, b, c) * iq - polar.psi_q.at(a, b, c) * id);
+                r.set(a, b, c, t.at(a, b, c) - ident);
+            }
+        }
+    }
+    r
+}
+
+/// With an I = 0 row, its nodes (one per beta) are one operating point: each value becomes
+/// their mean, with a note of how far apart they were. Whether the grid has that row.
+fn no_load_point(src: &TableSource, polar: &mut FluxMap, notes: &mut Vec<Note>) -> bool {
+    if polar.id.start.abs() > src.snap_current.max(1e-9) {
+        return false;
+    }
+    let [_, n_b, n_th] = polar.psi_d.dims;
+    let mut spread = [0.0f64; 3];
+    let mut grids: Vec<&mut Grid3> = vec![&mut polar.psi_d, &mut polar.psi_q];
+    if let Some(t) = polar.torque.as_mut() {
+        grids.push(t);
+    }
+    for (q, grid) in grids.into_iter().enumerate() {
+        for c in 0..n_th {
+            let vals: Vec<f64> = (0..n_b).map(|b| grid.at(0, b, c)).collect();
+            let mean = vals.iter().sum::<f64>() / n_b as f64;
+            for (b, v) in vals.iter().enumerate() {
+                spread[q] = spread[q].max((v - mean).abs());
+                grid.set(0, b, c, mean);
+            }
+        }
+    }
+    if n_b > 1 {
+        notes.push(Note {
+            file: Some(src.file.clone()),
+            line: None,
+            message: format!(
+                "the I = 0 nodes of the {n_b} beta values are one operating point (no load): \
+                 each rotor position takes their mean, within psi_d {} Vs, psi_q {} Vs{} of \
+                 each of them",
+                g(spread[0]),
+                g(spread[1]),
+                if polar.torque.is_some() {
+                    format!(", torque {} Nm", g(spread[2]))
+                } else {
+                    String::new()
+                }
+            ),
+        });
+    }
+    true
+}
+
+/// The resampling as weights on the (I, beta) nodes.
+struct Resampler {
+    n_i: usize,
+    n_b: usize,
+    /// Along I: clamped at I = 0 (with the no-load row) or not-a-knot.
+    along_i: Spline,
+    /// Along I, not-a-knot: each beta's own slope at I = 0.
+    free_i: Spline,
+    along_b: Spline,
+    conv: BetaConvention,
+    origin: bool,
+    /// The least-squares gradient at zero current from the slopes of each beta: `g =
+    /// fit s` (2 x n_b), or `None` when the betas do not determine it (then each beta's own
+    /// slope, splined in beta).
+    fit: Option<[Vec<f64>; 2]>,
+    /// The axes, for messages.
+    i_axis: (f64, f64, usize),
+    b_axis: (f64, f64, usize),
+}
+
+impl Resampler {
+    fn new(ia: &Axis, ba: &Axis, conv: BetaConvention, origin: bool) -> Resampler {
+        let (n_i, n_b) = (ia.len, ba.len);
+        let u: Vec<(f64, f64)> = (0..n_b).map(|b| conv.to_dq(1.0, ba.node(b))).collect();
+        let (mut s11, mut s12, mut s22) = (0.0, 0.0, 0.0);
+        for &(x, y) in &u {
+            s11 += x * x;
+            s12 += x * y;
+            s22 += y * y;
+        }
+        let det = s11 * s22 - s12 * s12;
+        let fit = (origin && det > 1e-6 * (n_b * n_b) as f64).then(|| {
+            let (i11, i12, i22) = (s22 / det, -s12 / det, s11 / det);
+            [
+                u.iter().map(|&(x, y)| i11 * x + i12 * y).collect(),
+                u.iter().map(|&(x, y)| i12 * x + i22 * y).collect(),
+            ]
+        });
+        Resampler {
+            n_i,
+            n_b,
+            along_i: Spline::new(n_i, ia.start, ia.step, origin),
+            free_i: Spline::new(n_i, ia.start, ia.step, false),
+            along_b: Spline::new(n_b, ba.start, ba.step, false),
+            conv,
+            origin,
+            fit,
+            i_axis: (ia.start, ia.end(), n_i),
+            b_axis: (ba.start, ba.end(), n_b),
+        }
+    }
+
+    /// The weights of every (I, beta) node (index a n_b + b) in the value at (i, beta).
+    fn weights(&self, i: f64, beta: f64) -> Vec<f64> {
+        let (n_i, n_b) = (self.n_i, self.n_b);
+        let wi = self.along_i.weights(i);
+        let wb = self.along_b.weights(beta);
+        let mut w = vec![0.0; n_i * n_b];
+        for a in 0..n_i {
+            for b in 0..n_b {
+                w[a * n_b + b] = wi[a] * wb[b];
+            }
+        }
+        if !self.origin {
+            return w;
+        }
+        // The I = 0 row is the one no-load value f0 (each of its nodes holds it): its
+        // weight goes to the row as a whole; then the slope at I = 0, s* = sum_b gamma_b s_b
+        // with s_b = sum_a S0_a f_ab each beta's not-a-knot slope.
+        let row0: f64 = (0..n_b).map(|b| w[b]).sum();
+        for b in 0..n_b {
+            w[b] = row0 / n_b as f64;
+        }
+        let gamma: Vec<f64> = match &self.fit {
+            Some([gx, gy]) => {
+                let (ux, uy) = self.conv.to_dq(1.0, beta);
+                (0..n_b).map(|b| ux * gx[b] + uy * gy[b]).collect()
+            }
+            None => wb[..n_b].to_vec(),
+        };
+        let ws = wi[n_i];
+        let s0 = self.free_i.slope_at(0);
+        for a in 0..n_i {
+            for b in 0..n_b {
+                w[a * n_b + b] += ws * gamma[b] * s0[a];
+            }
+        }
+        w
+    }
+}
+
+/// Step 1: the sign convention against the torque identity at the (I, beta) nodes: refused
+/// when another convention fits and this one does not.
 fn check_convention(
     src: &TableSource,
     polar: &FluxMap,
@@ -141,23 +320,20 @@ fn check_convention(
             convention.formula()
         )));
     };
-    let (ia, ba) = (&polar.id, &polar.iq); // I and beta axes
-    let other = match convention {
-        BetaConvention::FromQ => BetaConvention::FromD,
-        BetaConvention::FromD => BetaConvention::FromQ,
-    };
-    let score = |conv: BetaConvention| {
-        let r = identity_with(polar, t, pole_pairs, |a, b| {
-            conv.to_dq(ia.node(a), ba.node(b))
-        });
-        let scale = r.iter().fold(0.0f64, |s, x| s.max(x.mean.abs()));
-        r.iter()
-            .map(|x| (x.mean - x.ident).abs() / (x.mean.abs().max(0.1 * scale)).max(1e-300))
-            .fold(0.0f64, f64::max)
-    };
-    let (mine, theirs) = (score(convention), score(other));
+    let score = |conv: BetaConvention| convention_score(polar, t, conv, pole_pairs);
+    let mine = score(convention);
+    let others: Vec<(BetaConvention, f64)> = BetaConvention::ALL
+        .iter()
+        .filter(|&&c| c != convention)
+        .map(|&c| (c, score(c)))
+        .collect();
+    let best = others
+        .iter()
+        .copied()
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap_or((convention, mine));
     let tol = opts.torque_tolerance_pct / 100.0;
-    if mine > tol && theirs <= tol {
+    if mine > tol && best.1 <= tol {
         return Err(Diagnostic::input(format!(
             "tables.beta = \"{}\" ({}) does not fit the torque column: the mean torque \
              differs from 1.5 p (psi_d iq - psi_q id) by up to {} %, while with \"{}\" ({}) \
@@ -165,27 +341,173 @@ fn check_convention(
             convention.name(),
             convention.formula(),
             g(100.0 * mine),
-            other.name(),
-            other.formula(),
-            g(100.0 * theirs),
-            other.name()
+            best.0.name(),
+            best.0.formula(),
+            g(100.0 * best.1),
+            best.0.name()
         ))
         .file(file)
         .field("tables.beta"));
     }
+    let rest = others
+        .iter()
+        .map(|(c, s)| format!("\"{}\" would be off by {} %", c.name(), g(100.0 * s)))
+        .collect::<Vec<_>>()
+        .join(", ");
     Ok(note(format!(
-        "checked: beta convention \"{}\" ({}) fits the torque identity within {} % \
-         (\"{}\" would be off by {} %)",
+        "checked: beta convention \"{}\" ({}) fits the torque identity at the (I, beta) nodes \
+         within {} % ({rest})",
         convention.name(),
         convention.formula(),
         g(100.0 * mine),
-        other.name(),
-        g(100.0 * theirs)
     )))
 }
 
-/// Step 2: every (id, iq) node of `rs` inside the (I, beta) grid: the two axes and each node's
-/// fractional (I, beta) index.
+/// The largest relative misfit of the torque identity at the (I, beta) nodes in `conv`.
+fn convention_score(polar: &FluxMap, t: &Grid3, conv: BetaConvention, pole_pairs: u32) -> f64 {
+    let (ia, ba) = (&polar.id, &polar.iq);
+    let r = identity_with(polar, t, pole_pairs, |a, b| {
+        conv.to_dq(ia.node(a), ba.node(b))
+    });
+    let scale = r.iter().fold(0.0f64, |s, x| s.max(x.mean.abs()));
+    r.iter()
+        .map(|x| (x.mean - x.ident).abs() / (x.mean.abs().max(0.1 * scale)).max(1e-300))
+        .fold(0.0f64, f64::max)
+}
+
+/// Local differences along axis k of an (I, beta) grid at node index i of n.
+fn span(i: usize, n: usize) -> (usize, usize) {
+    if n < 2 {
+        (0, 0)
+    } else {
+        (i.saturating_sub(1), (i + 1).min(n - 1))
+    }
+}
+
+/// Step 2: the incremental inductance of the (I, beta) data at its nodes (I > 0), in the
+/// (id, iq) plane: the local differences along I and beta, through the convention's
+/// Jacobian, must be positive definite (as `checks.rs` asks of an (id, iq) map).
+fn positive_definite(
+    src: &TableSource,
+    polar: &FluxMap,
+    plines: &[usize],
+    conv: BetaConvention,
+) -> Result<()> {
+    let (ia, ba) = (&polar.id, &polar.iq);
+    let [n_i, n_b, n_th] = polar.psi_d.dims;
+    let mut bad: Vec<String> = Vec::new();
+    let mut first_line = None;
+    let mut count = 0usize;
+    for a in 0..n_i {
+        let i = ia.node(a);
+        if i <= src.snap_current.max(1e-9) {
+            continue;
+        }
+        for b in 0..n_b {
+            let beta = ba.node(b);
+            let (di, dbeta) = (conv.to_dq(1.0, beta), conv.to_dq(i, beta + FRAC_PI_2));
+            // T = d(id, iq)/d(I, beta); L = J T^-1
+            let det_t = di.0 * dbeta.1 - dbeta.0 * di.1;
+            if det_t.abs() < 1e-12 {
+                continue;
+            }
+            let (a0, a1) = span(a, n_i);
+            let (b0, b1) = span(b, n_b);
+            for c in 0..n_th {
+                let d = |f: &Grid3| {
+                    let fi = if a1 > a0 {
+                        (f.at(a1, b, c) - f.at(a0, b, c)) / (ia.step * (a1 - a0) as f64)
+                    } else {
+                        0.0
+                    };
+                    let fb = if b1 > b0 {
+                        (f.at(a, b1, c) - f.at(a, b0, c)) / (ba.step * (b1 - b0) as f64)
+                    } else {
+                        0.0
+                    };
+                    // [df/did, df/diq] = [fi, fb] T^-1
+                    (
+                        (fi * dbeta.1 - fb * di.1) / det_t,
+                        (-fi * dbeta.0 + fb * di.0) / det_t,
+                    )
+                };
+                let (ldd, ldq) = d(&polar.psi_d);
+                let (lqd, lqq) = d(&polar.psi_q);
+                let det = ldd * lqq - ldq * lqd;
+                if ldd > 0.0 && lqq > 0.0 && det > 0.0 {
+                    continue;
+                }
+                count += 1;
+                let line = plines[(a * n_b + b) * n_th + c];
+                first_line.get_or_insert(line);
+                if bad.len() < 5 {
+                    bad.push(format!(
+                        "I = {} A, beta = {} deg{} (line {line}): dpsi_d/did = {:.3e} H, \
+                         dpsi_q/diq = {:.3e} H, det = {:.3e} H^2",
+                        g(i),
+                        g(beta.to_degrees()),
+                        if n_th > 1 {
+                            format!(", theta = {} deg", g(polar.theta.node(c).to_degrees()))
+                        } else {
+                            String::new()
+                        },
+                        ldd,
+                        lqq,
+                        det
+                    ));
+                }
+            }
+        }
+    }
+    if count == 0 {
+        return Ok(());
+    }
+    let mut d = Diagnostic::input(format!(
+        "the (I, beta) data are not physically consistent at {count} of {} nodes: the \
+         incremental inductance matrix in (id, iq) (local differences along I and beta, \
+         through the convention \"{}\") must be positive definite; fix the data, or set \
+         tables.repair = \"smooth\" or \"monotone\" (applied to the resampled map); it is not \
+         at {}{}",
+        n_i * n_b * n_th,
+        conv.name(),
+        bad.join("; "),
+        match count.saturating_sub(bad.len()) {
+            0 => String::new(),
+            k => format!("; and {k} more"),
+        }
+    ))
+    .file(&src.file)
+    .field("tables.repair");
+    if let Some(l) = first_line {
+        d = d.line(l);
+    }
+    Err(d)
+}
+
+/// The (I, beta) of (id, iq), beta brought into the grid's turn.
+fn polar_of(conv: BetaConvention, ba: &Axis, tol_b: f64, id: f64, iq: f64) -> (f64, f64) {
+    let (i, mut beta) = conv.to_polar(id, iq);
+    let lo = ba.start - tol_b;
+    while beta < lo {
+        beta += TAU;
+    }
+    while beta > ba.end() + tol_b && beta - TAU >= lo {
+        beta -= TAU;
+    }
+    (i, beta)
+}
+
+/// Whether (id, iq) lies inside the (I, beta) grid within the tolerances.
+fn inside(polar: &FluxMap, conv: BetaConvention, tol: (f64, f64), id: f64, iq: f64) -> bool {
+    let (ia, ba) = (&polar.id, &polar.iq);
+    let (i, beta) = polar_of(conv, ba, tol.1, id, iq);
+    let i_ok = i >= ia.start - tol.0 && i <= ia.end() + tol.0;
+    let at_origin = i <= tol.0 && ia.start <= tol.0;
+    i_ok && (at_origin || (beta >= ba.start - tol.1 && beta <= ba.end() + tol.1))
+}
+
+/// Step 3: every (id, iq) node of `rs` inside the (I, beta) grid: the two axes and each
+/// node's (I, beta).
 type Coverage = (Axis, Axis, Vec<(f64, f64)>);
 
 fn coverage(
@@ -193,10 +515,12 @@ fn coverage(
     polar: &FluxMap,
     convention: BetaConvention,
     rs: &Resample,
+    pole_pairs: u32,
+    opts: &IngestOptions,
 ) -> Result<Coverage> {
-    let (ia, ba) = (&polar.id, &polar.iq); // I and beta axes
+    let (ia, ba) = (&polar.id, &polar.iq);
     let (n_id, n_iq) = (rs.nodes[0], rs.nodes[1]);
-    let axis = |name: &str, r: crate::spec::Range, n: usize| Axis {
+    let axis = |name: &str, r: Range, n: usize| Axis {
         name: name.into(),
         unit: "A",
         start: r.lo,
@@ -204,26 +528,18 @@ fn coverage(
         len: n,
     };
     let (id_axis, iq_axis) = (axis("id", rs.id, n_id), axis("iq", rs.iq, n_iq));
-    let tol_i = src.snap_current.max(1e-9);
-    let tol_b = src.snap_angle.max(1e-12);
+    let tol = (src.snap_current.max(1e-9), src.snap_angle.max(1e-12));
+    let covered = |conv: BetaConvention| {
+        (0..n_id)
+            .all(|a| (0..n_iq).all(|b| inside(polar, conv, tol, id_axis.node(a), iq_axis.node(b))))
+    };
     let mut uncovered = Vec::new();
     let mut pos = Vec::with_capacity(n_id * n_iq);
     for a in 0..n_id {
         for b in 0..n_iq {
             let (id, iq) = (id_axis.node(a), iq_axis.node(b));
-            let (i, mut beta) = convention.to_polar(id, iq);
-            // Bring beta into the grid's turn.
-            let lo = ba.start - tol_b;
-            while beta < lo {
-                beta += std::f64::consts::TAU;
-            }
-            while beta > ba.end() + tol_b && beta - std::f64::consts::TAU >= lo {
-                beta -= std::f64::consts::TAU;
-            }
-            let i_ok = i >= ia.start - tol_i && i <= ia.end() + tol_i;
-            let at_origin = i <= tol_i && ia.start <= tol_i;
-            let b_ok = at_origin || (beta >= ba.start - tol_b && beta <= ba.end() + tol_b);
-            if !(i_ok && b_ok) {
+            let (i, beta) = polar_of(convention, ba, tol.1, id, iq);
+            if !inside(polar, convention, tol, id, iq) {
                 uncovered.push(format!(
                     "(id, iq) = ({}, {}) A is I = {} A, beta = {} deg",
                     g(id),
@@ -232,24 +548,44 @@ fn coverage(
                     g(beta.to_degrees())
                 ));
             }
-            let x = ((i - ia.start) / ia.step).clamp(0.0, (ia.len - 1) as f64);
-            let y = if at_origin {
-                0.0
-            } else {
-                ((beta - ba.start) / ba.step).clamp(0.0, (ba.len - 1) as f64)
-            };
-            pos.push((x, y));
+            // beta is irrelevant at zero current
+            let beta = if i <= tol.0 { ba.start } else { beta };
+            pos.push((i.clamp(ia.start, ia.end()), beta.clamp(ba.start, ba.end())));
         }
     }
     if uncovered.is_empty() {
         return Ok((id_axis, iq_axis, pos));
     }
+    // Another convention under which the grid covers the rectangle and the torque fits.
+    let tolerance = opts.torque_tolerance_pct / 100.0;
+    let hint = BetaConvention::ALL
+        .iter()
+        .filter(|&&c| c != convention && covered(c))
+        .find(|&&c| {
+            polar
+                .torque
+                .as_ref()
+                .is_none_or(|t| convention_score(polar, t, c, pole_pairs) <= tolerance)
+        })
+        .map_or(String::new(), |c| {
+            format!(
+                "; with tables.beta = \"{}\" ({}) the grid covers it{}",
+                c.name(),
+                c.formula(),
+                if polar.torque.is_some() {
+                    " and the torque identity holds"
+                } else {
+                    ""
+                }
+            )
+        });
     let shown: Vec<&str> = uncovered.iter().take(4).map(|s| s.as_str()).collect();
     Err(Diagnostic::input(format!(
         "the (I, beta) grid (I = {}..{} A, beta = {}..{} deg, tables.beta = \"{}\": {}) does \
          not cover the rectangle of tables.resample (id = {}..{} A, iq = {}..{} A): {} of \
-         its {} nodes lie outside, e.g. {}; shrink tables.resample to the covered region or \
-         extend the table",
+         its {} nodes lie outside, e.g. {}{hint}; otherwise shrink tables.resample to the \
+         covered region (or remove it: the largest rectangle inside the grid is the default), \
+         or extend the table",
         g(ia.start),
         g(ia.end()),
         g(ba.start.to_degrees()),
@@ -268,74 +604,314 @@ fn coverage(
     .field("tables.resample"))
 }
 
-/// The largest error of the interpolant of every other node at the nodes left out, and the
-/// grid's largest |value|; `None` with fewer than 3 nodes along I or beta.
-fn held_out(grid: &Grid3) -> Option<(f64, f64)> {
-    let [n_i, n_b, n_th] = grid.dims;
-    if n_i < 3 || n_b < 3 {
-        return None;
+/// Whether the whole rectangle (its edges, sampled) lies inside the grid (no tolerance).
+fn rect_inside(polar: &FluxMap, conv: BetaConvention, r: [f64; 4]) -> bool {
+    let [x0, x1, y0, y1] = r;
+    if !(x0 < x1 && y0 < y1) {
+        return false;
     }
-    let mut worst = 0.0f64;
-    for a in 0..n_i {
-        for b in 0..n_b {
-            if a % 2 == 0 && b % 2 == 0 {
-                continue;
-            }
-            // The sub-grid must reach the node: the last node of an even-length axis is
-            // outside it.
-            if a > 2 * ((n_i - 1) / 2) || b > 2 * ((n_b - 1) / 2) {
-                continue;
-            }
-            for c in 0..n_th {
-                let e = (bicubic_sub(grid, a as f64, b as f64, c) - grid.at(a, b, c)).abs();
-                worst = worst.max(e);
+    let tol = (1e-9, 1e-12);
+    const K: usize = 16;
+    (0..=K).all(|k| {
+        let t = k as f64 / K as f64;
+        let (x, y) = (x0 + t * (x1 - x0), y0 + t * (y1 - y0));
+        inside(polar, conv, tol, x, y0)
+            && inside(polar, conv, tol, x, y1)
+            && inside(polar, conv, tol, x0, y)
+            && inside(polar, conv, tol, x1, y)
+    })
+}
+
+/// `x` moved toward `inward` (+1 up, -1 down) to a multiple of `q`, or to the nearest
+/// multiple when that is within `tol`.
+fn nice(x: f64, q: f64, inward: f64, tol: f64) -> f64 {
+    let near = (x / q).round() * q;
+    if (near - x).abs() <= tol {
+        return near + 0.0;
+    }
+    (if inward > 0.0 {
+        (x / q).ceil()
+    } else {
+        (x / q).floor()
+    }) * q
+        + 0.0
+}
+
+/// Without `tables.resample`: the largest rectangle inside the (I, beta) grid, its sides at
+/// round values, with nodes about half the grid's finer spacing apart; and the note saying so.
+fn auto_rectangle(
+    src: &TableSource,
+    polar: &FluxMap,
+    conv: BetaConvention,
+) -> Result<(Resample, Note)> {
+    let (ia, ba) = (&polar.id, &polar.iq);
+    // The bounding box, from the grid's outline.
+    let (mut bx, mut by) = (
+        (f64::INFINITY, f64::NEG_INFINITY),
+        (f64::INFINITY, f64::NEG_INFINITY),
+    );
+    for k in 0..=64 {
+        let beta = ba.start + (ba.end() - ba.start) * k as f64 / 64.0;
+        for i in [ia.start, ia.end()] {
+            let (x, y) = conv.to_dq(i, beta);
+            bx = (bx.0.min(x), bx.1.max(x));
+            by = (by.0.min(y), by.1.max(y));
+        }
+    }
+    let area = |r: &[f64; 4]| (r[1] - r[0]) * (r[3] - r[2]);
+    const N: usize = 24;
+    let xs: Vec<f64> = (0..=N)
+        .map(|k| bx.0 + (bx.1 - bx.0) * k as f64 / N as f64)
+        .collect();
+    let ys: Vec<f64> = (0..=N)
+        .map(|k| by.0 + (by.1 - by.0) * k as f64 / N as f64)
+        .collect();
+    let mut best: Option<[f64; 4]> = None;
+    for i0 in 0..=N {
+        for i1 in i0 + 1..=N {
+            for j0 in 0..=N {
+                for j1 in j0 + 1..=N {
+                    let r = [xs[i0], xs[i1], ys[j0], ys[j1]];
+                    if best.is_some_and(|b| area(&r) <= area(&b)) {
+                        continue;
+                    }
+                    if rect_inside(polar, conv, r) {
+                        best = Some(r);
+                    }
+                }
             }
         }
     }
-    Some((worst, grid.max_abs()))
+    let Some(mut r) = best else {
+        return Err(Diagnostic::input(format!(
+            "the (I, beta) grid (I = {}..{} A, beta = {}..{} deg) holds no rectangle of \
+             (id, iq) to resample onto: give one with tables.resample",
+            g(ia.start),
+            g(ia.end()),
+            g(ba.start.to_degrees()),
+            g(ba.end().to_degrees())
+        ))
+        .file(&src.file)
+        .field("tables.resample"));
+    };
+    // Push each side out as far as it stays inside (bisection), twice round.
+    let bound = [bx.0, bx.1, by.0, by.1];
+    for _ in 0..2 {
+        for side in 0..4 {
+            let (mut ok, mut out) = (r[side], bound[side]);
+            for _ in 0..40 {
+                let mid = 0.5 * (ok + out);
+                let mut t = r;
+                t[side] = mid;
+                if rect_inside(polar, conv, t) {
+                    ok = mid;
+                } else {
+                    out = mid;
+                }
+            }
+            r[side] = ok;
+        }
+    }
+    // Round values: a multiple of a power of ten about a twentieth of the grid's extent.
+    let extent = (bx.1 - bx.0).max(by.1 - by.0);
+    let q = 10f64.powf((extent / 20.0).log10().floor());
+    let tol = src.snap_current.max(1e-9);
+    let rounded = [
+        nice(r[0], q, 1.0, tol),
+        nice(r[1], q, -1.0, tol),
+        nice(r[2], q, 1.0, tol),
+        nice(r[3], q, -1.0, tol),
+    ];
+    let covered = |t: [f64; 4]| {
+        t[0] < t[1]
+            && t[2] < t[3]
+            && [(t[0], t[2]), (t[0], t[3]), (t[1], t[2]), (t[1], t[3])]
+                .iter()
+                .all(|&(x, y)| inside(polar, conv, (tol, src.snap_angle.max(1e-12)), x, y))
+            && rect_inside(
+                polar,
+                conv,
+                [t[0] + tol, t[1] - tol, t[2] + tol, t[3] - tol],
+            )
+    };
+    if covered(rounded) {
+        r = rounded;
+    }
+    let spacing = ia
+        .step
+        .min(ia.end().abs().max(ia.start.abs()) * ba.step.abs());
+    let h = (0.5 * spacing).max(1e-9);
+    let nodes = |len: f64| (((len / h).ceil() as usize) + 1).clamp(3, 33);
+    let rs = Resample {
+        id: Range { lo: r[0], hi: r[1] },
+        iq: Range { lo: r[2], hi: r[3] },
+        nodes: [nodes(r[1] - r[0]), nodes(r[3] - r[2])],
+    };
+    let origin = rs.id.lo <= tol && rs.id.hi >= -tol && rs.iq.lo <= tol && rs.iq.hi >= -tol;
+    let warn = if origin {
+        String::new()
+    } else {
+        format!(
+            "; warning: it does not reach zero current (beta = {}..{} deg leaves no \
+             rectangle with (0, 0) inside the grid): outside it the model holds the value \
+             at its edge, so declare ranges.id_a and ranges.iq_a within it or give \
+             tables.resample a grid from a table that covers them",
+            g(ba.start.to_degrees()),
+            g(ba.end().to_degrees())
+        )
+    };
+    let note = Note {
+        file: Some(src.file.clone()),
+        line: None,
+        message: format!(
+            "tables.resample not given: the (I, beta) grid is resampled onto id = {}..{} A \
+             ({} nodes) x iq = {}..{} A ({} nodes), the largest rectangle inside it (in \
+             \"{}\": {}), with nodes about half the grid's finer spacing ({} A) apart; set \
+             tables.resample to choose another{warn}",
+            g(rs.id.lo),
+            g(rs.id.hi),
+            rs.nodes[0],
+            g(rs.iq.lo),
+            g(rs.iq.hi),
+            rs.nodes[1],
+            conv.name(),
+            conv.formula(),
+            g(spacing)
+        ),
+    };
+    Ok((rs, note))
+}
+
+/// The largest error of the resampling from every other node, at the nodes left out, per
+/// quantity, and the quantity's largest |value|; `None` when no axis has 3 nodes.
+fn held_out(
+    polar: &FluxMap,
+    rsm: &Resampler,
+    conv: BetaConvention,
+    pole_pairs: u32,
+) -> Option<[(f64, f64); 3]> {
+    let (ia, ba) = (&polar.id, &polar.iq);
+    let [n_i, n_b, n_th] = polar.psi_d.dims;
+    let (si, sb) = (n_i >= 3, n_b >= 3);
+    if !si && !sb {
+        return None;
+    }
+    let sub = |ax: &Axis, on: bool| Axis {
+        name: ax.name.clone(),
+        unit: ax.unit,
+        start: ax.start,
+        step: if on { 2.0 * ax.step } else { ax.step },
+        len: if on { ax.len.div_ceil(2) } else { ax.len },
+    };
+    let (sia, sba) = (sub(ia, si), sub(ba, sb));
+    let small = Resampler::new(&sia, &sba, conv, rsm.origin);
+    let pick = |f: &Grid3| {
+        let mut out = Grid3::zeros(&f.name, f.unit, [sia.len, sba.len, n_th]);
+        for a in 0..sia.len {
+            for b in 0..sba.len {
+                for c in 0..n_th {
+                    let (fa, fb) = (if si { 2 * a } else { a }, if sb { 2 * b } else { b });
+                    out.set(a, b, c, f.at(fa, fb, c));
+                }
+            }
+        }
+        out
+    };
+    let (pd, pq) = (pick(&polar.psi_d), pick(&polar.psi_q));
+    let res = polar
+        .torque
+        .as_ref()
+        .map(|t| pick(&residual(polar, t, conv, pole_pairs)));
+    let mut worst = [(0.0f64, 0.0f64); 3];
+    worst[0].1 = polar.psi_d.max_abs();
+    worst[1].1 = polar.psi_q.max_abs();
+    worst[2].1 = polar.torque.as_ref().map_or(0.0, |t| t.max_abs());
+    for a in 0..n_i {
+        for b in 0..n_b {
+            let held = (si && a % 2 == 1) || (sb && b % 2 == 1);
+            let reach = (!si || a <= 2 * (sia.len - 1)) && (!sb || b <= 2 * (sba.len - 1));
+            if !held || !reach {
+                continue;
+            }
+            let (i, beta) = (ia.node(a), ba.node(b));
+            let w = small.weights(i, beta);
+            let (id, iq) = conv.to_dq(i, beta);
+            for c in 0..n_th {
+                let d = apply(&w, &pd, c);
+                let q = apply(&w, &pq, c);
+                worst[0].0 = worst[0].0.max((d - polar.psi_d.at(a, b, c)).abs());
+                worst[1].0 = worst[1].0.max((q - polar.psi_q.at(a, b, c)).abs());
+                if let (Some(r), Some(t)) = (res.as_ref(), polar.torque.as_ref()) {
+                    let tv = 1.5 * pole_pairs as f64 * (d * iq - q * id) + apply(&w, r, c);
+                    worst[2].0 = worst[2].0.max((tv - t.at(a, b, c)).abs());
+                }
+            }
+        }
+    }
+    Some(worst)
 }
 
 /// Step 4: the note on the resampling, with the held-out error per quantity.
-fn resample_note(src: &TableSource, polar: &FluxMap, rs: &Resample) -> Note {
-    let (ia, ba) = (&polar.id, &polar.iq);
+fn resample_note(
+    src: &TableSource,
+    polar: &FluxMap,
+    rsm: &Resampler,
+    conv: BetaConvention,
+    pole_pairs: u32,
+    id_axis: &Axis,
+    iq_axis: &Axis,
+) -> Note {
     let mut parts = Vec::new();
-    for (name, unit, grid) in [
-        ("psi_d", "Vs", Some(&polar.psi_d)),
-        ("psi_q", "Vs", Some(&polar.psi_q)),
-        ("torque", "Nm", polar.torque.as_ref()),
-    ] {
-        if let Some((e, m)) = grid.and_then(held_out) {
+    if let Some(w) = held_out(polar, rsm, conv, pole_pairs) {
+        for (k, (name, unit)) in [("psi_d", "Vs"), ("psi_q", "Vs"), ("torque", "Nm")]
+            .iter()
+            .enumerate()
+        {
+            if k == 2 && polar.torque.is_none() {
+                continue;
+            }
+            let (e, m) = w[k];
             let pct = if m > 0.0 { 100.0 * e / m } else { 0.0 };
             parts.push(format!("{name} {} {unit} ({} % of max)", g(e), g(pct)));
         }
     }
     let held = if parts.is_empty() {
-        "no held-out check (it needs 3 or more nodes along I and beta)".to_string()
+        "no held-out check (it needs 3 or more nodes along I or beta)".to_string()
     } else {
         format!(
-            "held-out check (the interpolant of every other node, at the nodes left out; an \
-             upper estimate of the error at full resolution): {}",
+            "held-out error (the resampling of every other node, at the nodes left out: an \
+             upper estimate of its error at full resolution): {}",
             parts.join(", ")
         )
     };
-    let (n_id, n_iq) = (rs.nodes[0], rs.nodes[1]);
+    let (i0, i1, ni) = rsm.i_axis;
+    let (b0, b1, nb) = rsm.b_axis;
+    let how = if rsm.origin {
+        "cubic splines (not-a-knot) in beta, then in I from the no-load point with the slope \
+         of one gradient fitted to every beta (C1 in the (id, iq) plane, the no-load point \
+         exact)"
+    } else {
+        "cubic splines (not-a-knot) in beta, then in I"
+    };
     Note {
         file: Some(src.file.clone()),
         line: None,
         message: format!(
-            "resampled the (I, beta) grid ({} x {} nodes, I = {}..{} A, beta = {}..{} deg) onto \
-             id = {}..{} A ({n_id} nodes) x iq = {}..{} A ({n_iq} nodes) by bicubic Catmull-Rom \
-             interpolation in (I, beta) (C1); {held}",
-            ia.len,
-            ba.len,
-            g(ia.start),
-            g(ia.end()),
-            g(ba.start.to_degrees()),
-            g(ba.end().to_degrees()),
-            g(rs.id.lo),
-            g(rs.id.hi),
-            g(rs.iq.lo),
-            g(rs.iq.hi)
+            "resampled the (I, beta) grid ({ni} x {nb} nodes, I = {}..{} A, beta = {}..{} deg) \
+             onto id = {}..{} A ({} nodes) x iq = {}..{} A ({} nodes) by {how}; the torque is \
+             1.5 p (psi_d iq - psi_q id) of the resampled flux plus the resampled residual of \
+             the file's torque against its own flux (so the identity holds as well as at the \
+             file's nodes); {held}",
+            g(i0),
+            g(i1),
+            g(b0.to_degrees()),
+            g(b1.to_degrees()),
+            g(id_axis.start),
+            g(id_axis.end()),
+            id_axis.len,
+            g(iq_axis.start),
+            g(iq_axis.end()),
+            iq_axis.len
         ),
     }
 }
@@ -344,16 +920,51 @@ fn resample_note(src: &TableSource, polar: &FluxMap, rs: &Resample) -> Note {
 mod tests {
     use super::*;
 
-    #[test]
-    fn catmull_rom_is_exact_on_nodes_and_on_lines() {
-        let f = |k: usize| [1.0, 2.0, 4.0, 8.0][k];
-        for k in 0..4 {
-            assert_eq!(cubic(f, 4, k as f64), f(k));
+    fn axis(start: f64, step: f64, len: usize) -> Axis {
+        Axis {
+            name: "x".into(),
+            unit: "A",
+            start,
+            step,
+            len,
         }
-        // A straight line is reproduced everywhere (linear extrapolation at the ends).
-        let l = |k: usize| 3.0 * k as f64 - 1.0;
-        for x in [0.0, 0.3, 1.5, 2.99, 3.0] {
-            assert!((cubic(l, 4, x) - (3.0 * x - 1.0)).abs() < 1e-12);
+    }
+
+    /// A smooth function of (id, iq) sampled on an (I, beta) grid with an I = 0 row is
+    /// resampled exactly where it is a quadratic, and C1 at the origin.
+    #[test]
+    fn quadratics_in_the_plane_are_resampled_exactly() {
+        let f = |id: f64, iq: f64| 0.16 + 1.2e-3 * id + 2e-4 * iq - 3e-6 * id * iq + 1e-6 * iq * iq;
+        let conv = BetaConvention::Femag;
+        let (ia, ba) = (
+            axis(0.0, 50.0, 5),
+            axis((-90f64).to_radians(), 15f64.to_radians(), 7),
+        );
+        let mut grid = Grid3::zeros("psi_d", "Vs", [5, 7, 1]);
+        for a in 0..5 {
+            for b in 0..7 {
+                let (id, iq) = conv.to_dq(ia.node(a), ba.node(b));
+                grid.set(a, b, 0, f(id, iq));
+            }
+        }
+        let r = Resampler::new(&ia, &ba, conv, true);
+        for (id, iq) in [
+            (0.0, 0.0),
+            (-5.0, 3.0),
+            (-20.0, 40.0),
+            (-100.0, 100.0),
+            (0.0, 180.0),
+        ] {
+            let (i, beta) = polar_of(conv, &ba, 1e-12, id, iq);
+            let beta = if i == 0.0 { ba.start } else { beta };
+            let v = apply(&r.weights(i, beta), &grid, 0);
+            // exact along I (a quadratic in I at fixed beta); in beta a quadratic in sin,
+            // cos, splined at 15 deg steps
+            assert!(
+                (v - f(id, iq)).abs() < 2e-5,
+                "({id}, {iq}): {v} vs {}",
+                f(id, iq)
+            );
         }
     }
 }

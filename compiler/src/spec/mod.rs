@@ -500,14 +500,9 @@ impl Hls {
 pub enum Currents {
     /// `id` and `iq` columns on a uniform grid.
     Dq { id: Column, iq: Column },
-    /// Current amplitude `i` and phase `beta` on a uniform (I, beta) grid, resampled onto the
-    /// uniform (id, iq) grid of `resample`.
-    Polar {
-        i: Column,
-        beta: Column,
-        convention: BetaConvention,
-        resample: Resample,
-    },
+    /// Current amplitude `i` and phase `beta` on a uniform (I, beta) grid, resampled onto a
+    /// uniform (id, iq) grid ([`IngestOptions::polar`] says how).
+    Polar { i: Column, beta: Column },
 }
 
 /// Where the current phase angle beta is measured from.
@@ -518,14 +513,24 @@ pub enum BetaConvention {
     FromQ,
     /// id = I cos(beta), iq = I sin(beta): beta from the +d axis, counter-clockwise.
     FromD,
+    /// id = I sin(beta), iq = I cos(beta): beta from the +q axis, positive toward +d, so a
+    /// field-weakening current has beta < 0 (FEMAG's "Angle I-Up", femagtools).
+    Femag,
 }
 
 impl BetaConvention {
+    /// Every convention, in the order messages list them.
+    pub const ALL: [BetaConvention; 3] = [
+        BetaConvention::FromQ,
+        BetaConvention::FromD,
+        BetaConvention::Femag,
+    ];
     /// (id, iq) of the amplitude `i` (A) and phase `beta` (rad).
     pub fn to_dq(self, i: f64, beta: f64) -> (f64, f64) {
         match self {
             BetaConvention::FromQ => (-i * beta.sin(), i * beta.cos()),
             BetaConvention::FromD => (i * beta.cos(), i * beta.sin()),
+            BetaConvention::Femag => (i * beta.sin(), i * beta.cos()),
         }
     }
     /// (I, beta) of a current (id, iq).
@@ -534,18 +539,21 @@ impl BetaConvention {
         match self {
             BetaConvention::FromQ => (i, (-id).atan2(iq)),
             BetaConvention::FromD => (i, iq.atan2(id)),
+            BetaConvention::Femag => (i, id.atan2(iq)),
         }
     }
     pub fn name(self) -> &'static str {
         match self {
             BetaConvention::FromQ => "from-q",
             BetaConvention::FromD => "from-d",
+            BetaConvention::Femag => "femag",
         }
     }
     pub fn formula(self) -> &'static str {
         match self {
             BetaConvention::FromQ => "id = -I sin(beta), iq = I cos(beta)",
             BetaConvention::FromD => "id = I cos(beta), iq = I sin(beta)",
+            BetaConvention::Femag => "id = I sin(beta), iq = I cos(beta)",
         }
     }
 }
@@ -557,6 +565,31 @@ pub struct Resample {
     pub iq: Range,
     /// Nodes along id and iq (at least 2 each).
     pub nodes: [usize; 2],
+}
+
+/// How an (I, beta) table (or a FEMAG run over current amplitude and angle) becomes a map in
+/// (id, iq): `tables.beta` and `tables.resample`.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Polar {
+    /// The sign convention of beta: required for an (I, beta) table; for a FEMAG file it is
+    /// FEMAG's, and when given it must be `Femag`.
+    pub convention: Option<BetaConvention>,
+    /// The (id, iq) grid; `None`: the largest rectangle inside the (I, beta) grid.
+    pub resample: Option<Resample>,
+}
+
+/// What the front ends do with rotor positions that are not on one uniform period
+/// (`tables.positions`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Positions {
+    /// A last position after a short step whose values do not belong to it (FEMAG: phase
+    /// currents of the next full step) is dropped, with a note; positions at a uniform step
+    /// that does not divide the period are resampled onto the uniform period by
+    /// trigonometric interpolation, with a note.
+    #[default]
+    DropPartial,
+    /// Neither: the positions must be one uniform period (plus the repeated period end).
+    Strict,
 }
 
 /// What the value columns hold.
@@ -608,6 +641,10 @@ pub struct IngestOptions {
     pub dims: Option<Vec<String>>,
     /// A declared current range that misses the grid: error or warning.
     pub grid_check: GridCheck,
+    /// (I, beta) tables and FEMAG runs over (I, beta): the convention and the (id, iq) grid.
+    pub polar: Polar,
+    /// Rotor positions off one uniform period: dropped or resampled, or refused.
+    pub positions: Positions,
 }
 
 impl IngestOptions {
@@ -628,6 +665,8 @@ impl IngestOptions {
             flux_range_vs: DEFAULT_FLUX_RANGE_VS,
             dims: None,
             grid_check: GridCheck::Error,
+            polar: Polar::default(),
+            positions: Positions::DropPartial,
         }
     }
 }

@@ -93,6 +93,7 @@ pub(super) struct RawTables {
     pub(super) form: Option<String>,
     pub(super) beta: Option<String>,
     pub(super) resample: Option<RawResample>,
+    pub(super) positions: Option<String>,
     pub(super) repair: Option<String>,
     pub(super) torque_tolerance_pct: Option<f64>,
     pub(super) flux_range_vs: Option<Vec<f64>>,

@@ -78,7 +78,19 @@ impl Cx<'_> {
             "a fraction of the table's max |value| from 0 to 1",
         )?;
         let (columns, currents, values) = self.columns(t, format)?;
-        let options = self.ingest_options(t, format, currents, values, columns.theta.is_some())?;
+        let polar = self.polar(t, format, &currents)?;
+        let mut options =
+            self.ingest_options(t, format, currents, values, columns.theta.is_some())?;
+        options.polar = polar;
+        options.positions = self.choice(
+            t.positions.as_ref(),
+            "tables.positions",
+            &[
+                ("drop-partial", Positions::DropPartial),
+                ("strict", Positions::Strict),
+            ],
+            Positions::DropPartial,
+        )?;
         let source = TableSource {
             file,
             format,
@@ -168,6 +180,8 @@ impl Cx<'_> {
             flux_range_vs,
             dims,
             grid_check: GridCheck::Error,
+            polar: Polar::default(),
+            positions: Positions::DropPartial,
         })
     }
 
@@ -228,9 +242,9 @@ impl Cx<'_> {
         };
         self.mapped_once(cols, t.point_column.as_deref())?;
         let (legacy_id, legacy_iq, currents) = if cols.i.is_some() || cols.beta.is_some() {
-            self.polar_currents(t, cols)?
+            self.polar_currents(cols)?
         } else {
-            self.dq_currents(t, cols)?
+            self.dq_currents(cols)?
         };
         let (legacy_d, legacy_q, values) = self.values(t, cols)?;
         let torque = match &cols.torque {
@@ -265,22 +279,15 @@ impl Cx<'_> {
         }
         for (set, key) in [
             (t.form.is_some(), "tables.form"),
-            (t.beta.is_some(), "tables.beta"),
             (t.point_column.is_some(), "tables.point_column"),
         ] {
             if set {
                 return Err(self.err(
                     key,
-                    "does not apply to a FEMAG result file (flux linkages over (id, iq) per \
-                     rotor position): remove it",
+                    "does not apply to a FEMAG result file (it names its own quantities: \
+                     phase currents, flux linkages and torque per rotor position): remove it",
                 ));
             }
-        }
-        if t.resample.is_some() {
-            return Err(self.err(
-                "tables.resample",
-                "does not apply to a FEMAG result file: remove it",
-            ));
         }
         let synthetic = |name: &str, unit: &str| Column {
             name: name.to_string(),
@@ -369,32 +376,17 @@ impl Cx<'_> {
         }
     }
 
-    /// Currents in (id, iq): `tables.beta` and `tables.resample` do not apply.
-    fn dq_currents(&self, t: &RawTables, cols: &RawColumns) -> Result<(Column, Column, Currents)> {
+    /// Currents in (id, iq).
+    fn dq_currents(&self, cols: &RawColumns) -> Result<(Column, Column, Currents)> {
         let id = self.need(&cols.id, "id", "the d-axis current")?;
         let iq = self.need(&cols.iq, "iq", "the q-axis current")?;
-        for (set, key) in [
-            (t.beta.is_some(), "tables.beta"),
-            (t.resample.is_some(), "tables.resample"),
-        ] {
-            if set {
-                return Err(self.err(
-                    key,
-                    "applies to a table in (I, beta) (columns `i` and `beta`): remove it",
-                ));
-            }
-        }
         let id = self.column(id, "id", CURRENT_UNITS, "a current")?;
         let iq = self.column(iq, "iq", CURRENT_UNITS, "a current")?;
         Ok((id.clone(), iq.clone(), Currents::Dq { id, iq }))
     }
 
-    /// Currents in (I, beta): the sign convention and the (id, iq) grid to resample onto.
-    fn polar_currents(
-        &self,
-        t: &RawTables,
-        cols: &RawColumns,
-    ) -> Result<(Column, Column, Currents)> {
+    /// Currents in (I, beta) (their convention and the (id, iq) grid are [`Cx::polar`]'s).
+    fn polar_currents(&self, cols: &RawColumns) -> Result<(Column, Column, Currents)> {
         let no_dq = "a table in (I, beta) has no id column; map `i` and `beta`, or `id` and `iq`";
         self.refuse(&cols.id, "id", no_dq)?;
         self.refuse(
@@ -410,32 +402,78 @@ impl Cx<'_> {
         )?;
         let i = self.column(i, "i", CURRENT_UNITS, "a current")?;
         let beta = self.column(beta, "beta", ANGLE_UNITS, "an angle")?;
-        if t.beta.is_none() {
+        Ok((i.clone(), beta.clone(), Currents::Polar { i, beta }))
+    }
+
+    /// `tables.beta` and `tables.resample`: for an (I, beta) table the sign convention
+    /// (required) and the (id, iq) grid (default: the largest rectangle inside the (I, beta)
+    /// grid); for a FEMAG file both optional (its run type decides; the convention is FEMAG's);
+    /// otherwise neither applies.
+    fn polar(&self, t: &RawTables, format: TableFormat, currents: &Currents) -> Result<Polar> {
+        let polar_table = matches!(currents, Currents::Polar { .. });
+        let femag = format == TableFormat::Femag;
+        if !polar_table && !femag {
+            for (set, key) in [
+                (t.beta.is_some(), "tables.beta"),
+                (t.resample.is_some(), "tables.resample"),
+            ] {
+                if set {
+                    return Err(self.err(
+                        key,
+                        "applies to a table in (I, beta) (columns `i` and `beta`) or a FEMAG \
+                         run over current amplitude and angle: remove it",
+                    ));
+                }
+            }
+            return Ok(Polar::default());
+        }
+        if polar_table && t.beta.is_none() {
             return Err(self.err_at(
                 "tables.columns",
                 "tables.beta",
                 "an (I, beta) table needs its sign convention: tables.beta = \"from-q\" \
-                 (id = -I sin beta, iq = I cos beta) or \"from-d\" (id = I cos beta, iq = I \
-                 sin beta)",
+                 (id = -I sin beta, iq = I cos beta), \"from-d\" (id = I cos beta, iq = I \
+                 sin beta) or \"femag\" (id = I sin beta, iq = I cos beta)",
             ));
         }
-        let convention = self.choice(
-            t.beta.as_ref(),
-            "tables.beta",
-            &[
-                ("from-q", BetaConvention::FromQ),
-                ("from-d", BetaConvention::FromD),
-            ],
-            BetaConvention::FromQ,
-        )?;
-        let Some(r) = &t.resample else {
-            return Err(self.err_at(
-                "tables.columns",
-                "tables.resample",
-                "an (I, beta) table is resampled onto a uniform (id, iq) grid: add \
-                 tables.resample = { id_a = [lo, hi], iq_a = [lo, hi], nodes = [n_id, n_iq] }",
-            ));
+        let convention = match &t.beta {
+            None => None,
+            Some(_) => Some(self.choice(
+                t.beta.as_ref(),
+                "tables.beta",
+                &[
+                    ("from-q", BetaConvention::FromQ),
+                    ("from-d", BetaConvention::FromD),
+                    ("femag", BetaConvention::Femag),
+                ],
+                BetaConvention::FromQ,
+            )?),
         };
+        if let (true, Some(c)) = (femag, convention) {
+            if c != BetaConvention::Femag {
+                return Err(self.err(
+                    "tables.beta",
+                    format!(
+                        "a FEMAG file gives beta in FEMAG's own convention (\"femag\": {}), \
+                         not \"{}\": set tables.beta = \"femag\" or remove the key",
+                        BetaConvention::Femag.formula(),
+                        c.name()
+                    ),
+                ));
+            }
+        }
+        let resample = match &t.resample {
+            None => None,
+            Some(r) => Some(self.resample(r)?),
+        };
+        Ok(Polar {
+            convention,
+            resample,
+        })
+    }
+
+    /// `tables.resample = { id_a, iq_a, nodes }`.
+    fn resample(&self, r: &RawResample) -> Result<Resample> {
         let id = self.range(&r.id_a, "tables.resample.id_a", "A")?;
         let iq = self.range(&r.iq_a, "tables.resample.iq_a", "A")?;
         let nodes = match r.nodes.as_slice() {
@@ -449,13 +487,7 @@ impl Cx<'_> {
                 ))
             }
         };
-        let currents = Currents::Polar {
-            i: i.clone(),
-            beta: beta.clone(),
-            convention,
-            resample: Resample { id, iq, nodes },
-        };
-        Ok((i, beta, currents))
+        Ok(Resample { id, iq, nodes })
     }
 
     /// The values: flux linkages (psi_d, psi_q) or the inductance form (ld, lq, psi_m).

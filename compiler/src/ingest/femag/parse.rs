@@ -1,29 +1,51 @@
-//! The FEMAG front end: a FEMAG result file (`.BATCH`, `.BCH` text, e.g. from "Fast
-//! Psid-Psiq-Identification") into rows in dq.
+//! The text of a FEMAG result file (`.BATCH`, `.BCH`) into its runs, before any transform.
 //!
-//! What it reads: the machine data (`Number of Pole pairs`), and for every operating point the
-//! per-position tables of each winding (`Flux observed:` blocks: displacement in mechanical
-//! deg, phase flux linkage `Flux_k` in Vs, phase current `Current_K` in A, peak) and of the
-//! torque (`Torque-Force` blocks with an `F-Path Angle ... Torque` header, Nm). The operating
-//! points come in sections (before the first `Results for Id [A]:` line, the no-load run; then
-//! one section per id): within a section the n-th table of each winding and the n-th torque
-//! table are operating point n. Windings 1, 2, 3 are phases a, b, c.
-//!
-//! What it computes: theta_el = p theta_mech + offset, with the offset that puts the no-load
-//! flux's fundamental on +d (from the run whose currents are all zero); the amplitude-invariant
-//! Park transform of the phase currents and flux linkages at theta_el. Must not: guess what is
-//! not in the file (a missing no-load run or phase is an error).
+//! Owns: the line scan (machine data, the run's title, the `Results for ...` sections, the
+//! per-position tables of each winding and of the torque) and the grouping of tables into
+//! operating points. The summary tables ("Function: ..." blocks) are `summary.rs`'s. Must
+//! not: transform to dq or decide what a table means physically (that is `mod.rs`).
 
-use super::grid::{g, ColRef, RawTable, Sample};
-use crate::error::{Diagnostic, Note, Result};
-use crate::spec::TableSource;
-use std::f64::consts::{PI, TAU};
+use super::summary::{self, Summary};
+use crate::error::{Diagnostic, Result};
+use crate::ingest::grid::g;
+
+/// The kind of run: how the file's sections name the operating points.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RunKind {
+    /// "Fast Psid-Psiq-Identification": a section per id (`Results for Id [A]: <id>`); its
+    /// n-th tables are the n-th iq.
+    PsidPsiq,
+    /// "Fast LD-LQ-Identification": a section per current angle beta (`Results for Angle
+    /// I-Up [Degree]: <beta>`); its n-th tables are the n-th current amplitude.
+    Ldq,
+}
+
+impl RunKind {
+    /// The `Results for ...` label of its sections.
+    pub fn label(self) -> &'static str {
+        match self {
+            RunKind::PsidPsiq => "Results for Id [A]",
+            RunKind::Ldq => "Results for Angle I-Up [Degree]",
+        }
+    }
+    fn of(label: &str) -> Option<RunKind> {
+        if label.starts_with("Results for Id") {
+            Some(RunKind::PsidPsiq)
+        } else if label.starts_with("Results for Angle I-Up") {
+            Some(RunKind::Ldq)
+        } else {
+            None
+        }
+    }
+}
 
 /// One operating point as the file gives it, per rotor position (mechanical deg).
 #[derive(Clone, Debug, PartialEq)]
 pub struct FemagPoint {
     /// 1-based line of each position's row in the winding-1 table.
     pub lines: Vec<usize>,
+    /// 1-based line of each position's row in the windings 2 and 3 and the torque tables.
+    pub other_lines: Vec<[usize; 3]>,
     pub theta_mech_deg: Vec<f64>,
     /// Phase currents a, b, c (A) per position.
     pub currents: Vec<[f64; 3]>,
@@ -31,23 +53,41 @@ pub struct FemagPoint {
     pub flux: Vec<[f64; 3]>,
     /// Torque (Nm) per position.
     pub torque: Vec<f64>,
+    /// The value on its section's `Results for` line (id in A of a psid-q run, beta in deg of
+    /// an ldq run) and that line; `None` for the run before the first section (no load).
+    pub section: Option<(f64, usize)>,
 }
 
 /// What a FEMAG result file holds, before the dq transform.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FemagRun {
     pub pole_pairs: Option<u32>,
+    /// The run's title line (`***** Fast LD-LQ-Identification ***`), without the stars.
+    pub title: Option<String>,
+    /// The kind its sections say, `None` when it has none pmsmc knows.
+    pub kind: Option<RunKind>,
     pub points: Vec<FemagPoint>,
+    /// Every distinct `Results for ...` label with the line it first appears on.
+    pub labels: Vec<(String, usize)>,
+    /// The armature length, mm (the summary tables are per mm).
+    pub length_mm: Option<f64>,
+    /// The psi and torque tables over the operating points ("Function: ..."), if any.
+    pub summary: Option<Summary>,
 }
 
-/// A section of the file: its `Results for Id` label, the flux tables of windings 1 to 3, the
-/// torque tables, and its first line.
-type Section = (String, Vec<Vec<NumTable>>, Vec<NumTable>, usize);
+/// A section of the file: its `Results for` value and line, the flux tables of windings 1
+/// to 3, and the torque tables.
+struct Section {
+    value: Option<(f64, usize)>,
+    label: String,
+    flux: [Vec<NumTable>; 3],
+    torque: Vec<NumTable>,
+}
 
 /// A table of numeric rows (first token an integer index).
-struct NumTable {
-    lines: Vec<usize>,
-    rows: Vec<Vec<f64>>,
+pub(super) struct NumTable {
+    pub lines: Vec<usize>,
+    pub rows: Vec<Vec<f64>>,
 }
 
 fn numbers(line: &str) -> Option<Vec<f64>> {
@@ -58,7 +98,7 @@ fn numbers(line: &str) -> Option<Vec<f64>> {
     toks.iter().map(|t| t.parse::<f64>().ok()).collect()
 }
 
-fn err(file: &std::path::Path, line: usize, msg: String) -> Diagnostic {
+pub(super) fn err(file: &std::path::Path, line: usize, msg: String) -> Diagnostic {
     Diagnostic::input(msg).file(file).line(line)
 }
 
@@ -68,24 +108,21 @@ pub fn parse(file: &std::path::Path, text: &str) -> Result<FemagRun> {
     let mut scan = Scan {
         file,
         pole_pairs: None,
-        sections: vec![new_section(String::new(), 1)],
+        title: None,
+        length_mm: None,
+        sections: vec![Section::new(None, String::new())],
+        labels: Vec::new(),
+        kind: None,
         current: 0,
         key: None,
+        summary: None,
     };
     let mut i = 0;
     while i < lines.len() {
         let (ln, t) = (i + 1, lines[i].trim());
-        if scan.pole_pairs.is_none() && t.starts_with("Number of Pole pairs") {
-            scan.pole_pairs_line(t, ln)?;
-        } else if t.starts_with("Results for Id") {
-            scan.section_line(t, ln);
-        } else if t.starts_with("Flux-Area") && t.contains("Key:") {
-            scan.winding_line(t, ln)?;
-        } else if t.starts_with("F-Path") {
-            if let Some(next) = scan.table(&lines, i)? {
-                i = next;
-                continue;
-            }
+        if let Some(next) = scan.line(&lines, i, ln, t)? {
+            i = next;
+            continue;
         }
         i += 1;
     }
@@ -93,50 +130,84 @@ pub fn parse(file: &std::path::Path, text: &str) -> Result<FemagRun> {
     for section in scan.sections {
         section_points(file, section, &mut points)?;
     }
-    if points.is_empty() {
-        return Err(Diagnostic::input(
-            "no operating points found: expected `Flux observed:` blocks of windings 1, 2 and 3 \
-             with `F-Path Displ. Flux_k ... Current_K` tables, and `Torque-Force` tables \
-             (a FEMAG result file of a psid-psiq identification)",
-        )
-        .file(file));
-    }
     Ok(FemagRun {
         pole_pairs: scan.pole_pairs,
+        title: scan.title,
+        kind: scan.kind,
         points,
+        labels: scan.labels,
+        length_mm: scan.length_mm,
+        summary: scan.summary,
     })
 }
 
-fn new_section(label: String, line: usize) -> Section {
-    (
-        label,
-        vec![Vec::new(), Vec::new(), Vec::new()],
-        Vec::new(),
-        line,
-    )
+impl Section {
+    fn new(value: Option<(f64, usize)>, label: String) -> Section {
+        Section {
+            value,
+            label,
+            flux: [Vec::new(), Vec::new(), Vec::new()],
+            torque: Vec::new(),
+        }
+    }
 }
 
 /// The state of reading a file line by line.
 struct Scan<'a> {
     file: &'a std::path::Path,
     pole_pairs: Option<u32>,
-    /// Sections of (label, flux tables per key, torque tables, first line). A file lists the
-    /// flux tables of every id section first and the torque tables later, each under its own
-    /// `Results for Id [A]: <id>` line: sections are matched by that label.
+    title: Option<String>,
+    length_mm: Option<f64>,
+    /// A file lists the flux tables of every section first and the torque tables later, each
+    /// under its own `Results for ...` line: sections are matched by that line's text.
     sections: Vec<Section>,
+    labels: Vec<(String, usize)>,
+    kind: Option<RunKind>,
     current: usize,
     /// The winding key of the flux block being read, and its line.
     key: Option<(usize, usize)>,
+    summary: Option<Summary>,
+}
+
+/// The number at the end of `t` (after its last whitespace or colon).
+fn last_number(t: &str) -> Option<f64> {
+    t.rsplit(|c: char| c.is_whitespace() || c == ':')
+        .find(|s| !s.is_empty())
+        .and_then(|x| x.parse::<f64>().ok())
 }
 
 impl Scan<'_> {
+    /// One line at index `i`: `Some(index)` when a table was read up to that index.
+    fn line(&mut self, lines: &[&str], i: usize, ln: usize, t: &str) -> Result<Option<usize>> {
+        if self.pole_pairs.is_none() && t.starts_with("Number of Pole pairs") {
+            self.pole_pairs_line(t, ln)?;
+        } else if self.title.is_none() && t.starts_with("*****") && t.len() > 10 {
+            let name = t.trim_matches(|c: char| c == '*' || c.is_whitespace());
+            if !name.is_empty() {
+                self.title = Some(name.to_string());
+            }
+        } else if self.length_mm.is_none()
+            && (t.starts_with("Armature Length [mm]") || t.starts_with("Effect. armature length"))
+        {
+            self.length_mm = last_number(t).filter(|&v| v.is_finite() && v > 0.0);
+        } else if t.starts_with("Results for") {
+            self.section_line(t, ln);
+        } else if t.starts_with("Flux-Area") && t.contains("Key:") {
+            self.winding_line(t, ln)?;
+        } else if t.starts_with("F-Path") {
+            return self.table(lines, i);
+        } else if t.starts_with("Function:") && self.summary.is_none() {
+            if let Some((s, next)) = summary::read(self.file, lines, i)? {
+                self.summary = Some(s);
+                return Ok(Some(next));
+            }
+        }
+        Ok(None)
+    }
+
     /// `Number of Pole pairs ... p`.
     fn pole_pairs_line(&mut self, t: &str, ln: usize) -> Result<()> {
-        if let Some(v) = t
-            .split_whitespace()
-            .last()
-            .and_then(|x| x.parse::<f64>().ok())
-        {
+        if let Some(v) = last_number(t) {
             if v.fract() != 0.0 || !(1.0..=1000.0).contains(&v) {
                 return Err(err(
                     self.file,
@@ -149,13 +220,31 @@ impl Scan<'_> {
         Ok(())
     }
 
-    /// `Results for Id [A]: <id>`: the section of that label (a new one the first time).
+    /// `Results for <what>: <value>`: a section of the run when `<what>` is a run kind's
+    /// label (a new one the first time its text is seen); every label is remembered.
     fn section_line(&mut self, t: &str, ln: usize) {
-        let label = t.rsplit(':').next().unwrap_or("").trim().to_string();
-        self.current = match self.sections.iter().position(|s| s.0 == label) {
+        let (what, value) = match t.rsplit_once(':') {
+            Some((w, v)) => (w.trim(), v.trim()),
+            None => (t, ""),
+        };
+        let what: String = what.split_whitespace().collect::<Vec<_>>().join(" ");
+        if !self.labels.iter().any(|(l, _)| *l == what) {
+            self.labels.push((what.clone(), ln));
+        }
+        let Some(kind) = RunKind::of(&what) else {
+            return;
+        };
+        // A run has one kind; the first decides (a later label of the other kind starts no
+        // section).
+        if *self.kind.get_or_insert(kind) != kind {
+            return;
+        }
+        let text = format!("{what}: {value}");
+        self.current = match self.sections.iter().position(|s| s.label == text) {
             Some(k) => k,
             None => {
-                self.sections.push(new_section(label, ln));
+                let v = value.parse::<f64>().ok().filter(|v| v.is_finite());
+                self.sections.push(Section::new(v.map(|v| (v, ln)), text));
                 self.sections.len() - 1
             }
         };
@@ -223,9 +312,9 @@ impl Scan<'_> {
                     "a flux table without a `Flux-Area k : Winding Key:` line before it".into(),
                 ));
             };
-            sec.1[k - 1].push(tab);
+            sec.flux[k - 1].push(tab);
         } else {
-            sec.2.push(tab);
+            sec.torque.push(tab);
         }
         Ok(Some(next))
     }
@@ -273,14 +362,15 @@ fn num_table(file: &std::path::Path, lines: &[&str], i: usize) -> Result<(NumTab
 /// table are point n.
 fn section_points(
     file: &std::path::Path,
-    (_, fluxes, torques, start): Section,
+    sec: Section,
     points: &mut Vec<FemagPoint>,
 ) -> Result<()> {
-    let n = torques.len();
-    if fluxes.iter().all(Vec::is_empty) && n == 0 {
+    let n = sec.torque.len();
+    if sec.flux.iter().all(Vec::is_empty) && n == 0 {
         return Ok(());
     }
-    for (k, f) in fluxes.iter().enumerate() {
+    let start = sec.value.map_or(1, |v| v.1);
+    for (k, f) in sec.flux.iter().enumerate() {
         if f.len() != n {
             return Err(err(
                 file,
@@ -295,11 +385,13 @@ fn section_points(
         }
     }
     for p in 0..n {
-        points.push(point(
+        let mut pt = point(
             file,
-            [&fluxes[0][p], &fluxes[1][p], &fluxes[2][p]],
-            &torques[p],
-        )?);
+            [&sec.flux[0][p], &sec.flux[1][p], &sec.flux[2][p]],
+            &sec.torque[p],
+        )?;
+        pt.section = sec.value;
+        points.push(pt);
     }
     Ok(())
 }
@@ -324,10 +416,12 @@ fn point(file: &std::path::Path, w: [&NumTable; 3], tt: &NumTable) -> Result<Fem
     }
     let mut pt = FemagPoint {
         lines: ta.lines.clone(),
+        other_lines: Vec::with_capacity(m),
         theta_mech_deg: Vec::with_capacity(m),
         currents: Vec::with_capacity(m),
         flux: Vec::with_capacity(m),
         torque: Vec::with_capacity(m),
+        section: None,
     };
     for r in 0..m {
         let (a, b, c, t) = (&ta.rows[r], &tb.rows[r], &tc.rows[r], &tt.rows[r]);
@@ -360,6 +454,7 @@ fn point(file: &std::path::Path, w: [&NumTable; 3], tt: &NumTable) -> Result<Fem
             ));
         }
         pt.theta_mech_deg.push(displ);
+        pt.other_lines.push([tb.lines[r], tc.lines[r], tt.lines[r]]);
         pt.currents.push([a[5], b[5], c[5]]);
         pt.flux.push([a[2], b[2], c[2]]);
         pt.torque.push(t[t.len() - 1]);
@@ -367,149 +462,32 @@ fn point(file: &std::path::Path, w: [&NumTable; 3], tt: &NumTable) -> Result<Fem
     Ok(pt)
 }
 
-/// Amplitude-invariant Park transform of phase values at electrical angle `th`.
-fn park(x: [f64; 3], th: f64) -> (f64, f64) {
-    let (a, b, c) = (x[0], x[1], x[2]);
-    let s = 2.0 / 3.0;
-    let d = s * (a * th.cos() + b * (th - TAU / 3.0).cos() + c * (th + TAU / 3.0).cos());
-    let q = -s * (a * th.sin() + b * (th - TAU / 3.0).sin() + c * (th + TAU / 3.0).sin());
-    (d, q)
-}
-
-/// The rows of a FEMAG file in dq, electrical angle.
-pub(super) fn read(
-    src: &TableSource,
-    pole_pairs: u32,
-    bytes: &[u8],
-    notes: &mut Vec<Note>,
-) -> Result<RawTable> {
-    let file = &src.file;
-    let text = String::from_utf8_lossy(bytes);
-    let run = parse(file, &text)?;
-    if let Some(p) = run.pole_pairs {
-        if p != pole_pairs {
-            return Err(Diagnostic::input(format!(
-                "the FEMAG file says {p} pole pairs, but machine.pole_pairs = {pole_pairs}; the \
-                 angle conversion needs the right number: set machine.pole_pairs = {p}"
-            ))
-            .file(file)
-            .field("machine.pole_pairs"));
-        }
-    }
-    let p = pole_pairs as f64;
-    // The offset from the no-load run: the phase of the fundamental of the flux space vector.
-    let max_i = |pt: &FemagPoint| {
-        pt.currents
-            .iter()
-            .flat_map(|c| c.iter())
-            .fold(0.0f64, |m, v| m.max(v.abs()))
-    };
-    let Some(no_load) = run.points.iter().find(|pt| max_i(pt) < 1e-3) else {
-        return Err(Diagnostic::input(
-            "the FEMAG file has no no-load run (an operating point with all phase currents \
-             zero): pmsmc puts the d axis on the no-load flux and needs that run",
-        )
-        .file(file)
-        .line(run.points[0].lines[0]));
-    };
-    let (mut re, mut im) = (0.0, 0.0);
-    // Positions over one period only (the repeated end position would count twice).
-    let period = 360.0 / p;
-    for (k, th) in no_load.theta_mech_deg.iter().enumerate() {
-        if *th - no_load.theta_mech_deg[0] >= period - 1e-9 {
-            break;
-        }
-        let f = no_load.flux[k];
-        let alpha = 2.0 / 3.0 * (f[0] - 0.5 * f[1] - 0.5 * f[2]);
-        let beta = (f[1] - f[2]) / 3f64.sqrt();
-        let a = -(p * th.to_radians());
-        re += alpha * a.cos() - beta * a.sin();
-        im += alpha * a.sin() + beta * a.cos();
-    }
-    if re.hypot(im) < 1e-12 {
-        return Err(Diagnostic::input(
-            "the no-load run has no flux (no magnets?): pmsmc cannot place the d axis on it",
-        )
-        .file(file)
-        .line(no_load.lines[0]));
-    }
-    let offset = im.atan2(re);
-    let mut rows = Vec::new();
-    for (n, pt) in run.points.iter().enumerate() {
-        for k in 0..pt.theta_mech_deg.len() {
-            let th = p * pt.theta_mech_deg[k].to_radians() + offset;
-            let (id, iq) = park(pt.currents[k], th);
-            let (pd, pq) = park(pt.flux[k], th);
-            rows.push(Sample {
-                line: pt.lines[k],
-                point: Some(n.to_string()),
-                id,
-                iq,
-                theta: th,
-                vals: [pd, pq, pt.torque[k]],
-                extra: 0.0,
-            });
-        }
-    }
-    notes.push(Note {
-        file: Some(file.clone()),
-        line: None,
-        message: format!(
-            "FEMAG result file: {} operating points of {} positions, p = {pole_pairs}{}; phases \
-             a, b, c are windings 1, 2, 3; theta_el = p theta_mech + {} deg, the offset that puts \
-             the no-load flux's fundamental on +d (no-load run at line {}); amplitude-invariant \
-             dq of the peak phase currents and flux linkages",
-            run.points.len(),
-            run.points[0].theta_mech_deg.len(),
-            if run.pole_pairs.is_some() {
-                " (as the file says)"
-            } else {
-                " (from the spec; the file does not say)"
-            },
-            g((offset.rem_euclid(TAU)) * 180.0 / PI),
-            no_load.lines[0]
-        ),
-    });
-    let col = |name: &str, index: usize| ColRef {
-        name: name.to_string(),
-        index,
-    };
-    Ok(RawTable {
-        rows,
-        id: col("Current_K", 6),
-        iq: col("Current_K", 6),
-        theta: Some(col("Displ.", 2)),
-        quantities: vec![col("Flux_k", 3), col("Flux_k", 3), col("Torque", 7)],
-        extra: None,
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn park_of_a_balanced_set() {
-        let th = 0.7;
-        let (d0, q0) = (1.5, -0.25);
-        let x = [0.0, 1.0, 2.0].map(|k: f64| {
-            let a = th - k * TAU / 3.0;
-            d0 * a.cos() - q0 * a.sin()
-        });
-        let (d, q) = park(x, th);
-        assert!((d - d0).abs() < 1e-12 && (q - q0).abs() < 1e-12, "{d} {q}");
-    }
-
-    #[test]
     fn garbage_is_an_error_not_a_panic() {
         let f = std::path::Path::new("x.BATCH");
         for text in [
-            "",
             "F-Path Displ. Flux_k\n1 2\n",
             "Flux-Area k : Winding Key: 9\n",
             "Results for Id\nF-Path Angle Torque\n1 0 0 0 0 0 x\n",
         ] {
             assert!(parse(f, text).is_err(), "{text:?}");
         }
+    }
+
+    #[test]
+    fn sections_of_both_kinds_are_named() {
+        let f = std::path::Path::new("x.BATCH");
+        let run = parse(
+            f,
+            "***** Fast LD-LQ-Identification ***\n Results for Angle I-Up [Degree]:  -10.000\n",
+        )
+        .unwrap();
+        assert_eq!(run.title.as_deref(), Some("Fast LD-LQ-Identification"));
+        assert_eq!(run.kind, Some(RunKind::Ldq));
+        assert_eq!(run.labels[0].0, "Results for Angle I-Up [Degree]");
     }
 }
