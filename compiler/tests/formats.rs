@@ -163,6 +163,333 @@ fn femag_pole_pairs_must_match_the_spec() {
     assert_eq!(e.field.as_deref(), Some("machine.pole_pairs"));
 }
 
+/// A FEMAG result file of `compiler/tests/fixtures/femag/`.
+fn femag_fixture(name: &str) -> PathBuf {
+    root().join("compiler/tests/fixtures/femag").join(name)
+}
+
+/// The PM270L8 controller spec of the example, reading `file` with nothing in `[tables]`
+/// beyond the file and its format, with the current and torque ranges replaced.
+fn femag_spec(file: &Path, ranges: &[(&str, &str)]) -> String {
+    let mut text =
+        std::fs::read_to_string(root().join("examples/pm270l8/pmsmc-femag.toml")).unwrap();
+    let start = text.find("[tables]").unwrap();
+    let end = text.find("[machine]").unwrap();
+    text.replace_range(
+        start..end,
+        &format!(
+            "[tables]\nfile = \"{}\"\nformat = \"femag\"\n\n",
+            file.display()
+        ),
+    );
+    for (key, value) in ranges {
+        let at = text
+            .find(&format!("\n{key} = "))
+            .unwrap_or_else(|| panic!("{key}"));
+        let eol = at + 1 + text[at + 1..].find('\n').unwrap();
+        text.replace_range(at + 1..eol, &format!("{key} = {value}"));
+    }
+    text
+}
+
+/// The ldq run covers beta = -30..0 deg: its (id, iq) rectangle.
+const LDQ_RANGES: [(&str, &str); 4] = [
+    ("id_a", "[-80.0, 0.0]"),
+    ("iq_a", "[140.0, 270.0]"),
+    ("torque_nm", "[200.0, 340.0]"),
+    ("speed_rpm", "[-2500.0, 2500.0]"),
+];
+
+fn load_spec_text(tag: &str, text: &str) -> Result<(FluxMap, Vec<Note>), Diagnostic> {
+    ingest(tag, text, &[])
+}
+
+/// The mean over the rotor positions of `g` at current node (a, b).
+fn position_mean(g: &pmsmc::model::Grid3, a: usize, b: usize) -> f64 {
+    let n = g.dims[2];
+    (0..n).map(|c| g.at(a, b, c)).sum::<f64>() / n as f64
+}
+
+/// Weights and derivative weights of the cubic through 4 uniform nodes k0..k0+3 (step h)
+/// at `x` (position in nodes from the axis start).
+fn lagrange4(u: f64, n: usize, h: f64) -> (usize, [f64; 4], [f64; 4]) {
+    let k0 = (u.floor() as isize - 1).clamp(0, n as isize - 4) as usize;
+    let t = u - k0 as f64;
+    let (mut w, mut dw) = ([0.0; 4], [0.0; 4]);
+    for j in 0..4 {
+        let (mut num, mut den) = (1.0, 1.0);
+        let mut dnum = 0.0;
+        for m in 0..4 {
+            if m == j {
+                continue;
+            }
+            // d/dt of the product: sum over the left-out factor
+            dnum = dnum * (t - m as f64) + num;
+            num *= t - m as f64;
+            den *= j as f64 - m as f64;
+        }
+        w[j] = num / den;
+        dw[j] = dnum / den / h;
+    }
+    (k0, w, dw)
+}
+
+/// The position mean of `g` at (id, iq) by the bicubic (4 x 4 Lagrange) interpolation of the
+/// node means of `map`, with its derivatives along id and iq.
+fn bicubic(map: &FluxMap, g: &pmsmc::model::Grid3, id: f64, iq: f64) -> (f64, f64, f64) {
+    let (ka, wa, dwa) = lagrange4(map.id.position(id), map.id.len, map.id.step);
+    let (kb, wb, dwb) = lagrange4(map.iq.position(iq), map.iq.len, map.iq.step);
+    let (mut v, mut vd, mut vq) = (0.0, 0.0, 0.0);
+    for i in 0..4 {
+        for j in 0..4 {
+            let m = position_mean(g, ka + i, kb + j);
+            v += wa[i] * wb[j] * m;
+            vd += dwa[i] * wb[j] * m;
+            vq += wa[i] * dwb[j] * m;
+        }
+    }
+    (v, vd, vq)
+}
+
+/// FEMAG's own table of the ldq run ("Ld-Lq-Identification RMS-values": current rms, beta
+/// deg, Ld, Lq, Psi_magn, Psi_d, Psi_q, Torque, per mm of the armature length), read here
+/// independently of the front end: per row (I peak A, beta deg, psi_m, psi_d, psi_q peak
+/// Vs, torque Nm) of the whole length.
+fn femag_ldq_table(text: &str) -> Vec<[f64; 6]> {
+    let length: f64 = text
+        .lines()
+        .find(|l| l.contains("Armature Length [mm]:"))
+        .and_then(|l| l.split_whitespace().last())
+        .unwrap()
+        .parse()
+        .unwrap();
+    let table = &text[text.find("Ld-Lq-Identification RMS-values").unwrap()..];
+    let table = &table[..table.find("Curr Id").unwrap()];
+    let r2 = std::f64::consts::SQRT_2;
+    table
+        .lines()
+        .map(|l| {
+            l.split_whitespace()
+                .filter_map(|w| w.parse::<f64>().ok())
+                .collect::<Vec<_>>()
+        })
+        .filter(|v| v.len() == 8)
+        .map(|v| {
+            [
+                v[0] * r2,
+                v[1],
+                v[4] * length * r2,
+                v[5] * length * r2,
+                v[6] * length * r2,
+                v[7] * length,
+            ]
+        })
+        .collect()
+}
+
+/// FEMAG's ldq run of the PM270L8 motor compiles with nothing in `[tables]` beyond the file
+/// and `format = "femag"`: the run kind, FEMAG's beta convention and the (id, iq) rectangle
+/// come from the file.
+#[test]
+fn femag_ldq_run_compiles_as_delivered() {
+    let text = femag_spec(&femag_fixture("ldq.BATCH"), &LDQ_RANGES);
+    let (map, notes) = load_spec_text("ldq", &text).unwrap_or_else(|d| panic!("{d}"));
+    let all = all_notes(&notes);
+    assert!(
+        all.contains("FEMAG result file (\"Fast LD-LQ-Identification\"): 12 operating points"),
+        "{all}"
+    );
+    assert!(all.contains("beta convention \"femag\""), "{all}");
+    assert!(all.contains("held-out error"), "{all}");
+    // beta = -30..0 deg leaves no rectangle with zero current inside the grid
+    assert!(all.contains("it does not reach zero current"), "{all}");
+    assert_eq!((map.id.start, map.id.end()), (-80.0, 0.0));
+    assert_eq!((map.iq.start, map.iq.end()), (140.0, 270.0));
+    assert_eq!(map.theta.len, 45);
+    let d = temp_dir("ldq-compile");
+    let path = d.join("pmsmc.toml");
+    std::fs::write(&path, &text).unwrap();
+    pmsmc::compile(&path).unwrap_or_else(|d| panic!("{d}"));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// At the ldq run's own operating points I = 141.4 A (100 A rms), beta = 0 and -30 deg
+/// (resampled onto a rectangle with them at two corners, so they are the file's nodes): the
+/// map's position means against FEMAG's own table in the same file (flux 0.15 %, torque 0.3
+/// %: the table prints 4 digits and its torque is FEMAG's own mean), and against the psid-q run of the same motor (`examples/pm270l8/`, bicubic
+/// through its 40 A nodes): flux linkages, apparent inductances and torque within 3 %.
+#[test]
+fn femag_ldq_nodes_agree_with_femag_table_and_the_psidq_run() {
+    let ldq_file = femag_fixture("ldq.BATCH");
+    let mut text = femag_spec(
+        &ldq_file,
+        &[
+            ("id_a", "[-70.0, 0.0]"),
+            ("iq_a", "[123.0, 141.0]"),
+            ("torque_nm", "[100.0, 180.0]"),
+        ],
+    );
+    text = text.replace(
+        "format = \"femag\"\n",
+        "format = \"femag\"\nresample = { id_a = [-70.71068, 0.0], iq_a = [122.47449, 141.42136], \
+         nodes = [2, 2] }\n",
+    );
+    let (ldq, _) = load_spec_text("ldq-nodes", &text).unwrap_or_else(|d| panic!("{d}"));
+    let table = femag_ldq_table(&std::fs::read_to_string(&ldq_file).unwrap());
+    let (psidq, _) = load_example("examples/pm270l8/pmsmc-femag.toml");
+    let z = (
+        psidq.id.position(0.0) as usize,
+        psidq.iq.position(0.0) as usize,
+    );
+    let psi_m_psidq = position_mean(&psidq.psi_d, z.0, z.1);
+    let psi_m_ldq = table[0][2];
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+    let mut lines = Vec::new();
+    for (a, b, beta) in [(1usize, 1usize, 0.0f64), (0, 0, -30.0)] {
+        let row = table
+            .iter()
+            .find(|r| (r[0] - 141.421).abs() < 0.01 && r[1] == beta)
+            .unwrap();
+        let (id, iq) = (ldq.id.node(a), ldq.iq.node(b));
+        let (i, bt) = (id.hypot(iq), id.atan2(iq).to_degrees());
+        assert!(
+            (i - row[0]).abs() < 1e-3 && (bt - beta).abs() < 1e-3,
+            "{i} {bt}"
+        );
+        let pd = position_mean(&ldq.psi_d, a, b);
+        let pq = position_mean(&ldq.psi_q, a, b);
+        let t = position_mean(ldq.torque.as_ref().unwrap(), a, b);
+        // FEMAG's own table, same file
+        let own = [rel(pd, row[3]), rel(pq, row[4]), rel(t, row[5])];
+        // the psid-q run
+        let (qd, _, _) = bicubic(&psidq, &psidq.psi_d, id, iq);
+        let (qq, _, _) = bicubic(&psidq, &psidq.psi_q, id, iq);
+        let (qt, _, _) = bicubic(&psidq, psidq.torque.as_ref().unwrap(), id, iq);
+        let mut other = vec![("psi_q, Lq", rel(pq, qq)), ("torque", rel(t, qt))];
+        // psi_d itself where id = 0; the apparent Ld elsewhere (psi_d is small there: 0.07 Vs
+        // at beta = -30 deg, where 0.004 Vs is 5.6 % of it)
+        if id == 0.0 {
+            other.push(("psi_d", rel(pd, qd)));
+        } else {
+            other.push(("Ld", rel((pd - psi_m_ldq) / id, (qd - psi_m_psidq) / id)));
+        }
+        lines.push(format!(
+            "beta {beta}: own table {:.3} / {:.3} / {:.3} %; psid-q {}",
+            100.0 * own[0],
+            100.0 * own[1],
+            100.0 * own[2],
+            other
+                .iter()
+                .map(|(n, e)| format!("{n} {:.2} %", 100.0 * e))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+        assert!(
+            own[0] < 1.5e-3 && own[1] < 1.5e-3 && own[2] < 3e-3,
+            "{}",
+            lines.join("; ")
+        );
+        assert!(other.iter().all(|&(_, e)| e < 0.03), "{}", lines.join("; "));
+    }
+    eprintln!("ldq nodes: {}", lines.join("; "));
+}
+
+/// The ldq run and the psid-q run (`examples/pm270l8/data/psidq-losses.BATCH`) are two FEMAG
+/// runs of the same motor. On the ldq map's nodes that the psid-q grid also covers (iq <= 200
+/// A), the position means of the ldq map (resampled from (I, beta)) are compared with the
+/// psid-q map's (bicubic through its 40 A nodes, whose own error there is below 0.1 %):
+/// psi_q and the apparent inductances Lq = psi_q / iq, Ld = (psi_d - psi_m) / id (psi_m each
+/// run's no-load flux; for the ldq run the one FEMAG prints in its own table), the torque,
+/// and the incremental inductances dpsi_d/did, dpsi_q/diq (central differences of the ldq
+/// map, the cubic's derivative of the psid-q map).
+#[test]
+fn femag_ldq_run_agrees_with_the_psidq_run_of_the_same_motor() {
+    let ldq_file = femag_fixture("ldq.BATCH");
+    let (ldq, _) = load_spec_text("ldq-vs", &femag_spec(&ldq_file, &LDQ_RANGES))
+        .unwrap_or_else(|d| panic!("{d}"));
+    let (psidq, _) = load_example("examples/pm270l8/pmsmc-femag.toml");
+    let psi_m_ldq = femag_ldq_table(&std::fs::read_to_string(&ldq_file).unwrap())[0][2];
+    let z = (
+        psidq.id.position(0.0) as usize,
+        psidq.iq.position(0.0) as usize,
+    );
+    let psi_m_psidq = position_mean(&psidq.psi_d, z.0, z.1);
+    let t_ldq = ldq.torque.as_ref().unwrap();
+    let t_psidq = psidq.torque.as_ref().unwrap();
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+    let mut worst: Vec<(f64, String)> = vec![(0.0, String::new()); 6];
+    let mut put = |k: usize, e: f64, at: String| {
+        if e > worst[k].0 {
+            worst[k] = (e, at);
+        }
+    };
+    let mut points = 0;
+    for a in 0..ldq.id.len {
+        for b in 0..ldq.iq.len {
+            let (id, iq) = (ldq.id.node(a), ldq.iq.node(b));
+            if iq > psidq.iq.end() {
+                continue;
+            }
+            points += 1;
+            let at = format!("id = {id} A, iq = {iq:.2} A");
+            let (pd, pdd, _) = bicubic(&psidq, &psidq.psi_d, id, iq);
+            let (pq, _, pqq) = bicubic(&psidq, &psidq.psi_q, id, iq);
+            let (t, _, _) = bicubic(&psidq, t_psidq, id, iq);
+            let (ld_pd, ld_pq) = (
+                position_mean(&ldq.psi_d, a, b),
+                position_mean(&ldq.psi_q, a, b),
+            );
+            put(0, rel(ld_pq, pq), at.clone());
+            if id != 0.0 {
+                put(
+                    1,
+                    rel((ld_pd - psi_m_ldq) / id, (pd - psi_m_psidq) / id),
+                    at.clone(),
+                );
+            }
+            put(2, rel(position_mean(t_ldq, a, b), t), at.clone());
+            if a > 0 && a + 1 < ldq.id.len {
+                let ldd = (position_mean(&ldq.psi_d, a + 1, b)
+                    - position_mean(&ldq.psi_d, a - 1, b))
+                    / (2.0 * ldq.id.step);
+                put(3, rel(ldd, pdd), at.clone());
+            }
+            if b > 0 && b + 1 < ldq.iq.len {
+                let lqq = (position_mean(&ldq.psi_q, a, b + 1)
+                    - position_mean(&ldq.psi_q, a, b - 1))
+                    / (2.0 * ldq.iq.step);
+                put(4, rel(lqq, pqq), at.clone());
+            }
+        }
+    }
+    put(5, rel(psi_m_ldq, psi_m_psidq), "no load".to_string());
+    let names = ["psi_q (and Lq)", "Ld", "torque", "Ldd", "Lqq", "psi_m"];
+    let report: Vec<String> = names
+        .iter()
+        .zip(&worst)
+        .map(|(n, (e, at))| format!("{n} {:.2} % at {at}", 100.0 * e))
+        .collect();
+    eprintln!(
+        "ldq against psid-q at {points} points: {}",
+        report.join("; ")
+    );
+    assert_eq!(points, 15);
+    // Measured: psi_q 0.79 %, Ld 7.55 %, torque 3.40 %, Ldd 2.97 %, Lqq 6.50 %, psi_m 1.06 %.
+    // The larger ones are between the ldq run's two current steps (141 and 283 A), where
+    // the cubic in I has no node; at the run's own nodes the runs agree within 1.2 %
+    // (`femag_ldq_nodes_agree_with_femag_table_and_the_psidq_run`).
+    for (k, limit) in [
+        (0, 0.015),
+        (1, 0.10),
+        (2, 0.05),
+        (3, 0.05),
+        (4, 0.10),
+        (5, 0.015),
+    ] {
+        assert!(worst[k].0 < limit, "{}: {}", names[k], report.join("; "));
+    }
+}
+
 // ----- (I, beta) -----
 
 /// A smooth saturating machine with position harmonics; torque from the identity plus a

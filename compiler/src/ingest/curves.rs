@@ -77,8 +77,11 @@ impl Spline {
         let h11 = t3 - t2;
         w[k] += h00;
         w[k + 1] += h01;
-        for j in 0..=n {
-            w[j] += self.h * (h10 * self.slopes[k][j] + h11 * self.slopes[k + 1][j]);
+        for (x, (s0, s1)) in w
+            .iter_mut()
+            .zip(self.slopes[k].iter().zip(&self.slopes[k + 1]))
+        {
+            *x += self.h * (h10 * s0 + h11 * s1);
         }
         w
     }

@@ -76,10 +76,10 @@ pub(super) fn resample(
         }
         let mut vals = vec![[0.0; 3]; n];
         let mut lines = vec![0usize; n];
-        for j in 0..n {
+        for (j, wj) in w.iter().enumerate().take(n) {
             let node = (node0 + j) % n;
-            for q in 0..nq {
-                vals[node][q] = (0..n).map(|k| w[j][k] * t.rows[run.rows[k]].vals[q]).sum();
+            for (q, v) in vals[node].iter_mut().enumerate().take(nq) {
+                *v = (0..n).map(|k| wj[k] * t.rows[run.rows[k]].vals[q]).sum();
             }
             let nearest = ((j as f64 * step) / h).round().clamp(0.0, (n - 1) as f64) as usize;
             lines[node] = t.rows[run.rows[nearest]].line;

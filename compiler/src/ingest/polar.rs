@@ -83,14 +83,16 @@ pub(super) fn resample(
         .as_ref()
         .map(|t| Grid3::zeros(&t.name, t.unit, dims));
     let p15 = 1.5 * pole_pairs as f64;
+    let (mean_d, mean_q) = (position_mean(&polar.psi_d), position_mean(&polar.psi_q));
     for a in 0..id_axis.len {
         for b in 0..iq_axis.len {
             let (i, beta) = targets[a * iq_axis.len + b];
             let w = rsm.weights(i, beta);
             let (id, iq) = (id_axis.node(a), iq_axis.node(b));
+            let (sd, sq) = (rsm.shape(&mean_d, beta), rsm.shape(&mean_q, beta));
             for c in 0..n_th {
-                let d = apply(&w, &polar.psi_d, c);
-                let q = apply(&w, &polar.psi_q, c);
+                let d = rsm.flux(&w, &polar.psi_d, i, beta, c, sd.as_deref());
+                let q = rsm.flux(&w, &polar.psi_q, i, beta, c, sq.as_deref());
                 psi_d.set(a, b, c, d);
                 psi_q.set(a, b, c, q);
                 if let (Some(t), Some(r)) = (torque.as_mut(), residual.as_ref()) {
@@ -128,6 +130,23 @@ pub(super) fn resample(
         },
         lines,
     ))
+}
+
+/// The mean of `f` over the rotor positions (a grid of one position).
+fn position_mean(f: &Grid3) -> Grid3 {
+    let [n0, n1, n2] = f.dims;
+    let mut m = Grid3::zeros(&f.name, f.unit, [n0, n1, 1]);
+    for a in 0..n0 {
+        for b in 0..n1 {
+            m.set(
+                a,
+                b,
+                0,
+                (0..n2).map(|c| f.at(a, b, c)).sum::<f64>() / n2 as f64,
+            );
+        }
+    }
+    m
 }
 
 /// `sum_k w_k f_k` over the (I, beta) nodes at rotor position node `c`.
@@ -221,6 +240,9 @@ struct Resampler {
     /// fit s` (2 x n_b), or `None` when the betas do not determine it (then each beta's own
     /// slope, splined in beta).
     fit: Option<[Vec<f64>; 2]>,
+    /// The I axis: first node and step (A).
+    i_start: f64,
+    i_step: f64,
     /// The axes, for messages.
     i_axis: (f64, f64, usize),
     b_axis: (f64, f64, usize),
@@ -253,9 +275,128 @@ impl Resampler {
             conv,
             origin,
             fit,
+            i_start: ia.start,
+            i_step: ia.step,
             i_axis: (ia.start, ia.end(), n_i),
             b_axis: (ba.start, ba.end(), n_b),
         }
+    }
+
+    /// The values at the I nodes at `beta` (each splined in beta) and the scheme's slopes
+    /// there (d/dI), at rotor position node `c` of `f`.
+    fn along(&self, f: &Grid3, beta: f64, c: usize) -> (Vec<f64>, Vec<f64>) {
+        let n_i = self.n_i;
+        let wb = self.along_b.weights(beta);
+        let y: Vec<f64> = (0..n_i)
+            .map(|a| (0..self.n_b).map(|b| wb[b] * f.at(a, b, c)).sum())
+            .collect();
+        // The slope at I = 0 the linear scheme gives (clamped: the fitted gradient).
+        let s0 = if self.origin {
+            apply(&self.weights_of_slope0(beta), f, c)
+        } else {
+            0.0
+        };
+        let m = (0..n_i)
+            .map(|k| {
+                let row = self.along_i.slope_at(k);
+                (0..n_i).map(|a| row[a] * y[a]).sum::<f64>() + row[n_i] * s0
+            })
+            .collect();
+        (y, m)
+    }
+
+    /// Where the scheme's cubic in I at `beta` can overshoot, the change of each I node's
+    /// slope that keeps the curve's shape, decided on `mean` (the quantity's mean over the
+    /// rotor positions, one position), so every position gets the same change and the map
+    /// stays smooth in theta; `None` where no slope needs one. The rule (Fritsch and
+    /// Carlson's region, where a cubic overshoots, is a slope against an adjacent secant or
+    /// more than 3 times it): there an interior slope becomes the harmonic mean of its two
+    /// secants (0 between secants of opposite sign), the first 0 or 3 times its secant, and
+    /// the last its secant times the ratio of that secant to the slope before it (a
+    /// saturating curve keeps flattening). With few current steps across a saturation knee
+    /// the spline overshoots (psi_q falling with iq); this keeps monotone curves monotone.
+    fn shape(&self, mean: &Grid3, beta: f64) -> Option<Vec<f64>> {
+        let n_i = self.n_i;
+        if n_i < 3 {
+            return None;
+        }
+        let (y, spline) = self.along(mean, beta, 0);
+        let mut m = spline.clone();
+        let d: Vec<f64> = (0..n_i - 1)
+            .map(|k| (y[k + 1] - y[k]) / self.i_step)
+            .collect();
+        let over = |m: f64, s: f64| m * s <= 0.0 || m.abs() > 3.0 * s.abs();
+        for k in 0..n_i {
+            m[k] = match ((k > 0).then(|| d[k - 1]), (k + 1 < n_i).then(|| d[k])) {
+                (Some(l), Some(r)) if l * r <= 0.0 => 0.0,
+                (Some(l), Some(r)) if over(m[k], l) || over(m[k], r) => 2.0 * l * r / (l + r),
+                (None, Some(r)) if m[k] * r <= 0.0 => 0.0,
+                (None, Some(r)) if over(m[k], r) => 3.0 * r,
+                (Some(l), None) if over(m[k], l) => {
+                    let prev = m[k - 1];
+                    if prev * l > 0.0 {
+                        l * (l / prev).min(1.0)
+                    } else {
+                        l
+                    }
+                }
+                _ => m[k],
+            };
+        }
+        let change: Vec<f64> = m.iter().zip(&spline).map(|(a, b)| a - b).collect();
+        change.iter().any(|&x| x != 0.0).then_some(change)
+    }
+
+    /// A flux linkage at (i, beta), rotor position node `c`: from the linear weights `w` of
+    /// [`Resampler::weights`], or with the slope changes of [`Resampler::shape`] the cubic
+    /// Hermite in I through the same values with the changed slopes.
+    fn flux(
+        &self,
+        w: &[f64],
+        f: &Grid3,
+        i: f64,
+        beta: f64,
+        c: usize,
+        change: Option<&[f64]>,
+    ) -> f64 {
+        let Some(change) = change else {
+            return apply(w, f, c);
+        };
+        let (y, mut m) = self.along(f, beta, c);
+        for (x, dx) in m.iter_mut().zip(change) {
+            *x += dx;
+        }
+        let h = self.i_step;
+        let n_i = self.n_i;
+        let u = ((i - self.i_start) / h).clamp(0.0, (n_i - 1) as f64);
+        let k = (u.floor() as usize).min(n_i - 2);
+        let t = u - k as f64;
+        let (t2, t3) = (t * t, t * t * t);
+        (2.0 * t3 - 3.0 * t2 + 1.0) * y[k]
+            + (-2.0 * t3 + 3.0 * t2) * y[k + 1]
+            + h * ((t3 - 2.0 * t2 + t) * m[k] + (t3 - t2) * m[k + 1])
+    }
+
+    /// The weights of the slope at I = 0 of the linear scheme at `beta` (with the no-load
+    /// row): the fitted gradient along beta's direction, from each beta's own slope.
+    fn weights_of_slope0(&self, beta: f64) -> Vec<f64> {
+        let (n_i, n_b) = (self.n_i, self.n_b);
+        let wb = self.along_b.weights(beta);
+        let gamma: Vec<f64> = match &self.fit {
+            Some([gx, gy]) => {
+                let (ux, uy) = self.conv.to_dq(1.0, beta);
+                (0..n_b).map(|b| ux * gx[b] + uy * gy[b]).collect()
+            }
+            None => wb[..n_b].to_vec(),
+        };
+        let s0 = self.free_i.slope_at(0);
+        let mut w = vec![0.0; n_i * n_b];
+        for a in 0..n_i {
+            for b in 0..n_b {
+                w[a * n_b + b] = gamma[b] * s0[a];
+            }
+        }
+        w
     }
 
     /// The weights of every (I, beta) node (index a n_b + b) in the value at (i, beta).
@@ -275,9 +416,9 @@ impl Resampler {
         // The I = 0 row is the one no-load value f0 (each of its nodes holds it): its
         // weight goes to the row as a whole; then the slope at I = 0, s* = sum_b gamma_b s_b
         // with s_b = sum_a S0_a f_ab each beta's not-a-knot slope.
-        let row0: f64 = (0..n_b).map(|b| w[b]).sum();
-        for b in 0..n_b {
-            w[b] = row0 / n_b as f64;
+        let row0: f64 = w[..n_b].iter().sum();
+        for x in w.iter_mut().take(n_b) {
+            *x = row0 / n_b as f64;
         }
         let gamma: Vec<f64> = match &self.fit {
             Some([gx, gy]) => {
@@ -562,10 +703,9 @@ fn coverage(
         .iter()
         .filter(|&&c| c != convention && covered(c))
         .find(|&&c| {
-            polar
-                .torque
-                .as_ref()
-                .is_none_or(|t| convention_score(polar, t, c, pole_pairs) <= tolerance)
+            polar.torque.as_ref().map_or(true, |t| {
+                convention_score(polar, t, c, pole_pairs) <= tolerance
+            })
         })
         .map_or(String::new(), |c| {
             format!(
@@ -818,6 +958,7 @@ fn held_out(
         out
     };
     let (pd, pq) = (pick(&polar.psi_d), pick(&polar.psi_q));
+    let (mean_d, mean_q) = (position_mean(&pd), position_mean(&pq));
     let res = polar
         .torque
         .as_ref()
@@ -836,9 +977,10 @@ fn held_out(
             let (i, beta) = (ia.node(a), ba.node(b));
             let w = small.weights(i, beta);
             let (id, iq) = conv.to_dq(i, beta);
+            let (sd, sq) = (small.shape(&mean_d, beta), small.shape(&mean_q, beta));
             for c in 0..n_th {
-                let d = apply(&w, &pd, c);
-                let q = apply(&w, &pq, c);
+                let d = small.flux(&w, &pd, i, beta, c, sd.as_deref());
+                let q = small.flux(&w, &pq, i, beta, c, sq.as_deref());
                 worst[0].0 = worst[0].0.max((d - polar.psi_d.at(a, b, c)).abs());
                 worst[1].0 = worst[1].0.max((q - polar.psi_q.at(a, b, c)).abs());
                 if let (Some(r), Some(t)) = (res.as_ref(), polar.torque.as_ref()) {
@@ -889,9 +1031,12 @@ fn resample_note(
     let how = if rsm.origin {
         "cubic splines (not-a-knot) in beta, then in I from the no-load point with the slope \
          of one gradient fitted to every beta (C1 in the (id, iq) plane, the no-load point \
-         exact)"
+         exact), the slopes in I changed where that cubic could overshoot between the file's \
+         current steps (Fritsch-Carlson, decided on the mean over the positions)"
     } else {
-        "cubic splines (not-a-knot) in beta, then in I"
+        "cubic splines (not-a-knot) in beta, then in I, the slopes in I changed where that \
+         cubic could overshoot between the file's current steps (Fritsch-Carlson, decided on \
+         the mean over the positions)"
     };
     Note {
         file: Some(src.file.clone()),
