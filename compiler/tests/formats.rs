@@ -163,6 +163,69 @@ fn femag_pole_pairs_must_match_the_spec() {
     assert_eq!(e.field.as_deref(), Some("machine.pole_pairs"));
 }
 
+/// The example's psid-q run with a partial last position, as FEMAG writes one when its
+/// rotor step does not divide the period: the last row of every per-position table moved
+/// from 90 to 88 deg mechanical (a short step of 0.5 deg after 87.5), its values those of
+/// the next full step (90 deg). It is dropped with a note, and the map is the example's (whose
+/// 90 deg row is the repeated period end, dropped too); `tables.positions = "strict"` refuses
+/// it, naming the first table's line.
+#[test]
+fn femag_partial_last_position_is_dropped() {
+    let original =
+        std::fs::read_to_string(root().join("examples/pm270l8/data/psidq-losses.BATCH")).unwrap();
+    let mut moved = 0;
+    let mut first_line = None;
+    let text: Vec<String> = original
+        .lines()
+        .enumerate()
+        .map(|(k, l)| {
+            let cells: Vec<&str> = l.split('\t').collect();
+            if cells.len() >= 7 && cells[0].trim() == "37" && cells[1].trim() == "90.000" {
+                moved += 1;
+                first_line.get_or_insert(k + 1);
+                l.replacen("90.000", "88.000", 1)
+            } else {
+                l.to_string()
+            }
+        })
+        .collect();
+    // 37 operating points, 3 windings and a torque table each
+    assert_eq!(moved, 37 * 4);
+    let text = text.join("\n") + "\n";
+    let spec = std::fs::read_to_string(root().join("examples/pm270l8/pmsmc-femag.toml"))
+        .unwrap()
+        .replace("data/psidq-losses.BATCH", "partial.BATCH");
+    let (map, notes) = ingest("partial", &spec, &[("partial.BATCH", text.as_bytes())])
+        .unwrap_or_else(|d| panic!("{d}"));
+    let (example, _) = load_example("examples/pm270l8/pmsmc-femag.toml");
+    assert_eq!(map.theta, example.theta);
+    assert_eq!(map.psi_d.data, example.psi_d.data);
+    assert_eq!(map.psi_q.data, example.psi_q.data);
+    assert_eq!(map.torque, example.torque);
+    let all = all_notes(&notes);
+    assert!(all.contains("dropped a partial position"), "{all}");
+    assert!(all.contains("88 deg mechanical"), "{all}");
+    let strict = spec.replace(
+        "format = \"femag\"",
+        "format = \"femag\"\npositions = \"strict\"",
+    );
+    let e = ingest(
+        "partial-strict",
+        &strict,
+        &[("partial.BATCH", text.as_bytes())],
+    )
+    .unwrap_err();
+    assert_eq!(e.kind, Kind::Input);
+    assert!(
+        e.file
+            .as_ref()
+            .is_some_and(|f| f.ends_with("partial.BATCH")),
+        "{e}"
+    );
+    assert!(e.line.is_some(), "{e}");
+    eprintln!("strict: {e} (first moved row at line {first_line:?})");
+}
+
 /// A FEMAG result file of `compiler/tests/fixtures/femag/`.
 fn femag_fixture(name: &str) -> PathBuf {
     root().join("compiler/tests/fixtures/femag").join(name)

@@ -237,10 +237,19 @@ fn no_load_offset(file: &std::path::Path, run: &FemagRun, p: f64) -> Result<(f64
         .line(run.points[0].lines[0]));
     };
     let (mut re, mut im) = (0.0, 0.0);
-    // Positions over one period only (the repeated end position would count twice).
+    // Positions over one period only (the repeated end position would count twice), and
+    // not a last position after a short step (a partial position: its values are those of
+    // the next full step, `partial_positions`).
     let period = 360.0 / p;
-    for (k, th) in no_load.theta_mech_deg.iter().enumerate() {
-        if *th - no_load.theta_mech_deg[0] >= period - 1e-9 {
+    let ths = &no_load.theta_mech_deg;
+    let m = ths.len();
+    let partial = m >= 4 && {
+        let h = median(ths.windows(2).take(m - 2).map(|w| w[1] - w[0]).collect());
+        let last = ths[m - 1] - ths[m - 2];
+        h > 0.0 && last > 0.0 && last < h * (1.0 - 1e-3)
+    };
+    for (k, th) in ths.iter().enumerate() {
+        if *th - ths[0] >= period - 1e-9 || (partial && k == m - 1) {
             break;
         }
         let f = no_load.flux[k];
