@@ -457,6 +457,98 @@ fn femag_ldq_nodes_agree_with_femag_table_and_the_psidq_run() {
     eprintln!("ldq nodes: {}", lines.join("; "));
 }
 
+/// The compiled controller's torque estimate at the ldq run's operating point I = 141.4 A,
+/// beta = 0 (id = 0, iq = 141.4 A: a node of the run, at a corner of the resampled grid),
+/// through the exact interpreter at each of the run's rotor positions: its mean is within 1 %
+/// of the torque FEMAG prints for that point in its own table (135.2 Nm), and each value
+/// within 1 % of the largest torque of the file's own per-position torque there.
+#[test]
+fn femag_ldq_torque_estimate_matches_the_file() {
+    use pmsmc::ir::Ty;
+    let ldq_file = femag_fixture("ldq.BATCH");
+    let mut text = femag_spec(
+        &ldq_file,
+        &[
+            ("id_a", "[-70.71068, 0.0]"),
+            ("iq_a", "[122.47449, 141.42136]"),
+            ("torque_nm", "[100.0, 180.0]"),
+        ],
+    );
+    text = text.replace(
+        "format = \"femag\"\n",
+        "format = \"femag\"\nresample = { id_a = [-70.71068, 0.0], iq_a = [122.47449, 141.42136], \
+         nodes = [2, 2] }\n",
+    );
+    let d = temp_dir("ldq-torque");
+    let path = d.join("pmsmc.toml");
+    std::fs::write(&path, &text).unwrap();
+    let c = pmsmc::compile(&path).unwrap_or_else(|d| panic!("{d}"));
+    let _ = std::fs::remove_dir_all(&d);
+    let table = femag_ldq_table(&std::fs::read_to_string(&ldq_file).unwrap());
+    let femag_t = table
+        .iter()
+        .find(|r| (r[0] - 141.421).abs() < 0.01 && r[1] == 0.0)
+        .unwrap()[5];
+    let p = &c.program;
+    let (a, b) = (c.map.id.len - 1, c.map.iq.len - 1);
+    let (id, iq) = (c.map.id.node(a), c.map.iq.node(b));
+    assert!(id == 0.0 && (iq - 141.42136).abs() < 1e-4, "{id} {iq}");
+    let file_t = c.map.torque.as_ref().unwrap();
+    let t_max = (0..c.map.theta.len).fold(0.0f64, |m, k| m.max(file_t.at(a, b, k).abs()));
+    let out = p
+        .outputs
+        .iter()
+        .position(|o| o.name == "torque_est")
+        .unwrap();
+    let (mut sum, mut worst) = (0.0, 0.0f64);
+    for k in 0..c.map.theta.len {
+        let th = c.map.theta.node(k);
+        let raw_th = ((th.rem_euclid(std::f64::consts::TAU) / std::f64::consts::TAU) * 4294967296.0)
+            .round() as u64 as u32;
+        let inputs: Vec<i64> = p
+            .inputs
+            .iter()
+            .map(|port| {
+                if port.ty == Ty::Angle {
+                    return raw_th as i64;
+                }
+                let v = match port.name.as_str() {
+                    "id" => id,
+                    "iq" => iq,
+                    "torque_ref" => femag_t,
+                    _ => 0.0,
+                };
+                p.fmt(port.node).quantize(v.clamp(port.lo, port.hi))
+            })
+            .collect();
+        let mut interp = pmsmc::interp::Interpreter::new(p);
+        let mut state = interp.reset_state();
+        for (s, st) in p.states.iter().enumerate() {
+            let v = match st.name.as_str() {
+                "id_model" => id,
+                "iq_model" | "iq_ref_prev" => iq,
+                _ => continue,
+            };
+            state[s] = p.state_fmt(s).quantize(v);
+        }
+        let o = interp.step(&mut state, &inputs);
+        let t = p.fmt(p.outputs[out].value).to_f64(o[out]);
+        sum += t;
+        worst = worst.max((t - file_t.at(a, b, k)).abs());
+    }
+    let mean = sum / c.map.theta.len as f64;
+    let e_mean = (mean - femag_t).abs() / femag_t;
+    eprintln!(
+        "torque_est at id = 0, iq = 141.42 A: mean {mean:.3} Nm against FEMAG's {femag_t:.3} \
+         Nm ({:.3} %); per position within {worst:.3} Nm of the file's ({:.3} % of its \
+         largest, {t_max:.2} Nm)",
+        100.0 * e_mean,
+        100.0 * worst / t_max
+    );
+    assert!(e_mean < 0.01, "{mean} against {femag_t}");
+    assert!(worst < 0.01 * t_max, "{worst} of {t_max}");
+}
+
 /// The ldq run and the psid-q run (`examples/pm270l8/data/psidq-losses.BATCH`) are two FEMAG
 /// runs of the same motor. On the ldq map's nodes that the psid-q grid also covers (iq <= 200
 /// A), the position means of the ldq map (resampled from (I, beta)) are compared with the
