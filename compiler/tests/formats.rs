@@ -134,7 +134,7 @@ fn femag_file_agrees_with_the_csv_within_its_printed_precision() {
     );
     let all = all_notes(&notes);
     assert!(
-        all.contains("FEMAG result file: 37 operating points of 37 positions, p = 4"),
+        all.contains("FEMAG result file (\"Fast Psid-Psiq-Identification\"): 37 operating points of 37 positions, p = 4"),
         "{all}"
     );
     assert!(all.contains("149.998 deg"), "{all}");
@@ -161,6 +161,488 @@ fn femag_pole_pairs_must_match_the_spec() {
         "{e}"
     );
     assert_eq!(e.field.as_deref(), Some("machine.pole_pairs"));
+}
+
+/// The example's psid-q run with a partial last position, as FEMAG writes one when its
+/// rotor step does not divide the period: the last row of every per-position table moved
+/// from 90 to 88 deg mechanical (a short step of 0.5 deg after 87.5), its values those of
+/// the next full step (90 deg). It is dropped with a note, and the map is the example's (whose
+/// 90 deg row is the repeated period end, dropped too); `tables.positions = "strict"` refuses
+/// it, naming the first table's line.
+#[test]
+fn femag_partial_last_position_is_dropped() {
+    let original =
+        std::fs::read_to_string(root().join("examples/pm270l8/data/psidq-losses.BATCH")).unwrap();
+    let mut moved = 0;
+    let mut first_line = None;
+    let text: Vec<String> = original
+        .lines()
+        .enumerate()
+        .map(|(k, l)| {
+            let cells: Vec<&str> = l.split('\t').collect();
+            if cells.len() >= 7 && cells[0].trim() == "37" && cells[1].trim() == "90.000" {
+                moved += 1;
+                first_line.get_or_insert(k + 1);
+                l.replacen("90.000", "88.000", 1)
+            } else {
+                l.to_string()
+            }
+        })
+        .collect();
+    // 37 operating points, 3 windings and a torque table each
+    assert_eq!(moved, 37 * 4);
+    let text = text.join("\n") + "\n";
+    let spec = std::fs::read_to_string(root().join("examples/pm270l8/pmsmc-femag.toml"))
+        .unwrap()
+        .replace("data/psidq-losses.BATCH", "partial.BATCH");
+    let (map, notes) = ingest("partial", &spec, &[("partial.BATCH", text.as_bytes())])
+        .unwrap_or_else(|d| panic!("{d}"));
+    let (example, _) = load_example("examples/pm270l8/pmsmc-femag.toml");
+    assert_eq!(map.theta, example.theta);
+    assert_eq!(map.psi_d.data, example.psi_d.data);
+    assert_eq!(map.psi_q.data, example.psi_q.data);
+    assert_eq!(map.torque, example.torque);
+    let all = all_notes(&notes);
+    assert!(all.contains("dropped a partial position"), "{all}");
+    assert!(all.contains("88 deg mechanical"), "{all}");
+    let strict = spec.replace(
+        "format = \"femag\"",
+        "format = \"femag\"\npositions = \"strict\"",
+    );
+    let e = ingest(
+        "partial-strict",
+        &strict,
+        &[("partial.BATCH", text.as_bytes())],
+    )
+    .unwrap_err();
+    assert_eq!(e.kind, Kind::Input);
+    assert!(
+        e.file
+            .as_ref()
+            .is_some_and(|f| f.ends_with("partial.BATCH")),
+        "{e}"
+    );
+    assert!(e.line.is_some(), "{e}");
+    eprintln!("strict: {e} (first moved row at line {first_line:?})");
+}
+
+/// A FEMAG result file of `compiler/tests/fixtures/femag/`.
+fn femag_fixture(name: &str) -> PathBuf {
+    root().join("compiler/tests/fixtures/femag").join(name)
+}
+
+/// The PM270L8 controller spec of the example, reading `file` with nothing in `[tables]`
+/// beyond the file and its format, with the current and torque ranges replaced.
+fn femag_spec(file: &Path, ranges: &[(&str, &str)]) -> String {
+    let mut text =
+        std::fs::read_to_string(root().join("examples/pm270l8/pmsmc-femag.toml")).unwrap();
+    let start = text.find("[tables]").unwrap();
+    let end = text.find("[machine]").unwrap();
+    text.replace_range(
+        start..end,
+        &format!(
+            "[tables]\nfile = \"{}\"\nformat = \"femag\"\n\n",
+            file.display()
+        ),
+    );
+    for (key, value) in ranges {
+        let at = text
+            .find(&format!("\n{key} = "))
+            .unwrap_or_else(|| panic!("{key}"));
+        let eol = at + 1 + text[at + 1..].find('\n').unwrap();
+        text.replace_range(at + 1..eol, &format!("{key} = {value}"));
+    }
+    text
+}
+
+/// The ldq run covers beta = -30..0 deg: its (id, iq) rectangle.
+const LDQ_RANGES: [(&str, &str); 4] = [
+    ("id_a", "[-80.0, 0.0]"),
+    ("iq_a", "[140.0, 270.0]"),
+    ("torque_nm", "[200.0, 340.0]"),
+    ("speed_rpm", "[-2500.0, 2500.0]"),
+];
+
+fn load_spec_text(tag: &str, text: &str) -> Result<(FluxMap, Vec<Note>), Diagnostic> {
+    ingest(tag, text, &[])
+}
+
+/// The mean over the rotor positions of `g` at current node (a, b).
+fn position_mean(g: &pmsmc::model::Grid3, a: usize, b: usize) -> f64 {
+    let n = g.dims[2];
+    (0..n).map(|c| g.at(a, b, c)).sum::<f64>() / n as f64
+}
+
+/// Weights and derivative weights of the cubic through 4 uniform nodes k0..k0+3 (step h)
+/// at `x` (position in nodes from the axis start).
+fn lagrange4(u: f64, n: usize, h: f64) -> (usize, [f64; 4], [f64; 4]) {
+    let k0 = (u.floor() as isize - 1).clamp(0, n as isize - 4) as usize;
+    let t = u - k0 as f64;
+    let (mut w, mut dw) = ([0.0; 4], [0.0; 4]);
+    for j in 0..4 {
+        let (mut num, mut den) = (1.0, 1.0);
+        let mut dnum = 0.0;
+        for m in 0..4 {
+            if m == j {
+                continue;
+            }
+            // d/dt of the product: sum over the left-out factor
+            dnum = dnum * (t - m as f64) + num;
+            num *= t - m as f64;
+            den *= j as f64 - m as f64;
+        }
+        w[j] = num / den;
+        dw[j] = dnum / den / h;
+    }
+    (k0, w, dw)
+}
+
+/// The position mean of `g` at (id, iq) by the bicubic (4 x 4 Lagrange) interpolation of the
+/// node means of `map`, with its derivatives along id and iq.
+fn bicubic(map: &FluxMap, g: &pmsmc::model::Grid3, id: f64, iq: f64) -> (f64, f64, f64) {
+    let (ka, wa, dwa) = lagrange4(map.id.position(id), map.id.len, map.id.step);
+    let (kb, wb, dwb) = lagrange4(map.iq.position(iq), map.iq.len, map.iq.step);
+    let (mut v, mut vd, mut vq) = (0.0, 0.0, 0.0);
+    for i in 0..4 {
+        for j in 0..4 {
+            let m = position_mean(g, ka + i, kb + j);
+            v += wa[i] * wb[j] * m;
+            vd += dwa[i] * wb[j] * m;
+            vq += wa[i] * dwb[j] * m;
+        }
+    }
+    (v, vd, vq)
+}
+
+/// FEMAG's own table of the ldq run ("Ld-Lq-Identification RMS-values": current rms, beta
+/// deg, Ld, Lq, Psi_magn, Psi_d, Psi_q, Torque, per mm of the armature length), read here
+/// independently of the front end: per row (I peak A, beta deg, psi_m, psi_d, psi_q peak
+/// Vs, torque Nm) of the whole length.
+fn femag_ldq_table(text: &str) -> Vec<[f64; 6]> {
+    let length: f64 = text
+        .lines()
+        .find(|l| l.contains("Armature Length [mm]:"))
+        .and_then(|l| l.split_whitespace().last())
+        .unwrap()
+        .parse()
+        .unwrap();
+    let table = &text[text.find("Ld-Lq-Identification RMS-values").unwrap()..];
+    let table = &table[..table.find("Curr Id").unwrap()];
+    let r2 = std::f64::consts::SQRT_2;
+    table
+        .lines()
+        .map(|l| {
+            l.split_whitespace()
+                .filter_map(|w| w.parse::<f64>().ok())
+                .collect::<Vec<_>>()
+        })
+        .filter(|v| v.len() == 8)
+        .map(|v| {
+            [
+                v[0] * r2,
+                v[1],
+                v[4] * length * r2,
+                v[5] * length * r2,
+                v[6] * length * r2,
+                v[7] * length,
+            ]
+        })
+        .collect()
+}
+
+/// FEMAG's ldq run of the PM270L8 motor compiles with nothing in `[tables]` beyond the file
+/// and `format = "femag"`: the run kind, FEMAG's beta convention and the (id, iq) rectangle
+/// come from the file.
+#[test]
+fn femag_ldq_run_compiles_as_delivered() {
+    let text = femag_spec(&femag_fixture("ldq.BATCH"), &LDQ_RANGES);
+    let (map, notes) = load_spec_text("ldq", &text).unwrap_or_else(|d| panic!("{d}"));
+    let all = all_notes(&notes);
+    assert!(
+        all.contains("FEMAG result file (\"Fast LD-LQ-Identification\"): 12 operating points"),
+        "{all}"
+    );
+    assert!(all.contains("beta convention \"femag\""), "{all}");
+    assert!(all.contains("held-out error"), "{all}");
+    // beta = -30..0 deg leaves no rectangle with zero current inside the grid
+    assert!(all.contains("it does not reach zero current"), "{all}");
+    assert_eq!((map.id.start, map.id.end()), (-80.0, 0.0));
+    assert_eq!((map.iq.start, map.iq.end()), (140.0, 270.0));
+    assert_eq!(map.theta.len, 45);
+    let d = temp_dir("ldq-compile");
+    let path = d.join("pmsmc.toml");
+    std::fs::write(&path, &text).unwrap();
+    pmsmc::compile(&path).unwrap_or_else(|d| panic!("{d}"));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// At the ldq run's own operating points I = 141.4 A (100 A rms), beta = 0 and -30 deg
+/// (resampled onto a rectangle with them at two corners, so they are the file's nodes): the
+/// map's position means against FEMAG's own table in the same file (flux 0.15 %, torque 0.3
+/// %: the table prints 4 digits and its torque is FEMAG's own mean), and against the psid-q run of the same motor (`examples/pm270l8/`, bicubic
+/// through its 40 A nodes): flux linkages, apparent inductances and torque within 3 %.
+#[test]
+fn femag_ldq_nodes_agree_with_femag_table_and_the_psidq_run() {
+    let ldq_file = femag_fixture("ldq.BATCH");
+    let mut text = femag_spec(
+        &ldq_file,
+        &[
+            ("id_a", "[-70.0, 0.0]"),
+            ("iq_a", "[123.0, 141.0]"),
+            ("torque_nm", "[100.0, 180.0]"),
+        ],
+    );
+    text = text.replace(
+        "format = \"femag\"\n",
+        "format = \"femag\"\nresample = { id_a = [-70.71068, 0.0], iq_a = [122.47449, 141.42136], \
+         nodes = [2, 2] }\n",
+    );
+    let (ldq, _) = load_spec_text("ldq-nodes", &text).unwrap_or_else(|d| panic!("{d}"));
+    let table = femag_ldq_table(&std::fs::read_to_string(&ldq_file).unwrap());
+    let (psidq, _) = load_example("examples/pm270l8/pmsmc-femag.toml");
+    let z = (
+        psidq.id.position(0.0) as usize,
+        psidq.iq.position(0.0) as usize,
+    );
+    let psi_m_psidq = position_mean(&psidq.psi_d, z.0, z.1);
+    let psi_m_ldq = table[0][2];
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+    let mut lines = Vec::new();
+    for (a, b, beta) in [(1usize, 1usize, 0.0f64), (0, 0, -30.0)] {
+        let row = table
+            .iter()
+            .find(|r| (r[0] - 141.421).abs() < 0.01 && r[1] == beta)
+            .unwrap();
+        let (id, iq) = (ldq.id.node(a), ldq.iq.node(b));
+        let (i, bt) = (id.hypot(iq), id.atan2(iq).to_degrees());
+        assert!(
+            (i - row[0]).abs() < 1e-3 && (bt - beta).abs() < 1e-3,
+            "{i} {bt}"
+        );
+        let pd = position_mean(&ldq.psi_d, a, b);
+        let pq = position_mean(&ldq.psi_q, a, b);
+        let t = position_mean(ldq.torque.as_ref().unwrap(), a, b);
+        // FEMAG's own table, same file
+        let own = [rel(pd, row[3]), rel(pq, row[4]), rel(t, row[5])];
+        // the psid-q run
+        let (qd, _, _) = bicubic(&psidq, &psidq.psi_d, id, iq);
+        let (qq, _, _) = bicubic(&psidq, &psidq.psi_q, id, iq);
+        let (qt, _, _) = bicubic(&psidq, psidq.torque.as_ref().unwrap(), id, iq);
+        let mut other = vec![("psi_q, Lq", rel(pq, qq)), ("torque", rel(t, qt))];
+        // psi_d itself where id = 0; the apparent Ld elsewhere (psi_d is small there: 0.07 Vs
+        // at beta = -30 deg, where 0.004 Vs is 5.6 % of it)
+        if id == 0.0 {
+            other.push(("psi_d", rel(pd, qd)));
+        } else {
+            other.push(("Ld", rel((pd - psi_m_ldq) / id, (qd - psi_m_psidq) / id)));
+        }
+        lines.push(format!(
+            "beta {beta}: own table {:.3} / {:.3} / {:.3} %; psid-q {}",
+            100.0 * own[0],
+            100.0 * own[1],
+            100.0 * own[2],
+            other
+                .iter()
+                .map(|(n, e)| format!("{n} {:.2} %", 100.0 * e))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+        assert!(
+            own[0] < 1.5e-3 && own[1] < 1.5e-3 && own[2] < 3e-3,
+            "{}",
+            lines.join("; ")
+        );
+        assert!(other.iter().all(|&(_, e)| e < 0.03), "{}", lines.join("; "));
+    }
+    eprintln!("ldq nodes: {}", lines.join("; "));
+}
+
+/// The compiled controller's torque estimate at the ldq run's operating point I = 141.4 A,
+/// beta = 0 (id = 0, iq = 141.4 A: a node of the run, at a corner of the resampled grid),
+/// through the exact interpreter at each of the run's rotor positions: its mean is within 1 %
+/// of the torque FEMAG prints for that point in its own table (135.2 Nm), and each value
+/// within 1 % of the largest torque of the file's own per-position torque there.
+#[test]
+fn femag_ldq_torque_estimate_matches_the_file() {
+    use pmsmc::ir::Ty;
+    let ldq_file = femag_fixture("ldq.BATCH");
+    let mut text = femag_spec(
+        &ldq_file,
+        &[
+            ("id_a", "[-70.71068, 0.0]"),
+            ("iq_a", "[122.47449, 141.42136]"),
+            ("torque_nm", "[100.0, 180.0]"),
+        ],
+    );
+    text = text.replace(
+        "format = \"femag\"\n",
+        "format = \"femag\"\nresample = { id_a = [-70.71068, 0.0], iq_a = [122.47449, 141.42136], \
+         nodes = [2, 2] }\n",
+    );
+    let d = temp_dir("ldq-torque");
+    let path = d.join("pmsmc.toml");
+    std::fs::write(&path, &text).unwrap();
+    let c = pmsmc::compile(&path).unwrap_or_else(|d| panic!("{d}"));
+    let _ = std::fs::remove_dir_all(&d);
+    let table = femag_ldq_table(&std::fs::read_to_string(&ldq_file).unwrap());
+    let femag_t = table
+        .iter()
+        .find(|r| (r[0] - 141.421).abs() < 0.01 && r[1] == 0.0)
+        .unwrap()[5];
+    let p = &c.program;
+    let (a, b) = (c.map.id.len - 1, c.map.iq.len - 1);
+    let (id, iq) = (c.map.id.node(a), c.map.iq.node(b));
+    assert!(id == 0.0 && (iq - 141.42136).abs() < 1e-4, "{id} {iq}");
+    let file_t = c.map.torque.as_ref().unwrap();
+    let t_max = (0..c.map.theta.len).fold(0.0f64, |m, k| m.max(file_t.at(a, b, k).abs()));
+    let out = p
+        .outputs
+        .iter()
+        .position(|o| o.name == "torque_est")
+        .unwrap();
+    let (mut sum, mut worst) = (0.0, 0.0f64);
+    for k in 0..c.map.theta.len {
+        let th = c.map.theta.node(k);
+        let raw_th = ((th.rem_euclid(std::f64::consts::TAU) / std::f64::consts::TAU) * 4294967296.0)
+            .round() as u64 as u32;
+        let inputs: Vec<i64> = p
+            .inputs
+            .iter()
+            .map(|port| {
+                if port.ty == Ty::Angle {
+                    return raw_th as i64;
+                }
+                let v = match port.name.as_str() {
+                    "id" => id,
+                    "iq" => iq,
+                    "torque_ref" => femag_t,
+                    _ => 0.0,
+                };
+                p.fmt(port.node).quantize(v.clamp(port.lo, port.hi))
+            })
+            .collect();
+        let mut interp = pmsmc::interp::Interpreter::new(p);
+        let mut state = interp.reset_state();
+        for (s, st) in p.states.iter().enumerate() {
+            let v = match st.name.as_str() {
+                "id_model" => id,
+                "iq_model" | "iq_ref_prev" => iq,
+                _ => continue,
+            };
+            state[s] = p.state_fmt(s).quantize(v);
+        }
+        let o = interp.step(&mut state, &inputs);
+        let t = p.fmt(p.outputs[out].value).to_f64(o[out]);
+        sum += t;
+        worst = worst.max((t - file_t.at(a, b, k)).abs());
+    }
+    let mean = sum / c.map.theta.len as f64;
+    let e_mean = (mean - femag_t).abs() / femag_t;
+    eprintln!(
+        "torque_est at id = 0, iq = 141.42 A: mean {mean:.3} Nm against FEMAG's {femag_t:.3} \
+         Nm ({:.3} %); per position within {worst:.3} Nm of the file's ({:.3} % of its \
+         largest, {t_max:.2} Nm)",
+        100.0 * e_mean,
+        100.0 * worst / t_max
+    );
+    assert!(e_mean < 0.01, "{mean} against {femag_t}");
+    assert!(worst < 0.01 * t_max, "{worst} of {t_max}");
+}
+
+/// The ldq run and the psid-q run (`examples/pm270l8/data/psidq-losses.BATCH`) are two FEMAG
+/// runs of the same motor. On the ldq map's nodes that the psid-q grid also covers (iq <= 200
+/// A), the position means of the ldq map (resampled from (I, beta)) are compared with the
+/// psid-q map's (bicubic through its 40 A nodes, whose own error there is below 0.1 %):
+/// psi_q and the apparent inductances Lq = psi_q / iq, Ld = (psi_d - psi_m) / id (psi_m each
+/// run's no-load flux; for the ldq run the one FEMAG prints in its own table), the torque,
+/// and the incremental inductances dpsi_d/did, dpsi_q/diq (central differences of the ldq
+/// map, the cubic's derivative of the psid-q map).
+#[test]
+fn femag_ldq_run_agrees_with_the_psidq_run_of_the_same_motor() {
+    let ldq_file = femag_fixture("ldq.BATCH");
+    let (ldq, _) = load_spec_text("ldq-vs", &femag_spec(&ldq_file, &LDQ_RANGES))
+        .unwrap_or_else(|d| panic!("{d}"));
+    let (psidq, _) = load_example("examples/pm270l8/pmsmc-femag.toml");
+    let psi_m_ldq = femag_ldq_table(&std::fs::read_to_string(&ldq_file).unwrap())[0][2];
+    let z = (
+        psidq.id.position(0.0) as usize,
+        psidq.iq.position(0.0) as usize,
+    );
+    let psi_m_psidq = position_mean(&psidq.psi_d, z.0, z.1);
+    let t_ldq = ldq.torque.as_ref().unwrap();
+    let t_psidq = psidq.torque.as_ref().unwrap();
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+    let mut worst: Vec<(f64, String)> = vec![(0.0, String::new()); 6];
+    let mut put = |k: usize, e: f64, at: String| {
+        if e > worst[k].0 {
+            worst[k] = (e, at);
+        }
+    };
+    let mut points = 0;
+    for a in 0..ldq.id.len {
+        for b in 0..ldq.iq.len {
+            let (id, iq) = (ldq.id.node(a), ldq.iq.node(b));
+            if iq > psidq.iq.end() {
+                continue;
+            }
+            points += 1;
+            let at = format!("id = {id} A, iq = {iq:.2} A");
+            let (pd, pdd, _) = bicubic(&psidq, &psidq.psi_d, id, iq);
+            let (pq, _, pqq) = bicubic(&psidq, &psidq.psi_q, id, iq);
+            let (t, _, _) = bicubic(&psidq, t_psidq, id, iq);
+            let (ld_pd, ld_pq) = (
+                position_mean(&ldq.psi_d, a, b),
+                position_mean(&ldq.psi_q, a, b),
+            );
+            put(0, rel(ld_pq, pq), at.clone());
+            if id != 0.0 {
+                put(
+                    1,
+                    rel((ld_pd - psi_m_ldq) / id, (pd - psi_m_psidq) / id),
+                    at.clone(),
+                );
+            }
+            put(2, rel(position_mean(t_ldq, a, b), t), at.clone());
+            if a > 0 && a + 1 < ldq.id.len {
+                let ldd = (position_mean(&ldq.psi_d, a + 1, b)
+                    - position_mean(&ldq.psi_d, a - 1, b))
+                    / (2.0 * ldq.id.step);
+                put(3, rel(ldd, pdd), at.clone());
+            }
+            if b > 0 && b + 1 < ldq.iq.len {
+                let lqq = (position_mean(&ldq.psi_q, a, b + 1)
+                    - position_mean(&ldq.psi_q, a, b - 1))
+                    / (2.0 * ldq.iq.step);
+                put(4, rel(lqq, pqq), at.clone());
+            }
+        }
+    }
+    put(5, rel(psi_m_ldq, psi_m_psidq), "no load".to_string());
+    let names = ["psi_q (and Lq)", "Ld", "torque", "Ldd", "Lqq", "psi_m"];
+    let report: Vec<String> = names
+        .iter()
+        .zip(&worst)
+        .map(|(n, (e, at))| format!("{n} {:.2} % at {at}", 100.0 * e))
+        .collect();
+    eprintln!(
+        "ldq against psid-q at {points} points: {}",
+        report.join("; ")
+    );
+    assert_eq!(points, 15);
+    // Measured: psi_q 0.79 %, Ld 7.55 %, torque 3.40 %, Ldd 2.97 %, Lqq 6.50 %, psi_m 1.06 %.
+    // The larger ones are between the ldq run's two current steps (141 and 283 A), where
+    // the cubic in I has no node; at the run's own nodes the runs agree within 1.2 %
+    // (`femag_ldq_nodes_agree_with_femag_table_and_the_psidq_run`).
+    for (k, limit) in [
+        (0, 0.015),
+        (1, 0.10),
+        (2, 0.05),
+        (3, 0.05),
+        (4, 0.10),
+        (5, 0.015),
+    ] {
+        assert!(worst[k].0 < limit, "{}: {}", names[k], report.join("; "));
+    }
 }
 
 // ----- (I, beta) -----
@@ -243,8 +725,8 @@ fn polar_grid_is_resampled_with_a_c1_method() {
             }
         }
     }
-    // Catmull-Rom is third order: with 40 A and 9 deg steps about 1e-4 Vs (0.04 % of the
-    // largest flux) at the worst node.
+    // Cubic splines in beta, then a C1 curve in I from the no-load point: with 40 A and 9 deg
+    // steps about 1e-4 Vs (0.04 % of the largest flux) at the worst node.
     assert!(ed < 2e-4, "flux resampling error {ed:e} Vs");
     assert!(
         et < 1e-3 * tmax,
@@ -267,8 +749,8 @@ fn polar_grid_is_resampled_with_a_c1_method() {
     }
     assert!(worst < 0.02, "inductance error {worst}");
     let all = all_notes(&notes);
-    assert!(all.contains("bicubic Catmull-Rom"), "{all}");
-    assert!(all.contains("held-out check"), "{all}");
+    assert!(all.contains("cubic splines (not-a-knot) in beta"), "{all}");
+    assert!(all.contains("held-out error"), "{all}");
     assert!(all.contains("beta convention \"from-q\""), "{all}");
 }
 
