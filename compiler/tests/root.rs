@@ -17,3 +17,4 @@ mod rust_backend;
 mod rust_backend_exec;
 mod snapshots;
 mod spec_errors;
+mod structure;
