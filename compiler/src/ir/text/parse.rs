@@ -12,6 +12,10 @@ use crate::error::{Diagnostic, Result};
 use crate::ir::*;
 use std::collections::HashMap;
 
+/// The largest angle-axis period a program may declare (the harmonic symmetry of a machine
+/// is far below it).
+const MAX_PERIOD: u32 = 1 << 16;
+
 pub(super) fn err(pos: Pos, msg: impl Into<String>) -> Diagnostic {
     Diagnostic::input(msg).at(pos.line, pos.col)
 }
@@ -557,6 +561,13 @@ impl Parser {
             return Err(err(
                 pos,
                 format!("{what}: the length and the period are at least 1"),
+            ));
+        }
+        // the lowering forms (theta - offset + 2^32) * period in 64 bits
+        if matches!(kind, AxisKind::Angle { period, .. } if period > MAX_PERIOD) {
+            return Err(err(
+                pos,
+                format!("{what}: the period is at most {MAX_PERIOD} per revolution"),
             ));
         }
         d.axes.push(Axis {
