@@ -703,9 +703,10 @@ fn coverage(
         .iter()
         .filter(|&&c| c != convention && covered(c))
         .find(|&&c| {
-            polar.torque.as_ref().map_or(true, |t| {
-                convention_score(polar, t, c, pole_pairs) <= tolerance
-            })
+            polar
+                .torque
+                .as_ref()
+                .is_none_or(|t| convention_score(polar, t, c, pole_pairs) <= tolerance)
         })
         .map_or(String::new(), |c| {
             format!(

@@ -484,7 +484,7 @@ fn ldq_convention(
         }
         let (wd, wq) = BetaConvention::Femag.to_dq(i, beta.to_radians());
         let off = (id - wd).hypot(iq - wq) / i;
-        if worst.map_or(true, |w| off > w.0) {
+        if worst.is_none_or(|w| off > w.0) {
             worst = Some((off, pt.lines[0], id, iq, i, beta));
         }
     }
