@@ -277,12 +277,19 @@ pub(super) fn torque_identity(
          convention (motor/generator) or the angle direction reversed? It does not match"
             .to_string()
     } else if k.is_finite() && (k - 1.0).abs() > 0.05 && fits_factor(&r, k, tol, scale) {
-        format!(
-            "the torque column is {} times the identity at every node: check the torque and \
-             flux units (Nm/kNm, Vs/mVs) and machine.pole_pairs = {pole_pairs}. It does not \
-             match",
-            g(k)
-        )
+        match likely_causes(k, pole_pairs) {
+            Some(why) => format!(
+                "the torque column is {} times the identity at every node, {why}. It does not \
+                 match",
+                g(k)
+            ),
+            None => format!(
+                "the torque column is {} times the identity at every node: check the torque \
+                 and flux units (Nm/kNm, Vs/mVs) and machine.pole_pairs = {pole_pairs}. It \
+                 does not match",
+                g(k)
+            ),
+        }
     } else {
         "the torque column does not match".to_string()
     };
@@ -332,6 +339,39 @@ fn also(places: impl ExactSizeIterator<Item = String>) -> String {
 }
 
 /// Whether `mean = k * ident` holds at every node within the tolerance.
+/// What a torque column `k` times the identity at every node most likely means: the ratios
+/// of small integers and roots that a wrong constant or convention gives, each within 1.5 %.
+/// `None` when `k` is near none of them.
+fn likely_causes(k: f64, pole_pairs: u32) -> Option<String> {
+    let r2 = std::f64::consts::SQRT_2;
+    let r3 = 3f64.sqrt();
+    let mut known: Vec<(f64, String, String)> = vec![
+        (2.0 / 3.0, "2/3".into(), "currents and flux linkages of the power-invariant dq transform (sqrt(3/2) times the amplitude-invariant ones pmsmc expects)".into()),
+        (1.5, "3/2".into(), "the 3/2 of the dq transform: amplitude-invariant currents and flux linkages expected".into()),
+        (r2, "sqrt(2)".into(), "rms currents or rms flux linkages where peak values are expected".into()),
+        (1.0 / r2, "1/sqrt(2)".into(), "peak currents or flux linkages where the torque is of rms ones".into()),
+        (2.0, "2".into(), "both currents and flux linkages rms where peak values are expected".into()),
+        (0.5, "1/2".into(), "both currents and flux linkages peak where the torque is of rms ones".into()),
+        (r3, "sqrt(3)".into(), "line-to-line quantities where phase quantities are expected".into()),
+        (1.0 / r3, "1/sqrt(3)".into(), "phase quantities where the torque is of line-to-line ones".into()),
+        (1000.0, "1000".into(), "check the torque and flux units: flux linkages in Vs mapped as mVs, or a torque in Nm mapped as kNm".into()),
+        (0.001, "1/1000".into(), "check the torque and flux units: flux linkages in mVs mapped as Vs, or a torque in kNm mapped as Nm".into()),
+    ];
+    for n in (1..=64u32).filter(|&n| n != pole_pairs) {
+        known.push((
+            n as f64 / pole_pairs as f64,
+            format!("{n}/{pole_pairs}"),
+            format!("machine.pole_pairs = {n}, not {pole_pairs}"),
+        ));
+    }
+    let near: Vec<String> = known
+        .iter()
+        .filter(|(v, _, _)| (k / v - 1.0).abs() <= 0.015)
+        .map(|(_, frac, why)| format!("{frac}: {why}"))
+        .collect();
+    (!near.is_empty()).then(|| format!("close to {}", near.join("; or ")))
+}
+
 fn fits_factor(r: &[Residual], k: f64, tol: f64, scale: f64) -> bool {
     r.iter()
         .all(|x| (x.mean - k * x.ident).abs() <= tol * x.mean.abs().max(0.1 * scale))
@@ -853,6 +893,26 @@ pub(super) fn ranges(
 
 #[cfg(test)]
 mod tests {
+    use super::likely_causes;
+
+    #[test]
+    fn a_torque_factor_names_its_likely_cause() {
+        let c = likely_causes(4.0 / 3.0 * 0.998, 3).unwrap();
+        assert!(c.contains("machine.pole_pairs = 4, not 3"), "{c}");
+        let c = likely_causes(2.0 / 3.0, 4).unwrap();
+        assert!(c.contains("power-invariant"), "{c}");
+        // 3/2 with 4 pole pairs is also 6/4: both are said
+        let c = likely_causes(1.5, 4).unwrap();
+        assert!(
+            c.contains("3/2: the 3/2") && c.contains("machine.pole_pairs = 6"),
+            "{c}"
+        );
+        assert!(likely_causes(std::f64::consts::SQRT_2, 4)
+            .unwrap()
+            .contains("rms"));
+        assert!(likely_causes(1.2345, 7).is_none());
+    }
+
     use super::*;
 
     #[test]
