@@ -708,12 +708,31 @@ fn budget_error(p: &Program, over: &[(String, f64, f64, &'static str)]) -> Diagn
     if !worst.is_empty() {
         msg.push_str(&format!("; also over: {}", worst.join(", ")));
     }
-    let need = over
+    // every budget key that would have to change, each with the value that meets it
+    let mut keys: Vec<&'static str> = vec![];
+    for o in over {
+        let k = budget_key(p, &o.0);
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    let settings: Vec<String> = keys
         .iter()
-        .filter(|o| budget_key(p, &o.0) == key)
-        .map(|o| o.1)
-        .fold(0.0f64, f64::max);
-    msg.push_str(&format!("; `{key} = {}` would be met", round_up(need)));
+        .map(|&k| {
+            let need = over
+                .iter()
+                .filter(|o| budget_key(p, &o.0) == k)
+                .map(|o| o.1)
+                .fold(0.0f64, f64::max);
+            format!("`{k} = {}`", round_up(need))
+        })
+        .collect();
+    let them = if settings.len() > 1 {
+        format!("{} together", settings.join(" and "))
+    } else {
+        settings.join("")
+    };
+    msg.push_str(&format!("; {them} would be met"));
     if p.costs.word_bits < 32 {
         msg.push_str(", or 32-bit words (`target.word_bits = 32` or a 32-bit profile)");
     } else if !p.costs.mul_64 {
