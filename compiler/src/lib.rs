@@ -96,6 +96,7 @@ fn front(
     let model = model::BehaviorModel::derive_with(&map, spec.pole_pairs, &spec.model)?;
     mark("model");
     spec::check_gains(&spec, &model)?;
+    spec::check_magnitudes(&spec, &model)?;
     notes.extend(spec::torque_reach(&spec, &model));
     Ok((spec, map, notes, model))
 }

@@ -683,7 +683,11 @@ fn the_unit_hint_leads_the_torque_identity_refusal() {
     for (case, hint) in [
         (
             "39-flux-declared-mvs",
-            "times the identity at every node: check the torque and flux units",
+            "times the identity at every node, close to 1000: check the torque and flux units",
+        ),
+        (
+            "73-pole-pairs-mismatch",
+            "times the identity at every node, close to 4/3: machine.pole_pairs = 4, not 3",
         ),
         ("41-torque-times-3", "3 times the identity at every node"),
         (
