@@ -84,14 +84,11 @@ def test_ld_lq_run_on_its_polar_grid():
             th = np.radians(b)
             ident = 6 * (t["psi_d"][sel].mean() * amp * np.cos(th) + t["psi_q"][sel].mean() * amp * np.sin(th))
             assert abs(mean_t - ident) < 5e-3 * abs(mean_t) + 0.01, (b, amp)
-    # and pmsmc resamples it onto (id, iq) inside the polar grid (the coarse 3 x 4 grid's
-    # interpolation moves the torque identity by up to 4 %: the check says so, relaxed here)
+    # and pmsmc resamples it onto (id, iq) inside the polar grid, with slopes along I that do
+    # not overshoot between the coarse 3 x 4 grid's nodes: the resampled map passes the torque
+    # identity at the default tolerance
     d = femag_spec_dict(t)
     d["tables"]["resample"] = {"id_a": [-60.0, 0.0], "iq_a": [120.0, 240.0], "nodes": [4, 4]}
-    with pytest.raises(pmsmc.SpecError, match="torque column does not match") as e:
-        pmsmc.Spec.from_dict(d)
-    assert e.value.key == "tables.torque_tolerance_pct"
-    d["tables"]["torque_tolerance_pct"] = 5.0
     d["ranges"]["id_a"], d["ranges"]["iq_a"] = [-60.0, 0.0], [0.0, 240.0]
     d.setdefault("budget", {})["model_current_a"] = 1.0  # a 4 x 4 grid of 20 and 40 A steps
     s = pmsmc.Spec.from_dict(d)
