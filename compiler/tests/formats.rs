@@ -457,6 +457,56 @@ fn femag_ldq_nodes_agree_with_femag_table_and_the_psidq_run() {
     eprintln!("ldq nodes: {}", lines.join("; "));
 }
 
+/// The compiled controller's torque estimate at current node (a, b) of its map, through the
+/// exact interpreter, at each of the map's rotor positions (the model current and the
+/// previous command set to the node, the torque command `t_ref`).
+fn torque_est_at_node(c: &pmsmc::Compiled, a: usize, b: usize, t_ref: f64) -> Vec<f64> {
+    use pmsmc::ir::Ty;
+    let p = &c.program;
+    let (id, iq) = (c.map.id.node(a), c.map.iq.node(b));
+    let out = p
+        .outputs
+        .iter()
+        .position(|o| o.name == "torque_est")
+        .unwrap();
+    (0..c.map.theta.len)
+        .map(|k| {
+            let th = c.map.theta.node(k);
+            let raw_th = ((th.rem_euclid(std::f64::consts::TAU) / std::f64::consts::TAU)
+                * 4294967296.0)
+                .round() as u64 as u32;
+            let inputs: Vec<i64> = p
+                .inputs
+                .iter()
+                .map(|port| {
+                    if port.ty == Ty::Angle {
+                        return raw_th as i64;
+                    }
+                    let v = match port.name.as_str() {
+                        "id" => id,
+                        "iq" => iq,
+                        "torque_ref" => t_ref,
+                        _ => 0.0,
+                    };
+                    p.fmt(port.node).quantize(v.clamp(port.lo, port.hi))
+                })
+                .collect();
+            let mut interp = pmsmc::interp::Interpreter::new(p);
+            let mut state = interp.reset_state();
+            for (s, st) in p.states.iter().enumerate() {
+                let v = match st.name.as_str() {
+                    "id_model" => id,
+                    "iq_model" | "iq_ref_prev" => iq,
+                    _ => continue,
+                };
+                state[s] = p.state_fmt(s).quantize(v);
+            }
+            let o = interp.step(&mut state, &inputs);
+            p.fmt(p.outputs[out].value).to_f64(o[out])
+        })
+        .collect()
+}
+
 /// The compiled controller's torque estimate at the ldq run's operating point I = 141.4 A,
 /// beta = 0 (id = 0, iq = 141.4 A: a node of the run, at a corner of the resampled grid),
 /// through the exact interpreter at each of the run's rotor positions: its mean is within 1 %
@@ -464,7 +514,6 @@ fn femag_ldq_nodes_agree_with_femag_table_and_the_psidq_run() {
 /// within 1 % of the largest torque of the file's own per-position torque there.
 #[test]
 fn femag_ldq_torque_estimate_matches_the_file() {
-    use pmsmc::ir::Ty;
     let ldq_file = femag_fixture("ldq.BATCH");
     let mut text = femag_spec(
         &ldq_file,
@@ -489,53 +538,15 @@ fn femag_ldq_torque_estimate_matches_the_file() {
         .iter()
         .find(|r| (r[0] - 141.421).abs() < 0.01 && r[1] == 0.0)
         .unwrap()[5];
-    let p = &c.program;
     let (a, b) = (c.map.id.len - 1, c.map.iq.len - 1);
     let (id, iq) = (c.map.id.node(a), c.map.iq.node(b));
     assert!(id == 0.0 && (iq - 141.42136).abs() < 1e-4, "{id} {iq}");
     let file_t = c.map.torque.as_ref().unwrap();
     let t_max = (0..c.map.theta.len).fold(0.0f64, |m, k| m.max(file_t.at(a, b, k).abs()));
-    let out = p
-        .outputs
-        .iter()
-        .position(|o| o.name == "torque_est")
-        .unwrap();
-    let (mut sum, mut worst) = (0.0, 0.0f64);
-    for k in 0..c.map.theta.len {
-        let th = c.map.theta.node(k);
-        let raw_th = ((th.rem_euclid(std::f64::consts::TAU) / std::f64::consts::TAU) * 4294967296.0)
-            .round() as u64 as u32;
-        let inputs: Vec<i64> = p
-            .inputs
-            .iter()
-            .map(|port| {
-                if port.ty == Ty::Angle {
-                    return raw_th as i64;
-                }
-                let v = match port.name.as_str() {
-                    "id" => id,
-                    "iq" => iq,
-                    "torque_ref" => femag_t,
-                    _ => 0.0,
-                };
-                p.fmt(port.node).quantize(v.clamp(port.lo, port.hi))
-            })
-            .collect();
-        let mut interp = pmsmc::interp::Interpreter::new(p);
-        let mut state = interp.reset_state();
-        for (s, st) in p.states.iter().enumerate() {
-            let v = match st.name.as_str() {
-                "id_model" => id,
-                "iq_model" | "iq_ref_prev" => iq,
-                _ => continue,
-            };
-            state[s] = p.state_fmt(s).quantize(v);
-        }
-        let o = interp.step(&mut state, &inputs);
-        let t = p.fmt(p.outputs[out].value).to_f64(o[out]);
-        sum += t;
-        worst = worst.max((t - file_t.at(a, b, k)).abs());
-    }
+    let est = torque_est_at_node(&c, a, b, femag_t);
+    let sum: f64 = est.iter().sum();
+    let worst =
+        (0..c.map.theta.len).fold(0.0f64, |m, k| m.max((est[k] - file_t.at(a, b, k)).abs()));
     let mean = sum / c.map.theta.len as f64;
     let e_mean = (mean - femag_t).abs() / femag_t;
     eprintln!(
@@ -1297,4 +1308,179 @@ fn fuzz_findings_are_input_errors() {
         n += 1;
     }
     assert!(n >= 1);
+}
+
+/// The mean of the `Torque` column of the `n`-th per-position torque table under the result
+/// header "Results for {what}" whose value is `value` (the section that holds torque tables),
+/// without its last row (a repeated period end or a partial position), read here
+/// independently of the front end; with the tables' positions.
+fn femag_torque_column_mean(text: &str, what: &str, value: f64, n: usize) -> (f64, usize) {
+    let lines: Vec<&str> = text.lines().collect();
+    let mut tables: Vec<Vec<f64>> = Vec::new();
+    for (i, l) in lines.iter().enumerate() {
+        let Some(rest) = l.trim().strip_prefix(&format!("Results for {what}")) else {
+            continue;
+        };
+        let v: f64 = rest.split(':').nth(1).unwrap().trim().parse().unwrap();
+        if (v - value).abs() > 1e-6 {
+            continue;
+        }
+        tables.clear();
+        let mut j = i + 1;
+        while j < lines.len() && !lines[j].trim().starts_with("Results for") {
+            let h: Vec<&str> = lines[j].split_whitespace().collect();
+            if h.last() == Some(&"Torque") && h.contains(&"Angle") {
+                let mut col = Vec::new();
+                let mut k = j + 2;
+                while let Some(row) = lines.get(k).and_then(|r| {
+                    let v: Vec<f64> = r
+                        .split_whitespace()
+                        .map_while(|w| w.parse::<f64>().ok())
+                        .collect();
+                    (v.len() >= 7).then_some(v)
+                }) {
+                    col.push(row[row.len() - 1]);
+                    k += 1;
+                }
+                tables.push(col);
+                j = k;
+            }
+            j += 1;
+        }
+        if tables.len() > n {
+            break;
+        }
+    }
+    let col = &tables[n];
+    let m = col.len() - 1;
+    (col[..m].iter().sum::<f64>() / m as f64, m)
+}
+
+/// The per-position torque of one node: the map's, against the torque estimate of the compiled
+/// controller; returns the estimate's mean and its worst per-position difference as a share of
+/// the node's largest |torque|.
+fn torque_est_against_map(c: &pmsmc::Compiled, a: usize, b: usize, t_ref: f64) -> (f64, f64) {
+    let est = torque_est_at_node(c, a, b, t_ref);
+    let t = c.map.torque.as_ref().unwrap();
+    let n = c.map.theta.len;
+    let t_max = (0..n).fold(0.0f64, |m, k| m.max(t.at(a, b, k).abs()));
+    let worst = (0..n).fold(0.0f64, |m, k| m.max((est[k] - t.at(a, b, k)).abs()));
+    (est.iter().sum::<f64>() / n as f64, worst / t_max)
+}
+
+/// The older psid-q layout of `psidpsiq.BATCH` (another 4 pole-pair motor) compiles with
+/// nothing in `[tables]` beyond the file and its format: its partial last position (90 deg
+/// after a short step of 2.5 deg) is dropped, its no-load point (computed twice, the runs 0.1
+/// % apart) averaged, and its torque column passes the identity where its solver torque
+/// scatters from position to position. The torque estimate at its operating point
+/// id = -100 A, iq = 100 A (a node) is within 1 % of the file's own torque there.
+#[test]
+fn femag_psidpsiq_run_compiles_as_delivered() {
+    let file = femag_fixture("psidpsiq.BATCH");
+    let text = femag_spec(
+        &file,
+        &[
+            ("id_a", "[-200.0, 0.0]"),
+            ("iq_a", "[0.0, 200.0]"),
+            ("torque_nm", "[-20.0, 420.0]"),
+        ],
+    );
+    let (map, notes) = load_spec_text("psidpsiq", &text).unwrap_or_else(|d| panic!("{d}"));
+    let all = all_notes(&notes);
+    for want in [
+        "dropped a partial position from 10 operating points",
+        "appears twice",
+        "so used their mean (tables.duplicates = \"agreeing\"",
+        "standard error of the period mean",
+    ] {
+        assert!(all.contains(want), "{want}: {all}");
+    }
+    assert_eq!((map.id.start, map.id.end()), (-200.0, 0.0));
+    assert_eq!((map.id.len, map.iq.len, map.theta.len), (3, 3, 15));
+    let d = temp_dir("psidpsiq");
+    let path = d.join("pmsmc.toml");
+    std::fs::write(&path, &text).unwrap();
+    let c = pmsmc::compile(&path).unwrap_or_else(|d| panic!("{d}"));
+    let _ = std::fs::remove_dir_all(&d);
+    let (file_mean, positions) = femag_torque_column_mean(
+        &std::fs::read_to_string(&file).unwrap(),
+        "Id [A]",
+        -100.0,
+        1,
+    );
+    assert_eq!(positions, 15);
+    let (mean, worst) = torque_est_against_map(&c, 1, 1, file_mean);
+    let e = (mean - file_mean).abs() / file_mean.abs();
+    eprintln!(
+        "psidpsiq: torque_est at (-100, 100) A: mean {mean:.3} Nm against the file's {file_mean:.3} \
+         Nm ({:.3} %); per position within {:.3} % of the largest",
+        100.0 * e,
+        100.0 * worst
+    );
+    assert!(e < 0.01, "{mean} against {file_mean}");
+    assert!(worst < 0.01, "{worst}");
+}
+
+/// The ldq run of another motor from a newer FEMAG release (`ldqlosses-2024b2.BATCH`: 8 pole
+/// pairs, one pole simulated, beta from -90 to 90 deg, 23 positions of 1.991 deg mechanical
+/// that do not divide the 45 deg period, whose torque at the repeated period end after the
+/// short last step differs from the first position's by up to 21 Nm while its flux linkages
+/// repeat) compiles with nothing in `[tables]` beyond the file and its format. The controller
+/// is the example's with this motor's pole pairs, ranges and gains. The torque estimate at the
+/// operating point I = 14.14 A, beta = -45 deg (id = -10 A, iq = 10 A, a corner of the
+/// resampled grid) is within 1 % of the file's own mean torque there.
+#[test]
+fn femag_ldqlosses_run_compiles_as_delivered() {
+    let file = femag_fixture("ldqlosses-2024b2.BATCH");
+    let text = femag_spec(
+        &file,
+        &[
+            ("pole_pairs", "8"),
+            ("id_a", "[-14.0, 14.0]"),
+            ("iq_a", "[0.0, 14.0]"),
+            ("speed_rpm", "[-400.0, 400.0]"),
+            ("torque_nm", "[-20.0, 380.0]"),
+            ("kp_a_per_nm", "0.01"),
+            ("ki_a_per_nm_s", "600.0"),
+            ("kp_d_v_per_a", "30.0"),
+            ("kp_q_v_per_a", "30.0"),
+            ("ki_d_v_per_a_s", "3000.0"),
+            ("ki_q_v_per_a_s", "3000.0"),
+        ],
+    );
+    let (map, notes) = load_spec_text("ldqlosses", &text).unwrap_or_else(|d| panic!("{d}"));
+    let all = all_notes(&notes);
+    for want in [
+        "(\"Fast LD-LQ-Identification\"): 20 operating points",
+        "beta convention \"femag\"",
+        "the rotor positions are 23 at a step",
+        "their torque after the short step differs from the first position's",
+        "held-out error",
+    ] {
+        assert!(all.contains(want), "{want}: {all}");
+    }
+    assert_eq!((map.id.start, map.id.end()), (-10.0, 10.0));
+    assert_eq!((map.iq.start, map.iq.end()), (0.0, 10.0));
+    let d = temp_dir("ldqlosses");
+    let path = d.join("pmsmc.toml");
+    std::fs::write(&path, &text).unwrap();
+    let c = pmsmc::compile(&path).unwrap_or_else(|d| panic!("{d}"));
+    let _ = std::fs::remove_dir_all(&d);
+    let (file_mean, positions) = femag_torque_column_mean(
+        &std::fs::read_to_string(&file).unwrap(),
+        "Angle I-Up [Degree]",
+        -45.0,
+        3,
+    );
+    assert_eq!(positions, 23);
+    let (mean, worst) = torque_est_against_map(&c, 0, c.map.iq.len - 1, file_mean);
+    let e = (mean - file_mean).abs() / file_mean.abs();
+    eprintln!(
+        "ldqlosses: torque_est at (-10, 10) A: mean {mean:.3} Nm against the file's \
+         {file_mean:.3} Nm ({:.3} %); per position within {:.3} % of the largest",
+        100.0 * e,
+        100.0 * worst
+    );
+    assert!(e < 0.01, "{mean} against {file_mean}");
+    assert!(worst < 0.01, "{worst}");
 }

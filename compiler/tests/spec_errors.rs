@@ -467,7 +467,7 @@ fn impossible_values() {
             "duplicates",
             "duplicates = \"maybe\"",
             "tables.duplicates",
-            "\"first\", \"last\", \"mean\", \"error\"",
+            "\"first\", \"last\", \"mean\", \"agreeing\", \"error\"",
             "\"maybe\"",
         ),
         (

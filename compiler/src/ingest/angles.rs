@@ -289,6 +289,20 @@ pub(super) struct Placed {
     pub(super) dropped: usize,
     pub(super) dropped_line: Option<usize>,
     pub(super) worst_mismatch: [f64; 3],
+    /// After a short last step: the largest torque mismatch of a period end whose flux
+    /// linkages repeat (Nm), and its line.
+    pub(super) short_step_torque: Option<(f64, usize)>,
+}
+
+/// How a repeated period end is compared with the first position.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub(super) enum PeriodEnd {
+    /// Every quantity within the periodicity tolerance.
+    Every,
+    /// The end comes after a short step: the flux linkages within the tolerance, the torque
+    /// only noted (a solver's torque depends on how far the mesh moved in the last step,
+    /// the flux linkages do not).
+    AfterShortStep,
 }
 
 /// Step 3: each run on the grid: node indices, the repeated last position, missing nodes; then
@@ -303,7 +317,7 @@ fn place(cx: &Cx, runs: &mut [Run], axis: &AngleAxis) -> Result<Placed> {
     for run in runs.iter_mut() {
         let (node0, mut ks) = run_nodes(cx, run, axis, &mut placed)?;
         if ks.len() > 1 && ks[ks.len() - 1] == n as i64 {
-            period_end(cx, run, &max_abs, &mut placed)?;
+            period_end(cx, run, &max_abs, &mut placed, PeriodEnd::Every)?;
             ks.pop();
         }
         every_position(cx, run, axis, node0, &ks)?;
@@ -377,7 +391,13 @@ fn run_nodes(
 
 /// The last row of `run` repeats its first position one period later: its values must match
 /// the first row's within `tables.periodicity_tolerance` (the caller drops it).
-pub(super) fn period_end(cx: &Cx, run: &Run, max_abs: &[f64], placed: &mut Placed) -> Result<()> {
+pub(super) fn period_end(
+    cx: &Cx,
+    run: &Run,
+    max_abs: &[f64],
+    placed: &mut Placed,
+    rule: PeriodEnd,
+) -> Result<()> {
     let t = cx.t;
     let tol = cx.src.periodicity_tolerance;
     let (first, last) = (&t.rows[run.rows[0]], &t.rows[run.rows[run.rows.len() - 1]]);
@@ -385,6 +405,12 @@ pub(super) fn period_end(cx: &Cx, run: &Run, max_abs: &[f64], placed: &mut Place
         let d = (last.vals[q] - first.vals[q]).abs();
         if max_abs[q] > 0.0 {
             placed.worst_mismatch[q] = placed.worst_mismatch[q].max(d / max_abs[q]);
+        }
+        if rule == PeriodEnd::AfterShortStep && QUANTITY[q].0 == "torque" {
+            if d > placed.short_step_torque.map_or(0.0, |w| w.0) {
+                placed.short_step_torque = Some((d, last.line));
+            }
+            continue;
         }
         if d > tol * max_abs[q] {
             let col = &t.quantities[q];

@@ -231,12 +231,13 @@ pub(super) fn torque_identity(
         ),
     };
     let tol = opts.torque_tolerance_pct / 100.0;
-    let allowed = |m: f64, scale: f64| tol * m.abs().max(0.1 * scale);
     let scale = r.iter().fold(0.0f64, |s, x| s.max(x.mean.abs()));
+    let allowed = |x: &Residual| (tol * x.mean.abs().max(0.1 * scale)).max(x.scatter);
     let mut bad: Vec<&Residual> = r
         .iter()
-        .filter(|x| (x.mean - x.ident).abs() > allowed(x.mean, scale))
+        .filter(|x| (x.mean - x.ident).abs() > allowed(x))
         .collect();
+    let widest = r.iter().fold(0.0f64, |s, x| s.max(x.scatter));
     // Least-squares factor between the column and the identity, for the hint.
     let (sxy, syy) = r.iter().fold((0.0, 0.0), |(a, b), x| {
         (a + x.mean * x.ident, b + x.ident * x.ident)
@@ -244,7 +245,7 @@ pub(super) fn torque_identity(
     let k = if syy > 0.0 { sxy / syy } else { f64::NAN };
     let worst_ratio = r
         .iter()
-        .map(|x| (x.mean - x.ident).abs() / allowed(x.mean, scale).max(f64::MIN_POSITIVE))
+        .map(|x| (x.mean - x.ident).abs() / allowed(x).max(f64::MIN_POSITIVE))
         .fold(0.0f64, f64::max);
     if bad.is_empty() {
         notes.push(note(
@@ -253,11 +254,12 @@ pub(super) fn torque_identity(
             format!(
                 "checked: the mean torque over the period matches 1.5 p (psi_d iq - psi_q id) \
                  (p = {pole_pairs}) at all {} operating points within {} % of their mean torque \
-                 (at least {} Nm, a tenth of the largest mean torque; tables.torque_tolerance_pct \
-                 = {}); the worst uses {} % of that tolerance",
+                 (at least {} Nm, a tenth of the largest mean torque{}; \
+                 tables.torque_tolerance_pct = {}); the worst uses {} % of that tolerance",
                 r.len(),
                 g(100.0 * tol),
                 g(0.1 * scale * tol),
+                scatter_text(widest, 0.1 * scale * tol),
                 g(100.0 * tol),
                 g(100.0 * worst_ratio)
             ),
@@ -265,8 +267,8 @@ pub(super) fn torque_identity(
         return Ok(());
     }
     bad.sort_by(|x, y| {
-        let ex = (x.mean - x.ident).abs() / allowed(x.mean, scale);
-        let ey = (y.mean - y.ident).abs() / allowed(y.mean, scale);
+        let ex = (x.mean - x.ident).abs() / allowed(x);
+        let ey = (y.mean - y.ident).abs() / allowed(y);
         ey.total_cmp(&ex)
     });
     let w = bad[0];
@@ -297,7 +299,7 @@ pub(super) fn torque_identity(
     Err(Diagnostic::input(format!(
         "{lead} the flux linkages at {} of {} operating points: the worst is {} ({}), mean \
          torque {} Nm against 1.5 p (psi_d iq - psi_q id) = {} Nm (p = {pole_pairs}), more than \
-         tables.torque_tolerance_pct = {} % of the mean (at least {} Nm){}. Fix the data, or \
+         tables.torque_tolerance_pct = {} % of the mean (at least {} Nm{}){}. Fix the data, or \
          raise tables.torque_tolerance_pct if the difference is real",
         bad.len(),
         r.len(),
@@ -307,6 +309,7 @@ pub(super) fn torque_identity(
         g(w.ident),
         g(100.0 * tol),
         g(0.1 * scale * tol),
+        scatter_text(w.scatter, 0.1 * scale * tol),
         also(bad[1..].iter().map(|x| {
             format!(
                 "{} ({})",
@@ -372,6 +375,19 @@ fn likely_causes(k: f64, pole_pairs: u32) -> Option<String> {
     (!near.is_empty()).then(|| format!("close to {}", near.join("; or ")))
 }
 
+/// The scatter floor in a message, when it is the wider one.
+fn scatter_text(scatter: f64, floor: f64) -> String {
+    if scatter > floor {
+        format!(
+            ", and no less than the standard error of the period mean where the torque \
+             scatters from position to position: up to {} Nm",
+            g(scatter)
+        )
+    } else {
+        String::new()
+    }
+}
+
 fn fits_factor(r: &[Residual], k: f64, tol: f64, scale: f64) -> bool {
     r.iter()
         .all(|x| (x.mean - k * x.ident).abs() <= tol * x.mean.abs().max(0.1 * scale))
@@ -382,6 +398,31 @@ pub(super) struct Residual {
     pub b: usize,
     pub mean: f64,
     pub ident: f64,
+    /// The standard error of `mean` from the torque's position-to-position scatter (Nm):
+    /// a robust sigma from the median |second difference| around the period
+    /// (1.4826 median / sqrt 6, the white-noise ratio), over sqrt(positions). A solver's
+    /// torque (Maxwell stress, mesh moving step by step) scatters from one position to the
+    /// next; its period mean is known no better than that. One wild value leaves it alone.
+    pub scatter: f64,
+}
+
+/// The standard error of the mean of a periodic series from its scatter; see
+/// [`Residual::scatter`].
+fn scatter_of_mean(v: &[f64]) -> f64 {
+    let n = v.len();
+    if n < 3 {
+        return 0.0;
+    }
+    let mut d2: Vec<f64> = (0..n)
+        .map(|k| (v[(k + n - 1) % n] - 2.0 * v[k] + v[(k + 1) % n]).abs())
+        .collect();
+    d2.sort_by(f64::total_cmp);
+    let median = if n % 2 == 1 {
+        d2[n / 2]
+    } else {
+        0.5 * (d2[n / 2 - 1] + d2[n / 2])
+    };
+    1.4826 * median / 6f64.sqrt() / (n as f64).sqrt()
 }
 
 /// Mean torque and the identity at every operating point of `map` (id, iq from its axes).
@@ -403,11 +444,13 @@ pub(super) fn identity_with(
             let mean = |grid: &Grid3| (0..n).map(|c| grid.at(a, b, c)).sum::<f64>() / n as f64;
             let (id, iq) = dq(a, b);
             let ident = 1.5 * pole_pairs as f64 * (mean(&map.psi_d) * iq - mean(&map.psi_q) * id);
+            let series: Vec<f64> = (0..n).map(|c| t.at(a, b, c)).collect();
             out.push(Residual {
                 a,
                 b,
                 mean: mean(t),
                 ident,
+                scatter: scatter_of_mean(&series),
             });
         }
     }

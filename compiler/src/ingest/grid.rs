@@ -5,7 +5,7 @@
 
 use crate::error::{Diagnostic, Note, Result};
 use crate::model::{AngleAxis, Axis, FluxMap, Grid3, Source};
-use crate::spec::{DuplicateRule, IngestOptions, TableSource};
+use crate::spec::{DuplicateRule, IngestOptions, TableSource, DUPLICATE_AGREEMENT_PCT};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -54,6 +54,17 @@ pub(super) const QUANTITY: [(&str, &str); 3] = [("psi_d", "Vs"), ("psi_q", "Vs")
 /// Numbers in messages: up to 6 significant digits, no trailing zeros.
 pub(crate) fn g(x: f64) -> String {
     sig(x, 6)
+}
+
+/// A grid value fitted from jittery samples, in messages: rounded to the power of ten at or
+/// below a hundredth of the snap tolerance `tol` (the fit's own noise lies far below the
+/// jitter it snapped), so a start of -2.6e-6 A fitted with a 0.05 A tolerance reads 0.
+pub(crate) fn g_fitted(x: f64, tol: f64) -> String {
+    if !(tol > 0.0) || !x.is_finite() {
+        return g(x);
+    }
+    let q = 10f64.powf((tol / 100.0).log10().floor());
+    g((x / q).round() * q + 0.0)
 }
 
 /// Percentages in messages: 3 significant digits.
@@ -453,6 +464,8 @@ pub(super) struct Nodes<'a> {
     axes: [AxisSpec; 2],
     id: &'a Axis,
     iq: &'a Axis,
+    /// The snap tolerances the axes were fitted with (SI).
+    snaps: [f64; 2],
 }
 
 impl Nodes<'_> {
@@ -462,10 +475,10 @@ impl Nodes<'_> {
         format!(
             "{} = {} {}, {} = {} {}",
             ax0.name,
-            g(self.id.node(a) * ax0.scale),
+            g_fitted(self.id.node(a) * ax0.scale, self.snaps[0] * ax0.scale),
             ax0.unit,
             ax1.name,
-            g(self.iq.node(b) * ax1.scale),
+            g_fitted(self.iq.node(b) * ax1.scale, self.snaps[1] * ax1.scale),
             ax1.unit
         )
     }
@@ -493,6 +506,7 @@ pub(crate) fn assemble(
         axes,
         id: &fid.axis,
         iq: &fiq.axis,
+        snaps,
     };
     let mut runs = operating_points(&t, &fid, &fiq);
     let theta = match &t.theta {
@@ -571,12 +585,12 @@ fn current_axes(
                 g(fid.max_jitter * ax0.scale),
                 fiq.snapped,
                 g(fiq.max_jitter * ax1.scale),
-                g(fid.axis.start * ax0.scale),
-                g(fid.axis.end() * ax0.scale),
-                g(fid.axis.step * ax0.scale),
-                g(fiq.axis.start * ax1.scale),
-                g(fiq.axis.end() * ax1.scale),
-                g(fiq.axis.step * ax1.scale),
+                g_fitted(fid.axis.start * ax0.scale, snaps[0] * ax0.scale),
+                g_fitted(fid.axis.end() * ax0.scale, snaps[0] * ax0.scale),
+                g_fitted(fid.axis.step * ax0.scale, snaps[0] * ax0.scale),
+                g_fitted(fiq.axis.start * ax1.scale, snaps[1] * ax1.scale),
+                g_fitted(fiq.axis.end() * ax1.scale, snaps[1] * ax1.scale),
+                g_fitted(fiq.axis.step * ax1.scale, snaps[1] * ax1.scale),
                 n0 = ax0.name,
                 n1 = ax1.name,
                 u0 = ax0.unit,
@@ -650,13 +664,45 @@ fn resolve_duplicates(
         } else {
             format!("{} times", ks.len())
         };
+        let (difference, share) = duplicate_difference(t, runs, ks);
         let what = format!(
-            "operating point {} appears {times}: {places}; largest difference {}",
+            "operating point {} appears {times}: {places}; largest difference {difference}",
             nodes.name(a, b),
-            duplicate_difference(t, runs, ks)
         );
         let second_line = runs[ks[1]].first_line(t);
+        let mean = || {
+            let mut m = vec![[0.0; 3]; n_th];
+            for &k in ks {
+                for (p, v) in runs[k].vals.iter().enumerate() {
+                    for q in 0..nq {
+                        m[p][q] += v[q] / ks.len() as f64;
+                    }
+                }
+            }
+            m
+        };
         let (vals, kept, kept_lines) = match src.duplicates {
+            DuplicateRule::Agreeing if share > DUPLICATE_AGREEMENT_PCT => {
+                return Err(Diagnostic::input(format!(
+                    "{what}: more than the {} % within which a repeat counts as the same \
+                     point (tables.duplicates = \"agreeing\"); set tables.duplicates to \
+                     \"first\", \"last\" or \"mean\" to choose",
+                    g(DUPLICATE_AGREEMENT_PCT)
+                ))
+                .file(&src.file)
+                .line(second_line)
+                .field("tables.duplicates"));
+            }
+            DuplicateRule::Agreeing => (
+                mean(),
+                format!(
+                    "they agree within {} % of each quantity's largest value, so used their \
+                     mean (tables.duplicates = \"agreeing\"; \"first\", \"last\" or \
+                     \"error\" to choose otherwise)",
+                    g(DUPLICATE_AGREEMENT_PCT)
+                ),
+                runs[ks[0]].lines.clone(),
+            ),
             DuplicateRule::Error => {
                 return Err(Diagnostic::input(format!(
                     "{what}; set tables.duplicates to \"first\", \"last\" or \"mean\" to accept it"
@@ -678,22 +724,17 @@ fn resolve_duplicates(
                     last.lines.clone(),
                 )
             }
-            DuplicateRule::Mean => {
-                let mut m = vec![[0.0; 3]; n_th];
-                for &k in ks {
-                    for (p, v) in runs[k].vals.iter().enumerate() {
-                        for q in 0..nq {
-                            m[p][q] += v[q] / ks.len() as f64;
-                        }
-                    }
-                }
-                (m, "used their mean".to_string(), first.lines.clone())
-            }
+            DuplicateRule::Mean => (mean(), "used their mean".to_string(), first.lines.clone()),
+        };
+        let key = if src.duplicates == DuplicateRule::Agreeing {
+            ""
+        } else {
+            " (tables.duplicates)"
         };
         notes.push(Note {
             file: Some(src.file.clone()),
             line: Some(second_line),
-            message: format!("{what}; {kept} (tables.duplicates)"),
+            message: format!("{what}; {kept}{key}"),
         });
         chosen.insert((a, b), (vals, kept_lines));
     }
@@ -701,8 +742,8 @@ fn resolve_duplicates(
 }
 
 /// The largest difference of each quantity between the first run `ks[0]` and the others,
-/// in its unit and as a share of its largest |value|.
-fn duplicate_difference(t: &RawTable, runs: &[Run], ks: &[usize]) -> String {
+/// in its unit and as a share of its largest |value|; and the largest share (percent).
+fn duplicate_difference(t: &RawTable, runs: &[Run], ks: &[usize]) -> (String, f64) {
     let nq = t.quantities.len();
     let max_abs: Vec<f64> = (0..nq)
         .map(|q| t.rows.iter().fold(0.0f64, |m, r| m.max(r.vals[q].abs())))
@@ -716,13 +757,17 @@ fn duplicate_difference(t: &RawTable, runs: &[Run], ks: &[usize]) -> String {
             }
         }
     }
-    (0..nq)
+    let rel = |q: usize| {
+        if max_abs[q] > 0.0 {
+            100.0 * diff[q] / max_abs[q]
+        } else {
+            0.0
+        }
+    };
+    let share = (0..nq).map(rel).fold(0.0f64, f64::max);
+    let text = (0..nq)
         .map(|q| {
-            let rel = if max_abs[q] > 0.0 {
-                100.0 * diff[q] / max_abs[q]
-            } else {
-                0.0
-            };
+            let rel = rel(q);
             format!(
                 "{} {} {} ({} % of max)",
                 QUANTITY[q].0,
@@ -732,7 +777,8 @@ fn duplicate_difference(t: &RawTable, runs: &[Run], ks: &[usize]) -> String {
             )
         })
         .collect::<Vec<_>>()
-        .join(", ")
+        .join(", ");
+    (text, share)
 }
 
 /// The grids of psi_d, psi_q (and torque) with the file line of every node; every operating

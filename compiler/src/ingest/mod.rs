@@ -158,7 +158,7 @@ fn process(
             (a.map, a.lines, false)
         }
         Layout::Polar(convention) => {
-            let a = grid::assemble(
+            let mut a = grid::assemble(
                 src,
                 opts,
                 table,
@@ -167,7 +167,13 @@ fn process(
                 [src.snap_current, src.snap_angle],
                 pole_pairs,
             )?;
-            notes.extend(a.notes);
+            notes.append(&mut a.notes);
+            // A current amplitude is not negative: an I axis fitted to start a hair below
+            // zero (the no-load run's phase currents are zero to the file's digits, the fit's
+            // rounding is not) starts at zero.
+            if a.map.id.start < 0.0 && a.map.id.start.abs() <= 1e-2 * src.snap_current {
+                a.map.id.start = 0.0;
+            }
             let (m, l) = polar::resample(
                 src,
                 &a.map,

@@ -8,7 +8,7 @@
 //! Must not: accept angles that are not one step apart (`angles.rs` refuses them with the
 //! steps the file has).
 
-use super::angles::{period_end, Cx, Placed};
+use super::angles::{period_end, Cx, PeriodEnd, Placed};
 use super::curves::trig_resample;
 use super::grid::{g, Run, QUANTITY};
 use crate::error::{Note, Result};
@@ -72,7 +72,7 @@ pub(super) fn resample(
     let mut top = [0.0f64; 3];
     for run in runs.iter_mut() {
         if run.u.len() > n {
-            period_end(cx, run, &max_abs, &mut placed)?;
+            period_end(cx, run, &max_abs, &mut placed, PeriodEnd::AfterShortStep)?;
         }
         let mut vals = vec![[0.0; 3]; n];
         let mut lines = vec![0usize; n];
@@ -136,8 +136,17 @@ pub(super) fn resample(
             if placed.dropped > 0 {
                 format!(
                     "; dropped the repeated last position (the first angle + 360 deg) of {} \
-                     operating points",
-                    placed.dropped
+                     operating points, whose flux linkages repeat the first position's{}",
+                    placed.dropped,
+                    match placed.short_step_torque {
+                        Some((d, line)) => format!(
+                            " (their torque after the short step differs from the first \
+                             position's by up to {} Nm, line {line}: the solver's torque \
+                             depends on the last step's length; not used)",
+                            g(d)
+                        ),
+                        None => String::new(),
+                    }
                 )
             } else {
                 String::new()

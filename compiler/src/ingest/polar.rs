@@ -190,6 +190,7 @@ fn no_load_point(src: &TableSource, polar: &mut FluxMap, notes: &mut Vec<Note>) 
     }
     let [_, n_b, n_th] = polar.psi_d.dims;
     let mut spread = [0.0f64; 3];
+    let mut top = [0.0f64; 3];
     let mut grids: Vec<&mut Grid3> = vec![&mut polar.psi_d, &mut polar.psi_q];
     if let Some(t) = polar.torque.as_mut() {
         grids.push(t);
@@ -198,12 +199,21 @@ fn no_load_point(src: &TableSource, polar: &mut FluxMap, notes: &mut Vec<Note>) 
         for c in 0..n_th {
             let vals: Vec<f64> = (0..n_b).map(|b| grid.at(0, b, c)).collect();
             let mean = vals.iter().sum::<f64>() / n_b as f64;
+            top[q] = top[q].max(mean.abs());
             for (b, v) in vals.iter().enumerate() {
                 spread[q] = spread[q].max((v - mean).abs());
                 grid.set(0, b, c, mean);
             }
         }
     }
+    // a spread at the float rounding of the values is none
+    let shown = |q: usize| {
+        g(if spread[q] <= 1e-12 * top[q] {
+            0.0
+        } else {
+            spread[q]
+        })
+    };
     if n_b > 1 {
         notes.push(Note {
             file: Some(src.file.clone()),
@@ -212,10 +222,10 @@ fn no_load_point(src: &TableSource, polar: &mut FluxMap, notes: &mut Vec<Note>) 
                 "the I = 0 nodes of the {n_b} beta values are one operating point (no load): \
                  each rotor position takes their mean, within psi_d {} Vs, psi_q {} Vs{} of \
                  each of them",
-                g(spread[0]),
-                g(spread[1]),
+                shown(0),
+                shown(1),
                 if polar.torque.is_some() {
-                    format!(", torque {} Nm", g(spread[2]))
+                    format!(", torque {} Nm", shown(2))
                 } else {
                     String::new()
                 }

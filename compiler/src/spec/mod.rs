@@ -71,9 +71,18 @@ pub enum DuplicateRule {
     Last,
     /// Average the occurrences, position by position.
     Mean,
+    /// Average them when every quantity agrees within [`DUPLICATE_AGREEMENT_PCT`] of its
+    /// largest |value| (a solver that computes one point twice), refuse them otherwise. The
+    /// default for FEMAG result files, whose psid-q runs compute the no-load point first and
+    /// again in the grid.
+    Agreeing,
     /// Refuse the file.
     Error,
 }
+
+/// How close (percent of each quantity's largest |value|) repeated operating points must be
+/// for `tables.duplicates = "agreeing"` to average them.
+pub const DUPLICATE_AGREEMENT_PCT: f64 = 0.5;
 
 /// The frame the angle column is given in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -66,9 +66,14 @@ impl Cx<'_> {
                 ("first", DuplicateRule::First),
                 ("last", DuplicateRule::Last),
                 ("mean", DuplicateRule::Mean),
+                ("agreeing", DuplicateRule::Agreeing),
                 ("error", DuplicateRule::Error),
             ],
-            DuplicateRule::Error,
+            if format == TableFormat::Femag {
+                DuplicateRule::Agreeing
+            } else {
+                DuplicateRule::Error
+            },
         )?;
         let periodicity_tolerance = self.opt_num(
             t.periodicity_tolerance,
