@@ -1,4 +1,4 @@
-//! The `pmsmc` command line: `check`, `compile`, `simulate` and `vectors`.
+//! The `pmsmc` command line: `check`, `compile`, `simulate`, `vectors` and `ir`.
 //!
 //! Exit codes: 0 success, 2 bad input (spec or tables), 1 any other failure.
 
@@ -6,6 +6,7 @@ mod plot;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use pmsmc::error::Diagnostic;
+use pmsmc_sim::emit;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -46,7 +47,7 @@ enum Cmd {
         #[arg(long, value_enum, default_value = "fixed")]
         numeric: Numeric,
     },
-    /// Run closed-loop scenarios on the independent plant (issue 7): the compiled program
+    /// Run closed-loop scenarios on the independent plant: the compiled program
     /// (interpreter) and the f64 controller, each against its own plant, with their
     /// baselines. Writes SVG plots, metrics.json and summary.md into --out.
     Simulate(SimulateArgs),
@@ -64,6 +65,19 @@ enum Cmd {
         /// independent random steps.
         #[arg(long)]
         trace: bool,
+    },
+    /// Print a program in the IR's text form (docs/ir-text.md): the quantized program of a
+    /// spec, or a .pmir file read and quantized (unless it is quantized already).
+    Ir {
+        /// The controller spec (pmsmc.toml), or a program in text form (.pmir; a file
+        /// test's `test` lines are skipped).
+        input: PathBuf,
+        /// Write the text to this file instead of standard output.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// The program before quantize, as the builder made it (or as the .pmir file has it).
+        #[arg(long)]
+        before_quantize: bool,
     },
 }
 
@@ -100,14 +114,6 @@ enum ScenarioArg {
     Startup,
     All,
 }
-
-/// The seed of the random golden vectors (`pmsmc vectors`, the HLS testbench).
-const VECTOR_SEED: u64 = 0x0070_6d73_6d63;
-/// Records of the HLS testbench: random vectors and closed-loop trace steps.
-const HLS_VECTORS: usize = 10_000;
-const HLS_TRACE: usize = 5_000;
-/// The most records `pmsmc vectors` writes.
-const MAX_VECTORS: usize = 10_000_000;
 
 #[derive(Clone, Copy, ValueEnum)]
 enum Target {
@@ -179,6 +185,7 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
         } => {
             let t0 = Instant::now();
             if numeric == Numeric::F32 && !matches!(target, Target::C) {
+                // refused before the compile; emit::files refuses it too
                 return Err(Diagnostic::input(
                     "--numeric f32 is a C output; for Rust and HLS use the fixed-point step (or f32 arithmetic of your own)",
                 ));
@@ -187,29 +194,16 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
             for n in &c.notes {
                 eprintln!("{n}");
             }
-            let files: Vec<(String, String)> = match target {
-                Target::C => {
-                    let f = match numeric {
-                        Numeric::Fixed => pmsmc::back::c::write(&c.program, &Default::default())?,
-                        Numeric::F32 => pmsmc::back::cf32::write(&c.program, &Default::default())?,
-                    };
-                    vec![(f.header_name, f.header), (f.source_name, f.source)]
-                }
-                Target::Rust => {
-                    let src = pmsmc::back::rust::source(&c.program, &Default::default())?;
-                    vec![(format!("{}.rs", c.program.prefix), src)]
-                }
-                Target::Hls => {
-                    let p = &c.program;
-                    let opts = pmsmc::back::hls::Options {
-                        prefix: None,
-                        hls: c.spec.hls.clone().unwrap_or_default(),
-                    };
-                    let v = pmsmc::vectors::random(p, HLS_VECTORS, true, VECTOR_SEED);
-                    let t = pmsmc_sim::drive::closed_loop(&c, p, HLS_TRACE)?;
-                    pmsmc::back::hls::folder(p, &opts, &v, &t)?
-                }
+            let target = match target {
+                Target::C => emit::Target::C,
+                Target::Rust => emit::Target::Rust,
+                Target::Hls => emit::Target::Hls,
             };
+            let numeric = match numeric {
+                Numeric::Fixed => emit::Numeric::Fixed,
+                Numeric::F32 => emit::Numeric::F32,
+            };
+            let files = emit::files(&c, target, numeric)?;
             write_all(&out, &files)?;
             for (name, _) in &files {
                 println!("wrote {}", out.join(name).display());
@@ -218,6 +212,11 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
             Ok(())
         }
         Cmd::Simulate(a) => simulate(&a),
+        Cmd::Ir {
+            input,
+            out,
+            before_quantize,
+        } => ir(&input, out.as_deref(), before_quantize),
         Cmd::Vectors {
             spec,
             out,
@@ -225,9 +224,10 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
             trace,
         } => {
             let t0 = Instant::now();
-            if count == 0 || count > MAX_VECTORS {
+            if count == 0 || count > emit::MAX_VECTORS {
                 return Err(Diagnostic::input(format!(
-                    "--count {count}: expected a number of records from 1 to {MAX_VECTORS}"
+                    "--count {count}: expected a number of records from 1 to {}",
+                    emit::MAX_VECTORS
                 ))
                 .field("--count"));
             }
@@ -236,12 +236,7 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
                 eprintln!("{n}");
             }
             let p = &c.program;
-            let v = if trace {
-                pmsmc_sim::drive::closed_loop(&c, p, count)?
-            } else {
-                pmsmc::vectors::random(p, count, true, VECTOR_SEED)
-            };
-            let files = pmsmc::vectors::harness::files(p, &v)?;
+            let files = emit::vector_files(&c, count, trace)?;
             write_all(&out, &files)?;
             for (name, _) in &files {
                 println!("wrote {}", out.join(name).display());
@@ -259,6 +254,68 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
             Ok(())
         }
     }
+}
+
+/// `pmsmc ir`: the program as text, on stdout or into `out`.
+fn ir(input: &Path, out: Option<&Path>, before_quantize: bool) -> Result<(), Diagnostic> {
+    let program = if input.extension().is_some_and(|e| e == "pmir") {
+        let text = std::fs::read_to_string(input)
+            .map_err(|e| Diagnostic::input(format!("cannot read the program: {e}")).file(input))?;
+        let mut p = pmsmc::ir::text::parse(&skip_directives(&text)).map_err(|e| e.file(input))?;
+        if !before_quantize && p.nodes.iter().any(|n| n.info.is_none()) {
+            pmsmc::quantize::quantize(&mut p).map_err(|e| e.file(input))?;
+        }
+        p
+    } else if before_quantize {
+        pmsmc::build_program(input)?
+    } else {
+        let c = pmsmc::compile(input)?;
+        for n in &c.notes {
+            eprintln!("{n}");
+        }
+        c.program
+    };
+    let text = pmsmc::ir::text::print(&program);
+    match out {
+        None => print!("{text}"),
+        Some(path) => {
+            let name = path
+                .file_name()
+                .filter(|_| !path.is_dir())
+                .map(|n| n.to_string_lossy().into_owned())
+                .ok_or_else(|| {
+                    Diagnostic::input(format!(
+                        "--out {}: expected the name of the file to write",
+                        path.display()
+                    ))
+                    .field("--out")
+                })?;
+            let dir = path
+                .parent()
+                .filter(|d| !d.as_os_str().is_empty())
+                .unwrap_or(Path::new("."));
+            write_all(dir, &[(name, text)])?;
+            println!("wrote {}", path.display());
+        }
+    }
+    Ok(())
+}
+
+/// A file test's `test ...` lines at the top (compiler/tests/filetests) blanked, so the
+/// parser's lines stay the file's.
+fn skip_directives(text: &str) -> String {
+    let mut head = true;
+    text.lines()
+        .map(|l| {
+            let t = l.trim();
+            head &= t.is_empty() || t.starts_with(';') || t.starts_with("test ");
+            if head && t.starts_with("test ") {
+                "\n".to_string()
+            } else {
+                format!("{l}\n")
+            }
+        })
+        .collect()
 }
 
 fn simulate(a: &SimulateArgs) -> Result<(), Diagnostic> {
@@ -339,10 +396,10 @@ fn simulate(a: &SimulateArgs) -> Result<(), Diagnostic> {
     }
     let goals = scenario::goals::table(&outcomes);
     if !goals.is_empty() {
-        println!("\nagainst the goals of issue 7:\n\n{goals}");
+        println!("\nagainst the scenario goals:\n\n{goals}");
         summary = summary.replacen(
             "\n## ",
-            &format!("\n## Against the goals of issue 7\n\n{goals}\n## "),
+            &format!("\n## Against the scenario goals\n\n{goals}\n## "),
             1,
         );
     }

@@ -4,6 +4,7 @@
 
 mod build_api;
 mod c_backend;
+mod filetests;
 mod formats;
 mod ingest;
 mod pipeline;
@@ -16,3 +17,4 @@ mod rust_backend;
 mod rust_backend_exec;
 mod snapshots;
 mod spec_errors;
+mod structure;

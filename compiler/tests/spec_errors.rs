@@ -28,25 +28,7 @@ fn base() -> String {
         1,
     );
     assert_ne!(out, text, "the example spec names data/psidq_theta.csv");
-    constant_reference(&out)
-}
-
-/// The example at the constant reference `id_ref_a = 0.0` (the cases below edit that key).
-fn constant_reference(text: &str) -> String {
-    let t = replace_line(text, "current_reference =", "id_ref_a = 0.0");
-    let t = replace_line(&t, "current_max_a", "");
-    replace_line(&t, "voltage_margin_pct", "")
-}
-
-/// The example as written: the minimum-current reference and its keys.
-fn base_mtpa() -> String {
-    let text = std::fs::read_to_string(example_path()).expect("example spec");
-    let csv = root().join("examples/pm270l8/data/psidq_theta.csv");
-    text.replacen(
-        "file = \"data/psidq_theta.csv\"",
-        &format!("file = \"{}\"", csv.to_string_lossy().replace('\\', "/")),
-        1,
-    )
+    out
 }
 
 fn write_spec(tag: &str, text: &str) -> PathBuf {
@@ -181,14 +163,7 @@ fn example_loads_in_si() {
     assert_eq!(cc.feedforward, FeedForward::FluxMap);
     assert!(cc.compensation);
     let tc = s.torque_controller.expect("torque controller");
-    assert_eq!((tc.kp, tc.ki, tc.id_ref), (0.2, 5000.0, 0.0));
-    assert_eq!(
-        tc.mtpa(),
-        Some(pmsmc::spec::Mtpa {
-            current_max: 250.0,
-            voltage_margin: 0.05
-        })
-    );
+    assert_eq!((tc.kp, tc.ki, tc.id_ref), (0.3, 20000.0, 0.0));
     let t = &s.target;
     // table_bits as written in the example (it is tuned there, not fixed here).
     let table_bits: u32 = text
@@ -492,7 +467,7 @@ fn impossible_values() {
             "duplicates",
             "duplicates = \"maybe\"",
             "tables.duplicates",
-            "\"first\", \"last\", \"mean\", \"error\"",
+            "\"first\", \"last\", \"mean\", \"agreeing\", \"error\"",
             "\"maybe\"",
         ),
         (
@@ -720,6 +695,19 @@ fn syntax_error_and_unreadable_file() {
     );
 }
 
+/// `examples/pm270l8/mtpa.toml`, the example at the minimum-current reference, with its
+/// table file's path made absolute.
+fn base_mtpa() -> String {
+    let text =
+        std::fs::read_to_string(root().join("examples/pm270l8/mtpa.toml")).expect("example spec");
+    let csv = root().join("examples/pm270l8/data/psidq_theta.csv");
+    text.replacen(
+        "file = \"data/psidq_theta.csv\"",
+        &format!("file = \"{}\"", csv.to_string_lossy().replace('\\', "/")),
+        1,
+    )
+}
+
 /// The keys of the minimum-current reference: each refused where it does not apply or out
 /// of its range, located at its line.
 #[test]
@@ -764,4 +752,72 @@ fn current_reference_keys() {
         "torque_controller.current_max_a",
     );
     assert!(d.message.contains("mtpa"), "{d}");
+}
+
+/// Every `key = value` of the example, inline-table entries and array elements included, is
+/// in the spec's spans at the line and column the text has it (found here by reading the
+/// lines, independently of the TOML parser).
+#[test]
+fn every_key_of_the_example_is_located() {
+    let text = std::fs::read_to_string(example_path()).expect("read");
+    let s = spec::load(&example_path()).unwrap_or_else(|d| panic!("{d}"));
+    let at = |path: &str| {
+        let p = s
+            .spans
+            .at(path)
+            .unwrap_or_else(|| panic!("{path} not in the spans"));
+        (p.line, p.column)
+    };
+    let mut section = String::new();
+    let mut checked = 0;
+    for (k, l) in text.lines().enumerate() {
+        let line = k + 1;
+        if l.starts_with('[') {
+            section = l[1..l.find(']').expect("header")].to_string();
+            assert_eq!(at(&section), (line, 1), "[{section}]");
+            continue;
+        }
+        if l.starts_with('#') || !l.contains(" = ") {
+            continue;
+        }
+        let eq = l.find(" = ").expect("key = value");
+        let path = format!("{section}.{}", &l[..eq]);
+        // Columns are 1-based; the value starts after " = ".
+        assert_eq!(at(&path), (line, eq + 4), "{path}");
+        checked += 1;
+        let value = &l[eq + 3..];
+        if value.starts_with('{') {
+            // `{ name = "id_A", unit = "A" }`: each entry's value.
+            let inner = &value[1..value.find('}').expect("inline table")];
+            let mut from = eq + 4;
+            for part in inner.split(',') {
+                let (sub, _) = part.split_once(" = ").expect("entry");
+                let sub = sub.trim();
+                let col =
+                    l[from..].find(&format!("{sub} = ")).expect("entry") + from + sub.len() + 4;
+                assert_eq!(at(&format!("{path}.{sub}")), (line, col), "{path}.{sub}");
+                from = col;
+                checked += 1;
+            }
+        } else if value.starts_with('[') && value.contains('"') {
+            // `["torque-ripple", "current", ...]`: each element.
+            let list = &value[..value.find(']').expect("array") + 1];
+            for (e, m) in list.match_indices('"').step_by(2).enumerate() {
+                assert_eq!(
+                    at(&format!("{path}[{e}]")),
+                    (line, eq + 4 + m.0),
+                    "{path}[{e}]"
+                );
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 60, "only {checked} keys checked");
+    // Keys the spec does not set have no place; a spec built in code has no spans.
+    assert_eq!(s.spans.at("inverter.dead_time_band_a"), None);
+    let d = s.diagnostic("sampling.period_s", "x");
+    let (line, col) = at("sampling.period_s");
+    assert_eq!((d.line, d.column), (Some(line), Some(col)));
+    assert_eq!(d.field.as_deref(), Some("sampling.period_s"));
+    assert_eq!(d.file.as_deref(), Some(example_path().as_path()));
 }

@@ -89,7 +89,7 @@ fn reference_solve(cmp: &pmsmc::Compiled) -> Solve<'_> {
 
 #[test]
 fn least_current_agrees_with_two_independent_solves() {
-    let cmp = example("pmsmc.toml");
+    let cmp = example("mtpa.toml");
     let tr = trajectory(&cmp.spec, &cmp.model).unwrap();
     let solve = reference_solve(&cmp);
     let plant = plant_of(&cmp);
@@ -178,7 +178,7 @@ fn table_nodes_and_envelope_agree_with_the_reference_solve() {
 /// mean current magnitude against the plant's own least current (within 2 %).
 #[test]
 fn closed_loop_current_at_150_nm_is_the_least_current() {
-    let cmp = example("pmsmc.toml");
+    let cmp = example("mtpa.toml");
     let p = &cmp.program;
     let n = 8000;
     let (mut i_sum, mut t_sum, mut count) = (0.0, 0.0, 0usize);

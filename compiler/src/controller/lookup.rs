@@ -233,7 +233,7 @@ impl<'m> Lookups<'m> {
         };
         let mut opts = self.opts;
         if let Some(t) = reg.tolerance {
-            opts.tolerance = opts.tolerance.min(t);
+            opts.tables_percent = opts.tables_percent.min(100.0 * t);
         }
         let cands = self
             .sel
@@ -298,7 +298,7 @@ impl<'m> Lookups<'m> {
             }
         }
         let g = self.base;
-        let node = if k == g || k % g != 0 || k < g {
+        let node = if k == g || !k.is_multiple_of(g) || k < g {
             // the base, or a harmonic the rotation chain of the base cannot reach (a table's
             // own harmonic that the model's flux and torque do not have, e.g. an alias on a
             // grid whose positions are not a multiple of the symmetry): its own Trig

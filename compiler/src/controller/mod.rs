@@ -163,7 +163,7 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Result<Program> {
         Some(max) if p.table_bytes() > max => Err(Diagnostic::input(format!(
             "the tables need {} bytes within budget.tables_percent = {} %, more than target.table_bytes_max = {max}; raise the limit or the table budget",
             p.table_bytes(),
-            100.0 * spec.budget.tables
+            spec.budget.tables_percent
         ))
         .field("target.table_bytes_max")),
         _ => Ok(p),
@@ -237,6 +237,10 @@ fn build_pass(
     let bus = limit::Bus::new(&mut b, spec, m.vdc);
     let angles = inputs::angles(&mut b, &env, &m);
     let cmd = inputs::commands(&mut b, &env);
+    // the status word of the input clamps, here; with the `"mtpa"` reference's saturation
+    // flag it waits for that flag
+    let early_status =
+        (spec.emit.status && traj.is_none()).then(|| inputs::status(&mut b, &flags, &cmd, &[]));
     let st = states::declare(&mut b, &env);
     // the angle the lookups read (none for a map without position dependence)
     let theta = m.theta.filter(|_| env.has_angle());
@@ -288,10 +292,10 @@ fn build_pass(
     };
     // 4. Behavior-model step, driven by the applied voltage.
     model_step::step(&mut cx, &st, v_model, track, &m, angles.v, rc);
-    let status = spec
-        .emit
-        .status
-        .then(|| inputs::status(&mut cx.b, &flags, &cmd, saturated.as_slice()));
+    let status = early_status.or_else(|| {
+        (spec.emit.status && traj.is_some())
+            .then(|| inputs::status(&mut cx.b, &flags, &cmd, saturated.as_slice()))
+    });
     outputs(&mut cx.b, (id_ref, iq_ref), t_est, x, status);
     let mut p = cx.b.p;
     crate::ir::remove_dead(&mut p);
@@ -327,7 +331,7 @@ fn new_program(spec: &Spec, model: &BehaviorModel) -> Builder {
 /// What the spec asks of the table compression.
 fn compress_options(spec: &Spec) -> compress::Options {
     compress::Options {
-        tolerance: spec.budget.tables,
+        tables_percent: spec.budget.tables_percent,
         prefer: match spec.target.optimize {
             crate::spec::Optimize::Size => compress::Prefer::Size,
             crate::spec::Optimize::Speed => compress::Prefer::Speed,

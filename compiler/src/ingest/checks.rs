@@ -10,7 +10,9 @@
 use super::grid::{g, RawTable};
 use crate::error::{Diagnostic, Note, Result};
 use crate::model::{FluxMap, Grid3};
-use crate::spec::{Currents, GridCheck, IngestOptions, Repair, Spec, TableSource, Values};
+use crate::spec::{
+    BetaConvention, Currents, GridCheck, IngestOptions, Repair, Spec, TableSource, Values,
+};
 
 fn note(src: &TableSource, line: Option<usize>, message: String) -> Note {
     Note {
@@ -31,7 +33,11 @@ pub(super) fn inductance_to_flux(
 ) -> Result<()> {
     let to_dq = |a: f64, b: f64| match &opts.currents {
         Currents::Dq { .. } => (a, b),
-        Currents::Polar { convention, .. } => convention.to_dq(a, b),
+        Currents::Polar { .. } => opts
+            .polar
+            .convention
+            .unwrap_or(BetaConvention::FromQ)
+            .to_dq(a, b),
     };
     let (mut at_zero, mut ill, mut ill_max, mut first_line) = (0usize, 0usize, 0.0f64, None);
     for r in t.rows.iter_mut() {
@@ -50,7 +56,7 @@ pub(super) fn inductance_to_flux(
     }
     let mut msg = format!(
         "inductance form converted to flux linkages: psi_d = Ld id + Psi, psi_q = Lq iq (Ld, Lq \
-         apparent inductances as in BRIEF eq. 4); {at_zero} rows at id = 0 take psi_d = Psi \
+         apparent inductances); {at_zero} rows at id = 0 take psi_d = Psi \
          there, so their Ld does not enter the map"
     );
     if ill > 0 {
@@ -93,23 +99,28 @@ fn node_text(map: &FluxMap, a: usize, b: usize, c: Option<usize>) -> String {
 }
 
 /// Flux magnitude, repair, positive definite inductance, torque identity; then a note with
-/// the assumptions made.
+/// the assumptions made. A map pmsmc `resampled` from an (I, beta) grid (whose own nodes
+/// `polar.rs` checked) is not refused as the user's data: its torque identity holds by
+/// construction, and an inductance that is not positive definite is the resampling's.
 pub(super) fn physical(
     src: &TableSource,
     opts: &IngestOptions,
     pole_pairs: u32,
+    resampled: bool,
     map: &mut FluxMap,
     lines: &[usize],
     notes: &mut Vec<Note>,
 ) -> Result<()> {
     flux_magnitude(src, opts, map, lines, notes)?;
-    torque_identity(src, opts, pole_pairs, map, lines, notes)?;
+    if !resampled {
+        torque_identity(src, opts, pole_pairs, map, lines, None, notes)?;
+    }
     match opts.repair {
         Repair::None => {}
         Repair::Smooth => smooth(src, map, lines, notes)?,
         Repair::Monotone => monotone(src, map, lines, notes)?,
     }
-    positive_definite(src, opts, map, lines)?;
+    positive_definite(src, opts, map, lines, resampled)?;
     Ok(())
 }
 
@@ -142,7 +153,7 @@ fn flux_magnitude(
     let n = map.theta.len;
     let mean = |grid: &Grid3| (0..n).map(|c| grid.at(a0, b0, c)).sum::<f64>() / n as f64;
     let no_load = mean(&map.psi_d).hypot(mean(&map.psi_q));
-    let r = opts.flux_range;
+    let r = opts.flux_range_vs;
     if !(r.lo..=r.hi).contains(&max) {
         let (c, rest) = (at % n, at / n);
         let (a, b) = (rest / map.iq.len, rest % map.iq.len);
@@ -183,13 +194,15 @@ fn flux_magnitude(
     Ok(())
 }
 
-/// Mean torque over the period against 1.5 p (psi_d iq - psi_q id) at every operating point.
-fn torque_identity(
+/// Mean torque over the period against 1.5 p (psi_d iq - psi_q id) at every operating point;
+/// with `polar`, the map is over (I, beta) in that convention.
+pub(super) fn torque_identity(
     src: &TableSource,
     opts: &IngestOptions,
     pole_pairs: u32,
     map: &FluxMap,
     lines: &[usize],
+    polar: Option<BetaConvention>,
     notes: &mut Vec<Note>,
 ) -> Result<()> {
     let Some(t) = &map.torque else {
@@ -203,14 +216,28 @@ fn torque_identity(
         ));
         return Ok(());
     };
-    let r = identity_residuals(map, t, pole_pairs);
-    let tol = opts.torque_tolerance;
-    let allowed = |m: f64, scale: f64| tol * m.abs().max(0.1 * scale);
+    let r = match polar {
+        None => identity_residuals(map, t, pole_pairs),
+        Some(c) => identity_with(map, t, pole_pairs, |a, b| {
+            c.to_dq(map.id.node(a), map.iq.node(b))
+        }),
+    };
+    let node_text = |map: &FluxMap, a: usize, b: usize, c: Option<usize>| match polar {
+        None => node_text(map, a, b, c),
+        Some(_) => format!(
+            "I = {} A, beta = {} deg",
+            g(map.id.node(a)),
+            g(map.iq.node(b).to_degrees())
+        ),
+    };
+    let tol = opts.torque_tolerance_pct / 100.0;
     let scale = r.iter().fold(0.0f64, |s, x| s.max(x.mean.abs()));
+    let allowed = |x: &Residual| (tol * x.mean.abs().max(0.1 * scale)).max(x.scatter);
     let mut bad: Vec<&Residual> = r
         .iter()
-        .filter(|x| (x.mean - x.ident).abs() > allowed(x.mean, scale))
+        .filter(|x| (x.mean - x.ident).abs() > allowed(x))
         .collect();
+    let widest = r.iter().fold(0.0f64, |s, x| s.max(x.scatter));
     // Least-squares factor between the column and the identity, for the hint.
     let (sxy, syy) = r.iter().fold((0.0, 0.0), |(a, b), x| {
         (a + x.mean * x.ident, b + x.ident * x.ident)
@@ -218,7 +245,7 @@ fn torque_identity(
     let k = if syy > 0.0 { sxy / syy } else { f64::NAN };
     let worst_ratio = r
         .iter()
-        .map(|x| (x.mean - x.ident).abs() / allowed(x.mean, scale).max(f64::MIN_POSITIVE))
+        .map(|x| (x.mean - x.ident).abs() / allowed(x).max(f64::MIN_POSITIVE))
         .fold(0.0f64, f64::max);
     if bad.is_empty() {
         notes.push(note(
@@ -227,11 +254,12 @@ fn torque_identity(
             format!(
                 "checked: the mean torque over the period matches 1.5 p (psi_d iq - psi_q id) \
                  (p = {pole_pairs}) at all {} operating points within {} % of their mean torque \
-                 (at least {} Nm, a tenth of the largest mean torque; tables.torque_tolerance_pct \
-                 = {}); the worst uses {} % of that tolerance",
+                 (at least {} Nm, a tenth of the largest mean torque{}; \
+                 tables.torque_tolerance_pct = {}); the worst uses {} % of that tolerance",
                 r.len(),
                 g(100.0 * tol),
                 g(0.1 * scale * tol),
+                scatter_text(widest, 0.1 * scale * tol),
                 g(100.0 * tol),
                 g(100.0 * worst_ratio)
             ),
@@ -239,46 +267,40 @@ fn torque_identity(
         return Ok(());
     }
     bad.sort_by(|x, y| {
-        let ex = (x.mean - x.ident).abs() / allowed(x.mean, scale);
-        let ey = (y.mean - y.ident).abs() / allowed(y.mean, scale);
+        let ex = (x.mean - x.ident).abs() / allowed(x);
+        let ey = (y.mean - y.ident).abs() / allowed(y);
         ey.total_cmp(&ex)
     });
     let w = bad[0];
-    let hint = if (k + 1.0).abs() < 0.05 {
-        " The torque column is the negative of the identity at every node: is its sign \
-         convention (motor/generator) or the angle direction reversed?"
+    // What the pattern says comes first: a sign or a factor at every node is a convention
+    // or a unit, not noise at a few points.
+    let lead = if (k + 1.0).abs() < 0.05 {
+        "the torque column is the negative of the identity at every node: is its sign \
+         convention (motor/generator) or the angle direction reversed? It does not match"
             .to_string()
     } else if k.is_finite() && (k - 1.0).abs() > 0.05 && fits_factor(&r, k, tol, scale) {
-        format!(
-            " The torque column is {} times the identity at every node: check the torque and \
-             flux units (Nm/kNm, Vs/mVs) and machine.pole_pairs = {pole_pairs}.",
-            g(k)
-        )
+        match likely_causes(k, pole_pairs) {
+            Some(why) => format!(
+                "the torque column is {} times the identity at every node, {why}. It does not \
+                 match",
+                g(k)
+            ),
+            None => format!(
+                "the torque column is {} times the identity at every node: check the torque \
+                 and flux units (Nm/kNm, Vs/mVs) and machine.pole_pairs = {pole_pairs}. It \
+                 does not match",
+                g(k)
+            ),
+        }
     } else {
-        String::new()
-    };
-    let others: Vec<String> = bad[1..]
-        .iter()
-        .map(|x| {
-            format!(
-                "{} ({})",
-                node_text(map, x.a, x.b, None),
-                node_lines(map, lines, x.a, x.b)
-            )
-        })
-        .collect();
-    let others = if others.is_empty() {
-        String::new()
-    } else {
-        format!("; also at {}", others.join(", "))
+        "the torque column does not match".to_string()
     };
     let first_line = lines[(w.a * map.iq.len + w.b) * map.theta.len];
     Err(Diagnostic::input(format!(
-        "the torque column does not match the flux linkages at {} of {} operating points: the \
-         worst is {} ({}), mean torque {} Nm against 1.5 p (psi_d iq - psi_q id) = {} Nm (p = \
-         {pole_pairs}), more than tables.torque_tolerance_pct = {} % of the mean (at least {} \
-         Nm){others}.{hint} Fix the data, or raise tables.torque_tolerance_pct if the \
-         difference is real",
+        "{lead} the flux linkages at {} of {} operating points: the worst is {} ({}), mean \
+         torque {} Nm against 1.5 p (psi_d iq - psi_q id) = {} Nm (p = {pole_pairs}), more than \
+         tables.torque_tolerance_pct = {} % of the mean (at least {} Nm{}){}. Fix the data, or \
+         raise tables.torque_tolerance_pct if the difference is real",
         bad.len(),
         r.len(),
         node_text(map, w.a, w.b, None),
@@ -286,14 +308,86 @@ fn torque_identity(
         g(w.mean),
         g(w.ident),
         g(100.0 * tol),
-        g(0.1 * scale * tol)
+        g(0.1 * scale * tol),
+        scatter_text(w.scatter, 0.1 * scale * tol),
+        also(bad[1..].iter().map(|x| {
+            format!(
+                "{} ({})",
+                node_text(map, x.a, x.b, None),
+                node_lines(map, lines, x.a, x.b)
+            )
+        }))
     ))
     .file(&src.file)
     .line(first_line)
     .field("tables.torque_tolerance_pct"))
 }
 
+/// The most places a message lists after its worst one.
+const LISTED: usize = 4;
+
+/// `; also at a, b, c, d and 26 more` for the places after the worst (empty when none).
+fn also(places: impl ExactSizeIterator<Item = String>) -> String {
+    let n = places.len();
+    if n == 0 {
+        return String::new();
+    }
+    let shown: Vec<String> = places.take(LISTED).collect();
+    let more = if n > LISTED {
+        format!(" and {} more", n - LISTED)
+    } else {
+        String::new()
+    };
+    format!("; also at {}{more}", shown.join(", "))
+}
+
 /// Whether `mean = k * ident` holds at every node within the tolerance.
+/// What a torque column `k` times the identity at every node most likely means: the ratios
+/// of small integers and roots that a wrong constant or convention gives, each within 1.5 %.
+/// `None` when `k` is near none of them.
+fn likely_causes(k: f64, pole_pairs: u32) -> Option<String> {
+    let r2 = std::f64::consts::SQRT_2;
+    let r3 = 3f64.sqrt();
+    let mut known: Vec<(f64, String, String)> = vec![
+        (2.0 / 3.0, "2/3".into(), "currents and flux linkages of the power-invariant dq transform (sqrt(3/2) times the amplitude-invariant ones pmsmc expects)".into()),
+        (1.5, "3/2".into(), "the 3/2 of the dq transform: amplitude-invariant currents and flux linkages expected".into()),
+        (r2, "sqrt(2)".into(), "rms currents or rms flux linkages where peak values are expected".into()),
+        (1.0 / r2, "1/sqrt(2)".into(), "peak currents or flux linkages where the torque is of rms ones".into()),
+        (2.0, "2".into(), "both currents and flux linkages rms where peak values are expected".into()),
+        (0.5, "1/2".into(), "both currents and flux linkages peak where the torque is of rms ones".into()),
+        (r3, "sqrt(3)".into(), "line-to-line quantities where phase quantities are expected".into()),
+        (1.0 / r3, "1/sqrt(3)".into(), "phase quantities where the torque is of line-to-line ones".into()),
+        (1000.0, "1000".into(), "check the torque and flux units: flux linkages in Vs mapped as mVs, or a torque in Nm mapped as kNm".into()),
+        (0.001, "1/1000".into(), "check the torque and flux units: flux linkages in mVs mapped as Vs, or a torque in kNm mapped as Nm".into()),
+    ];
+    for n in (1..=64u32).filter(|&n| n != pole_pairs) {
+        known.push((
+            n as f64 / pole_pairs as f64,
+            format!("{n}/{pole_pairs}"),
+            format!("machine.pole_pairs = {n}, not {pole_pairs}"),
+        ));
+    }
+    let near: Vec<String> = known
+        .iter()
+        .filter(|(v, _, _)| (k / v - 1.0).abs() <= 0.015)
+        .map(|(_, frac, why)| format!("{frac}: {why}"))
+        .collect();
+    (!near.is_empty()).then(|| format!("close to {}", near.join("; or ")))
+}
+
+/// The scatter floor in a message, when it is the wider one.
+fn scatter_text(scatter: f64, floor: f64) -> String {
+    if scatter > floor {
+        format!(
+            ", and no less than the standard error of the period mean where the torque \
+             scatters from position to position: up to {} Nm",
+            g(scatter)
+        )
+    } else {
+        String::new()
+    }
+}
+
 fn fits_factor(r: &[Residual], k: f64, tol: f64, scale: f64) -> bool {
     r.iter()
         .all(|x| (x.mean - k * x.ident).abs() <= tol * x.mean.abs().max(0.1 * scale))
@@ -304,6 +398,31 @@ pub(super) struct Residual {
     pub b: usize,
     pub mean: f64,
     pub ident: f64,
+    /// The standard error of `mean` from the torque's position-to-position scatter (Nm):
+    /// a robust sigma from the median |second difference| around the period
+    /// (1.4826 median / sqrt 6, the white-noise ratio), over sqrt(positions). A solver's
+    /// torque (Maxwell stress, mesh moving step by step) scatters from one position to the
+    /// next; its period mean is known no better than that. One wild value leaves it alone.
+    pub scatter: f64,
+}
+
+/// The standard error of the mean of a periodic series from its scatter; see
+/// [`Residual::scatter`].
+fn scatter_of_mean(v: &[f64]) -> f64 {
+    let n = v.len();
+    if n < 3 {
+        return 0.0;
+    }
+    let mut d2: Vec<f64> = (0..n)
+        .map(|k| (v[(k + n - 1) % n] - 2.0 * v[k] + v[(k + 1) % n]).abs())
+        .collect();
+    d2.sort_by(f64::total_cmp);
+    let median = if n % 2 == 1 {
+        d2[n / 2]
+    } else {
+        0.5 * (d2[n / 2 - 1] + d2[n / 2])
+    };
+    1.4826 * median / 6f64.sqrt() / (n as f64).sqrt()
 }
 
 /// Mean torque and the identity at every operating point of `map` (id, iq from its axes).
@@ -325,11 +444,13 @@ pub(super) fn identity_with(
             let mean = |grid: &Grid3| (0..n).map(|c| grid.at(a, b, c)).sum::<f64>() / n as f64;
             let (id, iq) = dq(a, b);
             let ident = 1.5 * pole_pairs as f64 * (mean(&map.psi_d) * iq - mean(&map.psi_q) * id);
+            let series: Vec<f64> = (0..n).map(|c| t.at(a, b, c)).collect();
             out.push(Residual {
                 a,
                 b,
                 mean: mean(t),
                 ident,
+                scatter: scatter_of_mean(&series),
             });
         }
     }
@@ -402,6 +523,7 @@ fn positive_definite(
     opts: &IngestOptions,
     map: &FluxMap,
     lines: &[usize],
+    resampled: bool,
 ) -> Result<()> {
     let bad = bad_nodes(map);
     if bad.is_empty() {
@@ -410,8 +532,10 @@ fn positive_definite(
     let (n1, n2) = (map.iq.len, map.theta.len);
     let line = |a: usize, b: usize, c: usize| lines[(a * n1 + b) * n2 + c];
     let mut first_line = None;
+    // The first few nodes in grid order (the first one's lines locate the error).
     let items: Vec<String> = bad
         .iter()
+        .take(LISTED + 1)
         .map(|(a, b, c, l)| {
             let mut why = Vec::new();
             let (d0, d1) = l.d_nodes;
@@ -449,12 +573,17 @@ fn positive_definite(
         })
         .collect();
     let total = map.id.len * map.iq.len * map.theta.len;
+    if resampled {
+        return Err(resample_not_positive(
+            src, opts, map, &bad, &items, first_line,
+        ));
+    }
     let repair = match opts.repair {
-        Repair::None => "; fix the data, or set tables.repair = \"smooth\" or \"monotone\" \
+        Repair::None => ": fix the data, or set tables.repair = \"smooth\" or \"monotone\" \
                          (docs/spec.md says what each changes)"
             .to_string(),
         r => format!(
-            " even after tables.repair = \"{}\"; fix the data",
+            " even after tables.repair = \"{}\": fix the data",
             if r == Repair::Smooth {
                 "smooth"
             } else {
@@ -462,10 +591,15 @@ fn positive_definite(
             }
         ),
     };
+    let more = match bad.len().saturating_sub(items.len()) {
+        0 => String::new(),
+        n => format!("; and {n} more"),
+    };
     let mut d = Diagnostic::input(format!(
         "the flux map is not physically consistent at {} of {total} nodes: the incremental \
          inductance matrix [[dpsi_d/did, dpsi_d/diq], [dpsi_q/did, dpsi_q/diq]] must be positive \
-         definite (psi_d rising with id, psi_q with iq, positive determinant), and is not at {}{repair}",
+         definite (psi_d rising with id, psi_q with iq, positive determinant){repair}; it is not \
+         at {}{more}",
         bad.len(),
         items.join("; ")
     ))
@@ -475,6 +609,48 @@ fn positive_definite(
         d = d.line(l);
     }
     Err(d)
+}
+
+/// The map resampled from an (I, beta) grid whose own nodes passed the inductance check is
+/// not positive definite between them: the resampling's doing, not the data's.
+fn resample_not_positive(
+    src: &TableSource,
+    opts: &IngestOptions,
+    map: &FluxMap,
+    bad: &[(usize, usize, usize, Incremental)],
+    items: &[String],
+    first_line: Option<usize>,
+) -> Diagnostic {
+    let total = map.id.len * map.iq.len * map.theta.len;
+    let repair = match opts.repair {
+        Repair::None => ", or set tables.repair = \"monotone\" or \"smooth\"",
+        _ => "",
+    };
+    let more = match bad.len().saturating_sub(items.len()) {
+        0 => String::new(),
+        n => format!("; and {n} more"),
+    };
+    let mut d = Diagnostic::input(format!(
+        "the map resampled from the (I, beta) grid is not positive definite at {} of {total} \
+         (id, iq) nodes although the (I, beta) data are at their own nodes: the resampling \
+         overshoots between them (a sharp saturation knee between the file's current steps); \
+         resample onto fewer or other nodes (tables.resample, now id = {}..{} A with {} nodes, \
+         iq = {}..{} A with {} nodes){repair}; it is not at {}{more}",
+        bad.len(),
+        g(map.id.start),
+        g(map.id.end()),
+        map.id.len,
+        g(map.iq.start),
+        g(map.iq.end()),
+        map.iq.len,
+        items.join("; ")
+    ))
+    .file(&src.file)
+    .field("tables.resample");
+    if let Some(l) = first_line {
+        d = d.line(l);
+    }
+    d
 }
 
 /// One pass of the linear-preserving [1 2 1]/4 filter along id (axis 0) or iq (axis 1).
@@ -690,22 +866,10 @@ pub(super) fn ranges(
     let tol = spec.tables.snap_current.max(1e-9);
     let id_ref = spec.torque_controller.map(|t| t.id_ref);
     let axes = [
-        (
-            "ranges.id_a",
-            "id",
-            &map.id,
-            spec.ranges.id,
-            opts.lines.id_range,
-        ),
-        (
-            "ranges.iq_a",
-            "iq",
-            &map.iq,
-            spec.ranges.iq,
-            opts.lines.iq_range,
-        ),
+        ("ranges.id_a", "id", &map.id, spec.ranges.id),
+        ("ranges.iq_a", "iq", &map.iq, spec.ranges.iq),
     ];
-    for (key, name, axis, r, line) in axes {
+    for (key, name, axis, r) in axes {
         let (g0, g1) = (axis.start, axis.end());
         if r.hi < g0 - tol || r.lo > g1 + tol {
             let msg = format!(
@@ -718,18 +882,8 @@ pub(super) fn ranges(
                 g(g1)
             );
             match opts.grid_check {
-                GridCheck::Error => {
-                    let mut d = Diagnostic::input(msg).file(&spec.path).field(key);
-                    if line > 0 {
-                        d = d.line(line);
-                    }
-                    return Err(d);
-                }
-                GridCheck::Warn => notes.push(Note {
-                    file: Some(spec.path.clone()),
-                    line: (line > 0).then_some(line),
-                    message: format!("warning: {msg}"),
-                }),
+                GridCheck::Error => return Err(spec.diagnostic(key, msg)),
+                GridCheck::Warn => notes.push(spec.note(key, format!("warning: {msg}"))),
             }
             continue;
         }
@@ -758,10 +912,9 @@ pub(super) fn ranges(
             } else {
                 (r.lo - 0.1 * width, r.hi)
             };
-            notes.push(Note {
-                file: Some(spec.path.clone()),
-                line: (line > 0).then_some(line),
-                message: format!(
+            notes.push(spec.note(
+                key,
+                format!(
                     "warning: `{key}` = [{}, {}] A ends at the grid's {side} edge {name} = {} A, \
                      and the operating point {name} = {} A ({what}) sits there: the measured \
                      {name} is clamped to {} A, so the PI never sees the current overshoot past \
@@ -775,7 +928,7 @@ pub(super) fn ranges(
                     g(lo),
                     g(hi)
                 ),
-            });
+            ));
         }
     }
     Ok(())
@@ -783,6 +936,26 @@ pub(super) fn ranges(
 
 #[cfg(test)]
 mod tests {
+    use super::likely_causes;
+
+    #[test]
+    fn a_torque_factor_names_its_likely_cause() {
+        let c = likely_causes(4.0 / 3.0 * 0.998, 3).unwrap();
+        assert!(c.contains("machine.pole_pairs = 4, not 3"), "{c}");
+        let c = likely_causes(2.0 / 3.0, 4).unwrap();
+        assert!(c.contains("power-invariant"), "{c}");
+        // 3/2 with 4 pole pairs is also 6/4: both are said
+        let c = likely_causes(1.5, 4).unwrap();
+        assert!(
+            c.contains("3/2: the 3/2") && c.contains("machine.pole_pairs = 6"),
+            "{c}"
+        );
+        assert!(likely_causes(std::f64::consts::SQRT_2, 4)
+            .unwrap()
+            .contains("rms"));
+        assert!(likely_causes(1.2345, 7).is_none());
+    }
+
     use super::*;
 
     #[test]

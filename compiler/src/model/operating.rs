@@ -201,7 +201,7 @@ impl<'m> Solver<'m> {
                         let phi = TAU * j as f64 / angles as f64;
                         match c {
                             0 => 1.0,
-                            _ if n % 2 == 0 && c == n - 1 => ((n / 2) as f64 * phi).cos(),
+                            _ if n.is_multiple_of(2) && c == n - 1 => ((n / 2) as f64 * phi).cos(),
                             _ if c % 2 == 1 => (c.div_ceil(2) as f64 * phi).cos(),
                             _ => ((c / 2) as f64 * phi).sin(),
                         }

@@ -14,7 +14,7 @@
 //!
 //! The rules are in `docs/numeric-contract.md` ("Error bounds").
 
-mod check;
+pub mod check;
 pub mod forms;
 mod narrow;
 pub mod params;
@@ -258,10 +258,11 @@ fn exact_frac(p: &Program, v: V) -> i32 {
         Op::Select {
             then, otherwise, ..
         } => f(*then).max(f(*otherwise)),
-        Op::Interp { table, params, .. } => match params {
-            Some(q) => params::interp_frac(&p.tables[*table], *q, p.basis_frac, p.weight_bits),
-            None => i32::MAX,
-        },
+        Op::Interp {
+            table,
+            params: Some(q),
+            ..
+        } => params::interp_frac(&p.tables[*table], *q, p.basis_frac, p.weight_bits),
         _ => i32::MAX,
     }
 }
@@ -663,7 +664,7 @@ pub fn over_budget(p: &Program) -> Vec<(String, f64, f64, &'static str)> {
         .into_iter()
         .filter_map(|b| {
             let lim = p.budget.of(b.budget)?;
-            (b.arithmetic > lim).then(|| (b.name, b.arithmetic, lim, b.unit))
+            (b.arithmetic > lim).then_some((b.name, b.arithmetic, lim, b.unit))
         })
         .collect()
 }
@@ -707,12 +708,31 @@ fn budget_error(p: &Program, over: &[(String, f64, f64, &'static str)]) -> Diagn
     if !worst.is_empty() {
         msg.push_str(&format!("; also over: {}", worst.join(", ")));
     }
-    let need = over
+    // every budget key that would have to change, each with the value that meets it
+    let mut keys: Vec<&'static str> = vec![];
+    for o in over {
+        let k = budget_key(p, &o.0);
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    let settings: Vec<String> = keys
         .iter()
-        .filter(|o| budget_key(p, &o.0) == key)
-        .map(|o| o.1)
-        .fold(0.0f64, f64::max);
-    msg.push_str(&format!("; `{key} = {}` would be met", round_up(need)));
+        .map(|&k| {
+            let need = over
+                .iter()
+                .filter(|o| budget_key(p, &o.0) == k)
+                .map(|o| o.1)
+                .fold(0.0f64, f64::max);
+            format!("`{k} = {}`", round_up(need))
+        })
+        .collect();
+    let them = if settings.len() > 1 {
+        format!("{} together", settings.join(" and "))
+    } else {
+        settings.join("")
+    };
+    msg.push_str(&format!("; {them} would be met"));
     if p.costs.word_bits < 32 {
         msg.push_str(", or 32-bit words (`target.word_bits = 32` or a 32-bit profile)");
     } else if !p.costs.mul_64 {

@@ -1,4 +1,4 @@
-//! The closed-loop scenarios of issue 7: the paper's experiments on the independent plant,
+//! The closed-loop scenarios: the paper's experiments on the independent plant,
 //! with metrics, time series and plots.
 //!
 //! Owns: the five scenarios ([`ripple`], [`harmonics`], [`step`], [`mismatch`], [`startup`]),
@@ -123,13 +123,7 @@ pub struct Bench<'c> {
 
 /// A spec error about `controller.emit`, located.
 fn emit_error(spec: &Spec, msg: &str) -> Diagnostic {
-    let d = Diagnostic::input(msg.to_string())
-        .file(&spec.path)
-        .field("controller.emit");
-    match pmsmc::spec::key_line(&spec.path, "controller.emit") {
-        Some(l) => d.line(l),
-        None => d,
-    }
+    spec.diagnostic("controller.emit", msg)
 }
 
 impl<'c> Bench<'c> {
