@@ -55,8 +55,13 @@ pub fn compile_with(
         }
     };
     let (spec, map, notes, model) = front(spec_path, edit, &mark)?;
-    let mut program =
-        controller::build(&spec, &model).map_err(|e| spec.locate(e, "target.table_bytes_max"))?;
+    let mut program = controller::build(&spec, &model).map_err(|e| {
+        let key = e
+            .field
+            .clone()
+            .unwrap_or_else(|| "target.table_bytes_max".to_string());
+        spec.locate(e, &key)
+    })?;
     mark("build (tables chosen)");
     quantize_against_spec(&spec, &model, &mut program)?;
     bounds_within_ranges(&spec, &model, &program)?;
@@ -73,7 +78,13 @@ pub fn compile_with(
 /// bounds yet): what `pmsmc ir --before-quantize` prints.
 pub fn build_program(spec_path: &Path) -> error::Result<ir::Program> {
     let (spec, _, _, model) = front(spec_path, |_| Ok(()), &|_: &str| {})?;
-    controller::build(&spec, &model).map_err(|e| spec.locate(e, "target.table_bytes_max"))
+    controller::build(&spec, &model).map_err(|e| {
+        let key = e
+            .field
+            .clone()
+            .unwrap_or_else(|| "target.table_bytes_max".to_string());
+        spec.locate(e, &key)
+    })
 }
 
 /// The front ends: the spec (changed by `edit`), the tables, the behavior model, the gains

@@ -695,6 +695,65 @@ fn syntax_error_and_unreadable_file() {
     );
 }
 
+/// `examples/pm270l8/mtpa.toml`, the example at the minimum-current reference, with its
+/// table file's path made absolute.
+fn base_mtpa() -> String {
+    let text =
+        std::fs::read_to_string(root().join("examples/pm270l8/mtpa.toml")).expect("example spec");
+    let csv = root().join("examples/pm270l8/data/psidq_theta.csv");
+    text.replacen(
+        "file = \"data/psidq_theta.csv\"",
+        &format!("file = \"{}\"", csv.to_string_lossy().replace('\\', "/")),
+        1,
+    )
+}
+
+/// The keys of the minimum-current reference: each refused where it does not apply or out
+/// of its range, located at its line.
+#[test]
+fn current_reference_keys() {
+    let m = base_mtpa();
+    let t = replace_line(&m, "current_max_a", "current_max_a = 250.0\nid_ref_a = 0.0");
+    let d = expect(
+        "mtpa-idref",
+        &t,
+        line_of(&t, "id_ref_a"),
+        "torque_controller.id_ref_a",
+    );
+    assert!(d.message.contains("remove it"), "{d}");
+    let t = replace_line(&m, "current_max_a", "current_max_a = 300.0");
+    let d = expect(
+        "mtpa-imax",
+        &t,
+        line_of(&t, "current_max_a"),
+        "torque_controller.current_max_a",
+    );
+    assert!(d.message.contains("250"), "{d}");
+    let t = replace_line(&m, "voltage_margin_pct", "voltage_margin_pct = 60.0");
+    expect(
+        "mtpa-margin",
+        &t,
+        line_of(&t, "voltage_margin_pct"),
+        "torque_controller.voltage_margin_pct",
+    );
+    let t = replace_line(&m, "current_reference =", "current_reference = \"mtpv\"");
+    expect(
+        "mtpa-kind",
+        &t,
+        line_of(&t, "current_reference"),
+        "torque_controller.current_reference",
+    );
+    // a key of "mtpa" with the constant reference
+    let t = replace_line(&m, "current_reference =", "id_ref_a = 0.0");
+    let d = expect(
+        "constant-imax",
+        &t,
+        line_of(&t, "current_max_a"),
+        "torque_controller.current_max_a",
+    );
+    assert!(d.message.contains("mtpa"), "{d}");
+}
+
 /// Every `key = value` of the example, inline-table entries and array elements included, is
 /// in the spec's spans at the line and column the text has it (found here by reading the
 /// lines, independently of the TOML parser).

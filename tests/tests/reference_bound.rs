@@ -160,3 +160,25 @@ fn reset_states_agree() {
         }
     }
 }
+
+/// `examples/pm270l8/mtpa.toml` (the example at the minimum-current reference) within the
+/// bound on 20,000 random vectors (the reference reads the same stored tables, so the
+/// tables' own interpolation is not in the difference; the solve is checked in `mtpa.rs`).
+#[test]
+fn mtpa_example_within_computed_bound_of_f64_reference() {
+    let spec =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/pm270l8/mtpa.toml");
+    let cmp = pmsmc::compile(&spec).unwrap_or_else(|e| panic!("{e}"));
+    assert!(cmp
+        .program
+        .nodes
+        .iter()
+        .any(|n| n.name.as_deref() == Some("id_mtpa")));
+    let worst = check_against_reference(&cmp, 20_000, 0x3f7a);
+    for (b, w) in bounds(&cmp.program).iter().zip(&worst) {
+        println!(
+            "{:<16} max |fixed - f64| = {w:.3e} {}  (bound {:.3e})",
+            b.name, b.unit, b.total
+        );
+    }
+}

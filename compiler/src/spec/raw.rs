@@ -183,6 +183,9 @@ pub(super) struct RawTorque {
     pub(super) ki_a_per_nm_s: f64,
     pub(super) id_ref_a: Option<f64>,
     pub(super) inversion: Option<bool>,
+    pub(super) current_reference: Option<String>,
+    pub(super) current_max_a: Option<f64>,
+    pub(super) voltage_margin_pct: Option<f64>,
 }
 
 #[derive(Deserialize)]

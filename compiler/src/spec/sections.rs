@@ -284,8 +284,10 @@ impl Cx<'_> {
             |x| x >= 0.0,
             "a gain >= 0 A/(Nm s)",
         )?;
+        let reference = self.current_reference(tc, ranges)?;
         let id = ranges.id;
         let id_ref = match tc.id_ref_a {
+            _ if reference != CurrentReference::Constant => 0.0,
             Some(x) => self.num(
                 x,
                 "torque_controller.id_ref_a",
@@ -311,7 +313,75 @@ impl Cx<'_> {
             kp,
             ki,
             id_ref,
+            reference,
             inversion: tc.inversion.unwrap_or(true),
+        }))
+    }
+
+    /// `torque_controller.current_reference` and the keys of `"mtpa"`.
+    fn current_reference(&self, tc: &RawTorque, ranges: &Ranges) -> Result<CurrentReference> {
+        let mtpa = self.choice(
+            tc.current_reference.as_ref(),
+            "torque_controller.current_reference",
+            &[("constant", false), ("mtpa", true)],
+            false,
+        )?;
+        if !mtpa {
+            let only = "applies to current_reference = \"mtpa\" only (the constant reference \
+                        is id_ref_a): remove it or set current_reference = \"mtpa\"";
+            for (v, key) in [
+                (tc.current_max_a, "current_max_a"),
+                (tc.voltage_margin_pct, "voltage_margin_pct"),
+            ] {
+                if v.is_some() {
+                    return Err(
+                        self.err(&format!("torque_controller.{key}"), format!("{key} {only}"))
+                    );
+                }
+            }
+            return Ok(CurrentReference::Constant);
+        }
+        if tc.id_ref_a.is_some() {
+            return Err(self.err(
+                "torque_controller.id_ref_a",
+                "with current_reference = \"mtpa\" the d-axis current comes from the behavior \
+                 model; id_ref_a is the constant reference's: remove it",
+            ));
+        }
+        let reach = (-ranges.id.lo).min(ranges.iq.hi);
+        let current_max = match tc.current_max_a {
+            Some(x) => self.num(
+                x,
+                "torque_controller.current_max_a",
+                |x| x > 0.0 && x <= reach,
+                &format!(
+                    "a current magnitude > 0 A within the declared ranges (at most \
+                     min(-ranges.id_a lo, ranges.iq_a hi) = {reach} A)"
+                ),
+            )?,
+            None if reach > 0.0 => reach,
+            None => {
+                return Err(self.err(
+                    "torque_controller.current_reference",
+                    format!(
+                        "the minimum-current reference needs negative d-axis and positive q-axis \
+                         currents, but ranges.id_a starts at {} A and ranges.iq_a ends at {} A; \
+                         widen the ranges",
+                        ranges.id.lo, ranges.iq.hi
+                    ),
+                ))
+            }
+        };
+        let voltage_margin = self.opt_num(
+            tc.voltage_margin_pct,
+            5.0,
+            "torque_controller.voltage_margin_pct",
+            |x| (0.0..50.0).contains(&x),
+            "a share of the voltage limit from 0 to under 50 %",
+        )? / 100.0;
+        Ok(CurrentReference::Mtpa(Mtpa {
+            current_max,
+            voltage_margin,
         }))
     }
 
