@@ -60,37 +60,50 @@ fn corners(axes: &[Axis], x: &[f64]) -> Vec<(usize, f64)> {
     out
 }
 
+/// The angle cell of a grid of `m` positions over `2pi/period` holding `phi`: (the
+/// position below, the one above, the fraction between them).
+fn angle_cell(m: usize, period: u32, phi: f64) -> (usize, usize, f64) {
+    if m > 1 {
+        let p = (phi * period as f64).rem_euclid(TAU) / TAU * m as f64;
+        let i = (p.floor() as usize).min(m - 1);
+        (i, (i + 1) % m, p - i as f64)
+    } else {
+        (0, 0, 0.0)
+    }
+}
+
+/// A grid's value from its corners `tc` (of nonzero weight) and its angle cell.
+fn grid_value(vals: &[f64], m: usize, tc: &[(usize, f64)], cell: (usize, usize, f64)) -> f64 {
+    let (t0, t1, wt) = cell;
+    tc.iter()
+        .map(|&(n, w)| {
+            let a = vals[n * m + t0];
+            let b = vals[n * m + t1];
+            w * (a + (b - a) * wt)
+        })
+        .sum()
+}
+
+/// The corners of `x` whose weight is not zero (a point on a node or a cell edge has some
+/// of zero weight, which are skipped).
+fn weighted_corners(axes: &[Axis], x: &[f64]) -> Vec<(usize, f64)> {
+    let mut c = corners(axes, x);
+    c.retain(|&(_, w)| w != 0.0);
+    c
+}
+
 impl Eval {
-    fn at(&self, x: &[f64], phi: f64) -> f64 {
+    /// The representation at the current point whose corners are `tc`
+    /// ([`weighted_corners`] of its axes), at angle `phi` whose series basis is `basis`
+    /// ([`spectral::basis_at`]).
+    fn at_corners(&self, tc: &[(usize, f64)], phi: f64, basis: &[(f64, f64)]) -> f64 {
         match self {
             Eval::Grid {
-                axes,
-                m,
-                period,
-                vals,
-            } => {
-                let (t0, t1, wt) = if *m > 1 {
-                    let p = (phi * *period as f64).rem_euclid(TAU) / TAU * *m as f64;
-                    let i = (p.floor() as usize).min(m - 1);
-                    (i, (i + 1) % m, p - i as f64)
-                } else {
-                    (0, 0, 0.0)
-                };
-                corners(axes, x)
-                    .into_iter()
-                    .filter(|&(_, w)| w != 0.0)
-                    .map(|(n, w)| {
-                        let a = vals[n * m + t0];
-                        let b = vals[n * m + t1];
-                        w * (a + (b - a) * wt)
-                    })
-                    .sum()
-            }
-            // corners of zero weight (a point on a node or cell edge) are skipped
-            Eval::Fourier { axes, coef } => corners(axes, x)
-                .into_iter()
-                .filter(|&(_, w)| w != 0.0)
-                .map(|(n, w)| w * spectral::eval(&coef[n], phi))
+                m, period, vals, ..
+            } => grid_value(vals, *m, tc, angle_cell(*m, *period, phi)),
+            Eval::Fourier { coef, .. } => tc
+                .iter()
+                .map(|&(n, w)| w * spectral::eval_at(&coef[n], basis))
                 .sum(),
         }
     }
@@ -203,10 +216,20 @@ fn node_errors(e: &Eval, f: &Field) -> (f64, f64) {
                 }
             }
         }
-        Eval::Grid { .. } => {
+        Eval::Grid {
+            axes,
+            m,
+            period,
+            vals,
+        } => {
+            let cells: Vec<_> = angles
+                .iter()
+                .map(|&phi| angle_cell(*m, *period, phi))
+                .collect();
             for (node, x) in node_points(&f.axes).iter().enumerate() {
-                for (a, &phi) in angles.iter().enumerate() {
-                    let d = e.at(x, phi) - want[node * na + a];
+                let tc = weighted_corners(axes, x);
+                for (a, &cell) in cells.iter().enumerate() {
+                    let d = grid_value(vals, *m, &tc, cell) - want[node * na + a];
                     mx = mx.max(d.abs());
                     ss += d * d;
                     cnt += 1;
@@ -218,18 +241,21 @@ fn node_errors(e: &Eval, f: &Field) -> (f64, f64) {
 }
 
 /// Max |repr - model| at the points `pts` (current) and the angles of samples `cs`.
-fn errors_at(
-    e: &Eval,
-    f: &Field,
-    pts: &[Vec<f64>],
-    cs: impl Iterator<Item = usize> + Clone,
-) -> f64 {
+fn errors_at(e: &Eval, f: &Field, pts: &[Vec<f64>], cs: impl Iterator<Item = usize>) -> f64 {
+    let n = f.theta.len;
+    let at: Vec<(f64, Vec<(f64, f64)>)> = cs
+        .map(|c| {
+            let phi = TAU * c as f64 / n as f64;
+            (phi, spectral::basis_at(n, phi))
+        })
+        .collect();
     let mut mx: f64 = 0.0;
     for x in pts {
         let mc = f.coef_at_current(x);
-        for c in cs.clone() {
-            let phi = TAU * c as f64 / f.theta.len as f64;
-            mx = mx.max((e.at(x, phi) - spectral::eval(&mc, phi)).abs());
+        let tc = weighted_corners(e.axes(), x);
+        for (phi, basis) in &at {
+            let v = e.at_corners(&tc, *phi, basis);
+            mx = mx.max((v - spectral::eval_at(&mc, basis)).abs());
         }
     }
     mx
@@ -242,34 +268,62 @@ fn curvature(c: &[f64]) -> f64 {
         .sum()
 }
 
-/// The grid candidate: the model on `src`'s current axes at `m` angle positions over one
-/// period `2pi/period` of the angle (every harmonic of the field a multiple of `period`),
-/// `bits` wide.
+/// The angle positions of a grid, `m` over one period `2pi/period`, each with its series
+/// basis for `n` samples.
+fn position_bases(n: usize, m: usize, period: u32) -> Vec<Vec<(f64, f64)>> {
+    let span = TAU / period as f64;
+    (0..m)
+        .map(|p| spectral::basis_at(n, span * p as f64 / m as f64))
+        .collect()
+}
+
+/// The series `coef` (one per node) at `m` angle positions over `2pi/period`, node-major.
+fn sample_all(coef: &[Vec<f64>], m: usize, period: u32) -> Vec<f64> {
+    let n = coef.first().map_or(0, Vec::len);
+    let bases = position_bases(n, m, period);
+    let mut v = Vec::with_capacity(coef.len() * m);
+    for c in coef {
+        v.extend(bases.iter().map(|b| spectral::eval_at(c, b)));
+    }
+    v
+}
+
+/// The unquantized values of a grid candidate: the model on `src`'s current axes at `m`
+/// angle positions over one period `2pi/period` of the angle (every harmonic of the field a
+/// multiple of `period`). Made once for every storage width tried.
+pub(super) struct GridValues {
+    m: usize,
+    period: u32,
+    vals: Vec<f64>,
+}
+
+impl GridValues {
+    pub(super) fn new(f: &Field, src: &Field, m: usize, period: u32) -> GridValues {
+        let n = f.theta.len;
+        let m = if n > 1 { m } else { 1 };
+        let period = if n > 1 { period.max(1) } else { 1 };
+        GridValues {
+            m,
+            period,
+            vals: sample_all(&src.coef, m, period),
+        }
+    }
+}
+
+/// The grid candidate of the values `gv` of `src`, `bits` wide.
 pub(super) fn grid(
     f: &Field,
     src: &Field,
-    m: usize,
-    period: u32,
+    gv: &GridValues,
     bits: u32,
     o: &Options,
     full: bool,
 ) -> Choice {
     let n = f.theta.len;
-    let m = if n > 1 { m } else { 1 };
-    let period = if n > 1 { period.max(1) } else { 1 };
+    let (m, period, vals) = (gv.m, gv.period, &gv.vals);
     let span = TAU / period as f64;
     let nodes = src.nodes();
-    let sample_all = |coef: &[Vec<f64>], m: usize| -> Vec<f64> {
-        let mut v = Vec::with_capacity(coef.len() * m);
-        for c in coef {
-            for p in 0..m {
-                v.push(spectral::eval(c, span * p as f64 / m as f64));
-            }
-        }
-        v
-    };
-    let vals = sample_all(&src.coef, m);
-    let (lo, hi) = min_max(&vals);
+    let (lo, hi) = min_max(vals);
     let fmt = fmt_for(bits, lo, hi);
     let raw: Vec<i64> = vals.iter().map(|&v| fmt.quantize(v)).collect();
     let deq: Vec<f64> = raw.iter().map(|&r| fmt.to_f64(r)).collect();
@@ -288,18 +342,22 @@ pub(super) fn grid(
     } else {
         vec![]
     };
+    let bases = if full {
+        position_bases(n, m, period)
+    } else {
+        vec![]
+    };
     for x in pts {
         let mc = f.coef_at_current(&x);
         let tc = corners(e.axes(), &x);
-        for p in 0..m {
-            let phi = span * p as f64 / m as f64;
+        let chord = if m > 1 {
+            (span / m as f64).powi(2) / 8.0 * curvature(&mc)
+        } else {
+            0.0
+        };
+        for (p, basis) in bases.iter().enumerate() {
             let v: f64 = tc.iter().map(|&(k, w)| w * deq[k * m + p]).sum();
-            let d = (v - spectral::eval(&mc, phi)).abs();
-            let chord = if m > 1 {
-                (span / m as f64).powi(2) / 8.0 * curvature(&mc)
-            } else {
-                0.0
-            };
+            let d = (v - spectral::eval_at(&mc, basis)).abs();
             bound = bound.max(d + chord);
         }
     }
@@ -308,9 +366,9 @@ pub(super) fn grid(
         None
     } else if n > 1 && m % 2 == 0 && m * period as usize == n {
         // A grid at the FEA's own angles: the same grid on the even ones.
+        // (the values at the even positions: the series at the same angles)
         let half: Vec<f64> = (0..nodes)
-            .flat_map(|node| (0..m / 2).map(move |p| (node, p)))
-            .map(|(node, p)| spectral::eval(&src.coef[node], span * (2 * p) as f64 / m as f64))
+            .flat_map(|node| (0..m / 2).map(move |p| vals[node * m + 2 * p]))
             .collect();
         let h = Eval::Grid {
             axes: src.axes.clone(),
@@ -326,7 +384,7 @@ pub(super) fn grid(
             axes: src.axes.clone(),
             m,
             period,
-            vals: sample_all(&reduced, m),
+            vals: sample_all(&reduced, m, period),
         };
         Some(errors_at(&h, f, &node_points(&f.axes), (1..n).step_by(2)))
     } else {
@@ -339,7 +397,7 @@ pub(super) fn grid(
             axes: g.axes.clone(),
             m,
             period,
-            vals: sample_all(&g.coef, m),
+            vals: sample_all(&g.coef, m, period),
         })
     };
     let dims = src.axes.len() + usize::from(m > 1);
@@ -437,8 +495,7 @@ fn held_out_nodes(f: &Field, make: impl Fn(&Field) -> Eval) -> Option<f64> {
     let g = Field {
         axes: axes.clone(),
         coef,
-        test_cache: Default::default(),
-        basis_cache: Default::default(),
+        cache: Default::default(),
         ..f.clone()
     };
     let e = make(&g);

@@ -34,10 +34,17 @@ pub struct Field {
     pub theta: AngleAxis,
     /// Per node, the series coefficients (layout of `model::spectral`), `theta.len` each.
     pub coef: Vec<Vec<f64>>,
-    /// The model at the test angles, computed once per field.
-    pub test_cache: std::sync::OnceLock<std::sync::Arc<Vec<f64>>>,
-    /// The basis rows of the test angles, computed once per field.
-    pub basis_cache: std::sync::OnceLock<std::sync::Arc<Vec<Vec<f64>>>>,
+    /// What the measurements compute once per field (`Default::default()` for a new one).
+    pub cache: FieldCache,
+}
+
+/// The values a field's measurements share, computed on first use: the model at the test
+/// angles, the basis rows of the test angles, the largest |value| at the samples.
+#[derive(Clone, Debug, Default)]
+pub struct FieldCache {
+    test: std::sync::OnceLock<std::sync::Arc<Vec<f64>>>,
+    basis: std::sync::OnceLock<std::sync::Arc<Vec<Vec<f64>>>>,
+    max_abs: std::sync::OnceLock<f64>,
 }
 
 impl Field {
@@ -85,12 +92,17 @@ impl Field {
     }
     /// The model at every current node and [`fit::test_angles`], node-major (cached).
     fn model_at_test_angles(&self) -> std::sync::Arc<Vec<f64>> {
-        self.test_cache
+        self.cache
+            .test
             .get_or_init(|| {
-                let angles = fit::test_angles(self.theta.len);
-                let mut v = Vec::with_capacity(self.nodes() * angles.len());
+                let n = self.theta.len;
+                let bases: Vec<_> = fit::test_angles(n)
+                    .into_iter()
+                    .map(|phi| spectral::basis_at(n, phi))
+                    .collect();
+                let mut v = Vec::with_capacity(self.nodes() * bases.len());
                 for c in &self.coef {
-                    v.extend(angles.iter().map(|&phi| spectral::eval(c, phi)));
+                    v.extend(bases.iter().map(|b| spectral::eval_at(c, b)));
                 }
                 std::sync::Arc::new(v)
             })
@@ -98,7 +110,8 @@ impl Field {
     }
     /// The basis rows of the test angles (cached).
     fn test_basis(&self) -> std::sync::Arc<Vec<Vec<f64>>> {
-        self.basis_cache
+        self.cache
+            .basis
             .get_or_init(|| {
                 let n = self.theta.len;
                 std::sync::Arc::new(
@@ -110,15 +123,19 @@ impl Field {
             })
             .clone()
     }
-    /// Largest |value| at the samples.
+    /// Largest |value| at the samples (cached).
     pub fn max_abs(&self) -> f64 {
-        let mut m: f64 = 0.0;
-        for n in 0..self.nodes() {
-            for c in 0..self.theta.len {
-                m = m.max(self.sample(n, c).abs());
+        *self.cache.max_abs.get_or_init(|| {
+            let n = self.theta.len;
+            let bases: Vec<_> = (0..n).map(|c| spectral::basis_at(n, self.phi(c))).collect();
+            let mut m: f64 = 0.0;
+            for coef in &self.coef {
+                for b in &bases {
+                    m = m.max(spectral::eval_at(coef, b).abs());
+                }
             }
-        }
-        m
+            m
+        })
     }
     /// The field at arbitrary fractional node positions (one per axis, clamped): the
     /// bilinear interpolation of the node series.
@@ -172,8 +189,7 @@ impl Field {
         Field {
             axes,
             coef,
-            test_cache: Default::default(),
-            basis_cache: Default::default(),
+            cache: Default::default(),
             ..self.clone()
         }
     }
@@ -198,8 +214,7 @@ impl Field {
             axes: rest,
             theta: self.theta.clone(),
             coef,
-            test_cache: Default::default(),
-            basis_cache: Default::default(),
+            cache: Default::default(),
         }
     }
 }
@@ -350,7 +365,14 @@ impl Candidates {
                 } else {
                     f.resampled(axes.clone())
                 };
-                fit::grid(f, &src, *m, *g, *bits, o, true)
+                fit::grid(
+                    f,
+                    &src,
+                    &fit::GridValues::new(f, &src, *m, *g),
+                    *bits,
+                    o,
+                    true,
+                )
             }
             Recipe::Fourier(axes, hs, hb) => {
                 let src = if axes == &f.axes {
@@ -391,9 +413,10 @@ pub fn candidates(f: &Field, o: &Options) -> Candidates {
     if o.fea_grid {
         let mut made: Vec<(Choice, Recipe)> = vec![];
         let n = f.theta.len;
+        let gv = fit::GridValues::new(f, f, n, 1);
         for &bits in &widths {
             made.push((
-                fit::grid(f, f, n, 1, bits, o, false),
+                fit::grid(f, f, &gv, bits, o, false),
                 Recipe::Grid(f.axes.clone(), n, 1, bits),
             ));
         }
@@ -438,9 +461,10 @@ pub fn candidates(f: &Field, o: &Options) -> Candidates {
             positions.extend([2 * per, 3 * per, 4 * per]);
         }
         for &m in &positions {
+            let gv = fit::GridValues::new(f, &src, m, g);
             for &bits in &widths {
                 made.push((
-                    fit::grid(f, &src, m, g, bits, o, false),
+                    fit::grid(f, &src, &gv, bits, o, false),
                     Recipe::Grid(axes.clone(), m, g, bits),
                 ));
             }
@@ -513,7 +537,14 @@ pub fn plain_grid(f: &Field, bits: u32) -> Choice {
         max_bits: bits,
         ..Options::default()
     };
-    fit::grid(f, f, f.theta.len, 1, bits, &o, true)
+    fit::grid(
+        f,
+        f,
+        &fit::GridValues::new(f, f, f.theta.len, 1),
+        bits,
+        &o,
+        true,
+    )
 }
 
 /// A grid over one period of the field's angle dependence ([`Field::period`]) with `m`
@@ -523,7 +554,14 @@ pub fn periodic_grid(f: &Field, m: usize, bits: u32) -> Choice {
         max_bits: bits,
         ..Options::default()
     };
-    fit::grid(f, f, m, f.period(), bits, &o, true)
+    fit::grid(
+        f,
+        f,
+        &fit::GridValues::new(f, f, m, f.period()),
+        bits,
+        &o,
+        true,
+    )
 }
 
 /// A Fourier representation with exactly the harmonics `orders` (0 included or not, it is

@@ -148,8 +148,7 @@ impl<'m> Lookups<'m> {
             axes: vec![m.id.clone(), m.iq.clone()],
             theta: m.theta.clone(),
             coef: q.coef.clone(),
-            test_cache: Default::default(),
-            basis_cache: Default::default(),
+            cache: Default::default(),
         };
         self.regs.push(Registered {
             name: name.to_string(),

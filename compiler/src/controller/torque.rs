@@ -148,8 +148,7 @@ pub fn inverse(model: &BehaviorModel, id_star: f64, t_lo: f64, t_hi: f64) -> com
         axes: vec![axis],
         theta: model.theta.clone(),
         coef,
-        test_cache: Default::default(),
-        basis_cache: Default::default(),
+        cache: Default::default(),
     }
 }
 

@@ -91,6 +91,41 @@ pub fn eval(c: &[f64], phi: f64) -> f64 {
     s
 }
 
+/// The cosines and sines of harmonics `1 ..= n/2` at angle `phi`, by the recurrence of
+/// [`eval`]: what [`eval_at`] takes to evaluate many series of `n` samples at one angle
+/// without the sine, cosine and rotations of each (the same numbers, bit for bit).
+pub fn basis_at(n: usize, phi: f64) -> Vec<(f64, f64)> {
+    if n < 2 {
+        return vec![];
+    }
+    let (s1, c1) = phi.sin_cos();
+    let (mut sk, mut ck) = (0.0f64, 1.0f64);
+    (1..=n / 2)
+        .map(|_| {
+            let t = ck * c1 - sk * s1;
+            sk = sk * c1 + ck * s1;
+            ck = t;
+            (ck, sk)
+        })
+        .collect()
+}
+
+/// [`eval`] of `c` at the angle of `basis` ([`basis_at`] for `c.len()` samples): the same
+/// value, bit for bit.
+pub fn eval_at(c: &[f64], basis: &[(f64, f64)]) -> f64 {
+    let n = c.len();
+    let mut s = c.first().copied().unwrap_or(0.0);
+    if n < 2 {
+        return s;
+    }
+    debug_assert_eq!(basis.len(), n / 2);
+    for (k, &(ck, sk)) in (1..=n / 2).zip(basis) {
+        let (a, b) = pair(c, k);
+        s += a * ck + b * sk;
+    }
+    s
+}
+
 /// Zero every harmonic that is not a multiple of `g` (the machine's symmetry: a quantity
 /// derived from the fluxes sample by sample, such as the inverse inductance, has only the
 /// multiples of the fluxes' base harmonic; the others are aliases of its higher harmonics on
@@ -212,6 +247,24 @@ mod tests {
         }
         assert!((amplitude(&c, 6) - 0.4).abs() < 1e-12);
         assert!((amplitude(&c, 12) - 0.2).abs() < 1e-12);
+    }
+
+    /// The cached basis gives what `eval` gives, bit for bit (odd and even sample counts).
+    #[test]
+    fn eval_at_is_eval_bit_for_bit() {
+        for n in [1usize, 2, 7, 36, 65, 128] {
+            let c: Vec<f64> = (0..n)
+                .map(|j| ((j * 7 + 3) as f64).sin() / (1 + j) as f64)
+                .collect();
+            for j in 0..40 {
+                let p = j as f64 * 0.377 - 3.0;
+                assert_eq!(
+                    eval_at(&c, &basis_at(n, p)).to_bits(),
+                    eval(&c, p).to_bits(),
+                    "n {n}"
+                );
+            }
+        }
     }
 
     #[test]
