@@ -191,31 +191,12 @@ fn node_errors(e: &Eval, f: &Field) -> (f64, f64) {
     let angles = test_angles(f.theta.len);
     let na = angles.len();
     match e {
-        Eval::Fourier { axes, coef } => {
-            // the series at a node point is a weighted sum of the stored nodes' series: sum
-            // the coefficients first, then evaluate only the nonzero ones at every angle
-            let rows = f.test_basis();
-            let n = f.theta.len;
-            for (node, x) in node_points(&f.axes).iter().enumerate() {
-                let mut c = vec![0.0; n];
-                for (k, w) in corners(axes, x) {
-                    if w != 0.0 {
-                        for (a, b) in c.iter_mut().zip(&coef[k]) {
-                            *a += w * b;
-                        }
-                    }
-                }
-                let nz: Vec<usize> = (0..n).filter(|&j| c[j] != 0.0).collect();
-                for a in 0..na {
-                    let r = &rows[a];
-                    let v: f64 = nz.iter().map(|&j| c[j] * r[j]).sum();
-                    let d = v - want[node * na + a];
-                    mx = mx.max(d.abs());
-                    ss += d * d;
-                    cnt += 1;
-                }
-            }
-        }
+        Eval::Fourier { axes, coef } => fourier_differences(axes, coef, f, |d| {
+            mx = mx.max(d.abs());
+            ss += d * d;
+            cnt += 1;
+            true
+        }),
         Eval::Grid {
             axes,
             m,
@@ -238,6 +219,40 @@ fn node_errors(e: &Eval, f: &Field) -> (f64, f64) {
         }
     }
     (mx, (ss / cnt.max(1) as f64).sqrt())
+}
+
+/// The differences of a Fourier representation (`coef` on `axes`) from the model at every
+/// current node and test angle of `f`, node-major, handed to `visit` until it returns false.
+fn fourier_differences(
+    axes: &[Axis],
+    coef: &[Vec<f64>],
+    f: &Field,
+    mut visit: impl FnMut(f64) -> bool,
+) {
+    let want = f.model_at_test_angles();
+    let na = test_angles(f.theta.len).len();
+    // the series at a node point is a weighted sum of the stored nodes' series: sum the
+    // coefficients first, then evaluate only the nonzero ones at every angle
+    let rows = f.test_basis();
+    let n = f.theta.len;
+    for (node, x) in node_points(&f.axes).iter().enumerate() {
+        let mut c = vec![0.0; n];
+        for (k, w) in corners(axes, x) {
+            if w != 0.0 {
+                for (a, b) in c.iter_mut().zip(&coef[k]) {
+                    *a += w * b;
+                }
+            }
+        }
+        let nz: Vec<usize> = (0..n).filter(|&j| c[j] != 0.0).collect();
+        for a in 0..na {
+            let r = &rows[a];
+            let v: f64 = nz.iter().map(|&j| c[j] * r[j]).sum();
+            if !visit(v - want[node * na + a]) {
+                return;
+            }
+        }
+    }
 }
 
 /// Max |repr - model| at the points `pts` (current) and the angles of samples `cs`.
@@ -540,22 +555,39 @@ pub(super) fn harmonic_sets(src: &Field, limit: f64) -> Vec<Vec<usize>> {
     // The truncation error at the samples, kept incrementally: per node the residual of the
     // series less its mean and the harmonics kept so far (O(nodes n) per harmonic added,
     // where re-evaluating every truncated series would be O(nodes n^2)).
+    // the cosine and sine of every multiple of 2pi/n, by its residue mod n
+    let trig: Vec<(f64, f64)> = (0..n)
+        .map(|r| {
+            let ph = std::f64::consts::TAU * r as f64 / n as f64;
+            (ph.cos(), ph.sin())
+        })
+        .collect();
     let harmonic_at = |c: &[f64], k: usize, m: usize| -> f64 {
         let (a, b) = spectral::pair(c, k);
-        let ph = std::f64::consts::TAU * ((k * m) % n) as f64 / n as f64;
-        a * ph.cos() + b * ph.sin()
+        let (cos, sin) = trig[(k * m) % n];
+        a * cos + b * sin
     };
+    let bases = spectral::sample_bases(n);
     let mut residual: Vec<Vec<f64>> = src
         .coef
         .iter()
-        .map(|c| spectral::samples(c).iter().map(|v| v - c[0]).collect())
+        .map(|c| {
+            spectral::samples_at(c, &bases)
+                .iter()
+                .map(|v| v - c[0])
+                .collect()
+        })
         .collect();
     let residual_max = |r: &[Vec<f64>]| r.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
     let trunc_err = |keep: &[usize]| -> f64 {
         let mut mx: f64 = 0.0;
         for c in &src.coef {
             let t = spectral::truncate(c, keep);
-            for (a, b) in spectral::samples(&t).iter().zip(spectral::samples(c)) {
+            let (st, sc) = (
+                spectral::samples_at(&t, &bases),
+                spectral::samples_at(c, &bases),
+            );
+            for (a, b) in st.iter().zip(sc) {
                 mx = mx.max((a - b).abs());
             }
         }
@@ -960,15 +992,14 @@ pub(crate) fn storage_note(r: &TableRepr) -> String {
     }
 }
 
-/// The error of the field resampled on `axes` (exact numbers, every harmonic) at the
-/// field's nodes and samples: a lower bound of every representation on that grid.
-pub(super) fn resample_error(f: &Field, src: &Field) -> f64 {
-    node_errors(
-        &Eval::Fourier {
-            axes: src.axes.clone(),
-            coef: src.coef.clone(),
-        },
-        f,
-    )
-    .0
+/// Whether the error of the field resampled on `src`'s axes (exact numbers, every
+/// harmonic) at the field's nodes and test angles exceeds `limit` (that error is a lower
+/// bound of every representation on that grid); stops at the first point beyond it.
+pub(super) fn resample_exceeds(f: &Field, src: &Field, limit: f64) -> bool {
+    let mut over = false;
+    fourier_differences(&src.axes, &src.coef, f, |d| {
+        over = d.abs() > limit;
+        !over
+    });
+    over
 }

@@ -448,7 +448,7 @@ pub fn candidates(f: &Field, o: &Options) -> Candidates {
         } else {
             f.resampled(axes.clone())
         };
-        if axes != &f.axes && fit::resample_error(f, &src) > limit {
+        if axes != &f.axes && fit::resample_exceeds(f, &src, limit) {
             continue;
         }
         let n = f.theta.len;

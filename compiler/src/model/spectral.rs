@@ -110,6 +110,18 @@ pub fn basis_at(n: usize, phi: f64) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// [`basis_at`] at each of the `n` sample angles `m 2pi/n` (what [`samples_at`] takes).
+pub fn sample_bases(n: usize) -> Vec<Vec<(f64, f64)>> {
+    (0..n)
+        .map(|m| basis_at(n, TAU * m as f64 / n as f64))
+        .collect()
+}
+
+/// [`samples`] of `c` with the bases of [`sample_bases`] (the same numbers, bit for bit).
+pub fn samples_at(c: &[f64], bases: &[Vec<(f64, f64)>]) -> Vec<f64> {
+    bases.iter().map(|b| eval_at(c, b)).collect()
+}
+
 /// [`eval`] of `c` at the angle of `basis` ([`basis_at`] for `c.len()` samples): the same
 /// value, bit for bit.
 pub fn eval_at(c: &[f64], basis: &[(f64, f64)]) -> f64 {
