@@ -328,6 +328,35 @@ fn fmt_for(bits: u32, lo: f64, hi: f64) -> Format {
     Format::fitting(bits, lo, hi).unwrap_or(Format::new(bits, 0))
 }
 
+/// What the ranking needs of a candidate: its stored numbers are dropped once measured
+/// ([`Candidates::finish`] makes the chosen one again from its [`Recipe`]), so that the
+/// candidates of a large map do not hold every table tried.
+#[derive(Clone, Debug)]
+struct Made {
+    bytes: usize,
+    cost: Lookup,
+    desc: String,
+    node_max: f64,
+    /// A grid at the FEA's own angle positions, or a grid without an angle axis: what the
+    /// fallback may be.
+    fallback_ok: bool,
+}
+
+impl Made {
+    fn of(c: Choice, f: &Field) -> Made {
+        Made {
+            bytes: c.bytes(),
+            node_max: c.error.node_max,
+            fallback_ok: matches!(c.repr, TableRepr::Grid { .. })
+                && c.theta
+                    .as_ref()
+                    .is_none_or(|t| t.len * t.period as usize == f.theta.len),
+            cost: c.cost,
+            desc: c.desc,
+        }
+    }
+}
+
 /// The representations of one field that meet the table budget, in the order of `o.prefer`
 /// (the first is what [`choose`] returns), measured at the current nodes and test angles;
 /// the chosen one is measured in full (sound bound, held-out errors) by [`Candidates::finish`].
@@ -335,7 +364,7 @@ fn fmt_for(bits: u32, lo: f64, hi: f64) -> Format {
 pub struct Candidates {
     field: Field,
     opts: Options,
-    made: Vec<(Choice, Recipe)>,
+    made: Vec<(Made, Recipe)>,
     /// Indices into `made` of the passing candidates, best first; empty when none passes.
     pub passing: Vec<usize>,
     /// The fallback when none passes: the most accurate grid at the FEA's positions.
@@ -346,7 +375,7 @@ impl Candidates {
     /// (bytes, estimated instructions per lookup) of passing candidate `k`.
     pub fn cost(&self, k: usize) -> (usize, f64) {
         let c = &self.made[self.passing[k]].0;
-        (c.bytes(), c.cost.instructions)
+        (c.bytes, c.cost.instructions)
     }
     pub fn desc(&self, k: usize) -> &str {
         &self.made[self.passing[k]].0.desc
@@ -391,9 +420,7 @@ impl Candidates {
                 let c = &self.made[i].0;
                 format!(
                     "{} bytes, ~{:.0} instr: {}",
-                    c.bytes(),
-                    c.cost.instructions,
-                    c.desc
+                    c.bytes, c.cost.instructions, c.desc
                 )
             })
             .collect();
@@ -411,15 +438,9 @@ pub fn candidates(f: &Field, o: &Options) -> Candidates {
         .collect();
     let mut grids: Vec<Vec<Axis>> = vec![f.axes.clone()];
     if o.fea_grid {
-        let mut made: Vec<(Choice, Recipe)> = vec![];
+        let mut made: Vec<(Made, Recipe)> = vec![];
         let n = f.theta.len;
         let gv = fit::GridValues::new(f, f, n, 1);
-        for &bits in &widths {
-            made.push((
-                fit::grid(f, f, &gv, bits, o, false),
-                Recipe::Grid(f.axes.clone(), n, 1, bits),
-            ));
-        }
         // a word-length optimizer looks at the stored values only: the narrowest width
         // whose rounding (half an LSB) meets the budget; the errors between the FEA angles
         // (the linear interpolation of the harmonics) are reported, not optimized
@@ -427,9 +448,15 @@ pub fn candidates(f: &Field, o: &Options) -> Candidates {
             TableRepr::Grid { fmt, .. } => fmt.lsb() / 2.0,
             _ => f64::INFINITY,
         };
-        let k = (0..made.len())
-            .find(|&i| rounding(&made[i].0) <= limit)
-            .unwrap_or(made.len() - 1);
+        let mut k = None;
+        for &bits in &widths {
+            let c = fit::grid(f, f, &gv, bits, o, false);
+            if k.is_none() && rounding(&c) <= limit {
+                k = Some(made.len());
+            }
+            made.push((Made::of(c, f), Recipe::Grid(f.axes.clone(), n, 1, bits)));
+        }
+        let k = k.unwrap_or(made.len() - 1);
         return Candidates {
             field: f.clone(),
             opts: *o,
@@ -441,7 +468,7 @@ pub fn candidates(f: &Field, o: &Options) -> Candidates {
     if o.allow_coarse {
         grids.extend(fit::coarser_grids(&f.axes));
     }
-    let mut made: Vec<(Choice, Recipe)> = vec![];
+    let mut made: Vec<(Made, Recipe)> = vec![];
     for axes in &grids {
         let src = if axes == &f.axes {
             f.clone()
@@ -464,7 +491,7 @@ pub fn candidates(f: &Field, o: &Options) -> Candidates {
             let gv = fit::GridValues::new(f, &src, m, g);
             for &bits in &widths {
                 made.push((
-                    fit::grid(f, &src, &gv, bits, o, false),
+                    Made::of(fit::grid(f, &src, &gv, bits, o, false), f),
                     Recipe::Grid(axes.clone(), m, g, bits),
                 ));
             }
@@ -476,7 +503,7 @@ pub fn candidates(f: &Field, o: &Options) -> Candidates {
                         continue;
                     }
                     made.push((
-                        fit::fourier(f, &src, &hs, hb, o, false),
+                        Made::of(fit::fourier(f, &src, &hs, hb, o, false), f),
                         Recipe::Fourier(axes.clone(), hs.clone(), hb),
                     ));
                 }
@@ -487,11 +514,11 @@ pub fn candidates(f: &Field, o: &Options) -> Candidates {
 }
 
 /// The candidates `made` of `f`, the passing ones ranked by `o.prefer`.
-fn rank(f: &Field, o: &Options, made: Vec<(Choice, Recipe)>, limit: f64) -> Candidates {
-    let ok = |c: &Choice| c.error.node_max <= limit && c.error.node_max.is_finite();
-    let key = |c: &Choice| match o.prefer {
-        Prefer::Size => (c.bytes() as f64, c.cost.instructions),
-        Prefer::Speed => (c.cost.instructions, c.bytes() as f64),
+fn rank(f: &Field, o: &Options, made: Vec<(Made, Recipe)>, limit: f64) -> Candidates {
+    let ok = |c: &Made| c.node_max <= limit && c.node_max.is_finite();
+    let key = |c: &Made| match o.prefer {
+        Prefer::Size => (c.bytes as f64, c.cost.instructions),
+        Prefer::Speed => (c.cost.instructions, c.bytes as f64),
     };
     let mut passing: Vec<usize> = (0..made.len()).filter(|&i| ok(&made[i].0)).collect();
     passing.sort_by(|&a, &b| {
@@ -500,19 +527,8 @@ fn rank(f: &Field, o: &Options, made: Vec<(Choice, Recipe)>, limit: f64) -> Cand
             .unwrap_or(std::cmp::Ordering::Equal)
     });
     let fallback = (0..made.len())
-        .filter(|&i| {
-            let c = &made[i].0;
-            c.theta.as_ref().map(|t| t.len * t.period as usize) == Some(f.theta.len)
-                || c.theta.is_none()
-        })
-        .filter(|&i| matches!(made[i].0.repr, TableRepr::Grid { .. }))
-        .min_by(|&a, &b| {
-            made[a]
-                .0
-                .error
-                .node_max
-                .total_cmp(&made[b].0.error.node_max)
-        })
+        .filter(|&i| made[i].0.fallback_ok)
+        .min_by(|&a, &b| made[a].0.node_max.total_cmp(&made[b].0.node_max))
         .expect("a grid candidate exists");
     Candidates {
         field: f.clone(),

@@ -221,9 +221,10 @@ impl Quantity {
         coef: Vec<Vec<f64>>,
     ) -> Quantity {
         let mut samples = Grid3::zeros(name, unit, dims);
+        let bases = spectral::sample_bases(dims[2]);
         for a in 0..dims[0] {
             for b in 0..dims[1] {
-                for (c, v) in spectral::samples(&coef[a * dims[1] + b])
+                for (c, v) in spectral::samples_at(&coef[a * dims[1] + b], &bases)
                     .into_iter()
                     .enumerate()
                 {
@@ -397,9 +398,10 @@ fn residual(q: &Quantity, keep: &[usize]) -> (f64, [usize; 3]) {
     let [n0, n1, _] = q.dims();
     let mx = q.max_abs().max(f64::MIN_POSITIVE);
     let mut worst = (0.0, [0, 0, 0]);
+    let bases = spectral::sample_bases(q.dims()[2]);
     for a in 0..n0 {
         for b in 0..n1 {
-            let t = spectral::samples(&spectral::truncate(q.node(a, b), keep));
+            let t = spectral::samples_at(&spectral::truncate(q.node(a, b), keep), &bases);
             for (c, v) in t.iter().enumerate() {
                 let e = (v - q.samples.at(a, b, c)).abs() / mx;
                 if e > worst.0 {

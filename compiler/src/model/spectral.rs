@@ -23,13 +23,20 @@ pub fn dft(x: &[f64]) -> Vec<f64> {
     }
     let nf = n as f64;
     c[0] = x.iter().sum::<f64>() / nf;
+    // exact reduction of k m mod n keeps the angles small and the sums accurate: the cosine
+    // and sine of each residue, once
+    let trig: Vec<(f64, f64)> = (0..n)
+        .map(|r| {
+            let ph = TAU * r as f64 / nf;
+            (ph.cos(), ph.sin())
+        })
+        .collect();
     for k in 1..=(n - 1) / 2 {
         let (mut a, mut b) = (0.0, 0.0);
         for (m, &v) in x.iter().enumerate() {
-            // exact reduction of k m mod n keeps the angles small and the sums accurate
-            let ph = TAU * ((k * m) % n) as f64 / nf;
-            a += v * ph.cos();
-            b += v * ph.sin();
+            let (cos, sin) = trig[(k * m) % n];
+            a += v * cos;
+            b += v * sin;
         }
         c[2 * k - 1] = 2.0 * a / nf;
         c[2 * k] = 2.0 * b / nf;
