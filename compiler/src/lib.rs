@@ -15,6 +15,7 @@ pub mod interp;
 pub mod ir;
 pub mod model;
 pub mod output;
+pub mod progress;
 pub mod quantize;
 pub mod report;
 pub mod spec;
@@ -47,18 +48,34 @@ pub fn compile_with(
     spec_path: &Path,
     edit: impl FnOnce(&mut spec::Spec) -> error::Result<()>,
 ) -> error::Result<Compiled> {
+    compile_reporting(spec_path, edit, &progress::Silent)
+}
+
+/// [`compile_with`], reporting its stages and tables to `progress` as it goes (the CLI's
+/// progress bar). With the environment variable `PMSMC_TIMING` set, each stage's end time
+/// goes to stderr too.
+pub fn compile_reporting(
+    spec_path: &Path,
+    edit: impl FnOnce(&mut spec::Spec) -> error::Result<()>,
+    progress: &dyn progress::Progress,
+) -> error::Result<Compiled> {
     let t0 = std::time::Instant::now();
     let timing = std::env::var_os("PMSMC_TIMING").is_some();
-    let mark = |what: &str| {
+    let mark = |done: &str, next: Option<&str>| {
         if timing {
-            eprintln!("timing: {what} at {:.3} s", t0.elapsed().as_secs_f64());
+            eprintln!("timing: {done} at {:.3} s", t0.elapsed().as_secs_f64());
+        }
+        if let Some(n) = next {
+            progress.event(progress::Event::Stage(n));
         }
     };
+    progress.event(progress::Event::Stage("reading the tables"));
     let (spec, map, notes, model) = front(spec_path, edit, &mark)?;
-    let mut program =
-        controller::build(&spec, &model).map_err(|e| spec.locate(e, "target.table_bytes_max"))?;
-    mark("build (tables chosen)");
+    let mut program = controller::build_reporting(&spec, &model, progress)
+        .map_err(|e| spec.locate(e, "target.table_bytes_max"))?;
+    mark("build (tables chosen)", Some("quantizing"));
     quantize_against_spec(&spec, &model, &mut program)?;
+    mark("quantize", None);
     bounds_within_ranges(&spec, &model, &program)?;
     Ok(Compiled {
         spec,
@@ -72,7 +89,7 @@ pub fn compile_with(
 /// The spec's program as the builder makes it, before `quantize` (no formats, ranges or
 /// bounds yet): what `pmsmc ir --before-quantize` prints.
 pub fn build_program(spec_path: &Path) -> error::Result<ir::Program> {
-    let (spec, _, _, model) = front(spec_path, |_| Ok(()), &|_: &str| {})?;
+    let (spec, _, _, model) = front(spec_path, |_| Ok(()), &|_: &str, _: Option<&str>| {})?;
     controller::build(&spec, &model).map_err(|e| spec.locate(e, "target.table_bytes_max"))
 }
 
@@ -82,7 +99,7 @@ pub fn build_program(spec_path: &Path) -> error::Result<ir::Program> {
 fn front(
     spec_path: &Path,
     edit: impl FnOnce(&mut spec::Spec) -> error::Result<()>,
-    mark: &dyn Fn(&str),
+    mark: &dyn Fn(&str, Option<&str>),
 ) -> error::Result<(
     spec::Spec,
     model::FluxMap,
@@ -92,9 +109,9 @@ fn front(
     let (mut spec, ingest_options) = spec::load_all(spec_path)?;
     edit(&mut spec)?;
     let (map, mut notes) = ingest::load(&spec, &ingest_options)?;
-    mark("ingest");
+    mark("ingest", Some("deriving the behavior model"));
     let model = model::BehaviorModel::derive_with(&map, spec.pole_pairs, &spec.model)?;
-    mark("model");
+    mark("model", Some("choosing the tables"));
     spec::check_gains(&spec, &model)?;
     spec::check_magnitudes(&spec, &model)?;
     notes.extend(spec::torque_reach(&spec, &model));

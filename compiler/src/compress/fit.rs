@@ -298,7 +298,7 @@ fn sample_all(coef: &[Vec<f64>], m: usize, period: u32) -> Vec<f64> {
     let bases = position_bases(n, m, period);
     let mut v = Vec::with_capacity(coef.len() * m);
     for c in coef {
-        v.extend(bases.iter().map(|b| spectral::eval_at(c, b)));
+        spectral::eval_many(c, &bases, &mut v);
     }
     v
 }

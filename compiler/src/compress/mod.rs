@@ -102,7 +102,7 @@ impl Field {
                     .collect();
                 let mut v = Vec::with_capacity(self.nodes() * bases.len());
                 for c in &self.coef {
-                    v.extend(bases.iter().map(|b| spectral::eval_at(c, b)));
+                    spectral::eval_many(c, &bases, &mut v);
                 }
                 std::sync::Arc::new(v)
             })
@@ -129,10 +129,11 @@ impl Field {
             let n = self.theta.len;
             let bases: Vec<_> = (0..n).map(|c| spectral::basis_at(n, self.phi(c))).collect();
             let mut m: f64 = 0.0;
+            let mut v = Vec::with_capacity(n);
             for coef in &self.coef {
-                for b in &bases {
-                    m = m.max(spectral::eval_at(coef, b).abs());
-                }
+                v.clear();
+                spectral::eval_many(coef, &bases, &mut v);
+                m = v.iter().fold(m, |m, x| m.max(x.abs()));
             }
             m
         })
@@ -430,6 +431,16 @@ impl Candidates {
 
 /// Every candidate representation of `f` under `o` (see [`Candidates`]).
 pub fn candidates(f: &Field, o: &Options) -> Candidates {
+    candidates_reporting(f, o, &mut |_, _| {})
+}
+
+/// [`candidates`], calling `on_grid(done, total)` before each current grid it measures (the
+/// FEA's, then the coarser ones).
+pub fn candidates_reporting(
+    f: &Field,
+    o: &Options,
+    on_grid: &mut dyn FnMut(usize, usize),
+) -> Candidates {
     let max_abs = f.max_abs();
     let limit = o.tables_percent / 100.0 * max_abs;
     let widths: Vec<u32> = [8, 16, 32]
@@ -469,7 +480,8 @@ pub fn candidates(f: &Field, o: &Options) -> Candidates {
         grids.extend(fit::coarser_grids(&f.axes));
     }
     let mut made: Vec<(Made, Recipe)> = vec![];
-    for axes in &grids {
+    for (done, axes) in grids.iter().enumerate() {
+        on_grid(done, grids.len());
         let src = if axes == &f.axes {
             f.clone()
         } else {

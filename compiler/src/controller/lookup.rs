@@ -57,6 +57,8 @@ struct Made {
 
 pub struct Lookups<'m> {
     model: &'m BehaviorModel,
+    /// Where each table's search is reported.
+    progress: &'m dyn crate::progress::Progress,
     pub sel: Selection,
     opts: compress::Options,
     theta: Option<V>,
@@ -92,9 +94,11 @@ impl<'m> Lookups<'m> {
         opts: compress::Options,
         theta: Option<V>,
         sel: Selection,
+        progress: &'m dyn crate::progress::Progress,
     ) -> Self {
         Lookups {
             model,
+            progress,
             sel,
             opts,
             theta,
@@ -228,11 +232,24 @@ impl<'m> Lookups<'m> {
             None => (reg.name.clone(), reg.doc.clone()),
         };
         let opts = self.opts;
+        let progress = self.progress;
         let cands = self
             .sel
             .cache
             .entry(name.clone())
-            .or_insert_with(|| Rc::new(compress::candidates(&field, &opts)))
+            .or_insert_with(|| {
+                Rc::new(compress::candidates_reporting(
+                    &field,
+                    &opts,
+                    &mut |done, total| {
+                        progress.event(crate::progress::Event::Table {
+                            name: &name,
+                            done,
+                            total,
+                        })
+                    },
+                ))
+            })
             .clone();
         let choice: Choice = cands.finish(self.sel.plan.get(&name).copied().unwrap_or(0));
         self.sel.made.push(name.clone());

@@ -139,7 +139,16 @@ pub fn current_step(spec: &Spec, model: &BehaviorModel) -> f64 {
 /// pass builds with that pick. Tables that fit no limit are an input error naming
 /// `target.table_bytes_max`.
 pub fn build(spec: &Spec, model: &BehaviorModel) -> Result<Program> {
-    let (p, sel) = build_pass(spec, model, Selection::default());
+    build_reporting(spec, model, &crate::progress::Silent)
+}
+
+/// [`build`], reporting each table's search to `progress`.
+pub fn build_reporting(
+    spec: &Spec,
+    model: &BehaviorModel,
+    progress: &dyn crate::progress::Progress,
+) -> Result<Program> {
+    let (p, sel) = build_pass(spec, model, Selection::default(), progress);
     let p = match (spec.target.optimize, spec.target.table_bytes_max) {
         (crate::spec::Optimize::Speed, Some(max)) if p.table_bytes() > max => {
             let plan = fit_bytes(&sel, max);
@@ -148,7 +157,7 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Result<Program> {
                 plan,
                 made: vec![],
             };
-            build_pass(spec, model, sel).0
+            build_pass(spec, model, sel, progress).0
         }
         _ => p,
     };
@@ -212,7 +221,12 @@ fn fit_bytes(sel: &Selection, max: usize) -> std::collections::HashMap<String, u
 }
 
 /// One pass of the builder: the stages in the order the step runs them.
-fn build_pass(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, Selection) {
+fn build_pass(
+    spec: &Spec,
+    model: &BehaviorModel,
+    sel: Selection,
+    progress: &dyn crate::progress::Progress,
+) -> (Program, Selection) {
     let env = Env { spec, model };
     let mut b = new_program(spec, model);
     // the clamps whose action the status word reports, in order
@@ -233,7 +247,7 @@ fn build_pass(spec: &Spec, model: &BehaviorModel, sel: Selection) -> (Program, S
     let theta = m.theta.filter(|_| env.has_angle());
     let mut cx = Ctx {
         b,
-        lk: Lookups::new(model, compress_options(spec), theta, sel),
+        lk: Lookups::new(model, compress_options(spec), theta, sel, progress),
         env,
         bus,
     };

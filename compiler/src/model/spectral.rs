@@ -126,7 +126,38 @@ pub fn sample_bases(n: usize) -> Vec<Vec<(f64, f64)>> {
 
 /// [`samples`] of `c` with the bases of [`sample_bases`] (the same numbers, bit for bit).
 pub fn samples_at(c: &[f64], bases: &[Vec<(f64, f64)>]) -> Vec<f64> {
-    bases.iter().map(|b| eval_at(c, b)).collect()
+    let mut v = Vec::with_capacity(bases.len());
+    eval_many(c, bases, &mut v);
+    v
+}
+
+/// [`eval_at`] of `c` at every angle of `bases`, appended to `out`: the same numbers, bit
+/// for bit, with the harmonics whose coefficients are both zero skipped (a quantity with
+/// the machine's symmetry has most of them zero). Skipping is exact: a zero harmonic adds a
+/// signed zero, which changes a sum only when the sum is -0.0, and the sum can be -0.0 only
+/// if the mean is (exact cancellation rounds to +0.0); that case takes every harmonic.
+pub fn eval_many(c: &[f64], bases: &[Vec<(f64, f64)>], out: &mut Vec<f64>) {
+    let n = c.len();
+    let mean = c.first().copied().unwrap_or(0.0);
+    if n < 2 || (mean == 0.0 && mean.is_sign_negative()) {
+        out.extend(bases.iter().map(|b| eval_at(c, b)));
+        return;
+    }
+    let terms: Vec<(usize, f64, f64)> = (1..=n / 2)
+        .filter_map(|k| {
+            let (a, b) = pair(c, k);
+            (a != 0.0 || b != 0.0).then_some((k - 1, a, b))
+        })
+        .collect();
+    out.extend(bases.iter().map(|basis| {
+        debug_assert_eq!(basis.len(), n / 2);
+        let mut s = mean;
+        for &(j, a, b) in &terms {
+            let (ck, sk) = basis[j];
+            s += a * ck + b * sk;
+        }
+        s
+    }));
 }
 
 /// [`eval`] of `c` at the angle of `basis` ([`basis_at`] for `c.len()` samples): the same
@@ -268,20 +299,34 @@ mod tests {
         assert!((amplitude(&c, 12) - 0.2).abs() < 1e-12);
     }
 
-    /// The cached basis gives what `eval` gives, bit for bit (odd and even sample counts).
+    /// The cached basis gives what `eval` gives, bit for bit (odd and even sample counts),
+    /// and so does the evaluation that skips zero harmonics, signed zeros included.
     #[test]
-    fn eval_at_is_eval_bit_for_bit() {
+    fn eval_at_and_eval_many_are_eval_bit_for_bit() {
         for n in [1usize, 2, 7, 36, 65, 128] {
-            let c: Vec<f64> = (0..n)
+            let dense: Vec<f64> = (0..n)
                 .map(|j| ((j * 7 + 3) as f64).sin() / (1 + j) as f64)
                 .collect();
-            for j in 0..40 {
-                let p = j as f64 * 0.377 - 3.0;
-                assert_eq!(
-                    eval_at(&c, &basis_at(n, p)).to_bits(),
-                    eval(&c, p).to_bits(),
-                    "n {n}"
-                );
+            // every third harmonic zero (either sign), a -0.0 mean and an all-zero series
+            let mut sparse = dense.clone();
+            for (j, v) in sparse.iter_mut().enumerate().skip(1) {
+                if (j + 1) / 2 % 3 != 0 {
+                    *v = if j % 4 == 0 { -0.0 } else { 0.0 };
+                }
+            }
+            let mut neg_mean = sparse.clone();
+            neg_mean[0] = -0.0;
+            let zeros = vec![-0.0; n];
+            let angles: Vec<f64> = (0..40).map(|j| j as f64 * 0.377 - 3.0).collect();
+            let bases: Vec<_> = angles.iter().map(|&p| basis_at(n, p)).collect();
+            for c in [&dense, &sparse, &neg_mean, &zeros] {
+                let mut many = vec![];
+                eval_many(c, &bases, &mut many);
+                for (k, &p) in angles.iter().enumerate() {
+                    let want = eval(c, p).to_bits();
+                    assert_eq!(eval_at(c, &bases[k]).to_bits(), want, "n {n}");
+                    assert_eq!(many[k].to_bits(), want, "n {n} at {p}");
+                }
             }
         }
     }
