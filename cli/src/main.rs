@@ -3,6 +3,7 @@
 //! Exit codes: 0 success, 2 bad input (spec or tables), 1 any other failure.
 
 mod plot;
+mod progress;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use pmsmc::error::Diagnostic;
@@ -144,7 +145,7 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
     match cli.cmd {
         Cmd::Check { spec, report } => {
             let t0 = Instant::now();
-            let c = pmsmc::compile(&spec)?;
+            let c = compile(&spec)?;
             let dt = t0.elapsed();
             print!("{}", pmsmc::report::check_summary(&c));
             println!("         compiled in {:.1} ms", dt.as_secs_f64() * 1e3);
@@ -190,10 +191,12 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
                     "--numeric f32 is a C output; for Rust and HLS use the fixed-point step (or f32 arithmetic of your own)",
                 ));
             }
-            let c = pmsmc::compile(&spec)?;
-            for n in &c.notes {
-                eprintln!("{n}");
-            }
+            let bar = progress::Bar::new();
+            let c = pmsmc::compile_reporting(&spec, |_| Ok(()), &bar)?;
+            pmsmc::progress::Progress::event(
+                &bar,
+                pmsmc::progress::Event::Stage("printing the output"),
+            );
             let target = match target {
                 Target::C => emit::Target::C,
                 Target::Rust => emit::Target::Rust,
@@ -203,7 +206,12 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
                 Numeric::Fixed => emit::Numeric::Fixed,
                 Numeric::F32 => emit::Numeric::F32,
             };
-            let files = emit::files(&c, target, numeric)?;
+            let files = emit::files(&c, target, numeric);
+            bar.finish();
+            for n in &c.notes {
+                eprintln!("{n}");
+            }
+            let files = files?;
             write_all(&out, &files)?;
             for (name, _) in &files {
                 println!("wrote {}", out.join(name).display());
@@ -231,7 +239,7 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
                 ))
                 .field("--count"));
             }
-            let c = pmsmc::compile(&spec)?;
+            let c = compile(&spec)?;
             for n in &c.notes {
                 eprintln!("{n}");
             }
@@ -256,6 +264,13 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
     }
 }
 
+/// Compile `spec`, its progress on stderr while it runs (`progress::Bar`: after a second,
+/// on a terminal only; cleared when this returns).
+fn compile(spec: &Path) -> Result<pmsmc::Compiled, Diagnostic> {
+    let bar = progress::Bar::new();
+    pmsmc::compile_reporting(spec, |_| Ok(()), &bar)
+}
+
 /// `pmsmc ir`: the program as text, on stdout or into `out`.
 fn ir(input: &Path, out: Option<&Path>, before_quantize: bool) -> Result<(), Diagnostic> {
     let program = if input.extension().is_some_and(|e| e == "pmir") {
@@ -269,7 +284,7 @@ fn ir(input: &Path, out: Option<&Path>, before_quantize: bool) -> Result<(), Dia
     } else if before_quantize {
         pmsmc::build_program(input)?
     } else {
-        let c = pmsmc::compile(input)?;
+        let c = compile(input)?;
         for n in &c.notes {
             eprintln!("{n}");
         }
@@ -322,7 +337,7 @@ fn simulate(a: &SimulateArgs) -> Result<(), Diagnostic> {
     use pmsmc_sim::scenario::{self, Scenario};
     let (spec, which, out) = (a.spec.as_path(), a.scenario, a.out.as_path());
     let t0 = Instant::now();
-    let c = pmsmc::compile(spec)?;
+    let c = compile(spec)?;
     for n in &c.notes {
         eprintln!("{n}");
     }
