@@ -184,8 +184,11 @@ pub(super) fn basis_row(n: usize, phi: f64) -> Vec<f64> {
 }
 
 /// Max and RMS of |repr - model| at the model's current nodes and the [`test_angles`]: at
-/// the FEA samples and between them, where the model is its band-limited series.
-fn node_errors(e: &Eval, f: &Field) -> (f64, f64) {
+/// the FEA samples and between them, where the model is its band-limited series. At the
+/// first difference beyond `stop` the measurement ends: the max returned is then that
+/// difference (beyond `stop`, as the whole max would be) and the RMS is meaningless (the
+/// search stops at the budget for candidates that fail it; `f64::INFINITY` measures all).
+fn node_errors(e: &Eval, f: &Field, stop: f64) -> (f64, f64) {
     let (mut mx, mut ss, mut cnt) = (0.0f64, 0.0, 0usize);
     let want = f.model_at_test_angles();
     let angles = test_angles(f.theta.len);
@@ -195,7 +198,7 @@ fn node_errors(e: &Eval, f: &Field) -> (f64, f64) {
             mx = mx.max(d.abs());
             ss += d * d;
             cnt += 1;
-            true
+            d.abs() <= stop || d.is_nan()
         }),
         Eval::Grid {
             axes,
@@ -207,13 +210,16 @@ fn node_errors(e: &Eval, f: &Field) -> (f64, f64) {
                 .iter()
                 .map(|&phi| angle_cell(*m, *period, phi))
                 .collect();
-            for (node, x) in node_points(&f.axes).iter().enumerate() {
+            'nodes: for (node, x) in node_points(&f.axes).iter().enumerate() {
                 let tc = weighted_corners(axes, x);
                 for (a, &cell) in cells.iter().enumerate() {
                     let d = grid_value(vals, *m, &tc, cell) - want[node * na + a];
                     mx = mx.max(d.abs());
                     ss += d * d;
                     cnt += 1;
+                    if d.abs() > stop {
+                        break 'nodes;
+                    }
                 }
             }
         }
@@ -348,7 +354,15 @@ pub(super) fn grid(
         period,
         vals: deq.clone(),
     };
-    let (node_max, node_rms) = node_errors(&e, f);
+    // measured in full when finishing, and for what may be the fallback (a grid at the FEA's
+    // positions, chosen by its error when nothing passes); otherwise up to the budget
+    let fallback = m == 1 || m * period as usize == n;
+    let stop = if full || fallback {
+        f64::INFINITY
+    } else {
+        o.tables_percent / 100.0 * f.max_abs()
+    };
+    let (node_max, node_rms) = node_errors(&e, f, stop);
     // Sound bound: at the union of both current grids (the difference is multilinear in
     // current between them), the angle values' error plus the chord error of the series.
     let mut bound: f64 = 0.0;
@@ -699,7 +713,12 @@ pub(super) fn fourier(
         axes: src.axes.clone(),
         coef: deq.clone(),
     };
-    let (node_max, node_rms) = node_errors(&e, f);
+    let stop = if full {
+        f64::INFINITY
+    } else {
+        o.tables_percent / 100.0 * f.max_abs()
+    };
+    let (node_max, node_rms) = node_errors(&e, f, stop);
     // Sound bound: at the union current grid, the amplitudes of the coefficient differences.
     let mut bound: f64 = 0.0;
     let pts = if full {

@@ -133,12 +133,14 @@ pub fn inverse(model: &BehaviorModel, id_star: f64, t_lo: f64, t_hi: f64) -> com
         step: (t_hi - t_lo) / (n_t - 1) as f64,
         len: n_t,
     };
+    // the torque along iq at id* and each angle sample, its series evaluated once per angle
+    let along: Vec<_> = (0..model.theta.len)
+        .map(|c| model.eval_along_iq(&model.torque, id_star, model.theta.node(c)))
+        .collect();
     let coef = (0..n_t)
         .map(|j| {
             let target = axis.node(j);
-            let samples: Vec<f64> = (0..model.theta.len)
-                .map(|c| iq_for(model, id_star, model.theta.node(c), target))
-                .collect();
+            let samples: Vec<f64> = along.iter().map(|t| iq_for(model, t, target)).collect();
             crate::model::spectral::dft(&samples)
         })
         .collect();
@@ -152,10 +154,10 @@ pub fn inverse(model: &BehaviorModel, id_star: f64, t_lo: f64, t_hi: f64) -> com
     }
 }
 
-/// The smallest `iq` with `T(id*, iq, th) = target` (see [`inverse`]).
-fn iq_for(model: &BehaviorModel, id_star: f64, th: f64, target: f64) -> f64 {
+/// The smallest `iq` with `t(iq) = target`, `t` the torque along iq at id* and one angle
+/// (see [`inverse`]).
+fn iq_for(model: &BehaviorModel, t: impl Fn(f64) -> f64, target: f64) -> f64 {
     let (lo, hi) = (model.iq.start, model.iq.end());
-    let t = |iq: f64| model.eval(&model.torque, id_star, iq, th);
     let h = model.iq.step;
     let slope = |x0: f64| (t(x0 + h) - t(x0)) / h;
     // the line beyond the grid, its slope at least a quarter of the mean slope over the grid

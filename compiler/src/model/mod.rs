@@ -562,6 +562,31 @@ impl BehaviorModel {
         let hi = s(a1, b0) + (s(a1, b1) - s(a1, b0)) * wb;
         lo + (hi - lo) * wa
     }
+
+    /// [`BehaviorModel::eval`] of `q` at one `id` and `theta` for any number of `iq`: the
+    /// series of the two id columns around `id` evaluated once at `theta` (the same numbers,
+    /// bit for bit; for searches along iq).
+    pub fn eval_along_iq(&self, q: &Quantity, id: f64, theta: f64) -> impl Fn(f64) -> f64 + '_ {
+        let phi = (theta - self.theta.offset).rem_euclid(TAU);
+        let basis = spectral::basis_at(self.theta.len, phi);
+        let split = |p: f64, n: usize| -> (usize, usize, f64) {
+            let i = (p.floor() as usize).min(n - 2);
+            (i, i + 1, p - i as f64)
+        };
+        let (a0, a1, wa) = split(self.id.position(id), self.id.len);
+        let column = |a: usize| -> Vec<f64> {
+            (0..self.iq.len)
+                .map(|b| spectral::eval_at(q.node(a, b), &basis))
+                .collect()
+        };
+        let (c0, c1) = (column(a0), column(a1));
+        move |iq: f64| {
+            let (b0, b1, wb) = split(self.iq.position(iq), self.iq.len);
+            let lo = c0[b0] + (c0[b1] - c0[b0]) * wb;
+            let hi = c1[b0] + (c1[b1] - c1[b0]) * wb;
+            lo + (hi - lo) * wa
+        }
+    }
 }
 
 /// The flux linkages and the torque of a map as truncated Fourier series in theta (the
