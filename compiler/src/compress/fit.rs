@@ -331,6 +331,43 @@ impl GridValues {
     }
 }
 
+/// The bytes and the lookup cost of the grid candidate of `src` at `m` angle positions,
+/// `bits` wide (what [`grid`] makes, known before it is made).
+pub(super) fn grid_shape(
+    f: &Field,
+    src: &Field,
+    m: usize,
+    bits: u32,
+    o: &Options,
+) -> (usize, cost::Lookup) {
+    let m = if f.theta.len > 1 { m } else { 1 };
+    let dims = src.axes.len() + usize::from(m > 1);
+    (
+        src.nodes() * m * bits as usize / 8,
+        cost::grid(dims, bits, o.mul_64),
+    )
+}
+
+/// The bytes and the lookup cost of the Fourier candidate of `src` with the harmonics
+/// `orders`, `bits` wide (what [`fourier`] makes, known before it is made).
+pub(super) fn fourier_shape(
+    f: &Field,
+    src: &Field,
+    orders: &[usize],
+    bits: u32,
+    o: &Options,
+) -> (usize, cost::Lookup) {
+    let harmonics = harmonics_of(orders, f.theta.len);
+    let values: usize = harmonics
+        .iter()
+        .map(|h| if h.cos_only { 1 } else { 2 })
+        .sum();
+    (
+        src.nodes() * (16 + values * bits as usize) / 8,
+        cost::fourier(src.axes.len(), &harmonics, bits, o.mul_64),
+    )
+}
+
 /// The grid candidate of the values `gv` of `src`, `bits` wide.
 pub(super) fn grid(
     f: &Field,

@@ -268,6 +268,9 @@ pub struct Options {
     pub fea_grid: bool,
     /// Only `max_bits`, no narrower storage (`target.tables = "raw"`).
     pub exact_bits: bool,
+    /// Every passing candidate is measured and ranked (the joint choice under
+    /// `target.table_bytes_max` picks among them); otherwise only what can come first is.
+    pub rank_all: bool,
 }
 
 impl Default for Options {
@@ -282,6 +285,7 @@ impl Default for Options {
             max_bits: crate::spec::DEFAULT_TABLE_BITS,
             fea_grid: false,
             exact_bits: false,
+            rank_all: false,
         }
     }
 }
@@ -480,8 +484,48 @@ pub fn candidates_reporting(
         grids.extend(fit::coarser_grids(&f.axes));
     }
     let mut made: Vec<(Made, Recipe)> = vec![];
+    let n = f.theta.len;
+    // Grids in (current, angle) over one period of the angle: the FEA's positions, and finer
+    // ones from the series.
+    let g = f.period();
+    let per = n.div_ceil(g as usize).max(1);
+    let mut positions = vec![per];
+    if o.allow_resample && n > 1 {
+        positions.extend([2 * per, 3 * per, 4 * per]);
+    }
+    // Unless every passing candidate is wanted (`o.rank_all`), a candidate ranked no better
+    // than a passing one made before it can never come first (ties go to the earlier one):
+    // it is not measured, nor is a current grid all of whose candidates are that.
+    let mut best: Option<(f64, f64)> = None;
+    let beaten = |best: &Option<(f64, f64)>, k: (f64, f64)| {
+        !o.rank_all
+            && best.is_some_and(|b| {
+                matches!(
+                    b.partial_cmp(&k),
+                    Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+                )
+            })
+    };
+    let keep = |made: &mut Vec<(Made, Recipe)>, best: &mut Option<(f64, f64)>, c: Made, r| {
+        if c.node_max <= limit && c.node_max.is_finite() {
+            *best = Some(rank_key(o, c.bytes, c.cost.instructions));
+        }
+        made.push((c, r));
+    };
     for (done, axes) in grids.iter().enumerate() {
         on_grid(done, grids.len());
+        let nodes: usize = axes.iter().map(|a| a.len).product::<usize>().max(1);
+        if o.prefer == Prefer::Size && !o.rank_all {
+            // the fewest bytes any candidate on these axes could have: a Fourier table of
+            // the mean alone (16 bits a node), or the narrowest grid at the FEA's positions
+            let mut least = nodes * per * widths[0] as usize / 8;
+            if o.allow_fourier && n > 1 {
+                least = least.min(2 * nodes);
+            }
+            if best.is_some_and(|b| b.0 < least as f64) {
+                continue;
+            }
+        }
         let src = if axes == &f.axes {
             f.clone()
         } else {
@@ -490,22 +534,22 @@ pub fn candidates_reporting(
         if axes != &f.axes && fit::resample_exceeds(f, &src, limit) {
             continue;
         }
-        let n = f.theta.len;
-        // Grids in (current, angle) over one period of the angle: the FEA's positions, and
-        // finer ones from the series.
-        let g = f.period();
-        let per = n.div_ceil(g as usize).max(1);
-        let mut positions = vec![per];
-        if o.allow_resample && n > 1 {
-            positions.extend([2 * per, 3 * per, 4 * per]);
-        }
         for &m in &positions {
-            let gv = fit::GridValues::new(f, &src, m, g);
+            let mut gv = None;
             for &bits in &widths {
-                made.push((
-                    Made::of(fit::grid(f, &src, &gv, bits, o, false), f),
+                let (bytes, cost) = fit::grid_shape(f, &src, m, bits, o);
+                if beaten(&best, rank_key(o, bytes, cost.instructions)) {
+                    continue;
+                }
+                let gv = gv.get_or_insert_with(|| fit::GridValues::new(f, &src, m, g));
+                let c = Made::of(fit::grid(f, &src, gv, bits, o, false), f);
+                debug_assert_eq!((c.bytes, &c.cost), (bytes, &cost));
+                keep(
+                    &mut made,
+                    &mut best,
+                    c,
                     Recipe::Grid(axes.clone(), m, g, bits),
-                ));
+                );
             }
         }
         if o.allow_fourier && n > 1 {
@@ -514,10 +558,18 @@ pub fn candidates_reporting(
                     if hb == 32 {
                         continue;
                     }
-                    made.push((
-                        Made::of(fit::fourier(f, &src, &hs, hb, o, false), f),
+                    let (bytes, cost) = fit::fourier_shape(f, &src, &hs, hb, o);
+                    if beaten(&best, rank_key(o, bytes, cost.instructions)) {
+                        continue;
+                    }
+                    let c = Made::of(fit::fourier(f, &src, &hs, hb, o, false), f);
+                    debug_assert_eq!((c.bytes, &c.cost), (bytes, &cost));
+                    keep(
+                        &mut made,
+                        &mut best,
+                        c,
                         Recipe::Fourier(axes.clone(), hs.clone(), hb),
-                    ));
+                    );
                 }
             }
         }
@@ -525,13 +577,18 @@ pub fn candidates_reporting(
     rank(f, o, made, limit)
 }
 
+/// What the candidates are ranked by under `o.prefer` (lower is better).
+fn rank_key(o: &Options, bytes: usize, instructions: f64) -> (f64, f64) {
+    match o.prefer {
+        Prefer::Size => (bytes as f64, instructions),
+        Prefer::Speed => (instructions, bytes as f64),
+    }
+}
+
 /// The candidates `made` of `f`, the passing ones ranked by `o.prefer`.
 fn rank(f: &Field, o: &Options, made: Vec<(Made, Recipe)>, limit: f64) -> Candidates {
     let ok = |c: &Made| c.node_max <= limit && c.node_max.is_finite();
-    let key = |c: &Made| match o.prefer {
-        Prefer::Size => (c.bytes as f64, c.cost.instructions),
-        Prefer::Speed => (c.cost.instructions, c.bytes as f64),
-    };
+    let key = |c: &Made| rank_key(o, c.bytes, c.cost.instructions);
     let mut passing: Vec<usize> = (0..made.len()).filter(|&i| ok(&made[i].0)).collect();
     passing.sort_by(|&a, &b| {
         key(&made[a].0)

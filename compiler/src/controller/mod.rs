@@ -334,6 +334,8 @@ fn compress_options(spec: &Spec) -> compress::Options {
         max_bits: spec.target.table_bits,
         fea_grid: spec.target.tables != crate::spec::TableForms::Auto,
         exact_bits: spec.target.tables == crate::spec::TableForms::Raw,
+        // the joint choice under the byte limit picks among every passing candidate
+        rank_all: spec.target.table_bytes_max.is_some(),
         ..compress::Options::default()
     }
 }
