@@ -59,3 +59,9 @@ target/release/pmsmc-bench \
   "$specs/dq.toml:1000:150" "$specs/sensors.toml:1000:150" "$specs/pwm.toml:1000:150" \
   examples/pm270l8/drive.toml:1000:150 \
   --added-over pm270dq:pm270sens,pm270pwm,pm270drive "$@" | tee "$out/bench.md"
+
+# The compile time and peak memory at the JMAG-RT map sizes (PMSMC_BENCH_SIZES=0 skips it).
+if [ "${PMSMC_BENCH_SIZES:-1}" != 0 ]; then
+  echo "== compile time at the JMAG-RT sizes (scripts/sizes.sh)" >&2
+  PMSMC_SIZES_OUT="$out/sizes" scripts/sizes.sh | tee "$out/sizes.md"
+fi

@@ -59,7 +59,8 @@ for size in "${sizes[@]}"; do
     case $cmd in
       check) read -r s m <<< "$(measure "$dir/check" "$pmsmc" check "$dir/pmsmc.toml")"
              bytes=$(awk '/^  total/ { print $2 }' "$dir/check.out") ;;
-      *) read -r s m <<< "$(measure "$dir/$cmd" "$pmsmc" compile --target "$cmd" --out "$dir/$cmd" "$dir/pmsmc.toml")" ;;
+      *) bytes="(same)"
+         read -r s m <<< "$(measure "$dir/$cmd" "$pmsmc" compile --target "$cmd" --out "$dir/$cmd" "$dir/pmsmc.toml")" ;;
     esac
     label=$([ "$cmd" = check ] && echo "check" || echo "compile --target $cmd")
     echo "| $n0 x $n1 x $n2 | $label | $s | $m | $ls / $lm | ${bytes:-} |"

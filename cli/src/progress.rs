@@ -1,7 +1,9 @@
-//! The compile's progress on stderr: a spinner with the elapsed time, the stage and the
-//! table being chosen (`pmsmc::progress` events). Shown once the compile has taken a second,
-//! and only when stderr is a terminal (indicatif's stderr target is hidden otherwise, so
-//! a pipe or a log file gets nothing).
+//! The compile's progress on stderr.
+//!
+//! Owns: the `pmsmc::progress` events drawn as an indicatif spinner with the elapsed time,
+//! the stage and the table being chosen; shown once the compile has taken a second, and only
+//! when stderr is a terminal (indicatif's stderr target is hidden otherwise, so a pipe or a
+//! log file gets nothing). Must not: print anything else, or draw on stdout.
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use pmsmc::progress::{Event, Progress};

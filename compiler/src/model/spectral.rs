@@ -310,7 +310,7 @@ mod tests {
             // every third harmonic zero (either sign), a -0.0 mean and an all-zero series
             let mut sparse = dense.clone();
             for (j, v) in sparse.iter_mut().enumerate().skip(1) {
-                if (j + 1) / 2 % 3 != 0 {
+                if j.div_ceil(2) % 3 != 0 {
                     *v = if j % 4 == 0 { -0.0 } else { 0.0 };
                 }
             }
