@@ -60,37 +60,50 @@ fn corners(axes: &[Axis], x: &[f64]) -> Vec<(usize, f64)> {
     out
 }
 
+/// The angle cell of a grid of `m` positions over `2pi/period` holding `phi`: (the
+/// position below, the one above, the fraction between them).
+fn angle_cell(m: usize, period: u32, phi: f64) -> (usize, usize, f64) {
+    if m > 1 {
+        let p = (phi * period as f64).rem_euclid(TAU) / TAU * m as f64;
+        let i = (p.floor() as usize).min(m - 1);
+        (i, (i + 1) % m, p - i as f64)
+    } else {
+        (0, 0, 0.0)
+    }
+}
+
+/// A grid's value from its corners `tc` (of nonzero weight) and its angle cell.
+fn grid_value(vals: &[f64], m: usize, tc: &[(usize, f64)], cell: (usize, usize, f64)) -> f64 {
+    let (t0, t1, wt) = cell;
+    tc.iter()
+        .map(|&(n, w)| {
+            let a = vals[n * m + t0];
+            let b = vals[n * m + t1];
+            w * (a + (b - a) * wt)
+        })
+        .sum()
+}
+
+/// The corners of `x` whose weight is not zero (a point on a node or a cell edge has some
+/// of zero weight, which are skipped).
+fn weighted_corners(axes: &[Axis], x: &[f64]) -> Vec<(usize, f64)> {
+    let mut c = corners(axes, x);
+    c.retain(|&(_, w)| w != 0.0);
+    c
+}
+
 impl Eval {
-    fn at(&self, x: &[f64], phi: f64) -> f64 {
+    /// The representation at the current point whose corners are `tc`
+    /// ([`weighted_corners`] of its axes), at angle `phi` whose series basis is `basis`
+    /// ([`spectral::basis_at`]).
+    fn at_corners(&self, tc: &[(usize, f64)], phi: f64, basis: &[(f64, f64)]) -> f64 {
         match self {
             Eval::Grid {
-                axes,
-                m,
-                period,
-                vals,
-            } => {
-                let (t0, t1, wt) = if *m > 1 {
-                    let p = (phi * *period as f64).rem_euclid(TAU) / TAU * *m as f64;
-                    let i = (p.floor() as usize).min(m - 1);
-                    (i, (i + 1) % m, p - i as f64)
-                } else {
-                    (0, 0, 0.0)
-                };
-                corners(axes, x)
-                    .into_iter()
-                    .filter(|&(_, w)| w != 0.0)
-                    .map(|(n, w)| {
-                        let a = vals[n * m + t0];
-                        let b = vals[n * m + t1];
-                        w * (a + (b - a) * wt)
-                    })
-                    .sum()
-            }
-            // corners of zero weight (a point on a node or cell edge) are skipped
-            Eval::Fourier { axes, coef } => corners(axes, x)
-                .into_iter()
-                .filter(|&(_, w)| w != 0.0)
-                .map(|(n, w)| w * spectral::eval(&coef[n], phi))
+                m, period, vals, ..
+            } => grid_value(vals, *m, tc, angle_cell(*m, *period, phi)),
+            Eval::Fourier { coef, .. } => tc
+                .iter()
+                .map(|&(n, w)| w * spectral::eval_at(&coef[n], basis))
                 .sum(),
         }
     }
@@ -171,45 +184,42 @@ pub(super) fn basis_row(n: usize, phi: f64) -> Vec<f64> {
 }
 
 /// Max and RMS of |repr - model| at the model's current nodes and the [`test_angles`]: at
-/// the FEA samples and between them, where the model is its band-limited series.
-fn node_errors(e: &Eval, f: &Field) -> (f64, f64) {
+/// the FEA samples and between them, where the model is its band-limited series. At the
+/// first difference beyond `stop` the measurement ends: the max returned is then that
+/// difference (beyond `stop`, as the whole max would be) and the RMS is meaningless (the
+/// search stops at the budget for candidates that fail it; `f64::INFINITY` measures all).
+fn node_errors(e: &Eval, f: &Field, stop: f64) -> (f64, f64) {
     let (mut mx, mut ss, mut cnt) = (0.0f64, 0.0, 0usize);
     let want = f.model_at_test_angles();
     let angles = test_angles(f.theta.len);
     let na = angles.len();
     match e {
-        Eval::Fourier { axes, coef } => {
-            // the series at a node point is a weighted sum of the stored nodes' series: sum
-            // the coefficients first, then evaluate only the nonzero ones at every angle
-            let rows = f.test_basis();
-            let n = f.theta.len;
-            for (node, x) in node_points(&f.axes).iter().enumerate() {
-                let mut c = vec![0.0; n];
-                for (k, w) in corners(axes, x) {
-                    if w != 0.0 {
-                        for (a, b) in c.iter_mut().zip(&coef[k]) {
-                            *a += w * b;
-                        }
+        Eval::Fourier { axes, coef } => fourier_differences(axes, coef, f, |d| {
+            mx = mx.max(d.abs());
+            ss += d * d;
+            cnt += 1;
+            d.abs() <= stop || d.is_nan()
+        }),
+        Eval::Grid {
+            axes,
+            m,
+            period,
+            vals,
+        } => {
+            let cells: Vec<_> = angles
+                .iter()
+                .map(|&phi| angle_cell(*m, *period, phi))
+                .collect();
+            'nodes: for (node, x) in node_points(&f.axes).iter().enumerate() {
+                let tc = weighted_corners(axes, x);
+                for (a, &cell) in cells.iter().enumerate() {
+                    let d = grid_value(vals, *m, &tc, cell) - want[node * na + a];
+                    mx = mx.max(d.abs());
+                    ss += d * d;
+                    cnt += 1;
+                    if d.abs() > stop {
+                        break 'nodes;
                     }
-                }
-                let nz: Vec<usize> = (0..n).filter(|&j| c[j] != 0.0).collect();
-                for a in 0..na {
-                    let r = &rows[a];
-                    let v: f64 = nz.iter().map(|&j| c[j] * r[j]).sum();
-                    let d = v - want[node * na + a];
-                    mx = mx.max(d.abs());
-                    ss += d * d;
-                    cnt += 1;
-                }
-            }
-        }
-        Eval::Grid { .. } => {
-            for (node, x) in node_points(&f.axes).iter().enumerate() {
-                for (a, &phi) in angles.iter().enumerate() {
-                    let d = e.at(x, phi) - want[node * na + a];
-                    mx = mx.max(d.abs());
-                    ss += d * d;
-                    cnt += 1;
                 }
             }
         }
@@ -217,19 +227,56 @@ fn node_errors(e: &Eval, f: &Field) -> (f64, f64) {
     (mx, (ss / cnt.max(1) as f64).sqrt())
 }
 
-/// Max |repr - model| at the points `pts` (current) and the angles of samples `cs`.
-fn errors_at(
-    e: &Eval,
+/// The differences of a Fourier representation (`coef` on `axes`) from the model at every
+/// current node and test angle of `f`, node-major, handed to `visit` until it returns false.
+fn fourier_differences(
+    axes: &[Axis],
+    coef: &[Vec<f64>],
     f: &Field,
-    pts: &[Vec<f64>],
-    cs: impl Iterator<Item = usize> + Clone,
-) -> f64 {
+    mut visit: impl FnMut(f64) -> bool,
+) {
+    let want = f.model_at_test_angles();
+    let na = test_angles(f.theta.len).len();
+    // the series at a node point is a weighted sum of the stored nodes' series: sum the
+    // coefficients first, then evaluate only the nonzero ones at every angle
+    let rows = f.test_basis();
+    let n = f.theta.len;
+    for (node, x) in node_points(&f.axes).iter().enumerate() {
+        let mut c = vec![0.0; n];
+        for (k, w) in corners(axes, x) {
+            if w != 0.0 {
+                for (a, b) in c.iter_mut().zip(&coef[k]) {
+                    *a += w * b;
+                }
+            }
+        }
+        let nz: Vec<usize> = (0..n).filter(|&j| c[j] != 0.0).collect();
+        for a in 0..na {
+            let r = &rows[a];
+            let v: f64 = nz.iter().map(|&j| c[j] * r[j]).sum();
+            if !visit(v - want[node * na + a]) {
+                return;
+            }
+        }
+    }
+}
+
+/// Max |repr - model| at the points `pts` (current) and the angles of samples `cs`.
+fn errors_at(e: &Eval, f: &Field, pts: &[Vec<f64>], cs: impl Iterator<Item = usize>) -> f64 {
+    let n = f.theta.len;
+    let at: Vec<(f64, Vec<(f64, f64)>)> = cs
+        .map(|c| {
+            let phi = TAU * c as f64 / n as f64;
+            (phi, spectral::basis_at(n, phi))
+        })
+        .collect();
     let mut mx: f64 = 0.0;
     for x in pts {
         let mc = f.coef_at_current(x);
-        for c in cs.clone() {
-            let phi = TAU * c as f64 / f.theta.len as f64;
-            mx = mx.max((e.at(x, phi) - spectral::eval(&mc, phi)).abs());
+        let tc = weighted_corners(e.axes(), x);
+        for (phi, basis) in &at {
+            let v = e.at_corners(&tc, *phi, basis);
+            mx = mx.max((v - spectral::eval_at(&mc, basis)).abs());
         }
     }
     mx
@@ -242,34 +289,99 @@ fn curvature(c: &[f64]) -> f64 {
         .sum()
 }
 
-/// The grid candidate: the model on `src`'s current axes at `m` angle positions over one
-/// period `2pi/period` of the angle (every harmonic of the field a multiple of `period`),
-/// `bits` wide.
-pub(super) fn grid(
+/// The angle positions of a grid, `m` over one period `2pi/period`, each with its series
+/// basis for `n` samples.
+fn position_bases(n: usize, m: usize, period: u32) -> Vec<Vec<(f64, f64)>> {
+    let span = TAU / period as f64;
+    (0..m)
+        .map(|p| spectral::basis_at(n, span * p as f64 / m as f64))
+        .collect()
+}
+
+/// The series `coef` (one per node) at `m` angle positions over `2pi/period`, node-major.
+fn sample_all(coef: &[Vec<f64>], m: usize, period: u32) -> Vec<f64> {
+    let n = coef.first().map_or(0, Vec::len);
+    let bases = position_bases(n, m, period);
+    let mut v = Vec::with_capacity(coef.len() * m);
+    for c in coef {
+        spectral::eval_many(c, &bases, &mut v);
+    }
+    v
+}
+
+/// The unquantized values of a grid candidate: the model on `src`'s current axes at `m`
+/// angle positions over one period `2pi/period` of the angle (every harmonic of the field a
+/// multiple of `period`). Made once for every storage width tried.
+pub(super) struct GridValues {
+    m: usize,
+    period: u32,
+    vals: Vec<f64>,
+}
+
+impl GridValues {
+    pub(super) fn new(f: &Field, src: &Field, m: usize, period: u32) -> GridValues {
+        let n = f.theta.len;
+        let m = if n > 1 { m } else { 1 };
+        let period = if n > 1 { period.max(1) } else { 1 };
+        GridValues {
+            m,
+            period,
+            vals: sample_all(&src.coef, m, period),
+        }
+    }
+}
+
+/// The bytes and the lookup cost of the grid candidate of `src` at `m` angle positions,
+/// `bits` wide (what [`grid`] makes, known before it is made).
+pub(super) fn grid_shape(
     f: &Field,
     src: &Field,
     m: usize,
-    period: u32,
+    bits: u32,
+    o: &Options,
+) -> (usize, cost::Lookup) {
+    let m = if f.theta.len > 1 { m } else { 1 };
+    let dims = src.axes.len() + usize::from(m > 1);
+    (
+        src.nodes() * m * bits as usize / 8,
+        cost::grid(dims, bits, o.mul_64),
+    )
+}
+
+/// The bytes and the lookup cost of the Fourier candidate of `src` with the harmonics
+/// `orders`, `bits` wide (what [`fourier`] makes, known before it is made).
+pub(super) fn fourier_shape(
+    f: &Field,
+    src: &Field,
+    orders: &[usize],
+    bits: u32,
+    o: &Options,
+) -> (usize, cost::Lookup) {
+    let harmonics = harmonics_of(orders, f.theta.len);
+    let values: usize = harmonics
+        .iter()
+        .map(|h| if h.cos_only { 1 } else { 2 })
+        .sum();
+    (
+        src.nodes() * (16 + values * bits as usize) / 8,
+        cost::fourier(src.axes.len(), &harmonics, bits, o.mul_64),
+    )
+}
+
+/// The grid candidate of the values `gv` of `src`, `bits` wide.
+pub(super) fn grid(
+    f: &Field,
+    src: &Field,
+    gv: &GridValues,
     bits: u32,
     o: &Options,
     full: bool,
 ) -> Choice {
     let n = f.theta.len;
-    let m = if n > 1 { m } else { 1 };
-    let period = if n > 1 { period.max(1) } else { 1 };
+    let (m, period, vals) = (gv.m, gv.period, &gv.vals);
     let span = TAU / period as f64;
     let nodes = src.nodes();
-    let sample_all = |coef: &[Vec<f64>], m: usize| -> Vec<f64> {
-        let mut v = Vec::with_capacity(coef.len() * m);
-        for c in coef {
-            for p in 0..m {
-                v.push(spectral::eval(c, span * p as f64 / m as f64));
-            }
-        }
-        v
-    };
-    let vals = sample_all(&src.coef, m);
-    let (lo, hi) = min_max(&vals);
+    let (lo, hi) = min_max(vals);
     let fmt = fmt_for(bits, lo, hi);
     let raw: Vec<i64> = vals.iter().map(|&v| fmt.quantize(v)).collect();
     let deq: Vec<f64> = raw.iter().map(|&r| fmt.to_f64(r)).collect();
@@ -279,7 +391,15 @@ pub(super) fn grid(
         period,
         vals: deq.clone(),
     };
-    let (node_max, node_rms) = node_errors(&e, f);
+    // measured in full when finishing, and for what may be the fallback (a grid at the FEA's
+    // positions, chosen by its error when nothing passes); otherwise up to the budget
+    let fallback = m == 1 || m * period as usize == n;
+    let stop = if full || fallback {
+        f64::INFINITY
+    } else {
+        o.tables_percent / 100.0 * f.max_abs()
+    };
+    let (node_max, node_rms) = node_errors(&e, f, stop);
     // Sound bound: at the union of both current grids (the difference is multilinear in
     // current between them), the angle values' error plus the chord error of the series.
     let mut bound: f64 = 0.0;
@@ -288,18 +408,22 @@ pub(super) fn grid(
     } else {
         vec![]
     };
+    let bases = if full {
+        position_bases(n, m, period)
+    } else {
+        vec![]
+    };
     for x in pts {
         let mc = f.coef_at_current(&x);
         let tc = corners(e.axes(), &x);
-        for p in 0..m {
-            let phi = span * p as f64 / m as f64;
+        let chord = if m > 1 {
+            (span / m as f64).powi(2) / 8.0 * curvature(&mc)
+        } else {
+            0.0
+        };
+        for (p, basis) in bases.iter().enumerate() {
             let v: f64 = tc.iter().map(|&(k, w)| w * deq[k * m + p]).sum();
-            let d = (v - spectral::eval(&mc, phi)).abs();
-            let chord = if m > 1 {
-                (span / m as f64).powi(2) / 8.0 * curvature(&mc)
-            } else {
-                0.0
-            };
+            let d = (v - spectral::eval_at(&mc, basis)).abs();
             bound = bound.max(d + chord);
         }
     }
@@ -308,9 +432,9 @@ pub(super) fn grid(
         None
     } else if n > 1 && m % 2 == 0 && m * period as usize == n {
         // A grid at the FEA's own angles: the same grid on the even ones.
+        // (the values at the even positions: the series at the same angles)
         let half: Vec<f64> = (0..nodes)
-            .flat_map(|node| (0..m / 2).map(move |p| (node, p)))
-            .map(|(node, p)| spectral::eval(&src.coef[node], span * (2 * p) as f64 / m as f64))
+            .flat_map(|node| (0..m / 2).map(move |p| vals[node * m + 2 * p]))
             .collect();
         let h = Eval::Grid {
             axes: src.axes.clone(),
@@ -326,7 +450,7 @@ pub(super) fn grid(
             axes: src.axes.clone(),
             m,
             period,
-            vals: sample_all(&reduced, m),
+            vals: sample_all(&reduced, m, period),
         };
         Some(errors_at(&h, f, &node_points(&f.axes), (1..n).step_by(2)))
     } else {
@@ -339,7 +463,7 @@ pub(super) fn grid(
             axes: g.axes.clone(),
             m,
             period,
-            vals: sample_all(&g.coef, m),
+            vals: sample_all(&g.coef, m, period),
         })
     };
     let dims = src.axes.len() + usize::from(m > 1);
@@ -437,8 +561,7 @@ fn held_out_nodes(f: &Field, make: impl Fn(&Field) -> Eval) -> Option<f64> {
     let g = Field {
         axes: axes.clone(),
         coef,
-        test_cache: Default::default(),
-        basis_cache: Default::default(),
+        cache: Default::default(),
         ..f.clone()
     };
     let e = make(&g);
@@ -483,22 +606,39 @@ pub(super) fn harmonic_sets(src: &Field, limit: f64) -> Vec<Vec<usize>> {
     // The truncation error at the samples, kept incrementally: per node the residual of the
     // series less its mean and the harmonics kept so far (O(nodes n) per harmonic added,
     // where re-evaluating every truncated series would be O(nodes n^2)).
+    // the cosine and sine of every multiple of 2pi/n, by its residue mod n
+    let trig: Vec<(f64, f64)> = (0..n)
+        .map(|r| {
+            let ph = std::f64::consts::TAU * r as f64 / n as f64;
+            (ph.cos(), ph.sin())
+        })
+        .collect();
     let harmonic_at = |c: &[f64], k: usize, m: usize| -> f64 {
         let (a, b) = spectral::pair(c, k);
-        let ph = std::f64::consts::TAU * ((k * m) % n) as f64 / n as f64;
-        a * ph.cos() + b * ph.sin()
+        let (cos, sin) = trig[(k * m) % n];
+        a * cos + b * sin
     };
+    let bases = spectral::sample_bases(n);
     let mut residual: Vec<Vec<f64>> = src
         .coef
         .iter()
-        .map(|c| spectral::samples(c).iter().map(|v| v - c[0]).collect())
+        .map(|c| {
+            spectral::samples_at(c, &bases)
+                .iter()
+                .map(|v| v - c[0])
+                .collect()
+        })
         .collect();
     let residual_max = |r: &[Vec<f64>]| r.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
     let trunc_err = |keep: &[usize]| -> f64 {
         let mut mx: f64 = 0.0;
         for c in &src.coef {
             let t = spectral::truncate(c, keep);
-            for (a, b) in spectral::samples(&t).iter().zip(spectral::samples(c)) {
+            let (st, sc) = (
+                spectral::samples_at(&t, &bases),
+                spectral::samples_at(c, &bases),
+            );
+            for (a, b) in st.iter().zip(sc) {
                 mx = mx.max((a - b).abs());
             }
         }
@@ -610,7 +750,12 @@ pub(super) fn fourier(
         axes: src.axes.clone(),
         coef: deq.clone(),
     };
-    let (node_max, node_rms) = node_errors(&e, f);
+    let stop = if full {
+        f64::INFINITY
+    } else {
+        o.tables_percent / 100.0 * f.max_abs()
+    };
+    let (node_max, node_rms) = node_errors(&e, f, stop);
     // Sound bound: at the union current grid, the amplitudes of the coefficient differences.
     let mut bound: f64 = 0.0;
     let pts = if full {
@@ -903,15 +1048,14 @@ pub(crate) fn storage_note(r: &TableRepr) -> String {
     }
 }
 
-/// The error of the field resampled on `axes` (exact numbers, every harmonic) at the
-/// field's nodes and samples: a lower bound of every representation on that grid.
-pub(super) fn resample_error(f: &Field, src: &Field) -> f64 {
-    node_errors(
-        &Eval::Fourier {
-            axes: src.axes.clone(),
-            coef: src.coef.clone(),
-        },
-        f,
-    )
-    .0
+/// Whether the error of the field resampled on `src`'s axes (exact numbers, every
+/// harmonic) at the field's nodes and test angles exceeds `limit` (that error is a lower
+/// bound of every representation on that grid); stops at the first point beyond it.
+pub(super) fn resample_exceeds(f: &Field, src: &Field, limit: f64) -> bool {
+    let mut over = false;
+    fourier_differences(&src.axes, &src.coef, f, |d| {
+        over = d.abs() > limit;
+        !over
+    });
+    over
 }

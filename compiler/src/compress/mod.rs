@@ -34,10 +34,17 @@ pub struct Field {
     pub theta: AngleAxis,
     /// Per node, the series coefficients (layout of `model::spectral`), `theta.len` each.
     pub coef: Vec<Vec<f64>>,
-    /// The model at the test angles, computed once per field.
-    pub test_cache: std::sync::OnceLock<std::sync::Arc<Vec<f64>>>,
-    /// The basis rows of the test angles, computed once per field.
-    pub basis_cache: std::sync::OnceLock<std::sync::Arc<Vec<Vec<f64>>>>,
+    /// What the measurements compute once per field (`Default::default()` for a new one).
+    pub cache: FieldCache,
+}
+
+/// The values a field's measurements share, computed on first use: the model at the test
+/// angles, the basis rows of the test angles, the largest |value| at the samples.
+#[derive(Clone, Debug, Default)]
+pub struct FieldCache {
+    test: std::sync::OnceLock<std::sync::Arc<Vec<f64>>>,
+    basis: std::sync::OnceLock<std::sync::Arc<Vec<Vec<f64>>>>,
+    max_abs: std::sync::OnceLock<f64>,
 }
 
 impl Field {
@@ -85,12 +92,17 @@ impl Field {
     }
     /// The model at every current node and [`fit::test_angles`], node-major (cached).
     fn model_at_test_angles(&self) -> std::sync::Arc<Vec<f64>> {
-        self.test_cache
+        self.cache
+            .test
             .get_or_init(|| {
-                let angles = fit::test_angles(self.theta.len);
-                let mut v = Vec::with_capacity(self.nodes() * angles.len());
+                let n = self.theta.len;
+                let bases: Vec<_> = fit::test_angles(n)
+                    .into_iter()
+                    .map(|phi| spectral::basis_at(n, phi))
+                    .collect();
+                let mut v = Vec::with_capacity(self.nodes() * bases.len());
                 for c in &self.coef {
-                    v.extend(angles.iter().map(|&phi| spectral::eval(c, phi)));
+                    spectral::eval_many(c, &bases, &mut v);
                 }
                 std::sync::Arc::new(v)
             })
@@ -98,7 +110,8 @@ impl Field {
     }
     /// The basis rows of the test angles (cached).
     fn test_basis(&self) -> std::sync::Arc<Vec<Vec<f64>>> {
-        self.basis_cache
+        self.cache
+            .basis
             .get_or_init(|| {
                 let n = self.theta.len;
                 std::sync::Arc::new(
@@ -110,15 +123,20 @@ impl Field {
             })
             .clone()
     }
-    /// Largest |value| at the samples.
+    /// Largest |value| at the samples (cached).
     pub fn max_abs(&self) -> f64 {
-        let mut m: f64 = 0.0;
-        for n in 0..self.nodes() {
-            for c in 0..self.theta.len {
-                m = m.max(self.sample(n, c).abs());
+        *self.cache.max_abs.get_or_init(|| {
+            let n = self.theta.len;
+            let bases: Vec<_> = (0..n).map(|c| spectral::basis_at(n, self.phi(c))).collect();
+            let mut m: f64 = 0.0;
+            let mut v = Vec::with_capacity(n);
+            for coef in &self.coef {
+                v.clear();
+                spectral::eval_many(coef, &bases, &mut v);
+                m = v.iter().fold(m, |m, x| m.max(x.abs()));
             }
-        }
-        m
+            m
+        })
     }
     /// The field at arbitrary fractional node positions (one per axis, clamped): the
     /// bilinear interpolation of the node series.
@@ -172,8 +190,7 @@ impl Field {
         Field {
             axes,
             coef,
-            test_cache: Default::default(),
-            basis_cache: Default::default(),
+            cache: Default::default(),
             ..self.clone()
         }
     }
@@ -198,8 +215,7 @@ impl Field {
             axes: rest,
             theta: self.theta.clone(),
             coef,
-            test_cache: Default::default(),
-            basis_cache: Default::default(),
+            cache: Default::default(),
         }
     }
 }
@@ -252,6 +268,9 @@ pub struct Options {
     pub fea_grid: bool,
     /// Only `max_bits`, no narrower storage (`target.tables = "raw"`).
     pub exact_bits: bool,
+    /// Every passing candidate is measured and ranked (the joint choice under
+    /// `target.table_bytes_max` picks among them); otherwise only what can come first is.
+    pub rank_all: bool,
 }
 
 impl Default for Options {
@@ -266,6 +285,7 @@ impl Default for Options {
             max_bits: crate::spec::DEFAULT_TABLE_BITS,
             fea_grid: false,
             exact_bits: false,
+            rank_all: false,
         }
     }
 }
@@ -313,6 +333,35 @@ fn fmt_for(bits: u32, lo: f64, hi: f64) -> Format {
     Format::fitting(bits, lo, hi).unwrap_or(Format::new(bits, 0))
 }
 
+/// What the ranking needs of a candidate: its stored numbers are dropped once measured
+/// ([`Candidates::finish`] makes the chosen one again from its [`Recipe`]), so that the
+/// candidates of a large map do not hold every table tried.
+#[derive(Clone, Debug)]
+struct Made {
+    bytes: usize,
+    cost: Lookup,
+    desc: String,
+    node_max: f64,
+    /// A grid at the FEA's own angle positions, or a grid without an angle axis: what the
+    /// fallback may be.
+    fallback_ok: bool,
+}
+
+impl Made {
+    fn of(c: Choice, f: &Field) -> Made {
+        Made {
+            bytes: c.bytes(),
+            node_max: c.error.node_max,
+            fallback_ok: matches!(c.repr, TableRepr::Grid { .. })
+                && c.theta
+                    .as_ref()
+                    .is_none_or(|t| t.len * t.period as usize == f.theta.len),
+            cost: c.cost,
+            desc: c.desc,
+        }
+    }
+}
+
 /// The representations of one field that meet the table budget, in the order of `o.prefer`
 /// (the first is what [`choose`] returns), measured at the current nodes and test angles;
 /// the chosen one is measured in full (sound bound, held-out errors) by [`Candidates::finish`].
@@ -320,7 +369,7 @@ fn fmt_for(bits: u32, lo: f64, hi: f64) -> Format {
 pub struct Candidates {
     field: Field,
     opts: Options,
-    made: Vec<(Choice, Recipe)>,
+    made: Vec<(Made, Recipe)>,
     /// Indices into `made` of the passing candidates, best first; empty when none passes.
     pub passing: Vec<usize>,
     /// The fallback when none passes: the most accurate grid at the FEA's positions.
@@ -331,7 +380,7 @@ impl Candidates {
     /// (bytes, estimated instructions per lookup) of passing candidate `k`.
     pub fn cost(&self, k: usize) -> (usize, f64) {
         let c = &self.made[self.passing[k]].0;
-        (c.bytes(), c.cost.instructions)
+        (c.bytes, c.cost.instructions)
     }
     pub fn desc(&self, k: usize) -> &str {
         &self.made[self.passing[k]].0.desc
@@ -350,7 +399,14 @@ impl Candidates {
                 } else {
                     f.resampled(axes.clone())
                 };
-                fit::grid(f, &src, *m, *g, *bits, o, true)
+                fit::grid(
+                    f,
+                    &src,
+                    &fit::GridValues::new(f, &src, *m, *g),
+                    *bits,
+                    o,
+                    true,
+                )
             }
             Recipe::Fourier(axes, hs, hb) => {
                 let src = if axes == &f.axes {
@@ -369,9 +425,7 @@ impl Candidates {
                 let c = &self.made[i].0;
                 format!(
                     "{} bytes, ~{:.0} instr: {}",
-                    c.bytes(),
-                    c.cost.instructions,
-                    c.desc
+                    c.bytes, c.cost.instructions, c.desc
                 )
             })
             .collect();
@@ -381,6 +435,16 @@ impl Candidates {
 
 /// Every candidate representation of `f` under `o` (see [`Candidates`]).
 pub fn candidates(f: &Field, o: &Options) -> Candidates {
+    candidates_reporting(f, o, &mut |_, _| {})
+}
+
+/// [`candidates`], calling `on_grid(done, total)` before each current grid it measures (the
+/// FEA's, then the coarser ones).
+pub fn candidates_reporting(
+    f: &Field,
+    o: &Options,
+    on_grid: &mut dyn FnMut(usize, usize),
+) -> Candidates {
     let max_abs = f.max_abs();
     let limit = o.tables_percent / 100.0 * max_abs;
     let widths: Vec<u32> = [8, 16, 32]
@@ -389,14 +453,9 @@ pub fn candidates(f: &Field, o: &Options) -> Candidates {
         .collect();
     let mut grids: Vec<Vec<Axis>> = vec![f.axes.clone()];
     if o.fea_grid {
-        let mut made: Vec<(Choice, Recipe)> = vec![];
+        let mut made: Vec<(Made, Recipe)> = vec![];
         let n = f.theta.len;
-        for &bits in &widths {
-            made.push((
-                fit::grid(f, f, n, 1, bits, o, false),
-                Recipe::Grid(f.axes.clone(), n, 1, bits),
-            ));
-        }
+        let gv = fit::GridValues::new(f, f, n, 1);
         // a word-length optimizer looks at the stored values only: the narrowest width
         // whose rounding (half an LSB) meets the budget; the errors between the FEA angles
         // (the linear interpolation of the harmonics) are reported, not optimized
@@ -404,9 +463,15 @@ pub fn candidates(f: &Field, o: &Options) -> Candidates {
             TableRepr::Grid { fmt, .. } => fmt.lsb() / 2.0,
             _ => f64::INFINITY,
         };
-        let k = (0..made.len())
-            .find(|&i| rounding(&made[i].0) <= limit)
-            .unwrap_or(made.len() - 1);
+        let mut k = None;
+        for &bits in &widths {
+            let c = fit::grid(f, f, &gv, bits, o, false);
+            if k.is_none() && rounding(&c) <= limit {
+                k = Some(made.len());
+            }
+            made.push((Made::of(c, f), Recipe::Grid(f.axes.clone(), n, 1, bits)));
+        }
+        let k = k.unwrap_or(made.len() - 1);
         return Candidates {
             field: f.clone(),
             opts: *o,
@@ -418,31 +483,73 @@ pub fn candidates(f: &Field, o: &Options) -> Candidates {
     if o.allow_coarse {
         grids.extend(fit::coarser_grids(&f.axes));
     }
-    let mut made: Vec<(Choice, Recipe)> = vec![];
-    for axes in &grids {
+    let mut made: Vec<(Made, Recipe)> = vec![];
+    let n = f.theta.len;
+    // Grids in (current, angle) over one period of the angle: the FEA's positions, and finer
+    // ones from the series.
+    let g = f.period();
+    let per = n.div_ceil(g as usize).max(1);
+    let mut positions = vec![per];
+    if o.allow_resample && n > 1 {
+        positions.extend([2 * per, 3 * per, 4 * per]);
+    }
+    // Unless every passing candidate is wanted (`o.rank_all`), a candidate ranked no better
+    // than a passing one made before it can never come first (ties go to the earlier one):
+    // it is not measured, nor is a current grid all of whose candidates are that.
+    let mut best: Option<(f64, f64)> = None;
+    let beaten = |best: &Option<(f64, f64)>, k: (f64, f64)| {
+        !o.rank_all
+            && best.is_some_and(|b| {
+                matches!(
+                    b.partial_cmp(&k),
+                    Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+                )
+            })
+    };
+    let keep = |made: &mut Vec<(Made, Recipe)>, best: &mut Option<(f64, f64)>, c: Made, r| {
+        if c.node_max <= limit && c.node_max.is_finite() {
+            *best = Some(rank_key(o, c.bytes, c.cost.instructions));
+        }
+        made.push((c, r));
+    };
+    for (done, axes) in grids.iter().enumerate() {
+        on_grid(done, grids.len());
+        let nodes: usize = axes.iter().map(|a| a.len).product::<usize>().max(1);
+        if o.prefer == Prefer::Size && !o.rank_all {
+            // the fewest bytes any candidate on these axes could have: a Fourier table of
+            // the mean alone (16 bits a node), or the narrowest grid at the FEA's positions
+            let mut least = nodes * per * widths[0] as usize / 8;
+            if o.allow_fourier && n > 1 {
+                least = least.min(2 * nodes);
+            }
+            if best.is_some_and(|b| b.0 < least as f64) {
+                continue;
+            }
+        }
         let src = if axes == &f.axes {
             f.clone()
         } else {
             f.resampled(axes.clone())
         };
-        if axes != &f.axes && fit::resample_error(f, &src) > limit {
+        if axes != &f.axes && fit::resample_exceeds(f, &src, limit) {
             continue;
         }
-        let n = f.theta.len;
-        // Grids in (current, angle) over one period of the angle: the FEA's positions, and
-        // finer ones from the series.
-        let g = f.period();
-        let per = n.div_ceil(g as usize).max(1);
-        let mut positions = vec![per];
-        if o.allow_resample && n > 1 {
-            positions.extend([2 * per, 3 * per, 4 * per]);
-        }
         for &m in &positions {
+            let mut gv = None;
             for &bits in &widths {
-                made.push((
-                    fit::grid(f, &src, m, g, bits, o, false),
+                let (bytes, cost) = fit::grid_shape(f, &src, m, bits, o);
+                if beaten(&best, rank_key(o, bytes, cost.instructions)) {
+                    continue;
+                }
+                let gv = gv.get_or_insert_with(|| fit::GridValues::new(f, &src, m, g));
+                let c = Made::of(fit::grid(f, &src, gv, bits, o, false), f);
+                debug_assert_eq!((c.bytes, &c.cost), (bytes, &cost));
+                keep(
+                    &mut made,
+                    &mut best,
+                    c,
                     Recipe::Grid(axes.clone(), m, g, bits),
-                ));
+                );
             }
         }
         if o.allow_fourier && n > 1 {
@@ -451,10 +558,18 @@ pub fn candidates(f: &Field, o: &Options) -> Candidates {
                     if hb == 32 {
                         continue;
                     }
-                    made.push((
-                        fit::fourier(f, &src, &hs, hb, o, false),
+                    let (bytes, cost) = fit::fourier_shape(f, &src, &hs, hb, o);
+                    if beaten(&best, rank_key(o, bytes, cost.instructions)) {
+                        continue;
+                    }
+                    let c = Made::of(fit::fourier(f, &src, &hs, hb, o, false), f);
+                    debug_assert_eq!((c.bytes, &c.cost), (bytes, &cost));
+                    keep(
+                        &mut made,
+                        &mut best,
+                        c,
                         Recipe::Fourier(axes.clone(), hs.clone(), hb),
-                    ));
+                    );
                 }
             }
         }
@@ -462,13 +577,18 @@ pub fn candidates(f: &Field, o: &Options) -> Candidates {
     rank(f, o, made, limit)
 }
 
+/// What the candidates are ranked by under `o.prefer` (lower is better).
+fn rank_key(o: &Options, bytes: usize, instructions: f64) -> (f64, f64) {
+    match o.prefer {
+        Prefer::Size => (bytes as f64, instructions),
+        Prefer::Speed => (instructions, bytes as f64),
+    }
+}
+
 /// The candidates `made` of `f`, the passing ones ranked by `o.prefer`.
-fn rank(f: &Field, o: &Options, made: Vec<(Choice, Recipe)>, limit: f64) -> Candidates {
-    let ok = |c: &Choice| c.error.node_max <= limit && c.error.node_max.is_finite();
-    let key = |c: &Choice| match o.prefer {
-        Prefer::Size => (c.bytes() as f64, c.cost.instructions),
-        Prefer::Speed => (c.cost.instructions, c.bytes() as f64),
-    };
+fn rank(f: &Field, o: &Options, made: Vec<(Made, Recipe)>, limit: f64) -> Candidates {
+    let ok = |c: &Made| c.node_max <= limit && c.node_max.is_finite();
+    let key = |c: &Made| rank_key(o, c.bytes, c.cost.instructions);
     let mut passing: Vec<usize> = (0..made.len()).filter(|&i| ok(&made[i].0)).collect();
     passing.sort_by(|&a, &b| {
         key(&made[a].0)
@@ -476,19 +596,8 @@ fn rank(f: &Field, o: &Options, made: Vec<(Choice, Recipe)>, limit: f64) -> Cand
             .unwrap_or(std::cmp::Ordering::Equal)
     });
     let fallback = (0..made.len())
-        .filter(|&i| {
-            let c = &made[i].0;
-            c.theta.as_ref().map(|t| t.len * t.period as usize) == Some(f.theta.len)
-                || c.theta.is_none()
-        })
-        .filter(|&i| matches!(made[i].0.repr, TableRepr::Grid { .. }))
-        .min_by(|&a, &b| {
-            made[a]
-                .0
-                .error
-                .node_max
-                .total_cmp(&made[b].0.error.node_max)
-        })
+        .filter(|&i| made[i].0.fallback_ok)
+        .min_by(|&a, &b| made[a].0.node_max.total_cmp(&made[b].0.node_max))
         .expect("a grid candidate exists");
     Candidates {
         field: f.clone(),
@@ -513,7 +622,14 @@ pub fn plain_grid(f: &Field, bits: u32) -> Choice {
         max_bits: bits,
         ..Options::default()
     };
-    fit::grid(f, f, f.theta.len, 1, bits, &o, true)
+    fit::grid(
+        f,
+        f,
+        &fit::GridValues::new(f, f, f.theta.len, 1),
+        bits,
+        &o,
+        true,
+    )
 }
 
 /// A grid over one period of the field's angle dependence ([`Field::period`]) with `m`
@@ -523,7 +639,14 @@ pub fn periodic_grid(f: &Field, m: usize, bits: u32) -> Choice {
         max_bits: bits,
         ..Options::default()
     };
-    fit::grid(f, f, m, f.period(), bits, &o, true)
+    fit::grid(
+        f,
+        f,
+        &fit::GridValues::new(f, f, m, f.period()),
+        bits,
+        &o,
+        true,
+    )
 }
 
 /// A Fourier representation with exactly the harmonics `orders` (0 included or not, it is

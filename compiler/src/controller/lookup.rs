@@ -59,6 +59,8 @@ struct Made {
 
 pub struct Lookups<'m> {
     model: &'m BehaviorModel,
+    /// Where each table's search is reported.
+    progress: &'m dyn crate::progress::Progress,
     pub sel: Selection,
     opts: compress::Options,
     theta: Option<V>,
@@ -94,9 +96,11 @@ impl<'m> Lookups<'m> {
         opts: compress::Options,
         theta: Option<V>,
         sel: Selection,
+        progress: &'m dyn crate::progress::Progress,
     ) -> Self {
         Lookups {
             model,
+            progress,
             sel,
             opts,
             theta,
@@ -150,8 +154,7 @@ impl<'m> Lookups<'m> {
             axes: vec![m.id.clone(), m.iq.clone()],
             theta: m.theta.clone(),
             coef: q.coef.clone(),
-            test_cache: Default::default(),
-            basis_cache: Default::default(),
+            cache: Default::default(),
         };
         self.regs.push(Registered {
             name: name.to_string(),
@@ -235,11 +238,24 @@ impl<'m> Lookups<'m> {
         if let Some(t) = reg.tolerance {
             opts.tables_percent = opts.tables_percent.min(100.0 * t);
         }
+        let progress = self.progress;
         let cands = self
             .sel
             .cache
             .entry(name.clone())
-            .or_insert_with(|| Rc::new(compress::candidates(&field, &opts)))
+            .or_insert_with(|| {
+                Rc::new(compress::candidates_reporting(
+                    &field,
+                    &opts,
+                    &mut |done, total| {
+                        progress.event(crate::progress::Event::Table {
+                            name: &name,
+                            done,
+                            total,
+                        })
+                    },
+                ))
+            })
             .clone();
         let choice: Choice = cands.finish(self.sel.plan.get(&name).copied().unwrap_or(0));
         self.sel.made.push(name.clone());

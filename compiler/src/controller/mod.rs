@@ -141,12 +141,21 @@ pub fn current_step(spec: &Spec, model: &BehaviorModel) -> f64 {
 /// pass builds with that pick. Tables that fit no limit are an input error naming
 /// `target.table_bytes_max`.
 pub fn build(spec: &Spec, model: &BehaviorModel) -> Result<Program> {
+    build_reporting(spec, model, &crate::progress::Silent)
+}
+
+/// [`build`], reporting each table's search to `progress`.
+pub fn build_reporting(
+    spec: &Spec,
+    model: &BehaviorModel,
+    progress: &dyn crate::progress::Progress,
+) -> Result<Program> {
     let traj = match spec.torque_controller.and_then(|t| t.mtpa()) {
         Some(_) if spec.emit.torque_ripple => Some(mtpa::trajectory(spec, model)?),
         _ => None,
     };
     let traj = traj.as_ref();
-    let (p, sel) = build_pass(spec, model, Selection::default(), traj);
+    let (p, sel) = build_pass(spec, model, Selection::default(), traj, progress);
     let p = match (spec.target.optimize, spec.target.table_bytes_max) {
         (crate::spec::Optimize::Speed, Some(max)) if p.table_bytes() > max => {
             let plan = fit_bytes(&sel, max);
@@ -155,7 +164,7 @@ pub fn build(spec: &Spec, model: &BehaviorModel) -> Result<Program> {
                 plan,
                 made: vec![],
             };
-            build_pass(spec, model, sel, traj).0
+            build_pass(spec, model, sel, traj, progress).0
         }
         _ => p,
     };
@@ -225,6 +234,7 @@ fn build_pass(
     model: &BehaviorModel,
     sel: Selection,
     traj: Option<&Trajectory>,
+    progress: &dyn crate::progress::Progress,
 ) -> (Program, Selection) {
     let env = Env { spec, model };
     let mut b = new_program(spec, model);
@@ -246,7 +256,7 @@ fn build_pass(
     let theta = m.theta.filter(|_| env.has_angle());
     let mut cx = Ctx {
         b,
-        lk: Lookups::new(model, compress_options(spec), theta, sel),
+        lk: Lookups::new(model, compress_options(spec), theta, sel, progress),
         env,
         bus,
     };
@@ -340,6 +350,8 @@ fn compress_options(spec: &Spec) -> compress::Options {
         max_bits: spec.target.table_bits,
         fea_grid: spec.target.tables != crate::spec::TableForms::Auto,
         exact_bits: spec.target.tables == crate::spec::TableForms::Raw,
+        // the joint choice under the byte limit picks among every passing candidate
+        rank_all: spec.target.table_bytes_max.is_some(),
         ..compress::Options::default()
     }
 }

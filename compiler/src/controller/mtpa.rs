@@ -397,8 +397,7 @@ fn plain_field(name: &str, unit: &'static str, axes: Vec<Axis>, v: &[f64]) -> co
             len: 1,
         },
         coef: v.iter().map(|&x| vec![x]).collect(),
-        test_cache: Default::default(),
-        basis_cache: Default::default(),
+        cache: Default::default(),
     }
 }
 
@@ -408,10 +407,19 @@ fn plain_field(name: &str, unit: &'static str, axes: Vec<Axis>, v: &[f64]) -> co
 pub fn iq_feedforward(model: &BehaviorModel, tr: &Trajectory) -> compress::Field {
     let (ta, ia) = (&tr.ff_torque, &tr.id_axis);
     let mut coef = Vec::with_capacity(ta.len * ia.len);
+    // the torque along iq at each d-axis node and angle, evaluated once for every torque node
+    let along: Vec<Vec<_>> = (0..ia.len)
+        .map(|k| {
+            (0..model.theta.len)
+                .map(|c| model.eval_along_iq(&model.torque, ia.node(k), model.theta.node(c)))
+                .collect()
+        })
+        .collect();
     for j in 0..ta.len {
-        for k in 0..ia.len {
-            let samples: Vec<f64> = (0..model.theta.len)
-                .map(|c| super::torque::iq_for(model, ia.node(k), model.theta.node(c), ta.node(j)))
+        for row in &along {
+            let samples: Vec<f64> = row
+                .iter()
+                .map(|t| super::torque::iq_for(model, t, ta.node(j)))
                 .collect();
             coef.push(spectral::dft(&samples));
         }
@@ -422,8 +430,7 @@ pub fn iq_feedforward(model: &BehaviorModel, tr: &Trajectory) -> compress::Field
         axes: vec![ta.clone(), ia.clone()],
         theta: model.theta.clone(),
         coef,
-        test_cache: Default::default(),
-        basis_cache: Default::default(),
+        cache: Default::default(),
     }
 }
 

@@ -222,9 +222,10 @@ impl Quantity {
         coef: Vec<Vec<f64>>,
     ) -> Quantity {
         let mut samples = Grid3::zeros(name, unit, dims);
+        let bases = spectral::sample_bases(dims[2]);
         for a in 0..dims[0] {
             for b in 0..dims[1] {
-                for (c, v) in spectral::samples(&coef[a * dims[1] + b])
+                for (c, v) in spectral::samples_at(&coef[a * dims[1] + b], &bases)
                     .into_iter()
                     .enumerate()
                 {
@@ -398,9 +399,10 @@ fn residual(q: &Quantity, keep: &[usize]) -> (f64, [usize; 3]) {
     let [n0, n1, _] = q.dims();
     let mx = q.max_abs().max(f64::MIN_POSITIVE);
     let mut worst = (0.0, [0, 0, 0]);
+    let bases = spectral::sample_bases(q.dims()[2]);
     for a in 0..n0 {
         for b in 0..n1 {
-            let t = spectral::samples(&spectral::truncate(q.node(a, b), keep));
+            let t = spectral::samples_at(&spectral::truncate(q.node(a, b), keep), &bases);
             for (c, v) in t.iter().enumerate() {
                 let e = (v - q.samples.at(a, b, c)).abs() / mx;
                 if e > worst.0 {
@@ -601,6 +603,31 @@ impl BehaviorModel {
         let lo = s(a0, b0) + (s(a0, b1) - s(a0, b0)) * wb;
         let hi = s(a1, b0) + (s(a1, b1) - s(a1, b0)) * wb;
         lo + (hi - lo) * wa
+    }
+
+    /// [`BehaviorModel::eval`] of `q` at one `id` and `theta` for any number of `iq`: the
+    /// series of the two id columns around `id` evaluated once at `theta` (the same numbers,
+    /// bit for bit; for searches along iq).
+    pub fn eval_along_iq(&self, q: &Quantity, id: f64, theta: f64) -> impl Fn(f64) -> f64 + '_ {
+        let phi = (theta - self.theta.offset).rem_euclid(TAU);
+        let basis = spectral::basis_at(self.theta.len, phi);
+        let split = |p: f64, n: usize| -> (usize, usize, f64) {
+            let i = (p.floor() as usize).min(n - 2);
+            (i, i + 1, p - i as f64)
+        };
+        let (a0, a1, wa) = split(self.id.position(id), self.id.len);
+        let column = |a: usize| -> Vec<f64> {
+            (0..self.iq.len)
+                .map(|b| spectral::eval_at(q.node(a, b), &basis))
+                .collect()
+        };
+        let (c0, c1) = (column(a0), column(a1));
+        move |iq: f64| {
+            let (b0, b1, wb) = split(self.iq.position(iq), self.iq.len);
+            let lo = c0[b0] + (c0[b1] - c0[b0]) * wb;
+            let hi = c1[b0] + (c1[b1] - c1[b0]) * wb;
+            lo + (hi - lo) * wa
+        }
     }
 }
 

@@ -23,13 +23,20 @@ pub fn dft(x: &[f64]) -> Vec<f64> {
     }
     let nf = n as f64;
     c[0] = x.iter().sum::<f64>() / nf;
+    // exact reduction of k m mod n keeps the angles small and the sums accurate: the cosine
+    // and sine of each residue, once
+    let trig: Vec<(f64, f64)> = (0..n)
+        .map(|r| {
+            let ph = TAU * r as f64 / nf;
+            (ph.cos(), ph.sin())
+        })
+        .collect();
     for k in 1..=(n - 1) / 2 {
         let (mut a, mut b) = (0.0, 0.0);
         for (m, &v) in x.iter().enumerate() {
-            // exact reduction of k m mod n keeps the angles small and the sums accurate
-            let ph = TAU * ((k * m) % n) as f64 / nf;
-            a += v * ph.cos();
-            b += v * ph.sin();
+            let (cos, sin) = trig[(k * m) % n];
+            a += v * cos;
+            b += v * sin;
         }
         c[2 * k - 1] = 2.0 * a / nf;
         c[2 * k] = 2.0 * b / nf;
@@ -85,6 +92,84 @@ pub fn eval(c: &[f64], phi: f64) -> f64 {
         let t = ck * c1 - sk * s1;
         sk = sk * c1 + ck * s1;
         ck = t;
+        let (a, b) = pair(c, k);
+        s += a * ck + b * sk;
+    }
+    s
+}
+
+/// The cosines and sines of harmonics `1 ..= n/2` at angle `phi`, by the recurrence of
+/// [`eval`]: what [`eval_at`] takes to evaluate many series of `n` samples at one angle
+/// without the sine, cosine and rotations of each (the same numbers, bit for bit).
+pub fn basis_at(n: usize, phi: f64) -> Vec<(f64, f64)> {
+    if n < 2 {
+        return vec![];
+    }
+    let (s1, c1) = phi.sin_cos();
+    let (mut sk, mut ck) = (0.0f64, 1.0f64);
+    (1..=n / 2)
+        .map(|_| {
+            let t = ck * c1 - sk * s1;
+            sk = sk * c1 + ck * s1;
+            ck = t;
+            (ck, sk)
+        })
+        .collect()
+}
+
+/// [`basis_at`] at each of the `n` sample angles `m 2pi/n` (what [`samples_at`] takes).
+pub fn sample_bases(n: usize) -> Vec<Vec<(f64, f64)>> {
+    (0..n)
+        .map(|m| basis_at(n, TAU * m as f64 / n as f64))
+        .collect()
+}
+
+/// [`samples`] of `c` with the bases of [`sample_bases`] (the same numbers, bit for bit).
+pub fn samples_at(c: &[f64], bases: &[Vec<(f64, f64)>]) -> Vec<f64> {
+    let mut v = Vec::with_capacity(bases.len());
+    eval_many(c, bases, &mut v);
+    v
+}
+
+/// [`eval_at`] of `c` at every angle of `bases`, appended to `out`: the same numbers, bit
+/// for bit, with the harmonics whose coefficients are both zero skipped (a quantity with
+/// the machine's symmetry has most of them zero). Skipping is exact: a zero harmonic adds a
+/// signed zero, which changes a sum only when the sum is -0.0, and the sum can be -0.0 only
+/// if the mean is (exact cancellation rounds to +0.0); that case takes every harmonic.
+pub fn eval_many(c: &[f64], bases: &[Vec<(f64, f64)>], out: &mut Vec<f64>) {
+    let n = c.len();
+    let mean = c.first().copied().unwrap_or(0.0);
+    if n < 2 || (mean == 0.0 && mean.is_sign_negative()) {
+        out.extend(bases.iter().map(|b| eval_at(c, b)));
+        return;
+    }
+    let terms: Vec<(usize, f64, f64)> = (1..=n / 2)
+        .filter_map(|k| {
+            let (a, b) = pair(c, k);
+            (a != 0.0 || b != 0.0).then_some((k - 1, a, b))
+        })
+        .collect();
+    out.extend(bases.iter().map(|basis| {
+        debug_assert_eq!(basis.len(), n / 2);
+        let mut s = mean;
+        for &(j, a, b) in &terms {
+            let (ck, sk) = basis[j];
+            s += a * ck + b * sk;
+        }
+        s
+    }));
+}
+
+/// [`eval`] of `c` at the angle of `basis` ([`basis_at`] for `c.len()` samples): the same
+/// value, bit for bit.
+pub fn eval_at(c: &[f64], basis: &[(f64, f64)]) -> f64 {
+    let n = c.len();
+    let mut s = c.first().copied().unwrap_or(0.0);
+    if n < 2 {
+        return s;
+    }
+    debug_assert_eq!(basis.len(), n / 2);
+    for (k, &(ck, sk)) in (1..=n / 2).zip(basis) {
         let (a, b) = pair(c, k);
         s += a * ck + b * sk;
     }
@@ -212,6 +297,38 @@ mod tests {
         }
         assert!((amplitude(&c, 6) - 0.4).abs() < 1e-12);
         assert!((amplitude(&c, 12) - 0.2).abs() < 1e-12);
+    }
+
+    /// The cached basis gives what `eval` gives, bit for bit (odd and even sample counts),
+    /// and so does the evaluation that skips zero harmonics, signed zeros included.
+    #[test]
+    fn eval_at_and_eval_many_are_eval_bit_for_bit() {
+        for n in [1usize, 2, 7, 36, 65, 128] {
+            let dense: Vec<f64> = (0..n)
+                .map(|j| ((j * 7 + 3) as f64).sin() / (1 + j) as f64)
+                .collect();
+            // every third harmonic zero (either sign), a -0.0 mean and an all-zero series
+            let mut sparse = dense.clone();
+            for (j, v) in sparse.iter_mut().enumerate().skip(1) {
+                if j.div_ceil(2) % 3 != 0 {
+                    *v = if j % 4 == 0 { -0.0 } else { 0.0 };
+                }
+            }
+            let mut neg_mean = sparse.clone();
+            neg_mean[0] = -0.0;
+            let zeros = vec![-0.0; n];
+            let angles: Vec<f64> = (0..40).map(|j| j as f64 * 0.377 - 3.0).collect();
+            let bases: Vec<_> = angles.iter().map(|&p| basis_at(n, p)).collect();
+            for c in [&dense, &sparse, &neg_mean, &zeros] {
+                let mut many = vec![];
+                eval_many(c, &bases, &mut many);
+                for (k, &p) in angles.iter().enumerate() {
+                    let want = eval(c, p).to_bits();
+                    assert_eq!(eval_at(c, &bases[k]).to_bits(), want, "n {n}");
+                    assert_eq!(many[k].to_bits(), want, "n {n} at {p}");
+                }
+            }
+        }
     }
 
     #[test]
