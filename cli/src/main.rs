@@ -351,8 +351,13 @@ fn simulate(a: &SimulateArgs) -> Result<(), Diagnostic> {
         ScenarioArg::Startup => vec![Scenario::Startup],
         ScenarioArg::All => Scenario::ALL.to_vec(),
     };
+    let compiled_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
     let about = scenario::describe(&bench);
-    println!("compiled in {:.1} s\n{about}", t0.elapsed().as_secs_f64());
+    println!(
+        "compiled in {compiled_s:.1} s; the PI's tuning ran in {:.1} s\n{about}",
+        t1.elapsed().as_secs_f64()
+    );
     let mut outcomes = vec![];
     let mut command = format!(
         "pmsmc simulate {} --scenario {}",
@@ -379,7 +384,7 @@ fn simulate(a: &SimulateArgs) -> Result<(), Diagnostic> {
         "# Closed-loop scenarios\n\n`{command} --out DIR` writes this file as `DIR/summary.md`, every figure in `DIR/metrics.json` and the plots as SVG files.\n\nMeasured on the independent plant (`sim/src/plant`), not on the controller's own model. \
          \"fixed point\" is the compiled program run by the exact interpreter, \"f64\" the reference controller on the same stored tables, each against its own plant.\n\n{about}\n\n"
     );
-    for s in list {
+    for s in list.iter().copied() {
         if which == ScenarioArg::All && s.needs_torque_controller() && !c.spec.emit.torque_ripple {
             eprintln!(
                 "skipped {}: the spec does not emit the torque-ripple controller",
@@ -393,6 +398,19 @@ fn simulate(a: &SimulateArgs) -> Result<(), Diagnostic> {
         println!("({} in {:.1} s)", s.name(), t.elapsed().as_secs_f64());
         summary += &format!("## {}\n\n{}\n", s.name(), o.table);
         outcomes.push(o);
+    }
+    if list
+        .iter()
+        .any(|s| matches!(s, Scenario::Harmonics | Scenario::Step | Scenario::Mismatch))
+    {
+        summary = summary.replacen(
+            "\n## ",
+            &format!(
+                "\n## The conventional PI baseline\n\n{}\n## ",
+                scenario::baseline_section(&bench, &opts)
+            ),
+            1,
+        );
     }
     let goals = scenario::goals::table(&outcomes);
     if !goals.is_empty() {

@@ -10,7 +10,7 @@
 use pmsmc::Compiled;
 use pmsmc_sim::scenario::rig::PlantConfig;
 use pmsmc_sim::scenario::{
-    goals, harmonics, mismatch, ripple, startup, step, Bench, Options, Variant,
+    goals, harmonics, mismatch, ripple, startup, step, tuning, Bench, Options, Variant,
 };
 use std::sync::OnceLock;
 
@@ -26,8 +26,9 @@ const GOAL_RIPPLE_REMOVED_PCT: [f64; 3] = [
     goals::RIPPLE_REMOVED_PCT[2].1,
 ];
 
-/// Phase-current harmonics 5, 7, 11, 13 at 1000 rpm, inverse model against the PI, dB.
-const HARMONICS_VS_PI_MAX_DB: [f64; 4] = [-15.0, -15.0, -28.0, -21.0];
+/// Phase-current harmonics 5, 7, 11, 13 at 1000 rpm, inverse model against the best stable
+/// PI tuning of each order, dB.
+const HARMONICS_VS_PI_MAX_DB: [f64; 4] = [-20.0, -17.0, -28.0, -22.0];
 const GOAL_HARMONICS_VS_PI_DB: f64 = goals::HARMONICS_VS_PI_DB;
 
 /// q-axis step at 1000 / 2000 rpm: samples to 90 % beyond the time-optimal bound's, and
@@ -166,6 +167,18 @@ fn current_harmonics_against_the_conventional_pi() {
         m.proposed.float.thd_pct,
         0.1,
     );
+    // Each order is compared with the least amplitude of the stable tunings.
+    for (k, best) in m.pi_best_per_order.iter().enumerate() {
+        let stable = m.pi_tunings.iter().filter(|p| p.eligible);
+        let least = stable
+            .map(|p| p.figures.orders()[k])
+            .fold(f64::INFINITY, f64::min);
+        assert_eq!(best.amplitude_a, least, "order {}", harmonics::ORDERS[k]);
+        assert!(m
+            .pi_tunings
+            .iter()
+            .any(|p| p.eligible && p.bandwidth_hz == best.bandwidth_hz));
+    }
     // Both hold the command's fundamental (150 A).
     for f in [&m.proposed.fixed, &m.conventional_pi] {
         assert!(
@@ -182,6 +195,56 @@ fn current_harmonics_against_the_conventional_pi() {
         e(&m.inductance_form)
     );
     assert!(e(&m.inductance_form) > 2.0 * e(&m.proposed.fixed));
+}
+
+/// The conventional PI is tuned for the delay: the baseline the figures use holds the
+/// command without a limit cycle, and the former 1 kHz tuning is flagged as one. Checked two
+/// ways: the tuning's own test (content away from the orders 6k against the noise floor) and
+/// the steady-state peak-to-peak of iq, which the test does not use.
+#[test]
+fn the_pi_baseline_does_not_limit_cycle_and_the_former_tuning_does() {
+    let b = bench();
+    let t = b.tuning(&Options::default()).unwrap();
+    for c in &t.candidates {
+        println!(
+            "{}: {:?}",
+            c.label(),
+            c.steady
+                .iter()
+                .map(|s| (s.rpm, s.unlocked_rms_a, s.iq_pp_a))
+                .collect::<Vec<_>>()
+        );
+    }
+    println!("threshold {:.3} A", t.limit_cycle_threshold_a);
+    let base = t.baseline();
+    assert!(base.eligible && base.within_rule && !base.limit_cycle);
+    assert!(base.bandwidth_hz <= t.rule_bandwidth_hz + 1e-9);
+    for s in &base.steady {
+        // A third of the threshold: the baseline is not near the test's edge.
+        assert!(
+            s.unlocked_rms_a < t.limit_cycle_threshold_a / 3.0,
+            "{} rpm: {:.3} A",
+            s.rpm,
+            s.unlocked_rms_a
+        );
+        // The dq harmonics of the machine (6th, 12th) are a few A peak-to-peak at most.
+        assert!(s.iq_pp_a < 10.0, "{} rpm: iq p-p {:.2} A", s.rpm, s.iq_pp_a);
+    }
+    let former = t
+        .candidates
+        .iter()
+        .find(|c| c.bandwidth_hz == tuning::FORMER_BANDWIDTH_HZ)
+        .expect("the former tuning is run");
+    assert!(former.limit_cycle && !former.eligible);
+    assert!(
+        former.steady.iter().all(|s| s.iq_pp_a > 40.0),
+        "{:?}",
+        former.steady
+    );
+    // The scenarios use the baseline: the step's PI and the harmonics' plots.
+    let d = b.pi(&Options::default()).unwrap();
+    assert_eq!(d, t.design);
+    assert_eq!(d.bandwidth_hz(), base.bandwidth_hz);
 }
 
 #[test]

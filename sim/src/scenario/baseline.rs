@@ -3,7 +3,8 @@
 //! current step under the voltage limit.
 //!
 //! Owns: the PI's design from the FEA data's grid means ([`PiDesign`]), the PI itself
-//! ([`ConventionalPi`]) and the bound ([`FullVoltage`]). Must not: use the controller's model,
+//! ([`ConventionalPi`]) and the bound ([`FullVoltage`]). Which bandwidth the PI gets is
+//! [`super::tuning`]'s. Must not: use the controller's model,
 //! tables or gains; the PI is designed from the raw data through the plant's interpolant,
 //! which passes through the data's nodes.
 
@@ -13,9 +14,6 @@ use pmsmc::error::Result;
 use pmsmc::model::FluxMap;
 use serde::Serialize;
 use std::f64::consts::TAU;
-
-/// The PI's bandwidth, Hz: `wc = 2 pi PI_BANDWIDTH_HZ`.
-pub const PI_BANDWIDTH_HZ: f64 = 1000.0;
 
 /// The constant-parameter machine a conventional drive is designed on, and its gains.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -48,8 +46,15 @@ impl PiDesign {
     /// mean over every node with `id != 0` of `(psi_d(id, iq) - psi_d(0, iq)) / id`; `Lq` the
     /// mean over every node with `iq != 0` of `psi_q / iq`, each first averaged over theta.
     /// `psi_d(0, iq)` is the node's value where the grid has `id = 0`, else the plant's
-    /// interpolant there (which passes through the nodes).
-    pub fn from_data(map: &FluxMap, flux: &FluxInterp, r: f64, vmax: f64) -> PiDesign {
+    /// interpolant there (which passes through the nodes). The gains are for the crossover
+    /// `wc = 2 pi bandwidth_hz`.
+    pub fn from_data(
+        map: &FluxMap,
+        flux: &FluxInterp,
+        r: f64,
+        vmax: f64,
+        bandwidth_hz: f64,
+    ) -> PiDesign {
         let [na, nb, nc] = map.psi_d.dims;
         let avg = |g: &pmsmc::model::Grid3, a: usize, b: usize| {
             (0..nc).map(|c| g.at(a, b, c)).sum::<f64>() / nc.max(1) as f64
@@ -86,21 +91,39 @@ impl PiDesign {
             .map(|c| flux.psi_nominal(0.0, 0.0, map.theta.node(c))[0])
             .sum::<f64>()
             / nc.max(1) as f64;
-        let wc = TAU * PI_BANDWIDTH_HZ;
         PiDesign {
             ld_h: ld,
             lq_h: lq,
             psi_pm_vs: psi,
             r_ohm: r,
-            wc_rad_s: wc,
-            kp_d: ld * wc,
-            kp_q: lq * wc,
-            ki: r * wc,
+            wc_rad_s: 0.0,
+            kp_d: 0.0,
+            kp_q: 0.0,
+            ki: 0.0,
             vmax_v: vmax,
             dead_time_v: 0.0,
             dead_time_band_a: 1.0,
             dead_time_advance_s: 0.0,
         }
+        .with_bandwidth(bandwidth_hz)
+    }
+
+    /// The same machine with the gains for the crossover `wc = 2 pi hz`: `Kp = L wc`,
+    /// `Ki = R wc`.
+    pub fn with_bandwidth(self, hz: f64) -> PiDesign {
+        let wc = TAU * hz;
+        PiDesign {
+            wc_rad_s: wc,
+            kp_d: self.ld_h * wc,
+            kp_q: self.lq_h * wc,
+            ki: self.r_ohm * wc,
+            ..self
+        }
+    }
+
+    /// The crossover, Hz.
+    pub fn bandwidth_hz(&self) -> f64 {
+        self.wc_rad_s / TAU
     }
 }
 
@@ -225,11 +248,14 @@ mod tests {
     fn pi_design_of_a_linear_motor_is_its_constants() {
         let map = super::super::tests::linear_map(0.1, 0.5e-3, 1.0e-3);
         let flux = FluxInterp::new(&map, 4).unwrap();
-        let d = PiDesign::from_data(&map, &flux, 0.05, 300.0);
+        let d = PiDesign::from_data(&map, &flux, 0.05, 300.0, 1000.0);
         assert!((d.ld_h - 0.5e-3).abs() < 1e-12, "{}", d.ld_h);
         assert!((d.lq_h - 1.0e-3).abs() < 1e-12, "{}", d.lq_h);
         assert!((d.psi_pm_vs - 0.1).abs() < 1e-12);
         assert!((d.kp_q - 1.0e-3 * TAU * 1000.0).abs() < 1e-9);
         assert!((d.ki - 0.05 * TAU * 1000.0).abs() < 1e-9);
+        let h = d.with_bandwidth(500.0);
+        assert!((h.kp_d - 0.5e-3 * TAU * 500.0).abs() < 1e-9);
+        assert!((h.bandwidth_hz() - 500.0).abs() < 1e-9 && h.ld_h == d.ld_h);
     }
 }

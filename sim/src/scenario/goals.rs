@@ -84,14 +84,36 @@ pub fn table(outcomes: &[Outcome]) -> String {
                         .collect::<Vec<_>>()
                         .join(" / ")
                 };
+                let best = |f: &str, digits: usize| {
+                    (0..4)
+                        .map(|k| {
+                            let x = num(m, &["pi_best_per_order", &k.to_string(), f]);
+                            format!("{x:.digits$}")
+                        })
+                        .collect::<Vec<_>>()
+                        .join(" / ")
+                };
+                let dropped: Vec<String> = m["pi_tunings"]
+                    .as_array()
+                    .into_iter()
+                    .flatten()
+                    .filter(|t| t["limit_cycle"].as_bool() == Some(true))
+                    .map(|t| format!("{:.0}", num(t, &["bandwidth_hz"])))
+                    .collect();
+                let dropped = if dropped.is_empty() {
+                    String::new()
+                } else {
+                    format!("; dropped for a limit cycle: {} Hz", dropped.join(", "))
+                };
                 rows += &format!(
-                    "| phase-current harmonics 5 / 7 / 11 / 13, 1000 rpm | {} A: {:+.1} / {:+.1} / {:+.1} / {:+.1} dB against the PI | conventional PI: {} A | <= {HARMONICS_VS_PI_DB} dB each | {} |\n",
+                    "| phase-current harmonics 5 / 7 / 11 / 13, 1000 rpm | {} A: {:+.1} / {:+.1} / {:+.1} / {:+.1} dB against the best stable PI | best stable conventional PI per order: {} A (at {} Hz){dropped} | <= {HARMONICS_VS_PI_DB} dB each | {} |\n",
                     a(&["proposed", "fixed"]),
                     d[0],
                     d[1],
                     d[2],
                     d[3],
-                    a(&["conventional_pi"]),
+                    best("amplitude_a", 2),
+                    best("bandwidth_hz", 0),
                     met(d.iter().all(|&x| x <= HARMONICS_VS_PI_DB)),
                 );
                 for k in 0..5 {
@@ -105,7 +127,8 @@ pub fn table(outcomes: &[Outcome]) -> String {
                     let b90 = num(s, &["bound", "samples_to_90"]);
                     let ov = num(s, &["proposed", "fixed", "figures", "overshoot_pct"]);
                     rows += &format!(
-                        "| q-axis step 0 -> 150 A, {rpm} rpm | 90 % in {p90} samples, overshoot {ov:.1} % | time-optimal bound {b90} samples; PI {} samples, {:.1} % | within {STEP_SAMPLES_BEYOND_BOUND} sample of the bound, < {STEP_OVERSHOOT_PCT} % | {} |\n",
+                        "| q-axis step 0 -> 150 A, {rpm} rpm | 90 % in {p90} samples, overshoot {ov:.1} % | time-optimal bound {b90} samples; PI ({:.0} Hz) {} samples, {:.1} % | within {STEP_SAMPLES_BEYOND_BOUND} sample of the bound, < {STEP_OVERSHOOT_PCT} % | {} |\n",
+                        num(s, &["pi_bandwidth_hz"]),
                         num(s, &["conventional_pi", "figures", "samples_to_90"]),
                         num(s, &["conventional_pi", "figures", "overshoot_pct"]),
                         met(p90 - b90 <= STEP_SAMPLES_BEYOND_BOUND && ov < STEP_OVERSHOOT_PCT),

@@ -1,17 +1,18 @@
 //! `harmonics`: phase-current harmonics in steady state at 1000 rpm, the inverse-model
 //! current controller alone (`emit = ["current"]`) against the conventional PI
-//! ([`super::baseline::ConventionalPi`]), at the same constant command `id* = 0`,
-//! `iq* = 150 A`, each on its own plant.
+//! ([`super::baseline::ConventionalPi`]) in every tuning of [`super::tuning`], at the same
+//! constant command `id* = 0`, `iq* = 150 A`, each on its own plant. Each order is compared
+//! with the best stable tuning for that order; the plots show the baseline tuning.
 //!
 //! The plant's phase-a current over a window of whole electrical periods gives the
 //! amplitudes of orders 5, 7, 11, 13 (FFT over the exact window) and the THD (orders 2 to
 //! [`THD_ORDERS`] over the fundamental).
 
-use super::baseline::ConventionalPi;
 use super::figure::{Bars, Figure, Line, Lines, Pen};
 use super::rig::{Command, Row, Trace};
 use super::ripple::{ms, window};
 use super::signal::{db, order_spectrum, rel_pct, rms, thd, Window};
+use super::tuning::Best;
 use super::{f2, Bench, Options, Pair};
 use pmsmc::error::Result;
 use pmsmc::spec::FeedForward;
@@ -72,14 +73,33 @@ pub struct Metrics {
     /// The same controller with the inductance-form feed-forward instead of
     /// the flux-map inverse (fixed point).
     pub inductance_form: CurrentFigures,
+    /// The baseline PI (the tuning's choice) and its bandwidth, Hz.
     pub conventional_pi: CurrentFigures,
-    /// Proposed (fixed point) against the PI, dB per order 5, 7, 11, 13, and for the THD.
+    pub pi_bandwidth_hz: f64,
+    /// Every tuning of the PI that was run, stable or not.
+    pub pi_tunings: Vec<PiTuning>,
+    /// Per order 5, 7, 11, 13 the best stable tuning within the rule, and for the THD.
+    pub pi_best_per_order: [Best; 4],
+    pub pi_best_thd: Best,
+    /// Proposed (fixed point) against the best stable PI, dB per order 5, 7, 11, 13, and
+    /// for the THD.
     pub proposed_vs_pi_db: [f64; 4],
     pub thd_vs_pi_db: f64,
     /// Fixed point against f64: per order 5, 7, 11, 13 `|fixed - f64|` in % of the
     /// fundamental (the scale harmonics are stated on; a relative difference of two
     /// amplitudes at the noise floor says nothing), and for the THD `|fixed - f64| / f64`, %.
     pub fixed_vs_f64_pct: [f64; 5],
+}
+
+/// One tuning of the PI at this operating point.
+#[derive(Clone, Debug, Serialize)]
+pub struct PiTuning {
+    pub label: String,
+    pub bandwidth_hz: f64,
+    pub limit_cycle: bool,
+    /// Within the rule and stable: the figures may use it.
+    pub eligible: bool,
+    pub figures: CurrentFigures,
 }
 
 pub struct Harmonics {
@@ -114,14 +134,13 @@ pub fn run(b: &Bench, o: &Options) -> Result<Harmonics> {
     };
     let cfg = &b.plant;
     let prop = b.pair("inverse model", &b.current, cfg, RPM, n, &|_| cmd)?;
-    let pi = b.run(
-        "conventional PI",
-        cfg,
-        RPM,
-        &mut ConventionalPi::new(b.pi, b.ts()),
-        n,
-        &|_| cmd,
-    )?;
+    let tuning = b.tuning(o)?;
+    if tuning.from != from || tuning.window != w || super::tuning::SPEEDS_RPM[0] != RPM {
+        return Err(pmsmc::error::Diagnostic::internal(
+            "the PI's tuning ran another window than the harmonics scenario",
+        ));
+    }
+    let pi = tuning.traces[tuning.chosen].clone();
     let mut spec = b.current.spec.clone();
     if let Some(cc) = spec.current_controller.as_mut() {
         cc.feedforward = FeedForward::Inductance;
@@ -136,14 +155,29 @@ pub fn run(b: &Bench, o: &Options) -> Result<Harmonics> {
         &|_| cmd,
     )?;
     let f = prop.map(|t| current_figures(t, from, &w));
-    let fp = current_figures(&pi, from, &w);
-    let (a, z, q) = (f.fixed.orders(), fp.orders(), f.float.orders());
+    let fp = tuning.baseline().harmonics.clone();
+    let best = tuning.best_per_order;
+    let (a, q) = (f.fixed.orders(), f.float.orders());
     let metrics = Metrics {
         rpm: RPM,
         command_a: COMMAND_A,
         window: w,
-        proposed_vs_pi_db: [0, 1, 2, 3].map(|k| db(a[k], z[k])),
-        thd_vs_pi_db: db(f.fixed.thd_pct, fp.thd_pct),
+        proposed_vs_pi_db: [0, 1, 2, 3].map(|k| db(a[k], best[k].amplitude_a)),
+        thd_vs_pi_db: db(f.fixed.thd_pct, tuning.best_thd.amplitude_a),
+        pi_bandwidth_hz: tuning.design.bandwidth_hz(),
+        pi_tunings: tuning
+            .candidates
+            .iter()
+            .map(|c| PiTuning {
+                label: c.label(),
+                bandwidth_hz: c.bandwidth_hz,
+                limit_cycle: c.limit_cycle,
+                eligible: c.eligible,
+                figures: c.harmonics.clone(),
+            })
+            .collect(),
+        pi_best_per_order: best,
+        pi_best_thd: tuning.best_thd,
         fixed_vs_f64_pct: [
             100.0 * (a[0] - q[0]).abs() / f.float.fundamental_a,
             100.0 * (a[1] - q[1]).abs() / f.float.fundamental_a,
@@ -187,10 +221,32 @@ pub fn table(m: &Metrics) -> String {
         "inverse model, inductance form (eq. 4), fixed point",
         &m.inductance_form,
     );
-    t += &row("conventional PI", &m.conventional_pi);
+    for p in &m.pi_tunings {
+        let base = if p.bandwidth_hz == m.pi_bandwidth_hz {
+            ", the baseline"
+        } else {
+            ""
+        };
+        t += &row(&format!("conventional PI, {}{base}", p.label), &p.figures);
+    }
+    let b = &m.pi_best_per_order;
+    let hz = |x: &Best| format!("{:.0}", x.bandwidth_hz);
+    t += &format!(
+        "| best stable PI per order (its bandwidth, Hz) | {} ({}) | {} ({}) | {} ({}) | {} ({}) | {} % ({}) | |\n",
+        f2(b[0].amplitude_a),
+        hz(&b[0]),
+        f2(b[1].amplitude_a),
+        hz(&b[1]),
+        f2(b[2].amplitude_a),
+        hz(&b[2]),
+        f2(b[3].amplitude_a),
+        hz(&b[3]),
+        f2(m.pi_best_thd.amplitude_a),
+        hz(&m.pi_best_thd),
+    );
     let d = m.proposed_vs_pi_db;
     t += &format!(
-        "| inverse model vs PI | {:+.1} dB | {:+.1} dB | {:+.1} dB | {:+.1} dB | {:+.1} dB | |\n",
+        "| inverse model vs the best stable PI | {:+.1} dB | {:+.1} dB | {:+.1} dB | {:+.1} dB | {:+.1} dB | |\n",
         d[0], d[1], d[2], d[3], m.thd_vs_pi_db
     );
     t
@@ -204,6 +260,20 @@ pub fn plots(r: &Harmonics) -> Vec<(String, Figure)> {
     let col = |rows: &[Row], f: fn(&Row) -> f64| rows.iter().map(f).collect::<Vec<f64>>();
     let orders: Vec<usize> = vec![5, 7, 11, 13, 17, 19, 23, 25];
     let pick = |c: &CurrentFigures| orders.iter().map(|&h| c.spectrum[h]).collect::<Vec<f64>>();
+    let pi_name = format!("conventional PI, {:.0} Hz", m.pi_bandwidth_hz);
+    let mut groups = vec![
+        (
+            "inverse model, fixed point".to_string(),
+            pick(&m.proposed.fixed),
+        ),
+        ("inverse model, f64".to_string(), pick(&m.proposed.float)),
+    ];
+    for p in m.pi_tunings.iter().filter(|p| p.eligible) {
+        groups.push((
+            format!("conventional PI, {:.0} Hz", p.bandwidth_hz),
+            pick(&p.figures),
+        ));
+    }
     vec![
         (
             "harmonics_phase_current.svg".into(),
@@ -221,7 +291,7 @@ pub fn plots(r: &Harmonics) -> Vec<(String, Figure)> {
                         col(pf, |r| r.ia),
                         Pen::Solid(0),
                     ),
-                    Line::new("conventional PI", ms(pi), col(pi, |r| r.ia), Pen::Dashed(2)),
+                    Line::new(pi_name.clone(), ms(pi), col(pi, |r| r.ia), Pen::Dashed(2)),
                 ],
             }),
         ),
@@ -248,13 +318,13 @@ pub fn plots(r: &Harmonics) -> Vec<(String, Figure)> {
                         Pen::Solid(1),
                     ),
                     Line::new(
-                        "id - id*, PI",
+                        format!("id - id*, PI {:.0} Hz", m.pi_bandwidth_hz),
                         ms(pi),
                         col(pi, |r| r.id - COMMAND_A[0]),
                         Pen::Solid(2),
                     ),
                     Line::new(
-                        "iq - iq*, PI",
+                        format!("iq - iq*, PI {:.0} Hz", m.pi_bandwidth_hz),
                         ms(pi),
                         col(pi, |r| r.iq - COMMAND_A[1]),
                         Pen::Solid(4),
@@ -272,11 +342,7 @@ pub fn plots(r: &Harmonics) -> Vec<(String, Figure)> {
                 x_label: "electrical order".into(),
                 y_label: "amplitude (A)".into(),
                 categories: orders.iter().map(|h| h.to_string()).collect(),
-                groups: vec![
-                    ("inverse model, fixed point".into(), pick(&m.proposed.fixed)),
-                    ("inverse model, f64".into(), pick(&m.proposed.float)),
-                    ("conventional PI".into(), pick(&m.conventional_pi)),
-                ],
+                groups,
             }),
         ),
     ]

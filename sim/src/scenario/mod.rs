@@ -3,7 +3,8 @@
 //!
 //! Owns: the five scenarios ([`ripple`], [`harmonics`], [`step`], [`mismatch`], [`startup`]),
 //! the loop that runs a controller against its own plant instance ([`rig`]), the baselines
-//! ([`baseline`]: the conventional PI and the time-optimal bound), the measurements
+//! ([`baseline`]: the conventional PI and the time-optimal bound; [`tuning`]: the PI's
+//! bandwidth for the computation delay, limit cycles dropped), the measurements
 //! ([`signal`]) and the charts ([`plot`]). Every scenario runs the compiled program through
 //! the exact interpreter and, in the same run, the f64 reference controller on the program's
 //! stored tables, each against its own plant instance with the same sensor noise, and
@@ -25,6 +26,7 @@ pub mod ripple;
 pub mod signal;
 pub mod startup;
 pub mod step;
+pub mod tuning;
 
 #[cfg(test)]
 mod tests;
@@ -38,6 +40,8 @@ use pmsmc::spec::Spec;
 use pmsmc::Compiled;
 use rig::{Command, Controller, Fixed, Float, PlantConfig, Rig, Trace};
 use serde::Serialize;
+use std::borrow::Cow;
+use std::sync::OnceLock;
 
 /// A scenario by name.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -107,7 +111,9 @@ pub struct Variant {
 }
 
 /// Everything the scenarios share: the compiled controller, its current-only variant, the
-/// plant's interpolant of the FEA data and the conventional PI's design.
+/// plant's interpolant of the FEA data and the conventional PI's design. The PI's tuning
+/// ([`Bench::tuning`]) runs on the nominal plant `plant` the first time a scenario needs it:
+/// change `plant` before that.
 pub struct Bench<'c> {
     pub c: &'c Compiled,
     /// The plant's flux interpolant of the raw FEA map (nominal).
@@ -116,9 +122,12 @@ pub struct Bench<'c> {
     pub proposed: Variant,
     /// The current controller alone (`emit = ["current"]`).
     pub current: Variant,
-    pub pi: PiDesign,
+    /// The PI designed from the data (grid means, dead-time compensation), before its
+    /// bandwidth is chosen by [`tuning`].
+    pub pi_data: PiDesign,
     /// The nominal plant.
     pub plant: PlantConfig,
+    tuning: OnceLock<tuning::Tuning>,
 }
 
 /// A spec error about `controller.emit`, located.
@@ -147,7 +156,13 @@ impl<'c> Bench<'c> {
                 program: c.program.clone(),
             }
         };
-        let mut pi = PiDesign::from_data(&c.map, &flux, spec.resistance, spec.vmax());
+        let mut pi = PiDesign::from_data(
+            &c.map,
+            &flux,
+            spec.resistance,
+            spec.vmax(),
+            tuning::FORMER_BANDWIDTH_HZ,
+        );
         pi.dead_time_v = spec.vdc * spec.dead_time / spec.ts;
         pi.dead_time_band_a = spec.dead_time_band;
         pi.dead_time_advance_s = (spec.delay_samples as f64 + 0.5) * spec.ts;
@@ -159,9 +174,28 @@ impl<'c> Bench<'c> {
                 program: c.program.clone(),
             },
             current,
-            pi,
+            pi_data: pi,
             plant: PlantConfig::realistic(spec),
+            tuning: OnceLock::new(),
         })
+    }
+
+    /// The conventional PI's tuning for the run lengths `o` (computed once for the options
+    /// the scenarios use; for others, afresh).
+    pub fn tuning(&self, o: &Options) -> Result<Cow<'_, tuning::Tuning>> {
+        if let Some(t) = self.tuning.get() {
+            if t.options == *o {
+                return Ok(Cow::Borrowed(t));
+            }
+            return Ok(Cow::Owned(tuning::tune(self, o, self.pi_data)?));
+        }
+        let t = tuning::tune(self, o, self.pi_data)?;
+        Ok(Cow::Borrowed(self.tuning.get_or_init(|| t)))
+    }
+
+    /// The baseline PI (the tuning's choice).
+    pub fn pi(&self, o: &Options) -> Result<PiDesign> {
+        Ok(self.tuning(o)?.design)
     }
 
     pub fn ts(&self) -> f64 {
@@ -361,9 +395,13 @@ fn json(v: &impl Serialize) -> serde_json::Value {
     serde_json::to_value(v).unwrap_or(serde_json::Value::Null)
 }
 
-/// The metrics file of a set of outcomes: the plant, the PI design, the options, each
-/// scenario's metrics.
+/// The metrics file of a set of outcomes: the plant, the PI's tuning (every candidate and
+/// the choice), the options, each scenario's metrics.
 pub fn metrics_file(b: &Bench, o: &Options, outcomes: &[Outcome]) -> String {
+    let pi = match b.tuning(o) {
+        Ok(t) => json(&*t),
+        Err(e) => serde_json::Value::String(e.to_string()),
+    };
     let mut sc = serde_json::Map::new();
     for x in outcomes {
         sc.insert(x.name.to_string(), x.metrics.clone());
@@ -372,15 +410,20 @@ pub fn metrics_file(b: &Bench, o: &Options, outcomes: &[Outcome]) -> String {
         "spec": b.c.spec.path.display().to_string(),
         "measured_on": "the independent plant (sim/src/plant: bicubic splines in current, trigonometric interpolation in theta, RK4)",
         "plant": b.plant.describe(),
-        "conventional_pi": b.pi,
+        "conventional_pi": pi,
         "options": o,
         "scenarios": sc,
     });
     serde_json::to_string_pretty(&v).unwrap_or_default() + "\n"
 }
 
-/// One paragraph on the plant and the baselines, for the summary.
+/// One paragraph on the plant and the baselines, for the summary (runs the PI's tuning if no
+/// scenario has yet, at the default options).
 pub fn describe(b: &Bench) -> String {
+    let tuned = match b.tuning(&Options::default()) {
+        Ok(t) => t.describe(),
+        Err(e) => format!("no stable tuning: {e}"),
+    };
     let p = &b.plant;
     let s = &p.sensors;
     let enc = match s.encoder {
@@ -399,26 +442,33 @@ pub fn describe(b: &Bench) -> String {
         "Plant: the FEA data as bicubic splines in current and trigonometric series in theta, RK4 with {} steps per sample; \
          computation delay {} sample(s); SVM with the hexagon limit at Vdc = {} V, dead time {} us (sign band {} A); {adc}; {enc}; \
          constant speed. Conventional PI: Ld = {:.3} mH, Lq = {:.3} mH, psi_pm = {:.4} Vs (grid means), Kp = L wc, Ki = R wc, \
-         wc = 2 pi {:.0} Hz, decoupling on the measured current, the circle limit {:.1} V, {}.",
+         {tuned}; decoupling on the measured current, the circle limit {:.1} V, {}.",
         p.substeps,
         p.delay_samples,
         p.inverter.vdc,
         p.inverter.dead_time * 1e6,
         p.inverter.current_band,
-        b.pi.ld_h * 1e3,
-        b.pi.lq_h * 1e3,
-        b.pi.psi_pm_vs,
-        b.pi.wc_rad_s / std::f64::consts::TAU,
-        b.pi.vmax_v,
-        if b.pi.dead_time_v > 0.0 {
+        b.pi_data.ld_h * 1e3,
+        b.pi_data.lq_h * 1e3,
+        b.pi_data.psi_pm_vs,
+        b.pi_data.vmax_v,
+        if b.pi_data.dead_time_v > 0.0 {
             format!(
                 "and the proposed controller's dead-time compensation ({:.1} V per phase, sign band {} A)",
-                b.pi.dead_time_v, b.pi.dead_time_band_a
+                b.pi_data.dead_time_v, b.pi_data.dead_time_band_a
             )
         } else {
             "no dead-time compensation (the spec has none)".to_string()
         },
     )
+}
+
+/// The summary's section on the conventional PI's tuning (runs it if no scenario has yet).
+pub fn baseline_section(b: &Bench, o: &Options) -> String {
+    match b.tuning(o) {
+        Ok(t) => tuning::section(&t),
+        Err(e) => format!("No stable tuning of the conventional PI: {e}\n"),
+    }
 }
 
 /// Markdown number formatting helpers for the tables.

@@ -63,6 +63,41 @@ pub fn order_spectrum(x: &[f64], periods: usize, max_order: usize) -> Vec<f64> {
         .collect()
 }
 
+/// The rms of what in `x` is neither a drift nor locked to the rotor: `x` a window of
+/// exactly `periods` periods of the fundamental, its least-squares line removed (a loop
+/// still settling drifts; it does not oscillate), then every FFT bin but the mean and the
+/// orders that are multiples of `every` (Parseval: `sqrt(sum |X_k|^2) / N` over the other
+/// bins of the two-sided spectrum, bin `k` standing for `min(k, N - k)`). In the dq
+/// currents of a balanced machine at a constant speed and command the rotor puts content
+/// at the orders 6k only (`every = 6`); noise, and an oscillation the loop sustains by
+/// itself (a limit cycle), fall elsewhere.
+pub fn unlocked_rms(x: &[f64], periods: usize, every: usize) -> f64 {
+    let n = x.len();
+    if n < 2 || periods == 0 {
+        return 0.0;
+    }
+    let (mt, mx) = ((n - 1) as f64 / 2.0, mean(x));
+    let (mut sxy, mut sxx) = (0.0, 0.0);
+    for (k, &v) in x.iter().enumerate() {
+        let t = k as f64 - mt;
+        sxy += t * (v - mx);
+        sxx += t * t;
+    }
+    let slope = sxy / sxx;
+    let mut buf: Vec<Complex<f64>> = x
+        .iter()
+        .enumerate()
+        .map(|(k, &v)| Complex::new(v - mx - slope * (k as f64 - mt), 0.0))
+        .collect();
+    FftPlanner::new().plan_fft_forward(n).process(&mut buf);
+    let locked = periods * every.max(1);
+    let e: f64 = (1..n)
+        .filter(|&k| k.min(n - k) % locked != 0)
+        .map(|k| buf[k].norm_sqr())
+        .sum();
+    e.sqrt() / n as f64
+}
+
 /// Total harmonic distortion of a spectrum from [`order_spectrum`]: the rms of orders
 /// `2..=max_order` over the fundamental (order 1), as a fraction.
 pub fn thd(spectrum: &[f64]) -> f64 {
@@ -184,6 +219,25 @@ mod tests {
         assert!((thd(&s) - (0.3f64.hypot(0.1) / 5.0)).abs() < 1e-12);
         // Beyond Nyquist: 0.
         assert_eq!(order_spectrum(&x, 3, 60)[60], 0.0);
+    }
+
+    #[test]
+    fn unlocked_rms_sees_what_is_neither_a_drift_nor_a_6k_order() {
+        // 4 periods of 100 samples: a drift, orders 1 and 6, and 0.5 at 11 cycles in the
+        // window (bin 11: not an order). Cosines about the window's middle, so that the
+        // line fit takes nothing from them (an even function is orthogonal to the line).
+        let n = 400;
+        let c = |cycles: f64, k: usize| (TAU * cycles * (k as f64 - 199.5) / n as f64).cos();
+        let base = |k: usize| 150.0 + 0.01 * k as f64 + 5.0 * c(4.0, k) + 0.3 * c(24.0, k);
+        let x: Vec<f64> = (0..n).map(|k| base(k) + 0.5 * c(11.0, k)).collect();
+        let y: Vec<f64> = (0..n).map(base).collect();
+        // Order 1 is not a multiple of 6: it counts (5 / sqrt 2) with `every = 6`.
+        let r6 = unlocked_rms(&y, 4, 6);
+        assert!((r6 - 5.0 / 2f64.sqrt()).abs() < 1e-9, "{r6}");
+        // With every order locked, only the oscillation is left.
+        let r = unlocked_rms(&x, 4, 1);
+        assert!((r - 0.5 / 2f64.sqrt()).abs() < 1e-9, "{r}");
+        assert!(unlocked_rms(&y, 4, 1) < 1e-9);
     }
 
     #[test]

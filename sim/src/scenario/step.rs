@@ -60,6 +60,8 @@ pub struct AtSpeed {
     pub step_a: f64,
     pub proposed: Pair<StepRun>,
     pub conventional_pi: StepRun,
+    /// The PI's bandwidth (the tuning's baseline), Hz.
+    pub pi_bandwidth_hz: f64,
     /// The bound's samples to 90 % and 100 %.
     pub bound: StepFigures,
     /// Proposed (fixed point) samples to 90 % minus the bound's.
@@ -73,6 +75,8 @@ pub struct AtSpeed {
 
 pub struct Runs {
     pub rpm: f64,
+    /// The PI's bandwidth, Hz.
+    pub pi_bandwidth_hz: f64,
     pub k0: usize,
     pub proposed: Pair<Trace>,
     pub pi: Trace,
@@ -114,7 +118,7 @@ fn diff(a: Option<usize>, b: Option<usize>) -> Option<i64> {
 }
 
 /// One speed on the plant `cfg`.
-pub fn at_speed(b: &Bench, _o: &Options, cfg: &PlantConfig, rpm: f64) -> Result<(AtSpeed, Runs)> {
+pub fn at_speed(b: &Bench, o: &Options, cfg: &PlantConfig, rpm: f64) -> Result<(AtSpeed, Runs)> {
     let ts = b.ts();
     let k0 = (PRE_S / ts).round() as usize;
     let n = k0 + (POST_S / ts).round() as usize;
@@ -124,18 +128,19 @@ pub fn at_speed(b: &Bench, _o: &Options, cfg: &PlantConfig, rpm: f64) -> Result<
         iq: if k >= k0 { STEP_A } else { 0.0 },
     };
     let vmax = b.c.spec.vmax();
+    let design = b.pi(o)?;
     let prop = b.pair("inverse model", &b.current, cfg, rpm, n, &cmd)?;
     let pi = b.run(
         "conventional PI",
         cfg,
         rpm,
-        &mut ConventionalPi::new(b.pi, ts),
+        &mut ConventionalPi::new(design, ts),
         n,
         &cmd,
     )?;
     let mut rig = b.rig(cfg, rpm)?;
     let plant_flux = rig.machine().flux().clone();
-    let mut full = FullVoltage::new(&plant_flux, vmax, k0, ConventionalPi::new(b.pi, ts));
+    let mut full = FullVoltage::new(&plant_flux, vmax, k0, ConventionalPi::new(design, ts));
     let bound = rig::run(
         "time-optimal bound",
         &mut rig,
@@ -157,6 +162,7 @@ pub fn at_speed(b: &Bench, _o: &Options, cfg: &PlantConfig, rpm: f64) -> Result<
             - p.float.figures.overshoot_pct,
         proposed: p,
         conventional_pi: q,
+        pi_bandwidth_hz: design.bandwidth_hz(),
         bound: StepFigures {
             samples_to_90: bd.samples_to_90,
             samples_to_100: bd.samples_to_100,
@@ -168,6 +174,7 @@ pub fn at_speed(b: &Bench, _o: &Options, cfg: &PlantConfig, rpm: f64) -> Result<
         m,
         Runs {
             rpm,
+            pi_bandwidth_hz: design.bandwidth_hz(),
             k0,
             proposed: prop,
             pi,
@@ -214,7 +221,10 @@ pub fn table_rows(first: &str, s: &AtSpeed) -> String {
     };
     let mut t = row("inverse model, fixed point", &s.proposed.fixed);
     t += &row("inverse model, f64", &s.proposed.float);
-    t += &row("conventional PI", &s.conventional_pi);
+    t += &row(
+        &format!("conventional PI, {:.0} Hz", s.pi_bandwidth_hz),
+        &s.conventional_pi,
+    );
     t += &format!(
         "| {first} | time-optimal bound | {} | {} | - | - | - | - |\n",
         opt(s.bound.samples_to_90),
@@ -251,6 +261,7 @@ pub fn speed_plots(b: &Bench, r: &Runs, tag: &str, what: &str) -> Vec<(String, F
         k(&r.bound),
     );
     let vmax = b.c.spec.vmax();
+    let pi_name = format!("conventional PI, {:.0} Hz", r.pi_bandwidth_hz);
     let mag = |rows: &[Row]| rows.iter().map(|w| w.vd.hypot(w.vq)).collect::<Vec<f64>>();
     vec![
         (
@@ -272,7 +283,7 @@ pub fn speed_plots(b: &Bench, r: &Runs, tag: &str, what: &str) -> Vec<(String, F
                         col(&pq, |w| w.iq),
                         Pen::Dashed(1),
                     ),
-                    Line::new("conventional PI", x(&pi), col(&pi, |w| w.iq), Pen::Solid(2)),
+                    Line::new(pi_name.clone(), x(&pi), col(&pi, |w| w.iq), Pen::Solid(2)),
                     Line::new(
                         "time-optimal bound",
                         x(&bd),
@@ -302,7 +313,7 @@ pub fn speed_plots(b: &Bench, r: &Runs, tag: &str, what: &str) -> Vec<(String, F
                         col(&pf, |w| w.id),
                         Pen::Solid(0),
                     ),
-                    Line::new("conventional PI", x(&pi), col(&pi, |w| w.id), Pen::Solid(2)),
+                    Line::new(pi_name.clone(), x(&pi), col(&pi, |w| w.id), Pen::Solid(2)),
                     Line::new(
                         "time-optimal bound",
                         x(&bd),
@@ -332,7 +343,7 @@ pub fn speed_plots(b: &Bench, r: &Runs, tag: &str, what: &str) -> Vec<(String, F
                         Pen::Solid(1),
                     ),
                     Line::new("|v|, inverse model", x(&pf), mag(&pf), Pen::Solid(4)),
-                    Line::new("|v|, PI", x(&pi), mag(&pi), Pen::Solid(2)),
+                    Line::new(format!("|v|, {pi_name}"), x(&pi), mag(&pi), Pen::Solid(2)),
                     Line::new("|v|, bound", x(&bd), mag(&bd), Pen::Dashed(3)),
                     Line::new(
                         "limit Vdc/sqrt(3)",

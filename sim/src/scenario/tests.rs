@@ -66,7 +66,7 @@ fn the_bound_pushes_along_the_q_row_of_the_inverse_inductance() {
     let map = linear_map(0.1, 0.5e-3, 1.0e-3);
     let flux = FluxInterp::new(&map, 4).unwrap();
     let m = Machine::new(&flux, &MachineParams::new(0.05, 1e-4)).unwrap();
-    let d = PiDesign::from_data(&map, &flux, 0.05, 300.0);
+    let d = PiDesign::from_data(&map, &flux, 0.05, 300.0, 1000.0);
     let mut b = FullVoltage::new(&flux, 300.0, 1, ConventionalPi::new(d, 1e-4));
     let c = Command {
         iq: 20.0,
@@ -90,7 +90,7 @@ fn the_pi_tracks_a_linear_motor_and_respects_the_circle() {
     let ts = 1e-4;
     let mut m = Machine::new(&flux, &MachineParams::new(0.05, ts)).unwrap();
     m.set_speed(1000.0);
-    let d = PiDesign::from_data(&map, &flux, 0.05, 300.0);
+    let d = PiDesign::from_data(&map, &flux, 0.05, 300.0, 1000.0);
     let mut pi = ConventionalPi::new(d, ts);
     let c = Command {
         id: -5.0,
@@ -133,7 +133,7 @@ fn the_rig_applies_the_spec_delay_and_the_realistic_plant_is_deterministic() {
     }
     // The same seed gives the same readings: two rigs, the same run.
     let cfg = PlantConfig::realistic(&spec);
-    let d = PiDesign::from_data(&map, &flux, spec.resistance, spec.vmax());
+    let d = PiDesign::from_data(&map, &flux, spec.resistance, spec.vmax(), 1000.0);
     let cmd = |_k: usize| Command {
         iq: 20.0,
         ..Command::default()
@@ -154,4 +154,52 @@ fn the_rig_applies_the_spec_delay_and_the_realistic_plant_is_deterministic() {
     assert!(a.csv() == b.csv(), "two runs with the same seed differ");
     // The readings are noisy and quantized: not the plant's exact current.
     assert!(a.rows.iter().any(|r| r.iq_meas != r.iq));
+}
+
+/// The limit-cycle test on the linear motor with one sample of delay: the loop
+/// `z^2 - z + K` (`K = wc Ts`, Kp = L wc) is stable for `K < 1`. At the rule's bound
+/// `wc = 1 / (3 * 1.5 Ts)` (`K = 0.22`) the current holds its command within the noise;
+/// at `K = 1.5` it oscillates (bounded by the voltage limit), and the test says so.
+#[test]
+fn the_limit_cycle_test_flags_a_pi_past_the_delay_and_passes_one_at_the_rule() {
+    use super::rig::{PlantConfig, Rig};
+    use super::signal::whole_periods;
+    use super::tuning::{noise_floor, steady_state, LIMIT_CYCLE_FACTOR};
+    use std::f64::consts::TAU;
+    let map = linear_map(0.1, 0.5e-3, 1.0e-3);
+    let flux = FluxInterp::new(&map, 4).unwrap();
+    let mut spec = crate::reference::fixtures::spec();
+    spec.delay_samples = 1;
+    let ts = spec.ts;
+    let cfg = PlantConfig::realistic(&spec);
+    let threshold = LIMIT_CYCLE_FACTOR * noise_floor(&cfg.sensors.current);
+    // 1500 rpm, 4 pole pairs: 100 Hz, 100 samples per period at 100 us.
+    let rpm = 1500.0;
+    let w = whole_periods(1.0 / (rpm / 60.0 * 4.0 * ts), 10);
+    assert!(w.exact && w.samples == 1000);
+    let cmd = |_k: usize| Command {
+        iq: 20.0,
+        ..Command::default()
+    };
+    let steady = |wc: f64| {
+        let d = PiDesign::from_data(&map, &flux, spec.resistance, spec.vmax(), wc / TAU);
+        let mut rig = Rig::new(&flux, &spec, &cfg, rpm, 0.0).unwrap();
+        let t = super::rig::run(
+            "pi",
+            &mut rig,
+            &mut ConventionalPi::new(d, ts),
+            3000,
+            &cmd,
+            None,
+        )
+        .unwrap();
+        steady_state(&t, 2000, &w, rpm)
+    };
+    let good = steady(1.0 / (3.0 * 1.5 * ts));
+    let bad = steady(1.5 / ts);
+    println!("threshold {threshold:.3} A; at the rule {good:?}; K = 1.5 {bad:?}");
+    assert!(good.unlocked_rms_a < threshold / 3.0, "{good:?}");
+    assert!(bad.unlocked_rms_a > 3.0 * threshold, "{bad:?}");
+    // Independently of the spectrum: the oscillation's peak-to-peak.
+    assert!(good.iq_pp_a < 2.0 && bad.iq_pp_a > 10.0, "{good:?} {bad:?}");
 }
