@@ -87,6 +87,34 @@ fn check_report_is_the_summary_as_json() {
             t["name"]
         );
         assert!(t["representation"].as_str().unwrap().len() > 5);
+        // Between the nodes, against the C1 spline: the cell midpoints are among the
+        // lattice's points, so their worst is at most the lattice's.
+        let between = t["between_max_pct"].as_f64().unwrap();
+        let mid = t["midpoint_max_pct"].as_f64().unwrap();
+        assert!(
+            mid <= between && between > 0.0 && between.is_finite(),
+            "{}",
+            t["name"]
+        );
+    }
+    // The summary prints the worst of both and names every table over the budget.
+    let w = &v["table_error"];
+    let worst_between = tables
+        .iter()
+        .map(|t| t["between_max_pct"].as_f64().unwrap())
+        .fold(0.0, f64::max);
+    assert_eq!(w["between_max_pct"].as_f64(), Some(worst_between));
+    assert_eq!(w["budget_percent"].as_f64(), Some(0.5));
+    assert!(text.contains("  worst            at the nodes "), "{text}");
+    for o in w["between_over_budget"].as_array().unwrap() {
+        assert!(o["between_max_pct"].as_f64().unwrap() > 0.5);
+        assert!(text.contains(o["table"].as_str().unwrap()));
+    }
+    if !w["between_over_budget"].as_array().unwrap().is_empty() {
+        assert!(
+            text.contains("exceed budget.tables_percent = 0.5 %"),
+            "{text}"
+        );
     }
     let results = v["results"].as_array().unwrap();
     let vd = results.iter().find(|r| r["name"] == "vd").unwrap();

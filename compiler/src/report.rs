@@ -22,6 +22,7 @@ pub fn check_json(c: &Compiled) -> serde_json::Value {
             serde_json::Value::Null
         }
     };
+    let w = worst_tables(p, c.spec.budget.tables_percent);
     let tables: Vec<serde_json::Value> = p
         .tables
         .iter()
@@ -45,6 +46,10 @@ pub fn check_json(c: &Compiled) -> serde_json::Value {
                 "bound_pct": pct(e.bound, e.max_abs),
                 "held_out_theta_pct": opt_pct(e.held_out_theta),
                 "held_out_current_pct": opt_pct(e.held_out_current),
+                "midpoint_max": opt(e.midpoint_max),
+                "between_max": opt(e.between_max),
+                "midpoint_max_pct": opt_pct(e.midpoint_max),
+                "between_max_pct": opt_pct(e.between_max),
             })
         })
         .collect();
@@ -78,8 +83,53 @@ pub fn check_json(c: &Compiled) -> serde_json::Value {
         "tables": tables,
         "table_bytes": p.table_bytes(),
         "fixed_table_bytes": fixed_table_bytes(p),
+        "table_error": {
+            "budget_percent": w.budget_pct,
+            "node_max_pct": w.node.0,
+            "node_max_table": w.node.1,
+            "between_max_pct": w.between.map(|b| b.0),
+            "between_max_table": w.between.map(|b| b.1),
+            "midpoint_max_pct": w.midpoint.map(|b| b.0),
+            "between_over_budget": w.over.iter().map(|(n, v)| json!({ "table": n, "between_max_pct": v })).collect::<Vec<_>>(),
+        },
         "results": results,
     })
+}
+
+/// The worst table errors in % of each quantity's largest |value|: at the FEA nodes and
+/// samples (what `budget.tables_percent` is checked on), between the nodes and at the cell
+/// midpoints (against the C1 spline in current), each with its table; the tables whose
+/// error between the nodes exceeds the budget.
+struct WorstTables<'a> {
+    budget_pct: f64,
+    node: (f64, &'a str),
+    between: Option<(f64, &'a str)>,
+    midpoint: Option<(f64, &'a str)>,
+    over: Vec<(&'a str, f64)>,
+}
+
+fn worst_tables(p: &Program, budget_pct: f64) -> WorstTables<'_> {
+    let pct = |x: f64, m: f64| if m > 0.0 { 100.0 * x / m } else { 0.0 };
+    let worst = |f: &dyn Fn(&TableError) -> Option<f64>| {
+        p.tables
+            .iter()
+            .filter_map(|t| f(&t.error).map(|x| (pct(x, t.error.max_abs), t.name.as_str())))
+            .max_by(|a, b| a.0.total_cmp(&b.0))
+    };
+    WorstTables {
+        budget_pct,
+        node: worst(&|e| Some(e.node_max)).unwrap_or((0.0, "")),
+        between: worst(&|e| e.between_max),
+        midpoint: worst(&|e| e.midpoint_max),
+        over: p
+            .tables
+            .iter()
+            .filter_map(|t| {
+                let v = pct(t.error.between_max?, t.error.max_abs);
+                (v > budget_pct).then_some((t.name.as_str(), v))
+            })
+            .collect(),
+    }
 }
 
 /// Counts of the arithmetic a step performs (for the summary).
@@ -138,7 +188,7 @@ pub fn check_summary(c: &Compiled) -> String {
     summary_target(&mut o, c);
     summary_ports(&mut o, p);
     summary_results(&mut o, p);
-    summary_tables(&mut o, p);
+    summary_tables(&mut o, p, s.budget.tables_percent);
     summary_step(&mut o, p);
     if let Some(h) = &s.hls {
         o.push_str(&hls_summary(p, h));
@@ -337,10 +387,10 @@ fn summary_results(o: &mut String, p: &Program) {
 }
 
 /// The tables: bytes, errors against the model at and between the samples, held out.
-fn summary_tables(o: &mut String, p: &Program) {
+fn summary_tables(o: &mut String, p: &Program, budget_pct: f64) {
     let _ = writeln!(
         o,
-        "\ntables (error against the model: at the FEA samples, anywhere; held out: refitted without every other angle sample / current node)"
+        "\ntables (error against the model: at the current nodes and the FEA samples; between the current nodes against the C1 spline, 4 x 4 points per cell; bound: anywhere against the bilinear model; held out: refitted without every other angle sample / current node)"
     );
     for t in &p.tables {
         let e = &t.error;
@@ -354,12 +404,13 @@ fn summary_tables(o: &mut String, p: &Program) {
         let ho = |x: Option<f64>| x.map(pc).unwrap_or_else(|| "n/a".into());
         let _ = writeln!(
             o,
-            "  {:<24} {:<5} {:>6} bytes  node {:>8} rms {:>8} bound {:>8}  held out {:>8} / {:>8}  {}",
+            "  {:<24} {:<5} {:>6} bytes  node {:>8} rms {:>8} between {:>8} bound {:>8}  held out {:>8} / {:>8}  {}",
             t.name,
             t.unit,
             t.bytes(),
             pc(e.node_max),
             pc(e.node_rms),
+            ho(e.between_max),
             pc(e.bound),
             ho(e.held_out_theta),
             ho(e.held_out_current),
@@ -374,6 +425,35 @@ fn summary_tables(o: &mut String, p: &Program) {
         p.tables.len(),
         fixed
     );
+    let w = worst_tables(p, budget_pct);
+    let at = |x: Option<(f64, &str)>| {
+        x.map_or("not measured".to_string(), |(v, n)| {
+            format!("{v:.3} % ({n})")
+        })
+    };
+    let _ = writeln!(
+        o,
+        "  worst            at the nodes {}; between the nodes {}, at the cell midpoints {}; budget.tables_percent = {} % holds at the nodes",
+        at(Some(w.node)),
+        at(w.between),
+        at(w.midpoint),
+        budget_pct
+    );
+    if !w.over.is_empty() {
+        let list: Vec<String> = w
+            .over
+            .iter()
+            .map(|(n, v)| format!("{n} {v:.3} %"))
+            .collect();
+        let _ = writeln!(
+            o,
+            "  between the nodes {} of {} tables exceed budget.tables_percent = {} %: {}",
+            w.over.len(),
+            p.tables.len(),
+            budget_pct,
+            list.join(", ")
+        );
+    }
 }
 
 /// The step: its nodes and operations.

@@ -4,6 +4,7 @@ use super::cost;
 use super::{fmt_for, harmonics_of, unflatten, Choice, Field, Options};
 use crate::ir::{Format, TableError, TableRepr};
 use crate::model::spectral;
+use crate::model::spline::Derivative;
 use crate::model::Axis;
 use std::f64::consts::TAU;
 
@@ -217,6 +218,75 @@ fn node_errors(e: &Eval, f: &Field) -> (f64, f64) {
     (mx, (ss / cnt.max(1) as f64).sqrt())
 }
 
+/// Lattice points per cell and current axis where [`between_errors`] measures (the nodes,
+/// the edges' and cells' midpoints among them).
+const BETWEEN_STEPS: usize = 4;
+
+/// Max |repr - model| between the field's current nodes, where the model is the C1 spline
+/// in current ([`Field::spline_coef_at`]), at every FEA angle sample: `(at the cell
+/// midpoints, on the lattice of BETWEEN_STEPS points per cell and axis)` (nodes, edge and
+/// cell midpoints included; between the angle samples [`node_errors`] measures). `None`
+/// without a current axis of two nodes or more.
+fn between_errors(e: &Eval, f: &Field) -> Option<(f64, f64)> {
+    if f.axes.iter().all(|a| a.len < 2) {
+        return None;
+    }
+    let n = f.theta.len;
+    let ops: Vec<Derivative> = f.axes.iter().map(|a| Derivative::new(a.len, 1.0)).collect();
+    let angles: Vec<f64> = (0..n).map(|c| TAU * c as f64 / n as f64).collect();
+    let rows: Vec<Vec<f64>> = angles.iter().map(|&phi| basis_row(n, phi)).collect();
+    let per_axis: Vec<usize> = f
+        .axes
+        .iter()
+        .map(|a| BETWEEN_STEPS * a.len.saturating_sub(1) + 1)
+        .collect();
+    let total: usize = per_axis.iter().product();
+    let (mut mid, mut all) = (0.0f64, 0.0f64);
+    for k in 0..total {
+        let q = unflatten(k, &per_axis);
+        let pos: Vec<f64> = q.iter().map(|&i| i as f64 / BETWEEN_STEPS as f64).collect();
+        let is_mid = q
+            .iter()
+            .zip(&f.axes)
+            .all(|(&i, a)| a.len < 2 || i % BETWEEN_STEPS == BETWEEN_STEPS / 2);
+        let x: Vec<f64> = f
+            .axes
+            .iter()
+            .zip(&pos)
+            .map(|(a, &p)| a.start + p * a.step)
+            .collect();
+        let want = f.spline_coef_at(&pos, &ops);
+        // a Fourier table at the point is its corners' series weighted: the difference of
+        // two series, evaluated once per angle
+        let diff = match e {
+            Eval::Fourier { axes, coef } => {
+                let mut c: Vec<f64> = want.iter().map(|v| -v).collect();
+                for (j, w) in corners(axes, &x) {
+                    if w != 0.0 {
+                        for (a, b) in c.iter_mut().zip(&coef[j]) {
+                            *a += w * b;
+                        }
+                    }
+                }
+                Some(c)
+            }
+            Eval::Grid { .. } => None,
+        };
+        for (r, &phi) in rows.iter().zip(&angles) {
+            let d = match &diff {
+                Some(c) => c.iter().zip(r).map(|(c, b)| c * b).sum::<f64>(),
+                None => e.at(&x, phi) - want.iter().zip(r).map(|(c, b)| c * b).sum::<f64>(),
+            }
+            .abs();
+            all = all.max(d);
+            if is_mid {
+                mid = mid.max(d);
+            }
+        }
+    }
+    Some((mid, all))
+}
+
 /// Max |repr - model| at the points `pts` (current) and the angles of samples `cs`.
 fn errors_at(
     e: &Eval,
@@ -342,6 +412,7 @@ pub(super) fn grid(
             vals: sample_all(&g.coef, m),
         })
     };
+    let between = if full { between_errors(&e, f) } else { None };
     let dims = src.axes.len() + usize::from(m > 1);
     let desc = format!(
         "grid {} x {}, {}-bit{}",
@@ -370,6 +441,8 @@ pub(super) fn grid(
             node_rms,
             held_out_theta,
             held_out_current,
+            midpoint_max: between.map(|b| b.0),
+            between_max: between.map(|b| b.1),
             max_abs: f.max_abs(),
         },
         desc,
@@ -649,6 +722,7 @@ pub(super) fn fourier(
                 .collect(),
         })
     };
+    let between = if full { between_errors(&e, f) } else { None };
     let ks: Vec<String> = orders.iter().map(|k| k.to_string()).collect();
     let desc = format!(
         "Fourier in theta, harmonics {{{}}}, on {}, mean 16-bit, harmonics {}-bit{}",
@@ -675,6 +749,8 @@ pub(super) fn fourier(
             node_rms,
             held_out_theta,
             held_out_current,
+            midpoint_max: between.map(|b| b.0),
+            between_max: between.map(|b| b.1),
             max_abs: f.max_abs(),
         },
         desc,

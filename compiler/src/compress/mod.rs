@@ -11,8 +11,13 @@
 //! controllers (the builder asks for a table and gets a [`Choice`]).
 //!
 //! The model is the reference: at a current node the quantity is the series of
-//! [`crate::model::spectral`] in the angle, and between nodes it is interpolated bilinearly
-//! in current. A representation's error is measured against that, never against itself.
+//! [`crate::model::spectral`] in the angle. Between the nodes the candidates are ranked, and
+//! the sound bound is taken, against the bilinear interpolation in current; the chosen one
+//! is also measured between the nodes against the C1 spline in current (the tensor
+//! not-a-knot spline of [`crate::model::spline`], the one behind the derivatives): at the
+//! cell midpoints and on a 4 x 4 lattice per cell, at every FEA angle sample
+//! ([`TableError::between_max`]). A representation's error is measured against the model,
+//! never against itself.
 
 mod cost;
 mod fit;
@@ -144,6 +149,24 @@ impl Field {
             if w != 0.0 {
                 for (o, c) in out.iter_mut().zip(&self.coef[idx]) {
                     *o += w * c;
+                }
+            }
+        }
+        out
+    }
+    /// The field at fractional node positions `pos` (one per axis, clamped): the tensor
+    /// product of the C1 spline in each current axis of the node series. `ops[k]` is
+    /// `spline::Derivative::new(len_k, 1.0)` (the caller builds them once).
+    fn spline_coef_at(&self, pos: &[f64], ops: &[crate::model::spline::Derivative]) -> Vec<f64> {
+        let dims: Vec<usize> = self.axes.iter().map(|a| a.len).collect();
+        let w: Vec<Vec<f64>> = ops.iter().zip(pos).map(|(d, &p)| d.weights(p)).collect();
+        let mut out = vec![0.0; self.theta.len];
+        for (n, c) in self.coef.iter().enumerate() {
+            let idx = unflatten(n, &dims);
+            let wn: f64 = idx.iter().zip(&w).map(|(&i, wk)| wk[i]).product();
+            if wn != 0.0 {
+                for (o, v) in out.iter_mut().zip(c) {
+                    *o += wn * v;
                 }
             }
         }
@@ -545,3 +568,94 @@ pub fn harmonics_of(orders: &[usize], n: usize) -> Vec<Harmonic> {
 }
 
 pub(crate) use fit::storage_note;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn axis(name: &str, len: usize) -> Axis {
+        Axis {
+            name: name.into(),
+            unit: "A",
+            start: -10.0,
+            step: 2.0,
+            len,
+        }
+    }
+
+    /// A field without angle dependence whose node values are `g` of the node positions.
+    fn field(axes: Vec<Axis>, g: impl Fn(&[f64]) -> f64) -> Field {
+        let dims: Vec<usize> = axes.iter().map(|a| a.len).collect();
+        let total: usize = dims.iter().product();
+        let coef = (0..total)
+            .map(|n| {
+                let p: Vec<f64> = unflatten(n, &dims).iter().map(|&i| i as f64).collect();
+                vec![g(&p)]
+            })
+            .collect();
+        Field {
+            name: "f".into(),
+            unit: "V",
+            axes,
+            theta: AngleAxis {
+                offset: 0.0,
+                len: 1,
+            },
+            coef,
+            test_cache: Default::default(),
+            basis_cache: Default::default(),
+        }
+    }
+
+    /// On a cubic times a quadratic (which the not-a-knot spline reproduces exactly), the
+    /// error between the nodes of a 32-bit grid is that of the bilinear interpolation of
+    /// the exact function, computed here directly on the same lattice.
+    #[test]
+    fn the_error_between_nodes_is_the_bilinear_interpolation_against_the_spline() {
+        let g = |p: &[f64]| {
+            let (x, y) = (p[0], p[1]);
+            (1.0 + 0.5 * x - 0.3 * x * x + 0.05 * x * x * x) * (2.0 + 0.2 * y * y)
+        };
+        let (na, nb) = (6, 5);
+        let f = field(vec![axis("id", na), axis("iq", nb)], g);
+        let c = plain_grid(&f, 32);
+        let (mut all, mut mid) = (0.0f64, 0.0f64);
+        for qa in 0..=4 * (na - 1) {
+            for qb in 0..=4 * (nb - 1) {
+                let (x, y) = (qa as f64 / 4.0, qb as f64 / 4.0);
+                let (i, j) = (
+                    (x.floor() as usize).min(na - 2),
+                    (y.floor() as usize).min(nb - 2),
+                );
+                let (u, v) = (x - i as f64, y - j as f64);
+                let at = |a: usize, b: usize| g(&[a as f64, b as f64]);
+                let bl = (1.0 - u) * (1.0 - v) * at(i, j)
+                    + u * (1.0 - v) * at(i + 1, j)
+                    + (1.0 - u) * v * at(i, j + 1)
+                    + u * v * at(i + 1, j + 1);
+                let d = (bl - g(&[x, y])).abs();
+                all = all.max(d);
+                if qa % 4 == 2 && qb % 4 == 2 {
+                    mid = mid.max(d);
+                }
+            }
+        }
+        let e = &c.error;
+        let (bm, mm) = (e.between_max.unwrap(), e.midpoint_max.unwrap());
+        assert!(all > 1e-3 && (bm - all).abs() < 1e-6 * all, "{bm} vs {all}");
+        assert!((mm - mid).abs() < 1e-6 * mid && mm <= bm, "{mm} vs {mid}");
+        // At the nodes the grid is the data (32 bits).
+        assert!(e.node_max < 1e-6 * all);
+    }
+
+    /// A field linear in current has no error between the nodes beyond the storage's.
+    #[test]
+    fn a_linear_field_has_no_error_between_nodes() {
+        let f = field(vec![axis("iq", 7)], |p| 3.0 - 0.25 * p[0]);
+        let e = plain_grid(&f, 32).error;
+        assert!(e.between_max.unwrap() < 1e-6, "{:?}", e.between_max);
+        // Without a current axis of two nodes there is nothing between nodes.
+        let g = field(vec![axis("iq", 1)], |_| 1.0);
+        assert_eq!(plain_grid(&g, 32).error.between_max, None);
+    }
+}

@@ -465,6 +465,12 @@ pub struct TableError {
     /// and every other current node. `None` where the held-out fit is not defined.
     pub held_out_theta: Option<f64>,
     pub held_out_current: Option<f64>,
+    /// Largest error between the current nodes, against the model's C1 spline in current,
+    /// at every FEA angle sample: at the cell midpoints, and anywhere on a lattice of 4 x 4 points
+    /// per cell (nodes and midpoints included). Reported, not yet the budget's criterion.
+    /// `None` where not measured (no current axis, or a program read from text without it).
+    pub midpoint_max: Option<f64>,
+    pub between_max: Option<f64>,
     /// The model quantity's largest |value|, for relative figures.
     pub max_abs: f64,
 }

@@ -40,7 +40,7 @@
 //!     choice STRING
 //!     quantity STRING                                 (omitted: "")
 //!     slice F                                         (omitted: none)
-//!     error bound=F node_max=F node_rms=F max_abs=F [held_out_theta=F] [held_out_current=F]
+//!     error bound=F node_max=F node_rms=F max_abs=F [held_out_theta=F] [held_out_current=F] [midpoint_max=F] [between_max=F]
 //!     grid FMT [ I ... ]                              (row-major, last axis fastest)
 //!   | fourier origin=F mean=FMT harm=FMT harmonics=(K [cos_only], ...) [ I ... ]
 //! }                                                   (a record per node: mean, a1, b1, ...)

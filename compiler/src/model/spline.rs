@@ -5,7 +5,10 @@
 //! nodes, edges included. The spline has not-a-knot end conditions (its third derivative is
 //! continuous at the second and the second-to-last node), so it reproduces any cubic exactly
 //! and needs no assumption about the slope or curvature at the ends of the data. With three
-//! nodes the spline is the parabola through them, with two the straight line.
+//! nodes the spline is the parabola through them, with two the straight line. Also the
+//! value between the nodes ([`Derivative::weights`]): the cubic Hermite interpolant on the
+//! node values and these derivatives, which is the spline itself (a cubic on each cell is
+//! fixed by its end values and slopes), C1 (C2 for the spline's operator).
 //! Must not: know about the tables' meaning (it is plain numerics).
 
 /// `D[i][j]`: the derivative at node `i` is `sum_j D[i][j] y_j`, for node spacing `h`.
@@ -59,6 +62,41 @@ impl Derivative {
                     .sum()
             })
             .collect()
+    }
+}
+
+impl Derivative {
+    /// The weights `w_j` of the samples in the interpolant's value at the fractional node
+    /// position `p` (clamped to `[0, n - 1]`): `y(p) = sum_j w_j y_j`, the cubic Hermite
+    /// interpolant on the end values and the derivatives of the cell holding `p`. The
+    /// derivatives are taken per node spacing: use the operator of spacing 1.
+    pub fn weights(&self, p: f64) -> Vec<f64> {
+        let n = self.n;
+        let mut w = vec![0.0; n];
+        match n {
+            0 => return w,
+            1 => {
+                w[0] = 1.0;
+                return w;
+            }
+            _ => {}
+        }
+        let p = p.clamp(0.0, (n - 1) as f64);
+        let i = (p.floor() as usize).min(n - 2);
+        let t = p - i as f64;
+        let (t2, t3) = (t * t, t * t * t);
+        let (h00, h10, h01, h11) = (
+            2.0 * t3 - 3.0 * t2 + 1.0,
+            t3 - 2.0 * t2 + t,
+            3.0 * t2 - 2.0 * t3,
+            t3 - t2,
+        );
+        w[i] += h00;
+        w[i + 1] += h01;
+        for (j, x) in w.iter_mut().enumerate() {
+            *x += h10 * self.d[i * n + j] + h11 * self.d[(i + 1) * n + j];
+        }
+        w
     }
 }
 
@@ -173,6 +211,37 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn the_weights_reproduce_a_cubic_between_the_nodes() {
+        // Not-a-knot: exact on cubics anywhere, in node units; at a node the weight is 1 there.
+        let f = |x: f64| 2.0 - 3.0 * x + 0.5 * x * x - 0.25 * x * x * x;
+        for n in [4usize, 5, 6, 9] {
+            let d = Derivative::new(n, 1.0);
+            for q in 0..=4 * (n - 1) {
+                let p = q as f64 / 4.0 + 0.01 * (q % 3) as f64;
+                let v: f64 = d
+                    .weights(p)
+                    .iter()
+                    .enumerate()
+                    .map(|(j, w)| w * f(j as f64))
+                    .sum();
+                let want = f(p.min((n - 1) as f64));
+                assert!(
+                    (v - want).abs() < 1e-9 * (1.0 + want.abs()),
+                    "n {n} at {p}: {v} vs {want}"
+                );
+            }
+            let w = d.weights(2.0);
+            assert!(w
+                .iter()
+                .enumerate()
+                .all(|(j, &x)| (x - f64::from(u8::from(j == 2))).abs() < 1e-12));
+        }
+        // The weights sum to 1 (a constant is reproduced) for the local operator too.
+        let s: f64 = Derivative::local(5, 1.0).weights(1.3).iter().sum();
+        assert!((s - 1.0).abs() < 1e-12);
     }
 
     #[test]

@@ -215,6 +215,8 @@ fn table(o: &mut String, p: &Program, t: usize, tab: &Table) {
     for (key, v) in [
         ("held_out_theta", e.held_out_theta),
         ("held_out_current", e.held_out_current),
+        ("midpoint_max", e.midpoint_max),
+        ("between_max", e.between_max),
     ] {
         if let Some(v) = v {
             let _ = write!(err, " {key}={}", float(v));

@@ -37,6 +37,8 @@ fn small() -> Program {
             node_rms: 2e-4,
             held_out_theta: None,
             held_out_current: Some(7e-4),
+            midpoint_max: None,
+            between_max: Some(9e-4),
             max_abs: 1.2,
         },
         choice: "grid".into(),

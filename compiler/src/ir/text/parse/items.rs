@@ -67,6 +67,8 @@ impl Parser {
                         max_abs: f.f64("max_abs")?,
                         held_out_theta: f.opt_f64("held_out_theta")?,
                         held_out_current: f.opt_f64("held_out_current")?,
+                        midpoint_max: f.opt_f64("midpoint_max")?,
+                        between_max: f.opt_f64("between_max")?,
                     });
                     f.done()?;
                 }
