@@ -84,9 +84,15 @@ fn simulate_step_writes_plots_metrics_and_traces() {
         let csv = std::fs::read_to_string(out.join(format!("step_{rpm}rpm_bound.csv"))).unwrap();
         assert!(csv.starts_with("k,t_s,"));
     }
-    assert!(std::fs::read_to_string(out.join("summary.md"))
-        .unwrap()
-        .contains("## step"));
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.contains("## step"));
+    // The PI's tuning: every candidate with its verdict, the baseline the step used.
+    assert!(
+        summary.contains("## The conventional PI baseline"),
+        "{summary}"
+    );
+    assert!(summary.contains("limit cycle: dropped") && summary.contains("stable: the baseline"));
+    assert!(metrics.contains("\"candidates\"") && metrics.contains("\"limit_cycle\": true"));
 }
 
 fn fails_located(o: &Output, field: &str) -> String {

@@ -437,7 +437,7 @@ fn summary_tables(o: &mut String, p: &Program, budget_pct: f64) {
         at(Some(w.node)),
         at(w.between),
         at(w.midpoint),
-        budget_pct
+        w.budget_pct
     );
     if !w.over.is_empty() {
         let list: Vec<String> = w
@@ -450,7 +450,7 @@ fn summary_tables(o: &mut String, p: &Program, budget_pct: f64) {
             "  between the nodes {} of {} tables exceed budget.tables_percent = {} %: {}",
             w.over.len(),
             p.tables.len(),
-            budget_pct,
+            w.budget_pct,
             list.join(", ")
         );
     }
