@@ -247,6 +247,54 @@ fn the_pi_baseline_does_not_limit_cycle_and_the_former_tuning_does() {
     assert_eq!(d.bandwidth_hz(), base.bandwidth_hz);
 }
 
+/// With ideal sensors (no noise floor but the least one) the test flags no tuning that the
+/// noisy plant keeps, and still flags the former one.
+#[test]
+fn the_limit_cycle_test_with_ideal_sensors_flags_no_stable_tuning() {
+    let noisy = bench().tuning(&Options::default()).unwrap();
+    let mut b = Bench::new(compiled()).unwrap();
+    b.plant.sensors = pmsmc_sim::plant::SensorParams::ideal();
+    let ideal = b.tuning(&Options::default()).unwrap();
+    println!(
+        "threshold {:.3} A: {:?}",
+        ideal.limit_cycle_threshold_a,
+        ideal
+            .candidates
+            .iter()
+            .map(|c| (
+                c.label(),
+                c.steady
+                    .iter()
+                    .map(|s| s.unlocked_rms_a)
+                    .collect::<Vec<_>>()
+            ))
+            .collect::<Vec<_>>()
+    );
+    assert_eq!(ideal.noise_floor_a, tuning::NOISE_FLOOR_MIN_A);
+    for (i, n) in ideal.candidates.iter().zip(&noisy.candidates) {
+        assert_eq!(i.bandwidth_hz, n.bandwidth_hz);
+        assert!(
+            !i.limit_cycle || n.limit_cycle,
+            "{} flagged only without noise",
+            i.label()
+        );
+        if !i.limit_cycle {
+            for s in &i.steady {
+                assert!(
+                    s.unlocked_rms_a < ideal.limit_cycle_threshold_a / 3.0,
+                    "{} {s:?}",
+                    i.label()
+                );
+            }
+        }
+    }
+    assert!(
+        ideal.candidates[0].limit_cycle,
+        "{}",
+        ideal.candidates[0].label()
+    );
+}
+
 #[test]
 fn q_axis_step_against_the_time_optimal_bound_and_the_pi() {
     let b = bench();

@@ -39,8 +39,10 @@ pub const FORMER_BANDWIDTH_HZ: f64 = 1000.0;
 pub const SPEEDS_RPM: [f64; 2] = [1000.0, 2000.0];
 /// A limit cycle: content away from the orders 6k above this many times the noise floor.
 pub const LIMIT_CYCLE_FACTOR: f64 = 10.0;
-/// The noise floor's least value, A (with ideal sensors the floor is numerical only).
-pub const NOISE_FLOOR_MIN_A: f64 = 0.01;
+/// The noise floor's least value, A. With ideal sensors the stable tunings of the example
+/// still hold 0.03 to 0.12 A away from the orders 6k (the inverter's dead time, the drift
+/// a line does not remove), its limit cycles 4 A and more.
+pub const NOISE_FLOOR_MIN_A: f64 = 0.05;
 
 /// The steady state of one candidate at one speed.
 #[derive(Clone, Copy, Debug, Serialize)]
