@@ -725,8 +725,7 @@ mod tests {
                 len: 1,
             },
             coef,
-            test_cache: Default::default(),
-            basis_cache: Default::default(),
+            cache: Default::default(),
         }
     }
 
