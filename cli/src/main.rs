@@ -32,7 +32,7 @@ enum Cmd {
         #[arg(long)]
         report: Option<PathBuf>,
     },
-    /// Compile a spec to C, Rust or HLS C++ source.
+    /// Compile a spec to C, Rust, HLS C++ or Verilog source.
     Compile {
         spec: PathBuf,
         /// The back end.
@@ -121,6 +121,8 @@ enum Target {
     Rust,
     /// HLS C++ for Vitis HLS, with its testbench, vectors, script and estimate.
     Hls,
+    /// Verilog-2005 RTL (area and throughput modules), with a Verilator testbench, vectors and the schedule.
+    Verilog,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -198,6 +200,7 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
                 Target::C => emit::Target::C,
                 Target::Rust => emit::Target::Rust,
                 Target::Hls => emit::Target::Hls,
+                Target::Verilog => emit::Target::Verilog,
             };
             let numeric = match numeric {
                 Numeric::Fixed => emit::Numeric::Fixed,

@@ -15,7 +15,7 @@ use pmsmc::Compiled;
 
 /// The seed of the random golden vectors (`pmsmc vectors`, the HLS testbench).
 pub const VECTOR_SEED: u64 = 0x0070_6d73_6d63;
-/// Records of the HLS testbench: random vectors and closed-loop trace steps.
+/// Records of the HLS and Verilog testbenches: random vectors and closed-loop trace steps.
 pub const HLS_VECTORS: usize = 10_000;
 pub const HLS_TRACE: usize = 5_000;
 /// The most records [`vector_files`] writes.
@@ -30,7 +30,8 @@ pub enum Target {
     Rust,
     /// HLS C++ for Vitis HLS, with its testbench, vectors, script and estimate.
     Hls,
-    /// Verilog (not in this build: [`files`] refuses it with a clear error).
+    /// Verilog RTL: the area and throughput modules, the Verilator testbench, vectors and
+    /// the schedule.
     Verilog,
 }
 
@@ -107,11 +108,13 @@ pub fn files(c: &Compiled, target: Target, numeric: Numeric) -> Result<Vec<(Stri
             pmsmc::back::hls::folder(p, &opts, &v, &t)?
         }
         Target::Verilog => {
-            return Err(Diagnostic::input(format!(
-                "target verilog: this build of pmsmc has no Verilog back end; the targets it emits are c, rust and hls (of {})",
-                names()
-            ))
-            .field("target"))
+            let opts = pmsmc::back::verilog::Options {
+                prefix: None,
+                multipliers: c.spec.hls.as_ref().and_then(|h| h.multipliers_max),
+            };
+            let v = pmsmc::vectors::random(p, HLS_VECTORS, true, VECTOR_SEED);
+            let t = crate::drive::closed_loop(c, p, HLS_TRACE)?;
+            pmsmc::back::verilog::folder(p, &opts, &v, &t)?
         }
     })
 }

@@ -16,6 +16,7 @@ pub mod keywords;
 pub mod lir;
 pub mod namer;
 pub mod rust;
+pub mod verilog;
 mod writer;
 
 pub use namer::sanitize;

@@ -59,6 +59,11 @@ impl Namer {
         Namer::new(&[keywords::C99])
     }
 
+    /// Verilog-2005 and SystemVerilog (the Verilog back end).
+    pub fn verilog() -> Namer {
+        Namer::new(&[keywords::VERILOG])
+    }
+
     /// C++14 with `ap_int.h` (the HLS back end).
     pub fn cpp() -> Namer {
         Namer::new(&[keywords::C99, keywords::CPP])

@@ -1,0 +1,607 @@
+//! The Verilog-2005 text of the graph: the expressions of its nodes, the ROMs, and the three
+//! modules (the area core, the area top with the state in registers, the pipeline).
+//!
+//! Owns: the spelling of every [`Op`] as a continuous assignment of explicit width (every
+//! operand extended or cut to the width the op is defined at, so no Verilog sizing or
+//! signedness rule decides a bit), the modules' ports and handshakes. Must not: decide a
+//! width, a clock or a stage (the graph and the schedules do).
+
+use std::fmt::Write;
+
+use super::graph::{Cmp, Graph, Op, N};
+use super::schedule::{Area, Pipe};
+use super::Design;
+
+/// A literal of `w` bits holding `v` modulo `2^w`.
+pub fn lit(v: i128, w: u32) -> String {
+    let m = if w >= 128 {
+        v as u128
+    } else {
+        (v as u128) & ((1u128 << w) - 1)
+    };
+    format!("{w}'h{m:x}")
+}
+
+/// `x` (a name of `wx` bits, `signed`) extended or cut to `w` bits.
+pub fn ext(x: &str, wx: u32, signed: bool, w: u32) -> String {
+    if wx == w {
+        x.to_string()
+    } else if wx > w {
+        if w == 1 {
+            format!("{x}[0]")
+        } else {
+            format!("{x}[{}:0]", w - 1)
+        }
+    } else if signed {
+        if wx == 1 {
+            format!("{{{{{}{{{x}[0]}}}}, {x}}}", w - wx)
+        } else {
+            format!("{{{{{}{{{x}[{}]}}}}, {x}}}", w - wx, wx - 1)
+        }
+    } else {
+        format!("{{{}'b0, {x}}}", w - wx)
+    }
+}
+
+/// The right-hand side of node `k`, its operands named by `r`.
+pub fn rhs(g: &Graph, d: &Design, k: N, r: &dyn Fn(N) -> String) -> String {
+    let n = &g.nodes[k];
+    let w = n.w;
+    let e = |a: N, to: u32| ext(&r(a), g.nodes[a].w, g.nodes[a].signed, to);
+    let sgn = |a: N, to: u32| format!("$signed({})", e(a, to));
+    match n.op {
+        Op::Input(_) | Op::State(_) => r(k),
+        Op::Const(v) => lit(v, w),
+        Op::Add(a, b) => format!("{} + {}", e(a, w), e(b, w)),
+        Op::Sub(a, b) => format!("{} - {}", e(a, w), e(b, w)),
+        Op::Neg(a) => format!("-{}", e(a, w)),
+        Op::Mul { a, b, wa, wb } => format!("{} * {}", sgn(a, wa), sgn(b, wb)),
+        Op::Shr(a, _) | Op::ShrV(a, _) if g.nodes[a].signed => {
+            let wx = g.nodes[a].w.max(w);
+            let amount = match n.op {
+                Op::ShrV(_, b) => r(b),
+                _ => s_of(&n.op).to_string(),
+            };
+            format!("{} >>> {amount}", sgn(a, wx))
+        }
+        Op::Shr(a, s) => format!("{} >> {s}", e(a, g.nodes[a].w.max(w))),
+        Op::ShrV(a, b) => format!("{} >> {}", e(a, g.nodes[a].w.max(w)), r(b)),
+        Op::Shl(a, s) => format!("{} << {s}", e(a, w)),
+        Op::ShlV(a, b) => format!("{} << {}", e(a, w), r(b)),
+        Op::And(a, m) => format!("{} & {}", e(a, w), lit(m, w)),
+        Op::Or(a, b) => format!("{} | {}", e(a, w), e(b, w)),
+        Op::Clamp(a, lo, hi) => {
+            let wc = g.nodes[a]
+                .w
+                .max(super::graph::const_bits(lo))
+                .max(super::graph::const_bits(hi))
+                + 1;
+            let x = sgn(a, wc);
+            format!(
+                "({x} < $signed({})) ? {} : (({x} > $signed({})) ? {} : {})",
+                lit(lo, wc),
+                lit(lo, w),
+                lit(hi, wc),
+                lit(hi, w),
+                e(a, w)
+            )
+        }
+        Op::Select { cmp, a, b, t, o } => {
+            let wc = g.nodes[a].w.max(g.nodes[b].w) + 1;
+            let op = match cmp {
+                Cmp::Gt => ">",
+                Cmp::Le => "<=",
+                Cmp::Eq => "==",
+                Cmp::Ne => "!=",
+                Cmp::Lt => "<",
+                Cmp::Ge => ">=",
+            };
+            format!(
+                "({} {op} {}) ? {} : {}",
+                sgn(a, wc),
+                sgn(b, wc),
+                e(t, w),
+                e(o, w)
+            )
+        }
+        Op::Rom { arr, idx } => format!("{}[{}]", d.arrays[arr], r(idx)),
+        Op::Resize(a) => e(a, w),
+        Op::Log2(a) => format!("{}({})", log2_name(g.nodes[a].w), r(a)),
+    }
+}
+
+fn s_of(op: &Op) -> u32 {
+    match op {
+        Op::Shr(_, s) => *s,
+        _ => 0,
+    }
+}
+
+fn log2_name(w: u32) -> String {
+    format!("pmsmc_log2_{w}")
+}
+
+/// `[w-1:0]` (empty for one bit).
+pub fn range(w: u32) -> String {
+    if w == 1 {
+        String::new()
+    } else {
+        format!("[{}:0] ", w - 1)
+    }
+}
+
+/// The functions and ROMs a module of `g` declares.
+fn preamble(o: &mut String, g: &Graph, d: &Design) {
+    let mut log2: Vec<u32> = g
+        .nodes
+        .iter()
+        .filter_map(|n| match n.op {
+            Op::Log2(a) => Some(g.nodes[a].w),
+            _ => None,
+        })
+        .collect();
+    log2.sort_unstable();
+    log2.dedup();
+    for w in log2 {
+        let f = log2_name(w);
+        let _ = writeln!(
+            o,
+            "    // floor(log2 x) of x > 0 (a priority encoder; 0 for x = 0)\n    function [7:0] {f};\n        input [{}:0] x;\n        integer i;\n        begin\n            {f} = 8'd0;\n            for (i = 0; i < {w}; i = i + 1)\n                if (x[i]) {f} = i[7:0];\n        end\n    endfunction\n",
+            w - 1
+        );
+    }
+    let mut used = vec![false; d.arrays.len()];
+    for n in &g.nodes {
+        if let Op::Rom { arr, .. } = n.op {
+            used[arr] = true;
+        }
+    }
+    for (k, a) in d.lir_arrays.iter().enumerate() {
+        if !used[k] {
+            continue;
+        }
+        let w = a.elem.bits();
+        let name = &d.arrays[k];
+        let _ = writeln!(o, "    // {}", d.array_notes[k]);
+        let _ = writeln!(
+            o,
+            "    reg {}{name} [0:{}];\n    initial begin",
+            range(w),
+            a.values.len() - 1
+        );
+        for (i, v) in a.values.iter().enumerate() {
+            let _ = writeln!(o, "        {name}[{i}] = {}; // {v}", lit(*v as i128, w));
+        }
+        let _ = writeln!(o, "    end\n");
+    }
+}
+
+fn port(o: &mut Vec<String>, dir: &str, w: u32, name: &str, note: &str) {
+    o.push(format!("    {dir} {}{name}, // {note}", range(w)));
+}
+
+/// The port list text (the last comma removed).
+fn ports_text(mut lines: Vec<String>) -> String {
+    if let Some(last) = lines.last_mut() {
+        if let Some(i) = last.find(", //") {
+            last.replace_range(i..i + 1, "");
+        }
+    }
+    lines.join("\n")
+}
+
+/// The area core: `start` / `busy` / `done`, the state as input ports, the outputs and the
+/// next state registered at `done`.
+pub fn core_area(g: &Graph, d: &Design, s: &Area) -> String {
+    let mut o = String::new();
+    let m = &d.modules.core;
+    let cw = super::graph::const_bits(s.cycles as i128 + 1);
+    let _ = writeln!(o, "module {m} (");
+    let mut ps = vec![
+        "    input wire clk,".to_string(),
+        "    input wire rst, // synchronous, active high: idle, outputs 0".to_string(),
+        "    input wire start, // taken when busy is low: the inputs and the state are sampled"
+            .to_string(),
+    ];
+    for (k, &(w, _)) in g.inputs.iter().enumerate() {
+        port(&mut ps, "input wire", w, &d.ins[k], &d.in_notes[k]);
+    }
+    for (k, &(w, _)) in g.states.iter().enumerate() {
+        port(&mut ps, "input wire", w, &d.sts[k], &d.st_notes[k]);
+    }
+    ps.push("    output reg busy, // high from the accepted start until done".into());
+    let _ = write!(ps.last_mut().unwrap(), "");
+    ps.push(format!(
+        "    output reg done, // one clock, {} clocks after the accepted start: outputs and next state valid (held until the next done)",
+        s.latency
+    ));
+    for (k, &o_) in g.outputs.iter().enumerate() {
+        port(
+            &mut ps,
+            "output reg",
+            g.nodes[o_].w,
+            &d.outs[k],
+            &d.out_notes[k],
+        );
+    }
+    for (k, &n) in g.next_state.iter().enumerate() {
+        port(
+            &mut ps,
+            "output reg",
+            g.nodes[n].w,
+            &d.nxs[k],
+            &d.st_notes[k],
+        );
+    }
+    let _ = writeln!(o, "{}\n);", ports_text(ps));
+    preamble(&mut o, g, d);
+    let _ = writeln!(
+        o,
+        "    // the clock of the step: products in clocks 0..{}, outputs at {}\n    reg {}cyc;",
+        s.cycles.max(1) - 1,
+        s.cycles,
+        range(cw)
+    );
+    for (k, &(w, _)) in g.inputs.iter().enumerate() {
+        let _ = writeln!(o, "    reg {}{};", range(w), d.ins_r[k]);
+    }
+    for (k, &(w, _)) in g.states.iter().enumerate() {
+        let _ = writeln!(o, "    reg {}{};", range(w), d.sts_r[k]);
+    }
+    let names = &d.nodes;
+    let r = |k: N| match g.nodes[k].op {
+        Op::Input(i) => d.ins_r[i].clone(),
+        Op::State(i) => d.sts_r[i].clone(),
+        _ => names[k].clone(),
+    };
+    // the shared multipliers
+    for (u, unit) in s.units.iter().enumerate() {
+        let _ = writeln!(
+            o,
+            "\n    // multiplier {u}: {} x {} bits signed, {} products",
+            unit.wa,
+            unit.wb,
+            unit.slots.len()
+        );
+        let _ = writeln!(
+            o,
+            "    reg {}mul{u}_a;\n    reg {}mul{u}_b;\n    wire {}mul{u}_p = $signed(mul{u}_a) * $signed(mul{u}_b);",
+            range(unit.wa),
+            range(unit.wb),
+            range(unit.wa + unit.wb)
+        );
+        let _ = writeln!(o, "    always @* begin\n        case (cyc)");
+        for &(c, p) in &unit.slots {
+            let Op::Mul { a, b, wa, wb } = g.nodes[p].op else {
+                continue;
+            };
+            let (a, b, wa, wb) = if s.slot[p].is_some_and(|x| x.2) {
+                (b, a, wb, wa)
+            } else {
+                (a, b, wa, wb)
+            };
+            let ea = ext(
+                &ext(&r(a), g.nodes[a].w, g.nodes[a].signed, wa),
+                wa,
+                true,
+                unit.wa,
+            );
+            let eb = ext(
+                &ext(&r(b), g.nodes[b].w, g.nodes[b].signed, wb),
+                wb,
+                true,
+                unit.wb,
+            );
+            let _ = writeln!(
+                o,
+                "            {}: begin mul{u}_a = {}; mul{u}_b = {}; end // {}",
+                lit(c as i128, cw),
+                wrap_paren(&ea),
+                wrap_paren(&eb),
+                names[p]
+            );
+        }
+        let _ = writeln!(
+            o,
+            "            default: begin mul{u}_a = {}; mul{u}_b = {}; end\n        endcase\n    end",
+            lit(0, unit.wa),
+            lit(0, unit.wb)
+        );
+    }
+    // the products' registers and the combinational nodes
+    let _ = writeln!(o);
+    for (k, n) in g.nodes.iter().enumerate() {
+        match n.op {
+            Op::Input(_) | Op::State(_) => {}
+            Op::Mul { wa, wb, .. } => {
+                let pw = n.w.min(wa + wb);
+                let _ = writeln!(
+                    o,
+                    "    reg {}{};\n    wire {}{} = {};",
+                    range(pw),
+                    d.q[k],
+                    range(n.w),
+                    names[k],
+                    ext(&d.q[k], pw, true, n.w)
+                );
+            }
+            _ => {
+                let _ = writeln!(
+                    o,
+                    "    wire {}{} = {};",
+                    range(n.w),
+                    names[k],
+                    rhs(g, d, k, &r)
+                );
+            }
+        }
+    }
+    // the sequence
+    let _ = writeln!(
+        o,
+        "\n    always @(posedge clk) begin\n        if (rst) begin\n            busy <= 1'b0;\n            done <= 1'b0;\n            cyc <= {};",
+        lit(0, cw)
+    );
+    for (k, &o_) in g.outputs.iter().enumerate() {
+        let _ = writeln!(o, "            {} <= {};", d.outs[k], lit(0, g.nodes[o_].w));
+    }
+    for (k, &n) in g.next_state.iter().enumerate() {
+        let _ = writeln!(o, "            {} <= {};", d.nxs[k], lit(0, g.nodes[n].w));
+    }
+    let _ = writeln!(
+        o,
+        "        end else if (!busy) begin\n            done <= 1'b0;\n            if (start) begin\n                busy <= 1'b1;\n                cyc <= {};",
+        lit(0, cw)
+    );
+    for k in 0..g.inputs.len() {
+        let _ = writeln!(o, "                {} <= {};", d.ins_r[k], d.ins[k]);
+    }
+    for k in 0..g.states.len() {
+        let _ = writeln!(o, "                {} <= {};", d.sts_r[k], d.sts[k]);
+    }
+    let _ = writeln!(o, "            end\n        end else begin\n            cyc <= cyc + {};\n            case (cyc)", lit(1, cw));
+    let mut by_clock: Vec<Vec<(usize, N)>> = vec![vec![]; s.cycles as usize];
+    for (u, unit) in s.units.iter().enumerate() {
+        for &(c, p) in &unit.slots {
+            by_clock[c as usize].push((u, p));
+        }
+    }
+    for (c, list) in by_clock.iter().enumerate() {
+        let mut line = format!("                {}: begin", lit(c as i128, cw));
+        for &(u, p) in list {
+            let Op::Mul { wa, wb, .. } = g.nodes[p].op else {
+                continue;
+            };
+            let pw = g.nodes[p].w.min(wa + wb);
+            let uw = s.units[u].wa + s.units[u].wb;
+            let _ = write!(
+                line,
+                " {} <= {};",
+                d.q[p],
+                ext(&format!("mul{u}_p"), uw, true, pw)
+            );
+        }
+        let _ = writeln!(o, "{line} end");
+    }
+    let _ = writeln!(o, "                default: begin end\n            endcase\n            if (cyc == {}) begin\n                busy <= 1'b0;\n                done <= 1'b1;", lit(s.cycles as i128, cw));
+    for (k, &n) in g.outputs.iter().enumerate() {
+        let _ = writeln!(o, "                {} <= {};", d.outs[k], r(n));
+    }
+    for (k, &n) in g.next_state.iter().enumerate() {
+        let _ = writeln!(o, "                {} <= {};", d.nxs[k], r(n));
+    }
+    let _ = writeln!(o, "            end\n        end\n    end\nendmodule");
+    o
+}
+
+fn wrap_paren(s: &str) -> String {
+    s.to_string()
+}
+
+/// The area top: the core with the state in registers, reset to the spec's reset state.
+pub fn top_area(g: &Graph, d: &Design, s: &Area) -> String {
+    let mut o = String::new();
+    let m = &d.modules.top;
+    let _ = writeln!(o, "module {m} (");
+    let mut ps = vec![
+        "    input wire clk,".to_string(),
+        "    input wire rst, // synchronous, active high: the state to its reset values, idle"
+            .to_string(),
+        "    input wire start, // taken when busy is low".to_string(),
+    ];
+    for (k, &(w, _)) in g.inputs.iter().enumerate() {
+        port(&mut ps, "input wire", w, &d.ins[k], &d.in_notes[k]);
+    }
+    ps.push("    output wire busy,".into());
+    ps.push(format!(
+        "    output wire done, // one clock, {} clocks after the accepted start; the state is updated with it",
+        s.latency
+    ));
+    for (k, &o_) in g.outputs.iter().enumerate() {
+        port(
+            &mut ps,
+            "output wire",
+            g.nodes[o_].w,
+            &d.outs[k],
+            &d.out_notes[k],
+        );
+    }
+    for (k, &(w, _)) in g.states.iter().enumerate() {
+        port(&mut ps, "output reg", w, &d.states[k], &d.st_notes[k]);
+    }
+    let _ = writeln!(o, "{}\n);", ports_text(ps));
+    for (k, &n) in g.next_state.iter().enumerate() {
+        let _ = writeln!(o, "    wire {}{};", range(g.nodes[n].w), d.nxs[k]);
+    }
+    let _ = writeln!(
+        o,
+        "    {} core (\n        .clk(clk),\n        .rst(rst),\n        .start(start),",
+        d.modules.core
+    );
+    let mut conns = vec![];
+    for k in 0..g.inputs.len() {
+        conns.push(format!("        .{0}({0})", d.ins[k]));
+    }
+    for k in 0..g.states.len() {
+        conns.push(format!("        .{}({})", d.sts[k], d.states[k]));
+    }
+    conns.push("        .busy(busy)".into());
+    conns.push("        .done(done)".into());
+    for k in 0..g.outputs.len() {
+        conns.push(format!("        .{0}({0})", d.outs[k]));
+    }
+    for k in 0..g.next_state.len() {
+        conns.push(format!("        .{0}({0})", d.nxs[k]));
+    }
+    let _ = writeln!(o, "{}\n    );", conns.join(",\n"));
+    let _ = writeln!(o, "    always @(posedge clk) begin\n        if (rst) begin");
+    for (k, &(w, _)) in g.states.iter().enumerate() {
+        let _ = writeln!(
+            o,
+            "            {} <= {}; // {}",
+            d.states[k],
+            lit(d.resets[k].0 as i128, w),
+            d.resets[k].1
+        );
+    }
+    let _ = writeln!(o, "        end else if (done) begin");
+    for k in 0..g.states.len() {
+        let _ = writeln!(o, "            {} <= {};", d.states[k], d.nxs[k]);
+    }
+    let _ = writeln!(o, "        end\n    end\nendmodule");
+    o
+}
+
+/// The pipeline: a sample per clock, the state as ports (the caller holds it).
+pub fn pipe(g: &Graph, d: &Design, s: &Pipe) -> String {
+    let mut o = String::new();
+    let m = &d.modules.pipe;
+    let _ = writeln!(o, "module {m} (");
+    let mut ps = vec![
+        "    input wire clk,".to_string(),
+        "    input wire rst, // synchronous, active high: clears the valid bits".to_string(),
+        "    input wire in_valid, // the inputs and the state of this clock are a sample"
+            .to_string(),
+    ];
+    for (k, &(w, _)) in g.inputs.iter().enumerate() {
+        port(&mut ps, "input wire", w, &d.ins[k], &d.in_notes[k]);
+    }
+    for (k, &(w, _)) in g.states.iter().enumerate() {
+        port(&mut ps, "input wire", w, &d.sts[k], &d.st_notes[k]);
+    }
+    ps.push(format!(
+        "    output reg out_valid, // the sample given {} clocks before",
+        s.latency
+    ));
+    for (k, &o_) in g.outputs.iter().enumerate() {
+        port(
+            &mut ps,
+            "output reg",
+            g.nodes[o_].w,
+            &d.outs[k],
+            &d.out_notes[k],
+        );
+    }
+    for (k, &n) in g.next_state.iter().enumerate() {
+        port(
+            &mut ps,
+            "output reg",
+            g.nodes[n].w,
+            &d.nxs[k],
+            &d.st_notes[k],
+        );
+    }
+    let _ = writeln!(o, "{}\n);", ports_text(ps));
+    preamble(&mut o, g, d);
+    let n = g.nodes.len();
+    let is_mul = |k: N| matches!(g.nodes[k].op, Op::Mul { .. });
+    let is_const = |k: N| matches!(g.nodes[k].op, Op::Const(_));
+    // the last stage each node is read in
+    let mut last_use = vec![None::<u32>; n];
+    for k in 0..n {
+        for a in g.nodes[k].op.deps() {
+            let st = s.stage[k];
+            last_use[a] = Some(last_use[a].map_or(st, |x: u32| x.max(st)));
+        }
+    }
+    for &r in g.outputs.iter().chain(&g.next_state) {
+        last_use[r] = Some(last_use[r].map_or(s.last, |x| x.max(s.last)));
+    }
+    let names = &d.nodes;
+    let base = |k: N| match g.nodes[k].op {
+        Op::Input(i) => d.ins_r[i].clone(),
+        Op::State(i) => d.sts_r[i].clone(),
+        _ => names[k].clone(),
+    };
+    let at = |k: N, t: u32| {
+        if is_const(k) || (t == s.stage[k] && !is_mul(k)) {
+            base(k)
+        } else {
+            d.stage_name(k, t)
+        }
+    };
+    for (k, &(w, _)) in g.inputs.iter().enumerate() {
+        let _ = writeln!(o, "    reg {}{};", range(w), d.ins_r[k]);
+    }
+    for (k, &(w, _)) in g.states.iter().enumerate() {
+        let _ = writeln!(o, "    reg {}{};", range(w), d.sts_r[k]);
+    }
+    let _ = writeln!(o, "    reg [{}:0] valid;", s.last);
+    let mut regs = vec![];
+    for k in 0..n {
+        let Some(lu) = last_use[k] else { continue };
+        if is_const(k) {
+            continue;
+        }
+        for t in (s.stage[k] + 1)..=lu {
+            let _ = writeln!(o, "    reg {}{};", range(g.nodes[k].w), d.stage_name(k, t));
+            let from = if t == s.stage[k] + 1 {
+                base(k)
+            } else {
+                d.stage_name(k, t - 1)
+            };
+            regs.push(format!("        {} <= {from};", d.stage_name(k, t)));
+        }
+    }
+    for (k, node) in g.nodes.iter().enumerate() {
+        if matches!(node.op, Op::Input(_) | Op::State(_)) {
+            continue;
+        }
+        let st = s.stage[k];
+        let _ = writeln!(
+            o,
+            "    wire {}{} = {}; // stage {st}",
+            range(node.w),
+            names[k],
+            rhs(g, d, k, &|a| at(a, st))
+        );
+    }
+    let _ = writeln!(o, "\n    always @(posedge clk) begin");
+    for k in 0..g.inputs.len() {
+        let _ = writeln!(o, "        {} <= {};", d.ins_r[k], d.ins[k]);
+    }
+    for k in 0..g.states.len() {
+        let _ = writeln!(o, "        {} <= {};", d.sts_r[k], d.sts[k]);
+    }
+    for r in regs {
+        let _ = writeln!(o, "{r}");
+    }
+    for (k, &r) in g.outputs.iter().enumerate() {
+        let _ = writeln!(o, "        {} <= {};", d.outs[k], at(r, s.last));
+    }
+    for (k, &r) in g.next_state.iter().enumerate() {
+        let _ = writeln!(o, "        {} <= {};", d.nxs[k], at(r, s.last));
+    }
+    let shift = if s.last == 0 {
+        "in_valid".to_string()
+    } else {
+        format!("{{valid[{}:0], in_valid}}", s.last - 1)
+    };
+    let _ = writeln!(
+        o,
+        "        if (rst) begin\n            valid <= {};\n            out_valid <= 1'b0;\n        end else begin\n            valid <= {shift};\n            out_valid <= valid[{}];\n        end\n    end\nendmodule",
+        lit(0, s.last + 1),
+        s.last
+    );
+    o
+}
