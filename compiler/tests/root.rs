@@ -18,3 +18,4 @@ mod rust_backend_exec;
 mod snapshots;
 mod spec_errors;
 mod structure;
+mod verilog_graph;

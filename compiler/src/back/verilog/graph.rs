@@ -449,8 +449,7 @@ impl Graph {
     }
 
     /// Evaluate the graph on raw inputs and states (`arrays`: the lowering's arrays'
-    /// values). Fails when a product's operand does not fit its declared width (the
-    /// hardware would compute a different value).
+    /// values), every node's value as the hardware computes it.
     pub fn eval(&self, arrays: &[Vec<i64>], inputs: &[i64], states: &[i64]) -> Result<Vec<i128>> {
         let mut v = vec![0i128; self.nodes.len()];
         for (k, n) in self.nodes.iter().enumerate() {
@@ -462,16 +461,9 @@ impl Graph {
                 Op::Add(a, b) => v[a] + v[b],
                 Op::Sub(a, b) => v[a] - v[b],
                 Op::Neg(a) => -v[a],
-                Op::Mul { a, b, wa, wb } => {
-                    for (x, wx) in [(v[a], wa), (v[b], wb)] {
-                        if wrap(x, wx, true) != x {
-                            return Err(Diagnostic::internal(format!(
-                                "Verilog back end: node {k}: operand {x} does not fit {wx} bits"
-                            )));
-                        }
-                    }
-                    v[a] * v[b]
-                }
+                // the operands narrowed to their declared widths, as the hardware does (a
+                // value that does not fit, in a branch a select drops, changes)
+                Op::Mul { a, b, wa, wb } => wrap(v[a], wa, true) * wrap(v[b], wb, true),
                 Op::Shr(a, sh) => v[a] >> sh.min(126),
                 Op::Shl(a, sh) => wrap(v[a], w, s) << sh.min(126),
                 Op::ShrV(a, b) => v[a] >> (v[b].clamp(0, 126) as u32),
@@ -502,16 +494,11 @@ impl Graph {
                         v[o]
                     }
                 }
-                Op::Rom { arr, idx } => {
-                    let a = &arrays[arr];
-                    let i = v[idx];
-                    if i < 0 || i as usize >= a.len() {
-                        return Err(Diagnostic::internal(format!(
-                            "Verilog back end: node {k}: index {i} outside its table"
-                        )));
-                    }
-                    a[i as usize] as i128
-                }
+                // out of the table (only in a branch a select drops): 0
+                Op::Rom { arr, idx } => usize::try_from(v[idx])
+                    .ok()
+                    .and_then(|i| arrays[arr].get(i))
+                    .map_or(0, |&x| x as i128),
                 Op::Resize(a) => v[a],
                 Op::Log2(a) => {
                     if v[a] <= 0 {

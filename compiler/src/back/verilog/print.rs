@@ -104,7 +104,14 @@ pub fn rhs(g: &Graph, d: &Design, k: N, r: &dyn Fn(N) -> String) -> String {
                 e(o, w)
             )
         }
-        Op::Rom { arr, idx } => format!("{}[{}]", d.arrays[arr], r(idx)),
+        Op::Rom { arr, idx } => {
+            // the index in the bits the table's length needs (a value beyond it only in a
+            // branch a select drops)
+            let len = d.lir_arrays[arr].values.len().max(2) as u64;
+            let ib = 64 - (len - 1).leading_zeros();
+            let (wi, si) = (g.nodes[idx].w, g.nodes[idx].signed);
+            format!("{}[{}]", d.arrays[arr], ext(&r(idx), wi, si && wi < ib, ib))
+        }
         Op::Resize(a) => e(a, w),
         Op::Log2(a) => format!("{}({})", log2_name(g.nodes[a].w), r(a)),
     }

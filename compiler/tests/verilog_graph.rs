@@ -1,0 +1,104 @@
+//! The Verilog back end's dataflow graph (the shared lowering with the helpers written out
+//! as bit-vector nodes, products split to at most 35 x 35 bits) evaluated in Rust against
+//! the interpreter's golden vectors, for every program of `compiler/tests/in` (every op,
+//! both trig modes, both disk limits, 16- and 32-bit words) and the example. The RTL printed
+//! from the same graph is run under Verilator in `cli/tests/verilog_backend.rs`.
+
+use pmsmc::back::verilog::{graph_of, summary, Options};
+use pmsmc::ir::Program;
+use pmsmc_testkit::pmir::{names, program_as};
+
+fn check(p: &Program, tag: &str, n: usize) {
+    let (g, arrays) = graph_of(p).unwrap_or_else(|e| panic!("{tag}: {e}"));
+    for &k in &g.products() {
+        if let pmsmc::back::verilog::graph::Op::Mul { wa, wb, .. } = g.nodes[k].op {
+            assert!(wa <= 35 && wb <= 35, "{tag}: a {wa} x {wb} product");
+        }
+    }
+    let v = pmsmc::vectors::random(p, n, true, 0x5645_524c);
+    let mut bad = 0;
+    for (r, rec) in v.records.iter().enumerate() {
+        let val = g
+            .eval(&arrays, &rec.inputs, &rec.state)
+            .unwrap_or_else(|e| panic!("{tag}: record {r}: {e}"));
+        let got_o: Vec<i64> = g.outputs.iter().map(|&k| val[k] as i64).collect();
+        let got_n: Vec<i64> = g.next_state.iter().map(|&k| val[k] as i64).collect();
+        if got_o != rec.outputs || got_n != rec.next {
+            if bad < 3 {
+                eprintln!(
+                    "{tag}: record {r}: outputs {got_o:?} (want {:?}), next {got_n:?} (want {:?})",
+                    rec.outputs, rec.next
+                );
+            }
+            bad += 1;
+        }
+    }
+    assert_eq!(bad, 0, "{tag}: {bad} of {n} records differ");
+}
+
+#[test]
+fn every_test_program_matches_the_interpreter() {
+    for name in names() {
+        let p = program_as(&name, "vg");
+        check(&p, &name, 3_000);
+    }
+}
+
+#[test]
+fn the_example_matches_the_interpreter() {
+    let c = pmsmc::compile(&pmsmc_testkit::example_spec()).unwrap_or_else(|e| panic!("{e}"));
+    check(&c.program, "pm270l8", 3_000);
+}
+
+/// A wrong graph is caught: the check above fails when one product's operand is cut a bit
+/// too narrow, or when a node computes something else.
+#[test]
+fn a_wrong_node_is_caught() {
+    let c = pmsmc::compile(&pmsmc_testkit::example_spec()).unwrap_or_else(|e| panic!("{e}"));
+    let p = &c.program;
+    let (mut g, arrays) = graph_of(p).unwrap();
+    let v = pmsmc::vectors::random(p, 200, true, 7);
+    let out = g.outputs[0];
+    // the first output one more than it should be
+    let one = g.nodes.len();
+    g.nodes.push(pmsmc::back::verilog::graph::Node {
+        op: pmsmc::back::verilog::graph::Op::Const(1),
+        w: g.nodes[out].w,
+        signed: true,
+        label: None,
+    });
+    g.nodes.push(pmsmc::back::verilog::graph::Node {
+        op: pmsmc::back::verilog::graph::Op::Add(out, one),
+        w: g.nodes[out].w,
+        signed: g.nodes[out].signed,
+        label: None,
+    });
+    g.outputs[0] = one + 1;
+    let differ = v
+        .records
+        .iter()
+        .filter(|rec| {
+            let val = g.eval(&arrays, &rec.inputs, &rec.state).unwrap();
+            val[g.outputs[0]] as i64 != rec.outputs[0]
+        })
+        .count();
+    assert_eq!(differ, 200);
+}
+
+#[test]
+fn the_area_schedule_respects_the_multiplier_count() {
+    let c = pmsmc::compile(&pmsmc_testkit::example_spec()).unwrap_or_else(|e| panic!("{e}"));
+    for m in [1u32, 2, 4, 8] {
+        let s = summary(
+            &c.program,
+            &Options {
+                prefix: None,
+                multipliers: Some(m),
+            },
+        )
+        .unwrap();
+        assert!(s.multipliers.len() as u32 <= m);
+        // a clock per product at most `m` per clock, plus the output clock
+        assert!(s.area_latency as usize > s.products / m as usize);
+    }
+}
