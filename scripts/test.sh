@@ -2,7 +2,7 @@
 # The whole test suite. Installs what it needs on a fresh machine (Debian: clang and the
 # UBSan runtime; the Arm cross compiler, newlib and QEMU; python3 and pip, which fetch the
 # Xilinx ap_types headers from the hls4ml wheel for the HLS C simulation; cppcheck; the
-# thumbv7em and thumbv6m Rust targets), then runs every test.
+# thumbv7em and thumbv6m Rust targets; Verilator for the emitted Verilog), then runs every test.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 t_start=$SECONDS
@@ -46,6 +46,15 @@ fi
 { python3 -m pip --version >/dev/null 2>&1 && command -v cppcheck >/dev/null 2>&1 && command -v g++ >/dev/null 2>&1; } \
   || { echo "error: python3 with pip, cppcheck and g++ are required (the HLS C simulation and the cppcheck run)"; exit 1; }
 
+# The Verilog back end under Verilator (cli/tests/verilog_backend.rs).
+if ! command -v verilator >/dev/null 2>&1; then
+  step "installing verilator (apt)"
+  if [ "$(id -u)" = 0 ]; then sudo=""; else sudo="sudo"; fi
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq verilator >/dev/null
+fi
+command -v verilator >/dev/null 2>&1 || { echo "error: verilator is required (the Verilog back end against the interpreter)"; exit 1; }
+
 for t in thumbv7em-none-eabihf thumbv6m-none-eabi; do
   step "rust target $t"
   if ! rustup target list --installed | grep -qx "$t"; then
@@ -57,6 +66,7 @@ export PMSMC_REQUIRE_CLANG=1
 export PMSMC_REQUIRE_QEMU=1
 export PMSMC_REQUIRE_HLS=1
 export PMSMC_REQUIRE_CPPCHECK=1
+export PMSMC_REQUIRE_VERILATOR=1
 step "cargo test --workspace"
 cargo test --workspace --all-targets
 

@@ -7,5 +7,5 @@ mod cli;
 mod hls_backend;
 mod ir_cli;
 mod simulate_cli;
-mod verilog_backend;
 mod vectors_cli;
+mod verilog_backend;

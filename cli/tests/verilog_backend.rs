@@ -10,10 +10,11 @@
 //! closed-loop trace from its reset (`pmsmc_sim::drive::closed_loop`), equals the
 //! interpreter's; for the example and the Baldor map, and for the 32-bit program without a
 //! 64-bit multiply of `compiler/tests/in` (Lerp16 sine and cosine, the narrow disk limit).
-//! Then one expected bit is flipped in each vector file and the testbench must FAIL.
+//! Then one expected bit is flipped in each vector file and the testbench, replaying the
+//! first [`FLIP_AT`] records, must FAIL with exactly that value.
 //!
-//! The suite replays 20,000 vectors and 2,000 trace steps per spec (a Verilator build at
-//! `-O0` takes most of the time); `scripts/fpga.sh` replays 100,000 and 10,000. Without
+//! The examples replay 100,000 vectors and 10,000 trace steps each (the Verilator build of
+//! the model, C++ at `-O1`, takes most of the time: about two minutes for the example). Without
 //! Verilator the tests print a notice and pass, unless `CI` or `PMSMC_REQUIRE_VERILATOR` is
 //! set (`scripts/test.sh` sets it and installs Verilator).
 
@@ -31,6 +32,8 @@ use pmsmc::ir::Program;
 use pmsmc::vectors::{self, Vectors};
 
 const SEED: u64 = 0x5652_4c47;
+/// The flipped bits are in the first this many records (the reruns replay only these).
+const FLIP_AT: usize = 1_000;
 /// One Verilator build at a time (each uses both cores).
 static BUILD: Mutex<()> = Mutex::new(());
 
@@ -74,22 +77,31 @@ fn build(files: &[(String, String)], pf: &str, tag: &str) -> (PathBuf, PathBuf) 
         .arg(format!("{pf}_tb"))
         .args(&rtl)
         .arg(format!("tb_{pf}.cpp"))
-        .args(["-MAKEFLAGS", "OPT_FAST=-O0 OPT_SLOW=-O0 OPT_GLOBAL=-O0"]);
+        .args(["-MAKEFLAGS", "OPT_FAST=-O1 OPT_SLOW=-O0 OPT_GLOBAL=-O1"]);
     common::run(&mut v, &format!("verilator --build of {tag}"));
-    eprintln!("{tag}: verilator built the testbench in {:.1?}", t0.elapsed());
+    eprintln!(
+        "{tag}: verilator built the testbench in {:.1?}",
+        t0.elapsed()
+    );
     let exe = dir.join("obj_dir").join(format!("V{pf}_tb"));
     (dir, exe)
 }
 
 /// Run the testbench in its folder: (exit success, stdout).
-fn run_tb(dir: &Path, exe: &Path) -> (bool, String) {
+fn run_tb(dir: &Path, exe: &Path, args: &[&str]) -> (bool, String) {
     let t0 = Instant::now();
     let out = Command::new(exe)
         .current_dir(dir)
+        .args(args)
         .output()
         .expect("run the testbench");
     let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
-    eprintln!("{}: ran in {:.1?}: {}", dir.display(), t0.elapsed(), stdout.trim());
+    eprintln!(
+        "{}: ran in {:.1?}: {}",
+        dir.display(),
+        t0.elapsed(),
+        stdout.trim()
+    );
     if !out.status.success() {
         eprintln!("{}", String::from_utf8_lossy(&out.stderr));
     }
@@ -107,9 +119,17 @@ fn flip(path: &Path, rec: usize, col: usize) -> String {
             out.push_str(line);
         } else if let (Some(k), false) = (r, line.starts_with('#')) {
             if k == rec {
-                let mut v: Vec<i64> = line.split_whitespace().map(|x| x.parse().unwrap()).collect();
+                let mut v: Vec<i64> = line
+                    .split_whitespace()
+                    .map(|x| x.parse().unwrap())
+                    .collect();
                 v[col] ^= 1;
-                out.push_str(&v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(" "));
+                out.push_str(
+                    &v.iter()
+                        .map(|x| x.to_string())
+                        .collect::<Vec<_>>()
+                        .join(" "),
+                );
             } else {
                 out.push_str(line);
             }
@@ -139,33 +159,36 @@ fn check(p: &Program, v: &Vectors, t: &Vectors, tag: &str, multipliers: Option<u
     );
     let pf = &p.prefix;
     let (dir, exe) = build(&files, pf, tag);
-    let (ok, line) = run_tb(&dir, &exe);
+    let (ok, line) = run_tb(&dir, &exe, &[]);
     let want = format!(
         "PASS {pf}: {pf}_vectors.txt: {} records through {pf}_area_core and {pf}_pipe, {pf}_trace.txt: {} steps through {pf}_area; 0 bits differ",
         v.records.len(),
         t.records.len()
     );
-    assert!(ok && line.trim() == want, "{tag}: the testbench says {line:?}, expected {want:?}");
+    assert!(
+        ok && line.trim() == want,
+        "{tag}: the testbench says {line:?}, expected {want:?}"
+    );
     // one flipped expected bit fails it: an output of a random record, a state of the trace
     let (ns, ni) = (p.states.len(), p.inputs.len());
     // (the random records go through the core and the pipeline, the trace through the top)
     for (file, rec, col, says) in [
         (
             format!("{pf}_vectors.txt"),
-            v.records.len() / 2,
+            v.records.len().min(FLIP_AT * 2) / 2,
             ns + ni,
             format!("FAIL {pf}: 2 values differ (1 {pf}_area_core, 1 {pf}_pipe, 0 {pf}_area)"),
         ),
         (
             format!("{pf}_trace.txt"),
-            t.records.len() - 1,
+            t.records.len().min(FLIP_AT) - 1,
             0,
             format!("FAIL {pf}: 1 values differ (0 {pf}_area_core, 0 {pf}_pipe, 1 {pf}_area)"),
         ),
     ] {
         let path = dir.join(&file);
         let orig = flip(&path, rec, col);
-        let (ok, line) = run_tb(&dir, &exe);
+        let (ok, line) = run_tb(&dir, &exe, &[&FLIP_AT.to_string()]);
         std::fs::write(&path, orig).unwrap();
         assert!(
             !ok && line.starts_with(&says),
@@ -190,20 +213,24 @@ fn smooth_trace(p: &Program, n: usize, seed: u64) -> Vectors {
         common::Cmd::Step(v) => Some(v.clone()),
         _ => None,
     });
-    vectors::sequence(p, inputs, &format!("{n} steps from reset with smooth inputs"))
+    vectors::sequence(
+        p,
+        inputs,
+        &format!("{n} steps from reset with smooth inputs"),
+    )
 }
 
 #[test]
 fn example_pm270l8() {
     let c = pmsmc::compile(&example_spec()).unwrap_or_else(|e| panic!("{e}"));
-    check_compiled(&c, "pm270l8", 20_000, 2_000);
+    check_compiled(&c, "pm270l8", 100_000, 10_000);
 }
 
 #[test]
 fn example_baldor_2d_map() {
     let c = pmsmc::compile(&root().join("examples/baldor/pmsmc.toml"))
         .unwrap_or_else(|e| panic!("{e}"));
-    check_compiled(&c, "baldor", 20_000, 2_000);
+    check_compiled(&c, "baldor", 100_000, 10_000);
 }
 
 /// Lerp16 sine and cosine, the narrow disk limit, products from 16-bit halves; on two

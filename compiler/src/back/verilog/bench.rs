@@ -382,3 +382,75 @@ static bool load(const char *path, const char *kind, long limit, std::vector<std
     );
     o
 }
+
+/// `<prefix>_fpga.v`: the shells the place-and-route runs of `scripts/fpga.sh` wrap each
+/// setting in (a device has far fewer pins than the ports): every input port (and `start`,
+/// and the pipeline's state ports) is a bit of one shift register fed from the pin `din`,
+/// and the pin `dout` is the registered parity of every output port, so no logic of the
+/// design is unobserved and every path into and out of it is register to register.
+pub(super) fn shells(r: &Rtl) -> String {
+    let (g, d) = (&r.g, &r.d);
+    let inw: Vec<u32> = g.inputs.iter().map(|x| x.0).collect();
+    let stw: Vec<u32> = g.states.iter().map(|x| x.0).collect();
+    let outw: Vec<u32> = g.outputs.iter().map(|&k| g.nodes[k].w).collect();
+    let mut o = String::new();
+    for pipe in [false, true] {
+        let (m, inner) = if pipe {
+            (format!("{}_fpga", d.modules.pipe), &d.modules.pipe)
+        } else {
+            (format!("{}_fpga", d.modules.top), &d.modules.top)
+        };
+        let mut ins: Vec<(&String, u32)> = d.ins.iter().zip(inw.iter().copied()).collect();
+        if pipe {
+            ins.extend(d.sts.iter().zip(stw.iter().copied()));
+        }
+        let mut outs: Vec<(&String, u32)> = d.outs.iter().zip(outw.iter().copied()).collect();
+        outs.extend(
+            if pipe { &d.nxs } else { &d.states }
+                .iter()
+                .zip(stw.iter().copied()),
+        );
+        let n: u32 = 1 + ins.iter().map(|x| x.1).sum::<u32>();
+        let _ = writeln!(
+            o,
+            "// {inner} between a {n}-bit shift register from din and the parity of its outputs on dout.\nmodule {m} (\n    input wire clk,\n    input wire rst,\n    input wire din,\n    output reg dout\n);\n    reg [{}:0] sh;\n    always @(posedge clk) sh <= {{sh[{}:0], din}};",
+            n - 1,
+            n - 2
+        );
+        let mut conns = vec![".clk(clk)".to_string(), ".rst(rst)".into()];
+        conns.push(if pipe {
+            ".in_valid(sh[0])".into()
+        } else {
+            ".start(sh[0])".into()
+        });
+        let mut at = 1u32;
+        for (name, w) in &ins {
+            conns.push(format!(".{name}(sh[{}:{at}])", at + w - 1));
+            at += w;
+        }
+        let mut par = vec![];
+        if pipe {
+            let _ = writeln!(o, "    wire out_valid;");
+            conns.push(".out_valid(out_valid)".into());
+            par.push("out_valid".to_string());
+        } else {
+            let _ = writeln!(o, "    wire busy, done;");
+            conns.push(".busy(busy)".into());
+            conns.push(".done(done)".into());
+            par.push("busy".into());
+            par.push("done".into());
+        }
+        for (name, w) in &outs {
+            let _ = writeln!(o, "    wire {}{name};", range(*w));
+            conns.push(format!(".{name}({name})"));
+            par.push(name.to_string());
+        }
+        let _ = writeln!(
+            o,
+            "    {inner} dut (\n        {}\n    );\n    always @(posedge clk) dout <= ^{{{}}};\nendmodule\n",
+            conns.join(",\n        "),
+            par.join(", ")
+        );
+    }
+    o
+}

@@ -103,7 +103,6 @@ pub(crate) struct Rtl<'p> {
     pub area: schedule::Area,
     pub pipe: schedule::Pipe,
     pub d: Design,
-    pub multipliers: u32,
 }
 
 /// The names the printer spells itself.
@@ -258,7 +257,6 @@ impl<'p> Rtl<'p> {
             area,
             pipe,
             d,
-            multipliers,
         })
     }
 
@@ -348,8 +346,9 @@ fn stage_names(
         .collect()
 }
 
-/// The emitted files of `p`: `<prefix>.v` (the three modules), `<prefix>_tb.v` and
-/// `tb_<prefix>.cpp` (the Verilator testbench), `<prefix>_schedule.txt`.
+/// The emitted files of `p`: `<prefix>.v` (the three modules), `<prefix>_fpga.v` (the
+/// place-and-route shells), `<prefix>_tb.v` and `tb_<prefix>.cpp` (the Verilator
+/// testbench), `<prefix>_schedule.txt`.
 pub fn write(p: &Program, opts: &Options) -> Result<Vec<(String, String)>> {
     let r = Rtl::new(p, opts)?;
     let pf = r.d.pf.clone();
@@ -364,8 +363,11 @@ pub fn write(p: &Program, opts: &Options) -> Result<Vec<(String, String)>> {
     let mut tbv = banner(&r, &format!("{pf}_tb.v"));
     tbv.push_str(&bench::wrapper(&r));
     let cpp = bench::testbench(&r);
+    let mut shells = banner(&r, &format!("{pf}_fpga.v"));
+    shells.push_str(&bench::shells(&r));
     Ok(vec![
         (format!("{pf}.v"), v),
+        (format!("{pf}_fpga.v"), shells),
         (format!("{pf}_tb.v"), tbv),
         (format!("tb_{pf}.cpp"), cpp),
         (format!("{pf}_schedule.txt"), r.report()),

@@ -287,18 +287,8 @@ pub fn core_area(g: &Graph, d: &Design, s: &Area) -> String {
             } else {
                 (a, b, wa, wb)
             };
-            let ea = ext(
-                &ext(&r(a), g.nodes[a].w, g.nodes[a].signed, wa),
-                wa,
-                true,
-                unit.wa,
-            );
-            let eb = ext(
-                &ext(&r(b), g.nodes[b].w, g.nodes[b].signed, wb),
-                wb,
-                true,
-                unit.wb,
-            );
+            let ea = operand(&r(a), g.nodes[a].w, g.nodes[a].signed, wa, unit.wa);
+            let eb = operand(&r(b), g.nodes[b].w, g.nodes[b].signed, wb, unit.wb);
             let _ = writeln!(
                 o,
                 "            {}: begin mul{u}_a = {}; mul{u}_b = {}; end // {}",
@@ -403,6 +393,25 @@ pub fn core_area(g: &Graph, d: &Design, s: &Area) -> String {
 
 fn wrap_paren(s: &str) -> String {
     s.to_string()
+}
+
+/// A product's operand `x` (`wx` bits, `sx`) narrowed to its `wm` signed bits and
+/// sign-extended to a multiplier port of `wu` bits.
+fn operand(x: &str, wx: u32, sx: bool, wm: u32, wu: u32) -> String {
+    if wx < wm {
+        // extending by its own signedness already gives the `wm`-bit value's extension
+        ext(x, wx, sx, wu)
+    } else if wm == wu {
+        ext(x, wx, true, wu)
+    } else {
+        let top = if wm == 1 {
+            format!("{x}[0]")
+        } else {
+            format!("{x}[{}]", wm - 1)
+        };
+        let body = ext(x, wx, true, wm);
+        format!("{{{{{}{{{top}}}}}, {body}}}", wu - wm)
+    }
 }
 
 /// The area top: the core with the state in registers, reset to the spec's reset state.
