@@ -8,7 +8,8 @@
 #      EBR, and the Fmax of nextpnr's timing report); the latency in clocks and in us at it.
 # Usage: scripts/fpga.sh [SPEC] (default: the example). Environment: PMSMC_FPGA_SETTINGS
 # ("area throughput"), PMSMC_FPGA_RECORDS (100000), PMSMC_FPGA_STEPS (10000),
-# PMSMC_FPGA_XILINX ("xc7 xcup"; "" skips), PMSMC_FPGA_DEVICE (45k), PMSMC_FPGA_MHZ (100, the
+# PMSMC_FPGA_XILINX ("xc7 xcup"; "" skips), PMSMC_FPGA_DEVICE (45k; 85k when the design needs
+# more LUTs than the 45F has), PMSMC_FPGA_MHZ (100, the
 # clock nextpnr is asked for). nextpnr-ecp5 comes from the yowasp wheel, installed once into a
 # venv under target/ (PyPI, pinned); yosys is the one on PATH (Debian: apt-get install yosys)
 # or, without it, the yowasp wheel's. Outputs go to target/fpga/<spec folder>/; the figures to
@@ -108,12 +109,15 @@ for setting in $settings; do
   mult=$(cells "$st.top" MULT18X18D)
   ebr=$(cells "$st.top" DP16KD)
   pnr=$out/${setting}_nextpnr.log
-  case $device in 25k) cap=28;; 45k) cap=72;; 85k) cap=156;; *) cap=0;; esac
+  # the LFE5U-45F unless the design needs more LUT4s (a CCU2C is two) than it has
+  dev=$device
+  if [ "$dev" = 45k ] && [ $((lut4 + 2 * ccu)) -gt 43848 ]; then dev=85k; fi
+  case $dev in 25k) cap=28;; 45k) cap=72;; 85k) cap=156;; *) cap=0;; esac
   if [ "$cap" -gt 0 ] && [ "$mult" -gt "$cap" ]; then
-    fmax="not placed: $mult MULT18X18D, the LFE5U-${device^^} has $cap"
+    fmax="not placed: $mult MULT18X18D, the LFE5U-${dev^^} has $cap"
     fmax_mhz=0
   else
-    if "$nextpnr" --"$device" --package CABGA381 --json "$out/${setting}_ecp5.json" --freq "$mhz" \
+    if "$nextpnr" --"$dev" --package CABGA381 --json "$out/${setting}_ecp5.json" --freq "$mhz" \
         --lpf-allow-unconstrained --timing-allow-fail --seed 1 -l "$pnr" >/dev/null 2>&1; then
       fmax_mhz=$(grep -o "Max frequency for clock '[^']*': [0-9.]* MHz" "$pnr" | tail -1 | sed 's/.*: \([0-9.]*\) MHz/\1/')
       fmax="Fmax $fmax_mhz MHz (asked $mhz)"
@@ -123,7 +127,7 @@ for setting in $settings; do
     fi
   fi
   us=$(awk -v l="$lat" -v f="$fmax_mhz" 'BEGIN { if (f > 0) printf "%.2f", l / f; else print "-" }')
-  row "$setting" "ecp5 $device" "LUT4 $lut4 + CCU2C $ccu  FF $ff  MULT18X18D $mult  EBR $ebr  $fmax  (synthesis and place-and-route $((SECONDS - t0)) s)"
+  row "$setting" "ecp5 $dev" "LUT4 $lut4 + CCU2C $ccu  FF $ff  MULT18X18D $mult  EBR $ebr  $fmax  (synthesis and place-and-route $((SECONDS - t0)) s)"
   if [ "$setting" = area ]; then
     row "$setting" "latency" "$lat clocks = $us us at the routed Fmax; $units multipliers of $sizes bits"
   else

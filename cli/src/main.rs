@@ -31,6 +31,9 @@ enum Cmd {
         /// Also write the tables, their errors and bytes, and every result's bound as JSON.
         #[arg(long)]
         report: Option<PathBuf>,
+        /// The synthesis report of `scripts/fpga.sh` (target/fpga/<spec folder>/fpga.txt): print its figures beside the HLS estimate, with how far apart they are.
+        #[arg(long)]
+        synthesis: Option<PathBuf>,
     },
     /// Compile a spec to C, Rust, HLS C++ or Verilog source.
     Compile {
@@ -144,11 +147,29 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<(), Diagnostic> {
     match cli.cmd {
-        Cmd::Check { spec, report } => {
+        Cmd::Check {
+            spec,
+            report,
+            synthesis,
+        } => {
             let t0 = Instant::now();
             let c = pmsmc::compile(&spec)?;
             let dt = t0.elapsed();
             print!("{}", pmsmc::report::check_summary(&c));
+            if let Some(path) = synthesis {
+                let bad = |m: String| Diagnostic::input(m).field("--synthesis");
+                let text = std::fs::read_to_string(&path).map_err(|e| {
+                    bad(format!(
+                        "--synthesis {}: cannot read it: {e}",
+                        path.display()
+                    ))
+                })?;
+                let h = c.spec.hls.clone().unwrap_or_default();
+                let name = path.display().to_string();
+                let cmp = pmsmc::report::synthesis_comparison(&c.program, &h, &name, &text)
+                    .map_err(|m| bad(format!("--synthesis {m}")))?;
+                print!("{cmp}");
+            }
             println!("         compiled in {:.1} ms", dt.as_secs_f64() * 1e3);
             if let Some(path) = report {
                 if path.is_dir() {

@@ -175,7 +175,7 @@ fn check(p: &Program, v: &Vectors, t: &Vectors, tag: &str, multipliers: Option<u
     for (file, rec, col, says) in [
         (
             format!("{pf}_vectors.txt"),
-            v.records.len().min(FLIP_AT * 2) / 2,
+            v.records.len().min(FLIP_AT) / 2,
             ns + ni,
             format!("FAIL {pf}: 2 values differ (1 {pf}_area_core, 1 {pf}_pipe, 0 {pf}_area)"),
         ),

@@ -142,6 +142,7 @@ pub fn check_summary(c: &Compiled) -> String {
     summary_step(&mut o, p);
     if let Some(h) = &s.hls {
         o.push_str(&hls_summary(p, h));
+        o.push_str(&rtl_summary(p, h));
     }
     o
 }
@@ -451,4 +452,142 @@ pub fn dump_nodes(p: &Program) -> String {
         );
     }
     o
+}
+
+/// The `rtl` lines of the summary: the Verilog back end's schedules of both settings
+/// (`back::verilog::schedule`), the latency at the `[hls]` clock.
+pub fn rtl_summary(p: &Program, h: &crate::spec::Hls) -> String {
+    let mut o = String::new();
+    let opts = crate::back::verilog::Options {
+        prefix: None,
+        multipliers: h.multipliers_max,
+    };
+    match crate::back::verilog::summary(p, &opts) {
+        Ok(s) => {
+            let sizes: Vec<String> = s
+                .multipliers
+                .iter()
+                .map(|(a, b)| format!("{a}x{b}"))
+                .collect();
+            let _ = writeln!(
+                o,
+                "\nrtl      the Verilog schedules (`--target verilog`; `scripts/fpga.sh` synthesizes them):\n         area: {} shared multipliers ({} bits signed), {} products, latency {} clocks = {:.2} us at {} MHz\n         throughput: a sample per clock, one multiplier per product ({}), latency {} clocks",
+                s.multipliers.len(),
+                sizes.join(", "),
+                s.products,
+                s.area_latency,
+                s.area_latency as f64 / h.clock_mhz,
+                h.clock_mhz,
+                s.products,
+                s.pipe_latency
+            );
+        }
+        Err(err) => {
+            let _ = writeln!(o, "\nrtl      no schedule: {err}");
+        }
+    }
+    o
+}
+
+/// One setting's figures of a synthesis report (`scripts/fpga.sh`'s `fpga.txt`): the value
+/// of `key` on the line `<setting>.<tool>: key=value ...`.
+fn synth_value(text: &str, setting: &str, tool: &str, key: &str) -> Option<f64> {
+    let head = format!("{setting}.{tool}:");
+    let line = text.lines().find(|l| l.starts_with(&head))?;
+    line[head.len()..].split_whitespace().find_map(|kv| {
+        let (k, v) = kv.split_once('=')?;
+        if k == key {
+            v.parse().ok()
+        } else {
+            None
+        }
+    })
+}
+
+/// The HLS estimate beside the synthesized figures of the same setting (`text`: the
+/// `fpga.txt` of `scripts/fpga.sh`, named `name`), with how far apart they are. Fails on a
+/// report without any figure of the program.
+pub fn synthesis_comparison(
+    p: &Program,
+    h: &crate::spec::Hls,
+    name: &str,
+    text: &str,
+) -> Result<String, String> {
+    let e = crate::back::hls::estimate(p, h).map_err(|e| e.to_string())?;
+    let opts = crate::back::verilog::Options {
+        prefix: None,
+        multipliers: h.multipliers_max,
+    };
+    let s = crate::back::verilog::summary(p, &opts).map_err(|e| e.to_string())?;
+    if !text.contains(&format!("prefix {}", p.prefix)) {
+        return Err(format!(
+            "{name} is not a synthesis report of prefix {} (scripts/fpga.sh writes one per spec)",
+            p.prefix
+        ));
+    }
+    let pct = |got: f64, est: f64| {
+        if est == 0.0 {
+            "n/a".to_string()
+        } else {
+            format!("{:+.0} %", 100.0 * (est - got) / got.max(1.0))
+        }
+    };
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "\nsynthesis {name} (scripts/fpga.sh: Yosys and nextpnr-ecp5 on the Verilog of the same IR):"
+    );
+    if let Some(v) = text.lines().find(|l| l.starts_with("verilator:")) {
+        let _ = writeln!(o, "         {v}");
+    }
+    let mut any = false;
+    for (setting, est, rtl_lat) in [
+        ("area", &e.area, s.area_latency),
+        ("throughput", &e.throughput, s.pipe_latency),
+    ] {
+        let dsp2 = synth_value(text, setting, "xcup", "dsp");
+        let dsp1 = synth_value(text, setting, "xc7", "dsp");
+        let lut = synth_value(text, setting, "xc7", "lut");
+        let fmax = synth_value(text, setting, "ecp5", "fmax_mhz");
+        let mult = synth_value(text, setting, "ecp5", "mult18");
+        let lat = synth_value(text, setting, "ecp5", "latency");
+        if dsp2.is_none() && dsp1.is_none() && fmax.is_none() {
+            continue;
+        }
+        any = true;
+        let mut parts = vec![];
+        if let Some(d) = dsp2 {
+            parts.push(format!(
+                "DSP48E2 {d} synthesized (xcup) vs {} estimated: the estimate is {} off",
+                est.dsp,
+                pct(d, est.dsp as f64)
+            ));
+        }
+        if let Some(d) = dsp1 {
+            parts.push(format!("DSP48E1 {d} (xc7)"));
+        }
+        if let Some(l) = lut {
+            parts.push(format!("LUT {l} (xc7)"));
+        }
+        if let Some(m) = mult {
+            parts.push(format!("MULT18X18D {m} (ecp5)"));
+        }
+        let lat = lat.unwrap_or(rtl_lat as f64);
+        parts.push(format!(
+            "latency {lat} clocks (the RTL's schedule) vs {} estimated: {}",
+            est.latency,
+            pct(lat, est.latency as f64)
+        ));
+        if let Some(f) = fmax.filter(|f| *f > 0.0) {
+            parts.push(format!(
+                "routed Fmax {f} MHz (ecp5): {:.2} us a step",
+                lat / f
+            ));
+        }
+        let _ = writeln!(o, "         {setting}: {}", parts.join("; "));
+    }
+    if !any {
+        return Err(format!("{name} holds no synthesized figures"));
+    }
+    Ok(o)
 }

@@ -350,11 +350,13 @@ static bool load(const char *path, const char *kind, long limit, std::vector<std
     tick();
     top->rst = 0;
     for (long r = 0; r < (long)tr.size(); r++) {{
-        check_top_state("{trace}", r, "{top}: state before the step", tr[r]);
+        // back to back: the start is taken in the clock done is high (the state registers
+        // take the next state on the same edge)
         set_top(tr[r]);
         top->t_start = 1;
         tick();
         top->t_start = 0;
+        check_top_state("{trace}", r, "{top}: state before the step", tr[r]);
         long n = 0;
         while (!top->t_done && n <= LAT_AREA) {{
             tick();
@@ -364,7 +366,6 @@ static bool load(const char *path, const char *kind, long limit, std::vector<std
             late++;
         }}
         check_top("{trace}", r, "{top}: output", tr[r]);
-        tick();
     }}
     delete top;
     if (bad_values != 0 || late != 0) {{

@@ -459,7 +459,11 @@ pub fn top_area(g: &Graph, d: &Design, s: &Area) -> String {
         conns.push(format!("        .{0}({0})", d.ins[k]));
     }
     for k in 0..g.states.len() {
-        conns.push(format!("        .{}({})", d.sts[k], d.states[k]));
+        // the next state while done is high: a start taken then steps from it
+        conns.push(format!(
+            "        .{}(done ? {} : {})",
+            d.sts[k], d.nxs[k], d.states[k]
+        ));
     }
     conns.push("        .busy(busy)".into());
     conns.push("        .done(done)".into());
