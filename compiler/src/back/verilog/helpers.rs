@@ -48,8 +48,9 @@ impl<X: Emit + ?Sized> H<'_, X> {
             self.e.op(Op::Shr(a, s), w, sg)
         }
     }
-    fn sel(&mut self, cmp: Cmp, a: N, b: N, t: N, o: N, w: u32, s: bool) -> N {
-        self.e.op(Op::Select { cmp, a, b, t, o }, w, s)
+    /// `a cmp b ? t : o` of width and signedness `ws`.
+    fn sel(&mut self, cmp: Cmp, a: N, b: N, t: N, o: N, ws: (u32, bool)) -> N {
+        self.e.op(Op::Select { cmp, a, b, t, o }, ws.0, ws.1)
     }
     fn rom(&mut self, arr: usize, idx: N) -> N {
         let (w, s) = self.e.elem(arr);
@@ -70,7 +71,7 @@ impl<X: Emit + ?Sized> H<'_, X> {
         let left = self.e.op(Op::ShlV(x, k), 32, S);
         let nk = self.e.op(Op::Neg(k), kw, S);
         let right = self.e.op(Op::ShrV(x, nk), 32, S);
-        self.sel(Cmp::Ge, k, zero, left, right, 32, S)
+        self.sel(Cmp::Ge, k, zero, left, right, (32, S))
     }
 }
 
@@ -197,11 +198,11 @@ fn rsqrt64<X: Emit + ?Sized>(h: &mut H<X>, x: N, fx: i128, fo: i128) -> Result<N
     let c31 = h.k(31, 16, S);
     let s30 = h.sub(e16, c30, 16, S);
     let s31 = h.sub(e16, c31, 16, S);
-    let s = h.sel(Cmp::Eq, par, zero, s30, s31, 16, S);
+    let s = h.sel(Cmp::Eq, par, zero, s30, s31, (16, S));
     let right = h.e.op(Op::ShrV(x, s), 64, U);
     let ns = h.e.op(Op::Neg(s), 16, S);
     let left = h.e.op(Op::ShlV(x, ns), 64, U);
-    let m = h.sel(Cmp::Ge, s, zero, right, left, 64, U);
+    let m = h.sel(Cmp::Ge, s, zero, right, left, (64, U));
     let m = h.rz(m, 34, S);
     let cq = h.k(30 - fx, 16, S);
     let q = h.add(s, cq, 16, S);
@@ -242,8 +243,8 @@ fn rsqrt64<X: Emit + ?Sized>(h: &mut H<X>, x: N, fx: i128, fo: i128) -> Result<N
     let right = h.e.op(Op::ShrV(y, nsh), 64, S);
     let c62 = h.k(62, 16, S);
     let z64 = h.k(0, 64, S);
-    let right = h.sel(Cmp::Gt, nsh, c62, z64, right, 64, S);
-    Ok(h.sel(Cmp::Ge, sh, zero, left, right, 64, S))
+    let right = h.sel(Cmp::Gt, nsh, c62, z64, right, (64, S));
+    Ok(h.sel(Cmp::Ge, sh, zero, left, right, (64, S)))
 }
 
 fn disk64<X: Emit + ?Sized>(h: &mut H<X>, a: &[N], l: &[i128]) -> Result<Vec<N>> {
@@ -266,7 +267,7 @@ fn disk64<X: Emit + ?Sized>(h: &mut H<X>, a: &[N], l: &[i128]) -> Result<Vec<N>>
     let prod = h.shr(prod, rs as u32);
     let sc = h.rz(prod, 64, S);
     let one30 = h.k(1 << 30, 64, S);
-    let sc = h.sel(Cmp::Gt, sc, one30, one30, sc, 64, S);
+    let sc = h.sel(Cmp::Gt, sc, one30, one30, sc, (64, S));
     let sc32 = h.rz(sc, 32, S);
     let px = h.mul(xf, sc32, 32, 32);
     let px = h.shr(px, sh as u32);
@@ -277,9 +278,9 @@ fn disk64<X: Emit + ?Sized>(h: &mut H<X>, a: &[N], l: &[i128]) -> Result<Vec<N>>
     let kx = h.scale_const(x, ox);
     let ky = h.scale_const(y, oy);
     let one30 = h.k(1 << 30, 32, S);
-    let ox = h.sel(Cmp::Le, sq, r2k, kx, px, 32, S);
-    let oy = h.sel(Cmp::Le, sq, r2k, ky, py, 32, S);
-    let os = h.sel(Cmp::Le, sq, r2k, one30, sc32, 32, S);
+    let ox = h.sel(Cmp::Le, sq, r2k, kx, px, (32, S));
+    let oy = h.sel(Cmp::Le, sq, r2k, ky, py, (32, S));
+    let os = h.sel(Cmp::Le, sq, r2k, one30, sc32, (32, S));
     Ok(vec![ox, oy, os])
 }
 
@@ -292,7 +293,7 @@ fn disk<X: Emit + ?Sized>(h: &mut H<X>, a: &[N], l: &[i128]) -> Result<Vec<N>> {
     let abs = |h: &mut H<X>, v: N| {
         let z = h.k(0, 32, S);
         let n = h.e.op(Op::Neg(v), 32, S);
-        let a = h.sel(Cmp::Lt, v, z, n, v, 32, S);
+        let a = h.sel(Cmp::Lt, v, z, n, v, (32, S));
         h.rz(a, 32, U)
     };
     let ax = abs(h, xf);
@@ -304,7 +305,7 @@ fn disk<X: Emit + ?Sized>(h: &mut H<X>, a: &[N], l: &[i128]) -> Result<Vec<N>> {
     let lg = h.sub(lg, c14, 16, S);
     let lim = h.k(0x8000, 32, U);
     let z16 = h.k(0, 16, S);
-    let e = h.sel(Cmp::Lt, m, lim, z16, lg, 16, S);
+    let e = h.sel(Cmp::Lt, m, lim, z16, lg, (16, S));
     let xs = h.e.op(Op::ShrV(xf, e), 32, S);
     let ys = h.e.op(Op::ShrV(yf, e), 32, S);
     let xx = h.mul(xs, xs, 17, 17);
@@ -319,11 +320,11 @@ fn disk<X: Emit + ?Sized>(h: &mut H<X>, a: &[N], l: &[i128]) -> Result<Vec<N>> {
     let c15 = h.k(15, 16, S);
     let s14 = h.sub(e2, c14, 16, S);
     let s15 = h.sub(e2, c15, 16, S);
-    let s = h.sel(Cmp::Eq, par, z16, s14, s15, 16, S);
+    let s = h.sel(Cmp::Eq, par, z16, s14, s15, (16, S));
     let right = h.e.op(Op::ShrV(sq, s), 32, U);
     let ns = h.e.op(Op::Neg(s), 16, S);
     let left = h.e.op(Op::ShlV(sq, ns), 32, U);
-    let m = h.sel(Cmp::Ge, s, z16, right, left, 32, U);
+    let m = h.sel(Cmp::Ge, s, z16, right, left, (32, U));
     let m = h.rz(m, 32, S);
     let c16k = h.k(16384, 32, S);
     let d = h.sub(m, c16k, 32, S);
@@ -366,13 +367,13 @@ fn disk<X: Emit + ?Sized>(h: &mut H<X>, a: &[N], l: &[i128]) -> Result<Vec<N>> {
     let full = h.k(32768, 32, S);
     let zero = h.k(0, 32, S);
     let zs = h.e.op(Op::ShrV(z, shs), 32, S);
-    let capped = h.sel(Cmp::Gt, zs, full, full, zs, 32, S);
+    let capped = h.sel(Cmp::Gt, zs, full, full, zs, (32, S));
     let c31 = h.k(31, 16, S);
     let c13 = h.k(13, 16, S);
-    let sc = h.sel(Cmp::Ge, shs, c31, zero, capped, 32, S);
-    let sc = h.sel(Cmp::Le, shs, c13, full, sc, 32, S);
+    let sc = h.sel(Cmp::Ge, shs, c31, zero, capped, (32, S));
+    let sc = h.sel(Cmp::Le, shs, c13, full, sc, (32, S));
     let zsq = h.k(0, 32, U);
-    let sc = h.sel(Cmp::Ne, sq, zsq, sc, full, 32, S);
+    let sc = h.sel(Cmp::Ne, sq, zsq, sc, full, (32, S));
     // the limited components
     let zz = h.shr(z, 15);
     let zz = h.rz(zz, 18, S);
@@ -386,7 +387,7 @@ fn disk<X: Emit + ?Sized>(h: &mut H<X>, a: &[N], l: &[i128]) -> Result<Vec<N>> {
     let py = h.scale_var(py, kk);
     let kx = h.scale_const(x, ox);
     let ky = h.scale_const(y, oy);
-    let ox = h.sel(Cmp::Eq, sc, full, kx, px, 32, S);
-    let oy = h.sel(Cmp::Eq, sc, full, ky, py, 32, S);
+    let ox = h.sel(Cmp::Eq, sc, full, kx, px, (32, S));
+    let oy = h.sel(Cmp::Eq, sc, full, ky, py, (32, S));
     Ok(vec![ox, oy, sc])
 }
