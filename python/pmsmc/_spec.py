@@ -195,8 +195,8 @@ class Spec:
 
         Args:
             target: ``"c"`` (``<prefix>.h``, ``<prefix>.c``), ``"rust"`` (``<prefix>.rs``),
-                ``"hls"`` (the Vitis HLS folder with its testbench); ``"verilog"`` is named
-                but this build has no Verilog back end (a :class:`SpecError` says so).
+                ``"hls"`` (the Vitis HLS folder with its testbench), ``"verilog"`` (the RTL
+                of both settings with its Verilator testbench, docs/rtl.md).
             out: the output folder.
             numeric: ``"fixed"`` (the fixed-point step) or ``"f32"`` (the same program in
                 float, C only).

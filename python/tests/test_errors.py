@@ -102,10 +102,12 @@ def test_dict_errors_name_the_key_not_a_temporary_file(pm270):
 
 def test_targets_and_arguments(pm270, tmp_path):
     assert pmsmc.targets() == ["c", "rust", "hls", "verilog"]
-    with pytest.raises(pmsmc.SpecError, match="no Verilog back end") as e:
-        pm270.compile("verilog", out=tmp_path / "v")
-    assert e.value.key == "target"
-    assert not (tmp_path / "v").exists()
+    written = pm270.compile("verilog", out=tmp_path / "rtl")
+    assert sorted(p.name for p in written) == [
+        "pm270.v", "pm270_fpga.v", "pm270_schedule.txt", "pm270_tb.v",
+        "pm270_trace.txt", "pm270_vectors.txt", "tb_pm270.cpp",
+    ]
+    assert "module pm270_area (" in (tmp_path / "rtl" / "pm270.v").read_text()
     with pytest.raises(pmsmc.SpecError, match="unknown target") as e:
         pm270.compile("vhdl", out=tmp_path / "v")
     with pytest.raises(pmsmc.SpecError, match="f32 is a C output"):
