@@ -140,81 +140,7 @@ pub(super) fn testbench(r: &Rtl) -> String {
         "static const int NS = {ns}, NI = {ni}, NO = {no}, NV = 2 * NS + NI + NO;\nstatic const long LAT_AREA = {}, LAT_PIPE = {};\nstatic V{tb} *top;\nstatic long shown = 0, bad_values = 0;\n",
         r.area.latency, r.pipe.latency
     );
-    o.push_str(
-        r#"static void tick()
-{
-    top->clk = 0;
-    top->eval();
-    top->clk = 1;
-    top->eval();
-}
-
-// the raw value of a port of w bits
-static long long raw(unsigned long long v, int w, bool is_signed)
-{
-    const unsigned long long m = w >= 64 ? ~0ull : ((1ull << w) - 1);
-    v &= m;
-    if (is_signed && w < 64 && ((v >> (w - 1)) & 1)) {
-        return (long long)v - (long long)(1ull << w);
-    }
-    return (long long)v;
-}
-
-static void check(const char *file, long rec, const char *what, const char *field, long long want, long long got)
-{
-    if (want != got) {
-        if (shown < 10) {
-            std::fprintf(stderr, "%s: record %ld: %s %s: expected %lld, got %lld\n", file, rec, what, field, want, got);
-        }
-        shown++;
-        bad_values++;
-    }
-}
-
-// The records of `path` (false, with a message, when it is missing or malformed).
-static bool load(const char *path, const char *kind, long limit, std::vector<std::vector<long long> > &recs)
-{
-    std::FILE *f = std::fopen(path, "r");
-    if (f == NULL) {
-        std::printf("FAIL: cannot open %s (run from the folder that holds it)\n", path);
-        return false;
-    }
-    static char line[1 << 16];
-    do {
-        if (std::fgets(line, sizeof line, f) == NULL) {
-            std::printf("FAIL: %s has no pmsmc-vectors header line\n", path);
-            std::fclose(f);
-            return false;
-        }
-    } while (line[0] == '#');
-    char k[16] = "";
-    int version = 0, ns = -1, ni = -1, no = -1;
-    long n = -1;
-    if (std::sscanf(line, "pmsmc-vectors %d %15s %d %d %d %ld", &version, k, &ns, &ni, &no, &n) != 6 || version != 1
-        || std::strcmp(k, kind) != 0 || ns != NS || ni != NI || no != NO || n < 0) {
-        std::printf("FAIL: %s is not a golden-vector file of format 1 with %s records of this program\n", path, kind);
-        std::fclose(f);
-        return false;
-    }
-    if (limit >= 0 && limit < n) {
-        n = limit;
-    }
-    recs.assign(n, std::vector<long long>(NV));
-    for (long r = 0; r < n; r++) {
-        for (int j = 0; j < NV; j++) {
-            if (std::fscanf(f, "%lld", &recs[r][j]) != 1) {
-                std::printf("FAIL: %s: record %ld is incomplete\n", path, r);
-                std::fclose(f);
-                return false;
-            }
-        }
-    }
-    std::fclose(f);
-    return true;
-}
-
-"#,
-    );
+    o.push_str(CPP_HELPERS);
     // per-port setters and checks
     let inw: Vec<(u32, bool)> = g.inputs.clone();
     let stw: Vec<(u32, bool)> = g.states.clone();
@@ -287,6 +213,164 @@ static bool load(const char *path, const char *kind, long limit, std::vector<std
         &stw,
         "NS + NI + NO",
     );
+    cpp_main(&mut o, r);
+    o
+}
+
+/// `<prefix>_fpga.v`: the shells the place-and-route runs of `scripts/fpga.sh` wrap each
+/// setting in (a device has far fewer pins than the ports): every input port (and `start`,
+/// and the pipeline's state ports) is a bit of one shift register fed from the pin `din`,
+/// and the pin `dout` is the registered parity of every output port, so no logic of the
+/// design is unobserved and every path into and out of it is register to register.
+pub(super) fn shells(r: &Rtl) -> String {
+    let (g, d) = (&r.g, &r.d);
+    let inw: Vec<u32> = g.inputs.iter().map(|x| x.0).collect();
+    let stw: Vec<u32> = g.states.iter().map(|x| x.0).collect();
+    let outw: Vec<u32> = g.outputs.iter().map(|&k| g.nodes[k].w).collect();
+    let mut o = String::new();
+    for pipe in [false, true] {
+        let (m, inner) = if pipe {
+            (format!("{}_fpga", d.modules.pipe), &d.modules.pipe)
+        } else {
+            (format!("{}_fpga", d.modules.top), &d.modules.top)
+        };
+        let mut ins: Vec<(&String, u32)> = d.ins.iter().zip(inw.iter().copied()).collect();
+        if pipe {
+            ins.extend(d.sts.iter().zip(stw.iter().copied()));
+        }
+        let mut outs: Vec<(&String, u32)> = d.outs.iter().zip(outw.iter().copied()).collect();
+        outs.extend(
+            if pipe { &d.nxs } else { &d.states }
+                .iter()
+                .zip(stw.iter().copied()),
+        );
+        let n: u32 = 1 + ins.iter().map(|x| x.1).sum::<u32>();
+        let _ = writeln!(
+            o,
+            "// {inner} between a {n}-bit shift register from din and the parity of its outputs on dout.\nmodule {m} (\n    input wire clk,\n    input wire rst,\n    input wire din,\n    output reg dout\n);\n    reg [{}:0] sh;\n    always @(posedge clk) sh <= {{sh[{}:0], din}};",
+            n - 1,
+            n - 2
+        );
+        let mut conns = vec![".clk(clk)".to_string(), ".rst(rst)".into()];
+        conns.push(if pipe {
+            ".in_valid(sh[0])".into()
+        } else {
+            ".start(sh[0])".into()
+        });
+        let mut at = 1u32;
+        for (name, w) in &ins {
+            conns.push(format!(".{name}(sh[{}:{at}])", at + w - 1));
+            at += w;
+        }
+        let mut par = vec![];
+        if pipe {
+            let _ = writeln!(o, "    wire out_valid;");
+            conns.push(".out_valid(out_valid)".into());
+            par.push("out_valid".to_string());
+        } else {
+            let _ = writeln!(o, "    wire busy, done;");
+            conns.push(".busy(busy)".into());
+            conns.push(".done(done)".into());
+            par.push("busy".into());
+            par.push("done".into());
+        }
+        for (name, w) in &outs {
+            let _ = writeln!(o, "    wire {}{name};", range(*w));
+            conns.push(format!(".{name}({name})"));
+            par.push(name.to_string());
+        }
+        let _ = writeln!(
+            o,
+            "    {inner} dut (\n        {}\n    );\n    always @(posedge clk) dout <= ^{{{}}};\nendmodule\n",
+            conns.join(",\n        "),
+            par.join(", ")
+        );
+    }
+    o
+}
+
+/// The testbench's helpers: the clock, raw port values, the comparison, the vector files.
+const CPP_HELPERS: &str = r#"static void tick()
+{
+    top->clk = 0;
+    top->eval();
+    top->clk = 1;
+    top->eval();
+}
+
+// the raw value of a port of w bits
+static long long raw(unsigned long long v, int w, bool is_signed)
+{
+    const unsigned long long m = w >= 64 ? ~0ull : ((1ull << w) - 1);
+    v &= m;
+    if (is_signed && w < 64 && ((v >> (w - 1)) & 1)) {
+        return (long long)v - (long long)(1ull << w);
+    }
+    return (long long)v;
+}
+
+static void check(const char *file, long rec, const char *what, const char *field, long long want, long long got)
+{
+    if (want != got) {
+        if (shown < 10) {
+            std::fprintf(stderr, "%s: record %ld: %s %s: expected %lld, got %lld\n", file, rec, what, field, want, got);
+        }
+        shown++;
+        bad_values++;
+    }
+}
+
+// The records of `path` (false, with a message, when it is missing or malformed).
+static bool load(const char *path, const char *kind, long limit, std::vector<std::vector<long long> > &recs)
+{
+    std::FILE *f = std::fopen(path, "r");
+    if (f == NULL) {
+        std::printf("FAIL: cannot open %s (run from the folder that holds it)\n", path);
+        return false;
+    }
+    static char line[1 << 16];
+    do {
+        if (std::fgets(line, sizeof line, f) == NULL) {
+            std::printf("FAIL: %s has no pmsmc-vectors header line\n", path);
+            std::fclose(f);
+            return false;
+        }
+    } while (line[0] == '#');
+    char k[16] = "";
+    int version = 0, ns = -1, ni = -1, no = -1;
+    long n = -1;
+    if (std::sscanf(line, "pmsmc-vectors %d %15s %d %d %d %ld", &version, k, &ns, &ni, &no, &n) != 6 || version != 1
+        || std::strcmp(k, kind) != 0 || ns != NS || ni != NI || no != NO || n < 0) {
+        std::printf("FAIL: %s is not a golden-vector file of format 1 with %s records of this program\n", path, kind);
+        std::fclose(f);
+        return false;
+    }
+    if (limit >= 0 && limit < n) {
+        n = limit;
+    }
+    recs.assign(n, std::vector<long long>(NV));
+    for (long r = 0; r < n; r++) {
+        for (int j = 0; j < NV; j++) {
+            if (std::fscanf(f, "%lld", &recs[r][j]) != 1) {
+                std::printf("FAIL: %s: record %ld is incomplete\n", path, r);
+                std::fclose(f);
+                return false;
+            }
+        }
+    }
+    std::fclose(f);
+    return true;
+}
+
+"#;
+
+/// The testbench's `main`: the three replays and the one-line verdict.
+fn cpp_main(o: &mut String, r: &Rtl) {
+    let d = &r.d;
+    let p = r.p;
+    let tb = &d.modules.tb;
+    let random = names(p, Kind::Random).data;
+    let trace = names(p, Kind::Trace).data;
     let _ = write!(
         o,
         r#"int main(int argc, char **argv)
@@ -381,77 +465,4 @@ static bool load(const char *path, const char *kind, long limit, std::vector<std
         pipe = d.modules.pipe,
         top = d.modules.top,
     );
-    o
-}
-
-/// `<prefix>_fpga.v`: the shells the place-and-route runs of `scripts/fpga.sh` wrap each
-/// setting in (a device has far fewer pins than the ports): every input port (and `start`,
-/// and the pipeline's state ports) is a bit of one shift register fed from the pin `din`,
-/// and the pin `dout` is the registered parity of every output port, so no logic of the
-/// design is unobserved and every path into and out of it is register to register.
-pub(super) fn shells(r: &Rtl) -> String {
-    let (g, d) = (&r.g, &r.d);
-    let inw: Vec<u32> = g.inputs.iter().map(|x| x.0).collect();
-    let stw: Vec<u32> = g.states.iter().map(|x| x.0).collect();
-    let outw: Vec<u32> = g.outputs.iter().map(|&k| g.nodes[k].w).collect();
-    let mut o = String::new();
-    for pipe in [false, true] {
-        let (m, inner) = if pipe {
-            (format!("{}_fpga", d.modules.pipe), &d.modules.pipe)
-        } else {
-            (format!("{}_fpga", d.modules.top), &d.modules.top)
-        };
-        let mut ins: Vec<(&String, u32)> = d.ins.iter().zip(inw.iter().copied()).collect();
-        if pipe {
-            ins.extend(d.sts.iter().zip(stw.iter().copied()));
-        }
-        let mut outs: Vec<(&String, u32)> = d.outs.iter().zip(outw.iter().copied()).collect();
-        outs.extend(
-            if pipe { &d.nxs } else { &d.states }
-                .iter()
-                .zip(stw.iter().copied()),
-        );
-        let n: u32 = 1 + ins.iter().map(|x| x.1).sum::<u32>();
-        let _ = writeln!(
-            o,
-            "// {inner} between a {n}-bit shift register from din and the parity of its outputs on dout.\nmodule {m} (\n    input wire clk,\n    input wire rst,\n    input wire din,\n    output reg dout\n);\n    reg [{}:0] sh;\n    always @(posedge clk) sh <= {{sh[{}:0], din}};",
-            n - 1,
-            n - 2
-        );
-        let mut conns = vec![".clk(clk)".to_string(), ".rst(rst)".into()];
-        conns.push(if pipe {
-            ".in_valid(sh[0])".into()
-        } else {
-            ".start(sh[0])".into()
-        });
-        let mut at = 1u32;
-        for (name, w) in &ins {
-            conns.push(format!(".{name}(sh[{}:{at}])", at + w - 1));
-            at += w;
-        }
-        let mut par = vec![];
-        if pipe {
-            let _ = writeln!(o, "    wire out_valid;");
-            conns.push(".out_valid(out_valid)".into());
-            par.push("out_valid".to_string());
-        } else {
-            let _ = writeln!(o, "    wire busy, done;");
-            conns.push(".busy(busy)".into());
-            conns.push(".done(done)".into());
-            par.push("busy".into());
-            par.push("done".into());
-        }
-        for (name, w) in &outs {
-            let _ = writeln!(o, "    wire {}{name};", range(*w));
-            conns.push(format!(".{name}({name})"));
-            par.push(name.to_string());
-        }
-        let _ = writeln!(
-            o,
-            "    {inner} dut (\n        {}\n    );\n    always @(posedge clk) dout <= ^{{{}}};\nendmodule\n",
-            conns.join(",\n        "),
-            par.join(", ")
-        );
-    }
-    o
 }
