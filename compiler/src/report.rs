@@ -563,8 +563,14 @@ pub fn synthesis_comparison(
                 pct(d, est.dsp as f64)
             ));
         }
-        if let Some(d) = dsp1 {
-            parts.push(format!("DSP48E1 {d} (xc7)"));
+        match (dsp1, dsp2) {
+            (Some(d), Some(_)) => parts.push(format!("DSP48E1 {d} (xc7)")),
+            (Some(d), None) => parts.push(format!(
+                "DSP48E1 {d} synthesized (xc7; no UltraScale+ run) vs {} DSP48E2 estimated: the estimate is {} off",
+                est.dsp,
+                pct(d, est.dsp as f64)
+            )),
+            _ => {}
         }
         if let Some(l) = lut {
             parts.push(format!("LUT {l} (xc7)"));

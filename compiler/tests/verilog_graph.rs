@@ -102,3 +102,28 @@ fn the_area_schedule_respects_the_multiplier_count() {
         assert!(s.area_latency as usize > s.products / m as usize);
     }
 }
+
+/// `pmsmc check --synthesis`: the synthesized figures beside the estimate, with the
+/// difference; a report of another program, or without figures, is refused.
+#[test]
+fn synthesis_figures_are_put_beside_the_estimate() {
+    let c = pmsmc::compile(&pmsmc_testkit::example_spec()).unwrap_or_else(|e| panic!("{e}"));
+    let h = c.spec.hls.clone().unwrap();
+    let e = pmsmc::back::hls::estimate(&c.program, &h).unwrap();
+    let text = "# pmsmc FPGA figures of x (scripts/fpga.sh), prefix pm270\narea.xcup: lut=100 ff=10 dsp=8 bram=0\narea.ecp5: lut4=1 ccu2c=1 ff=1 mult18=16 ebr=0 fmax_mhz=50 latency=95\n";
+    let o = pmsmc::report::synthesis_comparison(&c.program, &h, "r.txt", text).unwrap();
+    let want = format!(
+        "DSP48E2 8 synthesized (xcup) vs {} estimated: the estimate is {:+.0} % off",
+        e.area.dsp,
+        100.0 * (e.area.dsp as f64 - 8.0) / 8.0
+    );
+    assert!(o.contains(&want), "{o}");
+    assert!(
+        o.contains("routed Fmax 50 MHz (ecp5): 1.90 us a step"),
+        "{o}"
+    );
+    let other = text.replace("prefix pm270", "prefix other");
+    assert!(pmsmc::report::synthesis_comparison(&c.program, &h, "r.txt", &other).is_err());
+    let empty = "# pmsmc FPGA figures of x (scripts/fpga.sh), prefix pm270\n";
+    assert!(pmsmc::report::synthesis_comparison(&c.program, &h, "r.txt", empty).is_err());
+}
