@@ -32,8 +32,11 @@ enum Cmd {
         /// Also write the tables, their errors and bytes, and every result's bound as JSON.
         #[arg(long)]
         report: Option<PathBuf>,
+        /// The synthesis report of `scripts/fpga.sh` (target/fpga/<spec folder>/fpga.txt): print its figures beside the HLS estimate, with how far apart they are.
+        #[arg(long)]
+        synthesis: Option<PathBuf>,
     },
-    /// Compile a spec to C, Rust or HLS C++ source.
+    /// Compile a spec to C, Rust, HLS C++ or Verilog source.
     Compile {
         spec: PathBuf,
         /// The back end.
@@ -122,6 +125,8 @@ enum Target {
     Rust,
     /// HLS C++ for Vitis HLS, with its testbench, vectors, script and estimate.
     Hls,
+    /// Verilog-2005 RTL (area and throughput modules), with a Verilator testbench, vectors and the schedule.
+    Verilog,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -143,11 +148,29 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<(), Diagnostic> {
     match cli.cmd {
-        Cmd::Check { spec, report } => {
+        Cmd::Check {
+            spec,
+            report,
+            synthesis,
+        } => {
             let t0 = Instant::now();
             let c = compile(&spec)?;
             let dt = t0.elapsed();
             print!("{}", pmsmc::report::check_summary(&c));
+            if let Some(path) = synthesis {
+                let bad = |m: String| Diagnostic::input(m).field("--synthesis");
+                let text = std::fs::read_to_string(&path).map_err(|e| {
+                    bad(format!(
+                        "--synthesis {}: cannot read it: {e}",
+                        path.display()
+                    ))
+                })?;
+                let h = c.spec.hls.clone().unwrap_or_default();
+                let name = path.display().to_string();
+                let cmp = pmsmc::report::synthesis_comparison(&c.program, &h, &name, &text)
+                    .map_err(|m| bad(format!("--synthesis {m}")))?;
+                print!("{cmp}");
+            }
             println!("         compiled in {:.1} ms", dt.as_secs_f64() * 1e3);
             if let Some(path) = report {
                 if path.is_dir() {
@@ -201,6 +224,7 @@ fn run(cli: Cli) -> Result<(), Diagnostic> {
                 Target::C => emit::Target::C,
                 Target::Rust => emit::Target::Rust,
                 Target::Hls => emit::Target::Hls,
+                Target::Verilog => emit::Target::Verilog,
             };
             let numeric = match numeric {
                 Numeric::Fixed => emit::Numeric::Fixed,

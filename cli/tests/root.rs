@@ -8,3 +8,4 @@ mod hls_backend;
 mod ir_cli;
 mod simulate_cli;
 mod vectors_cli;
+mod verilog_backend;
