@@ -391,7 +391,7 @@ fn summary_results(o: &mut String, p: &Program) {
 fn summary_tables(o: &mut String, p: &Program, budget_pct: f64) {
     let _ = writeln!(
         o,
-        "\ntables (error against the model: at the current nodes and the FEA samples; between the current nodes against the C1 spline, 4 x 4 points per cell; bound: anywhere against the bilinear model; held out: refitted without every other angle sample / current node)"
+        "\ntables (error against the model: at the current nodes and the FEA samples; between the current nodes against the C1 spline, 4 x 4 points per cell, on grids of up to 2000 current nodes; bound: anywhere against the bilinear model; held out: refitted without every other angle sample / current node)"
     );
     for t in &p.tables {
         let e = &t.error;

@@ -262,6 +262,11 @@ fn fourier_differences(
     }
 }
 
+/// The most current nodes a field may have for [`between_errors`] to measure it: the
+/// spline's weights reach every node, so the cost grows with the square of the node count
+/// (a 65 x 65 grid would take minutes); above it the figure is not given.
+const BETWEEN_MAX_NODES: usize = 2000;
+
 /// Lattice points per cell and current axis where [`between_errors`] measures (the nodes,
 /// the edges' and cells' midpoints among them).
 const BETWEEN_STEPS: usize = 4;
@@ -272,7 +277,7 @@ const BETWEEN_STEPS: usize = 4;
 /// cell midpoints included; between the angle samples [`node_errors`] measures). `None`
 /// without a current axis of two nodes or more.
 fn between_errors(e: &Eval, f: &Field) -> Option<(f64, f64)> {
-    if f.axes.iter().all(|a| a.len < 2) {
+    if f.axes.iter().all(|a| a.len < 2) || f.coef.len() > BETWEEN_MAX_NODES {
         return None;
     }
     let n = f.theta.len;
