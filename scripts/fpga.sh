@@ -8,7 +8,7 @@
 #      EBR, and the Fmax of nextpnr's timing report); the latency in clocks and in us at it.
 # Usage: scripts/fpga.sh [SPEC] (default: the example). Environment: PMSMC_FPGA_SETTINGS
 # ("area throughput"), PMSMC_FPGA_RECORDS (100000), PMSMC_FPGA_STEPS (10000),
-# PMSMC_FPGA_XILINX ("xc7 xcup"; "" skips), PMSMC_FPGA_DEVICE (45k; 85k when the design needs
+# PMSMC_FPGA_XILINX ("xc7 xcup"; "" skips), PMSMC_FPGA_PNR (0 skips nextpnr), PMSMC_FPGA_DEVICE (45k; 85k when the design needs
 # more LUTs than the 45F has), PMSMC_FPGA_MHZ (100, the
 # clock nextpnr is asked for). nextpnr-ecp5 comes from the yowasp wheel, installed once into a
 # venv under target/ (PyPI, pinned); yosys is the one on PATH (Debian: apt-get install yosys)
@@ -113,7 +113,10 @@ for setting in $settings; do
   dev=$device
   if [ "$dev" = 45k ] && [ $((lut4 + 2 * ccu)) -gt 43848 ]; then dev=85k; fi
   case $dev in 25k) cap=28;; 45k) cap=72;; 85k) cap=156;; *) cap=0;; esac
-  if [ "$cap" -gt 0 ] && [ "$mult" -gt "$cap" ]; then
+  if [ "${PMSMC_FPGA_PNR:-1}" = 0 ]; then
+    fmax="place and route not run (PMSMC_FPGA_PNR=0)"
+    fmax_mhz=0
+  elif [ "$cap" -gt 0 ] && [ "$mult" -gt "$cap" ]; then
     fmax="not placed: $mult MULT18X18D, the LFE5U-${dev^^} has $cap"
     fmax_mhz=0
   else
