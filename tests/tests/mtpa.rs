@@ -288,3 +288,145 @@ fn torque_reached_against_the_envelope_at_800_and_560_v() {
     );
     assert_eq!(flagged, 0, "100 Nm at 1000 rpm flagged");
 }
+
+/// `highspeed.toml` with the d-axis-first voltage limit ([`D_FIRST`]) at 3000 rpm and 800 V,
+/// commanded at 80 %
+/// of the envelope, where the least current no longer fits the voltage limit: the plant's
+/// mean torque is within 5 % of the command and |v| stays within the bus's circle. The
+/// torque's range and the mean d-axis current's distance from the command are printed, not
+/// asserted: the torque oscillates at about 5 Hz by tens of Nm around the mean, and the
+/// plant's id stays above id* (README, "Known limits"). Checked against the plant (the FEA's
+/// splines) and the reference's envelope, neither of them the controller's tables. With the
+/// radial limit (the spec as it is) the same run collapses to 48 Nm ([`field_weakening_sweep`]:
+/// the d-axis voltage is scaled away with the q-axis one).
+#[test]
+fn field_weakening_mean_torque_at_3000_rpm() {
+    let cmp = highspeed_with(&D_FIRST);
+    let p = &cmp.program;
+    let solve = reference_solve(&cmp);
+    let cap = solve.torque_cap(cmp.spec.ranges.torque.hi);
+    let (rpm, vdc, n) = (3000.0, 800.0, 6000);
+    let w = rpm / 60.0 * TAU * cmp.spec.pole_pairs as f64;
+    let env = solve.envelope(w * solve.l.vref / vdc, cap);
+    let cmd = 0.8 * env;
+    let (mut t_sum, mut d_err, mut count, mut v_over) = (0.0, 0.0, 0usize, 0.0f64);
+    let (mut lo, mut hi) = (f64::MAX, f64::MIN);
+    drive_on_bus(
+        &cmp,
+        p,
+        rpm,
+        n,
+        |_| [cmd, 0.0, 0.0],
+        |_| vdc,
+        |smp| {
+            if smp.k >= n / 2 {
+                t_sum += smp.plant.torque;
+                lo = lo.min(smp.plant.torque);
+                hi = hi.max(smp.plant.torque);
+                d_err += smp.plant.id - output(p, "id_ref", smp.outputs);
+                count += 1;
+            }
+            let v = output(p, "vd", smp.outputs).hypot(output(p, "vq", smp.outputs));
+            v_over = v_over.max(v - vdc / 3f64.sqrt());
+        },
+    );
+    let (t, e) = (t_sum / count as f64, d_err / count as f64);
+    println!(
+        "3000 rpm, 800 V: command {cmd:.1} Nm (80 % of the envelope {env:.1} Nm): torque {t:.1} Nm ({:+.1} %, from {lo:.1} to {hi:.1} Nm), mean id - id* {e:+.2} A, |v| - Vdc/sqrt(3) at most {v_over:.2} V",
+        100.0 * (t / cmd - 1.0)
+    );
+    assert!((t / cmd - 1.0).abs() <= 0.05, "torque {t} Nm for {cmd} Nm");
+    assert!(v_over <= 1.0, "|v| {v_over} V beyond the circle");
+}
+
+/// The field-weakening sweep of `highspeed.toml` (not asserted: a record of where the closed
+/// loop holds and where it does not; README, "Known limits"): at 800 V and 560 V, 3000, 4500
+/// and 6000 rpm, commanded at 80 or 95 % of the envelope and at twice it, the plant's mean
+/// torque and its range over the second half of the run: the spec as it is (the radial
+/// limit), with the d-axis-first limit, and with it and without the torque inversion's
+/// feed-forward. Run with `cargo test --release -p
+/// pmsmc-tests --test root mtpa::field_weakening_sweep -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn field_weakening_sweep() {
+    sweep_one("radial (the spec)", &[]);
+    sweep_one("d-axis-first", &D_FIRST);
+    let mut no_inv = D_FIRST.to_vec();
+    no_inv.push(("inversion = true", "inversion = false"));
+    sweep_one("d-axis-first, no torque inversion", &no_inv);
+}
+
+/// `highspeed.toml` with the replacements `edits` of its text, compiled.
+fn highspeed_with(edits: &[(&str, &str)]) -> pmsmc::Compiled {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/pm270l8");
+    let mut text = std::fs::read_to_string(dir.join("highspeed.toml")).unwrap();
+    text = text.replace(
+        "file = \"data/psidq_theta.csv\"",
+        &format!("file = {:?}", dir.join("data/psidq_theta.csv")),
+    );
+    for (from, to) in edits {
+        assert!(text.contains(from), "highspeed.toml has no {from}");
+        text = text.replace(from, to);
+    }
+    let name = format!(
+        "pmsmc-highspeed-{}-{:x}.toml",
+        std::process::id(),
+        text.len()
+    );
+    let path = std::env::temp_dir().join(name);
+    std::fs::write(&path, text).unwrap();
+    let cmp = pmsmc::compile(&path).unwrap_or_else(|e| panic!("{e}"));
+    std::fs::remove_file(&path).ok();
+    cmp
+}
+
+/// The edits that give `highspeed.toml` the d-axis-first voltage limit, with the budgets its
+/// fixed point meets (the limit passes the d-axis voltage's error to vq with a gain of up to
+/// 2.1, the slope of `sqrt(r^2 - vd^2)` at `0.9 r`).
+const D_FIRST: [(&str, &str); 3] = [
+    (
+        "model_tracking = 1.0 ",
+        "voltage_limit = \"d-axis-first\"\nmodel_tracking = 1.0 ",
+    ),
+    ("voltage_v = 1.5 ", "voltage_v = 3.5 "),
+    ("model_current_a = 1.5 ", "model_current_a = 1.7 "),
+];
+
+/// One sweep of [`field_weakening_sweep`]: `highspeed.toml` with the replacements `edits`.
+fn sweep_one(label: &str, edits: &[(&str, &str)]) {
+    let cmp = highspeed_with(edits);
+    let limit = label;
+    let p = &cmp.program;
+    let solve = reference_solve(&cmp);
+    let cap = solve.torque_cap(cmp.spec.ranges.torque.hi);
+    let n = 8000;
+    for vdc in [800.0, 560.0] {
+        for (rpm, frac) in [(3000.0, 0.8), (3000.0, 2.0), (4500.0, 0.95), (6000.0, 0.95)] {
+            let w = rpm / 60.0 * TAU * cmp.spec.pole_pairs as f64;
+            let env = solve.envelope(w * solve.l.vref / vdc, cap);
+            let cmd = env * frac;
+            let mut t: Vec<f64> = vec![];
+            drive_on_bus(
+                &cmp,
+                p,
+                rpm,
+                n,
+                |_| [cmd, 0.0, 0.0],
+                |_| vdc,
+                |smp| {
+                    if smp.k >= n / 2 {
+                        t.push(smp.plant.torque);
+                    }
+                },
+            );
+            let mean = t.iter().sum::<f64>() / t.len() as f64;
+            let (lo, hi) = t
+                .iter()
+                .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+            println!(
+                "{limit}: {vdc} V, {rpm} rpm, command {cmd:.1} Nm (envelope {env:.1} Nm): torque {mean:.1} Nm ({:.1} % of the command within the envelope), from {lo:.1} to {hi:.1} Nm",
+                100.0 * mean / cmd.min(env)
+            );
+        }
+    }
+}

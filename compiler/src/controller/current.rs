@@ -10,7 +10,7 @@ use super::lookup::Point;
 use super::states::CurrentStates;
 use super::{deadtime, limit, Ctx, Measured};
 use crate::ir::*;
-use crate::spec::{CurrentController, FeedForward, ModelVoltage};
+use crate::spec::{CurrentController, FeedForward, LimitPriority, ModelVoltage};
 
 /// The commands after the rate limit.
 pub(super) struct Refs {
@@ -77,9 +77,9 @@ struct FeedForwardV {
     comp: Option<(V, V)>,
 }
 
-/// The whole current controller. Returns the voltage that drives the model and, when the
-/// model tracks the measurement while the voltage is limited, the limit's scale factor and
-/// the tracking gain.
+/// The whole current controller. Returns the voltage that drives the model, when the model
+/// tracks the measurement while the voltage is limited the limit's scale factor and the
+/// tracking gain, and the limit's scale factor (1 where the voltage is not limited).
 #[allow(clippy::too_many_arguments)] // the stage's inputs, each a different signal group
 pub(super) fn controller(
     cx: &mut Ctx,
@@ -90,7 +90,7 @@ pub(super) fn controller(
     x: (V, V),
     angles: &super::inputs::Angles,
     rc: V,
-) -> ((V, V), Option<(V, f64)>) {
+) -> ((V, V), Option<(V, f64)>, V) {
     let spec = cx.env.spec;
     let r_d = refs
         .r_d
@@ -142,7 +142,9 @@ pub(super) fn controller(
     };
     b.name(u_d, "v_sum_d");
     b.name(u_q, "v_sum_q");
-    let (vd, vq, scale, cmp) = limit::stage(b, spec.pwm.as_ref(), (u_d, u_q), v_trig, &cx.bus);
+    let d_first = cc.voltage_limit == LimitPriority::DAxisFirst;
+    let (vd, vq, scale, cmp) = limit::stage(cx, spec.pwm.as_ref(), (u_d, u_q), v_trig, d_first);
+    let b = &mut cx.b;
     b.name(scale, "v_scale");
     b.name(vd, "vd");
     b.name(vq, "vq");
@@ -151,7 +153,7 @@ pub(super) fn controller(
     outputs(cx, (vd, vq), cmp);
     let v_model = model_voltage(cx, cc.model_voltage, (vd, vq), scale, (fb_d, fb_q), v_dt);
     let track = (cc.model_tracking > 0.0).then_some((scale, cc.model_tracking));
-    (v_model, track)
+    (v_model, track, scale)
 }
 
 /// `v_ff = R i* + (Linc/Ts) di + omega ke` (flux-map) or the L/Psi form, at the command

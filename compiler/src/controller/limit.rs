@@ -6,8 +6,16 @@
 //! anti-windup and the model tracking read. Must not: know what produced the command.
 
 use super::builder::Builder;
+use super::Ctx;
 use crate::ir::*;
-use crate::spec::Spec;
+use crate::model::Axis;
+use crate::spec::{Spec, D_FIRST_SHARE};
+
+/// Nodes of the d-axis-first limit's table over `vd`.
+const D_FIRST_NODES: usize = 129;
+/// The d-axis-first limit's table budget, a fraction of the limit; its values lie twice that
+/// below the circle, so that the limited vector stays inside it.
+const D_FIRST_TOLERANCE: f64 = 2e-4;
 
 /// The DC link the voltage limit and the modulator work with: the constant
 /// `inverter.dc_link_v`, or a measured one. A measured bus `vdc` enters as the pair
@@ -55,36 +63,55 @@ impl Bus {
 /// zero sequence. Compare value = full (1/2 + v_x / Vdc), rounded to the nearest count,
 /// clamped to 0 ..= full. Returns (vd, vq, the limit's scale factor, the compare values).
 pub(super) fn stage(
-    b: &mut Builder,
+    cx: &mut Ctx,
     pwm: Option<&crate::spec::Pwm>,
     (u_d, u_q): (V, V),
     trig: Option<(V, V)>,
-    bus: &Bus,
+    d_first: bool,
 ) -> (V, V, V, Option<[V; 3]>) {
     use crate::spec::Modulation;
-    let vref = bus.vref;
+    let (vref, norm) = (cx.bus.vref, cx.bus.norm);
     let int = Format::new(32, 0);
     // the command on the bus of vref, and back
-    let (u_d, u_q) = match bus.norm {
-        Some((r, _)) => (b.mul(r, u_d, "V"), b.mul(r, u_q, "V")),
+    let (u_d, u_q) = match norm {
+        Some((r, _)) => (cx.b.mul(r, u_d, "V"), cx.b.mul(r, u_q, "V")),
         None => (u_d, u_q),
     };
     // (|k w| <= vmax by the ranges of k and w: no clamp needed)
     let back = |b: &mut Builder, w: V| -> V {
-        match bus.norm {
+        match norm {
             Some((_, k)) => b.mul(k, w, "V"),
             None => w,
+        }
+    };
+    let circle = |cx: &mut Ctx, u: (V, V), r: f64| -> (V, V, V) {
+        let w = cx.b.disk_limit(u.0, u.1, r);
+        if d_first {
+            let (vd, vq) = d_axis_first(cx, u, w, r);
+            (vd, vq, w.2)
+        } else {
+            w
         }
     };
     let (pw, (c, s)) = match (pwm, trig) {
         (Some(pw), Some(cs)) => (pw, cs),
         _ => {
-            let (w_d, w_q, scale) = b.disk_limit(u_d, u_q, vref / 3f64.sqrt());
-            let vd = back(b, w_d);
-            let vq = back(b, w_q);
+            let (w_d, w_q, scale) = circle(cx, (u_d, u_q), vref / 3f64.sqrt());
+            let vd = back(&mut cx.b, w_d);
+            let vq = back(&mut cx.b, w_q);
             return (vd, vq, scale, None);
         }
     };
+    // the d-axis-first limit acts on the circle inscribed in the hexagon: the hexagon's
+    // limits below then do not act
+    let (u_d, u_q, s_first) = match (d_first, pw.modulation) {
+        (true, Modulation::Svm) => {
+            let (x, y, s) = circle(cx, (u_d, u_q), vref / 3f64.sqrt());
+            (x, y, Some(s))
+        }
+        _ => (u_d, u_q, None),
+    };
+    let b = &mut cx.b;
     let full = pw.full();
     // inverse Park and Clarke of a dq voltage: the three phase voltages
     let phases = |b: &mut Builder, x: V, y: V| -> [V; 3] {
@@ -130,19 +157,21 @@ pub(super) fn stage(
             let vd = b.mul(s2, w_d, "V");
             let vq = b.mul(s2, w_q, "V");
             // the whole limit's scale: 1 exactly when neither limit acted
-            let scale = b.mul(s1, s2, "1");
+            let scale = s_first.unwrap_or_else(|| b.mul(s1, s2, "1"));
             (back(b, vd), back(b, vq), scale, v_abc)
         }
         Modulation::Sine => {
-            let (w_d, w_q, scale) = b.disk_limit(u_d, u_q, vref / 2.0);
+            let (w_d, w_q, scale) = circle(cx, (u_d, u_q), vref / 2.0);
+            let b = &mut cx.b;
             let v_abc = phases(b, w_d, w_q);
             (back(b, w_d), back(b, w_q), scale, v_abc)
         }
     };
+    let b = &mut cx.b;
     let k = b.c(
         full / vref,
         "count/V",
-        if bus.norm.is_some() {
+        if norm.is_some() {
             "the compare value of 100 % duty (pwm.timer_top, + 1 edge-aligned) / sensors.dc_link_min_v (the voltages are scaled to that bus)"
         } else {
             "the compare value of 100 % duty (pwm.timer_top, + 1 edge-aligned) / inverter.dc_link_v"
@@ -166,4 +195,50 @@ pub(super) fn stage(
         b.name(*v, &format!("cmp_{}", ["a", "b", "c"][k]));
     }
     (vd, vq, scale, Some(cmp))
+}
+
+/// The d-axis-first limit of the command `u` to the circle of radius `r`, where the radial
+/// limit `w = (w_d, w_q, scale)` acts (`scale < 1`): `vd = clamp(u_d, -a r, a r)` with `a` =
+/// [`D_FIRST_SHARE`], and `vq = clamp(u_q, -q, q)` with `q` from a table of `sqrt(r^2 -
+/// vd^2)` over `vd`, its values lowered by twice the table's budget so that `|v| <= r` holds
+/// with the table's error (a chord of the concave root lies below it). Elsewhere the command
+/// is within the circle and passes unchanged (`w` is then `u`).
+fn d_axis_first(cx: &mut Ctx, (u_d, u_q): (V, V), (w_d, w_q, scale): (V, V, V), r: f64) -> (V, V) {
+    let span = D_FIRST_SHARE * r;
+    let axis = Axis {
+        name: "vd".to_string(),
+        unit: "V",
+        start: -span,
+        step: 2.0 * span / (D_FIRST_NODES - 1) as f64,
+        len: D_FIRST_NODES,
+    };
+    let lower = 2.0 * D_FIRST_TOLERANCE * r;
+    let q: Vec<f64> = (0..D_FIRST_NODES)
+        .map(|k| {
+            let x = axis.node(k);
+            (r * r - x * x).sqrt() - lower
+        })
+        .collect();
+    let field = super::mtpa::plain_field("vq_room", "V", vec![axis], &q);
+    let key = cx.lk.table_field_within(
+        field,
+        &format!(
+            "the q-axis voltage the d-axis-first limit leaves: sqrt(r^2 - vd^2) - {lower:.3} V over |vd| <= {span:.2} V, r = {r:.2} V the modulator's circle ({} of it for vd: current_controller.voltage_limit = \"d-axis-first\"), lowered by twice the table's budget so that the limited voltage stays inside the circle",
+            D_FIRST_SHARE
+        ),
+        D_FIRST_TOLERANCE,
+    );
+    let vd_c = cx.b.clamp(u_d, -span, span);
+    cx.b.name(vd_c, "vd_first");
+    let room = cx
+        .lk
+        .look_at(&mut cx.b, key, None, &[vd_c], None, "vq_room");
+    let b = &mut cx.b;
+    let hi = b.select(u_q, room, room, u_q);
+    let lo = b.neg(room);
+    let vq_c = b.select(lo, hi, lo, hi);
+    let one = b.c(1.0, "1", "the scale factor of an unlimited voltage");
+    let vd = b.select(one, scale, vd_c, w_d);
+    let vq = b.select(one, scale, vq_c, w_q);
+    (vd, vq)
 }

@@ -287,19 +287,35 @@ fn build_pass(
     let refs = current::rate_limit(&mut cx, cmds, st.current.as_ref());
     let id_ref = cx.b.name(refs.id, "id_ref");
     let iq_ref = cx.b.name(refs.iq, "iq_ref");
-    if let Some(t) = tpi {
-        torque::integrator_next(&mut cx, t, iq_ref, st.ti);
+    // with the d-axis-first limit the torque integrator reads the voltage limit's scale: its
+    // update follows the current controller
+    let d_first = st.current.is_some()
+        && spec
+            .current_controller
+            .is_some_and(|c| c.voltage_limit == crate::spec::LimitPriority::DAxisFirst);
+    let mut tpi = tpi;
+    if !d_first {
+        if let Some(t) = tpi.take() {
+            torque::integrator_next(&mut cx, t, iq_ref, st.ti, None);
+        }
     }
     // 3. Inverse-model current controller, or the applied voltage as an input.
     let rc = cx.b.c(spec.resistance, "ohm", "R = machine.resistance_ohm");
-    let (v_model, track) = match (&st.current, spec.current_controller) {
-        (Some(cs), Some(cc)) => current::controller(&mut cx, cc, cs, &refs, &m, x, &angles, rc),
+    let (v_model, track, scale) = match (&st.current, spec.current_controller) {
+        (Some(cs), Some(cc)) => {
+            let (v, t, s) = current::controller(&mut cx, cc, cs, &refs, &m, x, &angles, rc);
+            (v, t, Some(s))
+        }
         _ => (
             cmd.v_applied
                 .expect("spec: applied voltage is an input without the current controller"),
             None,
+            None,
         ),
     };
+    if let Some(t) = tpi {
+        torque::integrator_next(&mut cx, t, iq_ref, st.ti, scale);
+    }
     // 4. Behavior-model step, driven by the applied voltage.
     model_step::step(&mut cx, &st, v_model, track, &m, angles.v, rc);
     let status = early_status.or_else(|| {

@@ -387,7 +387,12 @@ fn midpoint_errors(tr: &Trajectory, s: &Solver) -> Midpoints {
 }
 
 /// A field of node values without an angle.
-fn plain_field(name: &str, unit: &'static str, axes: Vec<Axis>, v: &[f64]) -> compress::Field {
+pub(super) fn plain_field(
+    name: &str,
+    unit: &'static str,
+    axes: Vec<Axis>,
+    v: &[f64],
+) -> compress::Field {
     compress::Field {
         name: name.to_string(),
         unit,

@@ -5,6 +5,7 @@
 //! Owns: the torque loop's nodes and the inversion table (computed from the model at
 //! compile time). Must not: limit the current command's rate (the current controller does).
 
+use super::builder::Builder;
 use super::lookup::Point;
 use super::states::State;
 use super::Ctx;
@@ -113,14 +114,35 @@ pub(super) fn pi(
 }
 
 /// Tracking anti-windup: the integrator holds what the command actually issued implies,
-/// `clamp(iq* - Kp e - ff)`, so it never winds up behind the clamp or the rate limit.
-pub(super) fn integrator_next(cx: &mut Ctx, t: TorquePi, iq_ref: V, range: (f64, f64)) {
+/// `clamp(iq* - Kp e - ff)`, so it never winds up behind the clamp or the rate limit. With
+/// `hold`, the voltage limit's scale factor (the d-axis-first limit), it also does not grow
+/// in magnitude while the voltage is limited (scale < 1): more q-axis current is what the
+/// limit cannot give.
+pub(super) fn integrator_next(
+    cx: &mut Ctx,
+    t: TorquePi,
+    iq_ref: V,
+    range: (f64, f64),
+    hold: Option<V>,
+) {
     let b = &mut cx.b;
     let mut tr = b.sub(iq_ref, t.kp_e);
     if let Some(f) = t.ff {
         tr = b.sub(tr, f);
     }
-    let next = b.clamp(tr, range.0, range.1);
+    let mut next = b.clamp(tr, range.0, range.1);
+    if let Some(scale) = hold {
+        let zero = b.c(0.0, "A", "the sign of the torque integrator");
+        let abs = |b: &mut Builder, x: V| {
+            let n = b.neg(x);
+            b.select(x, zero, x, n)
+        };
+        let a_next = abs(b, next);
+        let a_now = abs(b, t.state.1);
+        let held = b.select(a_next, a_now, t.state.1, next);
+        let one = b.c(1.0, "1", "the scale factor of an unlimited voltage");
+        next = b.select(one, scale, held, next);
+    }
     b.name(next, "torque_integ_next");
     b.set_next(t.state.0, next);
     b.state_budget(t.state.0, BudgetKind::Current);

@@ -232,6 +232,21 @@ impl TorqueController {
     }
 }
 
+/// How the current controller limits its voltage command (docs/controllers.md, "The
+/// voltage limit").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LimitPriority {
+    /// The command scaled onto the limit, its direction kept.
+    Radial,
+    /// The d axis first: `vd` within [`D_FIRST_SHARE`] of the limit, `vq` within what is
+    /// left, `sqrt(limit^2 - vd^2)`; the torque PI holds while the voltage is limited.
+    /// Field weakening keeps control of the flux this way.
+    DAxisFirst,
+}
+
+/// With [`LimitPriority::DAxisFirst`], the largest share of the limit the d axis takes.
+pub const D_FIRST_SHARE: f64 = 0.9;
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CurrentController {
     pub feedforward: FeedForward,
@@ -242,6 +257,8 @@ pub struct CurrentController {
     /// current that the model takes back per sample (`current_controller.model_tracking`,
     /// 0 to 1; 0: the model never looks at the measurement).
     pub model_tracking: f64,
+    /// How the voltage is limited (`current_controller.voltage_limit`).
+    pub voltage_limit: LimitPriority,
     /// V/A
     pub kp_d: f64,
     pub kp_q: f64,

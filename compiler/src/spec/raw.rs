@@ -195,6 +195,7 @@ pub(super) struct RawCurrent {
     pub(super) compensation: Option<bool>,
     pub(super) model_voltage: Option<String>,
     pub(super) model_tracking: Option<f64>,
+    pub(super) voltage_limit: Option<String>,
     pub(super) kp_d_v_per_a: f64,
     pub(super) kp_q_v_per_a: f64,
     pub(super) ki_d_v_per_a_s: f64,

@@ -424,6 +424,15 @@ impl Cx<'_> {
                 |x| (0.0..=1.0).contains(&x),
                 "a fraction of the model's error per sample, 0 to 1",
             )?,
+            voltage_limit: self.choice(
+                cc.voltage_limit.as_ref(),
+                "current_controller.voltage_limit",
+                &[
+                    ("radial", LimitPriority::Radial),
+                    ("d-axis-first", LimitPriority::DAxisFirst),
+                ],
+                LimitPriority::Radial,
+            )?,
             kp_d: gain(cc.kp_d_v_per_a, "kp_d_v_per_a", "V/A")?,
             kp_q: gain(cc.kp_q_v_per_a, "kp_q_v_per_a", "V/A")?,
             ki_d: gain(cc.ki_d_v_per_a_s, "ki_d_v_per_a_s", "V/(A s)")?,

@@ -28,7 +28,8 @@ pub mod tables;
 
 use pmsmc::model::BehaviorModel;
 use pmsmc::spec::{
-    CurrentController, FeedForward, ModelVoltage, Range, Ranges, Spec, TorqueController,
+    CurrentController, FeedForward, LimitPriority, ModelVoltage, Range, Ranges, Spec,
+    TorqueController, D_FIRST_SHARE,
 };
 use std::f64::consts::TAU;
 pub use tables::Tables;
@@ -482,7 +483,13 @@ impl Reference {
                     next.id_ref_due = rr[0];
                     next.iq_ref_due = rr[1];
                 }
-                let applied = [s * v[0], s * v[1]];
+                let mut applied = [s * v[0], s * v[1]];
+                // the d axis first: vd within a share of the limit, vq within what is left
+                if limited && cc.voltage_limit == LimitPriority::DAxisFirst {
+                    let d = v[0].clamp(-D_FIRST_SHARE * vmax, D_FIRST_SHARE * vmax);
+                    let q = (vmax * vmax - d * d).sqrt();
+                    applied = [d, v[1].clamp(-q, q)];
+                }
                 match cc.model_voltage {
                     ModelVoltage::ModelBased => (
                         applied,
@@ -534,6 +541,14 @@ impl Reference {
                     cc.model_tracking * (iq - at[1]),
                 ];
             }
+        }
+        // with the d-axis-first limit the torque integrator does not grow while the voltage is
+        // limited
+        let d_first = self
+            .current
+            .is_some_and(|c| c.voltage_limit == LimitPriority::DAxisFirst);
+        if limited && d_first && next.torque_integ.abs() > st.torque_integ.abs() {
+            next.torque_integ = st.torque_integ;
         }
         next.id_model = clamp_to(x[0] + g[0][0] * u[0] + g[0][1] * u[1] + tr[0], mr[0]);
         next.iq_model = clamp_to(x[1] + g[1][0] * u[0] + g[1][1] * u[1] + tr[1], mr[1]);
@@ -718,6 +733,7 @@ pub(crate) mod fixtures {
                 compensation: true,
                 model_voltage: ModelVoltage::ModelBased,
                 model_tracking: 0.0,
+                voltage_limit: LimitPriority::Radial,
                 kp_d: 1.0,
                 kp_q: 1.0,
                 ki_d: 100.0,
