@@ -27,10 +27,11 @@ pub(super) struct Writer<'p> {
     names: Names,
     /// The module's namespace (for the names of `status`).
     namer: Namer,
-    /// The frames of the out-of-line parts ([`frame_groups`]).
-    frames: (Vec<Vec<usize>>, Vec<usize>),
-    /// While printing the step: the frames built so far.
-    built: std::cell::RefCell<Vec<usize>>,
+    /// The frames of the out-of-line parts ([`frame_segments`]): each frame's locals, and
+    /// per part the locals it reads and the frames holding them.
+    frames: Vec<Vec<usize>>,
+    reads: Vec<Vec<usize>>,
+    part_frames: Vec<Vec<usize>>,
 }
 
 fn rty(t: T) -> &'static str {
@@ -72,23 +73,32 @@ fn frame_args(lir: &Lir, k: usize) -> Vec<usize> {
     out
 }
 
-/// The frames of the out-of-line parts: the parts that read the same frame locals share one
-/// (the lookups at one point and angle). Returns each frame's locals and each part's frame.
-fn frame_groups(lir: &Lir) -> (Vec<Vec<usize>>, Vec<usize>) {
-    let mut groups: Vec<Vec<usize>> = vec![];
-    let mut of = vec![];
-    for k in 0..lir.funcs.len() {
-        let args = frame_args(lir, k);
-        let g = match groups.iter().position(|x| *x == args) {
-            Some(g) => g,
-            None => {
-                groups.push(args);
-                groups.len() - 1
-            }
+fn calls_part(e: &E) -> bool {
+    matches!(e, E::Call(_)) || e.children().into_iter().any(calls_part)
+}
+
+/// The frames of the out-of-line parts: the locals of the step that the parts read, split
+/// where the step calls a part, so that every frame is complete before it is first passed and
+/// each value is stored once. A part takes the frames holding what it reads (the table
+/// lookups at one point and angle read one or two). Returns each frame's locals.
+fn frame_segments(lir: &Lir, reads: &[Vec<usize>]) -> Vec<Vec<usize>> {
+    let read = |l: usize| reads.iter().any(|r| r.contains(&l));
+    let mut frames: Vec<Vec<usize>> = vec![vec![]];
+    for st in &lir.body {
+        let (dst, calls): (&[usize], bool) = match st {
+            Stmt::Let { dst, e } => (std::slice::from_ref(dst), calls_part(e)),
+            Stmt::Call { dst, args, .. } => (dst, args.iter().any(calls_part)),
+            Stmt::Comment(_) => (&[], false),
         };
-        of.push(g);
+        if calls && frames.last().is_some_and(|f| !f.is_empty()) {
+            frames.push(vec![]);
+        }
+        if let Some(f) = frames.last_mut() {
+            f.extend(dst.iter().copied().filter(|&d| read(d)));
+        }
     }
-    (groups, of)
+    frames.retain(|f| !f.is_empty());
+    frames
 }
 
 /// `///` doc lines.
@@ -233,18 +243,31 @@ impl<'p> Writer<'p> {
             "format",
             "status",
             "WORD_BITS",
+            "TABLES",
+            "Tables",
         ] {
             namer.reserve(n);
         }
-        let frames = frame_groups(&lir);
-        for g in 0..frames.0.len() {
+        let reads: Vec<Vec<usize>> = (0..lir.funcs.len()).map(|k| frame_args(&lir, k)).collect();
+        let frames = frame_segments(&lir, &reads);
+        let part_frames: Vec<Vec<usize>> = reads
+            .iter()
+            .map(|r| {
+                (0..frames.len())
+                    .filter(|&g| frames[g].iter().any(|l| r.contains(l)))
+                    .collect()
+            })
+            .collect();
+        for g in 0..frames.len() {
             namer.reserve(&format!("frame{g}"));
             namer.reserve(&format!("Frame{g}"));
+            namer.reserve(&format!("f{g}"));
         }
         let names = Names::new(p, &lir, &mut namer, Style::Rust);
         Ok(Writer {
             frames,
-            built: Default::default(),
+            reads,
+            part_frames,
             p,
             lir,
             module,
@@ -611,15 +634,22 @@ impl<'p> Writer<'p> {
 
     /// The call of out-of-line part `k`: it reads its frame.
     fn call(&self, k: usize) -> String {
-        format!("{}(&frame{})", self.names.funcs[k], self.frames.1[k])
+        let args: Vec<String> = self.part_frames[k]
+            .iter()
+            .map(|g| format!("&frame{g}"))
+            .collect();
+        format!("{}({})", self.names.funcs[k], args.join(", "))
     }
 
-    /// The frames: per group of out-of-line parts, the locals of the step they read, as a
-    /// struct built once, where the first of them is called, and passed by reference (one
-    /// store per value, not one argument per call).
+    /// The frames: the locals of the step that the out-of-line parts read, as structs
+    /// passed by reference (one store per value, not one argument per call). The step declares
+    /// them at its start and stores each value into its frame where the value is defined, as
+    /// the C does: the value need not stay live (or be spilled and reloaded) until the first
+    /// call, and the compiler drops the declaration's zeros, all overwritten before the frame
+    /// is first passed.
     fn frames(&self) -> String {
         let mut o = String::new();
-        for (g, locals) in self.frames.0.iter().enumerate() {
+        for (g, locals) in self.frames.iter().enumerate() {
             let fields: Vec<String> = locals
                 .iter()
                 .map(|&l| {
@@ -632,33 +662,18 @@ impl<'p> Writer<'p> {
                 .collect();
             let _ = writeln!(
                 o,
-                "    /// The values of the step that the table lookups of frame {g} read.\n    #[derive(Clone, Copy)]\n    #[allow(non_snake_case, non_camel_case_types)]\n    struct Frame{g} {{\n{}\n    }}",
+                "    /// Values of the step that table lookups read (frame {g}).\n    #[derive(Clone, Copy, Default)]\n    #[allow(non_snake_case, non_camel_case_types)]\n    struct Frame{g} {{\n{}\n    }}",
                 fields.join("\n")
             );
         }
         o
     }
 
-    /// Before a statement of the step that calls an out-of-line part: the part's frame, if
-    /// this is the first call of its group.
-    fn build_frames(&self, e: &E, indent: &str, o: &mut String) {
-        if let E::Call(k) = e {
-            let g = self.frames.1[*k];
-            if !self.built.borrow().contains(&g) {
-                self.built.borrow_mut().push(g);
-                let fields: Vec<String> = self.frames.0[g]
-                    .iter()
-                    .map(|&l| self.names.locals[l].clone())
-                    .collect();
-                let _ = writeln!(
-                    o,
-                    "{indent}let frame{g} = Frame{g} {{ {} }};",
-                    fields.join(", ")
-                );
-            }
-        }
-        for c in e.children() {
-            self.build_frames(c, indent, o);
+    /// After the step's definition of local `l`: its store into its frame, if a part reads it.
+    fn store_frame(&self, l: usize, indent: &str, o: &mut String) {
+        if let Some(g) = self.frames.iter().position(|f| f.contains(&l)) {
+            let name = &self.names.locals[l];
+            let _ = writeln!(o, "{indent}frame{g}.{name} = {name};");
         }
     }
 
@@ -671,15 +686,20 @@ impl<'p> Writer<'p> {
             o.push_str(&doc(&f.doc, "    "));
             let _ = writeln!(
                 o,
-                "    #[inline(never)]\n    #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]\n    fn {}(f: &Frame{}) -> i32 {{",
+                "    #[inline(never)]\n    #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]\n    fn {}({}) -> i32 {{",
                 self.names.funcs[k],
-                self.frames.1[k]
+                self.part_frames[k]
+                    .iter()
+                    .map(|g| format!("f{g}: &Frame{g}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             );
-            for &l in &self.frames.0[self.frames.1[k]] {
+            for &l in &self.reads[k] {
                 let name = &self.names.locals[l];
+                let g = self.frames.iter().position(|f| f.contains(&l)).unwrap_or(0);
                 let _ = writeln!(
                     o,
-                    "        let {name}: {} = f.{name};",
+                    "        let {name}: {} = f{g}.{name};",
                     rty(self.lir.locals[l].ty)
                 );
             }
@@ -713,8 +733,8 @@ impl<'p> Writer<'p> {
             Stmt::Let { dst, e } => {
                 let name = &self.names.locals[*dst];
                 let t = rty(self.lir.locals[*dst].ty);
-                self.build_frames(e, indent, o);
                 let _ = writeln!(o, "{indent}let {name}: {t} = {};", self.expr(e));
+                self.store_frame(*dst, indent, o);
             }
             Stmt::Call { dst, helper, args } => {
                 let names: Vec<&str> = dst.iter().map(|&d| self.names.locals[d].as_str()).collect();
@@ -724,7 +744,7 @@ impl<'p> Writer<'p> {
                     .arrays
                     .iter()
                     .position(|x| x.table.is_none() && x.name == helper.array())
-                    .map(|k| self.names.arrays[k].clone())
+                    .map(|k| format!("TABLES.{}", self.names.arrays[k]))
                     .unwrap_or_default();
                 let _ = writeln!(
                     o,
@@ -733,6 +753,9 @@ impl<'p> Writer<'p> {
                     helper.function(),
                     a.join(", ")
                 );
+                for &d in dst {
+                    self.store_frame(d, indent, o);
+                }
             }
         }
     }
@@ -794,7 +817,7 @@ impl<'p> Writer<'p> {
                 self.expr(o)
             ),
             E::Table(arr, i) => format!(
-                "({}[{} as usize] as {})",
+                "(TABLES.{}[{} as usize] as {})",
                 self.names.arrays[*arr],
                 self.expr(i),
                 rty(self.lir.arrays[*arr].elem)
@@ -808,9 +831,11 @@ impl<'p> Writer<'p> {
     fn step(&self) -> String {
         let p = self.p;
         let mut o = String::from(
-            "    /// One control step: reads `i` and the state `s`, returns the outputs and writes the\n    /// next state to `s`. Integer arithmetic only, no allocation, bounded time.\n    #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]\n    pub fn step(s: &mut State, i: &Inputs) -> Outputs {\n",
+            "    /// One control step: reads `i` and the state `s`, returns the outputs and writes the\n    /// next state to `s`. Integer arithmetic only, no allocation, bounded time.\n    #[allow(unused_variables, unused_parens, unused_mut, non_snake_case, clippy::all)]\n    pub fn step(s: &mut State, i: &Inputs) -> Outputs {\n",
         );
-        self.built.borrow_mut().clear();
+        for g in 0..self.frames.len() {
+            let _ = writeln!(o, "        let mut frame{g} = Frame{g}::default();");
+        }
         for st in &self.lir.body {
             self.stmt(st, "        ", &mut o);
         }
@@ -843,9 +868,14 @@ impl<'p> Writer<'p> {
         o
     }
 
+    /// The tables and the helpers' constant arrays: each a `pub const` with its comment, and
+    /// all of them the fields of one static that the step reads: the step and each lookup then
+    /// address every array from one base (one address to materialize, each element at a
+    /// constant offset from it), as the C's section anchors do.
     fn arrays(&self) -> String {
         let p = self.p;
         let mut o = String::new();
+        let mut fields = String::new();
         for (k, a) in self.lir.arrays.iter().enumerate() {
             let text = match a.table {
                 Some(t) => table_comment(p, &p.tables[t], a.part),
@@ -856,17 +886,18 @@ impl<'p> Writer<'p> {
                     _ => "round(2^15 / sqrt(1 + i / 32)), i = 0..96 (contract, disklimit)".to_string(),
                 },
             };
+            let name = &self.names.arrays[k];
+            let ty = format!("[{}; {}]", rty(a.elem), a.values.len());
             o.push_str(&doc(&text, "    "));
             let vals: Vec<String> = a.values.iter().map(|v| v.to_string()).collect();
-            let _ = writeln!(
-                o,
-                "    pub static {}: [{}; {}] = [{}];",
-                self.names.arrays[k],
-                rty(a.elem),
-                a.values.len(),
-                vals.join(", ")
-            );
+            let _ = writeln!(o, "    pub const {name}: {ty} = [{}];", vals.join(", "));
+            let _ = writeln!(fields, "        /// [`{name}`].\n        pub {name}: {ty},");
         }
+        let names = self.names.arrays.join(", ");
+        let _ = writeln!(
+            o,
+            "    /// The arrays the step reads, each a field of [`TABLES`].\n    #[allow(non_snake_case)]\n    pub struct Tables {{\n{fields}    }}\n    /// Every array the step reads, in one static (one base address for all of them).\n    pub static TABLES: Tables = Tables {{ {names} }};"
+        );
         o
     }
 }

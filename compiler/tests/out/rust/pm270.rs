@@ -393,8 +393,8 @@ pub mod pm270 {
         /// Fraction bits of `State::iq_model_prev`: the model current of the previous sample, q axis; A as Q8.23 (LSB 1.192e-7 A), range [-50, 250]
         pub const STATE_IQ_MODEL_PREV_FRAC: i32 = 23;
     }
-    /// The values of the step that the table lookups of frame 0 read.
-    #[derive(Clone, Copy)]
+    /// Values of the step that table lookups read (frame 0).
+    #[derive(Clone, Copy, Default)]
     #[allow(non_snake_case, non_camel_case_types)]
     struct Frame0 {
         n31_i: i32,
@@ -408,8 +408,8 @@ pub mod pm270 {
         n44_cos12_theta_est_b: i32,
         n49_sin12_theta_est_b: i32,
     }
-    /// The values of the step that the table lookups of frame 1 read.
-    #[derive(Clone, Copy)]
+    /// Values of the step that table lookups read (frame 1).
+    #[derive(Clone, Copy, Default)]
     #[allow(non_snake_case, non_camel_case_types)]
     struct Frame1 {
         n58_i: i32,
@@ -420,8 +420,8 @@ pub mod pm270 {
         n70_cos12_theta_cmd_b: i32,
         n75_sin12_theta_cmd_b: i32,
     }
-    /// The values of the step that the table lookups of frame 2 read.
-    #[derive(Clone, Copy)]
+    /// Values of the step that table lookups read (frame 2).
+    #[derive(Clone, Copy, Default)]
     #[allow(non_snake_case, non_camel_case_types)]
     struct Frame2 {
         n93_i: i32,
@@ -433,53 +433,13 @@ pub mod pm270 {
         n110_sin12_theta_v_b: i32,
         n115_cos18_theta_v_b: i32,
     }
-    /// The values of the step that the table lookups of frame 3 read.
-    #[derive(Clone, Copy)]
-    #[allow(non_snake_case, non_camel_case_types)]
-    struct Frame3 {
-        n93_i: i32,
-        n94_w0: i32,
-        n94_w1: i32,
-        n99_cos6_theta_v_b: i32,
-        n100_sin6_theta_v_b: i32,
-        n105_cos12_theta_v_b: i32,
-        n110_sin12_theta_v_b: i32,
-    }
-    /// The values of the step that the table lookups of frame 4 read.
-    #[derive(Clone, Copy)]
-    #[allow(non_snake_case, non_camel_case_types)]
-    struct Frame4 {
-        n31_i: i32,
-        n32_i: i32,
-        n33_u1_0: i32,
-        n33_w1_0: i32,
-        n33_u1_1: i32,
-        n33_w1_1: i32,
-        n99_cos6_theta_v_b: i32,
-        n100_sin6_theta_v_b: i32,
-        n105_cos12_theta_v_b: i32,
-        n110_sin12_theta_v_b: i32,
-        n115_cos18_theta_v_b: i32,
-    }
-    /// The values of the step that the table lookups of frame 5 read.
-    #[derive(Clone, Copy)]
-    #[allow(non_snake_case, non_camel_case_types)]
-    struct Frame5 {
-        n31_i: i32,
-        n32_i: i32,
-        n33_u1_0: i32,
-        n33_w1_0: i32,
-        n33_u1_1: i32,
-        n33_w1_1: i32,
-        n99_cos6_theta_v_b: i32,
-        n100_sin6_theta_v_b: i32,
-        n105_cos12_theta_v_b: i32,
-        n110_sin12_theta_v_b: i32,
-    }
     /// One control step: reads `i` and the state `s`, returns the outputs and writes the
     /// next state to `s`. Integer arithmetic only, no allocation, bounded time.
-    #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
+    #[allow(unused_variables, unused_parens, unused_mut, non_snake_case, clippy::all)]
     pub fn step(s: &mut State, i: &Inputs) -> Outputs {
+        let mut frame0 = Frame0::default();
+        let mut frame1 = Frame1::default();
+        let mut frame2 = Frame2::default();
         let n0_id: i32 = i.id.to_bits();
         let n1_iq: i32 = i.iq.to_bits();
         let n2_theta: u32 = i.theta.to_bits();
@@ -537,22 +497,28 @@ pub mod pm270 {
             - (-1677721600i32)) >> 1);
         let n31_pos: i32 = ((((n31_t as i64) * 858993459i64) >> 33) as i32);
         let n31_i: i32 = (n31_pos >> 24);
+        frame0.n31_i = n31_i;
         let n31_w: i32 = (n31_pos & 16777215i32);
         let n31_j: i32 = (n31_i + 1i32);
         let n32_t: i32 = ((rt::clamp32(n25_iq_model, 0i32, 1677721601i32) - 0i32) >> 1);
         let n32_pos: i32 = ((((n32_t as i64) * 858993459i64) >> 33) as i32);
         let n32_i: i32 = (n32_pos >> 24);
+        frame0.n32_i = n32_i;
         let n32_w: i32 = (n32_pos & 16777215i32);
         let n32_j: i32 = (n32_i + 1i32);
         let n33_w0: i32 = (16777216i32 - n31_w);
         let n33_w1: i32 = n31_w;
         let n33_u1_0: i32 = ((((n33_w0 as i64) * (n32_w as i64)) >> 24) as i32);
+        frame0.n33_u1_0 = n33_u1_0;
         let n33_w1_0: i32 = (n33_w0 - n33_u1_0);
+        frame0.n33_w1_0 = n33_w1_0;
         let n33_u1_1: i32 = ((((n33_w1 as i64) * (n32_w as i64)) >> 24) as i32);
+        frame0.n33_u1_1 = n33_u1_1;
         let n33_w1_1: i32 = (n33_w1 - n33_u1_1);
+        frame0.n33_w1_1 = n33_w1_1;
         let n34: u32 = (((((n9_theta_est as u64) * 6u64) + 0u64) & 4294967295u64)
             as u32);
-        let (n35_cos, n35_sin) = rt::trig32_pair(n34, &TRIG32);
+        let (n35_cos, n35_sin) = rt::trig32_pair(n34, &TABLES.TRIG32);
         let n36_cos6_theta_est: i32 = n35_cos;
         let n37_sin6_theta_est: i32 = n35_sin;
         let n38_cos6_theta_est_b: i32 = (rt::clamp32(
@@ -560,11 +526,13 @@ pub mod pm270 {
             (-1073741824i32),
             1073741823i32,
         ) >> 9);
+        frame0.n38_cos6_theta_est_b = n38_cos6_theta_est_b;
         let n39_sin6_theta_est_b: i32 = (rt::clamp32(
             n37_sin6_theta_est,
             (-1073741824i32),
             1073741823i32,
         ) >> 9);
+        frame0.n39_sin6_theta_est_b = n39_sin6_theta_est_b;
         let n40: i32 = ((((n36_cos6_theta_est as i64) * (n36_cos6_theta_est as i64))
             >> 32) as i32);
         let n41: i32 = ((((n37_sin6_theta_est as i64) * (n37_sin6_theta_est as i64))
@@ -573,6 +541,7 @@ pub mod pm270 {
         let n43_cos12_theta_est: i32 = (rt::clamp32(n42, (-268435456i32), 268435455i32)
             * 4i32);
         let n44_cos12_theta_est_b: i32 = (n43_cos12_theta_est >> 9);
+        frame0.n44_cos12_theta_est_b = n44_cos12_theta_est_b;
         let n45: i32 = ((((n37_sin6_theta_est as i64) * (n36_cos6_theta_est as i64))
             >> 32) as i32);
         let n46: i32 = ((((n36_cos6_theta_est as i64) * (n37_sin6_theta_est as i64))
@@ -581,18 +550,7 @@ pub mod pm270 {
         let n48_sin12_theta_est: i32 = (rt::clamp32(n47, (-268435456i32), 268435455i32)
             * 4i32);
         let n49_sin12_theta_est_b: i32 = (n48_sin12_theta_est >> 9);
-        let frame0 = Frame0 {
-            n31_i,
-            n32_i,
-            n33_u1_0,
-            n33_w1_0,
-            n33_u1_1,
-            n33_w1_1,
-            n38_cos6_theta_est_b,
-            n39_sin6_theta_est_b,
-            n44_cos12_theta_est_b,
-            n49_sin12_theta_est_b,
-        };
+        frame0.n49_sin12_theta_est_b = n49_sin12_theta_est_b;
         let n50_torque_est: i32 = lookup_n50_torque_est(&frame0);
         let n51_torque_err: i32 = (n22_torque_cmd - (n50_torque_est >> 1));
         let n52: i32 = 1073741824i32;
@@ -605,13 +563,16 @@ pub mod pm270 {
             - (-41943040i32));
         let n58_pos: i32 = ((((n58_t as i64) * 702812830i64) >> 32) as i32);
         let n58_i: i32 = (n58_pos >> 24);
+        frame1.n58_i = n58_i;
         let n58_w: i32 = (n58_pos & 16777215i32);
         let n58_j: i32 = (n58_i + 1i32);
         let n59_w0: i32 = (16777216i32 - n58_w);
+        frame1.n59_w0 = n59_w0;
         let n59_w1: i32 = n58_w;
+        frame1.n59_w1 = n59_w1;
         let n60: u32 = (((((n15_theta_cmd as u64) * 6u64) + 0u64) & 4294967295u64)
             as u32);
-        let (n61_cos, n61_sin) = rt::trig32_pair(n60, &TRIG32);
+        let (n61_cos, n61_sin) = rt::trig32_pair(n60, &TABLES.TRIG32);
         let n62_cos6_theta_cmd: i32 = n61_cos;
         let n63_sin6_theta_cmd: i32 = n61_sin;
         let n64_cos6_theta_cmd_b: i32 = (rt::clamp32(
@@ -619,11 +580,13 @@ pub mod pm270 {
             (-1073741824i32),
             1073741823i32,
         ) >> 9);
+        frame1.n64_cos6_theta_cmd_b = n64_cos6_theta_cmd_b;
         let n65_sin6_theta_cmd_b: i32 = (rt::clamp32(
             n63_sin6_theta_cmd,
             (-1073741824i32),
             1073741823i32,
         ) >> 9);
+        frame1.n65_sin6_theta_cmd_b = n65_sin6_theta_cmd_b;
         let n66: i32 = ((((n62_cos6_theta_cmd as i64) * (n62_cos6_theta_cmd as i64))
             >> 32) as i32);
         let n67: i32 = ((((n63_sin6_theta_cmd as i64) * (n63_sin6_theta_cmd as i64))
@@ -632,6 +595,7 @@ pub mod pm270 {
         let n69_cos12_theta_cmd: i32 = (rt::clamp32(n68, (-268435456i32), 268435455i32)
             * 4i32);
         let n70_cos12_theta_cmd_b: i32 = (n69_cos12_theta_cmd >> 9);
+        frame1.n70_cos12_theta_cmd_b = n70_cos12_theta_cmd_b;
         let n71: i32 = ((((n63_sin6_theta_cmd as i64) * (n62_cos6_theta_cmd as i64))
             >> 32) as i32);
         let n72: i32 = ((((n62_cos6_theta_cmd as i64) * (n63_sin6_theta_cmd as i64))
@@ -640,15 +604,7 @@ pub mod pm270 {
         let n74_sin12_theta_cmd: i32 = (rt::clamp32(n73, (-268435456i32), 268435455i32)
             * 4i32);
         let n75_sin12_theta_cmd_b: i32 = (n74_sin12_theta_cmd >> 9);
-        let frame1 = Frame1 {
-            n58_i,
-            n59_w0,
-            n59_w1,
-            n64_cos6_theta_cmd_b,
-            n65_sin6_theta_cmd_b,
-            n70_cos12_theta_cmd_b,
-            n75_sin12_theta_cmd_b,
-        };
+        frame1.n75_sin12_theta_cmd_b = n75_sin12_theta_cmd_b;
         let n76_iq_ff: i32 = lookup_n76_iq_ff(&frame1);
         let n77: i32 = ((n57 >> 1) + (n76_iq_ff >> 2));
         let n78_iq_cmd: i32 = rt::clamp32(n77, (-26214400i32), 131072000i32);
@@ -669,12 +625,15 @@ pub mod pm270 {
         let n93_t: i32 = (rt::clamp32(n83_iq_ref, 0i32, 838860800i32) - 0i32);
         let n93_pos: i32 = ((((n93_t as i64) * 858993459i64) >> 33) as i32);
         let n93_i: i32 = (n93_pos >> 24);
+        frame2.n93_i = n93_i;
         let n93_w: i32 = (n93_pos & 16777215i32);
         let n93_j: i32 = (n93_i + 1i32);
         let n94_w0: i32 = (16777216i32 - n93_w);
+        frame2.n94_w0 = n94_w0;
         let n94_w1: i32 = n93_w;
+        frame2.n94_w1 = n94_w1;
         let n95: u32 = (((((n12_theta_v as u64) * 6u64) + 0u64) & 4294967295u64) as u32);
-        let (n96_cos, n96_sin) = rt::trig32_pair(n95, &TRIG32);
+        let (n96_cos, n96_sin) = rt::trig32_pair(n95, &TABLES.TRIG32);
         let n97_cos6_theta_v: i32 = n96_cos;
         let n98_sin6_theta_v: i32 = n96_sin;
         let n99_cos6_theta_v_b: i32 = (rt::clamp32(
@@ -682,11 +641,13 @@ pub mod pm270 {
             (-1073741824i32),
             1073741823i32,
         ) >> 9);
+        frame2.n99_cos6_theta_v_b = n99_cos6_theta_v_b;
         let n100_sin6_theta_v_b: i32 = (rt::clamp32(
             n98_sin6_theta_v,
             (-1073741824i32),
             1073741823i32,
         ) >> 9);
+        frame2.n100_sin6_theta_v_b = n100_sin6_theta_v_b;
         let n101: i32 = ((((n97_cos6_theta_v as i64) * (n97_cos6_theta_v as i64)) >> 32)
             as i32);
         let n102: i32 = ((((n98_sin6_theta_v as i64) * (n98_sin6_theta_v as i64)) >> 32)
@@ -695,6 +656,7 @@ pub mod pm270 {
         let n104_cos12_theta_v: i32 = (rt::clamp32(n103, (-268435456i32), 268435455i32)
             * 4i32);
         let n105_cos12_theta_v_b: i32 = (n104_cos12_theta_v >> 9);
+        frame2.n105_cos12_theta_v_b = n105_cos12_theta_v_b;
         let n106: i32 = ((((n98_sin6_theta_v as i64) * (n97_cos6_theta_v as i64)) >> 32)
             as i32);
         let n107: i32 = ((((n97_cos6_theta_v as i64) * (n98_sin6_theta_v as i64)) >> 32)
@@ -703,6 +665,7 @@ pub mod pm270 {
         let n109_sin12_theta_v: i32 = (rt::clamp32(n108, (-268435456i32), 268435455i32)
             * 4i32);
         let n110_sin12_theta_v_b: i32 = (n109_sin12_theta_v >> 9);
+        frame2.n110_sin12_theta_v_b = n110_sin12_theta_v_b;
         let n111: i32 = ((((n104_cos12_theta_v as i64) * (n97_cos6_theta_v as i64))
             >> 32) as i32);
         let n112: i32 = ((((n109_sin12_theta_v as i64) * (n98_sin6_theta_v as i64))
@@ -711,31 +674,13 @@ pub mod pm270 {
         let n114_cos18_theta_v: i32 = (rt::clamp32(n113, (-268435456i32), 268435455i32)
             * 4i32);
         let n115_cos18_theta_v_b: i32 = (n114_cos18_theta_v >> 9);
-        let frame2 = Frame2 {
-            n93_i,
-            n94_w0,
-            n94_w1,
-            n99_cos6_theta_v_b,
-            n100_sin6_theta_v_b,
-            n105_cos12_theta_v_b,
-            n110_sin12_theta_v_b,
-            n115_cos18_theta_v_b,
-        };
+        frame2.n115_cos18_theta_v_b = n115_cos18_theta_v_b;
         let n116_g_dd: i32 = lookup_n116_g_dd(&frame2);
         let n117_g_dq: i32 = lookup_n117_g_dq(&frame2);
         let n118_g_qd: i32 = lookup_n118_g_qd(&frame2);
-        let frame3 = Frame3 {
-            n93_i,
-            n94_w0,
-            n94_w1,
-            n99_cos6_theta_v_b,
-            n100_sin6_theta_v_b,
-            n105_cos12_theta_v_b,
-            n110_sin12_theta_v_b,
-        };
-        let n119_g_qq: i32 = lookup_n119_g_qq(&frame3);
-        let n120_ke_d_ref: i32 = lookup_n120_ke_d_ref(&frame3);
-        let n121_ke_q_ref: i32 = lookup_n121_ke_q_ref(&frame3);
+        let n119_g_qq: i32 = lookup_n119_g_qq(&frame2);
+        let n120_ke_d_ref: i32 = lookup_n120_ke_d_ref(&frame2);
+        let n121_ke_q_ref: i32 = lookup_n121_ke_q_ref(&frame2);
         let n122: i32 = ((((n117_g_dq as i64) * (n81_diq as i64)) >> 26) as i32);
         let n123: i32 = ((((n119_g_qq as i64) * (n81_diq as i64)) >> 25) as i32);
         let n124: i32 = ((((n6_omega_c as i64) * (n120_ke_d_ref as i64)) >> 32) as i32);
@@ -763,7 +708,7 @@ pub mod pm270 {
         let n146: i32 = ((n144 >> 1) + (n134_v_comp_q >> 1));
         let n147: u32 = (((((n12_theta_v as u64) * 1u64) + 0u64) & 4294967295u64)
             as u32);
-        let (n148_cos, n148_sin) = rt::trig32_pair(n147, &TRIG32);
+        let (n148_cos, n148_sin) = rt::trig32_pair(n147, &TABLES.TRIG32);
         let n149: i32 = n148_cos;
         let n150: i32 = n148_sin;
         let n151: i32 = ((((n83_iq_ref as i64) * (n150 as i64)) >> 32) as i32);
@@ -812,7 +757,7 @@ pub mod pm270 {
             1937266035i64,
             31i32,
             26i32,
-            &RSQRT64_SEED,
+            &TABLES.RSQRT64_SEED,
         );
         let n185_vd: i32 = n184_x;
         let n186_vq: i32 = n184_y;
@@ -835,37 +780,12 @@ pub mod pm270 {
         let n203: i32 = ((n186_vq >> 3) - (n201 * 2i32));
         let n204_v_model_d: i32 = (n202 - (n180_v_dt_d >> 5));
         let n205_v_model_q: i32 = (n203 - (n181_v_dt_q >> 6));
-        let frame4 = Frame4 {
-            n31_i,
-            n32_i,
-            n33_u1_0,
-            n33_w1_0,
-            n33_u1_1,
-            n33_w1_1,
-            n99_cos6_theta_v_b,
-            n100_sin6_theta_v_b,
-            n105_cos12_theta_v_b,
-            n110_sin12_theta_v_b,
-            n115_cos18_theta_v_b,
-        };
-        let n206_ts_gamma_dd: i32 = lookup_n206_ts_gamma_dd(&frame4);
-        let n207_ts_gamma_dq: i32 = lookup_n207_ts_gamma_dq(&frame4);
-        let n208_ts_gamma_qd: i32 = lookup_n208_ts_gamma_qd(&frame4);
-        let n209_ts_gamma_qq: i32 = lookup_n209_ts_gamma_qq(&frame4);
-        let frame5 = Frame5 {
-            n31_i,
-            n32_i,
-            n33_u1_0,
-            n33_w1_0,
-            n33_u1_1,
-            n33_w1_1,
-            n99_cos6_theta_v_b,
-            n100_sin6_theta_v_b,
-            n105_cos12_theta_v_b,
-            n110_sin12_theta_v_b,
-        };
-        let n210_ke_d_model: i32 = lookup_n210_ke_d_model(&frame5);
-        let n211_ke_q_model: i32 = lookup_n211_ke_q_model(&frame5);
+        let n206_ts_gamma_dd: i32 = lookup_n206_ts_gamma_dd(&frame0, &frame2);
+        let n207_ts_gamma_dq: i32 = lookup_n207_ts_gamma_dq(&frame0, &frame2);
+        let n208_ts_gamma_qd: i32 = lookup_n208_ts_gamma_qd(&frame0, &frame2);
+        let n209_ts_gamma_qq: i32 = lookup_n209_ts_gamma_qq(&frame0, &frame2);
+        let n210_ke_d_model: i32 = lookup_n210_ke_d_model(&frame0, &frame2);
+        let n211_ke_q_model: i32 = lookup_n211_ke_q_model(&frame0, &frame2);
         let n212: i32 = ((((n87 as i64) * (n24_id_model as i64)) >> 32) as i32);
         let n213: i32 = ((((n87 as i64) * (n25_iq_model as i64)) >> 32) as i32);
         let n214: i32 = ((((n6_omega_c as i64) * (n210_ke_d_model as i64)) >> 32)
@@ -937,60 +857,63 @@ pub mod pm270 {
     /// interp torque_est: Nm as Q9.22, range [-2.353125e1, 4.554844e2], |err| <= 9.068e-5
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n50_torque_est(f: &Frame0) -> i32 {
-        let n31_i: i32 = f.n31_i;
-        let n32_i: i32 = f.n32_i;
-        let n33_u1_0: i32 = f.n33_u1_0;
-        let n33_w1_0: i32 = f.n33_w1_0;
-        let n33_u1_1: i32 = f.n33_u1_1;
-        let n33_w1_1: i32 = f.n33_w1_1;
-        let n38_cos6_theta_est_b: i32 = f.n38_cos6_theta_est_b;
-        let n39_sin6_theta_est_b: i32 = f.n39_sin6_theta_est_b;
-        let n44_cos12_theta_est_b: i32 = f.n44_cos12_theta_est_b;
-        let n49_sin12_theta_est_b: i32 = f.n49_sin12_theta_est_b;
+    fn lookup_n50_torque_est(f0: &Frame0) -> i32 {
+        let n31_i: i32 = f0.n31_i;
+        let n32_i: i32 = f0.n32_i;
+        let n33_u1_0: i32 = f0.n33_u1_0;
+        let n33_w1_0: i32 = f0.n33_w1_0;
+        let n33_u1_1: i32 = f0.n33_u1_1;
+        let n33_w1_1: i32 = f0.n33_w1_1;
+        let n38_cos6_theta_est_b: i32 = f0.n38_cos6_theta_est_b;
+        let n39_sin6_theta_est_b: i32 = f0.n39_sin6_theta_est_b;
+        let n44_cos12_theta_est_b: i32 = f0.n44_cos12_theta_est_b;
+        let n49_sin12_theta_est_b: i32 = f0.n49_sin12_theta_est_b;
         let n50_torque_est_n: i32 = ((n31_i * 6i32) + n32_i);
         let n50_torque_est_n: i32 = (n50_torque_est_n as u32).min(28u32) as i32;
         let n50_torque_est_h: i32 = (n50_torque_est_n * 4i32);
-        let n50_torque_est_c0: i32 = ((((TAB_TORQUE_MEAN[n50_torque_est_n as usize]
-            as i16) as i32) * 65536i32)
-            + (((((((TAB_TORQUE_HARM[n50_torque_est_h as usize] as i8) as i32)
+        let n50_torque_est_c0: i32 = ((((TABLES
+            .TAB_TORQUE_MEAN[n50_torque_est_n as usize] as i16) as i32) * 65536i32)
+            + (((((((TABLES.TAB_TORQUE_HARM[n50_torque_est_h as usize] as i8) as i32)
                 * (n38_cos6_theta_est_b as i32))
-                + (((TAB_TORQUE_HARM[(n50_torque_est_h + 1i32) as usize] as i8) as i32)
-                    * (n39_sin6_theta_est_b as i32)))
-                + (((TAB_TORQUE_HARM[(n50_torque_est_h + 2i32) as usize] as i8) as i32)
-                    * (n44_cos12_theta_est_b as i32)))
-                + (((TAB_TORQUE_HARM[(n50_torque_est_h + 3i32) as usize] as i8) as i32)
-                    * (n49_sin12_theta_est_b as i32))) >> 1));
-        let n50_torque_est_c1: i32 = ((((TAB_TORQUE_MEAN[(n50_torque_est_n + 6i32)
-            as usize] as i16) as i32) * 65536i32)
-            + (((((((TAB_TORQUE_HARM[(n50_torque_est_h + 24i32) as usize] as i8) as i32)
-                * (n38_cos6_theta_est_b as i32))
-                + (((TAB_TORQUE_HARM[(n50_torque_est_h + 25i32) as usize] as i8) as i32)
-                    * (n39_sin6_theta_est_b as i32)))
-                + (((TAB_TORQUE_HARM[(n50_torque_est_h + 26i32) as usize] as i8) as i32)
-                    * (n44_cos12_theta_est_b as i32)))
-                + (((TAB_TORQUE_HARM[(n50_torque_est_h + 27i32) as usize] as i8) as i32)
-                    * (n49_sin12_theta_est_b as i32))) >> 1));
-        let n50_torque_est_c2: i32 = ((((TAB_TORQUE_MEAN[(n50_torque_est_n + 1i32)
-            as usize] as i16) as i32) * 65536i32)
-            + (((((((TAB_TORQUE_HARM[(n50_torque_est_h + 4i32) as usize] as i8) as i32)
-                * (n38_cos6_theta_est_b as i32))
-                + (((TAB_TORQUE_HARM[(n50_torque_est_h + 5i32) as usize] as i8) as i32)
-                    * (n39_sin6_theta_est_b as i32)))
-                + (((TAB_TORQUE_HARM[(n50_torque_est_h + 6i32) as usize] as i8) as i32)
-                    * (n44_cos12_theta_est_b as i32)))
-                + (((TAB_TORQUE_HARM[(n50_torque_est_h + 7i32) as usize] as i8) as i32)
-                    * (n49_sin12_theta_est_b as i32))) >> 1));
-        let n50_torque_est_c3: i32 = ((((TAB_TORQUE_MEAN[(n50_torque_est_n + 7i32)
-            as usize] as i16) as i32) * 65536i32)
-            + (((((((TAB_TORQUE_HARM[(n50_torque_est_h + 28i32) as usize] as i8) as i32)
-                * (n38_cos6_theta_est_b as i32))
-                + (((TAB_TORQUE_HARM[(n50_torque_est_h + 29i32) as usize] as i8) as i32)
-                    * (n39_sin6_theta_est_b as i32)))
-                + (((TAB_TORQUE_HARM[(n50_torque_est_h + 30i32) as usize] as i8) as i32)
-                    * (n44_cos12_theta_est_b as i32)))
-                + (((TAB_TORQUE_HARM[(n50_torque_est_h + 31i32) as usize] as i8) as i32)
-                    * (n49_sin12_theta_est_b as i32))) >> 1));
+                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 1i32) as usize] as i8)
+                    as i32) * (n39_sin6_theta_est_b as i32)))
+                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 2i32) as usize] as i8)
+                    as i32) * (n44_cos12_theta_est_b as i32)))
+                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 3i32) as usize] as i8)
+                    as i32) * (n49_sin12_theta_est_b as i32))) >> 1));
+        let n50_torque_est_c1: i32 = ((((TABLES
+            .TAB_TORQUE_MEAN[(n50_torque_est_n + 6i32) as usize] as i16) as i32)
+            * 65536i32)
+            + (((((((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 24i32) as usize] as i8)
+                as i32) * (n38_cos6_theta_est_b as i32))
+                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 25i32) as usize] as i8)
+                    as i32) * (n39_sin6_theta_est_b as i32)))
+                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 26i32) as usize] as i8)
+                    as i32) * (n44_cos12_theta_est_b as i32)))
+                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 27i32) as usize] as i8)
+                    as i32) * (n49_sin12_theta_est_b as i32))) >> 1));
+        let n50_torque_est_c2: i32 = ((((TABLES
+            .TAB_TORQUE_MEAN[(n50_torque_est_n + 1i32) as usize] as i16) as i32)
+            * 65536i32)
+            + (((((((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 4i32) as usize] as i8)
+                as i32) * (n38_cos6_theta_est_b as i32))
+                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 5i32) as usize] as i8)
+                    as i32) * (n39_sin6_theta_est_b as i32)))
+                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 6i32) as usize] as i8)
+                    as i32) * (n44_cos12_theta_est_b as i32)))
+                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 7i32) as usize] as i8)
+                    as i32) * (n49_sin12_theta_est_b as i32))) >> 1));
+        let n50_torque_est_c3: i32 = ((((TABLES
+            .TAB_TORQUE_MEAN[(n50_torque_est_n + 7i32) as usize] as i16) as i32)
+            * 65536i32)
+            + (((((((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 28i32) as usize] as i8)
+                as i32) * (n38_cos6_theta_est_b as i32))
+                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 29i32) as usize] as i8)
+                    as i32) * (n39_sin6_theta_est_b as i32)))
+                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 30i32) as usize] as i8)
+                    as i32) * (n44_cos12_theta_est_b as i32)))
+                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 31i32) as usize] as i8)
+                    as i32) * (n49_sin12_theta_est_b as i32))) >> 1));
         (((((((n33_w1_0 as i64) * (n50_torque_est_c0 as i64))
             + ((n33_w1_1 as i64) * (n50_torque_est_c1 as i64)))
             + ((n33_u1_0 as i64) * (n50_torque_est_c2 as i64)))
@@ -999,78 +922,90 @@ pub mod pm270 {
     /// interp iq_ff: A as Q10.21, range [-2.268750e1, 6.705000e2], |err| <= 6.120e-5
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n76_iq_ff(f: &Frame1) -> i32 {
-        let n58_i: i32 = f.n58_i;
-        let n59_w0: i32 = f.n59_w0;
-        let n59_w1: i32 = f.n59_w1;
-        let n64_cos6_theta_cmd_b: i32 = f.n64_cos6_theta_cmd_b;
-        let n65_sin6_theta_cmd_b: i32 = f.n65_sin6_theta_cmd_b;
-        let n70_cos12_theta_cmd_b: i32 = f.n70_cos12_theta_cmd_b;
-        let n75_sin12_theta_cmd_b: i32 = f.n75_sin12_theta_cmd_b;
+    fn lookup_n76_iq_ff(f1: &Frame1) -> i32 {
+        let n58_i: i32 = f1.n58_i;
+        let n59_w0: i32 = f1.n59_w0;
+        let n59_w1: i32 = f1.n59_w1;
+        let n64_cos6_theta_cmd_b: i32 = f1.n64_cos6_theta_cmd_b;
+        let n65_sin6_theta_cmd_b: i32 = f1.n65_sin6_theta_cmd_b;
+        let n70_cos12_theta_cmd_b: i32 = f1.n70_cos12_theta_cmd_b;
+        let n75_sin12_theta_cmd_b: i32 = f1.n75_sin12_theta_cmd_b;
         let n76_iq_ff_n: i32 = n58_i;
         let n76_iq_ff_n: i32 = (n76_iq_ff_n as u32).min(8u32) as i32;
         let n76_iq_ff_h: i32 = (n76_iq_ff_n * 4i32);
-        let n76_iq_ff_c0: i32 = ((((TAB_IQ_FOR_TORQUE_MEAN[n76_iq_ff_n as usize] as i16)
-            as i32) * 65536i32)
-            + (((((((TAB_IQ_FOR_TORQUE_HARM[n76_iq_ff_h as usize] as i8) as i32)
-                * (n64_cos6_theta_cmd_b as i32))
-                + (((TAB_IQ_FOR_TORQUE_HARM[(n76_iq_ff_h + 1i32) as usize] as i8) as i32)
-                    * (n65_sin6_theta_cmd_b as i32)))
-                + (((TAB_IQ_FOR_TORQUE_HARM[(n76_iq_ff_h + 2i32) as usize] as i8) as i32)
-                    * (n70_cos12_theta_cmd_b as i32)))
-                + (((TAB_IQ_FOR_TORQUE_HARM[(n76_iq_ff_h + 3i32) as usize] as i8) as i32)
-                    * (n75_sin12_theta_cmd_b as i32))) >> 1));
-        let n76_iq_ff_c1: i32 = ((((TAB_IQ_FOR_TORQUE_MEAN[(n76_iq_ff_n + 1i32) as usize]
+        let n76_iq_ff_c0: i32 = ((((TABLES.TAB_IQ_FOR_TORQUE_MEAN[n76_iq_ff_n as usize]
             as i16) as i32) * 65536i32)
-            + (((((((TAB_IQ_FOR_TORQUE_HARM[(n76_iq_ff_h + 4i32) as usize] as i8) as i32)
+            + (((((((TABLES.TAB_IQ_FOR_TORQUE_HARM[n76_iq_ff_h as usize] as i8) as i32)
                 * (n64_cos6_theta_cmd_b as i32))
-                + (((TAB_IQ_FOR_TORQUE_HARM[(n76_iq_ff_h + 5i32) as usize] as i8) as i32)
-                    * (n65_sin6_theta_cmd_b as i32)))
-                + (((TAB_IQ_FOR_TORQUE_HARM[(n76_iq_ff_h + 6i32) as usize] as i8) as i32)
-                    * (n70_cos12_theta_cmd_b as i32)))
-                + (((TAB_IQ_FOR_TORQUE_HARM[(n76_iq_ff_h + 7i32) as usize] as i8) as i32)
-                    * (n75_sin12_theta_cmd_b as i32))) >> 1));
+                + (((TABLES.TAB_IQ_FOR_TORQUE_HARM[(n76_iq_ff_h + 1i32) as usize] as i8)
+                    as i32) * (n65_sin6_theta_cmd_b as i32)))
+                + (((TABLES.TAB_IQ_FOR_TORQUE_HARM[(n76_iq_ff_h + 2i32) as usize] as i8)
+                    as i32) * (n70_cos12_theta_cmd_b as i32)))
+                + (((TABLES.TAB_IQ_FOR_TORQUE_HARM[(n76_iq_ff_h + 3i32) as usize] as i8)
+                    as i32) * (n75_sin12_theta_cmd_b as i32))) >> 1));
+        let n76_iq_ff_c1: i32 = ((((TABLES
+            .TAB_IQ_FOR_TORQUE_MEAN[(n76_iq_ff_n + 1i32) as usize] as i16) as i32)
+            * 65536i32)
+            + (((((((TABLES.TAB_IQ_FOR_TORQUE_HARM[(n76_iq_ff_h + 4i32) as usize] as i8)
+                as i32) * (n64_cos6_theta_cmd_b as i32))
+                + (((TABLES.TAB_IQ_FOR_TORQUE_HARM[(n76_iq_ff_h + 5i32) as usize] as i8)
+                    as i32) * (n65_sin6_theta_cmd_b as i32)))
+                + (((TABLES.TAB_IQ_FOR_TORQUE_HARM[(n76_iq_ff_h + 6i32) as usize] as i8)
+                    as i32) * (n70_cos12_theta_cmd_b as i32)))
+                + (((TABLES.TAB_IQ_FOR_TORQUE_HARM[(n76_iq_ff_h + 7i32) as usize] as i8)
+                    as i32) * (n75_sin12_theta_cmd_b as i32))) >> 1));
         (((((n59_w0 as i64) * (n76_iq_ff_c0 as i64))
             + ((n59_w1 as i64) * (n76_iq_ff_c1 as i64))) >> 24) as i32)
     }
     /// interp g_dd: V/A as Q6.25, range [1.733398e1, 4.430078e1], |err| <= 8.079e-5
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n116_g_dd(f: &Frame2) -> i32 {
-        let n93_i: i32 = f.n93_i;
-        let n94_w0: i32 = f.n94_w0;
-        let n94_w1: i32 = f.n94_w1;
-        let n99_cos6_theta_v_b: i32 = f.n99_cos6_theta_v_b;
-        let n100_sin6_theta_v_b: i32 = f.n100_sin6_theta_v_b;
-        let n105_cos12_theta_v_b: i32 = f.n105_cos12_theta_v_b;
-        let n110_sin12_theta_v_b: i32 = f.n110_sin12_theta_v_b;
-        let n115_cos18_theta_v_b: i32 = f.n115_cos18_theta_v_b;
+    fn lookup_n116_g_dd(f2: &Frame2) -> i32 {
+        let n93_i: i32 = f2.n93_i;
+        let n94_w0: i32 = f2.n94_w0;
+        let n94_w1: i32 = f2.n94_w1;
+        let n99_cos6_theta_v_b: i32 = f2.n99_cos6_theta_v_b;
+        let n100_sin6_theta_v_b: i32 = f2.n100_sin6_theta_v_b;
+        let n105_cos12_theta_v_b: i32 = f2.n105_cos12_theta_v_b;
+        let n110_sin12_theta_v_b: i32 = f2.n110_sin12_theta_v_b;
+        let n115_cos18_theta_v_b: i32 = f2.n115_cos18_theta_v_b;
         let n116_g_dd_n: i32 = n93_i;
         let n116_g_dd_n: i32 = (n116_g_dd_n as u32).min(4u32) as i32;
         let n116_g_dd_h: i32 = (n116_g_dd_n * 5i32);
-        let n116_g_dd_c0: i32 = ((((TAB_LINC_DD_PER_TS_AT_ID_0_MEAN[n116_g_dd_n as usize]
-            as i16) as i32) * 65536i32)
-            + ((((((((TAB_LINC_DD_PER_TS_AT_ID_0_HARM[n116_g_dd_h as usize] as i8)
+        let n116_g_dd_c0: i32 = ((((TABLES
+            .TAB_LINC_DD_PER_TS_AT_ID_0_MEAN[n116_g_dd_n as usize] as i16) as i32)
+            * 65536i32)
+            + ((((((((TABLES.TAB_LINC_DD_PER_TS_AT_ID_0_HARM[n116_g_dd_h as usize] as i8)
                 as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 1i32) as usize]
+                + (((TABLES
+                    .TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 1i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 2i32) as usize]
+                + (((TABLES
+                    .TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 2i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 3i32) as usize]
+                + (((TABLES
+                    .TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 3i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 4i32) as usize]
+                + (((TABLES
+                    .TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 4i32) as usize]
                     as i8) as i32) * (n115_cos18_theta_v_b as i32))) >> 1));
-        let n116_g_dd_c1: i32 = ((((TAB_LINC_DD_PER_TS_AT_ID_0_MEAN[(n116_g_dd_n + 1i32)
-            as usize] as i16) as i32) * 65536i32)
-            + ((((((((TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 5i32) as usize]
-                as i8) as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 6i32) as usize]
+        let n116_g_dd_c1: i32 = ((((TABLES
+            .TAB_LINC_DD_PER_TS_AT_ID_0_MEAN[(n116_g_dd_n + 1i32) as usize] as i16)
+            as i32) * 65536i32)
+            + ((((((((TABLES
+                .TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 5i32) as usize] as i8)
+                as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TABLES
+                    .TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 6i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 7i32) as usize]
+                + (((TABLES
+                    .TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 7i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 8i32) as usize]
+                + (((TABLES
+                    .TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 8i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 9i32) as usize]
+                + (((TABLES
+                    .TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 9i32) as usize]
                     as i8) as i32) * (n115_cos18_theta_v_b as i32))) >> 1));
         (((((n94_w0 as i64) * (n116_g_dd_c0 as i64))
             + ((n94_w1 as i64) * (n116_g_dd_c1 as i64))) >> 24) as i32)
@@ -1078,41 +1013,52 @@ pub mod pm270 {
     /// interp g_dq: V/A as Q4.27, range [-5.244873e0, 1.486841e1], |err| <= 6.965e-5
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n117_g_dq(f: &Frame2) -> i32 {
-        let n93_i: i32 = f.n93_i;
-        let n94_w0: i32 = f.n94_w0;
-        let n94_w1: i32 = f.n94_w1;
-        let n99_cos6_theta_v_b: i32 = f.n99_cos6_theta_v_b;
-        let n100_sin6_theta_v_b: i32 = f.n100_sin6_theta_v_b;
-        let n105_cos12_theta_v_b: i32 = f.n105_cos12_theta_v_b;
-        let n110_sin12_theta_v_b: i32 = f.n110_sin12_theta_v_b;
-        let n115_cos18_theta_v_b: i32 = f.n115_cos18_theta_v_b;
+    fn lookup_n117_g_dq(f2: &Frame2) -> i32 {
+        let n93_i: i32 = f2.n93_i;
+        let n94_w0: i32 = f2.n94_w0;
+        let n94_w1: i32 = f2.n94_w1;
+        let n99_cos6_theta_v_b: i32 = f2.n99_cos6_theta_v_b;
+        let n100_sin6_theta_v_b: i32 = f2.n100_sin6_theta_v_b;
+        let n105_cos12_theta_v_b: i32 = f2.n105_cos12_theta_v_b;
+        let n110_sin12_theta_v_b: i32 = f2.n110_sin12_theta_v_b;
+        let n115_cos18_theta_v_b: i32 = f2.n115_cos18_theta_v_b;
         let n117_g_dq_n: i32 = n93_i;
         let n117_g_dq_n: i32 = (n117_g_dq_n as u32).min(4u32) as i32;
         let n117_g_dq_h: i32 = (n117_g_dq_n * 5i32);
-        let n117_g_dq_c0: i32 = ((((TAB_LINC_DQ_PER_TS_AT_ID_0_MEAN[n117_g_dq_n as usize]
-            as i16) as i32) * 32768i32)
-            + (((((((((TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[n117_g_dq_h as usize] as i16)
-                as i64) * (n99_cos6_theta_v_b as i64))
-                + (((TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 1i32) as usize]
-                    as i16) as i64) * (n100_sin6_theta_v_b as i64)))
-                + (((TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 2i32) as usize]
-                    as i16) as i64) * (n105_cos12_theta_v_b as i64)))
-                + (((TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 3i32) as usize]
-                    as i16) as i64) * (n110_sin12_theta_v_b as i64)))
-                + (((TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 4i32) as usize]
-                    as i16) as i64) * (n115_cos18_theta_v_b as i64))) >> 6) as i32));
-        let n117_g_dq_c1: i32 = ((((TAB_LINC_DQ_PER_TS_AT_ID_0_MEAN[(n117_g_dq_n + 1i32)
-            as usize] as i16) as i32) * 32768i32)
-            + (((((((((TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 5i32) as usize]
+        let n117_g_dq_c0: i32 = ((((TABLES
+            .TAB_LINC_DQ_PER_TS_AT_ID_0_MEAN[n117_g_dq_n as usize] as i16) as i32)
+            * 32768i32)
+            + (((((((((TABLES.TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[n117_g_dq_h as usize]
                 as i16) as i64) * (n99_cos6_theta_v_b as i64))
-                + (((TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 6i32) as usize]
+                + (((TABLES
+                    .TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 1i32) as usize]
                     as i16) as i64) * (n100_sin6_theta_v_b as i64)))
-                + (((TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 7i32) as usize]
+                + (((TABLES
+                    .TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 2i32) as usize]
                     as i16) as i64) * (n105_cos12_theta_v_b as i64)))
-                + (((TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 8i32) as usize]
+                + (((TABLES
+                    .TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 3i32) as usize]
                     as i16) as i64) * (n110_sin12_theta_v_b as i64)))
-                + (((TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 9i32) as usize]
+                + (((TABLES
+                    .TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 4i32) as usize]
+                    as i16) as i64) * (n115_cos18_theta_v_b as i64))) >> 6) as i32));
+        let n117_g_dq_c1: i32 = ((((TABLES
+            .TAB_LINC_DQ_PER_TS_AT_ID_0_MEAN[(n117_g_dq_n + 1i32) as usize] as i16)
+            as i32) * 32768i32)
+            + (((((((((TABLES
+                .TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 5i32) as usize] as i16)
+                as i64) * (n99_cos6_theta_v_b as i64))
+                + (((TABLES
+                    .TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 6i32) as usize]
+                    as i16) as i64) * (n100_sin6_theta_v_b as i64)))
+                + (((TABLES
+                    .TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 7i32) as usize]
+                    as i16) as i64) * (n105_cos12_theta_v_b as i64)))
+                + (((TABLES
+                    .TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 8i32) as usize]
+                    as i16) as i64) * (n110_sin12_theta_v_b as i64)))
+                + (((TABLES
+                    .TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 9i32) as usize]
                     as i16) as i64) * (n115_cos18_theta_v_b as i64))) >> 6) as i32));
         (((((n94_w0 as i64) * (n117_g_dq_c0 as i64))
             + ((n94_w1 as i64) * (n117_g_dq_c1 as i64))) >> 24) as i32)
@@ -1120,41 +1066,52 @@ pub mod pm270 {
     /// interp g_qd: V/A as Q3.28, range [-6.542236e0, 6.844482e0], |err| <= 8.153e-5
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n118_g_qd(f: &Frame2) -> i32 {
-        let n93_i: i32 = f.n93_i;
-        let n94_w0: i32 = f.n94_w0;
-        let n94_w1: i32 = f.n94_w1;
-        let n99_cos6_theta_v_b: i32 = f.n99_cos6_theta_v_b;
-        let n100_sin6_theta_v_b: i32 = f.n100_sin6_theta_v_b;
-        let n105_cos12_theta_v_b: i32 = f.n105_cos12_theta_v_b;
-        let n110_sin12_theta_v_b: i32 = f.n110_sin12_theta_v_b;
-        let n115_cos18_theta_v_b: i32 = f.n115_cos18_theta_v_b;
+    fn lookup_n118_g_qd(f2: &Frame2) -> i32 {
+        let n93_i: i32 = f2.n93_i;
+        let n94_w0: i32 = f2.n94_w0;
+        let n94_w1: i32 = f2.n94_w1;
+        let n99_cos6_theta_v_b: i32 = f2.n99_cos6_theta_v_b;
+        let n100_sin6_theta_v_b: i32 = f2.n100_sin6_theta_v_b;
+        let n105_cos12_theta_v_b: i32 = f2.n105_cos12_theta_v_b;
+        let n110_sin12_theta_v_b: i32 = f2.n110_sin12_theta_v_b;
+        let n115_cos18_theta_v_b: i32 = f2.n115_cos18_theta_v_b;
         let n118_g_qd_n: i32 = n93_i;
         let n118_g_qd_n: i32 = (n118_g_qd_n as u32).min(4u32) as i32;
         let n118_g_qd_h: i32 = (n118_g_qd_n * 5i32);
-        let n118_g_qd_c0: i32 = ((((TAB_LINC_QD_PER_TS_AT_ID_0_MEAN[n118_g_qd_n as usize]
-            as i16) as i32) * 32768i32)
-            + (((((((((TAB_LINC_QD_PER_TS_AT_ID_0_HARM[n118_g_qd_h as usize] as i16)
-                as i64) * (n99_cos6_theta_v_b as i64))
-                + (((TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 1i32) as usize]
-                    as i16) as i64) * (n100_sin6_theta_v_b as i64)))
-                + (((TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 2i32) as usize]
-                    as i16) as i64) * (n105_cos12_theta_v_b as i64)))
-                + (((TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 3i32) as usize]
-                    as i16) as i64) * (n110_sin12_theta_v_b as i64)))
-                + (((TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 4i32) as usize]
-                    as i16) as i64) * (n115_cos18_theta_v_b as i64))) >> 6) as i32));
-        let n118_g_qd_c1: i32 = ((((TAB_LINC_QD_PER_TS_AT_ID_0_MEAN[(n118_g_qd_n + 1i32)
-            as usize] as i16) as i32) * 32768i32)
-            + (((((((((TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 5i32) as usize]
+        let n118_g_qd_c0: i32 = ((((TABLES
+            .TAB_LINC_QD_PER_TS_AT_ID_0_MEAN[n118_g_qd_n as usize] as i16) as i32)
+            * 32768i32)
+            + (((((((((TABLES.TAB_LINC_QD_PER_TS_AT_ID_0_HARM[n118_g_qd_h as usize]
                 as i16) as i64) * (n99_cos6_theta_v_b as i64))
-                + (((TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 6i32) as usize]
+                + (((TABLES
+                    .TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 1i32) as usize]
                     as i16) as i64) * (n100_sin6_theta_v_b as i64)))
-                + (((TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 7i32) as usize]
+                + (((TABLES
+                    .TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 2i32) as usize]
                     as i16) as i64) * (n105_cos12_theta_v_b as i64)))
-                + (((TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 8i32) as usize]
+                + (((TABLES
+                    .TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 3i32) as usize]
                     as i16) as i64) * (n110_sin12_theta_v_b as i64)))
-                + (((TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 9i32) as usize]
+                + (((TABLES
+                    .TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 4i32) as usize]
+                    as i16) as i64) * (n115_cos18_theta_v_b as i64))) >> 6) as i32));
+        let n118_g_qd_c1: i32 = ((((TABLES
+            .TAB_LINC_QD_PER_TS_AT_ID_0_MEAN[(n118_g_qd_n + 1i32) as usize] as i16)
+            as i32) * 32768i32)
+            + (((((((((TABLES
+                .TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 5i32) as usize] as i16)
+                as i64) * (n99_cos6_theta_v_b as i64))
+                + (((TABLES
+                    .TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 6i32) as usize]
+                    as i16) as i64) * (n100_sin6_theta_v_b as i64)))
+                + (((TABLES
+                    .TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 7i32) as usize]
+                    as i16) as i64) * (n105_cos12_theta_v_b as i64)))
+                + (((TABLES
+                    .TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 8i32) as usize]
+                    as i16) as i64) * (n110_sin12_theta_v_b as i64)))
+                + (((TABLES
+                    .TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 9i32) as usize]
                     as i16) as i64) * (n115_cos18_theta_v_b as i64))) >> 6) as i32));
         (((((n94_w0 as i64) * (n118_g_qd_c0 as i64))
             + ((n94_w1 as i64) * (n118_g_qd_c1 as i64))) >> 24) as i32)
@@ -1162,36 +1119,45 @@ pub mod pm270 {
     /// interp g_qq: V/A as Q8.23, range [6.703125e0, 1.584766e2], |err| <= 3.976e-4
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n119_g_qq(f: &Frame3) -> i32 {
-        let n93_i: i32 = f.n93_i;
-        let n94_w0: i32 = f.n94_w0;
-        let n94_w1: i32 = f.n94_w1;
-        let n99_cos6_theta_v_b: i32 = f.n99_cos6_theta_v_b;
-        let n100_sin6_theta_v_b: i32 = f.n100_sin6_theta_v_b;
-        let n105_cos12_theta_v_b: i32 = f.n105_cos12_theta_v_b;
-        let n110_sin12_theta_v_b: i32 = f.n110_sin12_theta_v_b;
+    fn lookup_n119_g_qq(f2: &Frame2) -> i32 {
+        let n93_i: i32 = f2.n93_i;
+        let n94_w0: i32 = f2.n94_w0;
+        let n94_w1: i32 = f2.n94_w1;
+        let n99_cos6_theta_v_b: i32 = f2.n99_cos6_theta_v_b;
+        let n100_sin6_theta_v_b: i32 = f2.n100_sin6_theta_v_b;
+        let n105_cos12_theta_v_b: i32 = f2.n105_cos12_theta_v_b;
+        let n110_sin12_theta_v_b: i32 = f2.n110_sin12_theta_v_b;
         let n119_g_qq_n: i32 = n93_i;
         let n119_g_qq_n: i32 = (n119_g_qq_n as u32).min(4u32) as i32;
         let n119_g_qq_h: i32 = (n119_g_qq_n * 4i32);
-        let n119_g_qq_c0: i32 = ((((TAB_LINC_QQ_PER_TS_AT_ID_0_MEAN[n119_g_qq_n as usize]
-            as i16) as i32) * 65536i32)
-            + (((((((TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[n119_g_qq_h as usize] as i8) as i32)
-                * (n99_cos6_theta_v_b as i32))
-                + (((TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[(n119_g_qq_h + 1i32) as usize]
+        let n119_g_qq_c0: i32 = ((((TABLES
+            .TAB_LINC_QQ_PER_TS_AT_ID_0_MEAN[n119_g_qq_n as usize] as i16) as i32)
+            * 65536i32)
+            + (((((((TABLES.TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[n119_g_qq_h as usize] as i8)
+                as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TABLES
+                    .TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[(n119_g_qq_h + 1i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[(n119_g_qq_h + 2i32) as usize]
+                + (((TABLES
+                    .TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[(n119_g_qq_h + 2i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[(n119_g_qq_h + 3i32) as usize]
+                + (((TABLES
+                    .TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[(n119_g_qq_h + 3i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32))) >> 3));
-        let n119_g_qq_c1: i32 = ((((TAB_LINC_QQ_PER_TS_AT_ID_0_MEAN[(n119_g_qq_n + 1i32)
-            as usize] as i16) as i32) * 65536i32)
-            + (((((((TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[(n119_g_qq_h + 4i32) as usize]
-                as i8) as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[(n119_g_qq_h + 5i32) as usize]
+        let n119_g_qq_c1: i32 = ((((TABLES
+            .TAB_LINC_QQ_PER_TS_AT_ID_0_MEAN[(n119_g_qq_n + 1i32) as usize] as i16)
+            as i32) * 65536i32)
+            + (((((((TABLES
+                .TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[(n119_g_qq_h + 4i32) as usize] as i8)
+                as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TABLES
+                    .TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[(n119_g_qq_h + 5i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[(n119_g_qq_h + 6i32) as usize]
+                + (((TABLES
+                    .TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[(n119_g_qq_h + 6i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[(n119_g_qq_h + 7i32) as usize]
+                + (((TABLES
+                    .TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[(n119_g_qq_h + 7i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32))) >> 3));
         (((((n94_w0 as i64) * (n119_g_qq_c0 as i64))
             + ((n94_w1 as i64) * (n119_g_qq_c1 as i64))) >> 24) as i32)
@@ -1199,143 +1165,149 @@ pub mod pm270 {
     /// interp ke_d_ref: Vs as Q0.31, range [-5.135498e-1, 1.367188e-2], |err| <= 1.282e-6
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n120_ke_d_ref(f: &Frame3) -> i32 {
-        let n93_i: i32 = f.n93_i;
-        let n94_w0: i32 = f.n94_w0;
-        let n94_w1: i32 = f.n94_w1;
-        let n99_cos6_theta_v_b: i32 = f.n99_cos6_theta_v_b;
-        let n100_sin6_theta_v_b: i32 = f.n100_sin6_theta_v_b;
-        let n105_cos12_theta_v_b: i32 = f.n105_cos12_theta_v_b;
-        let n110_sin12_theta_v_b: i32 = f.n110_sin12_theta_v_b;
+    fn lookup_n120_ke_d_ref(f2: &Frame2) -> i32 {
+        let n93_i: i32 = f2.n93_i;
+        let n94_w0: i32 = f2.n94_w0;
+        let n94_w1: i32 = f2.n94_w1;
+        let n99_cos6_theta_v_b: i32 = f2.n99_cos6_theta_v_b;
+        let n100_sin6_theta_v_b: i32 = f2.n100_sin6_theta_v_b;
+        let n105_cos12_theta_v_b: i32 = f2.n105_cos12_theta_v_b;
+        let n110_sin12_theta_v_b: i32 = f2.n110_sin12_theta_v_b;
         let n120_ke_d_ref_n: i32 = n93_i;
         let n120_ke_d_ref_n: i32 = (n120_ke_d_ref_n as u32).min(4u32) as i32;
         let n120_ke_d_ref_h: i32 = (n120_ke_d_ref_n * 4i32);
-        let n120_ke_d_ref_c0: i32 = ((((TAB_KE_D_AT_ID_0_MEAN[n120_ke_d_ref_n as usize]
-            as i16) as i32) * 32768i32)
-            + (((((((TAB_KE_D_AT_ID_0_HARM[n120_ke_d_ref_h as usize] as i8) as i32)
-                * (n99_cos6_theta_v_b as i32))
-                + (((TAB_KE_D_AT_ID_0_HARM[(n120_ke_d_ref_h + 1i32) as usize] as i8)
-                    as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_KE_D_AT_ID_0_HARM[(n120_ke_d_ref_h + 2i32) as usize] as i8)
-                    as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_KE_D_AT_ID_0_HARM[(n120_ke_d_ref_h + 3i32) as usize] as i8)
-                    as i32) * (n110_sin12_theta_v_b as i32))) >> 1));
-        let n120_ke_d_ref_c1: i32 = ((((TAB_KE_D_AT_ID_0_MEAN[(n120_ke_d_ref_n + 1i32)
-            as usize] as i16) as i32) * 32768i32)
-            + (((((((TAB_KE_D_AT_ID_0_HARM[(n120_ke_d_ref_h + 4i32) as usize] as i8)
+        let n120_ke_d_ref_c0: i32 = ((((TABLES
+            .TAB_KE_D_AT_ID_0_MEAN[n120_ke_d_ref_n as usize] as i16) as i32) * 32768i32)
+            + (((((((TABLES.TAB_KE_D_AT_ID_0_HARM[n120_ke_d_ref_h as usize] as i8)
                 as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TAB_KE_D_AT_ID_0_HARM[(n120_ke_d_ref_h + 5i32) as usize] as i8)
-                    as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_KE_D_AT_ID_0_HARM[(n120_ke_d_ref_h + 6i32) as usize] as i8)
-                    as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_KE_D_AT_ID_0_HARM[(n120_ke_d_ref_h + 7i32) as usize] as i8)
-                    as i32) * (n110_sin12_theta_v_b as i32))) >> 1));
+                + (((TABLES.TAB_KE_D_AT_ID_0_HARM[(n120_ke_d_ref_h + 1i32) as usize]
+                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_KE_D_AT_ID_0_HARM[(n120_ke_d_ref_h + 2i32) as usize]
+                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_KE_D_AT_ID_0_HARM[(n120_ke_d_ref_h + 3i32) as usize]
+                    as i8) as i32) * (n110_sin12_theta_v_b as i32))) >> 1));
+        let n120_ke_d_ref_c1: i32 = ((((TABLES
+            .TAB_KE_D_AT_ID_0_MEAN[(n120_ke_d_ref_n + 1i32) as usize] as i16) as i32)
+            * 32768i32)
+            + (((((((TABLES.TAB_KE_D_AT_ID_0_HARM[(n120_ke_d_ref_h + 4i32) as usize]
+                as i8) as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TABLES.TAB_KE_D_AT_ID_0_HARM[(n120_ke_d_ref_h + 5i32) as usize]
+                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_KE_D_AT_ID_0_HARM[(n120_ke_d_ref_h + 6i32) as usize]
+                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_KE_D_AT_ID_0_HARM[(n120_ke_d_ref_h + 7i32) as usize]
+                    as i8) as i32) * (n110_sin12_theta_v_b as i32))) >> 1));
         (((((n94_w0 as i64) * (n120_ke_d_ref_c0 as i64))
             + ((n94_w1 as i64) * (n120_ke_d_ref_c1 as i64))) >> 24) as i32)
     }
     /// interp ke_q_ref: Vs as Q-2.33, range [1.146317e-1, 2.090073e-1], |err| <= 4.565e-7
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n121_ke_q_ref(f: &Frame3) -> i32 {
-        let n93_i: i32 = f.n93_i;
-        let n94_w0: i32 = f.n94_w0;
-        let n94_w1: i32 = f.n94_w1;
-        let n99_cos6_theta_v_b: i32 = f.n99_cos6_theta_v_b;
-        let n100_sin6_theta_v_b: i32 = f.n100_sin6_theta_v_b;
-        let n105_cos12_theta_v_b: i32 = f.n105_cos12_theta_v_b;
-        let n110_sin12_theta_v_b: i32 = f.n110_sin12_theta_v_b;
+    fn lookup_n121_ke_q_ref(f2: &Frame2) -> i32 {
+        let n93_i: i32 = f2.n93_i;
+        let n94_w0: i32 = f2.n94_w0;
+        let n94_w1: i32 = f2.n94_w1;
+        let n99_cos6_theta_v_b: i32 = f2.n99_cos6_theta_v_b;
+        let n100_sin6_theta_v_b: i32 = f2.n100_sin6_theta_v_b;
+        let n105_cos12_theta_v_b: i32 = f2.n105_cos12_theta_v_b;
+        let n110_sin12_theta_v_b: i32 = f2.n110_sin12_theta_v_b;
         let n121_ke_q_ref_n: i32 = n93_i;
         let n121_ke_q_ref_n: i32 = (n121_ke_q_ref_n as u32).min(4u32) as i32;
         let n121_ke_q_ref_h: i32 = (n121_ke_q_ref_n * 4i32);
-        let n121_ke_q_ref_c0: i32 = ((((TAB_KE_Q_AT_ID_0_MEAN[n121_ke_q_ref_n as usize]
-            as i16) as i32) * 65536i32)
-            + ((((((TAB_KE_Q_AT_ID_0_HARM[n121_ke_q_ref_h as usize] as i8) as i32)
+        let n121_ke_q_ref_c0: i32 = ((((TABLES
+            .TAB_KE_Q_AT_ID_0_MEAN[n121_ke_q_ref_n as usize] as i16) as i32) * 65536i32)
+            + ((((((TABLES.TAB_KE_Q_AT_ID_0_HARM[n121_ke_q_ref_h as usize] as i8) as i32)
                 * (n99_cos6_theta_v_b as i32))
-                + (((TAB_KE_Q_AT_ID_0_HARM[(n121_ke_q_ref_h + 1i32) as usize] as i8)
-                    as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_KE_Q_AT_ID_0_HARM[(n121_ke_q_ref_h + 2i32) as usize] as i8)
-                    as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_KE_Q_AT_ID_0_HARM[(n121_ke_q_ref_h + 3i32) as usize] as i8)
-                    as i32) * (n110_sin12_theta_v_b as i32))));
-        let n121_ke_q_ref_c1: i32 = ((((TAB_KE_Q_AT_ID_0_MEAN[(n121_ke_q_ref_n + 1i32)
-            as usize] as i16) as i32) * 65536i32)
-            + ((((((TAB_KE_Q_AT_ID_0_HARM[(n121_ke_q_ref_h + 4i32) as usize] as i8)
-                as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TAB_KE_Q_AT_ID_0_HARM[(n121_ke_q_ref_h + 5i32) as usize] as i8)
-                    as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_KE_Q_AT_ID_0_HARM[(n121_ke_q_ref_h + 6i32) as usize] as i8)
-                    as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_KE_Q_AT_ID_0_HARM[(n121_ke_q_ref_h + 7i32) as usize] as i8)
-                    as i32) * (n110_sin12_theta_v_b as i32))));
+                + (((TABLES.TAB_KE_Q_AT_ID_0_HARM[(n121_ke_q_ref_h + 1i32) as usize]
+                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_KE_Q_AT_ID_0_HARM[(n121_ke_q_ref_h + 2i32) as usize]
+                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_KE_Q_AT_ID_0_HARM[(n121_ke_q_ref_h + 3i32) as usize]
+                    as i8) as i32) * (n110_sin12_theta_v_b as i32))));
+        let n121_ke_q_ref_c1: i32 = ((((TABLES
+            .TAB_KE_Q_AT_ID_0_MEAN[(n121_ke_q_ref_n + 1i32) as usize] as i16) as i32)
+            * 65536i32)
+            + ((((((TABLES.TAB_KE_Q_AT_ID_0_HARM[(n121_ke_q_ref_h + 4i32) as usize]
+                as i8) as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TABLES.TAB_KE_Q_AT_ID_0_HARM[(n121_ke_q_ref_h + 5i32) as usize]
+                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_KE_Q_AT_ID_0_HARM[(n121_ke_q_ref_h + 6i32) as usize]
+                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_KE_Q_AT_ID_0_HARM[(n121_ke_q_ref_h + 7i32) as usize]
+                    as i8) as i32) * (n110_sin12_theta_v_b as i32))));
         (((((n94_w0 as i64) * (n121_ke_q_ref_c0 as i64))
             + ((n94_w1 as i64) * (n121_ke_q_ref_c1 as i64))) >> 24) as i32)
     }
     /// interp ts_gamma_dd: A/V as Q-4.35, range [2.218628e-2, 5.916405e-2], |err| <= 1.703e-8
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n206_ts_gamma_dd(f: &Frame4) -> i32 {
-        let n31_i: i32 = f.n31_i;
-        let n32_i: i32 = f.n32_i;
-        let n33_u1_0: i32 = f.n33_u1_0;
-        let n33_w1_0: i32 = f.n33_w1_0;
-        let n33_u1_1: i32 = f.n33_u1_1;
-        let n33_w1_1: i32 = f.n33_w1_1;
-        let n99_cos6_theta_v_b: i32 = f.n99_cos6_theta_v_b;
-        let n100_sin6_theta_v_b: i32 = f.n100_sin6_theta_v_b;
-        let n105_cos12_theta_v_b: i32 = f.n105_cos12_theta_v_b;
-        let n110_sin12_theta_v_b: i32 = f.n110_sin12_theta_v_b;
-        let n115_cos18_theta_v_b: i32 = f.n115_cos18_theta_v_b;
+    fn lookup_n206_ts_gamma_dd(f0: &Frame0, f2: &Frame2) -> i32 {
+        let n31_i: i32 = f0.n31_i;
+        let n32_i: i32 = f0.n32_i;
+        let n33_u1_0: i32 = f0.n33_u1_0;
+        let n33_w1_0: i32 = f0.n33_w1_0;
+        let n33_u1_1: i32 = f0.n33_u1_1;
+        let n33_w1_1: i32 = f0.n33_w1_1;
+        let n99_cos6_theta_v_b: i32 = f2.n99_cos6_theta_v_b;
+        let n100_sin6_theta_v_b: i32 = f2.n100_sin6_theta_v_b;
+        let n105_cos12_theta_v_b: i32 = f2.n105_cos12_theta_v_b;
+        let n110_sin12_theta_v_b: i32 = f2.n110_sin12_theta_v_b;
+        let n115_cos18_theta_v_b: i32 = f2.n115_cos18_theta_v_b;
         let n206_ts_gamma_dd_n: i32 = ((n31_i * 6i32) + n32_i);
         let n206_ts_gamma_dd_n: i32 = (n206_ts_gamma_dd_n as u32).min(28u32) as i32;
         let n206_ts_gamma_dd_h: i32 = (n206_ts_gamma_dd_n * 5i32);
-        let n206_ts_gamma_dd_c0: i32 = ((((TAB_TS_GAMMA_DD_MEAN[n206_ts_gamma_dd_n
-            as usize] as i16) as i32) * 65536i32)
-            + (((((((TAB_TS_GAMMA_DD_HARM[n206_ts_gamma_dd_h as usize] as i8) as i32)
-                * (n99_cos6_theta_v_b as i32))
-                + (((TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 1i32) as usize] as i8)
-                    as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 2i32) as usize] as i8)
-                    as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 3i32) as usize] as i8)
-                    as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 4i32) as usize] as i8)
-                    as i32) * (n115_cos18_theta_v_b as i32))));
-        let n206_ts_gamma_dd_c1: i32 = ((((TAB_TS_GAMMA_DD_MEAN[(n206_ts_gamma_dd_n
-            + 6i32) as usize] as i16) as i32) * 65536i32)
-            + (((((((TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 30i32) as usize] as i8)
+        let n206_ts_gamma_dd_c0: i32 = ((((TABLES
+            .TAB_TS_GAMMA_DD_MEAN[n206_ts_gamma_dd_n as usize] as i16) as i32)
+            * 65536i32)
+            + (((((((TABLES.TAB_TS_GAMMA_DD_HARM[n206_ts_gamma_dd_h as usize] as i8)
                 as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 31i32) as usize] as i8)
-                    as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 32i32) as usize] as i8)
-                    as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 33i32) as usize] as i8)
-                    as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 34i32) as usize] as i8)
-                    as i32) * (n115_cos18_theta_v_b as i32))));
-        let n206_ts_gamma_dd_c2: i32 = ((((TAB_TS_GAMMA_DD_MEAN[(n206_ts_gamma_dd_n
-            + 1i32) as usize] as i16) as i32) * 65536i32)
-            + (((((((TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 5i32) as usize] as i8)
-                as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 6i32) as usize] as i8)
-                    as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 7i32) as usize] as i8)
-                    as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 8i32) as usize] as i8)
-                    as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 9i32) as usize] as i8)
-                    as i32) * (n115_cos18_theta_v_b as i32))));
-        let n206_ts_gamma_dd_c3: i32 = ((((TAB_TS_GAMMA_DD_MEAN[(n206_ts_gamma_dd_n
-            + 7i32) as usize] as i16) as i32) * 65536i32)
-            + (((((((TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 35i32) as usize] as i8)
-                as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 36i32) as usize] as i8)
-                    as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 37i32) as usize] as i8)
-                    as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 38i32) as usize] as i8)
-                    as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 39i32) as usize] as i8)
-                    as i32) * (n115_cos18_theta_v_b as i32))));
+                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 1i32) as usize]
+                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 2i32) as usize]
+                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 3i32) as usize]
+                    as i8) as i32) * (n110_sin12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 4i32) as usize]
+                    as i8) as i32) * (n115_cos18_theta_v_b as i32))));
+        let n206_ts_gamma_dd_c1: i32 = ((((TABLES
+            .TAB_TS_GAMMA_DD_MEAN[(n206_ts_gamma_dd_n + 6i32) as usize] as i16) as i32)
+            * 65536i32)
+            + (((((((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 30i32) as usize]
+                as i8) as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 31i32) as usize]
+                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 32i32) as usize]
+                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 33i32) as usize]
+                    as i8) as i32) * (n110_sin12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 34i32) as usize]
+                    as i8) as i32) * (n115_cos18_theta_v_b as i32))));
+        let n206_ts_gamma_dd_c2: i32 = ((((TABLES
+            .TAB_TS_GAMMA_DD_MEAN[(n206_ts_gamma_dd_n + 1i32) as usize] as i16) as i32)
+            * 65536i32)
+            + (((((((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 5i32) as usize]
+                as i8) as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 6i32) as usize]
+                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 7i32) as usize]
+                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 8i32) as usize]
+                    as i8) as i32) * (n110_sin12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 9i32) as usize]
+                    as i8) as i32) * (n115_cos18_theta_v_b as i32))));
+        let n206_ts_gamma_dd_c3: i32 = ((((TABLES
+            .TAB_TS_GAMMA_DD_MEAN[(n206_ts_gamma_dd_n + 7i32) as usize] as i16) as i32)
+            * 65536i32)
+            + (((((((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 35i32) as usize]
+                as i8) as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 36i32) as usize]
+                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 37i32) as usize]
+                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 38i32) as usize]
+                    as i8) as i32) * (n110_sin12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 39i32) as usize]
+                    as i8) as i32) * (n115_cos18_theta_v_b as i32))));
         (((((((n33_w1_0 as i64) * (n206_ts_gamma_dd_c0 as i64))
             + ((n33_w1_1 as i64) * (n206_ts_gamma_dd_c1 as i64)))
             + ((n33_u1_0 as i64) * (n206_ts_gamma_dd_c2 as i64)))
@@ -1344,69 +1316,73 @@ pub mod pm270 {
     /// interp ts_gamma_dq: A/V as Q-5.36, range [-2.849388e-2, 2.787685e-2], |err| <= 1.604e-8
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n207_ts_gamma_dq(f: &Frame4) -> i32 {
-        let n31_i: i32 = f.n31_i;
-        let n32_i: i32 = f.n32_i;
-        let n33_u1_0: i32 = f.n33_u1_0;
-        let n33_w1_0: i32 = f.n33_w1_0;
-        let n33_u1_1: i32 = f.n33_u1_1;
-        let n33_w1_1: i32 = f.n33_w1_1;
-        let n99_cos6_theta_v_b: i32 = f.n99_cos6_theta_v_b;
-        let n100_sin6_theta_v_b: i32 = f.n100_sin6_theta_v_b;
-        let n105_cos12_theta_v_b: i32 = f.n105_cos12_theta_v_b;
-        let n110_sin12_theta_v_b: i32 = f.n110_sin12_theta_v_b;
-        let n115_cos18_theta_v_b: i32 = f.n115_cos18_theta_v_b;
+    fn lookup_n207_ts_gamma_dq(f0: &Frame0, f2: &Frame2) -> i32 {
+        let n31_i: i32 = f0.n31_i;
+        let n32_i: i32 = f0.n32_i;
+        let n33_u1_0: i32 = f0.n33_u1_0;
+        let n33_w1_0: i32 = f0.n33_w1_0;
+        let n33_u1_1: i32 = f0.n33_u1_1;
+        let n33_w1_1: i32 = f0.n33_w1_1;
+        let n99_cos6_theta_v_b: i32 = f2.n99_cos6_theta_v_b;
+        let n100_sin6_theta_v_b: i32 = f2.n100_sin6_theta_v_b;
+        let n105_cos12_theta_v_b: i32 = f2.n105_cos12_theta_v_b;
+        let n110_sin12_theta_v_b: i32 = f2.n110_sin12_theta_v_b;
+        let n115_cos18_theta_v_b: i32 = f2.n115_cos18_theta_v_b;
         let n207_ts_gamma_dq_n: i32 = ((n31_i * 6i32) + n32_i);
         let n207_ts_gamma_dq_n: i32 = (n207_ts_gamma_dq_n as u32).min(28u32) as i32;
         let n207_ts_gamma_dq_h: i32 = (n207_ts_gamma_dq_n * 5i32);
-        let n207_ts_gamma_dq_c0: i32 = ((((TAB_TS_GAMMA_DQ_MEAN[n207_ts_gamma_dq_n
-            as usize] as i16) as i32) * 32768i32)
-            + (((((((TAB_TS_GAMMA_DQ_HARM[n207_ts_gamma_dq_h as usize] as i8) as i32)
-                * (n99_cos6_theta_v_b as i32))
-                + (((TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 1i32) as usize] as i8)
-                    as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 2i32) as usize] as i8)
-                    as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 3i32) as usize] as i8)
-                    as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 4i32) as usize] as i8)
-                    as i32) * (n115_cos18_theta_v_b as i32))));
-        let n207_ts_gamma_dq_c1: i32 = ((((TAB_TS_GAMMA_DQ_MEAN[(n207_ts_gamma_dq_n
-            + 6i32) as usize] as i16) as i32) * 32768i32)
-            + (((((((TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 30i32) as usize] as i8)
+        let n207_ts_gamma_dq_c0: i32 = ((((TABLES
+            .TAB_TS_GAMMA_DQ_MEAN[n207_ts_gamma_dq_n as usize] as i16) as i32)
+            * 32768i32)
+            + (((((((TABLES.TAB_TS_GAMMA_DQ_HARM[n207_ts_gamma_dq_h as usize] as i8)
                 as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 31i32) as usize] as i8)
-                    as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 32i32) as usize] as i8)
-                    as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 33i32) as usize] as i8)
-                    as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 34i32) as usize] as i8)
-                    as i32) * (n115_cos18_theta_v_b as i32))));
-        let n207_ts_gamma_dq_c2: i32 = ((((TAB_TS_GAMMA_DQ_MEAN[(n207_ts_gamma_dq_n
-            + 1i32) as usize] as i16) as i32) * 32768i32)
-            + (((((((TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 5i32) as usize] as i8)
-                as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 6i32) as usize] as i8)
-                    as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 7i32) as usize] as i8)
-                    as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 8i32) as usize] as i8)
-                    as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 9i32) as usize] as i8)
-                    as i32) * (n115_cos18_theta_v_b as i32))));
-        let n207_ts_gamma_dq_c3: i32 = ((((TAB_TS_GAMMA_DQ_MEAN[(n207_ts_gamma_dq_n
-            + 7i32) as usize] as i16) as i32) * 32768i32)
-            + (((((((TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 35i32) as usize] as i8)
-                as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 36i32) as usize] as i8)
-                    as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 37i32) as usize] as i8)
-                    as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 38i32) as usize] as i8)
-                    as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 39i32) as usize] as i8)
-                    as i32) * (n115_cos18_theta_v_b as i32))));
+                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 1i32) as usize]
+                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 2i32) as usize]
+                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 3i32) as usize]
+                    as i8) as i32) * (n110_sin12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 4i32) as usize]
+                    as i8) as i32) * (n115_cos18_theta_v_b as i32))));
+        let n207_ts_gamma_dq_c1: i32 = ((((TABLES
+            .TAB_TS_GAMMA_DQ_MEAN[(n207_ts_gamma_dq_n + 6i32) as usize] as i16) as i32)
+            * 32768i32)
+            + (((((((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 30i32) as usize]
+                as i8) as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 31i32) as usize]
+                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 32i32) as usize]
+                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 33i32) as usize]
+                    as i8) as i32) * (n110_sin12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 34i32) as usize]
+                    as i8) as i32) * (n115_cos18_theta_v_b as i32))));
+        let n207_ts_gamma_dq_c2: i32 = ((((TABLES
+            .TAB_TS_GAMMA_DQ_MEAN[(n207_ts_gamma_dq_n + 1i32) as usize] as i16) as i32)
+            * 32768i32)
+            + (((((((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 5i32) as usize]
+                as i8) as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 6i32) as usize]
+                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 7i32) as usize]
+                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 8i32) as usize]
+                    as i8) as i32) * (n110_sin12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 9i32) as usize]
+                    as i8) as i32) * (n115_cos18_theta_v_b as i32))));
+        let n207_ts_gamma_dq_c3: i32 = ((((TABLES
+            .TAB_TS_GAMMA_DQ_MEAN[(n207_ts_gamma_dq_n + 7i32) as usize] as i16) as i32)
+            * 32768i32)
+            + (((((((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 35i32) as usize]
+                as i8) as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 36i32) as usize]
+                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 37i32) as usize]
+                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 38i32) as usize]
+                    as i8) as i32) * (n110_sin12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 39i32) as usize]
+                    as i8) as i32) * (n115_cos18_theta_v_b as i32))));
         (((((((n33_w1_0 as i64) * (n207_ts_gamma_dq_c0 as i64))
             + ((n33_w1_1 as i64) * (n207_ts_gamma_dq_c1 as i64)))
             + ((n33_u1_0 as i64) * (n207_ts_gamma_dq_c2 as i64)))
@@ -1415,69 +1391,73 @@ pub mod pm270 {
     /// interp ts_gamma_qd: A/V as Q-4.35, range [-5.584908e-2, 3.163338e-2], |err| <= 3.493e-8
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n208_ts_gamma_qd(f: &Frame4) -> i32 {
-        let n31_i: i32 = f.n31_i;
-        let n32_i: i32 = f.n32_i;
-        let n33_u1_0: i32 = f.n33_u1_0;
-        let n33_w1_0: i32 = f.n33_w1_0;
-        let n33_u1_1: i32 = f.n33_u1_1;
-        let n33_w1_1: i32 = f.n33_w1_1;
-        let n99_cos6_theta_v_b: i32 = f.n99_cos6_theta_v_b;
-        let n100_sin6_theta_v_b: i32 = f.n100_sin6_theta_v_b;
-        let n105_cos12_theta_v_b: i32 = f.n105_cos12_theta_v_b;
-        let n110_sin12_theta_v_b: i32 = f.n110_sin12_theta_v_b;
-        let n115_cos18_theta_v_b: i32 = f.n115_cos18_theta_v_b;
+    fn lookup_n208_ts_gamma_qd(f0: &Frame0, f2: &Frame2) -> i32 {
+        let n31_i: i32 = f0.n31_i;
+        let n32_i: i32 = f0.n32_i;
+        let n33_u1_0: i32 = f0.n33_u1_0;
+        let n33_w1_0: i32 = f0.n33_w1_0;
+        let n33_u1_1: i32 = f0.n33_u1_1;
+        let n33_w1_1: i32 = f0.n33_w1_1;
+        let n99_cos6_theta_v_b: i32 = f2.n99_cos6_theta_v_b;
+        let n100_sin6_theta_v_b: i32 = f2.n100_sin6_theta_v_b;
+        let n105_cos12_theta_v_b: i32 = f2.n105_cos12_theta_v_b;
+        let n110_sin12_theta_v_b: i32 = f2.n110_sin12_theta_v_b;
+        let n115_cos18_theta_v_b: i32 = f2.n115_cos18_theta_v_b;
         let n208_ts_gamma_qd_n: i32 = ((n31_i * 6i32) + n32_i);
         let n208_ts_gamma_qd_n: i32 = (n208_ts_gamma_qd_n as u32).min(28u32) as i32;
         let n208_ts_gamma_qd_h: i32 = (n208_ts_gamma_qd_n * 5i32);
-        let n208_ts_gamma_qd_c0: i32 = ((((TAB_TS_GAMMA_QD_MEAN[n208_ts_gamma_qd_n
-            as usize] as i16) as i32) * 16384i32)
-            + (((((((TAB_TS_GAMMA_QD_HARM[n208_ts_gamma_qd_h as usize] as i8) as i32)
-                * (n99_cos6_theta_v_b as i32))
-                + (((TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 1i32) as usize] as i8)
-                    as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 2i32) as usize] as i8)
-                    as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 3i32) as usize] as i8)
-                    as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 4i32) as usize] as i8)
-                    as i32) * (n115_cos18_theta_v_b as i32))));
-        let n208_ts_gamma_qd_c1: i32 = ((((TAB_TS_GAMMA_QD_MEAN[(n208_ts_gamma_qd_n
-            + 6i32) as usize] as i16) as i32) * 16384i32)
-            + (((((((TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 30i32) as usize] as i8)
+        let n208_ts_gamma_qd_c0: i32 = ((((TABLES
+            .TAB_TS_GAMMA_QD_MEAN[n208_ts_gamma_qd_n as usize] as i16) as i32)
+            * 16384i32)
+            + (((((((TABLES.TAB_TS_GAMMA_QD_HARM[n208_ts_gamma_qd_h as usize] as i8)
                 as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 31i32) as usize] as i8)
-                    as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 32i32) as usize] as i8)
-                    as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 33i32) as usize] as i8)
-                    as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 34i32) as usize] as i8)
-                    as i32) * (n115_cos18_theta_v_b as i32))));
-        let n208_ts_gamma_qd_c2: i32 = ((((TAB_TS_GAMMA_QD_MEAN[(n208_ts_gamma_qd_n
-            + 1i32) as usize] as i16) as i32) * 16384i32)
-            + (((((((TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 5i32) as usize] as i8)
-                as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 6i32) as usize] as i8)
-                    as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 7i32) as usize] as i8)
-                    as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 8i32) as usize] as i8)
-                    as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 9i32) as usize] as i8)
-                    as i32) * (n115_cos18_theta_v_b as i32))));
-        let n208_ts_gamma_qd_c3: i32 = ((((TAB_TS_GAMMA_QD_MEAN[(n208_ts_gamma_qd_n
-            + 7i32) as usize] as i16) as i32) * 16384i32)
-            + (((((((TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 35i32) as usize] as i8)
-                as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 36i32) as usize] as i8)
-                    as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 37i32) as usize] as i8)
-                    as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 38i32) as usize] as i8)
-                    as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 39i32) as usize] as i8)
-                    as i32) * (n115_cos18_theta_v_b as i32))));
+                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 1i32) as usize]
+                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 2i32) as usize]
+                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 3i32) as usize]
+                    as i8) as i32) * (n110_sin12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 4i32) as usize]
+                    as i8) as i32) * (n115_cos18_theta_v_b as i32))));
+        let n208_ts_gamma_qd_c1: i32 = ((((TABLES
+            .TAB_TS_GAMMA_QD_MEAN[(n208_ts_gamma_qd_n + 6i32) as usize] as i16) as i32)
+            * 16384i32)
+            + (((((((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 30i32) as usize]
+                as i8) as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 31i32) as usize]
+                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 32i32) as usize]
+                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 33i32) as usize]
+                    as i8) as i32) * (n110_sin12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 34i32) as usize]
+                    as i8) as i32) * (n115_cos18_theta_v_b as i32))));
+        let n208_ts_gamma_qd_c2: i32 = ((((TABLES
+            .TAB_TS_GAMMA_QD_MEAN[(n208_ts_gamma_qd_n + 1i32) as usize] as i16) as i32)
+            * 16384i32)
+            + (((((((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 5i32) as usize]
+                as i8) as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 6i32) as usize]
+                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 7i32) as usize]
+                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 8i32) as usize]
+                    as i8) as i32) * (n110_sin12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 9i32) as usize]
+                    as i8) as i32) * (n115_cos18_theta_v_b as i32))));
+        let n208_ts_gamma_qd_c3: i32 = ((((TABLES
+            .TAB_TS_GAMMA_QD_MEAN[(n208_ts_gamma_qd_n + 7i32) as usize] as i16) as i32)
+            * 16384i32)
+            + (((((((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 35i32) as usize]
+                as i8) as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 36i32) as usize]
+                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 37i32) as usize]
+                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 38i32) as usize]
+                    as i8) as i32) * (n110_sin12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 39i32) as usize]
+                    as i8) as i32) * (n115_cos18_theta_v_b as i32))));
         (((((((n33_w1_0 as i64) * (n208_ts_gamma_qd_c0 as i64))
             + ((n33_w1_1 as i64) * (n208_ts_gamma_qd_c1 as i64)))
             + ((n33_u1_0 as i64) * (n208_ts_gamma_qd_c2 as i64)))
@@ -1486,69 +1466,73 @@ pub mod pm270 {
     /// interp ts_gamma_qq: A/V as Q-2.33, range [-9.262085e-3, 2.065582e-1], |err| <= 1.321e-7
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n209_ts_gamma_qq(f: &Frame4) -> i32 {
-        let n31_i: i32 = f.n31_i;
-        let n32_i: i32 = f.n32_i;
-        let n33_u1_0: i32 = f.n33_u1_0;
-        let n33_w1_0: i32 = f.n33_w1_0;
-        let n33_u1_1: i32 = f.n33_u1_1;
-        let n33_w1_1: i32 = f.n33_w1_1;
-        let n99_cos6_theta_v_b: i32 = f.n99_cos6_theta_v_b;
-        let n100_sin6_theta_v_b: i32 = f.n100_sin6_theta_v_b;
-        let n105_cos12_theta_v_b: i32 = f.n105_cos12_theta_v_b;
-        let n110_sin12_theta_v_b: i32 = f.n110_sin12_theta_v_b;
-        let n115_cos18_theta_v_b: i32 = f.n115_cos18_theta_v_b;
+    fn lookup_n209_ts_gamma_qq(f0: &Frame0, f2: &Frame2) -> i32 {
+        let n31_i: i32 = f0.n31_i;
+        let n32_i: i32 = f0.n32_i;
+        let n33_u1_0: i32 = f0.n33_u1_0;
+        let n33_w1_0: i32 = f0.n33_w1_0;
+        let n33_u1_1: i32 = f0.n33_u1_1;
+        let n33_w1_1: i32 = f0.n33_w1_1;
+        let n99_cos6_theta_v_b: i32 = f2.n99_cos6_theta_v_b;
+        let n100_sin6_theta_v_b: i32 = f2.n100_sin6_theta_v_b;
+        let n105_cos12_theta_v_b: i32 = f2.n105_cos12_theta_v_b;
+        let n110_sin12_theta_v_b: i32 = f2.n110_sin12_theta_v_b;
+        let n115_cos18_theta_v_b: i32 = f2.n115_cos18_theta_v_b;
         let n209_ts_gamma_qq_n: i32 = ((n31_i * 6i32) + n32_i);
         let n209_ts_gamma_qq_n: i32 = (n209_ts_gamma_qq_n as u32).min(28u32) as i32;
         let n209_ts_gamma_qq_h: i32 = (n209_ts_gamma_qq_n * 5i32);
-        let n209_ts_gamma_qq_c0: i32 = ((((TAB_TS_GAMMA_QQ_MEAN[n209_ts_gamma_qq_n
-            as usize] as i16) as i32) * 32768i32)
-            + (((((((TAB_TS_GAMMA_QQ_HARM[n209_ts_gamma_qq_h as usize] as i8) as i32)
-                * (n99_cos6_theta_v_b as i32))
-                + (((TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 1i32) as usize] as i8)
-                    as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 2i32) as usize] as i8)
-                    as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 3i32) as usize] as i8)
-                    as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 4i32) as usize] as i8)
-                    as i32) * (n115_cos18_theta_v_b as i32))));
-        let n209_ts_gamma_qq_c1: i32 = ((((TAB_TS_GAMMA_QQ_MEAN[(n209_ts_gamma_qq_n
-            + 6i32) as usize] as i16) as i32) * 32768i32)
-            + (((((((TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 30i32) as usize] as i8)
+        let n209_ts_gamma_qq_c0: i32 = ((((TABLES
+            .TAB_TS_GAMMA_QQ_MEAN[n209_ts_gamma_qq_n as usize] as i16) as i32)
+            * 32768i32)
+            + (((((((TABLES.TAB_TS_GAMMA_QQ_HARM[n209_ts_gamma_qq_h as usize] as i8)
                 as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 31i32) as usize] as i8)
-                    as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 32i32) as usize] as i8)
-                    as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 33i32) as usize] as i8)
-                    as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 34i32) as usize] as i8)
-                    as i32) * (n115_cos18_theta_v_b as i32))));
-        let n209_ts_gamma_qq_c2: i32 = ((((TAB_TS_GAMMA_QQ_MEAN[(n209_ts_gamma_qq_n
-            + 1i32) as usize] as i16) as i32) * 32768i32)
-            + (((((((TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 5i32) as usize] as i8)
-                as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 6i32) as usize] as i8)
-                    as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 7i32) as usize] as i8)
-                    as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 8i32) as usize] as i8)
-                    as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 9i32) as usize] as i8)
-                    as i32) * (n115_cos18_theta_v_b as i32))));
-        let n209_ts_gamma_qq_c3: i32 = ((((TAB_TS_GAMMA_QQ_MEAN[(n209_ts_gamma_qq_n
-            + 7i32) as usize] as i16) as i32) * 32768i32)
-            + (((((((TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 35i32) as usize] as i8)
-                as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 36i32) as usize] as i8)
-                    as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 37i32) as usize] as i8)
-                    as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 38i32) as usize] as i8)
-                    as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 39i32) as usize] as i8)
-                    as i32) * (n115_cos18_theta_v_b as i32))));
+                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 1i32) as usize]
+                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 2i32) as usize]
+                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 3i32) as usize]
+                    as i8) as i32) * (n110_sin12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 4i32) as usize]
+                    as i8) as i32) * (n115_cos18_theta_v_b as i32))));
+        let n209_ts_gamma_qq_c1: i32 = ((((TABLES
+            .TAB_TS_GAMMA_QQ_MEAN[(n209_ts_gamma_qq_n + 6i32) as usize] as i16) as i32)
+            * 32768i32)
+            + (((((((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 30i32) as usize]
+                as i8) as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 31i32) as usize]
+                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 32i32) as usize]
+                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 33i32) as usize]
+                    as i8) as i32) * (n110_sin12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 34i32) as usize]
+                    as i8) as i32) * (n115_cos18_theta_v_b as i32))));
+        let n209_ts_gamma_qq_c2: i32 = ((((TABLES
+            .TAB_TS_GAMMA_QQ_MEAN[(n209_ts_gamma_qq_n + 1i32) as usize] as i16) as i32)
+            * 32768i32)
+            + (((((((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 5i32) as usize]
+                as i8) as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 6i32) as usize]
+                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 7i32) as usize]
+                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 8i32) as usize]
+                    as i8) as i32) * (n110_sin12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 9i32) as usize]
+                    as i8) as i32) * (n115_cos18_theta_v_b as i32))));
+        let n209_ts_gamma_qq_c3: i32 = ((((TABLES
+            .TAB_TS_GAMMA_QQ_MEAN[(n209_ts_gamma_qq_n + 7i32) as usize] as i16) as i32)
+            * 32768i32)
+            + (((((((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 35i32) as usize]
+                as i8) as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 36i32) as usize]
+                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 37i32) as usize]
+                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 38i32) as usize]
+                    as i8) as i32) * (n110_sin12_theta_v_b as i32)))
+                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 39i32) as usize]
+                    as i8) as i32) * (n115_cos18_theta_v_b as i32))));
         (((((((n33_w1_0 as i64) * (n209_ts_gamma_qq_c0 as i64))
             + ((n33_w1_1 as i64) * (n209_ts_gamma_qq_c1 as i64)))
             + ((n33_u1_0 as i64) * (n209_ts_gamma_qq_c2 as i64)))
@@ -1557,60 +1541,63 @@ pub mod pm270 {
     /// interp ke_d_model: Vs as Q0.31, range [-5.394745e-1, 5.862427e-2], |err| <= 2.305e-7
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n210_ke_d_model(f: &Frame5) -> i32 {
-        let n31_i: i32 = f.n31_i;
-        let n32_i: i32 = f.n32_i;
-        let n33_u1_0: i32 = f.n33_u1_0;
-        let n33_w1_0: i32 = f.n33_w1_0;
-        let n33_u1_1: i32 = f.n33_u1_1;
-        let n33_w1_1: i32 = f.n33_w1_1;
-        let n99_cos6_theta_v_b: i32 = f.n99_cos6_theta_v_b;
-        let n100_sin6_theta_v_b: i32 = f.n100_sin6_theta_v_b;
-        let n105_cos12_theta_v_b: i32 = f.n105_cos12_theta_v_b;
-        let n110_sin12_theta_v_b: i32 = f.n110_sin12_theta_v_b;
+    fn lookup_n210_ke_d_model(f0: &Frame0, f2: &Frame2) -> i32 {
+        let n31_i: i32 = f0.n31_i;
+        let n32_i: i32 = f0.n32_i;
+        let n33_u1_0: i32 = f0.n33_u1_0;
+        let n33_w1_0: i32 = f0.n33_w1_0;
+        let n33_u1_1: i32 = f0.n33_u1_1;
+        let n33_w1_1: i32 = f0.n33_w1_1;
+        let n99_cos6_theta_v_b: i32 = f2.n99_cos6_theta_v_b;
+        let n100_sin6_theta_v_b: i32 = f2.n100_sin6_theta_v_b;
+        let n105_cos12_theta_v_b: i32 = f2.n105_cos12_theta_v_b;
+        let n110_sin12_theta_v_b: i32 = f2.n110_sin12_theta_v_b;
         let n210_ke_d_model_n: i32 = ((n31_i * 6i32) + n32_i);
         let n210_ke_d_model_n: i32 = (n210_ke_d_model_n as u32).min(28u32) as i32;
         let n210_ke_d_model_h: i32 = (n210_ke_d_model_n * 4i32);
-        let n210_ke_d_model_c0: i32 = ((((TAB_KE_D_MEAN[n210_ke_d_model_n as usize]
-            as i16) as i32) * 32768i32)
-            + ((((((TAB_KE_D_HARM[n210_ke_d_model_h as usize] as i8) as i32)
+        let n210_ke_d_model_c0: i32 = ((((TABLES
+            .TAB_KE_D_MEAN[n210_ke_d_model_n as usize] as i16) as i32) * 32768i32)
+            + ((((((TABLES.TAB_KE_D_HARM[n210_ke_d_model_h as usize] as i8) as i32)
                 * (n99_cos6_theta_v_b as i32))
-                + (((TAB_KE_D_HARM[(n210_ke_d_model_h + 1i32) as usize] as i8) as i32)
-                    * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_KE_D_HARM[(n210_ke_d_model_h + 2i32) as usize] as i8) as i32)
-                    * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_KE_D_HARM[(n210_ke_d_model_h + 3i32) as usize] as i8) as i32)
-                    * (n110_sin12_theta_v_b as i32))));
-        let n210_ke_d_model_c1: i32 = ((((TAB_KE_D_MEAN[(n210_ke_d_model_n + 6i32)
-            as usize] as i16) as i32) * 32768i32)
-            + ((((((TAB_KE_D_HARM[(n210_ke_d_model_h + 24i32) as usize] as i8) as i32)
-                * (n99_cos6_theta_v_b as i32))
-                + (((TAB_KE_D_HARM[(n210_ke_d_model_h + 25i32) as usize] as i8) as i32)
-                    * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_KE_D_HARM[(n210_ke_d_model_h + 26i32) as usize] as i8) as i32)
-                    * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_KE_D_HARM[(n210_ke_d_model_h + 27i32) as usize] as i8) as i32)
-                    * (n110_sin12_theta_v_b as i32))));
-        let n210_ke_d_model_c2: i32 = ((((TAB_KE_D_MEAN[(n210_ke_d_model_n + 1i32)
-            as usize] as i16) as i32) * 32768i32)
-            + ((((((TAB_KE_D_HARM[(n210_ke_d_model_h + 4i32) as usize] as i8) as i32)
-                * (n99_cos6_theta_v_b as i32))
-                + (((TAB_KE_D_HARM[(n210_ke_d_model_h + 5i32) as usize] as i8) as i32)
-                    * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_KE_D_HARM[(n210_ke_d_model_h + 6i32) as usize] as i8) as i32)
-                    * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_KE_D_HARM[(n210_ke_d_model_h + 7i32) as usize] as i8) as i32)
-                    * (n110_sin12_theta_v_b as i32))));
-        let n210_ke_d_model_c3: i32 = ((((TAB_KE_D_MEAN[(n210_ke_d_model_n + 7i32)
-            as usize] as i16) as i32) * 32768i32)
-            + ((((((TAB_KE_D_HARM[(n210_ke_d_model_h + 28i32) as usize] as i8) as i32)
-                * (n99_cos6_theta_v_b as i32))
-                + (((TAB_KE_D_HARM[(n210_ke_d_model_h + 29i32) as usize] as i8) as i32)
-                    * (n100_sin6_theta_v_b as i32)))
-                + (((TAB_KE_D_HARM[(n210_ke_d_model_h + 30i32) as usize] as i8) as i32)
-                    * (n105_cos12_theta_v_b as i32)))
-                + (((TAB_KE_D_HARM[(n210_ke_d_model_h + 31i32) as usize] as i8) as i32)
-                    * (n110_sin12_theta_v_b as i32))));
+                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 1i32) as usize] as i8)
+                    as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 2i32) as usize] as i8)
+                    as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 3i32) as usize] as i8)
+                    as i32) * (n110_sin12_theta_v_b as i32))));
+        let n210_ke_d_model_c1: i32 = ((((TABLES
+            .TAB_KE_D_MEAN[(n210_ke_d_model_n + 6i32) as usize] as i16) as i32)
+            * 32768i32)
+            + ((((((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 24i32) as usize] as i8)
+                as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 25i32) as usize] as i8)
+                    as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 26i32) as usize] as i8)
+                    as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 27i32) as usize] as i8)
+                    as i32) * (n110_sin12_theta_v_b as i32))));
+        let n210_ke_d_model_c2: i32 = ((((TABLES
+            .TAB_KE_D_MEAN[(n210_ke_d_model_n + 1i32) as usize] as i16) as i32)
+            * 32768i32)
+            + ((((((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 4i32) as usize] as i8)
+                as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 5i32) as usize] as i8)
+                    as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 6i32) as usize] as i8)
+                    as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 7i32) as usize] as i8)
+                    as i32) * (n110_sin12_theta_v_b as i32))));
+        let n210_ke_d_model_c3: i32 = ((((TABLES
+            .TAB_KE_D_MEAN[(n210_ke_d_model_n + 7i32) as usize] as i16) as i32)
+            * 32768i32)
+            + ((((((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 28i32) as usize] as i8)
+                as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 29i32) as usize] as i8)
+                    as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 30i32) as usize] as i8)
+                    as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 31i32) as usize] as i8)
+                    as i32) * (n110_sin12_theta_v_b as i32))));
         (((((((n33_w1_0 as i64) * (n210_ke_d_model_c0 as i64))
             + ((n33_w1_1 as i64) * (n210_ke_d_model_c1 as i64)))
             + ((n33_u1_0 as i64) * (n210_ke_d_model_c2 as i64)))
@@ -1619,73 +1606,76 @@ pub mod pm270 {
     /// interp ke_q_model: Vs as Q-1.32, range [-4.690399e-1, 2.090225e-1], |err| <= 4.303e-7
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n211_ke_q_model(f: &Frame5) -> i32 {
-        let n31_i: i32 = f.n31_i;
-        let n32_i: i32 = f.n32_i;
-        let n33_u1_0: i32 = f.n33_u1_0;
-        let n33_w1_0: i32 = f.n33_w1_0;
-        let n33_u1_1: i32 = f.n33_u1_1;
-        let n33_w1_1: i32 = f.n33_w1_1;
-        let n99_cos6_theta_v_b: i32 = f.n99_cos6_theta_v_b;
-        let n100_sin6_theta_v_b: i32 = f.n100_sin6_theta_v_b;
-        let n105_cos12_theta_v_b: i32 = f.n105_cos12_theta_v_b;
-        let n110_sin12_theta_v_b: i32 = f.n110_sin12_theta_v_b;
+    fn lookup_n211_ke_q_model(f0: &Frame0, f2: &Frame2) -> i32 {
+        let n31_i: i32 = f0.n31_i;
+        let n32_i: i32 = f0.n32_i;
+        let n33_u1_0: i32 = f0.n33_u1_0;
+        let n33_w1_0: i32 = f0.n33_w1_0;
+        let n33_u1_1: i32 = f0.n33_u1_1;
+        let n33_w1_1: i32 = f0.n33_w1_1;
+        let n99_cos6_theta_v_b: i32 = f2.n99_cos6_theta_v_b;
+        let n100_sin6_theta_v_b: i32 = f2.n100_sin6_theta_v_b;
+        let n105_cos12_theta_v_b: i32 = f2.n105_cos12_theta_v_b;
+        let n110_sin12_theta_v_b: i32 = f2.n110_sin12_theta_v_b;
         let n211_ke_q_model_n: i32 = ((n31_i * 6i32) + n32_i);
         let n211_ke_q_model_n: i32 = (n211_ke_q_model_n as u32).min(28u32) as i32;
         let n211_ke_q_model_h: i32 = (n211_ke_q_model_n * 4i32);
-        let n211_ke_q_model_c0: i32 = ((((TAB_KE_Q_MEAN[n211_ke_q_model_n as usize]
-            as i16) as i32) * 32768i32)
-            + ((((((((TAB_KE_Q_HARM[n211_ke_q_model_h as usize] as i16) as i64)
+        let n211_ke_q_model_c0: i32 = ((((TABLES
+            .TAB_KE_Q_MEAN[n211_ke_q_model_n as usize] as i16) as i32) * 32768i32)
+            + ((((((((TABLES.TAB_KE_Q_HARM[n211_ke_q_model_h as usize] as i16) as i64)
                 * (n99_cos6_theta_v_b as i64))
-                + (((TAB_KE_Q_HARM[(n211_ke_q_model_h + 1i32) as usize] as i16) as i64)
-                    * (n100_sin6_theta_v_b as i64)))
-                + (((TAB_KE_Q_HARM[(n211_ke_q_model_h + 2i32) as usize] as i16) as i64)
-                    * (n105_cos12_theta_v_b as i64)))
-                + (((TAB_KE_Q_HARM[(n211_ke_q_model_h + 3i32) as usize] as i16) as i64)
-                    * (n110_sin12_theta_v_b as i64))) >> 6) as i32));
-        let n211_ke_q_model_c1: i32 = ((((TAB_KE_Q_MEAN[(n211_ke_q_model_n + 6i32)
-            as usize] as i16) as i32) * 32768i32)
-            + ((((((((TAB_KE_Q_HARM[(n211_ke_q_model_h + 24i32) as usize] as i16) as i64)
-                * (n99_cos6_theta_v_b as i64))
-                + (((TAB_KE_Q_HARM[(n211_ke_q_model_h + 25i32) as usize] as i16) as i64)
-                    * (n100_sin6_theta_v_b as i64)))
-                + (((TAB_KE_Q_HARM[(n211_ke_q_model_h + 26i32) as usize] as i16) as i64)
-                    * (n105_cos12_theta_v_b as i64)))
-                + (((TAB_KE_Q_HARM[(n211_ke_q_model_h + 27i32) as usize] as i16) as i64)
-                    * (n110_sin12_theta_v_b as i64))) >> 6) as i32));
-        let n211_ke_q_model_c2: i32 = ((((TAB_KE_Q_MEAN[(n211_ke_q_model_n + 1i32)
-            as usize] as i16) as i32) * 32768i32)
-            + ((((((((TAB_KE_Q_HARM[(n211_ke_q_model_h + 4i32) as usize] as i16) as i64)
-                * (n99_cos6_theta_v_b as i64))
-                + (((TAB_KE_Q_HARM[(n211_ke_q_model_h + 5i32) as usize] as i16) as i64)
-                    * (n100_sin6_theta_v_b as i64)))
-                + (((TAB_KE_Q_HARM[(n211_ke_q_model_h + 6i32) as usize] as i16) as i64)
-                    * (n105_cos12_theta_v_b as i64)))
-                + (((TAB_KE_Q_HARM[(n211_ke_q_model_h + 7i32) as usize] as i16) as i64)
-                    * (n110_sin12_theta_v_b as i64))) >> 6) as i32));
-        let n211_ke_q_model_c3: i32 = ((((TAB_KE_Q_MEAN[(n211_ke_q_model_n + 7i32)
-            as usize] as i16) as i32) * 32768i32)
-            + ((((((((TAB_KE_Q_HARM[(n211_ke_q_model_h + 28i32) as usize] as i16) as i64)
-                * (n99_cos6_theta_v_b as i64))
-                + (((TAB_KE_Q_HARM[(n211_ke_q_model_h + 29i32) as usize] as i16) as i64)
-                    * (n100_sin6_theta_v_b as i64)))
-                + (((TAB_KE_Q_HARM[(n211_ke_q_model_h + 30i32) as usize] as i16) as i64)
-                    * (n105_cos12_theta_v_b as i64)))
-                + (((TAB_KE_Q_HARM[(n211_ke_q_model_h + 31i32) as usize] as i16) as i64)
-                    * (n110_sin12_theta_v_b as i64))) >> 6) as i32));
+                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 1i32) as usize] as i16)
+                    as i64) * (n100_sin6_theta_v_b as i64)))
+                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 2i32) as usize] as i16)
+                    as i64) * (n105_cos12_theta_v_b as i64)))
+                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 3i32) as usize] as i16)
+                    as i64) * (n110_sin12_theta_v_b as i64))) >> 6) as i32));
+        let n211_ke_q_model_c1: i32 = ((((TABLES
+            .TAB_KE_Q_MEAN[(n211_ke_q_model_n + 6i32) as usize] as i16) as i32)
+            * 32768i32)
+            + ((((((((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 24i32) as usize] as i16)
+                as i64) * (n99_cos6_theta_v_b as i64))
+                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 25i32) as usize] as i16)
+                    as i64) * (n100_sin6_theta_v_b as i64)))
+                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 26i32) as usize] as i16)
+                    as i64) * (n105_cos12_theta_v_b as i64)))
+                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 27i32) as usize] as i16)
+                    as i64) * (n110_sin12_theta_v_b as i64))) >> 6) as i32));
+        let n211_ke_q_model_c2: i32 = ((((TABLES
+            .TAB_KE_Q_MEAN[(n211_ke_q_model_n + 1i32) as usize] as i16) as i32)
+            * 32768i32)
+            + ((((((((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 4i32) as usize] as i16)
+                as i64) * (n99_cos6_theta_v_b as i64))
+                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 5i32) as usize] as i16)
+                    as i64) * (n100_sin6_theta_v_b as i64)))
+                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 6i32) as usize] as i16)
+                    as i64) * (n105_cos12_theta_v_b as i64)))
+                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 7i32) as usize] as i16)
+                    as i64) * (n110_sin12_theta_v_b as i64))) >> 6) as i32));
+        let n211_ke_q_model_c3: i32 = ((((TABLES
+            .TAB_KE_Q_MEAN[(n211_ke_q_model_n + 7i32) as usize] as i16) as i32)
+            * 32768i32)
+            + ((((((((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 28i32) as usize] as i16)
+                as i64) * (n99_cos6_theta_v_b as i64))
+                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 29i32) as usize] as i16)
+                    as i64) * (n100_sin6_theta_v_b as i64)))
+                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 30i32) as usize] as i16)
+                    as i64) * (n105_cos12_theta_v_b as i64)))
+                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 31i32) as usize] as i16)
+                    as i64) * (n110_sin12_theta_v_b as i64))) >> 6) as i32));
         (((((((n33_w1_0 as i64) * (n211_ke_q_model_c0 as i64))
             + ((n33_w1_1 as i64) * (n211_ke_q_model_c1 as i64)))
             + ((n33_u1_0 as i64) * (n211_ke_q_model_c2 as i64)))
             + ((n33_u1_1 as i64) * (n211_ke_q_model_c3 as i64))) >> 24) as i32)
     }
     /// torque (mean) [Nm] over 6 id x 6 iq: Fourier in theta, harmonics {0,6,12}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit; 36 records [mean as Q9.6, harmonics 6, 12 as Q5.2], 216 bytes. Against the model: 1.235e0 Nm (0.285 %) at the FEA samples, bound 1.266e0 Nm anywhere. FEA torque (its series in theta fitted to the samples); from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; stored as Fourier in theta, harmonics {0,6,12}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit
-    pub static TAB_TORQUE_MEAN: [i16; 36] = [
+    pub const TAB_TORQUE_MEAN: [i16; 36] = [
         -2, 8608, 15830, 20870, 23899, 25807, -2, 8182, 14837, 19173, 21806, 23497, -1, 7447, 13267,
         16849, 19099, 20728, 0, 6274, 11048, 13979, 16062, 17688, 0, 4660, 8269, 10756, 12793,
         14540, 0, 2609, 5176, 7450, 9486, 11263,
     ];
     /// torque (harmonics) [Nm] over 6 id x 6 iq: Fourier in theta, harmonics {0,6,12}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit; 36 records [mean as Q9.6, harmonics 6, 12 as Q5.2], 216 bytes. Against the model: 1.235e0 Nm (0.285 %) at the FEA samples, bound 1.266e0 Nm anywhere. FEA torque (its series in theta fitted to the samples); from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; stored as Fourier in theta, harmonics {0,6,12}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit
-    pub static TAB_TORQUE_HARM: [i8; 144] = [
+    pub const TAB_TORQUE_HARM: [i8; 144] = [
         0, -83, 0, 11, 32, -94, -1, -12, 38, -74, 39, -23, 37, -35, 91, 2, 46, -13, 98, 47, 47, 3,
         78, 81, 0, -66, 0, 1, 35, -71, 15, -9, 40, -52, 53, -1, 30, -17, 74, 32, 35, 13, 57, 70, 32,
         22, 44, 90, 0, -50, 0, -7, 35, -46, 28, 1, 32, -30, 47, 24, 19, 2, 44, 50, 16, 22, 26, 71,
@@ -1695,77 +1685,77 @@ pub mod pm270 {
         -2, -35, 20, -17, -1, -45, 29,
     ];
     /// iq_for_torque (mean) [A] over 10 torque: Fourier in theta, harmonics {0,6,12}, on 10 torque, mean 16-bit, harmonics 8-bit (coarser current grid: torque step 48.8889 Nm); 10 records [mean as Q10.5, harmonics 6, 12 as Q6.1], 60 bytes. Against the model: 2.570e0 A (0.405 %) at the FEA samples, bound 2.639e0 A anywhere. the q-axis current for which the model's torque T(id* = 0 A, iq, theta) equals the torque axis' value (bisection on the torque table's model at compile time); stored as Fourier in theta, harmonics {0,6,12}, on 10 torque, mean 16-bit, harmonics 8-bit (coarser current grid: torque step 48.8889 Nm)
-    pub static TAB_IQ_FOR_TORQUE_MEAN: [i16; 10] = [
+    pub const TAB_IQ_FOR_TORQUE_MEAN: [i16; 10] = [
         -630, 911, 2482, 4275, 6423, 8697, 10971, 13245, 15518, 17792,
     ];
     /// iq_for_torque (harmonics) [A] over 10 torque: Fourier in theta, harmonics {0,6,12}, on 10 torque, mean 16-bit, harmonics 8-bit (coarser current grid: torque step 48.8889 Nm); 10 records [mean as Q10.5, harmonics 6, 12 as Q6.1], 60 bytes. Against the model: 2.570e0 A (0.405 %) at the FEA samples, bound 2.639e0 A anywhere. the q-axis current for which the model's torque T(id* = 0 A, iq, theta) equals the torque axis' value (bisection on the torque table's model at compile time); stored as Fourier in theta, harmonics {0,6,12}, on 10 torque, mean 16-bit, harmonics 8-bit (coarser current grid: torque step 48.8889 Nm)
-    pub static TAB_IQ_FOR_TORQUE_HARM: [i8; 40] = [
+    pub const TAB_IQ_FOR_TORQUE_HARM: [i8; 40] = [
         2, 1, -1, 2, -3, -1, 1, -5, -2, 0, 7, -9, 5, 1, 18, -10, 14, 0, 34, -19, 21, -1, 47, -29,
         29, -2, 61, -40, 36, -3, 74, -50, 44, -4, 87, -61, 52, -5, 101, -71,
     ];
     /// linc_dd_per_ts_at_id_0 (mean) [V/A] over 6 iq: Fourier in theta, harmonics {0,6,12,18}, on 6 iq, mean 16-bit, harmonics 8-bit; 6 records [mean as Q6.9, harmonics 6, 12, 18 (cos) as Q2.5], 42 bytes. Against the model: 3.900e-2 V/A (0.093 %) at the FEA samples, bound 4.150e-2 V/A anywhere. L_dd / Ts: incremental inductance (cubic-spline derivative in current of the flux series) divided by sampling.period_s; from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; sliced at the constant id = 0 A; stored as Fourier in theta, harmonics {0,6,12,18}, on 6 iq, mean 16-bit, harmonics 8-bit
-    pub static TAB_LINC_DD_PER_TS_AT_ID_0_MEAN: [i16; 6] = [
+    pub const TAB_LINC_DD_PER_TS_AT_ID_0_MEAN: [i16; 6] = [
         19509, 19338, 14584, 13302, 11866, 10939,
     ];
     /// linc_dd_per_ts_at_id_0 (harmonics) [V/A] over 6 iq: Fourier in theta, harmonics {0,6,12,18}, on 6 iq, mean 16-bit, harmonics 8-bit; 6 records [mean as Q6.9, harmonics 6, 12, 18 (cos) as Q2.5], 42 bytes. Against the model: 3.900e-2 V/A (0.093 %) at the FEA samples, bound 4.150e-2 V/A anywhere. L_dd / Ts: incremental inductance (cubic-spline derivative in current of the flux series) divided by sampling.period_s; from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; sliced at the constant id = 0 A; stored as Fourier in theta, harmonics {0,6,12,18}, on 6 iq, mean 16-bit, harmonics 8-bit
-    pub static TAB_LINC_DD_PER_TS_AT_ID_0_HARM: [i8; 30] = [
+    pub const TAB_LINC_DD_PER_TS_AT_ID_0_HARM: [i8; 30] = [
         52, 0, 42, 0, 2, 73, 35, 15, 83, -3, 13, 24, 22, 14, 1, -6, 37, 1, 91, 19, -1, 47, 29, 65,
         17, -2, 53, 31, 42, 1,
     ];
     /// linc_dq_per_ts_at_id_0 (mean) [V/A] over 6 iq: Fourier in theta, harmonics {0,6,12,18}, on 6 iq, mean 16-bit, harmonics 16-bit; 6 records [mean as Q3.12, harmonics 6, 12, 18 (cos) as Q3.12], 72 bytes. Against the model: 2.867e-4 V/A (0.002 %) at the FEA samples, bound 3.907e-4 V/A anywhere. L_dq / Ts: incremental inductance (cubic-spline derivative in current of the flux series) divided by sampling.period_s; from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; sliced at the constant id = 0 A; stored as Fourier in theta, harmonics {0,6,12,18}, on 6 iq, mean 16-bit, harmonics 16-bit
-    pub static TAB_LINC_DQ_PER_TS_AT_ID_0_MEAN: [i16; 6] = [
+    pub const TAB_LINC_DQ_PER_TS_AT_ID_0_MEAN: [i16; 6] = [
         28768, 4889, -10318, -14989, -14487, -16040,
     ];
     /// linc_dq_per_ts_at_id_0 (harmonics) [V/A] over 6 iq: Fourier in theta, harmonics {0,6,12,18}, on 6 iq, mean 16-bit, harmonics 16-bit; 6 records [mean as Q3.12, harmonics 6, 12, 18 (cos) as Q3.12], 72 bytes. Against the model: 2.867e-4 V/A (0.002 %) at the FEA samples, bound 3.907e-4 V/A anywhere. L_dq / Ts: incremental inductance (cubic-spline derivative in current of the flux series) divided by sampling.period_s; from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; sliced at the constant id = 0 A; stored as Fourier in theta, harmonics {0,6,12,18}, on 6 iq, mean 16-bit, harmonics 16-bit
-    pub static TAB_LINC_DQ_PER_TS_AT_ID_0_HARM: [i16; 30] = [
+    pub const TAB_LINC_DQ_PER_TS_AT_ID_0_HARM: [i16; 30] = [
         9808, -16613, 2683, -2661, 368, 2326, 1972, 2012, -344, -304, 1836, 4700, 2268, 1287, 225,
         2974, 1415, 1785, 289, 31, 2106, 102, 327, -1740, -497, 969, -1100, -683, -1257, 955,
     ];
     /// linc_qd_per_ts_at_id_0 (mean) [V/A] over 6 iq: Fourier in theta, harmonics {0,6,12,18}, on 6 iq, mean 16-bit, harmonics 16-bit; 6 records [mean as Q2.13, harmonics 6, 12, 18 (cos) as Q2.13], 72 bytes. Against the model: 1.667e-4 V/A (0.003 %) at the FEA samples, bound 2.262e-4 V/A anywhere. L_qd / Ts: incremental inductance (cubic-spline derivative in current of the flux series) divided by sampling.period_s; from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; sliced at the constant id = 0 A; stored as Fourier in theta, harmonics {0,6,12,18}, on 6 iq, mean 16-bit, harmonics 16-bit
-    pub static TAB_LINC_QD_PER_TS_AT_ID_0_MEAN: [i16; 6] = [
+    pub const TAB_LINC_QD_PER_TS_AT_ID_0_MEAN: [i16; 6] = [
         4, 29309, -31350, -27440, -30261, -28655,
     ];
     /// linc_qd_per_ts_at_id_0 (harmonics) [V/A] over 6 iq: Fourier in theta, harmonics {0,6,12,18}, on 6 iq, mean 16-bit, harmonics 16-bit; 6 records [mean as Q2.13, harmonics 6, 12, 18 (cos) as Q2.13], 72 bytes. Against the model: 1.667e-4 V/A (0.003 %) at the FEA samples, bound 2.262e-4 V/A anywhere. L_qd / Ts: incremental inductance (cubic-spline derivative in current of the flux series) divided by sampling.period_s; from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; sliced at the constant id = 0 A; stored as Fourier in theta, harmonics {0,6,12,18}, on 6 iq, mean 16-bit, harmonics 16-bit
-    pub static TAB_LINC_QD_PER_TS_AT_ID_0_HARM: [i16; 30] = [
+    pub const TAB_LINC_QD_PER_TS_AT_ID_0_HARM: [i16; 30] = [
         -38, -16884, 61, -13854, 7, 16873, 2966, 2501, -2036, -2385, 3222, 3478, 7214, -3680, 4650,
         4266, 4397, 3541, 1294, -4029, 3152, -668, 1518, -641, -17, 991, -4168, -4408, -5420, 2021,
     ];
     /// linc_qq_per_ts_at_id_0 (mean) [V/A] over 6 iq: Fourier in theta, harmonics {0,6,12}, on 6 iq, mean 16-bit, harmonics 8-bit; 6 records [mean as Q8.7, harmonics 6, 12 as Q2.5], 36 bytes. Against the model: 7.613e-1 V/A (0.498 %) at the FEA samples, bound 7.748e-1 V/A anywhere. L_qq / Ts: incremental inductance (cubic-spline derivative in current of the flux series) divided by sampling.period_s; from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; sliced at the constant id = 0 A; stored as Fourier in theta, harmonics {0,6,12}, on 6 iq, mean 16-bit, harmonics 8-bit
-    pub static TAB_LINC_QQ_PER_TS_AT_ID_0_MEAN: [i16; 6] = [
+    pub const TAB_LINC_QQ_PER_TS_AT_ID_0_MEAN: [i16; 6] = [
         19081, 9480, 4314, 2450, 1721, 1094,
     ];
     /// linc_qq_per_ts_at_id_0 (harmonics) [V/A] over 6 iq: Fourier in theta, harmonics {0,6,12}, on 6 iq, mean 16-bit, harmonics 8-bit; 6 records [mean as Q8.7, harmonics 6, 12 as Q2.5], 36 bytes. Against the model: 7.613e-1 V/A (0.498 %) at the FEA samples, bound 7.748e-1 V/A anywhere. L_qq / Ts: incremental inductance (cubic-spline derivative in current of the flux series) divided by sampling.period_s; from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; sliced at the constant id = 0 A; stored as Fourier in theta, harmonics {0,6,12}, on 6 iq, mean 16-bit, harmonics 8-bit
-    pub static TAB_LINC_QQ_PER_TS_AT_ID_0_HARM: [i8; 24] = [
+    pub const TAB_LINC_QQ_PER_TS_AT_ID_0_HARM: [i8; 24] = [
         -100, -30, -100, -71, 41, -36, 27, -2, 11, -23, 13, 3, -23, 2, -16, -4, 2, 10, -4, 6, -12,
         -23, -17, 7,
     ];
     /// ke_d_at_id_0 (mean) [Vs] over 6 iq: Fourier in theta, harmonics {0,6,12}, on 6 iq, mean 16-bit, harmonics 8-bit; 6 records [mean as Q-1.16, harmonics 6, 12 as Q-4.11], 36 bytes. Against the model: 6.615e-4 Vs (0.139 %) at the FEA samples, bound 7.959e-4 Vs anywhere. ke_d = dpsi_d/dtheta - psi_q (spectral derivative of the flux series); from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; sliced at the constant id = 0 A; stored as Fourier in theta, harmonics {0,6,12}, on 6 iq, mean 16-bit, harmonics 8-bit
-    pub static TAB_KE_D_AT_ID_0_MEAN: [i16; 6] = [
+    pub const TAB_KE_D_AT_ID_0_MEAN: [i16; 6] = [
         0, -14245, -20929, -24208, -26335, -27768,
     ];
     /// ke_d_at_id_0 (harmonics) [Vs] over 6 iq: Fourier in theta, harmonics {0,6,12}, on 6 iq, mean 16-bit, harmonics 8-bit; 6 records [mean as Q-1.16, harmonics 6, 12 as Q-4.11], 36 bytes. Against the model: 6.615e-4 Vs (0.139 %) at the FEA samples, bound 7.959e-4 Vs anywhere. ke_d = dpsi_d/dtheta - psi_q (spectral derivative of the flux series); from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; sliced at the constant id = 0 A; stored as Fourier in theta, harmonics {0,6,12}, on 6 iq, mean 16-bit, harmonics 8-bit
-    pub static TAB_KE_D_AT_ID_0_HARM: [i8; 24] = [
+    pub const TAB_KE_D_AT_ID_0_HARM: [i8; 24] = [
         0, 20, 0, -8, -34, -8, -14, -31, -11, -14, -12, -57, 8, -28, 4, -83, 13, -45, -7, -95, 10,
         -54, -26, -94,
     ];
     /// ke_q_at_id_0 (mean) [Vs] over 6 iq: Fourier in theta, harmonics {0,6,12}, on 6 iq, mean 16-bit, harmonics 8-bit; 6 records [mean as Q-2.17, harmonics 6, 12 as Q-5.12], 36 bytes. Against the model: 2.699e-4 Vs (0.137 %) at the FEA samples, bound 3.449e-4 Vs anywhere. ke_q = dpsi_q/dtheta + psi_d (spectral derivative of the flux series); from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; sliced at the constant id = 0 A; stored as Fourier in theta, harmonics {0,6,12}, on 6 iq, mean 16-bit, harmonics 8-bit
-    pub static TAB_KE_Q_AT_ID_0_MEAN: [i16; 6] = [
+    pub const TAB_KE_Q_AT_ID_0_MEAN: [i16; 6] = [
         21212, 22243, 22023, 21147, 20215, 19249,
     ];
     /// ke_q_at_id_0 (harmonics) [Vs] over 6 iq: Fourier in theta, harmonics {0,6,12}, on 6 iq, mean 16-bit, harmonics 8-bit; 6 records [mean as Q-2.17, harmonics 6, 12 as Q-5.12], 36 bytes. Against the model: 2.699e-4 Vs (0.137 %) at the FEA samples, bound 3.449e-4 Vs anywhere. ke_q = dpsi_q/dtheta + psi_d (spectral derivative of the flux series); from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; sliced at the constant id = 0 A; stored as Fourier in theta, harmonics {0,6,12}, on 6 iq, mean 16-bit, harmonics 8-bit
-    pub static TAB_KE_Q_AT_ID_0_HARM: [i8; 24] = [
+    pub const TAB_KE_Q_AT_ID_0_HARM: [i8; 24] = [
         41, 0, 18, 0, -1, 12, -74, 74, -45, -40, -52, -22, -57, -5, -58, 12, -37, 8, -50, 34, -39,
         9, -29, 55,
     ];
     /// ts_gamma_dd (mean) [A/V] over 6 id x 6 iq: Fourier in theta, harmonics {0,6,12,18}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit; 36 records [mean as Q-4.19, harmonics 6, 12, 18 (cos) as Q-7.14], 252 bytes. Against the model: 7.634e-5 A/V (0.133 %) at the FEA samples, bound 9.616e-5 A/V anywhere. Ts * Gamma_dd: inverse incremental inductance matrix, inverted at each node, times sampling.period_s; from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; stored as Fourier in theta, harmonics {0,6,12,18}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit
-    pub static TAB_TS_GAMMA_DD_MEAN: [i16; 36] = [
+    pub const TAB_TS_GAMMA_DD_MEAN: [i16; 36] = [
         21442, 21830, 21572, 22246, 24146, 25643, 19122, 19321, 20201, 21113, 22386,
         24154, 17256, 17703, 18754, 20067, 21599, 23201, 16125, 16715, 17681, 19623,
         21484, 23288, 15197, 15580, 17425, 20013, 22002, 24675, 13791, 13968, 18626,
         20884, 23816, 26699,
     ];
     /// ts_gamma_dd (harmonics) [A/V] over 6 id x 6 iq: Fourier in theta, harmonics {0,6,12,18}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit; 36 records [mean as Q-4.19, harmonics 6, 12, 18 (cos) as Q-7.14], 252 bytes. Against the model: 7.634e-5 A/V (0.133 %) at the FEA samples, bound 9.616e-5 A/V anywhere. Ts * Gamma_dd: inverse incremental inductance matrix, inverted at each node, times sampling.period_s; from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; stored as Fourier in theta, harmonics {0,6,12,18}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit
-    pub static TAB_TS_GAMMA_DD_HARM: [i8; 180] = [
+    pub const TAB_TS_GAMMA_DD_HARM: [i8; 180] = [
         72, -2, -17, -3, -6, 47, 44, 34, 9, 1, 35, 36, 20, 25, 9, -13, 35, -28, 27, -17, -30, 55,
         -30, 41, -31, -26, 22, -24, 29, -9, 21, -1, 16, -1, -4, 8, 32, 0, 15, 0, -22, 32, -20, 6,
         -1, -37, 13, -22, -14, 2, -51, 12, -13, -30, 11, -51, 20, -6, -23, 12, -4, 0, 22, 0, 0, -6,
@@ -1777,13 +1767,13 @@ pub mod pm270 {
         -22, 4, -55, -27, -42, -7,
     ];
     /// ts_gamma_dq (mean) [A/V] over 6 id x 6 iq: Fourier in theta, harmonics {0,6,12,18}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit; 36 records [mean as Q-5.20, harmonics 6, 12, 18 (cos) as Q-7.14], 252 bytes. Against the model: 7.853e-5 A/V (0.305 %) at the FEA samples, bound 9.136e-5 A/V anywhere. Ts * Gamma_dq: inverse incremental inductance matrix, inverted at each node, times sampling.period_s; from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; stored as Fourier in theta, harmonics {0,6,12,18}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit
-    pub static TAB_TS_GAMMA_DQ_MEAN: [i16; 36] = [
+    pub const TAB_TS_GAMMA_DQ_MEAN: [i16; 36] = [
         495, -4675, -8564, -12707, -17735, -21238, 495, -4385, -8268, -11049, -12931, -15443, 237,
         -3859, -6994, -8584, -7742, -8008, 307, -3361, -5278, -4027, -1846, -1534, 2, -2601, -2559,
         2488, 3594, 14745, -1292, -441, 2814, 7982, 12470, 24559,
     ];
     /// ts_gamma_dq (harmonics) [A/V] over 6 id x 6 iq: Fourier in theta, harmonics {0,6,12,18}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit; 36 records [mean as Q-5.20, harmonics 6, 12, 18 (cos) as Q-7.14], 252 bytes. Against the model: 7.853e-5 A/V (0.305 %) at the FEA samples, bound 9.136e-5 A/V anywhere. Ts * Gamma_dq: inverse incremental inductance matrix, inverted at each node, times sampling.period_s; from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; stored as Fourier in theta, harmonics {0,6,12,18}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit
-    pub static TAB_TS_GAMMA_DQ_HARM: [i8; 180] = [
+    pub const TAB_TS_GAMMA_DQ_HARM: [i8; 180] = [
         4, -32, -12, -51, -5, 8, -12, 29, 3, 0, 8, 9, 4, 23, 1, 12, 22, -17, 13, 2, 26, -12, -31,
         -2, 2, -28, 21, -5, -69, -12, 0, -6, 0, -46, -6, 2, -2, 25, 9, 2, 1, 4, -8, 25, -1, -1, 20,
         -28, 13, -5, 18, 1, -21, 4, -3, -24, -31, 8, -69, 20, 4, 6, 7, -29, 0, -8, 6, 9, 10, 1, -12,
@@ -1794,13 +1784,13 @@ pub mod pm270 {
         -19, -19, -14, -17, -4, -30, -18, -10, 4, -2, -1, 32, 29, -1, 10,
     ];
     /// ts_gamma_qd (mean) [A/V] over 6 id x 6 iq: Fourier in theta, harmonics {0,6,12,18}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit; 36 records [mean as Q-5.20, harmonics 6, 12, 18 (cos) as Q-6.13], 252 bytes. Against the model: 1.985e-4 A/V (0.434 %) at the FEA samples, bound 2.035e-4 A/V anywhere. Ts * Gamma_qd: inverse incremental inductance matrix, inverted at each node, times sampling.period_s; from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; stored as Fourier in theta, harmonics {0,6,12,18}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit
-    pub static TAB_TS_GAMMA_QD_MEAN: [i16; 36] = [
+    pub const TAB_TS_GAMMA_QD_MEAN: [i16; 36] = [
         60, -4660, -8305, -11762, -16778, -24898, 81, -4225, -8517, -11028, -13074, -14698, 21,
         -3733, -7150, -8442, -8045, -7947, 11, -3590, -4976, -3932, -2028, 334, 10, -3040, -1766,
         1738, 4367, 11880, 3, -1323, 4252, 7315, 13107, 21906,
     ];
     /// ts_gamma_qd (harmonics) [A/V] over 6 id x 6 iq: Fourier in theta, harmonics {0,6,12,18}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit; 36 records [mean as Q-5.20, harmonics 6, 12, 18 (cos) as Q-6.13], 252 bytes. Against the model: 1.985e-4 A/V (0.434 %) at the FEA samples, bound 2.035e-4 A/V anywhere. Ts * Gamma_qd: inverse incremental inductance matrix, inverted at each node, times sampling.period_s; from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; stored as Fourier in theta, harmonics {0,6,12,18}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit
-    pub static TAB_TS_GAMMA_QD_HARM: [i8; 180] = [
+    pub const TAB_TS_GAMMA_QD_HARM: [i8; 180] = [
         0, -13, 0, -18, 0, 8, -7, 14, 2, 1, 4, 2, 5, 16, 3, 7, 21, -20, 4, -8, 18, 3, -2, 21, 0,
         -54, 17, -91, -65, -36, 0, 1, -1, -18, 0, 0, -2, 12, 3, 0, 1, 3, -2, 20, 0, -4, 7, -16, -3,
         0, 11, -1, -6, 8, -1, -14, -13, 3, -47, 5, 0, 5, 0, -7, 0, -3, 3, 8, 1, 0, -6, 3, -8, 12,
@@ -1811,13 +1801,13 @@ pub mod pm270 {
         6, 26, 34, 18, 4,
     ];
     /// ts_gamma_qq (mean) [A/V] over 6 id x 6 iq: Fourier in theta, harmonics {0,6,12,18}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit; 36 records [mean as Q-2.17, harmonics 6, 12, 18 (cos) as Q-4.11], 252 bytes. Against the model: 6.034e-4 A/V (0.356 %) at the FEA samples, bound 7.439e-4 A/V anywhere. Ts * Gamma_qq: inverse incremental inductance matrix, inverted at each node, times sampling.period_s; from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; stored as Fourier in theta, harmonics {0,6,12,18}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit
-    pub static TAB_TS_GAMMA_QQ_MEAN: [i16; 36] = [
+    pub const TAB_TS_GAMMA_QQ_MEAN: [i16; 36] = [
         1879, 2108, 2942, 4723, 7951, 12930, 1622, 1937, 2934, 5054, 8278, 12082, 1401,
         1792, 2955, 5598, 8804, 12798, 1211, 1711, 3088, 6281, 9179, 13943, 1023, 1704,
         3413, 6904, 9405, 16899, 880, 1773, 3932, 7033, 10187, 16878,
     ];
     /// ts_gamma_qq (harmonics) [A/V] over 6 id x 6 iq: Fourier in theta, harmonics {0,6,12,18}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit; 36 records [mean as Q-2.17, harmonics 6, 12, 18 (cos) as Q-4.11], 252 bytes. Against the model: 6.034e-4 A/V (0.356 %) at the FEA samples, bound 7.439e-4 A/V anywhere. Ts * Gamma_qq: inverse incremental inductance matrix, inverted at each node, times sampling.period_s; from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; stored as Fourier in theta, harmonics {0,6,12,18}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit
-    pub static TAB_TS_GAMMA_QQ_HARM: [i8; 180] = [
+    pub const TAB_TS_GAMMA_QQ_HARM: [i8; 180] = [
         3, 2, -9, -3, -1, 0, 2, 2, -4, 0, 0, 1, 7, 1, 0, -4, -2, -1, 11, 1, -15, 2, -16, -14, -1,
         57, -9, 58, 68, 29, 3, 1, -5, -2, -1, 1, 2, 2, -1, 0, -1, 2, 4, 1, 0, -4, -3, -5, 7, 0, -12,
         -4, -3, -10, 0, 19, 13, -30, 63, -6, 2, 1, -2, -1, 0, 1, 2, 1, 0, 0, -1, 2, 1, 0, 0, -3, -6,
@@ -1827,13 +1817,13 @@ pub mod pm270 {
         0, -1, 1, -1, 0, 0, 4, -1, 2, 0, 1, -3, -4, 1, -2, -4, 15, 25, 23, -5, 24,
     ];
     /// ke_d (mean) [Vs] over 6 id x 6 iq: Fourier in theta, harmonics {0,6,12}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit; 36 records [mean as Q-1.16, harmonics 6, 12 as Q-3.10], 216 bytes. Against the model: 1.298e-3 Vs (0.256 %) at the FEA samples, bound 1.599e-3 Vs anywhere. ke_d = dpsi_d/dtheta - psi_q (spectral derivative of the flux series); from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; stored as Fourier in theta, harmonics {0,6,12}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit
-    pub static TAB_KE_D_MEAN: [i16; 36] = [
+    pub const TAB_KE_D_MEAN: [i16; 36] = [
         3, -9247, -16808, -22009, -25210, -27226, 2, -10235, -18149, -23072, -25968, -27803, 0,
         -11285, -19452, -23924, -26482, -28146, 1, -12367, -20473, -24407, -26708, -28262, 0,
         -13469, -21031, -24487, -26665, -28127, 0, -14245, -20929, -24208, -26335, -27768,
     ];
     /// ke_d (harmonics) [Vs] over 6 id x 6 iq: Fourier in theta, harmonics {0,6,12}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit; 36 records [mean as Q-1.16, harmonics 6, 12 as Q-3.10], 216 bytes. Against the model: 1.298e-3 Vs (0.256 %) at the FEA samples, bound 1.599e-3 Vs anywhere. ke_d = dpsi_d/dtheta - psi_q (spectral derivative of the flux series); from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; stored as Fourier in theta, harmonics {0,6,12}, on 6 id x 6 iq, mean 16-bit, harmonics 8-bit
-    pub static TAB_KE_D_HARM: [i8; 144] = [
+    pub const TAB_KE_D_HARM: [i8; 144] = [
         0, 2, 0, -35, 23, 23, 48, -12, 13, 43, 43, 61, -11, 48, -32, 84, -25, 39, -55, 29, -29, 35,
         -59, 3, 0, 23, 0, -37, 5, 36, 41, 17, -12, 45, 2, 73, -31, 32, -49, 34, -38, 21, -55, -3,
         -37, 17, -47, -17, 0, 30, 0, -16, -10, 36, 22, 28, -28, 27, -27, 46, -34, 7, -38, 0, -35,
@@ -1843,13 +1833,13 @@ pub mod pm270 {
         -16, -6, -7, -6, -28, 4, -14, 2, -41, 7, -22, -3, -48, 5, -27, -13, -47,
     ];
     /// ke_q (mean) [Vs] over 6 id x 6 iq: Fourier in theta, harmonics {0,6,12}, on 6 id x 6 iq, mean 16-bit, harmonics 16-bit; 36 records [mean as Q-2.17, harmonics 6, 12 as Q-2.17], 360 bytes. Against the model: 7.480e-4 Vs (0.187 %) at the FEA samples, bound 7.504e-4 Vs anywhere. ke_q = dpsi_q/dtheta + psi_d (spectral derivative of the flux series); from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; stored as Fourier in theta, harmonics {0,6,12}, on 6 id x 6 iq, mean 16-bit, harmonics 16-bit
-    pub static TAB_KE_Q_MEAN: [i16; 36] = [
+    pub const TAB_KE_Q_MEAN: [i16; 36] = [
         -19823, -18832, -16479, -13932, -11827, -10241, -12959, -11847, -9301, -6953, -5350, -4251,
         -5344, -4136, -1688, 175, 1194, 1771, 2954, 4115, 6260, 7317, 7657, 7758, 11720, 12820,
         14285, 14298, 14022, 13583, 21212, 22243, 22023, 21147, 20215, 19249,
     ];
     /// ke_q (harmonics) [Vs] over 6 id x 6 iq: Fourier in theta, harmonics {0,6,12}, on 6 id x 6 iq, mean 16-bit, harmonics 16-bit; 36 records [mean as Q-2.17, harmonics 6, 12 as Q-2.17], 360 bytes. Against the model: 7.480e-4 Vs (0.187 %) at the FEA samples, bound 7.504e-4 Vs anywhere. ke_q = dpsi_q/dtheta + psi_d (spectral derivative of the flux series); from psidq_theta.csv (1369 rows, fnv64 b165b9b4b5f2622f), FEA grid id -200..0 A step 40 (6), iq 0..200 A step 40 (6), theta 36 positions from 0.000 deg el; stored as Fourier in theta, harmonics {0,6,12}, on 6 id x 6 iq, mean 16-bit, harmonics 16-bit
-    pub static TAB_KE_Q_HARM: [i16; 144] = [
+    pub const TAB_KE_Q_HARM: [i16; 144] = [
         13617, -3, -19134, -6, 5904, 7546, 7657, -21539, -187, 8106, 20182, 7858, -1761, 6814,
         -1293, 16268, -2073, 2361, -2894, 6270, -1628, 1311, -4986, 3244, 13899, -3, -6569, -4,
         5120, 8544, 7427, -11168, -2673, 7541, 8104, 12014, -3298, 4782, -3794, 7729, -1968, 1561,
@@ -1862,7 +1852,7 @@ pub mod pm270 {
         -149, -1869, 382, -1192, 250, -1609, 1073, -1242, 297, -924, 1773,
     ];
     /// (round(2^30 cos(2 pi i / 64)), round(2^30 sin(2 pi i / 64))), i = 0..63 (contract, trig, Taylor32)
-    pub static TRIG32: [i32; 128] = [
+    pub const TRIG32: [i32; 128] = [
         1073741824, 0, 1068571464, 105245103, 1053110176, 209476638, 1027506862, 311690799,
         992008094, 410903207, 946955747, 506158392, 892783698, 596538995, 830013654, 681174602,
         759250125, 759250125, 681174602, 830013654, 596538995, 892783698, 506158392, 946955747,
@@ -1882,10 +1872,107 @@ pub mod pm270 {
         -311690799, 1053110176, -209476638, 1068571464, -105245103,
     ];
     /// round(2^30 / sqrt(1 + i / 8)), i = 0..24 (contract, disklimit, wide)
-    pub static RSQRT64_SEED: [i32; 25] = [
+    pub const RSQRT64_SEED: [i32; 25] = [
         1073741824, 1012333500, 960383883, 915690104, 876706528, 842312387, 811672525,
         784150157, 759250125, 736580814, 715827883, 696735698, 679093957, 662727842,
         647490682, 633258380, 619925131, 607400100, 595604800, 584471019, 573939147,
         563956835, 554477894, 545461392, 536870912,
     ];
+    /// The arrays the step reads, each a field of [`TABLES`].
+    #[allow(non_snake_case)]
+    pub struct Tables {
+        /// [`TAB_TORQUE_MEAN`].
+        pub TAB_TORQUE_MEAN: [i16; 36],
+        /// [`TAB_TORQUE_HARM`].
+        pub TAB_TORQUE_HARM: [i8; 144],
+        /// [`TAB_IQ_FOR_TORQUE_MEAN`].
+        pub TAB_IQ_FOR_TORQUE_MEAN: [i16; 10],
+        /// [`TAB_IQ_FOR_TORQUE_HARM`].
+        pub TAB_IQ_FOR_TORQUE_HARM: [i8; 40],
+        /// [`TAB_LINC_DD_PER_TS_AT_ID_0_MEAN`].
+        pub TAB_LINC_DD_PER_TS_AT_ID_0_MEAN: [i16; 6],
+        /// [`TAB_LINC_DD_PER_TS_AT_ID_0_HARM`].
+        pub TAB_LINC_DD_PER_TS_AT_ID_0_HARM: [i8; 30],
+        /// [`TAB_LINC_DQ_PER_TS_AT_ID_0_MEAN`].
+        pub TAB_LINC_DQ_PER_TS_AT_ID_0_MEAN: [i16; 6],
+        /// [`TAB_LINC_DQ_PER_TS_AT_ID_0_HARM`].
+        pub TAB_LINC_DQ_PER_TS_AT_ID_0_HARM: [i16; 30],
+        /// [`TAB_LINC_QD_PER_TS_AT_ID_0_MEAN`].
+        pub TAB_LINC_QD_PER_TS_AT_ID_0_MEAN: [i16; 6],
+        /// [`TAB_LINC_QD_PER_TS_AT_ID_0_HARM`].
+        pub TAB_LINC_QD_PER_TS_AT_ID_0_HARM: [i16; 30],
+        /// [`TAB_LINC_QQ_PER_TS_AT_ID_0_MEAN`].
+        pub TAB_LINC_QQ_PER_TS_AT_ID_0_MEAN: [i16; 6],
+        /// [`TAB_LINC_QQ_PER_TS_AT_ID_0_HARM`].
+        pub TAB_LINC_QQ_PER_TS_AT_ID_0_HARM: [i8; 24],
+        /// [`TAB_KE_D_AT_ID_0_MEAN`].
+        pub TAB_KE_D_AT_ID_0_MEAN: [i16; 6],
+        /// [`TAB_KE_D_AT_ID_0_HARM`].
+        pub TAB_KE_D_AT_ID_0_HARM: [i8; 24],
+        /// [`TAB_KE_Q_AT_ID_0_MEAN`].
+        pub TAB_KE_Q_AT_ID_0_MEAN: [i16; 6],
+        /// [`TAB_KE_Q_AT_ID_0_HARM`].
+        pub TAB_KE_Q_AT_ID_0_HARM: [i8; 24],
+        /// [`TAB_TS_GAMMA_DD_MEAN`].
+        pub TAB_TS_GAMMA_DD_MEAN: [i16; 36],
+        /// [`TAB_TS_GAMMA_DD_HARM`].
+        pub TAB_TS_GAMMA_DD_HARM: [i8; 180],
+        /// [`TAB_TS_GAMMA_DQ_MEAN`].
+        pub TAB_TS_GAMMA_DQ_MEAN: [i16; 36],
+        /// [`TAB_TS_GAMMA_DQ_HARM`].
+        pub TAB_TS_GAMMA_DQ_HARM: [i8; 180],
+        /// [`TAB_TS_GAMMA_QD_MEAN`].
+        pub TAB_TS_GAMMA_QD_MEAN: [i16; 36],
+        /// [`TAB_TS_GAMMA_QD_HARM`].
+        pub TAB_TS_GAMMA_QD_HARM: [i8; 180],
+        /// [`TAB_TS_GAMMA_QQ_MEAN`].
+        pub TAB_TS_GAMMA_QQ_MEAN: [i16; 36],
+        /// [`TAB_TS_GAMMA_QQ_HARM`].
+        pub TAB_TS_GAMMA_QQ_HARM: [i8; 180],
+        /// [`TAB_KE_D_MEAN`].
+        pub TAB_KE_D_MEAN: [i16; 36],
+        /// [`TAB_KE_D_HARM`].
+        pub TAB_KE_D_HARM: [i8; 144],
+        /// [`TAB_KE_Q_MEAN`].
+        pub TAB_KE_Q_MEAN: [i16; 36],
+        /// [`TAB_KE_Q_HARM`].
+        pub TAB_KE_Q_HARM: [i16; 144],
+        /// [`TRIG32`].
+        pub TRIG32: [i32; 128],
+        /// [`RSQRT64_SEED`].
+        pub RSQRT64_SEED: [i32; 25],
+    }
+    /// Every array the step reads, in one static (one base address for all of them).
+    pub static TABLES: Tables = Tables {
+        TAB_TORQUE_MEAN,
+        TAB_TORQUE_HARM,
+        TAB_IQ_FOR_TORQUE_MEAN,
+        TAB_IQ_FOR_TORQUE_HARM,
+        TAB_LINC_DD_PER_TS_AT_ID_0_MEAN,
+        TAB_LINC_DD_PER_TS_AT_ID_0_HARM,
+        TAB_LINC_DQ_PER_TS_AT_ID_0_MEAN,
+        TAB_LINC_DQ_PER_TS_AT_ID_0_HARM,
+        TAB_LINC_QD_PER_TS_AT_ID_0_MEAN,
+        TAB_LINC_QD_PER_TS_AT_ID_0_HARM,
+        TAB_LINC_QQ_PER_TS_AT_ID_0_MEAN,
+        TAB_LINC_QQ_PER_TS_AT_ID_0_HARM,
+        TAB_KE_D_AT_ID_0_MEAN,
+        TAB_KE_D_AT_ID_0_HARM,
+        TAB_KE_Q_AT_ID_0_MEAN,
+        TAB_KE_Q_AT_ID_0_HARM,
+        TAB_TS_GAMMA_DD_MEAN,
+        TAB_TS_GAMMA_DD_HARM,
+        TAB_TS_GAMMA_DQ_MEAN,
+        TAB_TS_GAMMA_DQ_HARM,
+        TAB_TS_GAMMA_QD_MEAN,
+        TAB_TS_GAMMA_QD_HARM,
+        TAB_TS_GAMMA_QQ_MEAN,
+        TAB_TS_GAMMA_QQ_HARM,
+        TAB_KE_D_MEAN,
+        TAB_KE_D_HARM,
+        TAB_KE_Q_MEAN,
+        TAB_KE_Q_HARM,
+        TRIG32,
+        RSQRT64_SEED,
+    };
 }

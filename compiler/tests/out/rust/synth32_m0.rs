@@ -346,22 +346,20 @@ pub mod synth32_m0 {
         /// Fraction bits of `State::acc`: accumulator; A as Q4.27 (LSB 7.451e-9 A), range [-8, 8]
         pub const STATE_ACC_FRAC: i32 = 27;
     }
-    /// The values of the step that the table lookups of frame 0 read.
-    #[derive(Clone, Copy)]
+    /// Values of the step that table lookups read (frame 0).
+    #[derive(Clone, Copy, Default)]
     #[allow(non_snake_case, non_camel_case_types)]
     struct Frame0 {
-        n6_i: i32,
-        n9_w0: i32,
-        n9_w1: i32,
-    }
-    /// The values of the step that the table lookups of frame 1 read.
-    #[derive(Clone, Copy)]
-    #[allow(non_snake_case, non_camel_case_types)]
-    struct Frame1 {
         n6_i: i32,
         n7_i: i32,
         n8_i: i32,
         n8_j: i32,
+        n9_w0: i32,
+        n9_w1: i32,
+        n10_u1_0: i32,
+        n10_w1_0: i32,
+        n10_u1_1: i32,
+        n10_w1_1: i32,
         n11_u2_0: i32,
         n11_w2_0: i32,
         n11_u2_1: i32,
@@ -371,11 +369,10 @@ pub mod synth32_m0 {
         n11_u2_3: i32,
         n11_w2_3: i32,
     }
-    /// The values of the step that the table lookups of frame 2 read.
-    #[derive(Clone, Copy)]
+    /// Values of the step that table lookups read (frame 1).
+    #[derive(Clone, Copy, Default)]
     #[allow(non_snake_case, non_camel_case_types)]
-    struct Frame2 {
-        n7_i: i32,
+    struct Frame1 {
         n14_i: i32,
         n14_j: i32,
         n15_u1_0: i32,
@@ -383,16 +380,10 @@ pub mod synth32_m0 {
         n15_u1_1: i32,
         n15_w1_1: i32,
     }
-    /// The values of the step that the table lookups of frame 3 read.
-    #[derive(Clone, Copy)]
+    /// Values of the step that table lookups read (frame 2).
+    #[derive(Clone, Copy, Default)]
     #[allow(non_snake_case, non_camel_case_types)]
-    struct Frame3 {
-        n6_i: i32,
-        n7_i: i32,
-        n10_u1_0: i32,
-        n10_w1_0: i32,
-        n10_u1_1: i32,
-        n10_w1_1: i32,
+    struct Frame2 {
         n39: i32,
         n40: i32,
         n41: i32,
@@ -401,8 +392,11 @@ pub mod synth32_m0 {
     }
     /// One control step: reads `i` and the state `s`, returns the outputs and writes the
     /// next state to `s`. Integer arithmetic only, no allocation, bounded time.
-    #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
+    #[allow(unused_variables, unused_parens, unused_mut, non_snake_case, clippy::all)]
     pub fn step(s: &mut State, i: &Inputs) -> Outputs {
+        let mut frame0 = Frame0::default();
+        let mut frame1 = Frame1::default();
+        let mut frame2 = Frame2::default();
         let n0_x: i32 = i.x.to_bits();
         let n1_y: i32 = i.y.to_bits();
         let n2_theta: u32 = i.theta.to_bits();
@@ -415,6 +409,7 @@ pub mod synth32_m0 {
         let n6_ul: i32 = (n6_t & 65535i32);
         let n6_pos: i32 = (((n6_uh * 16384i32) + ((n6_ul * 16384i32) >> 16)) >> 9);
         let n6_i: i32 = (n6_pos >> 15);
+        frame0.n6_i = n6_i;
         let n6_w: i32 = (n6_pos & 32767i32);
         let n6_j: i32 = (n6_i + 1i32);
         let n7_t: i32 = (rt::clamp32(n4_y_c, 0i32, 805306367i32) - 0i32);
@@ -422,21 +417,30 @@ pub mod synth32_m0 {
         let n7_ul: i32 = (n7_t & 65535i32);
         let n7_pos: i32 = (((n7_uh * 16384i32) + ((n7_ul * 16384i32) >> 16)) >> 11);
         let n7_i: i32 = (n7_pos >> 15);
+        frame0.n7_i = n7_i;
         let n7_w: i32 = (n7_pos & 32767i32);
         let n7_j: i32 = (n7_i + 1i32);
         let n8_pos: i32 = ((((((((n2_theta as u64) + 4226610768u64) & 4294967295u64)
             as u32) >> 3) * 6u32) >> 14) as i32);
         let n8_i: i32 = (n8_pos >> 15);
+        frame0.n8_i = n8_i;
         let n8_w: i32 = (n8_pos & 32767i32);
         let n8_j: i32 = (if n8_i > 4i32 { 0i32 } else { (n8_i + 1i32) });
+        frame0.n8_j = n8_j;
         let n9_w0: i32 = (32768i32 - n6_w);
+        frame0.n9_w0 = n9_w0;
         let n9_w1: i32 = n6_w;
+        frame0.n9_w1 = n9_w1;
         let n10_w0: i32 = (32768i32 - n6_w);
         let n10_w1: i32 = n6_w;
         let n10_u1_0: i32 = ((n10_w0 * n7_w) >> 15);
+        frame0.n10_u1_0 = n10_u1_0;
         let n10_w1_0: i32 = (n10_w0 - n10_u1_0);
+        frame0.n10_w1_0 = n10_w1_0;
         let n10_u1_1: i32 = ((n10_w1 * n7_w) >> 15);
+        frame0.n10_u1_1 = n10_u1_1;
         let n10_w1_1: i32 = (n10_w1 - n10_u1_1);
+        frame0.n10_w1_1 = n10_w1_1;
         let n11_w0: i32 = (32768i32 - n6_w);
         let n11_w1: i32 = n6_w;
         let n11_u1_0: i32 = ((n11_w0 * n7_w) >> 15);
@@ -444,54 +448,44 @@ pub mod synth32_m0 {
         let n11_u1_1: i32 = ((n11_w1 * n7_w) >> 15);
         let n11_w1_1: i32 = (n11_w1 - n11_u1_1);
         let n11_u2_0: i32 = ((n11_w1_0 * n8_w) >> 15);
+        frame0.n11_u2_0 = n11_u2_0;
         let n11_w2_0: i32 = (n11_w1_0 - n11_u2_0);
+        frame0.n11_w2_0 = n11_w2_0;
         let n11_u2_1: i32 = ((n11_w1_1 * n8_w) >> 15);
+        frame0.n11_u2_1 = n11_u2_1;
         let n11_w2_1: i32 = (n11_w1_1 - n11_u2_1);
+        frame0.n11_w2_1 = n11_w2_1;
         let n11_u2_2: i32 = ((n11_u1_0 * n8_w) >> 15);
+        frame0.n11_u2_2 = n11_u2_2;
         let n11_w2_2: i32 = (n11_u1_0 - n11_u2_2);
+        frame0.n11_w2_2 = n11_w2_2;
         let n11_u2_3: i32 = ((n11_u1_1 * n8_w) >> 15);
+        frame0.n11_u2_3 = n11_u2_3;
         let n11_w2_3: i32 = (n11_u1_1 - n11_u2_3);
-        let frame0 = Frame0 { n6_i, n9_w0, n9_w1 };
+        frame0.n11_w2_3 = n11_w2_3;
         let n12_gain: i32 = lookup_n12_gain(&frame0);
-        let frame1 = Frame1 {
-            n6_i,
-            n7_i,
-            n8_i,
-            n8_j,
-            n11_u2_0,
-            n11_w2_0,
-            n11_u2_1,
-            n11_w2_1,
-            n11_u2_2,
-            n11_w2_2,
-            n11_u2_3,
-            n11_w2_3,
-        };
-        let n13_surface: i32 = lookup_n13_surface(&frame1);
+        let n13_surface: i32 = lookup_n13_surface(&frame0);
         let n14_pos: i32 = (((((((((n2_theta as u64) + 4226610768u64) * 3u64)
             & 4294967295u64) as u32) >> 3) * 8u32) >> 14) as i32);
         let n14_i: i32 = (n14_pos >> 15);
+        frame1.n14_i = n14_i;
         let n14_w: i32 = (n14_pos & 32767i32);
         let n14_j: i32 = (if n14_i > 6i32 { 0i32 } else { (n14_i + 1i32) });
+        frame1.n14_j = n14_j;
         let n15_w0: i32 = (32768i32 - n7_w);
         let n15_w1: i32 = n7_w;
         let n15_u1_0: i32 = ((n15_w0 * n14_w) >> 15);
+        frame1.n15_u1_0 = n15_u1_0;
         let n15_w1_0: i32 = (n15_w0 - n15_u1_0);
+        frame1.n15_w1_0 = n15_w1_0;
         let n15_u1_1: i32 = ((n15_w1 * n14_w) >> 15);
+        frame1.n15_u1_1 = n15_u1_1;
         let n15_w1_1: i32 = (n15_w1 - n15_u1_1);
-        let frame2 = Frame2 {
-            n7_i,
-            n14_i,
-            n14_j,
-            n15_u1_0,
-            n15_w1_0,
-            n15_u1_1,
-            n15_w1_1,
-        };
-        let n16_third: i32 = lookup_n16_third(&frame2);
+        frame1.n15_w1_1 = n15_w1_1;
+        let n16_third: i32 = lookup_n16_third(&frame0, &frame1);
         let n17: u32 = (((((n2_theta as u64) * 1u64) + 4226610768u64) & 4294967295u64)
             as u32);
-        let (n18_cos, n18_sin) = rt::trig16_pair(n17, &TRIG16);
+        let (n18_cos, n18_sin) = rt::trig16_pair(n17, &TABLES.TRIG16);
         let n19: i32 = n18_cos;
         let n20: i32 = n18_sin;
         let n21: i32 = (n19 >> 1);
@@ -513,24 +507,16 @@ pub mod synth32_m0 {
         let n37: i32 = ((n35 >> 1) + (n36 >> 1));
         let n38: i32 = (rt::clamp32(n37, (-536870912i32), 536870911i32) >> 14);
         let n39: i32 = rt::clamp32(n19, (-32768i32), 32767i32);
+        frame2.n39 = n39;
         let n40: i32 = rt::clamp32(n20, (-32768i32), 32767i32);
+        frame2.n40 = n40;
         let n41: i32 = n26;
+        frame2.n41 = n41;
         let n42: i32 = n30;
+        frame2.n42 = n42;
         let n43: i32 = n34;
-        let frame3 = Frame3 {
-            n6_i,
-            n7_i,
-            n10_u1_0,
-            n10_w1_0,
-            n10_u1_1,
-            n10_w1_1,
-            n39,
-            n40,
-            n41,
-            n42,
-            n43,
-        };
-        let n44_series: i32 = lookup_n44_series(&frame3);
+        frame2.n43 = n43;
+        let n44_series: i32 = lookup_n44_series(&frame0, &frame2);
         let n45: i32 = 1610612736i32;
         let n46: i32 = 24576i32;
         let n47_x_c_16: i32 = (n3_x_c >> 16);
@@ -554,7 +540,7 @@ pub mod synth32_m0 {
             24576i32,
             (-14i32),
             (-16i32),
-            &RSQRT_SEED,
+            &TABLES.RSQRT_SEED,
         );
         let n55: i32 = n54_x;
         let n56: i32 = n54_y;
@@ -598,156 +584,162 @@ pub mod synth32_m0 {
     /// interp gain: as Q2.29, range [5.200195e-1, 1.119995e0], |err| <= 1.221e-5
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n12_gain(f: &Frame0) -> i32 {
-        let n6_i: i32 = f.n6_i;
-        let n9_w0: i32 = f.n9_w0;
-        let n9_w1: i32 = f.n9_w1;
+    fn lookup_n12_gain(f0: &Frame0) -> i32 {
+        let n6_i: i32 = f0.n6_i;
+        let n9_w0: i32 = f0.n9_w0;
+        let n9_w1: i32 = f0.n9_w1;
         let n12_gain_n: i32 = n6_i;
         let n12_gain_n: i32 = (n12_gain_n as u32).min(7u32) as i32;
-        (((n9_w0 as i32) * ((TAB_GAIN[n12_gain_n as usize] as i16) as i32))
+        (((n9_w0 as i32) * ((TABLES.TAB_GAIN[n12_gain_n as usize] as i16) as i32))
             + ((n9_w1 as i32)
-                * ((TAB_GAIN[(n12_gain_n + 1i32) as usize] as i16) as i32)))
+                * ((TABLES.TAB_GAIN[(n12_gain_n + 1i32) as usize] as i16) as i32)))
     }
     /// interp surface: V as Q2.29, range [-1.682983e0, 9.329834e-1], |err| <= 2.004e-4
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n13_surface(f: &Frame1) -> i32 {
-        let n6_i: i32 = f.n6_i;
-        let n7_i: i32 = f.n7_i;
-        let n8_i: i32 = f.n8_i;
-        let n8_j: i32 = f.n8_j;
-        let n11_u2_0: i32 = f.n11_u2_0;
-        let n11_w2_0: i32 = f.n11_w2_0;
-        let n11_u2_1: i32 = f.n11_u2_1;
-        let n11_w2_1: i32 = f.n11_w2_1;
-        let n11_u2_2: i32 = f.n11_u2_2;
-        let n11_w2_2: i32 = f.n11_w2_2;
-        let n11_u2_3: i32 = f.n11_u2_3;
-        let n11_w2_3: i32 = f.n11_w2_3;
+    fn lookup_n13_surface(f0: &Frame0) -> i32 {
+        let n6_i: i32 = f0.n6_i;
+        let n7_i: i32 = f0.n7_i;
+        let n8_i: i32 = f0.n8_i;
+        let n8_j: i32 = f0.n8_j;
+        let n11_u2_0: i32 = f0.n11_u2_0;
+        let n11_w2_0: i32 = f0.n11_w2_0;
+        let n11_u2_1: i32 = f0.n11_u2_1;
+        let n11_w2_1: i32 = f0.n11_w2_1;
+        let n11_u2_2: i32 = f0.n11_u2_2;
+        let n11_w2_2: i32 = f0.n11_w2_2;
+        let n11_u2_3: i32 = f0.n11_u2_3;
+        let n11_w2_3: i32 = f0.n11_w2_3;
         let n13_surface_n: i32 = (((n6_i * 24i32) + (n7_i * 6i32)) + n8_i);
         let n13_surface_n: i32 = (n13_surface_n as u32).min(185u32) as i32;
         let n13_surface_d2: i32 = (n8_j - n8_i);
         (((((((((n11_w2_0 as i32)
-            * ((TAB_SURFACE[n13_surface_n as usize] as i16) as i32))
+            * ((TABLES.TAB_SURFACE[n13_surface_n as usize] as i16) as i32))
             + ((n11_w2_1 as i32)
-                * ((TAB_SURFACE[(n13_surface_n + 24i32) as usize] as i16) as i32)))
+                * ((TABLES.TAB_SURFACE[(n13_surface_n + 24i32) as usize] as i16)
+                    as i32)))
             + ((n11_w2_2 as i32)
-                * ((TAB_SURFACE[(n13_surface_n + 6i32) as usize] as i16) as i32)))
+                * ((TABLES.TAB_SURFACE[(n13_surface_n + 6i32) as usize] as i16) as i32)))
             + ((n11_w2_3 as i32)
-                * ((TAB_SURFACE[(n13_surface_n + 30i32) as usize] as i16) as i32)))
+                * ((TABLES.TAB_SURFACE[(n13_surface_n + 30i32) as usize] as i16)
+                    as i32)))
             + ((n11_u2_0 as i32)
-                * ((TAB_SURFACE[(n13_surface_n + n13_surface_d2) as usize] as i16)
+                * ((TABLES.TAB_SURFACE[(n13_surface_n + n13_surface_d2) as usize] as i16)
                     as i32)))
             + ((n11_u2_1 as i32)
-                * ((TAB_SURFACE[((n13_surface_n + n13_surface_d2) + 24i32) as usize]
+                * ((TABLES
+                    .TAB_SURFACE[((n13_surface_n + n13_surface_d2) + 24i32) as usize]
                     as i16) as i32)))
             + ((n11_u2_2 as i32)
-                * ((TAB_SURFACE[((n13_surface_n + n13_surface_d2) + 6i32) as usize]
+                * ((TABLES
+                    .TAB_SURFACE[((n13_surface_n + n13_surface_d2) + 6i32) as usize]
                     as i16) as i32)))
             + ((n11_u2_3 as i32)
-                * ((TAB_SURFACE[((n13_surface_n + n13_surface_d2) + 30i32) as usize]
+                * ((TABLES
+                    .TAB_SURFACE[((n13_surface_n + n13_surface_d2) + 30i32) as usize]
                     as i16) as i32)))
     }
     /// interp third: V as Q2.29, range [-2.999878e-1, 1.500000e0], |err| <= 4.384e-5
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n16_third(f: &Frame2) -> i32 {
-        let n7_i: i32 = f.n7_i;
-        let n14_i: i32 = f.n14_i;
-        let n14_j: i32 = f.n14_j;
-        let n15_u1_0: i32 = f.n15_u1_0;
-        let n15_w1_0: i32 = f.n15_w1_0;
-        let n15_u1_1: i32 = f.n15_u1_1;
-        let n15_w1_1: i32 = f.n15_w1_1;
+    fn lookup_n16_third(f0: &Frame0, f1: &Frame1) -> i32 {
+        let n7_i: i32 = f0.n7_i;
+        let n14_i: i32 = f1.n14_i;
+        let n14_j: i32 = f1.n14_j;
+        let n15_u1_0: i32 = f1.n15_u1_0;
+        let n15_w1_0: i32 = f1.n15_w1_0;
+        let n15_u1_1: i32 = f1.n15_u1_1;
+        let n15_w1_1: i32 = f1.n15_w1_1;
         let n16_third_n: i32 = ((n7_i * 8i32) + n14_i);
         let n16_third_n: i32 = (n16_third_n as u32).min(23u32) as i32;
         let n16_third_d1: i32 = (n14_j - n14_i);
-        (((((n15_w1_0 as i32) * ((TAB_THIRD[n16_third_n as usize] as i16) as i32))
+        (((((n15_w1_0 as i32) * ((TABLES.TAB_THIRD[n16_third_n as usize] as i16) as i32))
             + ((n15_w1_1 as i32)
-                * ((TAB_THIRD[(n16_third_n + 8i32) as usize] as i16) as i32)))
+                * ((TABLES.TAB_THIRD[(n16_third_n + 8i32) as usize] as i16) as i32)))
             + ((n15_u1_0 as i32)
-                * ((TAB_THIRD[(n16_third_n + n16_third_d1) as usize] as i16) as i32)))
-            + ((n15_u1_1 as i32)
-                * ((TAB_THIRD[((n16_third_n + n16_third_d1) + 8i32) as usize] as i16)
+                * ((TABLES.TAB_THIRD[(n16_third_n + n16_third_d1) as usize] as i16)
                     as i32)))
+            + ((n15_u1_1 as i32)
+                * ((TABLES.TAB_THIRD[((n16_third_n + n16_third_d1) + 8i32) as usize]
+                    as i16) as i32)))
     }
     /// interp series: V as Q2.29, range [-2.050049e0, 1.299988e0], |err| <= 6.679e-4
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n44_series(f: &Frame3) -> i32 {
-        let n6_i: i32 = f.n6_i;
-        let n7_i: i32 = f.n7_i;
-        let n10_u1_0: i32 = f.n10_u1_0;
-        let n10_w1_0: i32 = f.n10_w1_0;
-        let n10_u1_1: i32 = f.n10_u1_1;
-        let n10_w1_1: i32 = f.n10_w1_1;
-        let n39: i32 = f.n39;
-        let n40: i32 = f.n40;
-        let n41: i32 = f.n41;
-        let n42: i32 = f.n42;
-        let n43: i32 = f.n43;
+    fn lookup_n44_series(f0: &Frame0, f2: &Frame2) -> i32 {
+        let n6_i: i32 = f0.n6_i;
+        let n7_i: i32 = f0.n7_i;
+        let n10_u1_0: i32 = f0.n10_u1_0;
+        let n10_w1_0: i32 = f0.n10_w1_0;
+        let n10_u1_1: i32 = f0.n10_u1_1;
+        let n10_w1_1: i32 = f0.n10_w1_1;
+        let n39: i32 = f2.n39;
+        let n40: i32 = f2.n40;
+        let n41: i32 = f2.n41;
+        let n42: i32 = f2.n42;
+        let n43: i32 = f2.n43;
         let n44_series_n: i32 = ((n6_i * 4i32) + n7_i);
         let n44_series_n: i32 = (n44_series_n as u32).min(30u32) as i32;
         let n44_series_h: i32 = (n44_series_n * 5i32);
-        let n44_series_c0: i32 = (((TAB_SERIES_MEAN[n44_series_n as usize] as i16)
+        let n44_series_c0: i32 = (((TABLES.TAB_SERIES_MEAN[n44_series_n as usize] as i16)
             as i32)
-            + ((((((((TAB_SERIES_HARM[n44_series_h as usize] as i16) as i32)
+            + ((((((((TABLES.TAB_SERIES_HARM[n44_series_h as usize] as i16) as i32)
                 * (n39 as i32))
-                + (((TAB_SERIES_HARM[(n44_series_h + 1i32) as usize] as i16) as i32)
-                    * (n40 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 2i32) as usize] as i16) as i32)
-                    * (n41 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 3i32) as usize] as i16) as i32)
-                    * (n42 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 4i32) as usize] as i16) as i32)
-                    * (n43 as i32))) >> 15));
-        let n44_series_c1: i32 = (((TAB_SERIES_MEAN[(n44_series_n + 4i32) as usize]
-            as i16) as i32)
-            + ((((((((TAB_SERIES_HARM[(n44_series_h + 20i32) as usize] as i16) as i32)
-                * (n39 as i32))
-                + (((TAB_SERIES_HARM[(n44_series_h + 21i32) as usize] as i16) as i32)
-                    * (n40 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 22i32) as usize] as i16) as i32)
-                    * (n41 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 23i32) as usize] as i16) as i32)
-                    * (n42 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 24i32) as usize] as i16) as i32)
-                    * (n43 as i32))) >> 15));
-        let n44_series_c2: i32 = (((TAB_SERIES_MEAN[(n44_series_n + 1i32) as usize]
-            as i16) as i32)
-            + ((((((((TAB_SERIES_HARM[(n44_series_h + 5i32) as usize] as i16) as i32)
-                * (n39 as i32))
-                + (((TAB_SERIES_HARM[(n44_series_h + 6i32) as usize] as i16) as i32)
-                    * (n40 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 7i32) as usize] as i16) as i32)
-                    * (n41 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 8i32) as usize] as i16) as i32)
-                    * (n42 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 9i32) as usize] as i16) as i32)
-                    * (n43 as i32))) >> 15));
-        let n44_series_c3: i32 = (((TAB_SERIES_MEAN[(n44_series_n + 5i32) as usize]
-            as i16) as i32)
-            + ((((((((TAB_SERIES_HARM[(n44_series_h + 25i32) as usize] as i16) as i32)
-                * (n39 as i32))
-                + (((TAB_SERIES_HARM[(n44_series_h + 26i32) as usize] as i16) as i32)
-                    * (n40 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 27i32) as usize] as i16) as i32)
-                    * (n41 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 28i32) as usize] as i16) as i32)
-                    * (n42 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 29i32) as usize] as i16) as i32)
-                    * (n43 as i32))) >> 15));
+                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 1i32) as usize] as i16)
+                    as i32) * (n40 as i32)))
+                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 2i32) as usize] as i16)
+                    as i32) * (n41 as i32)))
+                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 3i32) as usize] as i16)
+                    as i32) * (n42 as i32)))
+                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 4i32) as usize] as i16)
+                    as i32) * (n43 as i32))) >> 15));
+        let n44_series_c1: i32 = (((TABLES
+            .TAB_SERIES_MEAN[(n44_series_n + 4i32) as usize] as i16) as i32)
+            + ((((((((TABLES.TAB_SERIES_HARM[(n44_series_h + 20i32) as usize] as i16)
+                as i32) * (n39 as i32))
+                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 21i32) as usize] as i16)
+                    as i32) * (n40 as i32)))
+                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 22i32) as usize] as i16)
+                    as i32) * (n41 as i32)))
+                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 23i32) as usize] as i16)
+                    as i32) * (n42 as i32)))
+                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 24i32) as usize] as i16)
+                    as i32) * (n43 as i32))) >> 15));
+        let n44_series_c2: i32 = (((TABLES
+            .TAB_SERIES_MEAN[(n44_series_n + 1i32) as usize] as i16) as i32)
+            + ((((((((TABLES.TAB_SERIES_HARM[(n44_series_h + 5i32) as usize] as i16)
+                as i32) * (n39 as i32))
+                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 6i32) as usize] as i16)
+                    as i32) * (n40 as i32)))
+                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 7i32) as usize] as i16)
+                    as i32) * (n41 as i32)))
+                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 8i32) as usize] as i16)
+                    as i32) * (n42 as i32)))
+                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 9i32) as usize] as i16)
+                    as i32) * (n43 as i32))) >> 15));
+        let n44_series_c3: i32 = (((TABLES
+            .TAB_SERIES_MEAN[(n44_series_n + 5i32) as usize] as i16) as i32)
+            + ((((((((TABLES.TAB_SERIES_HARM[(n44_series_h + 25i32) as usize] as i16)
+                as i32) * (n39 as i32))
+                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 26i32) as usize] as i16)
+                    as i32) * (n40 as i32)))
+                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 27i32) as usize] as i16)
+                    as i32) * (n41 as i32)))
+                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 28i32) as usize] as i16)
+                    as i32) * (n42 as i32)))
+                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 29i32) as usize] as i16)
+                    as i32) * (n43 as i32))) >> 15));
         (((((n10_w1_0 as i32) * (n44_series_c0 as i32))
             + ((n10_w1_1 as i32) * (n44_series_c1 as i32)))
             + ((n10_u1_0 as i32) * (n44_series_c2 as i32)))
             + ((n10_u1_1 as i32) * (n44_series_c3 as i32)))
     }
     /// gain [1] over 9 x: grid 9 x x no angle, 16-bit; 9 values as Q1.14, 18 bytes. Against the model: 2.930e-5 1 (0.003 %) at the FEA samples, bound 2.930e-5 1 anywhere. gain(x) = 1 + 0.1 k - 0.02 k^2 at node k
-    pub static TAB_GAIN: [i16; 9] = [
+    pub const TAB_GAIN: [i16; 9] = [
         16384, 17695, 18350, 18350, 17695, 16384, 14418, 11796, 8520,
     ];
     /// surface [V] over 9 x x 4 y x 6 theta: grid 9 x x 4 y x 6 angles, 16-bit; 216 values as Q1.14, 432 bytes. Against the model: 1.763e-1 V (10.473 %) at the FEA samples, bound 3.633e-1 V anywhere. surface(x, y, theta) = 0.3 x - 0.2 y + 0.5 sin + 0.1 x cos 2 - 0.05 y cos 3 (of theta - 0.1)
-    pub static TAB_SURFACE: [i16; 216] = [
+    pub const TAB_SURFACE: [i16; 216] = [
         -13107, -1098, -1098, -13107, -15286, -15286, -17203, -3555, -5194, -15565, -19382, -17744,
         -21299, -6013, -9290, -18022, -23478, -20202, -25395, -8470, -13386, -20480, -27574, -22659,
         -9830, 950, 950, -9830, -13238, -13238, -13926, -1507, -3146, -12288, -17334, -15696,
@@ -767,13 +759,13 @@ pub mod synth32_m0 {
         -7094, -3818, 819, 7914, 2998, 5734, -11190, -6275,
     ];
     /// series (mean) [V] over 9 x x 4 y: Fourier in theta, harmonics {0,1,2,3}, on 9 x x 4 y, mean 16-bit, harmonics 16-bit; 36 records [mean as Q1.14, harmonics 1, 2, 3 (cos) as Q1.14], 432 bytes. Against the model: 6.107e-5 V (0.004 %) at the FEA samples, bound 7.324e-5 V anywhere. the same surface as a Fourier table: harmonics 1, 2 and 3 (the Nyquist of 6 samples)
-    pub static TAB_SERIES_MEAN: [i16; 36] = [
+    pub const TAB_SERIES_MEAN: [i16; 36] = [
         -9830, -13107, -16384, -19661, -7373, -10650, -13926, -17203, -4915, -8192, -11469, -14746,
         -2458, -5734, -9011, -12288, 0, -3277, -6554, -9830, 2458, -819, -4096, -7373, 4915, 1638,
         -1638, -4915, 7373, 4096, 819, -2458, 9830, 6554, 3277, 0,
     ];
     /// series (harmonics) [V] over 9 x x 4 y: Fourier in theta, harmonics {0,1,2,3}, on 9 x x 4 y, mean 16-bit, harmonics 16-bit; 36 records [mean as Q1.14, harmonics 1, 2, 3 (cos) as Q1.14], 432 bytes. Against the model: 6.107e-5 V (0.004 %) at the FEA samples, bound 7.324e-5 V anywhere. the same surface as a Fourier table: harmonics 1, 2 and 3 (the Nyquist of 6 samples)
-    pub static TAB_SERIES_HARM: [i16; 180] = [
+    pub const TAB_SERIES_HARM: [i16; 180] = [
         0, 8192, -3277, 0, 0, 0, 8192, -3277, 0, -819, 0, 8192, -3277, 0, -1638, 0, 8192, -3277, 0,
         -2458, 0, 8192, -2458, 0, 0, 0, 8192, -2458, 0, -819, 0, 8192, -2458, 0, -1638, 0, 8192,
         -2458, 0, -2458, 0, 8192, -1638, 0, 0, 0, 8192, -1638, 0, -819, 0, 8192, -1638, 0, -1638, 0,
@@ -786,13 +778,13 @@ pub mod synth32_m0 {
         0, -1638, 0, 8192, 3277, 0, -2458,
     ];
     /// third [V] over 4 y x 8 theta: grid 4 y x 8 angles per 1/3 turn, 16-bit; 32 values as Q1.14, 64 bytes. Against the model: 2.004e-2 V (1.336 %) at the FEA samples, bound 2.316e-2 V anywhere. third(y, theta) = 0.4 y + 0.3 cos 3 - 0.1 y sin 6 (of theta - 0.1), on 8 angles per third of a turn
-    pub static TAB_THIRD: [i16; 32] = [
+    pub const TAB_THIRD: [i16; 32] = [
         4915, 3476, 0, -3476, -4915, -3476, 0, 3476, 11469, 10029, 6554, 3078, 1638, 3078, 6554,
         10029, 18022, 16583, 13107, 9632, 8192, 9632, 13107, 16583, 24576, 23136, 19661, 16185,
         14746, 16185, 19661, 23136,
     ];
     /// round(32767 cos(2 pi i / 256)), i = 0..256 (contract, trig, Lerp16)
-    pub static TRIG16: [i16; 257] = [
+    pub const TRIG16: [i16; 257] = [
         32767, 32757, 32728, 32678, 32609, 32521, 32412, 32285, 32137, 31971, 31785, 31580, 31356,
         31113, 30852, 30571, 30273, 29956, 29621, 29268, 28898, 28510, 28105, 27683, 27245, 26790,
         26319, 25832, 25329, 24811, 24279, 23731, 23170, 22594, 22005, 21403, 20787, 20159, 19519,
@@ -816,7 +808,7 @@ pub mod synth32_m0 {
         31580, 31785, 31971, 32137, 32285, 32412, 32521, 32609, 32678, 32728, 32757, 32767,
     ];
     /// round(2^15 / sqrt(1 + i / 32)), i = 0..96 (contract, disklimit)
-    pub static RSQRT_SEED: [u16; 97] = [
+    pub const RSQRT_SEED: [u16; 97] = [
         32768, 32268, 31790, 31332, 30894, 30474, 30070, 29682, 29309, 28949, 28602,
         28268, 27945, 27632, 27330, 27038, 26755, 26481, 26214, 25956, 25705, 25462,
         25225, 24994, 24770, 24552, 24339, 24132, 23930, 23733, 23541, 23354, 23170,
@@ -827,4 +819,32 @@ pub mod synth32_m0 {
         17755, 17674, 17594, 17515, 17438, 17361, 17285, 17211, 17137, 17064, 16992,
         16921, 16851, 16782, 16714, 16646, 16579, 16514, 16448, 16384,
     ];
+    /// The arrays the step reads, each a field of [`TABLES`].
+    #[allow(non_snake_case)]
+    pub struct Tables {
+        /// [`TAB_GAIN`].
+        pub TAB_GAIN: [i16; 9],
+        /// [`TAB_SURFACE`].
+        pub TAB_SURFACE: [i16; 216],
+        /// [`TAB_SERIES_MEAN`].
+        pub TAB_SERIES_MEAN: [i16; 36],
+        /// [`TAB_SERIES_HARM`].
+        pub TAB_SERIES_HARM: [i16; 180],
+        /// [`TAB_THIRD`].
+        pub TAB_THIRD: [i16; 32],
+        /// [`TRIG16`].
+        pub TRIG16: [i16; 257],
+        /// [`RSQRT_SEED`].
+        pub RSQRT_SEED: [u16; 97],
+    }
+    /// Every array the step reads, in one static (one base address for all of them).
+    pub static TABLES: Tables = Tables {
+        TAB_GAIN,
+        TAB_SURFACE,
+        TAB_SERIES_MEAN,
+        TAB_SERIES_HARM,
+        TAB_THIRD,
+        TRIG16,
+        RSQRT_SEED,
+    };
 }
