@@ -24,9 +24,10 @@ fn output_is_deterministic_and_documented() {
     assert!(src.contains("pub const X_FRAC: i32"));
     assert!(src.contains("pub const OUT_A_FRAC: i32"));
     assert!(src.contains("pub const STATE_ACC_FRAC: i32"));
-    assert!(src.contains("pub static TABLES: Tables = Tables {"));
-    assert!(src.contains("pub const TAB_SURFACE: [i16; 216]"));
-    assert!(src.contains("pub TAB_SURFACE: [i16; 216],"));
+    assert!(src.contains("pub static TAB_SURFACE: [i16; 216]"));
+    // a Fourier table's two parts in one static
+    assert!(src.contains("pub const TAB_SERIES_MEAN: [i16; 36]"));
+    assert!(src.contains("pub static TAB_SERIES: Fourier<[i16; 36], [i16; 180]>"));
     // No floating point in the step, the state and the tables (the doc comments may show
     // engineering values): floats appear only in the caller-side conversions, the blocks
     // whose doc says so.

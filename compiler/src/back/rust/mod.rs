@@ -123,7 +123,8 @@ fn reflow_tables(src: &str) -> String {
             out.push('\n');
             row.clear();
         }
-        in_table = t.starts_with("pub const ") && t.ends_with("= [");
+        in_table =
+            (t.starts_with("pub static ") || t.starts_with("pub const ")) && t.ends_with("= [");
         out.push_str(line);
         out.push('\n');
     }

@@ -32,6 +32,10 @@ pub(super) struct Writer<'p> {
     frames: Vec<Vec<usize>>,
     reads: Vec<Vec<usize>>,
     part_frames: Vec<Vec<usize>>,
+    /// The Fourier tables' statics ([`fourier_groups`]): each one's name and the arrays of its
+    /// mean and harmonics; and per array, the place the code reads it from.
+    fourier: Vec<(String, usize, usize)>,
+    array_path: Vec<String>,
 }
 
 fn rty(t: T) -> &'static str {
@@ -99,6 +103,37 @@ fn frame_segments(lir: &Lir, reads: &[Vec<usize>]) -> Vec<Vec<usize>> {
     }
     frames.retain(|f| !f.is_empty());
     frames
+}
+
+/// The Fourier tables: the mean and the harmonics of each in one static (a lookup reads both,
+/// and then materializes one base address, not two; as the C's section anchors). Returns each
+/// static's name with the arrays of its two parts, and per array the place the code reads it
+/// from (`NAME.mean`, `NAME.harmonics`, or the array's own static).
+fn fourier_groups(
+    lir: &Lir,
+    names: &Names,
+    namer: &mut Namer,
+) -> (Vec<(String, usize, usize)>, Vec<String>) {
+    let mut groups = vec![];
+    let mut path = names.arrays.clone();
+    for (m, a) in lir.arrays.iter().enumerate() {
+        let Some(t) = a.table else { continue };
+        if a.part != "mean" {
+            continue;
+        }
+        let h = lir
+            .arrays
+            .iter()
+            .position(|b| b.table == Some(t) && b.part == "harmonics");
+        if let Some(h) = h {
+            let label = names.arrays[m].trim_end_matches("_MEAN").to_string();
+            let name = namer.call_upper(&label);
+            path[m] = format!("{name}.mean");
+            path[h] = format!("{name}.harmonics");
+            groups.push((name, m, h));
+        }
+    }
+    (groups, path)
 }
 
 /// `///` doc lines.
@@ -243,8 +278,7 @@ impl<'p> Writer<'p> {
             "format",
             "status",
             "WORD_BITS",
-            "TABLES",
-            "Tables",
+            "Fourier",
         ] {
             namer.reserve(n);
         }
@@ -264,7 +298,10 @@ impl<'p> Writer<'p> {
             namer.reserve(&format!("f{g}"));
         }
         let names = Names::new(p, &lir, &mut namer, Style::Rust);
+        let (fourier, array_path) = fourier_groups(&lir, &names, &mut namer);
         Ok(Writer {
+            fourier,
+            array_path,
             frames,
             reads,
             part_frames,
@@ -744,7 +781,7 @@ impl<'p> Writer<'p> {
                     .arrays
                     .iter()
                     .position(|x| x.table.is_none() && x.name == helper.array())
-                    .map(|k| format!("TABLES.{}", self.names.arrays[k]))
+                    .map(|k| self.array_path[k].clone())
                     .unwrap_or_default();
                 let _ = writeln!(
                     o,
@@ -817,8 +854,8 @@ impl<'p> Writer<'p> {
                 self.expr(o)
             ),
             E::Table(arr, i) => format!(
-                "(TABLES.{}[{} as usize] as {})",
-                self.names.arrays[*arr],
+                "({}[{} as usize] as {})",
+                self.array_path[*arr],
                 self.expr(i),
                 rty(self.lir.arrays[*arr].elem)
             ),
@@ -868,14 +905,12 @@ impl<'p> Writer<'p> {
         o
     }
 
-    /// The tables and the helpers' constant arrays: each a `pub const` with its comment, and
-    /// all of them the fields of one static that the step reads: the step and each lookup then
-    /// address every array from one base (one address to materialize, each element at a
-    /// constant offset from it), as the C's section anchors do.
+    /// The tables and the helpers' constant arrays, each a `pub static` with its comment; a
+    /// Fourier table's two parts `pub const`s, and the fields of the table's one static
+    /// ([`fourier_groups`]).
     fn arrays(&self) -> String {
         let p = self.p;
         let mut o = String::new();
-        let mut fields = String::new();
         for (k, a) in self.lir.arrays.iter().enumerate() {
             let text = match a.table {
                 Some(t) => table_comment(p, &p.tables[t], a.part),
@@ -887,17 +922,36 @@ impl<'p> Writer<'p> {
                 },
             };
             let name = &self.names.arrays[k];
-            let ty = format!("[{}; {}]", rty(a.elem), a.values.len());
+            let item = if self.array_path[k] == *name {
+                "static"
+            } else {
+                "const"
+            };
             o.push_str(&doc(&text, "    "));
             let vals: Vec<String> = a.values.iter().map(|v| v.to_string()).collect();
-            let _ = writeln!(o, "    pub const {name}: {ty} = [{}];", vals.join(", "));
-            let _ = writeln!(fields, "        /// [`{name}`].\n        pub {name}: {ty},");
+            let _ = writeln!(
+                o,
+                "    pub {item} {name}: [{}; {}] = [{}];",
+                rty(a.elem),
+                a.values.len(),
+                vals.join(", ")
+            );
         }
-        let names = self.names.arrays.join(", ");
-        let _ = writeln!(
-            o,
-            "    /// The arrays the step reads, each a field of [`TABLES`].\n    #[allow(non_snake_case)]\n    pub struct Tables {{\n{fields}    }}\n    /// Every array the step reads, in one static (one base address for all of them).\n    pub static TABLES: Tables = Tables {{ {names} }};"
-        );
+        if !self.fourier.is_empty() {
+            o.push_str("    /// The two parts of a Fourier table, in one static: a lookup addresses both from one\n    /// base.\n    pub struct Fourier<M, H> {\n        /// Per grid point, the mean over the angle.\n        pub mean: M,\n        /// Per grid point, the harmonics' coefficients.\n        pub harmonics: H,\n    }\n");
+        }
+        for (g, m, h) in &self.fourier {
+            let (am, ah) = (&self.lir.arrays[*m], &self.lir.arrays[*h]);
+            let (nm, nh) = (&self.names.arrays[*m], &self.names.arrays[*h]);
+            let _ = writeln!(
+                o,
+                "    /// [`{nm}`] and [`{nh}`].\n    pub static {g}: Fourier<[{}; {}], [{}; {}]> = Fourier {{ mean: {nm}, harmonics: {nh} }};",
+                rty(am.elem),
+                am.values.len(),
+                rty(ah.elem),
+                ah.values.len()
+            );
+        }
         o
     }
 }

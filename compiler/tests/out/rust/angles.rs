@@ -280,7 +280,7 @@ pub mod angles {
             & 4294967295i64) as u32);
         let n17: u32 = (((((n2_theta as u64) * 3u64) + 1073741824u64) & 4294967295u64)
             as u32);
-        let (n18_cos, n18_sin) = rt::trig16_pair(n17, &TABLES.TRIG16);
+        let (n18_cos, n18_sin) = rt::trig16_pair(n17, &TRIG16);
         let n19_cos3: i32 = n18_cos;
         let n20_sin3: i32 = n18_sin;
         let n21: i32 = ((if n0_count > 4095i32 {
@@ -306,7 +306,7 @@ pub mod angles {
         }
     }
     /// round(32767 cos(2 pi i / 256)), i = 0..256 (contract, trig, Lerp16)
-    pub const TRIG16: [i16; 257] = [
+    pub static TRIG16: [i16; 257] = [
         32767, 32757, 32728, 32678, 32609, 32521, 32412, 32285, 32137, 31971, 31785, 31580, 31356,
         31113, 30852, 30571, 30273, 29956, 29621, 29268, 28898, 28510, 28105, 27683, 27245, 26790,
         26319, 25832, 25329, 24811, 24279, 23731, 23170, 22594, 22005, 21403, 20787, 20159, 19519,
@@ -329,12 +329,4 @@ pub mod angles {
         27245, 27683, 28105, 28510, 28898, 29268, 29621, 29956, 30273, 30571, 30852, 31113, 31356,
         31580, 31785, 31971, 32137, 32285, 32412, 32521, 32609, 32678, 32728, 32757, 32767,
     ];
-    /// The arrays the step reads, each a field of [`TABLES`].
-    #[allow(non_snake_case)]
-    pub struct Tables {
-        /// [`TRIG16`].
-        pub TRIG16: [i16; 257],
-    }
-    /// Every array the step reads, in one static (one base address for all of them).
-    pub static TABLES: Tables = Tables { TRIG16 };
 }

@@ -518,7 +518,7 @@ pub mod pm270 {
         frame0.n33_w1_1 = n33_w1_1;
         let n34: u32 = (((((n9_theta_est as u64) * 6u64) + 0u64) & 4294967295u64)
             as u32);
-        let (n35_cos, n35_sin) = rt::trig32_pair(n34, &TABLES.TRIG32);
+        let (n35_cos, n35_sin) = rt::trig32_pair(n34, &TRIG32);
         let n36_cos6_theta_est: i32 = n35_cos;
         let n37_sin6_theta_est: i32 = n35_sin;
         let n38_cos6_theta_est_b: i32 = (rt::clamp32(
@@ -572,7 +572,7 @@ pub mod pm270 {
         frame1.n59_w1 = n59_w1;
         let n60: u32 = (((((n15_theta_cmd as u64) * 6u64) + 0u64) & 4294967295u64)
             as u32);
-        let (n61_cos, n61_sin) = rt::trig32_pair(n60, &TABLES.TRIG32);
+        let (n61_cos, n61_sin) = rt::trig32_pair(n60, &TRIG32);
         let n62_cos6_theta_cmd: i32 = n61_cos;
         let n63_sin6_theta_cmd: i32 = n61_sin;
         let n64_cos6_theta_cmd_b: i32 = (rt::clamp32(
@@ -633,7 +633,7 @@ pub mod pm270 {
         let n94_w1: i32 = n93_w;
         frame2.n94_w1 = n94_w1;
         let n95: u32 = (((((n12_theta_v as u64) * 6u64) + 0u64) & 4294967295u64) as u32);
-        let (n96_cos, n96_sin) = rt::trig32_pair(n95, &TABLES.TRIG32);
+        let (n96_cos, n96_sin) = rt::trig32_pair(n95, &TRIG32);
         let n97_cos6_theta_v: i32 = n96_cos;
         let n98_sin6_theta_v: i32 = n96_sin;
         let n99_cos6_theta_v_b: i32 = (rt::clamp32(
@@ -708,7 +708,7 @@ pub mod pm270 {
         let n146: i32 = ((n144 >> 1) + (n134_v_comp_q >> 1));
         let n147: u32 = (((((n12_theta_v as u64) * 1u64) + 0u64) & 4294967295u64)
             as u32);
-        let (n148_cos, n148_sin) = rt::trig32_pair(n147, &TABLES.TRIG32);
+        let (n148_cos, n148_sin) = rt::trig32_pair(n147, &TRIG32);
         let n149: i32 = n148_cos;
         let n150: i32 = n148_sin;
         let n151: i32 = ((((n83_iq_ref as i64) * (n150 as i64)) >> 32) as i32);
@@ -757,7 +757,7 @@ pub mod pm270 {
             1937266035i64,
             31i32,
             26i32,
-            &TABLES.RSQRT64_SEED,
+            &RSQRT64_SEED,
         );
         let n185_vd: i32 = n184_x;
         let n186_vq: i32 = n184_y;
@@ -871,48 +871,45 @@ pub mod pm270 {
         let n50_torque_est_n: i32 = ((n31_i * 6i32) + n32_i);
         let n50_torque_est_n: i32 = (n50_torque_est_n as u32).min(28u32) as i32;
         let n50_torque_est_h: i32 = (n50_torque_est_n * 4i32);
-        let n50_torque_est_c0: i32 = ((((TABLES
-            .TAB_TORQUE_MEAN[n50_torque_est_n as usize] as i16) as i32) * 65536i32)
-            + (((((((TABLES.TAB_TORQUE_HARM[n50_torque_est_h as usize] as i8) as i32)
+        let n50_torque_est_c0: i32 = ((((TAB_TORQUE.mean[n50_torque_est_n as usize]
+            as i16) as i32) * 65536i32)
+            + (((((((TAB_TORQUE.harmonics[n50_torque_est_h as usize] as i8) as i32)
                 * (n38_cos6_theta_est_b as i32))
-                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 1i32) as usize] as i8)
+                + (((TAB_TORQUE.harmonics[(n50_torque_est_h + 1i32) as usize] as i8)
                     as i32) * (n39_sin6_theta_est_b as i32)))
-                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 2i32) as usize] as i8)
+                + (((TAB_TORQUE.harmonics[(n50_torque_est_h + 2i32) as usize] as i8)
                     as i32) * (n44_cos12_theta_est_b as i32)))
-                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 3i32) as usize] as i8)
+                + (((TAB_TORQUE.harmonics[(n50_torque_est_h + 3i32) as usize] as i8)
                     as i32) * (n49_sin12_theta_est_b as i32))) >> 1));
-        let n50_torque_est_c1: i32 = ((((TABLES
-            .TAB_TORQUE_MEAN[(n50_torque_est_n + 6i32) as usize] as i16) as i32)
-            * 65536i32)
-            + (((((((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 24i32) as usize] as i8)
+        let n50_torque_est_c1: i32 = ((((TAB_TORQUE
+            .mean[(n50_torque_est_n + 6i32) as usize] as i16) as i32) * 65536i32)
+            + (((((((TAB_TORQUE.harmonics[(n50_torque_est_h + 24i32) as usize] as i8)
                 as i32) * (n38_cos6_theta_est_b as i32))
-                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 25i32) as usize] as i8)
+                + (((TAB_TORQUE.harmonics[(n50_torque_est_h + 25i32) as usize] as i8)
                     as i32) * (n39_sin6_theta_est_b as i32)))
-                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 26i32) as usize] as i8)
+                + (((TAB_TORQUE.harmonics[(n50_torque_est_h + 26i32) as usize] as i8)
                     as i32) * (n44_cos12_theta_est_b as i32)))
-                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 27i32) as usize] as i8)
+                + (((TAB_TORQUE.harmonics[(n50_torque_est_h + 27i32) as usize] as i8)
                     as i32) * (n49_sin12_theta_est_b as i32))) >> 1));
-        let n50_torque_est_c2: i32 = ((((TABLES
-            .TAB_TORQUE_MEAN[(n50_torque_est_n + 1i32) as usize] as i16) as i32)
-            * 65536i32)
-            + (((((((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 4i32) as usize] as i8)
+        let n50_torque_est_c2: i32 = ((((TAB_TORQUE
+            .mean[(n50_torque_est_n + 1i32) as usize] as i16) as i32) * 65536i32)
+            + (((((((TAB_TORQUE.harmonics[(n50_torque_est_h + 4i32) as usize] as i8)
                 as i32) * (n38_cos6_theta_est_b as i32))
-                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 5i32) as usize] as i8)
+                + (((TAB_TORQUE.harmonics[(n50_torque_est_h + 5i32) as usize] as i8)
                     as i32) * (n39_sin6_theta_est_b as i32)))
-                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 6i32) as usize] as i8)
+                + (((TAB_TORQUE.harmonics[(n50_torque_est_h + 6i32) as usize] as i8)
                     as i32) * (n44_cos12_theta_est_b as i32)))
-                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 7i32) as usize] as i8)
+                + (((TAB_TORQUE.harmonics[(n50_torque_est_h + 7i32) as usize] as i8)
                     as i32) * (n49_sin12_theta_est_b as i32))) >> 1));
-        let n50_torque_est_c3: i32 = ((((TABLES
-            .TAB_TORQUE_MEAN[(n50_torque_est_n + 7i32) as usize] as i16) as i32)
-            * 65536i32)
-            + (((((((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 28i32) as usize] as i8)
+        let n50_torque_est_c3: i32 = ((((TAB_TORQUE
+            .mean[(n50_torque_est_n + 7i32) as usize] as i16) as i32) * 65536i32)
+            + (((((((TAB_TORQUE.harmonics[(n50_torque_est_h + 28i32) as usize] as i8)
                 as i32) * (n38_cos6_theta_est_b as i32))
-                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 29i32) as usize] as i8)
+                + (((TAB_TORQUE.harmonics[(n50_torque_est_h + 29i32) as usize] as i8)
                     as i32) * (n39_sin6_theta_est_b as i32)))
-                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 30i32) as usize] as i8)
+                + (((TAB_TORQUE.harmonics[(n50_torque_est_h + 30i32) as usize] as i8)
                     as i32) * (n44_cos12_theta_est_b as i32)))
-                + (((TABLES.TAB_TORQUE_HARM[(n50_torque_est_h + 31i32) as usize] as i8)
+                + (((TAB_TORQUE.harmonics[(n50_torque_est_h + 31i32) as usize] as i8)
                     as i32) * (n49_sin12_theta_est_b as i32))) >> 1));
         (((((((n33_w1_0 as i64) * (n50_torque_est_c0 as i64))
             + ((n33_w1_1 as i64) * (n50_torque_est_c1 as i64)))
@@ -933,26 +930,25 @@ pub mod pm270 {
         let n76_iq_ff_n: i32 = n58_i;
         let n76_iq_ff_n: i32 = (n76_iq_ff_n as u32).min(8u32) as i32;
         let n76_iq_ff_h: i32 = (n76_iq_ff_n * 4i32);
-        let n76_iq_ff_c0: i32 = ((((TABLES.TAB_IQ_FOR_TORQUE_MEAN[n76_iq_ff_n as usize]
-            as i16) as i32) * 65536i32)
-            + (((((((TABLES.TAB_IQ_FOR_TORQUE_HARM[n76_iq_ff_h as usize] as i8) as i32)
+        let n76_iq_ff_c0: i32 = ((((TAB_IQ_FOR_TORQUE.mean[n76_iq_ff_n as usize] as i16)
+            as i32) * 65536i32)
+            + (((((((TAB_IQ_FOR_TORQUE.harmonics[n76_iq_ff_h as usize] as i8) as i32)
                 * (n64_cos6_theta_cmd_b as i32))
-                + (((TABLES.TAB_IQ_FOR_TORQUE_HARM[(n76_iq_ff_h + 1i32) as usize] as i8)
+                + (((TAB_IQ_FOR_TORQUE.harmonics[(n76_iq_ff_h + 1i32) as usize] as i8)
                     as i32) * (n65_sin6_theta_cmd_b as i32)))
-                + (((TABLES.TAB_IQ_FOR_TORQUE_HARM[(n76_iq_ff_h + 2i32) as usize] as i8)
+                + (((TAB_IQ_FOR_TORQUE.harmonics[(n76_iq_ff_h + 2i32) as usize] as i8)
                     as i32) * (n70_cos12_theta_cmd_b as i32)))
-                + (((TABLES.TAB_IQ_FOR_TORQUE_HARM[(n76_iq_ff_h + 3i32) as usize] as i8)
+                + (((TAB_IQ_FOR_TORQUE.harmonics[(n76_iq_ff_h + 3i32) as usize] as i8)
                     as i32) * (n75_sin12_theta_cmd_b as i32))) >> 1));
-        let n76_iq_ff_c1: i32 = ((((TABLES
-            .TAB_IQ_FOR_TORQUE_MEAN[(n76_iq_ff_n + 1i32) as usize] as i16) as i32)
-            * 65536i32)
-            + (((((((TABLES.TAB_IQ_FOR_TORQUE_HARM[(n76_iq_ff_h + 4i32) as usize] as i8)
+        let n76_iq_ff_c1: i32 = ((((TAB_IQ_FOR_TORQUE.mean[(n76_iq_ff_n + 1i32) as usize]
+            as i16) as i32) * 65536i32)
+            + (((((((TAB_IQ_FOR_TORQUE.harmonics[(n76_iq_ff_h + 4i32) as usize] as i8)
                 as i32) * (n64_cos6_theta_cmd_b as i32))
-                + (((TABLES.TAB_IQ_FOR_TORQUE_HARM[(n76_iq_ff_h + 5i32) as usize] as i8)
+                + (((TAB_IQ_FOR_TORQUE.harmonics[(n76_iq_ff_h + 5i32) as usize] as i8)
                     as i32) * (n65_sin6_theta_cmd_b as i32)))
-                + (((TABLES.TAB_IQ_FOR_TORQUE_HARM[(n76_iq_ff_h + 6i32) as usize] as i8)
+                + (((TAB_IQ_FOR_TORQUE.harmonics[(n76_iq_ff_h + 6i32) as usize] as i8)
                     as i32) * (n70_cos12_theta_cmd_b as i32)))
-                + (((TABLES.TAB_IQ_FOR_TORQUE_HARM[(n76_iq_ff_h + 7i32) as usize] as i8)
+                + (((TAB_IQ_FOR_TORQUE.harmonics[(n76_iq_ff_h + 7i32) as usize] as i8)
                     as i32) * (n75_sin12_theta_cmd_b as i32))) >> 1));
         (((((n59_w0 as i64) * (n76_iq_ff_c0 as i64))
             + ((n59_w1 as i64) * (n76_iq_ff_c1 as i64))) >> 24) as i32)
@@ -972,40 +968,29 @@ pub mod pm270 {
         let n116_g_dd_n: i32 = n93_i;
         let n116_g_dd_n: i32 = (n116_g_dd_n as u32).min(4u32) as i32;
         let n116_g_dd_h: i32 = (n116_g_dd_n * 5i32);
-        let n116_g_dd_c0: i32 = ((((TABLES
-            .TAB_LINC_DD_PER_TS_AT_ID_0_MEAN[n116_g_dd_n as usize] as i16) as i32)
-            * 65536i32)
-            + ((((((((TABLES.TAB_LINC_DD_PER_TS_AT_ID_0_HARM[n116_g_dd_h as usize] as i8)
+        let n116_g_dd_c0: i32 = ((((TAB_LINC_DD_PER_TS_AT_ID_0.mean[n116_g_dd_n as usize]
+            as i16) as i32) * 65536i32)
+            + ((((((((TAB_LINC_DD_PER_TS_AT_ID_0.harmonics[n116_g_dd_h as usize] as i8)
                 as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES
-                    .TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 1i32) as usize]
+                + (((TAB_LINC_DD_PER_TS_AT_ID_0.harmonics[(n116_g_dd_h + 1i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES
-                    .TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 2i32) as usize]
+                + (((TAB_LINC_DD_PER_TS_AT_ID_0.harmonics[(n116_g_dd_h + 2i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES
-                    .TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 3i32) as usize]
+                + (((TAB_LINC_DD_PER_TS_AT_ID_0.harmonics[(n116_g_dd_h + 3i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TABLES
-                    .TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 4i32) as usize]
+                + (((TAB_LINC_DD_PER_TS_AT_ID_0.harmonics[(n116_g_dd_h + 4i32) as usize]
                     as i8) as i32) * (n115_cos18_theta_v_b as i32))) >> 1));
-        let n116_g_dd_c1: i32 = ((((TABLES
-            .TAB_LINC_DD_PER_TS_AT_ID_0_MEAN[(n116_g_dd_n + 1i32) as usize] as i16)
-            as i32) * 65536i32)
-            + ((((((((TABLES
-                .TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 5i32) as usize] as i8)
-                as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES
-                    .TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 6i32) as usize]
+        let n116_g_dd_c1: i32 = ((((TAB_LINC_DD_PER_TS_AT_ID_0
+            .mean[(n116_g_dd_n + 1i32) as usize] as i16) as i32) * 65536i32)
+            + ((((((((TAB_LINC_DD_PER_TS_AT_ID_0.harmonics[(n116_g_dd_h + 5i32) as usize]
+                as i8) as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TAB_LINC_DD_PER_TS_AT_ID_0.harmonics[(n116_g_dd_h + 6i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES
-                    .TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 7i32) as usize]
+                + (((TAB_LINC_DD_PER_TS_AT_ID_0.harmonics[(n116_g_dd_h + 7i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES
-                    .TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 8i32) as usize]
+                + (((TAB_LINC_DD_PER_TS_AT_ID_0.harmonics[(n116_g_dd_h + 8i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TABLES
-                    .TAB_LINC_DD_PER_TS_AT_ID_0_HARM[(n116_g_dd_h + 9i32) as usize]
+                + (((TAB_LINC_DD_PER_TS_AT_ID_0.harmonics[(n116_g_dd_h + 9i32) as usize]
                     as i8) as i32) * (n115_cos18_theta_v_b as i32))) >> 1));
         (((((n94_w0 as i64) * (n116_g_dd_c0 as i64))
             + ((n94_w1 as i64) * (n116_g_dd_c1 as i64))) >> 24) as i32)
@@ -1025,40 +1010,30 @@ pub mod pm270 {
         let n117_g_dq_n: i32 = n93_i;
         let n117_g_dq_n: i32 = (n117_g_dq_n as u32).min(4u32) as i32;
         let n117_g_dq_h: i32 = (n117_g_dq_n * 5i32);
-        let n117_g_dq_c0: i32 = ((((TABLES
-            .TAB_LINC_DQ_PER_TS_AT_ID_0_MEAN[n117_g_dq_n as usize] as i16) as i32)
-            * 32768i32)
-            + (((((((((TABLES.TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[n117_g_dq_h as usize]
-                as i16) as i64) * (n99_cos6_theta_v_b as i64))
-                + (((TABLES
-                    .TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 1i32) as usize]
-                    as i16) as i64) * (n100_sin6_theta_v_b as i64)))
-                + (((TABLES
-                    .TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 2i32) as usize]
-                    as i16) as i64) * (n105_cos12_theta_v_b as i64)))
-                + (((TABLES
-                    .TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 3i32) as usize]
-                    as i16) as i64) * (n110_sin12_theta_v_b as i64)))
-                + (((TABLES
-                    .TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 4i32) as usize]
-                    as i16) as i64) * (n115_cos18_theta_v_b as i64))) >> 6) as i32));
-        let n117_g_dq_c1: i32 = ((((TABLES
-            .TAB_LINC_DQ_PER_TS_AT_ID_0_MEAN[(n117_g_dq_n + 1i32) as usize] as i16)
-            as i32) * 32768i32)
-            + (((((((((TABLES
-                .TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 5i32) as usize] as i16)
+        let n117_g_dq_c0: i32 = ((((TAB_LINC_DQ_PER_TS_AT_ID_0.mean[n117_g_dq_n as usize]
+            as i16) as i32) * 32768i32)
+            + (((((((((TAB_LINC_DQ_PER_TS_AT_ID_0.harmonics[n117_g_dq_h as usize] as i16)
                 as i64) * (n99_cos6_theta_v_b as i64))
-                + (((TABLES
-                    .TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 6i32) as usize]
+                + (((TAB_LINC_DQ_PER_TS_AT_ID_0.harmonics[(n117_g_dq_h + 1i32) as usize]
                     as i16) as i64) * (n100_sin6_theta_v_b as i64)))
-                + (((TABLES
-                    .TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 7i32) as usize]
+                + (((TAB_LINC_DQ_PER_TS_AT_ID_0.harmonics[(n117_g_dq_h + 2i32) as usize]
                     as i16) as i64) * (n105_cos12_theta_v_b as i64)))
-                + (((TABLES
-                    .TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 8i32) as usize]
+                + (((TAB_LINC_DQ_PER_TS_AT_ID_0.harmonics[(n117_g_dq_h + 3i32) as usize]
                     as i16) as i64) * (n110_sin12_theta_v_b as i64)))
-                + (((TABLES
-                    .TAB_LINC_DQ_PER_TS_AT_ID_0_HARM[(n117_g_dq_h + 9i32) as usize]
+                + (((TAB_LINC_DQ_PER_TS_AT_ID_0.harmonics[(n117_g_dq_h + 4i32) as usize]
+                    as i16) as i64) * (n115_cos18_theta_v_b as i64))) >> 6) as i32));
+        let n117_g_dq_c1: i32 = ((((TAB_LINC_DQ_PER_TS_AT_ID_0
+            .mean[(n117_g_dq_n + 1i32) as usize] as i16) as i32) * 32768i32)
+            + (((((((((TAB_LINC_DQ_PER_TS_AT_ID_0
+                .harmonics[(n117_g_dq_h + 5i32) as usize] as i16) as i64)
+                * (n99_cos6_theta_v_b as i64))
+                + (((TAB_LINC_DQ_PER_TS_AT_ID_0.harmonics[(n117_g_dq_h + 6i32) as usize]
+                    as i16) as i64) * (n100_sin6_theta_v_b as i64)))
+                + (((TAB_LINC_DQ_PER_TS_AT_ID_0.harmonics[(n117_g_dq_h + 7i32) as usize]
+                    as i16) as i64) * (n105_cos12_theta_v_b as i64)))
+                + (((TAB_LINC_DQ_PER_TS_AT_ID_0.harmonics[(n117_g_dq_h + 8i32) as usize]
+                    as i16) as i64) * (n110_sin12_theta_v_b as i64)))
+                + (((TAB_LINC_DQ_PER_TS_AT_ID_0.harmonics[(n117_g_dq_h + 9i32) as usize]
                     as i16) as i64) * (n115_cos18_theta_v_b as i64))) >> 6) as i32));
         (((((n94_w0 as i64) * (n117_g_dq_c0 as i64))
             + ((n94_w1 as i64) * (n117_g_dq_c1 as i64))) >> 24) as i32)
@@ -1078,40 +1053,30 @@ pub mod pm270 {
         let n118_g_qd_n: i32 = n93_i;
         let n118_g_qd_n: i32 = (n118_g_qd_n as u32).min(4u32) as i32;
         let n118_g_qd_h: i32 = (n118_g_qd_n * 5i32);
-        let n118_g_qd_c0: i32 = ((((TABLES
-            .TAB_LINC_QD_PER_TS_AT_ID_0_MEAN[n118_g_qd_n as usize] as i16) as i32)
-            * 32768i32)
-            + (((((((((TABLES.TAB_LINC_QD_PER_TS_AT_ID_0_HARM[n118_g_qd_h as usize]
-                as i16) as i64) * (n99_cos6_theta_v_b as i64))
-                + (((TABLES
-                    .TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 1i32) as usize]
-                    as i16) as i64) * (n100_sin6_theta_v_b as i64)))
-                + (((TABLES
-                    .TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 2i32) as usize]
-                    as i16) as i64) * (n105_cos12_theta_v_b as i64)))
-                + (((TABLES
-                    .TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 3i32) as usize]
-                    as i16) as i64) * (n110_sin12_theta_v_b as i64)))
-                + (((TABLES
-                    .TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 4i32) as usize]
-                    as i16) as i64) * (n115_cos18_theta_v_b as i64))) >> 6) as i32));
-        let n118_g_qd_c1: i32 = ((((TABLES
-            .TAB_LINC_QD_PER_TS_AT_ID_0_MEAN[(n118_g_qd_n + 1i32) as usize] as i16)
-            as i32) * 32768i32)
-            + (((((((((TABLES
-                .TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 5i32) as usize] as i16)
+        let n118_g_qd_c0: i32 = ((((TAB_LINC_QD_PER_TS_AT_ID_0.mean[n118_g_qd_n as usize]
+            as i16) as i32) * 32768i32)
+            + (((((((((TAB_LINC_QD_PER_TS_AT_ID_0.harmonics[n118_g_qd_h as usize] as i16)
                 as i64) * (n99_cos6_theta_v_b as i64))
-                + (((TABLES
-                    .TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 6i32) as usize]
+                + (((TAB_LINC_QD_PER_TS_AT_ID_0.harmonics[(n118_g_qd_h + 1i32) as usize]
                     as i16) as i64) * (n100_sin6_theta_v_b as i64)))
-                + (((TABLES
-                    .TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 7i32) as usize]
+                + (((TAB_LINC_QD_PER_TS_AT_ID_0.harmonics[(n118_g_qd_h + 2i32) as usize]
                     as i16) as i64) * (n105_cos12_theta_v_b as i64)))
-                + (((TABLES
-                    .TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 8i32) as usize]
+                + (((TAB_LINC_QD_PER_TS_AT_ID_0.harmonics[(n118_g_qd_h + 3i32) as usize]
                     as i16) as i64) * (n110_sin12_theta_v_b as i64)))
-                + (((TABLES
-                    .TAB_LINC_QD_PER_TS_AT_ID_0_HARM[(n118_g_qd_h + 9i32) as usize]
+                + (((TAB_LINC_QD_PER_TS_AT_ID_0.harmonics[(n118_g_qd_h + 4i32) as usize]
+                    as i16) as i64) * (n115_cos18_theta_v_b as i64))) >> 6) as i32));
+        let n118_g_qd_c1: i32 = ((((TAB_LINC_QD_PER_TS_AT_ID_0
+            .mean[(n118_g_qd_n + 1i32) as usize] as i16) as i32) * 32768i32)
+            + (((((((((TAB_LINC_QD_PER_TS_AT_ID_0
+                .harmonics[(n118_g_qd_h + 5i32) as usize] as i16) as i64)
+                * (n99_cos6_theta_v_b as i64))
+                + (((TAB_LINC_QD_PER_TS_AT_ID_0.harmonics[(n118_g_qd_h + 6i32) as usize]
+                    as i16) as i64) * (n100_sin6_theta_v_b as i64)))
+                + (((TAB_LINC_QD_PER_TS_AT_ID_0.harmonics[(n118_g_qd_h + 7i32) as usize]
+                    as i16) as i64) * (n105_cos12_theta_v_b as i64)))
+                + (((TAB_LINC_QD_PER_TS_AT_ID_0.harmonics[(n118_g_qd_h + 8i32) as usize]
+                    as i16) as i64) * (n110_sin12_theta_v_b as i64)))
+                + (((TAB_LINC_QD_PER_TS_AT_ID_0.harmonics[(n118_g_qd_h + 9i32) as usize]
                     as i16) as i64) * (n115_cos18_theta_v_b as i64))) >> 6) as i32));
         (((((n94_w0 as i64) * (n118_g_qd_c0 as i64))
             + ((n94_w1 as i64) * (n118_g_qd_c1 as i64))) >> 24) as i32)
@@ -1130,34 +1095,25 @@ pub mod pm270 {
         let n119_g_qq_n: i32 = n93_i;
         let n119_g_qq_n: i32 = (n119_g_qq_n as u32).min(4u32) as i32;
         let n119_g_qq_h: i32 = (n119_g_qq_n * 4i32);
-        let n119_g_qq_c0: i32 = ((((TABLES
-            .TAB_LINC_QQ_PER_TS_AT_ID_0_MEAN[n119_g_qq_n as usize] as i16) as i32)
-            * 65536i32)
-            + (((((((TABLES.TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[n119_g_qq_h as usize] as i8)
+        let n119_g_qq_c0: i32 = ((((TAB_LINC_QQ_PER_TS_AT_ID_0.mean[n119_g_qq_n as usize]
+            as i16) as i32) * 65536i32)
+            + (((((((TAB_LINC_QQ_PER_TS_AT_ID_0.harmonics[n119_g_qq_h as usize] as i8)
                 as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES
-                    .TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[(n119_g_qq_h + 1i32) as usize]
+                + (((TAB_LINC_QQ_PER_TS_AT_ID_0.harmonics[(n119_g_qq_h + 1i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES
-                    .TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[(n119_g_qq_h + 2i32) as usize]
+                + (((TAB_LINC_QQ_PER_TS_AT_ID_0.harmonics[(n119_g_qq_h + 2i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES
-                    .TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[(n119_g_qq_h + 3i32) as usize]
+                + (((TAB_LINC_QQ_PER_TS_AT_ID_0.harmonics[(n119_g_qq_h + 3i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32))) >> 3));
-        let n119_g_qq_c1: i32 = ((((TABLES
-            .TAB_LINC_QQ_PER_TS_AT_ID_0_MEAN[(n119_g_qq_n + 1i32) as usize] as i16)
-            as i32) * 65536i32)
-            + (((((((TABLES
-                .TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[(n119_g_qq_h + 4i32) as usize] as i8)
-                as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES
-                    .TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[(n119_g_qq_h + 5i32) as usize]
+        let n119_g_qq_c1: i32 = ((((TAB_LINC_QQ_PER_TS_AT_ID_0
+            .mean[(n119_g_qq_n + 1i32) as usize] as i16) as i32) * 65536i32)
+            + (((((((TAB_LINC_QQ_PER_TS_AT_ID_0.harmonics[(n119_g_qq_h + 4i32) as usize]
+                as i8) as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TAB_LINC_QQ_PER_TS_AT_ID_0.harmonics[(n119_g_qq_h + 5i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES
-                    .TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[(n119_g_qq_h + 6i32) as usize]
+                + (((TAB_LINC_QQ_PER_TS_AT_ID_0.harmonics[(n119_g_qq_h + 6i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES
-                    .TAB_LINC_QQ_PER_TS_AT_ID_0_HARM[(n119_g_qq_h + 7i32) as usize]
+                + (((TAB_LINC_QQ_PER_TS_AT_ID_0.harmonics[(n119_g_qq_h + 7i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32))) >> 3));
         (((((n94_w0 as i64) * (n119_g_qq_c0 as i64))
             + ((n94_w1 as i64) * (n119_g_qq_c1 as i64))) >> 24) as i32)
@@ -1176,27 +1132,26 @@ pub mod pm270 {
         let n120_ke_d_ref_n: i32 = n93_i;
         let n120_ke_d_ref_n: i32 = (n120_ke_d_ref_n as u32).min(4u32) as i32;
         let n120_ke_d_ref_h: i32 = (n120_ke_d_ref_n * 4i32);
-        let n120_ke_d_ref_c0: i32 = ((((TABLES
-            .TAB_KE_D_AT_ID_0_MEAN[n120_ke_d_ref_n as usize] as i16) as i32) * 32768i32)
-            + (((((((TABLES.TAB_KE_D_AT_ID_0_HARM[n120_ke_d_ref_h as usize] as i8)
+        let n120_ke_d_ref_c0: i32 = ((((TAB_KE_D_AT_ID_0.mean[n120_ke_d_ref_n as usize]
+            as i16) as i32) * 32768i32)
+            + (((((((TAB_KE_D_AT_ID_0.harmonics[n120_ke_d_ref_h as usize] as i8) as i32)
+                * (n99_cos6_theta_v_b as i32))
+                + (((TAB_KE_D_AT_ID_0.harmonics[(n120_ke_d_ref_h + 1i32) as usize] as i8)
+                    as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TAB_KE_D_AT_ID_0.harmonics[(n120_ke_d_ref_h + 2i32) as usize] as i8)
+                    as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TAB_KE_D_AT_ID_0.harmonics[(n120_ke_d_ref_h + 3i32) as usize] as i8)
+                    as i32) * (n110_sin12_theta_v_b as i32))) >> 1));
+        let n120_ke_d_ref_c1: i32 = ((((TAB_KE_D_AT_ID_0
+            .mean[(n120_ke_d_ref_n + 1i32) as usize] as i16) as i32) * 32768i32)
+            + (((((((TAB_KE_D_AT_ID_0.harmonics[(n120_ke_d_ref_h + 4i32) as usize] as i8)
                 as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_KE_D_AT_ID_0_HARM[(n120_ke_d_ref_h + 1i32) as usize]
-                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_KE_D_AT_ID_0_HARM[(n120_ke_d_ref_h + 2i32) as usize]
-                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_KE_D_AT_ID_0_HARM[(n120_ke_d_ref_h + 3i32) as usize]
-                    as i8) as i32) * (n110_sin12_theta_v_b as i32))) >> 1));
-        let n120_ke_d_ref_c1: i32 = ((((TABLES
-            .TAB_KE_D_AT_ID_0_MEAN[(n120_ke_d_ref_n + 1i32) as usize] as i16) as i32)
-            * 32768i32)
-            + (((((((TABLES.TAB_KE_D_AT_ID_0_HARM[(n120_ke_d_ref_h + 4i32) as usize]
-                as i8) as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_KE_D_AT_ID_0_HARM[(n120_ke_d_ref_h + 5i32) as usize]
-                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_KE_D_AT_ID_0_HARM[(n120_ke_d_ref_h + 6i32) as usize]
-                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_KE_D_AT_ID_0_HARM[(n120_ke_d_ref_h + 7i32) as usize]
-                    as i8) as i32) * (n110_sin12_theta_v_b as i32))) >> 1));
+                + (((TAB_KE_D_AT_ID_0.harmonics[(n120_ke_d_ref_h + 5i32) as usize] as i8)
+                    as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TAB_KE_D_AT_ID_0.harmonics[(n120_ke_d_ref_h + 6i32) as usize] as i8)
+                    as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TAB_KE_D_AT_ID_0.harmonics[(n120_ke_d_ref_h + 7i32) as usize] as i8)
+                    as i32) * (n110_sin12_theta_v_b as i32))) >> 1));
         (((((n94_w0 as i64) * (n120_ke_d_ref_c0 as i64))
             + ((n94_w1 as i64) * (n120_ke_d_ref_c1 as i64))) >> 24) as i32)
     }
@@ -1214,27 +1169,26 @@ pub mod pm270 {
         let n121_ke_q_ref_n: i32 = n93_i;
         let n121_ke_q_ref_n: i32 = (n121_ke_q_ref_n as u32).min(4u32) as i32;
         let n121_ke_q_ref_h: i32 = (n121_ke_q_ref_n * 4i32);
-        let n121_ke_q_ref_c0: i32 = ((((TABLES
-            .TAB_KE_Q_AT_ID_0_MEAN[n121_ke_q_ref_n as usize] as i16) as i32) * 65536i32)
-            + ((((((TABLES.TAB_KE_Q_AT_ID_0_HARM[n121_ke_q_ref_h as usize] as i8) as i32)
+        let n121_ke_q_ref_c0: i32 = ((((TAB_KE_Q_AT_ID_0.mean[n121_ke_q_ref_n as usize]
+            as i16) as i32) * 65536i32)
+            + ((((((TAB_KE_Q_AT_ID_0.harmonics[n121_ke_q_ref_h as usize] as i8) as i32)
                 * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_KE_Q_AT_ID_0_HARM[(n121_ke_q_ref_h + 1i32) as usize]
-                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_KE_Q_AT_ID_0_HARM[(n121_ke_q_ref_h + 2i32) as usize]
-                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_KE_Q_AT_ID_0_HARM[(n121_ke_q_ref_h + 3i32) as usize]
-                    as i8) as i32) * (n110_sin12_theta_v_b as i32))));
-        let n121_ke_q_ref_c1: i32 = ((((TABLES
-            .TAB_KE_Q_AT_ID_0_MEAN[(n121_ke_q_ref_n + 1i32) as usize] as i16) as i32)
-            * 65536i32)
-            + ((((((TABLES.TAB_KE_Q_AT_ID_0_HARM[(n121_ke_q_ref_h + 4i32) as usize]
-                as i8) as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_KE_Q_AT_ID_0_HARM[(n121_ke_q_ref_h + 5i32) as usize]
-                    as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_KE_Q_AT_ID_0_HARM[(n121_ke_q_ref_h + 6i32) as usize]
-                    as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_KE_Q_AT_ID_0_HARM[(n121_ke_q_ref_h + 7i32) as usize]
-                    as i8) as i32) * (n110_sin12_theta_v_b as i32))));
+                + (((TAB_KE_Q_AT_ID_0.harmonics[(n121_ke_q_ref_h + 1i32) as usize] as i8)
+                    as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TAB_KE_Q_AT_ID_0.harmonics[(n121_ke_q_ref_h + 2i32) as usize] as i8)
+                    as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TAB_KE_Q_AT_ID_0.harmonics[(n121_ke_q_ref_h + 3i32) as usize] as i8)
+                    as i32) * (n110_sin12_theta_v_b as i32))));
+        let n121_ke_q_ref_c1: i32 = ((((TAB_KE_Q_AT_ID_0
+            .mean[(n121_ke_q_ref_n + 1i32) as usize] as i16) as i32) * 65536i32)
+            + ((((((TAB_KE_Q_AT_ID_0.harmonics[(n121_ke_q_ref_h + 4i32) as usize] as i8)
+                as i32) * (n99_cos6_theta_v_b as i32))
+                + (((TAB_KE_Q_AT_ID_0.harmonics[(n121_ke_q_ref_h + 5i32) as usize] as i8)
+                    as i32) * (n100_sin6_theta_v_b as i32)))
+                + (((TAB_KE_Q_AT_ID_0.harmonics[(n121_ke_q_ref_h + 6i32) as usize] as i8)
+                    as i32) * (n105_cos12_theta_v_b as i32)))
+                + (((TAB_KE_Q_AT_ID_0.harmonics[(n121_ke_q_ref_h + 7i32) as usize] as i8)
+                    as i32) * (n110_sin12_theta_v_b as i32))));
         (((((n94_w0 as i64) * (n121_ke_q_ref_c0 as i64))
             + ((n94_w1 as i64) * (n121_ke_q_ref_c1 as i64))) >> 24) as i32)
     }
@@ -1256,57 +1210,53 @@ pub mod pm270 {
         let n206_ts_gamma_dd_n: i32 = ((n31_i * 6i32) + n32_i);
         let n206_ts_gamma_dd_n: i32 = (n206_ts_gamma_dd_n as u32).min(28u32) as i32;
         let n206_ts_gamma_dd_h: i32 = (n206_ts_gamma_dd_n * 5i32);
-        let n206_ts_gamma_dd_c0: i32 = ((((TABLES
-            .TAB_TS_GAMMA_DD_MEAN[n206_ts_gamma_dd_n as usize] as i16) as i32)
-            * 65536i32)
-            + (((((((TABLES.TAB_TS_GAMMA_DD_HARM[n206_ts_gamma_dd_h as usize] as i8)
+        let n206_ts_gamma_dd_c0: i32 = ((((TAB_TS_GAMMA_DD
+            .mean[n206_ts_gamma_dd_n as usize] as i16) as i32) * 65536i32)
+            + (((((((TAB_TS_GAMMA_DD.harmonics[n206_ts_gamma_dd_h as usize] as i8)
                 as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 1i32) as usize]
+                + (((TAB_TS_GAMMA_DD.harmonics[(n206_ts_gamma_dd_h + 1i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 2i32) as usize]
+                + (((TAB_TS_GAMMA_DD.harmonics[(n206_ts_gamma_dd_h + 2i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 3i32) as usize]
+                + (((TAB_TS_GAMMA_DD.harmonics[(n206_ts_gamma_dd_h + 3i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 4i32) as usize]
+                + (((TAB_TS_GAMMA_DD.harmonics[(n206_ts_gamma_dd_h + 4i32) as usize]
                     as i8) as i32) * (n115_cos18_theta_v_b as i32))));
-        let n206_ts_gamma_dd_c1: i32 = ((((TABLES
-            .TAB_TS_GAMMA_DD_MEAN[(n206_ts_gamma_dd_n + 6i32) as usize] as i16) as i32)
-            * 65536i32)
-            + (((((((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 30i32) as usize]
+        let n206_ts_gamma_dd_c1: i32 = ((((TAB_TS_GAMMA_DD
+            .mean[(n206_ts_gamma_dd_n + 6i32) as usize] as i16) as i32) * 65536i32)
+            + (((((((TAB_TS_GAMMA_DD.harmonics[(n206_ts_gamma_dd_h + 30i32) as usize]
                 as i8) as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 31i32) as usize]
+                + (((TAB_TS_GAMMA_DD.harmonics[(n206_ts_gamma_dd_h + 31i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 32i32) as usize]
+                + (((TAB_TS_GAMMA_DD.harmonics[(n206_ts_gamma_dd_h + 32i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 33i32) as usize]
+                + (((TAB_TS_GAMMA_DD.harmonics[(n206_ts_gamma_dd_h + 33i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 34i32) as usize]
+                + (((TAB_TS_GAMMA_DD.harmonics[(n206_ts_gamma_dd_h + 34i32) as usize]
                     as i8) as i32) * (n115_cos18_theta_v_b as i32))));
-        let n206_ts_gamma_dd_c2: i32 = ((((TABLES
-            .TAB_TS_GAMMA_DD_MEAN[(n206_ts_gamma_dd_n + 1i32) as usize] as i16) as i32)
-            * 65536i32)
-            + (((((((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 5i32) as usize]
+        let n206_ts_gamma_dd_c2: i32 = ((((TAB_TS_GAMMA_DD
+            .mean[(n206_ts_gamma_dd_n + 1i32) as usize] as i16) as i32) * 65536i32)
+            + (((((((TAB_TS_GAMMA_DD.harmonics[(n206_ts_gamma_dd_h + 5i32) as usize]
                 as i8) as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 6i32) as usize]
+                + (((TAB_TS_GAMMA_DD.harmonics[(n206_ts_gamma_dd_h + 6i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 7i32) as usize]
+                + (((TAB_TS_GAMMA_DD.harmonics[(n206_ts_gamma_dd_h + 7i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 8i32) as usize]
+                + (((TAB_TS_GAMMA_DD.harmonics[(n206_ts_gamma_dd_h + 8i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 9i32) as usize]
+                + (((TAB_TS_GAMMA_DD.harmonics[(n206_ts_gamma_dd_h + 9i32) as usize]
                     as i8) as i32) * (n115_cos18_theta_v_b as i32))));
-        let n206_ts_gamma_dd_c3: i32 = ((((TABLES
-            .TAB_TS_GAMMA_DD_MEAN[(n206_ts_gamma_dd_n + 7i32) as usize] as i16) as i32)
-            * 65536i32)
-            + (((((((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 35i32) as usize]
+        let n206_ts_gamma_dd_c3: i32 = ((((TAB_TS_GAMMA_DD
+            .mean[(n206_ts_gamma_dd_n + 7i32) as usize] as i16) as i32) * 65536i32)
+            + (((((((TAB_TS_GAMMA_DD.harmonics[(n206_ts_gamma_dd_h + 35i32) as usize]
                 as i8) as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 36i32) as usize]
+                + (((TAB_TS_GAMMA_DD.harmonics[(n206_ts_gamma_dd_h + 36i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 37i32) as usize]
+                + (((TAB_TS_GAMMA_DD.harmonics[(n206_ts_gamma_dd_h + 37i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 38i32) as usize]
+                + (((TAB_TS_GAMMA_DD.harmonics[(n206_ts_gamma_dd_h + 38i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DD_HARM[(n206_ts_gamma_dd_h + 39i32) as usize]
+                + (((TAB_TS_GAMMA_DD.harmonics[(n206_ts_gamma_dd_h + 39i32) as usize]
                     as i8) as i32) * (n115_cos18_theta_v_b as i32))));
         (((((((n33_w1_0 as i64) * (n206_ts_gamma_dd_c0 as i64))
             + ((n33_w1_1 as i64) * (n206_ts_gamma_dd_c1 as i64)))
@@ -1331,57 +1281,53 @@ pub mod pm270 {
         let n207_ts_gamma_dq_n: i32 = ((n31_i * 6i32) + n32_i);
         let n207_ts_gamma_dq_n: i32 = (n207_ts_gamma_dq_n as u32).min(28u32) as i32;
         let n207_ts_gamma_dq_h: i32 = (n207_ts_gamma_dq_n * 5i32);
-        let n207_ts_gamma_dq_c0: i32 = ((((TABLES
-            .TAB_TS_GAMMA_DQ_MEAN[n207_ts_gamma_dq_n as usize] as i16) as i32)
-            * 32768i32)
-            + (((((((TABLES.TAB_TS_GAMMA_DQ_HARM[n207_ts_gamma_dq_h as usize] as i8)
+        let n207_ts_gamma_dq_c0: i32 = ((((TAB_TS_GAMMA_DQ
+            .mean[n207_ts_gamma_dq_n as usize] as i16) as i32) * 32768i32)
+            + (((((((TAB_TS_GAMMA_DQ.harmonics[n207_ts_gamma_dq_h as usize] as i8)
                 as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 1i32) as usize]
+                + (((TAB_TS_GAMMA_DQ.harmonics[(n207_ts_gamma_dq_h + 1i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 2i32) as usize]
+                + (((TAB_TS_GAMMA_DQ.harmonics[(n207_ts_gamma_dq_h + 2i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 3i32) as usize]
+                + (((TAB_TS_GAMMA_DQ.harmonics[(n207_ts_gamma_dq_h + 3i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 4i32) as usize]
+                + (((TAB_TS_GAMMA_DQ.harmonics[(n207_ts_gamma_dq_h + 4i32) as usize]
                     as i8) as i32) * (n115_cos18_theta_v_b as i32))));
-        let n207_ts_gamma_dq_c1: i32 = ((((TABLES
-            .TAB_TS_GAMMA_DQ_MEAN[(n207_ts_gamma_dq_n + 6i32) as usize] as i16) as i32)
-            * 32768i32)
-            + (((((((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 30i32) as usize]
+        let n207_ts_gamma_dq_c1: i32 = ((((TAB_TS_GAMMA_DQ
+            .mean[(n207_ts_gamma_dq_n + 6i32) as usize] as i16) as i32) * 32768i32)
+            + (((((((TAB_TS_GAMMA_DQ.harmonics[(n207_ts_gamma_dq_h + 30i32) as usize]
                 as i8) as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 31i32) as usize]
+                + (((TAB_TS_GAMMA_DQ.harmonics[(n207_ts_gamma_dq_h + 31i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 32i32) as usize]
+                + (((TAB_TS_GAMMA_DQ.harmonics[(n207_ts_gamma_dq_h + 32i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 33i32) as usize]
+                + (((TAB_TS_GAMMA_DQ.harmonics[(n207_ts_gamma_dq_h + 33i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 34i32) as usize]
+                + (((TAB_TS_GAMMA_DQ.harmonics[(n207_ts_gamma_dq_h + 34i32) as usize]
                     as i8) as i32) * (n115_cos18_theta_v_b as i32))));
-        let n207_ts_gamma_dq_c2: i32 = ((((TABLES
-            .TAB_TS_GAMMA_DQ_MEAN[(n207_ts_gamma_dq_n + 1i32) as usize] as i16) as i32)
-            * 32768i32)
-            + (((((((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 5i32) as usize]
+        let n207_ts_gamma_dq_c2: i32 = ((((TAB_TS_GAMMA_DQ
+            .mean[(n207_ts_gamma_dq_n + 1i32) as usize] as i16) as i32) * 32768i32)
+            + (((((((TAB_TS_GAMMA_DQ.harmonics[(n207_ts_gamma_dq_h + 5i32) as usize]
                 as i8) as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 6i32) as usize]
+                + (((TAB_TS_GAMMA_DQ.harmonics[(n207_ts_gamma_dq_h + 6i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 7i32) as usize]
+                + (((TAB_TS_GAMMA_DQ.harmonics[(n207_ts_gamma_dq_h + 7i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 8i32) as usize]
+                + (((TAB_TS_GAMMA_DQ.harmonics[(n207_ts_gamma_dq_h + 8i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 9i32) as usize]
+                + (((TAB_TS_GAMMA_DQ.harmonics[(n207_ts_gamma_dq_h + 9i32) as usize]
                     as i8) as i32) * (n115_cos18_theta_v_b as i32))));
-        let n207_ts_gamma_dq_c3: i32 = ((((TABLES
-            .TAB_TS_GAMMA_DQ_MEAN[(n207_ts_gamma_dq_n + 7i32) as usize] as i16) as i32)
-            * 32768i32)
-            + (((((((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 35i32) as usize]
+        let n207_ts_gamma_dq_c3: i32 = ((((TAB_TS_GAMMA_DQ
+            .mean[(n207_ts_gamma_dq_n + 7i32) as usize] as i16) as i32) * 32768i32)
+            + (((((((TAB_TS_GAMMA_DQ.harmonics[(n207_ts_gamma_dq_h + 35i32) as usize]
                 as i8) as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 36i32) as usize]
+                + (((TAB_TS_GAMMA_DQ.harmonics[(n207_ts_gamma_dq_h + 36i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 37i32) as usize]
+                + (((TAB_TS_GAMMA_DQ.harmonics[(n207_ts_gamma_dq_h + 37i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 38i32) as usize]
+                + (((TAB_TS_GAMMA_DQ.harmonics[(n207_ts_gamma_dq_h + 38i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_DQ_HARM[(n207_ts_gamma_dq_h + 39i32) as usize]
+                + (((TAB_TS_GAMMA_DQ.harmonics[(n207_ts_gamma_dq_h + 39i32) as usize]
                     as i8) as i32) * (n115_cos18_theta_v_b as i32))));
         (((((((n33_w1_0 as i64) * (n207_ts_gamma_dq_c0 as i64))
             + ((n33_w1_1 as i64) * (n207_ts_gamma_dq_c1 as i64)))
@@ -1406,57 +1352,53 @@ pub mod pm270 {
         let n208_ts_gamma_qd_n: i32 = ((n31_i * 6i32) + n32_i);
         let n208_ts_gamma_qd_n: i32 = (n208_ts_gamma_qd_n as u32).min(28u32) as i32;
         let n208_ts_gamma_qd_h: i32 = (n208_ts_gamma_qd_n * 5i32);
-        let n208_ts_gamma_qd_c0: i32 = ((((TABLES
-            .TAB_TS_GAMMA_QD_MEAN[n208_ts_gamma_qd_n as usize] as i16) as i32)
-            * 16384i32)
-            + (((((((TABLES.TAB_TS_GAMMA_QD_HARM[n208_ts_gamma_qd_h as usize] as i8)
+        let n208_ts_gamma_qd_c0: i32 = ((((TAB_TS_GAMMA_QD
+            .mean[n208_ts_gamma_qd_n as usize] as i16) as i32) * 16384i32)
+            + (((((((TAB_TS_GAMMA_QD.harmonics[n208_ts_gamma_qd_h as usize] as i8)
                 as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 1i32) as usize]
+                + (((TAB_TS_GAMMA_QD.harmonics[(n208_ts_gamma_qd_h + 1i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 2i32) as usize]
+                + (((TAB_TS_GAMMA_QD.harmonics[(n208_ts_gamma_qd_h + 2i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 3i32) as usize]
+                + (((TAB_TS_GAMMA_QD.harmonics[(n208_ts_gamma_qd_h + 3i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 4i32) as usize]
+                + (((TAB_TS_GAMMA_QD.harmonics[(n208_ts_gamma_qd_h + 4i32) as usize]
                     as i8) as i32) * (n115_cos18_theta_v_b as i32))));
-        let n208_ts_gamma_qd_c1: i32 = ((((TABLES
-            .TAB_TS_GAMMA_QD_MEAN[(n208_ts_gamma_qd_n + 6i32) as usize] as i16) as i32)
-            * 16384i32)
-            + (((((((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 30i32) as usize]
+        let n208_ts_gamma_qd_c1: i32 = ((((TAB_TS_GAMMA_QD
+            .mean[(n208_ts_gamma_qd_n + 6i32) as usize] as i16) as i32) * 16384i32)
+            + (((((((TAB_TS_GAMMA_QD.harmonics[(n208_ts_gamma_qd_h + 30i32) as usize]
                 as i8) as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 31i32) as usize]
+                + (((TAB_TS_GAMMA_QD.harmonics[(n208_ts_gamma_qd_h + 31i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 32i32) as usize]
+                + (((TAB_TS_GAMMA_QD.harmonics[(n208_ts_gamma_qd_h + 32i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 33i32) as usize]
+                + (((TAB_TS_GAMMA_QD.harmonics[(n208_ts_gamma_qd_h + 33i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 34i32) as usize]
+                + (((TAB_TS_GAMMA_QD.harmonics[(n208_ts_gamma_qd_h + 34i32) as usize]
                     as i8) as i32) * (n115_cos18_theta_v_b as i32))));
-        let n208_ts_gamma_qd_c2: i32 = ((((TABLES
-            .TAB_TS_GAMMA_QD_MEAN[(n208_ts_gamma_qd_n + 1i32) as usize] as i16) as i32)
-            * 16384i32)
-            + (((((((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 5i32) as usize]
+        let n208_ts_gamma_qd_c2: i32 = ((((TAB_TS_GAMMA_QD
+            .mean[(n208_ts_gamma_qd_n + 1i32) as usize] as i16) as i32) * 16384i32)
+            + (((((((TAB_TS_GAMMA_QD.harmonics[(n208_ts_gamma_qd_h + 5i32) as usize]
                 as i8) as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 6i32) as usize]
+                + (((TAB_TS_GAMMA_QD.harmonics[(n208_ts_gamma_qd_h + 6i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 7i32) as usize]
+                + (((TAB_TS_GAMMA_QD.harmonics[(n208_ts_gamma_qd_h + 7i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 8i32) as usize]
+                + (((TAB_TS_GAMMA_QD.harmonics[(n208_ts_gamma_qd_h + 8i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 9i32) as usize]
+                + (((TAB_TS_GAMMA_QD.harmonics[(n208_ts_gamma_qd_h + 9i32) as usize]
                     as i8) as i32) * (n115_cos18_theta_v_b as i32))));
-        let n208_ts_gamma_qd_c3: i32 = ((((TABLES
-            .TAB_TS_GAMMA_QD_MEAN[(n208_ts_gamma_qd_n + 7i32) as usize] as i16) as i32)
-            * 16384i32)
-            + (((((((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 35i32) as usize]
+        let n208_ts_gamma_qd_c3: i32 = ((((TAB_TS_GAMMA_QD
+            .mean[(n208_ts_gamma_qd_n + 7i32) as usize] as i16) as i32) * 16384i32)
+            + (((((((TAB_TS_GAMMA_QD.harmonics[(n208_ts_gamma_qd_h + 35i32) as usize]
                 as i8) as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 36i32) as usize]
+                + (((TAB_TS_GAMMA_QD.harmonics[(n208_ts_gamma_qd_h + 36i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 37i32) as usize]
+                + (((TAB_TS_GAMMA_QD.harmonics[(n208_ts_gamma_qd_h + 37i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 38i32) as usize]
+                + (((TAB_TS_GAMMA_QD.harmonics[(n208_ts_gamma_qd_h + 38i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QD_HARM[(n208_ts_gamma_qd_h + 39i32) as usize]
+                + (((TAB_TS_GAMMA_QD.harmonics[(n208_ts_gamma_qd_h + 39i32) as usize]
                     as i8) as i32) * (n115_cos18_theta_v_b as i32))));
         (((((((n33_w1_0 as i64) * (n208_ts_gamma_qd_c0 as i64))
             + ((n33_w1_1 as i64) * (n208_ts_gamma_qd_c1 as i64)))
@@ -1481,57 +1423,53 @@ pub mod pm270 {
         let n209_ts_gamma_qq_n: i32 = ((n31_i * 6i32) + n32_i);
         let n209_ts_gamma_qq_n: i32 = (n209_ts_gamma_qq_n as u32).min(28u32) as i32;
         let n209_ts_gamma_qq_h: i32 = (n209_ts_gamma_qq_n * 5i32);
-        let n209_ts_gamma_qq_c0: i32 = ((((TABLES
-            .TAB_TS_GAMMA_QQ_MEAN[n209_ts_gamma_qq_n as usize] as i16) as i32)
-            * 32768i32)
-            + (((((((TABLES.TAB_TS_GAMMA_QQ_HARM[n209_ts_gamma_qq_h as usize] as i8)
+        let n209_ts_gamma_qq_c0: i32 = ((((TAB_TS_GAMMA_QQ
+            .mean[n209_ts_gamma_qq_n as usize] as i16) as i32) * 32768i32)
+            + (((((((TAB_TS_GAMMA_QQ.harmonics[n209_ts_gamma_qq_h as usize] as i8)
                 as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 1i32) as usize]
+                + (((TAB_TS_GAMMA_QQ.harmonics[(n209_ts_gamma_qq_h + 1i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 2i32) as usize]
+                + (((TAB_TS_GAMMA_QQ.harmonics[(n209_ts_gamma_qq_h + 2i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 3i32) as usize]
+                + (((TAB_TS_GAMMA_QQ.harmonics[(n209_ts_gamma_qq_h + 3i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 4i32) as usize]
+                + (((TAB_TS_GAMMA_QQ.harmonics[(n209_ts_gamma_qq_h + 4i32) as usize]
                     as i8) as i32) * (n115_cos18_theta_v_b as i32))));
-        let n209_ts_gamma_qq_c1: i32 = ((((TABLES
-            .TAB_TS_GAMMA_QQ_MEAN[(n209_ts_gamma_qq_n + 6i32) as usize] as i16) as i32)
-            * 32768i32)
-            + (((((((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 30i32) as usize]
+        let n209_ts_gamma_qq_c1: i32 = ((((TAB_TS_GAMMA_QQ
+            .mean[(n209_ts_gamma_qq_n + 6i32) as usize] as i16) as i32) * 32768i32)
+            + (((((((TAB_TS_GAMMA_QQ.harmonics[(n209_ts_gamma_qq_h + 30i32) as usize]
                 as i8) as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 31i32) as usize]
+                + (((TAB_TS_GAMMA_QQ.harmonics[(n209_ts_gamma_qq_h + 31i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 32i32) as usize]
+                + (((TAB_TS_GAMMA_QQ.harmonics[(n209_ts_gamma_qq_h + 32i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 33i32) as usize]
+                + (((TAB_TS_GAMMA_QQ.harmonics[(n209_ts_gamma_qq_h + 33i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 34i32) as usize]
+                + (((TAB_TS_GAMMA_QQ.harmonics[(n209_ts_gamma_qq_h + 34i32) as usize]
                     as i8) as i32) * (n115_cos18_theta_v_b as i32))));
-        let n209_ts_gamma_qq_c2: i32 = ((((TABLES
-            .TAB_TS_GAMMA_QQ_MEAN[(n209_ts_gamma_qq_n + 1i32) as usize] as i16) as i32)
-            * 32768i32)
-            + (((((((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 5i32) as usize]
+        let n209_ts_gamma_qq_c2: i32 = ((((TAB_TS_GAMMA_QQ
+            .mean[(n209_ts_gamma_qq_n + 1i32) as usize] as i16) as i32) * 32768i32)
+            + (((((((TAB_TS_GAMMA_QQ.harmonics[(n209_ts_gamma_qq_h + 5i32) as usize]
                 as i8) as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 6i32) as usize]
+                + (((TAB_TS_GAMMA_QQ.harmonics[(n209_ts_gamma_qq_h + 6i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 7i32) as usize]
+                + (((TAB_TS_GAMMA_QQ.harmonics[(n209_ts_gamma_qq_h + 7i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 8i32) as usize]
+                + (((TAB_TS_GAMMA_QQ.harmonics[(n209_ts_gamma_qq_h + 8i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 9i32) as usize]
+                + (((TAB_TS_GAMMA_QQ.harmonics[(n209_ts_gamma_qq_h + 9i32) as usize]
                     as i8) as i32) * (n115_cos18_theta_v_b as i32))));
-        let n209_ts_gamma_qq_c3: i32 = ((((TABLES
-            .TAB_TS_GAMMA_QQ_MEAN[(n209_ts_gamma_qq_n + 7i32) as usize] as i16) as i32)
-            * 32768i32)
-            + (((((((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 35i32) as usize]
+        let n209_ts_gamma_qq_c3: i32 = ((((TAB_TS_GAMMA_QQ
+            .mean[(n209_ts_gamma_qq_n + 7i32) as usize] as i16) as i32) * 32768i32)
+            + (((((((TAB_TS_GAMMA_QQ.harmonics[(n209_ts_gamma_qq_h + 35i32) as usize]
                 as i8) as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 36i32) as usize]
+                + (((TAB_TS_GAMMA_QQ.harmonics[(n209_ts_gamma_qq_h + 36i32) as usize]
                     as i8) as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 37i32) as usize]
+                + (((TAB_TS_GAMMA_QQ.harmonics[(n209_ts_gamma_qq_h + 37i32) as usize]
                     as i8) as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 38i32) as usize]
+                + (((TAB_TS_GAMMA_QQ.harmonics[(n209_ts_gamma_qq_h + 38i32) as usize]
                     as i8) as i32) * (n110_sin12_theta_v_b as i32)))
-                + (((TABLES.TAB_TS_GAMMA_QQ_HARM[(n209_ts_gamma_qq_h + 39i32) as usize]
+                + (((TAB_TS_GAMMA_QQ.harmonics[(n209_ts_gamma_qq_h + 39i32) as usize]
                     as i8) as i32) * (n115_cos18_theta_v_b as i32))));
         (((((((n33_w1_0 as i64) * (n209_ts_gamma_qq_c0 as i64))
             + ((n33_w1_1 as i64) * (n209_ts_gamma_qq_c1 as i64)))
@@ -1555,48 +1493,45 @@ pub mod pm270 {
         let n210_ke_d_model_n: i32 = ((n31_i * 6i32) + n32_i);
         let n210_ke_d_model_n: i32 = (n210_ke_d_model_n as u32).min(28u32) as i32;
         let n210_ke_d_model_h: i32 = (n210_ke_d_model_n * 4i32);
-        let n210_ke_d_model_c0: i32 = ((((TABLES
-            .TAB_KE_D_MEAN[n210_ke_d_model_n as usize] as i16) as i32) * 32768i32)
-            + ((((((TABLES.TAB_KE_D_HARM[n210_ke_d_model_h as usize] as i8) as i32)
+        let n210_ke_d_model_c0: i32 = ((((TAB_KE_D.mean[n210_ke_d_model_n as usize]
+            as i16) as i32) * 32768i32)
+            + ((((((TAB_KE_D.harmonics[n210_ke_d_model_h as usize] as i8) as i32)
                 * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 1i32) as usize] as i8)
+                + (((TAB_KE_D.harmonics[(n210_ke_d_model_h + 1i32) as usize] as i8)
                     as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 2i32) as usize] as i8)
+                + (((TAB_KE_D.harmonics[(n210_ke_d_model_h + 2i32) as usize] as i8)
                     as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 3i32) as usize] as i8)
+                + (((TAB_KE_D.harmonics[(n210_ke_d_model_h + 3i32) as usize] as i8)
                     as i32) * (n110_sin12_theta_v_b as i32))));
-        let n210_ke_d_model_c1: i32 = ((((TABLES
-            .TAB_KE_D_MEAN[(n210_ke_d_model_n + 6i32) as usize] as i16) as i32)
-            * 32768i32)
-            + ((((((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 24i32) as usize] as i8)
+        let n210_ke_d_model_c1: i32 = ((((TAB_KE_D
+            .mean[(n210_ke_d_model_n + 6i32) as usize] as i16) as i32) * 32768i32)
+            + ((((((TAB_KE_D.harmonics[(n210_ke_d_model_h + 24i32) as usize] as i8)
                 as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 25i32) as usize] as i8)
+                + (((TAB_KE_D.harmonics[(n210_ke_d_model_h + 25i32) as usize] as i8)
                     as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 26i32) as usize] as i8)
+                + (((TAB_KE_D.harmonics[(n210_ke_d_model_h + 26i32) as usize] as i8)
                     as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 27i32) as usize] as i8)
+                + (((TAB_KE_D.harmonics[(n210_ke_d_model_h + 27i32) as usize] as i8)
                     as i32) * (n110_sin12_theta_v_b as i32))));
-        let n210_ke_d_model_c2: i32 = ((((TABLES
-            .TAB_KE_D_MEAN[(n210_ke_d_model_n + 1i32) as usize] as i16) as i32)
-            * 32768i32)
-            + ((((((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 4i32) as usize] as i8)
+        let n210_ke_d_model_c2: i32 = ((((TAB_KE_D
+            .mean[(n210_ke_d_model_n + 1i32) as usize] as i16) as i32) * 32768i32)
+            + ((((((TAB_KE_D.harmonics[(n210_ke_d_model_h + 4i32) as usize] as i8)
                 as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 5i32) as usize] as i8)
+                + (((TAB_KE_D.harmonics[(n210_ke_d_model_h + 5i32) as usize] as i8)
                     as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 6i32) as usize] as i8)
+                + (((TAB_KE_D.harmonics[(n210_ke_d_model_h + 6i32) as usize] as i8)
                     as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 7i32) as usize] as i8)
+                + (((TAB_KE_D.harmonics[(n210_ke_d_model_h + 7i32) as usize] as i8)
                     as i32) * (n110_sin12_theta_v_b as i32))));
-        let n210_ke_d_model_c3: i32 = ((((TABLES
-            .TAB_KE_D_MEAN[(n210_ke_d_model_n + 7i32) as usize] as i16) as i32)
-            * 32768i32)
-            + ((((((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 28i32) as usize] as i8)
+        let n210_ke_d_model_c3: i32 = ((((TAB_KE_D
+            .mean[(n210_ke_d_model_n + 7i32) as usize] as i16) as i32) * 32768i32)
+            + ((((((TAB_KE_D.harmonics[(n210_ke_d_model_h + 28i32) as usize] as i8)
                 as i32) * (n99_cos6_theta_v_b as i32))
-                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 29i32) as usize] as i8)
+                + (((TAB_KE_D.harmonics[(n210_ke_d_model_h + 29i32) as usize] as i8)
                     as i32) * (n100_sin6_theta_v_b as i32)))
-                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 30i32) as usize] as i8)
+                + (((TAB_KE_D.harmonics[(n210_ke_d_model_h + 30i32) as usize] as i8)
                     as i32) * (n105_cos12_theta_v_b as i32)))
-                + (((TABLES.TAB_KE_D_HARM[(n210_ke_d_model_h + 31i32) as usize] as i8)
+                + (((TAB_KE_D.harmonics[(n210_ke_d_model_h + 31i32) as usize] as i8)
                     as i32) * (n110_sin12_theta_v_b as i32))));
         (((((((n33_w1_0 as i64) * (n210_ke_d_model_c0 as i64))
             + ((n33_w1_1 as i64) * (n210_ke_d_model_c1 as i64)))
@@ -1620,48 +1555,45 @@ pub mod pm270 {
         let n211_ke_q_model_n: i32 = ((n31_i * 6i32) + n32_i);
         let n211_ke_q_model_n: i32 = (n211_ke_q_model_n as u32).min(28u32) as i32;
         let n211_ke_q_model_h: i32 = (n211_ke_q_model_n * 4i32);
-        let n211_ke_q_model_c0: i32 = ((((TABLES
-            .TAB_KE_Q_MEAN[n211_ke_q_model_n as usize] as i16) as i32) * 32768i32)
-            + ((((((((TABLES.TAB_KE_Q_HARM[n211_ke_q_model_h as usize] as i16) as i64)
+        let n211_ke_q_model_c0: i32 = ((((TAB_KE_Q.mean[n211_ke_q_model_n as usize]
+            as i16) as i32) * 32768i32)
+            + ((((((((TAB_KE_Q.harmonics[n211_ke_q_model_h as usize] as i16) as i64)
                 * (n99_cos6_theta_v_b as i64))
-                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 1i32) as usize] as i16)
+                + (((TAB_KE_Q.harmonics[(n211_ke_q_model_h + 1i32) as usize] as i16)
                     as i64) * (n100_sin6_theta_v_b as i64)))
-                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 2i32) as usize] as i16)
+                + (((TAB_KE_Q.harmonics[(n211_ke_q_model_h + 2i32) as usize] as i16)
                     as i64) * (n105_cos12_theta_v_b as i64)))
-                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 3i32) as usize] as i16)
+                + (((TAB_KE_Q.harmonics[(n211_ke_q_model_h + 3i32) as usize] as i16)
                     as i64) * (n110_sin12_theta_v_b as i64))) >> 6) as i32));
-        let n211_ke_q_model_c1: i32 = ((((TABLES
-            .TAB_KE_Q_MEAN[(n211_ke_q_model_n + 6i32) as usize] as i16) as i32)
-            * 32768i32)
-            + ((((((((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 24i32) as usize] as i16)
+        let n211_ke_q_model_c1: i32 = ((((TAB_KE_Q
+            .mean[(n211_ke_q_model_n + 6i32) as usize] as i16) as i32) * 32768i32)
+            + ((((((((TAB_KE_Q.harmonics[(n211_ke_q_model_h + 24i32) as usize] as i16)
                 as i64) * (n99_cos6_theta_v_b as i64))
-                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 25i32) as usize] as i16)
+                + (((TAB_KE_Q.harmonics[(n211_ke_q_model_h + 25i32) as usize] as i16)
                     as i64) * (n100_sin6_theta_v_b as i64)))
-                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 26i32) as usize] as i16)
+                + (((TAB_KE_Q.harmonics[(n211_ke_q_model_h + 26i32) as usize] as i16)
                     as i64) * (n105_cos12_theta_v_b as i64)))
-                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 27i32) as usize] as i16)
+                + (((TAB_KE_Q.harmonics[(n211_ke_q_model_h + 27i32) as usize] as i16)
                     as i64) * (n110_sin12_theta_v_b as i64))) >> 6) as i32));
-        let n211_ke_q_model_c2: i32 = ((((TABLES
-            .TAB_KE_Q_MEAN[(n211_ke_q_model_n + 1i32) as usize] as i16) as i32)
-            * 32768i32)
-            + ((((((((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 4i32) as usize] as i16)
+        let n211_ke_q_model_c2: i32 = ((((TAB_KE_Q
+            .mean[(n211_ke_q_model_n + 1i32) as usize] as i16) as i32) * 32768i32)
+            + ((((((((TAB_KE_Q.harmonics[(n211_ke_q_model_h + 4i32) as usize] as i16)
                 as i64) * (n99_cos6_theta_v_b as i64))
-                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 5i32) as usize] as i16)
+                + (((TAB_KE_Q.harmonics[(n211_ke_q_model_h + 5i32) as usize] as i16)
                     as i64) * (n100_sin6_theta_v_b as i64)))
-                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 6i32) as usize] as i16)
+                + (((TAB_KE_Q.harmonics[(n211_ke_q_model_h + 6i32) as usize] as i16)
                     as i64) * (n105_cos12_theta_v_b as i64)))
-                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 7i32) as usize] as i16)
+                + (((TAB_KE_Q.harmonics[(n211_ke_q_model_h + 7i32) as usize] as i16)
                     as i64) * (n110_sin12_theta_v_b as i64))) >> 6) as i32));
-        let n211_ke_q_model_c3: i32 = ((((TABLES
-            .TAB_KE_Q_MEAN[(n211_ke_q_model_n + 7i32) as usize] as i16) as i32)
-            * 32768i32)
-            + ((((((((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 28i32) as usize] as i16)
+        let n211_ke_q_model_c3: i32 = ((((TAB_KE_Q
+            .mean[(n211_ke_q_model_n + 7i32) as usize] as i16) as i32) * 32768i32)
+            + ((((((((TAB_KE_Q.harmonics[(n211_ke_q_model_h + 28i32) as usize] as i16)
                 as i64) * (n99_cos6_theta_v_b as i64))
-                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 29i32) as usize] as i16)
+                + (((TAB_KE_Q.harmonics[(n211_ke_q_model_h + 29i32) as usize] as i16)
                     as i64) * (n100_sin6_theta_v_b as i64)))
-                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 30i32) as usize] as i16)
+                + (((TAB_KE_Q.harmonics[(n211_ke_q_model_h + 30i32) as usize] as i16)
                     as i64) * (n105_cos12_theta_v_b as i64)))
-                + (((TABLES.TAB_KE_Q_HARM[(n211_ke_q_model_h + 31i32) as usize] as i16)
+                + (((TAB_KE_Q.harmonics[(n211_ke_q_model_h + 31i32) as usize] as i16)
                     as i64) * (n110_sin12_theta_v_b as i64))) >> 6) as i32));
         (((((((n33_w1_0 as i64) * (n211_ke_q_model_c0 as i64))
             + ((n33_w1_1 as i64) * (n211_ke_q_model_c1 as i64)))
@@ -1852,7 +1784,7 @@ pub mod pm270 {
         -149, -1869, 382, -1192, 250, -1609, 1073, -1242, 297, -924, 1773,
     ];
     /// (round(2^30 cos(2 pi i / 64)), round(2^30 sin(2 pi i / 64))), i = 0..63 (contract, trig, Taylor32)
-    pub const TRIG32: [i32; 128] = [
+    pub static TRIG32: [i32; 128] = [
         1073741824, 0, 1068571464, 105245103, 1053110176, 209476638, 1027506862, 311690799,
         992008094, 410903207, 946955747, 506158392, 892783698, 596538995, 830013654, 681174602,
         759250125, 759250125, 681174602, 830013654, 596538995, 892783698, 506158392, 946955747,
@@ -1872,107 +1804,88 @@ pub mod pm270 {
         -311690799, 1053110176, -209476638, 1068571464, -105245103,
     ];
     /// round(2^30 / sqrt(1 + i / 8)), i = 0..24 (contract, disklimit, wide)
-    pub const RSQRT64_SEED: [i32; 25] = [
+    pub static RSQRT64_SEED: [i32; 25] = [
         1073741824, 1012333500, 960383883, 915690104, 876706528, 842312387, 811672525,
         784150157, 759250125, 736580814, 715827883, 696735698, 679093957, 662727842,
         647490682, 633258380, 619925131, 607400100, 595604800, 584471019, 573939147,
         563956835, 554477894, 545461392, 536870912,
     ];
-    /// The arrays the step reads, each a field of [`TABLES`].
-    #[allow(non_snake_case)]
-    pub struct Tables {
-        /// [`TAB_TORQUE_MEAN`].
-        pub TAB_TORQUE_MEAN: [i16; 36],
-        /// [`TAB_TORQUE_HARM`].
-        pub TAB_TORQUE_HARM: [i8; 144],
-        /// [`TAB_IQ_FOR_TORQUE_MEAN`].
-        pub TAB_IQ_FOR_TORQUE_MEAN: [i16; 10],
-        /// [`TAB_IQ_FOR_TORQUE_HARM`].
-        pub TAB_IQ_FOR_TORQUE_HARM: [i8; 40],
-        /// [`TAB_LINC_DD_PER_TS_AT_ID_0_MEAN`].
-        pub TAB_LINC_DD_PER_TS_AT_ID_0_MEAN: [i16; 6],
-        /// [`TAB_LINC_DD_PER_TS_AT_ID_0_HARM`].
-        pub TAB_LINC_DD_PER_TS_AT_ID_0_HARM: [i8; 30],
-        /// [`TAB_LINC_DQ_PER_TS_AT_ID_0_MEAN`].
-        pub TAB_LINC_DQ_PER_TS_AT_ID_0_MEAN: [i16; 6],
-        /// [`TAB_LINC_DQ_PER_TS_AT_ID_0_HARM`].
-        pub TAB_LINC_DQ_PER_TS_AT_ID_0_HARM: [i16; 30],
-        /// [`TAB_LINC_QD_PER_TS_AT_ID_0_MEAN`].
-        pub TAB_LINC_QD_PER_TS_AT_ID_0_MEAN: [i16; 6],
-        /// [`TAB_LINC_QD_PER_TS_AT_ID_0_HARM`].
-        pub TAB_LINC_QD_PER_TS_AT_ID_0_HARM: [i16; 30],
-        /// [`TAB_LINC_QQ_PER_TS_AT_ID_0_MEAN`].
-        pub TAB_LINC_QQ_PER_TS_AT_ID_0_MEAN: [i16; 6],
-        /// [`TAB_LINC_QQ_PER_TS_AT_ID_0_HARM`].
-        pub TAB_LINC_QQ_PER_TS_AT_ID_0_HARM: [i8; 24],
-        /// [`TAB_KE_D_AT_ID_0_MEAN`].
-        pub TAB_KE_D_AT_ID_0_MEAN: [i16; 6],
-        /// [`TAB_KE_D_AT_ID_0_HARM`].
-        pub TAB_KE_D_AT_ID_0_HARM: [i8; 24],
-        /// [`TAB_KE_Q_AT_ID_0_MEAN`].
-        pub TAB_KE_Q_AT_ID_0_MEAN: [i16; 6],
-        /// [`TAB_KE_Q_AT_ID_0_HARM`].
-        pub TAB_KE_Q_AT_ID_0_HARM: [i8; 24],
-        /// [`TAB_TS_GAMMA_DD_MEAN`].
-        pub TAB_TS_GAMMA_DD_MEAN: [i16; 36],
-        /// [`TAB_TS_GAMMA_DD_HARM`].
-        pub TAB_TS_GAMMA_DD_HARM: [i8; 180],
-        /// [`TAB_TS_GAMMA_DQ_MEAN`].
-        pub TAB_TS_GAMMA_DQ_MEAN: [i16; 36],
-        /// [`TAB_TS_GAMMA_DQ_HARM`].
-        pub TAB_TS_GAMMA_DQ_HARM: [i8; 180],
-        /// [`TAB_TS_GAMMA_QD_MEAN`].
-        pub TAB_TS_GAMMA_QD_MEAN: [i16; 36],
-        /// [`TAB_TS_GAMMA_QD_HARM`].
-        pub TAB_TS_GAMMA_QD_HARM: [i8; 180],
-        /// [`TAB_TS_GAMMA_QQ_MEAN`].
-        pub TAB_TS_GAMMA_QQ_MEAN: [i16; 36],
-        /// [`TAB_TS_GAMMA_QQ_HARM`].
-        pub TAB_TS_GAMMA_QQ_HARM: [i8; 180],
-        /// [`TAB_KE_D_MEAN`].
-        pub TAB_KE_D_MEAN: [i16; 36],
-        /// [`TAB_KE_D_HARM`].
-        pub TAB_KE_D_HARM: [i8; 144],
-        /// [`TAB_KE_Q_MEAN`].
-        pub TAB_KE_Q_MEAN: [i16; 36],
-        /// [`TAB_KE_Q_HARM`].
-        pub TAB_KE_Q_HARM: [i16; 144],
-        /// [`TRIG32`].
-        pub TRIG32: [i32; 128],
-        /// [`RSQRT64_SEED`].
-        pub RSQRT64_SEED: [i32; 25],
+    /// The two parts of a Fourier table, in one static: a lookup addresses both from one
+    /// base.
+    pub struct Fourier<M, H> {
+        /// Per grid point, the mean over the angle.
+        pub mean: M,
+        /// Per grid point, the harmonics' coefficients.
+        pub harmonics: H,
     }
-    /// Every array the step reads, in one static (one base address for all of them).
-    pub static TABLES: Tables = Tables {
-        TAB_TORQUE_MEAN,
-        TAB_TORQUE_HARM,
-        TAB_IQ_FOR_TORQUE_MEAN,
-        TAB_IQ_FOR_TORQUE_HARM,
-        TAB_LINC_DD_PER_TS_AT_ID_0_MEAN,
-        TAB_LINC_DD_PER_TS_AT_ID_0_HARM,
-        TAB_LINC_DQ_PER_TS_AT_ID_0_MEAN,
-        TAB_LINC_DQ_PER_TS_AT_ID_0_HARM,
-        TAB_LINC_QD_PER_TS_AT_ID_0_MEAN,
-        TAB_LINC_QD_PER_TS_AT_ID_0_HARM,
-        TAB_LINC_QQ_PER_TS_AT_ID_0_MEAN,
-        TAB_LINC_QQ_PER_TS_AT_ID_0_HARM,
-        TAB_KE_D_AT_ID_0_MEAN,
-        TAB_KE_D_AT_ID_0_HARM,
-        TAB_KE_Q_AT_ID_0_MEAN,
-        TAB_KE_Q_AT_ID_0_HARM,
-        TAB_TS_GAMMA_DD_MEAN,
-        TAB_TS_GAMMA_DD_HARM,
-        TAB_TS_GAMMA_DQ_MEAN,
-        TAB_TS_GAMMA_DQ_HARM,
-        TAB_TS_GAMMA_QD_MEAN,
-        TAB_TS_GAMMA_QD_HARM,
-        TAB_TS_GAMMA_QQ_MEAN,
-        TAB_TS_GAMMA_QQ_HARM,
-        TAB_KE_D_MEAN,
-        TAB_KE_D_HARM,
-        TAB_KE_Q_MEAN,
-        TAB_KE_Q_HARM,
-        TRIG32,
-        RSQRT64_SEED,
+    /// [`TAB_TORQUE_MEAN`] and [`TAB_TORQUE_HARM`].
+    pub static TAB_TORQUE: Fourier<[i16; 36], [i8; 144]> = Fourier {
+        mean: TAB_TORQUE_MEAN,
+        harmonics: TAB_TORQUE_HARM,
+    };
+    /// [`TAB_IQ_FOR_TORQUE_MEAN`] and [`TAB_IQ_FOR_TORQUE_HARM`].
+    pub static TAB_IQ_FOR_TORQUE: Fourier<[i16; 10], [i8; 40]> = Fourier {
+        mean: TAB_IQ_FOR_TORQUE_MEAN,
+        harmonics: TAB_IQ_FOR_TORQUE_HARM,
+    };
+    /// [`TAB_LINC_DD_PER_TS_AT_ID_0_MEAN`] and [`TAB_LINC_DD_PER_TS_AT_ID_0_HARM`].
+    pub static TAB_LINC_DD_PER_TS_AT_ID_0: Fourier<[i16; 6], [i8; 30]> = Fourier {
+        mean: TAB_LINC_DD_PER_TS_AT_ID_0_MEAN,
+        harmonics: TAB_LINC_DD_PER_TS_AT_ID_0_HARM,
+    };
+    /// [`TAB_LINC_DQ_PER_TS_AT_ID_0_MEAN`] and [`TAB_LINC_DQ_PER_TS_AT_ID_0_HARM`].
+    pub static TAB_LINC_DQ_PER_TS_AT_ID_0: Fourier<[i16; 6], [i16; 30]> = Fourier {
+        mean: TAB_LINC_DQ_PER_TS_AT_ID_0_MEAN,
+        harmonics: TAB_LINC_DQ_PER_TS_AT_ID_0_HARM,
+    };
+    /// [`TAB_LINC_QD_PER_TS_AT_ID_0_MEAN`] and [`TAB_LINC_QD_PER_TS_AT_ID_0_HARM`].
+    pub static TAB_LINC_QD_PER_TS_AT_ID_0: Fourier<[i16; 6], [i16; 30]> = Fourier {
+        mean: TAB_LINC_QD_PER_TS_AT_ID_0_MEAN,
+        harmonics: TAB_LINC_QD_PER_TS_AT_ID_0_HARM,
+    };
+    /// [`TAB_LINC_QQ_PER_TS_AT_ID_0_MEAN`] and [`TAB_LINC_QQ_PER_TS_AT_ID_0_HARM`].
+    pub static TAB_LINC_QQ_PER_TS_AT_ID_0: Fourier<[i16; 6], [i8; 24]> = Fourier {
+        mean: TAB_LINC_QQ_PER_TS_AT_ID_0_MEAN,
+        harmonics: TAB_LINC_QQ_PER_TS_AT_ID_0_HARM,
+    };
+    /// [`TAB_KE_D_AT_ID_0_MEAN`] and [`TAB_KE_D_AT_ID_0_HARM`].
+    pub static TAB_KE_D_AT_ID_0: Fourier<[i16; 6], [i8; 24]> = Fourier {
+        mean: TAB_KE_D_AT_ID_0_MEAN,
+        harmonics: TAB_KE_D_AT_ID_0_HARM,
+    };
+    /// [`TAB_KE_Q_AT_ID_0_MEAN`] and [`TAB_KE_Q_AT_ID_0_HARM`].
+    pub static TAB_KE_Q_AT_ID_0: Fourier<[i16; 6], [i8; 24]> = Fourier {
+        mean: TAB_KE_Q_AT_ID_0_MEAN,
+        harmonics: TAB_KE_Q_AT_ID_0_HARM,
+    };
+    /// [`TAB_TS_GAMMA_DD_MEAN`] and [`TAB_TS_GAMMA_DD_HARM`].
+    pub static TAB_TS_GAMMA_DD: Fourier<[i16; 36], [i8; 180]> = Fourier {
+        mean: TAB_TS_GAMMA_DD_MEAN,
+        harmonics: TAB_TS_GAMMA_DD_HARM,
+    };
+    /// [`TAB_TS_GAMMA_DQ_MEAN`] and [`TAB_TS_GAMMA_DQ_HARM`].
+    pub static TAB_TS_GAMMA_DQ: Fourier<[i16; 36], [i8; 180]> = Fourier {
+        mean: TAB_TS_GAMMA_DQ_MEAN,
+        harmonics: TAB_TS_GAMMA_DQ_HARM,
+    };
+    /// [`TAB_TS_GAMMA_QD_MEAN`] and [`TAB_TS_GAMMA_QD_HARM`].
+    pub static TAB_TS_GAMMA_QD: Fourier<[i16; 36], [i8; 180]> = Fourier {
+        mean: TAB_TS_GAMMA_QD_MEAN,
+        harmonics: TAB_TS_GAMMA_QD_HARM,
+    };
+    /// [`TAB_TS_GAMMA_QQ_MEAN`] and [`TAB_TS_GAMMA_QQ_HARM`].
+    pub static TAB_TS_GAMMA_QQ: Fourier<[i16; 36], [i8; 180]> = Fourier {
+        mean: TAB_TS_GAMMA_QQ_MEAN,
+        harmonics: TAB_TS_GAMMA_QQ_HARM,
+    };
+    /// [`TAB_KE_D_MEAN`] and [`TAB_KE_D_HARM`].
+    pub static TAB_KE_D: Fourier<[i16; 36], [i8; 144]> = Fourier {
+        mean: TAB_KE_D_MEAN,
+        harmonics: TAB_KE_D_HARM,
+    };
+    /// [`TAB_KE_Q_MEAN`] and [`TAB_KE_Q_HARM`].
+    pub static TAB_KE_Q: Fourier<[i16; 36], [i16; 144]> = Fourier {
+        mean: TAB_KE_Q_MEAN,
+        harmonics: TAB_KE_Q_HARM,
     };
 }

@@ -485,7 +485,7 @@ pub mod synth32_m0 {
         let n16_third: i32 = lookup_n16_third(&frame0, &frame1);
         let n17: u32 = (((((n2_theta as u64) * 1u64) + 4226610768u64) & 4294967295u64)
             as u32);
-        let (n18_cos, n18_sin) = rt::trig16_pair(n17, &TABLES.TRIG16);
+        let (n18_cos, n18_sin) = rt::trig16_pair(n17, &TRIG16);
         let n19: i32 = n18_cos;
         let n20: i32 = n18_sin;
         let n21: i32 = (n19 >> 1);
@@ -540,7 +540,7 @@ pub mod synth32_m0 {
             24576i32,
             (-14i32),
             (-16i32),
-            &TABLES.RSQRT_SEED,
+            &RSQRT_SEED,
         );
         let n55: i32 = n54_x;
         let n56: i32 = n54_y;
@@ -590,9 +590,9 @@ pub mod synth32_m0 {
         let n9_w1: i32 = f0.n9_w1;
         let n12_gain_n: i32 = n6_i;
         let n12_gain_n: i32 = (n12_gain_n as u32).min(7u32) as i32;
-        (((n9_w0 as i32) * ((TABLES.TAB_GAIN[n12_gain_n as usize] as i16) as i32))
+        (((n9_w0 as i32) * ((TAB_GAIN[n12_gain_n as usize] as i16) as i32))
             + ((n9_w1 as i32)
-                * ((TABLES.TAB_GAIN[(n12_gain_n + 1i32) as usize] as i16) as i32)))
+                * ((TAB_GAIN[(n12_gain_n + 1i32) as usize] as i16) as i32)))
     }
     /// interp surface: V as Q2.29, range [-1.682983e0, 9.329834e-1], |err| <= 2.004e-4
     #[inline(never)]
@@ -614,29 +614,24 @@ pub mod synth32_m0 {
         let n13_surface_n: i32 = (n13_surface_n as u32).min(185u32) as i32;
         let n13_surface_d2: i32 = (n8_j - n8_i);
         (((((((((n11_w2_0 as i32)
-            * ((TABLES.TAB_SURFACE[n13_surface_n as usize] as i16) as i32))
+            * ((TAB_SURFACE[n13_surface_n as usize] as i16) as i32))
             + ((n11_w2_1 as i32)
-                * ((TABLES.TAB_SURFACE[(n13_surface_n + 24i32) as usize] as i16)
-                    as i32)))
+                * ((TAB_SURFACE[(n13_surface_n + 24i32) as usize] as i16) as i32)))
             + ((n11_w2_2 as i32)
-                * ((TABLES.TAB_SURFACE[(n13_surface_n + 6i32) as usize] as i16) as i32)))
+                * ((TAB_SURFACE[(n13_surface_n + 6i32) as usize] as i16) as i32)))
             + ((n11_w2_3 as i32)
-                * ((TABLES.TAB_SURFACE[(n13_surface_n + 30i32) as usize] as i16)
-                    as i32)))
+                * ((TAB_SURFACE[(n13_surface_n + 30i32) as usize] as i16) as i32)))
             + ((n11_u2_0 as i32)
-                * ((TABLES.TAB_SURFACE[(n13_surface_n + n13_surface_d2) as usize] as i16)
+                * ((TAB_SURFACE[(n13_surface_n + n13_surface_d2) as usize] as i16)
                     as i32)))
             + ((n11_u2_1 as i32)
-                * ((TABLES
-                    .TAB_SURFACE[((n13_surface_n + n13_surface_d2) + 24i32) as usize]
+                * ((TAB_SURFACE[((n13_surface_n + n13_surface_d2) + 24i32) as usize]
                     as i16) as i32)))
             + ((n11_u2_2 as i32)
-                * ((TABLES
-                    .TAB_SURFACE[((n13_surface_n + n13_surface_d2) + 6i32) as usize]
+                * ((TAB_SURFACE[((n13_surface_n + n13_surface_d2) + 6i32) as usize]
                     as i16) as i32)))
             + ((n11_u2_3 as i32)
-                * ((TABLES
-                    .TAB_SURFACE[((n13_surface_n + n13_surface_d2) + 30i32) as usize]
+                * ((TAB_SURFACE[((n13_surface_n + n13_surface_d2) + 30i32) as usize]
                     as i16) as i32)))
     }
     /// interp third: V as Q2.29, range [-2.999878e-1, 1.500000e0], |err| <= 4.384e-5
@@ -653,15 +648,14 @@ pub mod synth32_m0 {
         let n16_third_n: i32 = ((n7_i * 8i32) + n14_i);
         let n16_third_n: i32 = (n16_third_n as u32).min(23u32) as i32;
         let n16_third_d1: i32 = (n14_j - n14_i);
-        (((((n15_w1_0 as i32) * ((TABLES.TAB_THIRD[n16_third_n as usize] as i16) as i32))
+        (((((n15_w1_0 as i32) * ((TAB_THIRD[n16_third_n as usize] as i16) as i32))
             + ((n15_w1_1 as i32)
-                * ((TABLES.TAB_THIRD[(n16_third_n + 8i32) as usize] as i16) as i32)))
+                * ((TAB_THIRD[(n16_third_n + 8i32) as usize] as i16) as i32)))
             + ((n15_u1_0 as i32)
-                * ((TABLES.TAB_THIRD[(n16_third_n + n16_third_d1) as usize] as i16)
-                    as i32)))
+                * ((TAB_THIRD[(n16_third_n + n16_third_d1) as usize] as i16) as i32)))
             + ((n15_u1_1 as i32)
-                * ((TABLES.TAB_THIRD[((n16_third_n + n16_third_d1) + 8i32) as usize]
-                    as i16) as i32)))
+                * ((TAB_THIRD[((n16_third_n + n16_third_d1) + 8i32) as usize] as i16)
+                    as i32)))
     }
     /// interp series: V as Q2.29, range [-2.050049e0, 1.299988e0], |err| <= 6.679e-4
     #[inline(never)]
@@ -681,53 +675,53 @@ pub mod synth32_m0 {
         let n44_series_n: i32 = ((n6_i * 4i32) + n7_i);
         let n44_series_n: i32 = (n44_series_n as u32).min(30u32) as i32;
         let n44_series_h: i32 = (n44_series_n * 5i32);
-        let n44_series_c0: i32 = (((TABLES.TAB_SERIES_MEAN[n44_series_n as usize] as i16)
+        let n44_series_c0: i32 = (((TAB_SERIES.mean[n44_series_n as usize] as i16)
             as i32)
-            + ((((((((TABLES.TAB_SERIES_HARM[n44_series_h as usize] as i16) as i32)
+            + ((((((((TAB_SERIES.harmonics[n44_series_h as usize] as i16) as i32)
                 * (n39 as i32))
-                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 1i32) as usize] as i16)
-                    as i32) * (n40 as i32)))
-                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 2i32) as usize] as i16)
-                    as i32) * (n41 as i32)))
-                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 3i32) as usize] as i16)
-                    as i32) * (n42 as i32)))
-                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 4i32) as usize] as i16)
-                    as i32) * (n43 as i32))) >> 15));
-        let n44_series_c1: i32 = (((TABLES
-            .TAB_SERIES_MEAN[(n44_series_n + 4i32) as usize] as i16) as i32)
-            + ((((((((TABLES.TAB_SERIES_HARM[(n44_series_h + 20i32) as usize] as i16)
+                + (((TAB_SERIES.harmonics[(n44_series_h + 1i32) as usize] as i16) as i32)
+                    * (n40 as i32)))
+                + (((TAB_SERIES.harmonics[(n44_series_h + 2i32) as usize] as i16) as i32)
+                    * (n41 as i32)))
+                + (((TAB_SERIES.harmonics[(n44_series_h + 3i32) as usize] as i16) as i32)
+                    * (n42 as i32)))
+                + (((TAB_SERIES.harmonics[(n44_series_h + 4i32) as usize] as i16) as i32)
+                    * (n43 as i32))) >> 15));
+        let n44_series_c1: i32 = (((TAB_SERIES.mean[(n44_series_n + 4i32) as usize]
+            as i16) as i32)
+            + ((((((((TAB_SERIES.harmonics[(n44_series_h + 20i32) as usize] as i16)
                 as i32) * (n39 as i32))
-                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 21i32) as usize] as i16)
+                + (((TAB_SERIES.harmonics[(n44_series_h + 21i32) as usize] as i16)
                     as i32) * (n40 as i32)))
-                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 22i32) as usize] as i16)
+                + (((TAB_SERIES.harmonics[(n44_series_h + 22i32) as usize] as i16)
                     as i32) * (n41 as i32)))
-                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 23i32) as usize] as i16)
+                + (((TAB_SERIES.harmonics[(n44_series_h + 23i32) as usize] as i16)
                     as i32) * (n42 as i32)))
-                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 24i32) as usize] as i16)
+                + (((TAB_SERIES.harmonics[(n44_series_h + 24i32) as usize] as i16)
                     as i32) * (n43 as i32))) >> 15));
-        let n44_series_c2: i32 = (((TABLES
-            .TAB_SERIES_MEAN[(n44_series_n + 1i32) as usize] as i16) as i32)
-            + ((((((((TABLES.TAB_SERIES_HARM[(n44_series_h + 5i32) as usize] as i16)
+        let n44_series_c2: i32 = (((TAB_SERIES.mean[(n44_series_n + 1i32) as usize]
+            as i16) as i32)
+            + ((((((((TAB_SERIES.harmonics[(n44_series_h + 5i32) as usize] as i16)
                 as i32) * (n39 as i32))
-                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 6i32) as usize] as i16)
-                    as i32) * (n40 as i32)))
-                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 7i32) as usize] as i16)
-                    as i32) * (n41 as i32)))
-                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 8i32) as usize] as i16)
-                    as i32) * (n42 as i32)))
-                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 9i32) as usize] as i16)
-                    as i32) * (n43 as i32))) >> 15));
-        let n44_series_c3: i32 = (((TABLES
-            .TAB_SERIES_MEAN[(n44_series_n + 5i32) as usize] as i16) as i32)
-            + ((((((((TABLES.TAB_SERIES_HARM[(n44_series_h + 25i32) as usize] as i16)
+                + (((TAB_SERIES.harmonics[(n44_series_h + 6i32) as usize] as i16) as i32)
+                    * (n40 as i32)))
+                + (((TAB_SERIES.harmonics[(n44_series_h + 7i32) as usize] as i16) as i32)
+                    * (n41 as i32)))
+                + (((TAB_SERIES.harmonics[(n44_series_h + 8i32) as usize] as i16) as i32)
+                    * (n42 as i32)))
+                + (((TAB_SERIES.harmonics[(n44_series_h + 9i32) as usize] as i16) as i32)
+                    * (n43 as i32))) >> 15));
+        let n44_series_c3: i32 = (((TAB_SERIES.mean[(n44_series_n + 5i32) as usize]
+            as i16) as i32)
+            + ((((((((TAB_SERIES.harmonics[(n44_series_h + 25i32) as usize] as i16)
                 as i32) * (n39 as i32))
-                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 26i32) as usize] as i16)
+                + (((TAB_SERIES.harmonics[(n44_series_h + 26i32) as usize] as i16)
                     as i32) * (n40 as i32)))
-                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 27i32) as usize] as i16)
+                + (((TAB_SERIES.harmonics[(n44_series_h + 27i32) as usize] as i16)
                     as i32) * (n41 as i32)))
-                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 28i32) as usize] as i16)
+                + (((TAB_SERIES.harmonics[(n44_series_h + 28i32) as usize] as i16)
                     as i32) * (n42 as i32)))
-                + (((TABLES.TAB_SERIES_HARM[(n44_series_h + 29i32) as usize] as i16)
+                + (((TAB_SERIES.harmonics[(n44_series_h + 29i32) as usize] as i16)
                     as i32) * (n43 as i32))) >> 15));
         (((((n10_w1_0 as i32) * (n44_series_c0 as i32))
             + ((n10_w1_1 as i32) * (n44_series_c1 as i32)))
@@ -735,11 +729,11 @@ pub mod synth32_m0 {
             + ((n10_u1_1 as i32) * (n44_series_c3 as i32)))
     }
     /// gain [1] over 9 x: grid 9 x x no angle, 16-bit; 9 values as Q1.14, 18 bytes. Against the model: 2.930e-5 1 (0.003 %) at the FEA samples, bound 2.930e-5 1 anywhere. gain(x) = 1 + 0.1 k - 0.02 k^2 at node k
-    pub const TAB_GAIN: [i16; 9] = [
+    pub static TAB_GAIN: [i16; 9] = [
         16384, 17695, 18350, 18350, 17695, 16384, 14418, 11796, 8520,
     ];
     /// surface [V] over 9 x x 4 y x 6 theta: grid 9 x x 4 y x 6 angles, 16-bit; 216 values as Q1.14, 432 bytes. Against the model: 1.763e-1 V (10.473 %) at the FEA samples, bound 3.633e-1 V anywhere. surface(x, y, theta) = 0.3 x - 0.2 y + 0.5 sin + 0.1 x cos 2 - 0.05 y cos 3 (of theta - 0.1)
-    pub const TAB_SURFACE: [i16; 216] = [
+    pub static TAB_SURFACE: [i16; 216] = [
         -13107, -1098, -1098, -13107, -15286, -15286, -17203, -3555, -5194, -15565, -19382, -17744,
         -21299, -6013, -9290, -18022, -23478, -20202, -25395, -8470, -13386, -20480, -27574, -22659,
         -9830, 950, 950, -9830, -13238, -13238, -13926, -1507, -3146, -12288, -17334, -15696,
@@ -778,13 +772,13 @@ pub mod synth32_m0 {
         0, -1638, 0, 8192, 3277, 0, -2458,
     ];
     /// third [V] over 4 y x 8 theta: grid 4 y x 8 angles per 1/3 turn, 16-bit; 32 values as Q1.14, 64 bytes. Against the model: 2.004e-2 V (1.336 %) at the FEA samples, bound 2.316e-2 V anywhere. third(y, theta) = 0.4 y + 0.3 cos 3 - 0.1 y sin 6 (of theta - 0.1), on 8 angles per third of a turn
-    pub const TAB_THIRD: [i16; 32] = [
+    pub static TAB_THIRD: [i16; 32] = [
         4915, 3476, 0, -3476, -4915, -3476, 0, 3476, 11469, 10029, 6554, 3078, 1638, 3078, 6554,
         10029, 18022, 16583, 13107, 9632, 8192, 9632, 13107, 16583, 24576, 23136, 19661, 16185,
         14746, 16185, 19661, 23136,
     ];
     /// round(32767 cos(2 pi i / 256)), i = 0..256 (contract, trig, Lerp16)
-    pub const TRIG16: [i16; 257] = [
+    pub static TRIG16: [i16; 257] = [
         32767, 32757, 32728, 32678, 32609, 32521, 32412, 32285, 32137, 31971, 31785, 31580, 31356,
         31113, 30852, 30571, 30273, 29956, 29621, 29268, 28898, 28510, 28105, 27683, 27245, 26790,
         26319, 25832, 25329, 24811, 24279, 23731, 23170, 22594, 22005, 21403, 20787, 20159, 19519,
@@ -808,7 +802,7 @@ pub mod synth32_m0 {
         31580, 31785, 31971, 32137, 32285, 32412, 32521, 32609, 32678, 32728, 32757, 32767,
     ];
     /// round(2^15 / sqrt(1 + i / 32)), i = 0..96 (contract, disklimit)
-    pub const RSQRT_SEED: [u16; 97] = [
+    pub static RSQRT_SEED: [u16; 97] = [
         32768, 32268, 31790, 31332, 30894, 30474, 30070, 29682, 29309, 28949, 28602,
         28268, 27945, 27632, 27330, 27038, 26755, 26481, 26214, 25956, 25705, 25462,
         25225, 24994, 24770, 24552, 24339, 24132, 23930, 23733, 23541, 23354, 23170,
@@ -819,32 +813,17 @@ pub mod synth32_m0 {
         17755, 17674, 17594, 17515, 17438, 17361, 17285, 17211, 17137, 17064, 16992,
         16921, 16851, 16782, 16714, 16646, 16579, 16514, 16448, 16384,
     ];
-    /// The arrays the step reads, each a field of [`TABLES`].
-    #[allow(non_snake_case)]
-    pub struct Tables {
-        /// [`TAB_GAIN`].
-        pub TAB_GAIN: [i16; 9],
-        /// [`TAB_SURFACE`].
-        pub TAB_SURFACE: [i16; 216],
-        /// [`TAB_SERIES_MEAN`].
-        pub TAB_SERIES_MEAN: [i16; 36],
-        /// [`TAB_SERIES_HARM`].
-        pub TAB_SERIES_HARM: [i16; 180],
-        /// [`TAB_THIRD`].
-        pub TAB_THIRD: [i16; 32],
-        /// [`TRIG16`].
-        pub TRIG16: [i16; 257],
-        /// [`RSQRT_SEED`].
-        pub RSQRT_SEED: [u16; 97],
+    /// The two parts of a Fourier table, in one static: a lookup addresses both from one
+    /// base.
+    pub struct Fourier<M, H> {
+        /// Per grid point, the mean over the angle.
+        pub mean: M,
+        /// Per grid point, the harmonics' coefficients.
+        pub harmonics: H,
     }
-    /// Every array the step reads, in one static (one base address for all of them).
-    pub static TABLES: Tables = Tables {
-        TAB_GAIN,
-        TAB_SURFACE,
-        TAB_SERIES_MEAN,
-        TAB_SERIES_HARM,
-        TAB_THIRD,
-        TRIG16,
-        RSQRT_SEED,
+    /// [`TAB_SERIES_MEAN`] and [`TAB_SERIES_HARM`].
+    pub static TAB_SERIES: Fourier<[i16; 36], [i16; 180]> = Fourier {
+        mean: TAB_SERIES_MEAN,
+        harmonics: TAB_SERIES_HARM,
     };
 }
