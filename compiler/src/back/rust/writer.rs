@@ -27,10 +27,15 @@ pub(super) struct Writer<'p> {
     names: Names,
     /// The module's namespace (for the names of `status`).
     namer: Namer,
-    /// The frames of the out-of-line parts ([`frame_groups`]).
-    frames: (Vec<Vec<usize>>, Vec<usize>),
-    /// While printing the step: the frames built so far.
-    built: std::cell::RefCell<Vec<usize>>,
+    /// The frames of the out-of-line parts ([`frame_segments`]): each frame's locals, and
+    /// per part the locals it reads and the frames holding them.
+    frames: Vec<Vec<usize>>,
+    reads: Vec<Vec<usize>>,
+    part_frames: Vec<Vec<usize>>,
+    /// The Fourier tables' statics ([`fourier_groups`]): each one's name and the arrays of its
+    /// mean and harmonics; and per array, the place the code reads it from.
+    fourier: Vec<(String, usize, usize)>,
+    array_path: Vec<String>,
 }
 
 fn rty(t: T) -> &'static str {
@@ -72,23 +77,63 @@ fn frame_args(lir: &Lir, k: usize) -> Vec<usize> {
     out
 }
 
-/// The frames of the out-of-line parts: the parts that read the same frame locals share one
-/// (the lookups at one point and angle). Returns each frame's locals and each part's frame.
-fn frame_groups(lir: &Lir) -> (Vec<Vec<usize>>, Vec<usize>) {
-    let mut groups: Vec<Vec<usize>> = vec![];
-    let mut of = vec![];
-    for k in 0..lir.funcs.len() {
-        let args = frame_args(lir, k);
-        let g = match groups.iter().position(|x| *x == args) {
-            Some(g) => g,
-            None => {
-                groups.push(args);
-                groups.len() - 1
-            }
+fn calls_part(e: &E) -> bool {
+    matches!(e, E::Call(_)) || e.children().into_iter().any(calls_part)
+}
+
+/// The frames of the out-of-line parts: the locals of the step that the parts read, split
+/// where the step calls a part, so that every frame is complete before it is first passed and
+/// each value is stored once. A part takes the frames holding what it reads (the table
+/// lookups at one point and angle read one or two). Returns each frame's locals.
+fn frame_segments(lir: &Lir, reads: &[Vec<usize>]) -> Vec<Vec<usize>> {
+    let read = |l: usize| reads.iter().any(|r| r.contains(&l));
+    let mut frames: Vec<Vec<usize>> = vec![vec![]];
+    for st in &lir.body {
+        let (dst, calls): (&[usize], bool) = match st {
+            Stmt::Let { dst, e } => (std::slice::from_ref(dst), calls_part(e)),
+            Stmt::Call { dst, args, .. } => (dst, args.iter().any(calls_part)),
+            Stmt::Comment(_) => (&[], false),
         };
-        of.push(g);
+        if calls && frames.last().is_some_and(|f| !f.is_empty()) {
+            frames.push(vec![]);
+        }
+        if let Some(f) = frames.last_mut() {
+            f.extend(dst.iter().copied().filter(|&d| read(d)));
+        }
     }
-    (groups, of)
+    frames.retain(|f| !f.is_empty());
+    frames
+}
+
+/// The Fourier tables: the mean and the harmonics of each in one static (a lookup reads both,
+/// and then materializes one base address, not two; as the C's section anchors). Returns each
+/// static's name with the arrays of its two parts, and per array the place the code reads it
+/// from (`NAME.mean`, `NAME.harmonics`, or the array's own static).
+fn fourier_groups(
+    lir: &Lir,
+    names: &Names,
+    namer: &mut Namer,
+) -> (Vec<(String, usize, usize)>, Vec<String>) {
+    let mut groups = vec![];
+    let mut path = names.arrays.clone();
+    for (m, a) in lir.arrays.iter().enumerate() {
+        let Some(t) = a.table else { continue };
+        if a.part != "mean" {
+            continue;
+        }
+        let h = lir
+            .arrays
+            .iter()
+            .position(|b| b.table == Some(t) && b.part == "harmonics");
+        if let Some(h) = h {
+            let label = names.arrays[m].trim_end_matches("_MEAN").to_string();
+            let name = namer.call_upper(&label);
+            path[m] = format!("{name}.mean");
+            path[h] = format!("{name}.harmonics");
+            groups.push((name, m, h));
+        }
+    }
+    (groups, path)
 }
 
 /// `///` doc lines.
@@ -233,18 +278,33 @@ impl<'p> Writer<'p> {
             "format",
             "status",
             "WORD_BITS",
+            "Fourier",
         ] {
             namer.reserve(n);
         }
-        let frames = frame_groups(&lir);
-        for g in 0..frames.0.len() {
+        let reads: Vec<Vec<usize>> = (0..lir.funcs.len()).map(|k| frame_args(&lir, k)).collect();
+        let frames = frame_segments(&lir, &reads);
+        let part_frames: Vec<Vec<usize>> = reads
+            .iter()
+            .map(|r| {
+                (0..frames.len())
+                    .filter(|&g| frames[g].iter().any(|l| r.contains(l)))
+                    .collect()
+            })
+            .collect();
+        for g in 0..frames.len() {
             namer.reserve(&format!("frame{g}"));
             namer.reserve(&format!("Frame{g}"));
+            namer.reserve(&format!("f{g}"));
         }
         let names = Names::new(p, &lir, &mut namer, Style::Rust);
+        let (fourier, array_path) = fourier_groups(&lir, &names, &mut namer);
         Ok(Writer {
+            fourier,
+            array_path,
             frames,
-            built: Default::default(),
+            reads,
+            part_frames,
             p,
             lir,
             module,
@@ -611,15 +671,22 @@ impl<'p> Writer<'p> {
 
     /// The call of out-of-line part `k`: it reads its frame.
     fn call(&self, k: usize) -> String {
-        format!("{}(&frame{})", self.names.funcs[k], self.frames.1[k])
+        let args: Vec<String> = self.part_frames[k]
+            .iter()
+            .map(|g| format!("&frame{g}"))
+            .collect();
+        format!("{}({})", self.names.funcs[k], args.join(", "))
     }
 
-    /// The frames: per group of out-of-line parts, the locals of the step they read, as a
-    /// struct built once, where the first of them is called, and passed by reference (one
-    /// store per value, not one argument per call).
+    /// The frames: the locals of the step that the out-of-line parts read, as structs
+    /// passed by reference (one store per value, not one argument per call). The step declares
+    /// them at its start and stores each value into its frame where the value is defined, as
+    /// the C does: the value need not stay live (or be spilled and reloaded) until the first
+    /// call, and the compiler drops the declaration's zeros, all overwritten before the frame
+    /// is first passed.
     fn frames(&self) -> String {
         let mut o = String::new();
-        for (g, locals) in self.frames.0.iter().enumerate() {
+        for (g, locals) in self.frames.iter().enumerate() {
             let fields: Vec<String> = locals
                 .iter()
                 .map(|&l| {
@@ -632,33 +699,18 @@ impl<'p> Writer<'p> {
                 .collect();
             let _ = writeln!(
                 o,
-                "    /// The values of the step that the table lookups of frame {g} read.\n    #[derive(Clone, Copy)]\n    #[allow(non_snake_case, non_camel_case_types)]\n    struct Frame{g} {{\n{}\n    }}",
+                "    /// Values of the step that table lookups read (frame {g}).\n    #[derive(Clone, Copy, Default)]\n    #[allow(non_snake_case, non_camel_case_types)]\n    struct Frame{g} {{\n{}\n    }}",
                 fields.join("\n")
             );
         }
         o
     }
 
-    /// Before a statement of the step that calls an out-of-line part: the part's frame, if
-    /// this is the first call of its group.
-    fn build_frames(&self, e: &E, indent: &str, o: &mut String) {
-        if let E::Call(k) = e {
-            let g = self.frames.1[*k];
-            if !self.built.borrow().contains(&g) {
-                self.built.borrow_mut().push(g);
-                let fields: Vec<String> = self.frames.0[g]
-                    .iter()
-                    .map(|&l| self.names.locals[l].clone())
-                    .collect();
-                let _ = writeln!(
-                    o,
-                    "{indent}let frame{g} = Frame{g} {{ {} }};",
-                    fields.join(", ")
-                );
-            }
-        }
-        for c in e.children() {
-            self.build_frames(c, indent, o);
+    /// After the step's definition of local `l`: its store into its frame, if a part reads it.
+    fn store_frame(&self, l: usize, indent: &str, o: &mut String) {
+        if let Some(g) = self.frames.iter().position(|f| f.contains(&l)) {
+            let name = &self.names.locals[l];
+            let _ = writeln!(o, "{indent}frame{g}.{name} = {name};");
         }
     }
 
@@ -671,15 +723,20 @@ impl<'p> Writer<'p> {
             o.push_str(&doc(&f.doc, "    "));
             let _ = writeln!(
                 o,
-                "    #[inline(never)]\n    #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]\n    fn {}(f: &Frame{}) -> i32 {{",
+                "    #[inline(never)]\n    #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]\n    fn {}({}) -> i32 {{",
                 self.names.funcs[k],
-                self.frames.1[k]
+                self.part_frames[k]
+                    .iter()
+                    .map(|g| format!("f{g}: &Frame{g}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             );
-            for &l in &self.frames.0[self.frames.1[k]] {
+            for &l in &self.reads[k] {
                 let name = &self.names.locals[l];
+                let g = self.frames.iter().position(|f| f.contains(&l)).unwrap_or(0);
                 let _ = writeln!(
                     o,
-                    "        let {name}: {} = f.{name};",
+                    "        let {name}: {} = f{g}.{name};",
                     rty(self.lir.locals[l].ty)
                 );
             }
@@ -713,8 +770,8 @@ impl<'p> Writer<'p> {
             Stmt::Let { dst, e } => {
                 let name = &self.names.locals[*dst];
                 let t = rty(self.lir.locals[*dst].ty);
-                self.build_frames(e, indent, o);
                 let _ = writeln!(o, "{indent}let {name}: {t} = {};", self.expr(e));
+                self.store_frame(*dst, indent, o);
             }
             Stmt::Call { dst, helper, args } => {
                 let names: Vec<&str> = dst.iter().map(|&d| self.names.locals[d].as_str()).collect();
@@ -724,7 +781,7 @@ impl<'p> Writer<'p> {
                     .arrays
                     .iter()
                     .position(|x| x.table.is_none() && x.name == helper.array())
-                    .map(|k| self.names.arrays[k].clone())
+                    .map(|k| self.array_path[k].clone())
                     .unwrap_or_default();
                 let _ = writeln!(
                     o,
@@ -733,6 +790,9 @@ impl<'p> Writer<'p> {
                     helper.function(),
                     a.join(", ")
                 );
+                for &d in dst {
+                    self.store_frame(d, indent, o);
+                }
             }
         }
     }
@@ -795,7 +855,7 @@ impl<'p> Writer<'p> {
             ),
             E::Table(arr, i) => format!(
                 "({}[{} as usize] as {})",
-                self.names.arrays[*arr],
+                self.array_path[*arr],
                 self.expr(i),
                 rty(self.lir.arrays[*arr].elem)
             ),
@@ -808,9 +868,11 @@ impl<'p> Writer<'p> {
     fn step(&self) -> String {
         let p = self.p;
         let mut o = String::from(
-            "    /// One control step: reads `i` and the state `s`, returns the outputs and writes the\n    /// next state to `s`. Integer arithmetic only, no allocation, bounded time.\n    #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]\n    pub fn step(s: &mut State, i: &Inputs) -> Outputs {\n",
+            "    /// One control step: reads `i` and the state `s`, returns the outputs and writes the\n    /// next state to `s`. Integer arithmetic only, no allocation, bounded time.\n    #[allow(unused_variables, unused_parens, unused_mut, non_snake_case, clippy::all)]\n    pub fn step(s: &mut State, i: &Inputs) -> Outputs {\n",
         );
-        self.built.borrow_mut().clear();
+        for g in 0..self.frames.len() {
+            let _ = writeln!(o, "        let mut frame{g} = Frame{g}::default();");
+        }
         for st in &self.lir.body {
             self.stmt(st, "        ", &mut o);
         }
@@ -843,6 +905,9 @@ impl<'p> Writer<'p> {
         o
     }
 
+    /// The tables and the helpers' constant arrays, each a `pub static` with its comment; a
+    /// Fourier table's two parts `pub const`s, and the fields of the table's one static
+    /// ([`fourier_groups`]).
     fn arrays(&self) -> String {
         let p = self.p;
         let mut o = String::new();
@@ -856,15 +921,35 @@ impl<'p> Writer<'p> {
                     _ => "round(2^15 / sqrt(1 + i / 32)), i = 0..96 (contract, disklimit)".to_string(),
                 },
             };
+            let name = &self.names.arrays[k];
+            let item = if self.array_path[k] == *name {
+                "static"
+            } else {
+                "const"
+            };
             o.push_str(&doc(&text, "    "));
             let vals: Vec<String> = a.values.iter().map(|v| v.to_string()).collect();
             let _ = writeln!(
                 o,
-                "    pub static {}: [{}; {}] = [{}];",
-                self.names.arrays[k],
+                "    pub {item} {name}: [{}; {}] = [{}];",
                 rty(a.elem),
                 a.values.len(),
                 vals.join(", ")
+            );
+        }
+        if !self.fourier.is_empty() {
+            o.push_str("    /// The two parts of a Fourier table, in one static: a lookup addresses both from one\n    /// base.\n    pub struct Fourier<M, H> {\n        /// Per grid point, the mean over the angle.\n        pub mean: M,\n        /// Per grid point, the harmonics' coefficients.\n        pub harmonics: H,\n    }\n");
+        }
+        for (g, m, h) in &self.fourier {
+            let (am, ah) = (&self.lir.arrays[*m], &self.lir.arrays[*h]);
+            let (nm, nh) = (&self.names.arrays[*m], &self.names.arrays[*h]);
+            let _ = writeln!(
+                o,
+                "    /// [`{nm}`] and [`{nh}`].\n    pub static {g}: Fourier<[{}; {}], [{}; {}]> = Fourier {{ mean: {nm}, harmonics: {nh} }};",
+                rty(am.elem),
+                am.values.len(),
+                rty(ah.elem),
+                ah.values.len()
             );
         }
         o

@@ -258,7 +258,7 @@ pub mod angles {
     }
     /// One control step: reads `i` and the state `s`, returns the outputs and writes the
     /// next state to `s`. Integer arithmetic only, no allocation, bounded time.
-    #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
+    #[allow(unused_variables, unused_parens, unused_mut, non_snake_case, clippy::all)]
     pub fn step(s: &mut State, i: &Inputs) -> Outputs {
         let n0_count: i32 = i.count.to_bits();
         let n1_omega: i32 = i.omega.to_bits();

@@ -346,22 +346,20 @@ pub mod synth32_m0 {
         /// Fraction bits of `State::acc`: accumulator; A as Q4.27 (LSB 7.451e-9 A), range [-8, 8]
         pub const STATE_ACC_FRAC: i32 = 27;
     }
-    /// The values of the step that the table lookups of frame 0 read.
-    #[derive(Clone, Copy)]
+    /// Values of the step that table lookups read (frame 0).
+    #[derive(Clone, Copy, Default)]
     #[allow(non_snake_case, non_camel_case_types)]
     struct Frame0 {
-        n6_i: i32,
-        n9_w0: i32,
-        n9_w1: i32,
-    }
-    /// The values of the step that the table lookups of frame 1 read.
-    #[derive(Clone, Copy)]
-    #[allow(non_snake_case, non_camel_case_types)]
-    struct Frame1 {
         n6_i: i32,
         n7_i: i32,
         n8_i: i32,
         n8_j: i32,
+        n9_w0: i32,
+        n9_w1: i32,
+        n10_u1_0: i32,
+        n10_w1_0: i32,
+        n10_u1_1: i32,
+        n10_w1_1: i32,
         n11_u2_0: i32,
         n11_w2_0: i32,
         n11_u2_1: i32,
@@ -371,11 +369,10 @@ pub mod synth32_m0 {
         n11_u2_3: i32,
         n11_w2_3: i32,
     }
-    /// The values of the step that the table lookups of frame 2 read.
-    #[derive(Clone, Copy)]
+    /// Values of the step that table lookups read (frame 1).
+    #[derive(Clone, Copy, Default)]
     #[allow(non_snake_case, non_camel_case_types)]
-    struct Frame2 {
-        n7_i: i32,
+    struct Frame1 {
         n14_i: i32,
         n14_j: i32,
         n15_u1_0: i32,
@@ -383,16 +380,10 @@ pub mod synth32_m0 {
         n15_u1_1: i32,
         n15_w1_1: i32,
     }
-    /// The values of the step that the table lookups of frame 3 read.
-    #[derive(Clone, Copy)]
+    /// Values of the step that table lookups read (frame 2).
+    #[derive(Clone, Copy, Default)]
     #[allow(non_snake_case, non_camel_case_types)]
-    struct Frame3 {
-        n6_i: i32,
-        n7_i: i32,
-        n10_u1_0: i32,
-        n10_w1_0: i32,
-        n10_u1_1: i32,
-        n10_w1_1: i32,
+    struct Frame2 {
         n39: i32,
         n40: i32,
         n41: i32,
@@ -401,8 +392,11 @@ pub mod synth32_m0 {
     }
     /// One control step: reads `i` and the state `s`, returns the outputs and writes the
     /// next state to `s`. Integer arithmetic only, no allocation, bounded time.
-    #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
+    #[allow(unused_variables, unused_parens, unused_mut, non_snake_case, clippy::all)]
     pub fn step(s: &mut State, i: &Inputs) -> Outputs {
+        let mut frame0 = Frame0::default();
+        let mut frame1 = Frame1::default();
+        let mut frame2 = Frame2::default();
         let n0_x: i32 = i.x.to_bits();
         let n1_y: i32 = i.y.to_bits();
         let n2_theta: u32 = i.theta.to_bits();
@@ -415,6 +409,7 @@ pub mod synth32_m0 {
         let n6_ul: i32 = (n6_t & 65535i32);
         let n6_pos: i32 = (((n6_uh * 16384i32) + ((n6_ul * 16384i32) >> 16)) >> 9);
         let n6_i: i32 = (n6_pos >> 15);
+        frame0.n6_i = n6_i;
         let n6_w: i32 = (n6_pos & 32767i32);
         let n6_j: i32 = (n6_i + 1i32);
         let n7_t: i32 = (rt::clamp32(n4_y_c, 0i32, 805306367i32) - 0i32);
@@ -422,21 +417,30 @@ pub mod synth32_m0 {
         let n7_ul: i32 = (n7_t & 65535i32);
         let n7_pos: i32 = (((n7_uh * 16384i32) + ((n7_ul * 16384i32) >> 16)) >> 11);
         let n7_i: i32 = (n7_pos >> 15);
+        frame0.n7_i = n7_i;
         let n7_w: i32 = (n7_pos & 32767i32);
         let n7_j: i32 = (n7_i + 1i32);
         let n8_pos: i32 = ((((((((n2_theta as u64) + 4226610768u64) & 4294967295u64)
             as u32) >> 3) * 6u32) >> 14) as i32);
         let n8_i: i32 = (n8_pos >> 15);
+        frame0.n8_i = n8_i;
         let n8_w: i32 = (n8_pos & 32767i32);
         let n8_j: i32 = (if n8_i > 4i32 { 0i32 } else { (n8_i + 1i32) });
+        frame0.n8_j = n8_j;
         let n9_w0: i32 = (32768i32 - n6_w);
+        frame0.n9_w0 = n9_w0;
         let n9_w1: i32 = n6_w;
+        frame0.n9_w1 = n9_w1;
         let n10_w0: i32 = (32768i32 - n6_w);
         let n10_w1: i32 = n6_w;
         let n10_u1_0: i32 = ((n10_w0 * n7_w) >> 15);
+        frame0.n10_u1_0 = n10_u1_0;
         let n10_w1_0: i32 = (n10_w0 - n10_u1_0);
+        frame0.n10_w1_0 = n10_w1_0;
         let n10_u1_1: i32 = ((n10_w1 * n7_w) >> 15);
+        frame0.n10_u1_1 = n10_u1_1;
         let n10_w1_1: i32 = (n10_w1 - n10_u1_1);
+        frame0.n10_w1_1 = n10_w1_1;
         let n11_w0: i32 = (32768i32 - n6_w);
         let n11_w1: i32 = n6_w;
         let n11_u1_0: i32 = ((n11_w0 * n7_w) >> 15);
@@ -444,51 +448,41 @@ pub mod synth32_m0 {
         let n11_u1_1: i32 = ((n11_w1 * n7_w) >> 15);
         let n11_w1_1: i32 = (n11_w1 - n11_u1_1);
         let n11_u2_0: i32 = ((n11_w1_0 * n8_w) >> 15);
+        frame0.n11_u2_0 = n11_u2_0;
         let n11_w2_0: i32 = (n11_w1_0 - n11_u2_0);
+        frame0.n11_w2_0 = n11_w2_0;
         let n11_u2_1: i32 = ((n11_w1_1 * n8_w) >> 15);
+        frame0.n11_u2_1 = n11_u2_1;
         let n11_w2_1: i32 = (n11_w1_1 - n11_u2_1);
+        frame0.n11_w2_1 = n11_w2_1;
         let n11_u2_2: i32 = ((n11_u1_0 * n8_w) >> 15);
+        frame0.n11_u2_2 = n11_u2_2;
         let n11_w2_2: i32 = (n11_u1_0 - n11_u2_2);
+        frame0.n11_w2_2 = n11_w2_2;
         let n11_u2_3: i32 = ((n11_u1_1 * n8_w) >> 15);
+        frame0.n11_u2_3 = n11_u2_3;
         let n11_w2_3: i32 = (n11_u1_1 - n11_u2_3);
-        let frame0 = Frame0 { n6_i, n9_w0, n9_w1 };
+        frame0.n11_w2_3 = n11_w2_3;
         let n12_gain: i32 = lookup_n12_gain(&frame0);
-        let frame1 = Frame1 {
-            n6_i,
-            n7_i,
-            n8_i,
-            n8_j,
-            n11_u2_0,
-            n11_w2_0,
-            n11_u2_1,
-            n11_w2_1,
-            n11_u2_2,
-            n11_w2_2,
-            n11_u2_3,
-            n11_w2_3,
-        };
-        let n13_surface: i32 = lookup_n13_surface(&frame1);
+        let n13_surface: i32 = lookup_n13_surface(&frame0);
         let n14_pos: i32 = (((((((((n2_theta as u64) + 4226610768u64) * 3u64)
             & 4294967295u64) as u32) >> 3) * 8u32) >> 14) as i32);
         let n14_i: i32 = (n14_pos >> 15);
+        frame1.n14_i = n14_i;
         let n14_w: i32 = (n14_pos & 32767i32);
         let n14_j: i32 = (if n14_i > 6i32 { 0i32 } else { (n14_i + 1i32) });
+        frame1.n14_j = n14_j;
         let n15_w0: i32 = (32768i32 - n7_w);
         let n15_w1: i32 = n7_w;
         let n15_u1_0: i32 = ((n15_w0 * n14_w) >> 15);
+        frame1.n15_u1_0 = n15_u1_0;
         let n15_w1_0: i32 = (n15_w0 - n15_u1_0);
+        frame1.n15_w1_0 = n15_w1_0;
         let n15_u1_1: i32 = ((n15_w1 * n14_w) >> 15);
+        frame1.n15_u1_1 = n15_u1_1;
         let n15_w1_1: i32 = (n15_w1 - n15_u1_1);
-        let frame2 = Frame2 {
-            n7_i,
-            n14_i,
-            n14_j,
-            n15_u1_0,
-            n15_w1_0,
-            n15_u1_1,
-            n15_w1_1,
-        };
-        let n16_third: i32 = lookup_n16_third(&frame2);
+        frame1.n15_w1_1 = n15_w1_1;
+        let n16_third: i32 = lookup_n16_third(&frame0, &frame1);
         let n17: u32 = (((((n2_theta as u64) * 1u64) + 4226610768u64) & 4294967295u64)
             as u32);
         let (n18_cos, n18_sin) = rt::trig16_pair(n17, &TRIG16);
@@ -513,24 +507,16 @@ pub mod synth32_m0 {
         let n37: i32 = ((n35 >> 1) + (n36 >> 1));
         let n38: i32 = (rt::clamp32(n37, (-536870912i32), 536870911i32) >> 14);
         let n39: i32 = rt::clamp32(n19, (-32768i32), 32767i32);
+        frame2.n39 = n39;
         let n40: i32 = rt::clamp32(n20, (-32768i32), 32767i32);
+        frame2.n40 = n40;
         let n41: i32 = n26;
+        frame2.n41 = n41;
         let n42: i32 = n30;
+        frame2.n42 = n42;
         let n43: i32 = n34;
-        let frame3 = Frame3 {
-            n6_i,
-            n7_i,
-            n10_u1_0,
-            n10_w1_0,
-            n10_u1_1,
-            n10_w1_1,
-            n39,
-            n40,
-            n41,
-            n42,
-            n43,
-        };
-        let n44_series: i32 = lookup_n44_series(&frame3);
+        frame2.n43 = n43;
+        let n44_series: i32 = lookup_n44_series(&frame0, &frame2);
         let n45: i32 = 1610612736i32;
         let n46: i32 = 24576i32;
         let n47_x_c_16: i32 = (n3_x_c >> 16);
@@ -598,10 +584,10 @@ pub mod synth32_m0 {
     /// interp gain: as Q2.29, range [5.200195e-1, 1.119995e0], |err| <= 1.221e-5
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n12_gain(f: &Frame0) -> i32 {
-        let n6_i: i32 = f.n6_i;
-        let n9_w0: i32 = f.n9_w0;
-        let n9_w1: i32 = f.n9_w1;
+    fn lookup_n12_gain(f0: &Frame0) -> i32 {
+        let n6_i: i32 = f0.n6_i;
+        let n9_w0: i32 = f0.n9_w0;
+        let n9_w1: i32 = f0.n9_w1;
         let n12_gain_n: i32 = n6_i;
         let n12_gain_n: i32 = (n12_gain_n as u32).min(7u32) as i32;
         (((n9_w0 as i32) * ((TAB_GAIN[n12_gain_n as usize] as i16) as i32))
@@ -611,19 +597,19 @@ pub mod synth32_m0 {
     /// interp surface: V as Q2.29, range [-1.682983e0, 9.329834e-1], |err| <= 2.004e-4
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n13_surface(f: &Frame1) -> i32 {
-        let n6_i: i32 = f.n6_i;
-        let n7_i: i32 = f.n7_i;
-        let n8_i: i32 = f.n8_i;
-        let n8_j: i32 = f.n8_j;
-        let n11_u2_0: i32 = f.n11_u2_0;
-        let n11_w2_0: i32 = f.n11_w2_0;
-        let n11_u2_1: i32 = f.n11_u2_1;
-        let n11_w2_1: i32 = f.n11_w2_1;
-        let n11_u2_2: i32 = f.n11_u2_2;
-        let n11_w2_2: i32 = f.n11_w2_2;
-        let n11_u2_3: i32 = f.n11_u2_3;
-        let n11_w2_3: i32 = f.n11_w2_3;
+    fn lookup_n13_surface(f0: &Frame0) -> i32 {
+        let n6_i: i32 = f0.n6_i;
+        let n7_i: i32 = f0.n7_i;
+        let n8_i: i32 = f0.n8_i;
+        let n8_j: i32 = f0.n8_j;
+        let n11_u2_0: i32 = f0.n11_u2_0;
+        let n11_w2_0: i32 = f0.n11_w2_0;
+        let n11_u2_1: i32 = f0.n11_u2_1;
+        let n11_w2_1: i32 = f0.n11_w2_1;
+        let n11_u2_2: i32 = f0.n11_u2_2;
+        let n11_w2_2: i32 = f0.n11_w2_2;
+        let n11_u2_3: i32 = f0.n11_u2_3;
+        let n11_w2_3: i32 = f0.n11_w2_3;
         let n13_surface_n: i32 = (((n6_i * 24i32) + (n7_i * 6i32)) + n8_i);
         let n13_surface_n: i32 = (n13_surface_n as u32).min(185u32) as i32;
         let n13_surface_d2: i32 = (n8_j - n8_i);
@@ -651,14 +637,14 @@ pub mod synth32_m0 {
     /// interp third: V as Q2.29, range [-2.999878e-1, 1.500000e0], |err| <= 4.384e-5
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n16_third(f: &Frame2) -> i32 {
-        let n7_i: i32 = f.n7_i;
-        let n14_i: i32 = f.n14_i;
-        let n14_j: i32 = f.n14_j;
-        let n15_u1_0: i32 = f.n15_u1_0;
-        let n15_w1_0: i32 = f.n15_w1_0;
-        let n15_u1_1: i32 = f.n15_u1_1;
-        let n15_w1_1: i32 = f.n15_w1_1;
+    fn lookup_n16_third(f0: &Frame0, f1: &Frame1) -> i32 {
+        let n7_i: i32 = f0.n7_i;
+        let n14_i: i32 = f1.n14_i;
+        let n14_j: i32 = f1.n14_j;
+        let n15_u1_0: i32 = f1.n15_u1_0;
+        let n15_w1_0: i32 = f1.n15_w1_0;
+        let n15_u1_1: i32 = f1.n15_u1_1;
+        let n15_w1_1: i32 = f1.n15_w1_1;
         let n16_third_n: i32 = ((n7_i * 8i32) + n14_i);
         let n16_third_n: i32 = (n16_third_n as u32).min(23u32) as i32;
         let n16_third_d1: i32 = (n14_j - n14_i);
@@ -674,69 +660,69 @@ pub mod synth32_m0 {
     /// interp series: V as Q2.29, range [-2.050049e0, 1.299988e0], |err| <= 6.679e-4
     #[inline(never)]
     #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-    fn lookup_n44_series(f: &Frame3) -> i32 {
-        let n6_i: i32 = f.n6_i;
-        let n7_i: i32 = f.n7_i;
-        let n10_u1_0: i32 = f.n10_u1_0;
-        let n10_w1_0: i32 = f.n10_w1_0;
-        let n10_u1_1: i32 = f.n10_u1_1;
-        let n10_w1_1: i32 = f.n10_w1_1;
-        let n39: i32 = f.n39;
-        let n40: i32 = f.n40;
-        let n41: i32 = f.n41;
-        let n42: i32 = f.n42;
-        let n43: i32 = f.n43;
+    fn lookup_n44_series(f0: &Frame0, f2: &Frame2) -> i32 {
+        let n6_i: i32 = f0.n6_i;
+        let n7_i: i32 = f0.n7_i;
+        let n10_u1_0: i32 = f0.n10_u1_0;
+        let n10_w1_0: i32 = f0.n10_w1_0;
+        let n10_u1_1: i32 = f0.n10_u1_1;
+        let n10_w1_1: i32 = f0.n10_w1_1;
+        let n39: i32 = f2.n39;
+        let n40: i32 = f2.n40;
+        let n41: i32 = f2.n41;
+        let n42: i32 = f2.n42;
+        let n43: i32 = f2.n43;
         let n44_series_n: i32 = ((n6_i * 4i32) + n7_i);
         let n44_series_n: i32 = (n44_series_n as u32).min(30u32) as i32;
         let n44_series_h: i32 = (n44_series_n * 5i32);
-        let n44_series_c0: i32 = (((TAB_SERIES_MEAN[n44_series_n as usize] as i16)
+        let n44_series_c0: i32 = (((TAB_SERIES.mean[n44_series_n as usize] as i16)
             as i32)
-            + ((((((((TAB_SERIES_HARM[n44_series_h as usize] as i16) as i32)
+            + ((((((((TAB_SERIES.harmonics[n44_series_h as usize] as i16) as i32)
                 * (n39 as i32))
-                + (((TAB_SERIES_HARM[(n44_series_h + 1i32) as usize] as i16) as i32)
+                + (((TAB_SERIES.harmonics[(n44_series_h + 1i32) as usize] as i16) as i32)
                     * (n40 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 2i32) as usize] as i16) as i32)
+                + (((TAB_SERIES.harmonics[(n44_series_h + 2i32) as usize] as i16) as i32)
                     * (n41 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 3i32) as usize] as i16) as i32)
+                + (((TAB_SERIES.harmonics[(n44_series_h + 3i32) as usize] as i16) as i32)
                     * (n42 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 4i32) as usize] as i16) as i32)
+                + (((TAB_SERIES.harmonics[(n44_series_h + 4i32) as usize] as i16) as i32)
                     * (n43 as i32))) >> 15));
-        let n44_series_c1: i32 = (((TAB_SERIES_MEAN[(n44_series_n + 4i32) as usize]
+        let n44_series_c1: i32 = (((TAB_SERIES.mean[(n44_series_n + 4i32) as usize]
             as i16) as i32)
-            + ((((((((TAB_SERIES_HARM[(n44_series_h + 20i32) as usize] as i16) as i32)
-                * (n39 as i32))
-                + (((TAB_SERIES_HARM[(n44_series_h + 21i32) as usize] as i16) as i32)
-                    * (n40 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 22i32) as usize] as i16) as i32)
-                    * (n41 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 23i32) as usize] as i16) as i32)
-                    * (n42 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 24i32) as usize] as i16) as i32)
-                    * (n43 as i32))) >> 15));
-        let n44_series_c2: i32 = (((TAB_SERIES_MEAN[(n44_series_n + 1i32) as usize]
+            + ((((((((TAB_SERIES.harmonics[(n44_series_h + 20i32) as usize] as i16)
+                as i32) * (n39 as i32))
+                + (((TAB_SERIES.harmonics[(n44_series_h + 21i32) as usize] as i16)
+                    as i32) * (n40 as i32)))
+                + (((TAB_SERIES.harmonics[(n44_series_h + 22i32) as usize] as i16)
+                    as i32) * (n41 as i32)))
+                + (((TAB_SERIES.harmonics[(n44_series_h + 23i32) as usize] as i16)
+                    as i32) * (n42 as i32)))
+                + (((TAB_SERIES.harmonics[(n44_series_h + 24i32) as usize] as i16)
+                    as i32) * (n43 as i32))) >> 15));
+        let n44_series_c2: i32 = (((TAB_SERIES.mean[(n44_series_n + 1i32) as usize]
             as i16) as i32)
-            + ((((((((TAB_SERIES_HARM[(n44_series_h + 5i32) as usize] as i16) as i32)
-                * (n39 as i32))
-                + (((TAB_SERIES_HARM[(n44_series_h + 6i32) as usize] as i16) as i32)
+            + ((((((((TAB_SERIES.harmonics[(n44_series_h + 5i32) as usize] as i16)
+                as i32) * (n39 as i32))
+                + (((TAB_SERIES.harmonics[(n44_series_h + 6i32) as usize] as i16) as i32)
                     * (n40 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 7i32) as usize] as i16) as i32)
+                + (((TAB_SERIES.harmonics[(n44_series_h + 7i32) as usize] as i16) as i32)
                     * (n41 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 8i32) as usize] as i16) as i32)
+                + (((TAB_SERIES.harmonics[(n44_series_h + 8i32) as usize] as i16) as i32)
                     * (n42 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 9i32) as usize] as i16) as i32)
+                + (((TAB_SERIES.harmonics[(n44_series_h + 9i32) as usize] as i16) as i32)
                     * (n43 as i32))) >> 15));
-        let n44_series_c3: i32 = (((TAB_SERIES_MEAN[(n44_series_n + 5i32) as usize]
+        let n44_series_c3: i32 = (((TAB_SERIES.mean[(n44_series_n + 5i32) as usize]
             as i16) as i32)
-            + ((((((((TAB_SERIES_HARM[(n44_series_h + 25i32) as usize] as i16) as i32)
-                * (n39 as i32))
-                + (((TAB_SERIES_HARM[(n44_series_h + 26i32) as usize] as i16) as i32)
-                    * (n40 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 27i32) as usize] as i16) as i32)
-                    * (n41 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 28i32) as usize] as i16) as i32)
-                    * (n42 as i32)))
-                + (((TAB_SERIES_HARM[(n44_series_h + 29i32) as usize] as i16) as i32)
-                    * (n43 as i32))) >> 15));
+            + ((((((((TAB_SERIES.harmonics[(n44_series_h + 25i32) as usize] as i16)
+                as i32) * (n39 as i32))
+                + (((TAB_SERIES.harmonics[(n44_series_h + 26i32) as usize] as i16)
+                    as i32) * (n40 as i32)))
+                + (((TAB_SERIES.harmonics[(n44_series_h + 27i32) as usize] as i16)
+                    as i32) * (n41 as i32)))
+                + (((TAB_SERIES.harmonics[(n44_series_h + 28i32) as usize] as i16)
+                    as i32) * (n42 as i32)))
+                + (((TAB_SERIES.harmonics[(n44_series_h + 29i32) as usize] as i16)
+                    as i32) * (n43 as i32))) >> 15));
         (((((n10_w1_0 as i32) * (n44_series_c0 as i32))
             + ((n10_w1_1 as i32) * (n44_series_c1 as i32)))
             + ((n10_u1_0 as i32) * (n44_series_c2 as i32)))
@@ -767,13 +753,13 @@ pub mod synth32_m0 {
         -7094, -3818, 819, 7914, 2998, 5734, -11190, -6275,
     ];
     /// series (mean) [V] over 9 x x 4 y: Fourier in theta, harmonics {0,1,2,3}, on 9 x x 4 y, mean 16-bit, harmonics 16-bit; 36 records [mean as Q1.14, harmonics 1, 2, 3 (cos) as Q1.14], 432 bytes. Against the model: 6.107e-5 V (0.004 %) at the FEA samples, bound 7.324e-5 V anywhere. the same surface as a Fourier table: harmonics 1, 2 and 3 (the Nyquist of 6 samples)
-    pub static TAB_SERIES_MEAN: [i16; 36] = [
+    pub const TAB_SERIES_MEAN: [i16; 36] = [
         -9830, -13107, -16384, -19661, -7373, -10650, -13926, -17203, -4915, -8192, -11469, -14746,
         -2458, -5734, -9011, -12288, 0, -3277, -6554, -9830, 2458, -819, -4096, -7373, 4915, 1638,
         -1638, -4915, 7373, 4096, 819, -2458, 9830, 6554, 3277, 0,
     ];
     /// series (harmonics) [V] over 9 x x 4 y: Fourier in theta, harmonics {0,1,2,3}, on 9 x x 4 y, mean 16-bit, harmonics 16-bit; 36 records [mean as Q1.14, harmonics 1, 2, 3 (cos) as Q1.14], 432 bytes. Against the model: 6.107e-5 V (0.004 %) at the FEA samples, bound 7.324e-5 V anywhere. the same surface as a Fourier table: harmonics 1, 2 and 3 (the Nyquist of 6 samples)
-    pub static TAB_SERIES_HARM: [i16; 180] = [
+    pub const TAB_SERIES_HARM: [i16; 180] = [
         0, 8192, -3277, 0, 0, 0, 8192, -3277, 0, -819, 0, 8192, -3277, 0, -1638, 0, 8192, -3277, 0,
         -2458, 0, 8192, -2458, 0, 0, 0, 8192, -2458, 0, -819, 0, 8192, -2458, 0, -1638, 0, 8192,
         -2458, 0, -2458, 0, 8192, -1638, 0, 0, 0, 8192, -1638, 0, -819, 0, 8192, -1638, 0, -1638, 0,
@@ -827,4 +813,17 @@ pub mod synth32_m0 {
         17755, 17674, 17594, 17515, 17438, 17361, 17285, 17211, 17137, 17064, 16992,
         16921, 16851, 16782, 16714, 16646, 16579, 16514, 16448, 16384,
     ];
+    /// The two parts of a Fourier table, in one static: a lookup addresses both from one
+    /// base.
+    pub struct Fourier<M, H> {
+        /// Per grid point, the mean over the angle.
+        pub mean: M,
+        /// Per grid point, the harmonics' coefficients.
+        pub harmonics: H,
+    }
+    /// [`TAB_SERIES_MEAN`] and [`TAB_SERIES_HARM`].
+    pub static TAB_SERIES: Fourier<[i16; 36], [i16; 180]> = Fourier {
+        mean: TAB_SERIES_MEAN,
+        harmonics: TAB_SERIES_HARM,
+    };
 }
