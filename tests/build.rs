@@ -7,11 +7,13 @@ fn main() {
     let root = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap()).join("..");
     let out = PathBuf::from(std::env::var("OUT_DIR").unwrap());
     // the example (dq interface), its drop-in variant (counts in, compare values out), and
-    // the example for a core without a 64-bit multiply
+    // the example for a core without a 64-bit multiply, and the high-speed example with the
+    // d-axis-first voltage limit
     for (spec, lib) in [
         ("examples/pm270l8/pmsmc.toml", "pm270_c"),
         ("examples/pm270l8/drive.toml", "pm270drive_c"),
         ("tests/specs/pm270_m0.toml", "pm270m0_c"),
+        ("tests/specs/highspeed_dfirst.toml", "pm270df_c"),
     ] {
         let spec = root.join(spec);
         let c = match pmsmc::compile(&spec) {

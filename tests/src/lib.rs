@@ -44,6 +44,11 @@ c_ffi!(c_drive, pm270drive, pm270drive_reset, pm270drive_step);
 pmsmc_macros::controller!("specs/pm270_m0.toml");
 c_ffi!(c_m0, pm270m0, pm270m0_reset, pm270m0_step);
 
+// The high-speed example with the d-axis-first voltage limit
+// (`tests/specs/highspeed_dfirst.toml`).
+pmsmc_macros::controller!("specs/highspeed_dfirst.toml");
+c_ffi!(c_df, pm270df, pm270df_reset, pm270df_step);
+
 pub fn spec_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/pm270l8/pmsmc.toml")
 }

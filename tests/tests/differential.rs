@@ -176,3 +176,39 @@ fn cortex_m0_products_from_halves_bit_exact() {
         assert_eq!(s_c.to_raw()[..], s_i[..], "C next state, case {case}");
     }
 }
+
+/// The high-speed example with the d-axis-first voltage limit
+/// (`tests/specs/highspeed_dfirst.toml`): its C and its Rust give the interpreter's bits on
+/// 20,000 random vectors. The program is checked to have the limit's table.
+#[test]
+fn d_axis_first_limit_bit_exact() {
+    use pmsmc_tests::{c_df, pm270df};
+    let path =
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("specs/highspeed_dfirst.toml");
+    let cmp = pmsmc::compile(&path).expect("the d-axis-first variant compiles");
+    let p = &cmp.program;
+    assert!(
+        p.tables.iter().any(|t| t.name.starts_with("vq_room")),
+        "the program has the d-axis-first limit's table"
+    );
+    let mut it = Interpreter::new(p);
+    let mut r = rng(0xdf1a);
+    for case in 0..20_000 {
+        let (inp, st) = random_vector(p, &mut r);
+        let mut s_i = st.clone();
+        let o_i = it.step(&mut s_i, &inp);
+        let i = pm270df::Inputs::from_raw(&inp);
+        let mut s_r = pm270df::State::from_raw(&st);
+        let o_r = pm270df::step(&mut s_r, &i);
+        let mut s_c = pm270df::State::from_raw(&st);
+        let o_c = c_df::step(&mut s_c, &i);
+        assert_eq!(
+            o_r.to_raw()[..],
+            o_i[..],
+            "Rust vs interpreter, case {case}"
+        );
+        assert_eq!(o_c.to_raw()[..], o_i[..], "C vs interpreter, case {case}");
+        assert_eq!(s_r.to_raw()[..], s_i[..], "Rust next state, case {case}");
+        assert_eq!(s_c.to_raw()[..], s_i[..], "C next state, case {case}");
+    }
+}
