@@ -551,7 +551,7 @@ pub fn rtl_summary(p: &Program, h: &crate::spec::Hls) -> String {
                 .collect();
             let _ = writeln!(
                 o,
-                "\nrtl      the Verilog schedules (`--target verilog`; `scripts/fpga.sh` synthesizes them):\n         area: {} shared multipliers ({} bits signed), {} products, latency {} clocks = {:.2} us at {} MHz\n         throughput: a sample per clock, one multiplier per product ({}), latency {} clocks",
+                "\nrtl      the Verilog schedules (`--target verilog`; `scripts/fpga.sh` synthesizes them):\n         area: {} shared multipliers ({} bits signed), {} products, latency {} clocks = {:.2} us at {} MHz\n         throughput: a sample per clock, one multiplier per product ({}), latency {} clocks\n         why the hls area estimate differs: it models the HLS tool scheduling the C++ (multipliers sized for the fewest 27x18 DSP48E2 slices, a product with an operand under 10 bits in fabric, operations chained at the [hls] clock); the RTL schedules the same lowering itself on multipliers of up to {m} x {m} bits (4 18x18 tiles each), every operation in a clock of at most {ns} ns of its delay model",
                 s.multipliers.len(),
                 sizes.join(", "),
                 s.products,
@@ -559,7 +559,9 @@ pub fn rtl_summary(p: &Program, h: &crate::spec::Hls) -> String {
                 s.area_latency as f64 / h.clock_mhz,
                 h.clock_mhz,
                 s.products,
-                s.pipe_latency
+                s.pipe_latency,
+                m = crate::back::verilog::MUL_MAX_BITS,
+                ns = crate::back::verilog::schedule::AREA_NS
             );
         }
         Err(err) => {

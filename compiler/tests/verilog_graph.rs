@@ -136,3 +136,82 @@ fn synthesis_figures_are_put_beside_the_estimate() {
     let empty = "# pmsmc FPGA figures of x (scripts/fpga.sh), prefix pm270\n";
     assert!(pmsmc::report::synthesis_comparison(&c.program, &h, "r.txt", empty).is_err());
 }
+
+/// The area schedule of the example, checked node by node: at most the given multipliers
+/// start per clock; every operand is readable in the clock its reader is in (a product's
+/// or table read's register from the clock after its own, a combinational value in its own
+/// clock or, held, later); every chain of combinational operations within one clock stays
+/// within the budget of the delay model (one operation alone may pass it); the outputs
+/// come after every product.
+#[test]
+fn the_area_schedule_keeps_every_clock_within_its_budget() {
+    use pmsmc::back::verilog::graph::Op;
+    use pmsmc::back::verilog::schedule::{self, AREA_NS, MUX_NS, ROM_OUT_NS, ROM_SETUP_NS};
+    let c = pmsmc::compile(&pmsmc_testkit::example_spec()).unwrap_or_else(|e| panic!("{e}"));
+    let (g, _) = graph_of(&c.program).unwrap();
+    let s = schedule::area(&g, 4);
+    let mut starts = std::collections::BTreeMap::<u32, usize>::new();
+    for u in &s.units {
+        for &(cl, _) in &u.slots {
+            *starts.entry(cl).or_default() += 1;
+        }
+    }
+    assert!(starts.values().all(|&n| n <= 4), "{starts:?}");
+    let fixed = |k: usize| matches!(g.nodes[k].op, Op::Input(_) | Op::State(_) | Op::Const(_));
+    let reg = |k: usize| matches!(g.nodes[k].op, Op::Mul { .. } | Op::Rom { .. });
+    // arrival within its clock of every combinational node, recomputed from the schedule
+    let mut arr = vec![0f64; g.nodes.len()];
+    let at = |d: usize, x: u32, arr: &[f64]| -> f64 {
+        if fixed(d) || matches!(g.nodes[d].op, Op::Mul { .. }) {
+            0.0
+        } else if reg(d) {
+            assert!(s.clock[d] < x, "table read t{d} read in its own clock");
+            ROM_OUT_NS
+        } else if s.clock[d] == x {
+            arr[d]
+        } else {
+            assert!(s.clock[d] < x && s.held[d], "t{d} read in clock {x} unheld");
+            0.0
+        }
+    };
+    for k in 0..g.nodes.len() {
+        let deps = g.nodes[k].op.deps();
+        if fixed(k) {
+            continue;
+        }
+        if let Op::Mul { .. } = g.nodes[k].op {
+            let (l, _, _) = s.slot[k].expect("every product has a slot");
+            assert_eq!(s.clock[k], l + 1);
+            for &d in &deps {
+                if matches!(g.nodes[d].op, Op::Mul { .. }) {
+                    assert!(s.clock[d] < l, "product t{d} read before it is registered");
+                }
+                assert!(at(d, l, &arr) + MUX_NS <= AREA_NS + 1e-9);
+            }
+            continue;
+        }
+        let cl = s.clock[k];
+        for &d in &deps {
+            if matches!(g.nodes[d].op, Op::Mul { .. }) {
+                assert!(s.clock[d] < cl, "product t{d} read before it is registered");
+            }
+        }
+        let t_in = deps.iter().map(|&d| at(d, cl, &arr)).fold(0.0, f64::max);
+        if let Op::Rom { .. } = g.nodes[k].op {
+            assert!(t_in + ROM_SETUP_NS <= AREA_NS + 1e-9);
+            continue;
+        }
+        let dk = schedule::delay(&g, k);
+        arr[k] = t_in + dk;
+        assert!(
+            t_in == 0.0 || arr[k] <= AREA_NS + 1e-9,
+            "t{k}: {:.2} ns in clock {cl}",
+            arr[k]
+        );
+    }
+    for &r in g.outputs.iter().chain(&g.next_state) {
+        assert!(s.clock[r] <= s.last);
+        let _ = at(r, s.last, &arr);
+    }
+    assert_eq!(s.latency, s.last + 1);
+}

@@ -10,8 +10,9 @@
 //! The modules of `<prefix>.v` (`docs/rtl.md` is the interface's reference):
 //! - `<prefix>_area_core`: one step in `latency` clocks on at most `multipliers` shared
 //!   signed multipliers of at most [`MUL_MAX_BITS`] bits a side (a wider product is split
-//!   into partial products); `start` is taken when `busy` is low, `done` pulses with the
-//!   outputs and the next state; the state is an input port.
+//!   into partial products), every other operation in a clock of the schedule, the tables
+//!   in block RAM; `start` is taken when `busy` is low, `done` pulses with the outputs and
+//!   the next state; the state is an input port.
 //! - `<prefix>_area`: the core with the state in registers, a synchronous reset to the
 //!   spec's reset state, the state readable as output ports.
 //! - `<prefix>_pipe`: the throughput setting, a pipeline taking a sample (inputs and state)
@@ -77,11 +78,16 @@ pub(crate) struct Design {
     pub resets: Vec<(i64, String)>,
     /// Per node: its wire.
     pub nodes: Vec<String>,
-    /// Per product: its register (area).
+    /// Per product, table read and held value: its register (area).
     pub q: Vec<String>,
     /// Per node: its pipeline registers by stage (`(stage, name)`).
     pub stages: Vec<Vec<(u32, String)>>,
     pub arrays: Vec<String>,
+    /// Per array: the names of its copies in the area core (two reads each: a block RAM's
+    /// ports).
+    pub rom_copies: Vec<Vec<String>>,
+    /// Per table read node: its copy of the array (area core).
+    pub rom_copy: Vec<usize>,
     pub array_notes: Vec<String>,
     pub lir_arrays: Vec<crate::back::lir::Array>,
 }
@@ -225,11 +231,35 @@ impl<'p> Rtl<'p> {
             .iter()
             .enumerate()
             .map(|(k, n)| match n.op {
-                Op::Mul { .. } => nm.call(&format!("{}_q", nodes[k])),
+                Op::Mul { .. } | Op::Rom { .. } => nm.call(&format!("{}_q", nodes[k])),
+                _ if area.held[k] => nm.call(&format!("{}_h", nodes[k])),
                 _ => String::new(),
             })
             .collect();
         let stages = stage_names(&g, &pipe, &nodes, &mut nm);
+        let mut reads = vec![0usize; arrays.len()];
+        let mut rom_copy = vec![0usize; g.nodes.len()];
+        for (k, n) in g.nodes.iter().enumerate() {
+            if let Op::Rom { arr, .. } = n.op {
+                rom_copy[k] = reads[arr] / 2;
+                reads[arr] += 1;
+            }
+        }
+        let rom_copies = arrays
+            .iter()
+            .zip(&reads)
+            .map(|(a, &r)| {
+                (0..r.div_ceil(2).max(1))
+                    .map(|j| {
+                        if j == 0 {
+                            a.clone()
+                        } else {
+                            nm.call(&format!("{a}_copy{j}"))
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
         let d = Design {
             pf,
             modules,
@@ -248,6 +278,8 @@ impl<'p> Rtl<'p> {
             q,
             stages,
             arrays,
+            rom_copies,
+            rom_copy,
             array_notes,
             lir_arrays: b.lir.arrays.clone(),
         };

@@ -12,6 +12,10 @@ use super::graph::{Cmp, Graph, Op, N};
 use super::schedule::{Area, Pipe};
 use super::Design;
 
+/// Tables of more bits than this are asked for in block RAM (`rom_style`) in the area core;
+/// Yosys keeps smaller ones, and by its own cost model some larger ones, in LUTs.
+pub const BLOCK_MIN_BITS: u64 = 1024;
+
 /// A literal of `w` bits holding `v` modulo `2^w`.
 pub fn lit(v: i128, w: u32) -> String {
     let m = if w >= 128 {
@@ -104,17 +108,22 @@ pub fn rhs(g: &Graph, d: &Design, k: N, r: &dyn Fn(N) -> String) -> String {
                 e(o, w)
             )
         }
-        Op::Rom { arr, idx } => {
-            // the index in the bits the table's length needs (a value beyond it only in a
-            // branch a select drops)
-            let len = d.lir_arrays[arr].values.len().max(2) as u64;
-            let ib = 64 - (len - 1).leading_zeros();
-            let (wi, si) = (g.nodes[idx].w, g.nodes[idx].signed);
-            format!("{}[{}]", d.arrays[arr], ext(&r(idx), wi, si && wi < ib, ib))
-        }
+        Op::Rom { arr, .. } => format!("{}[{}]", d.arrays[arr], rom_index(g, d, k, r)),
         Op::Resize(a) => e(a, w),
         Op::Log2(a) => format!("{}({})", log2_name(g.nodes[a].w), r(a)),
     }
+}
+
+/// The address of table read `k`: its index in the bits the table's length needs (a value
+/// beyond it only in a branch a select drops).
+fn rom_index(g: &Graph, d: &Design, k: N, r: &dyn Fn(N) -> String) -> String {
+    let Op::Rom { arr, idx } = g.nodes[k].op else {
+        return r(k);
+    };
+    let len = d.lir_arrays[arr].values.len().max(2) as u64;
+    let ib = 64 - (len - 1).leading_zeros();
+    let (wi, si) = (g.nodes[idx].w, g.nodes[idx].signed);
+    ext(&r(idx), wi, si && wi < ib, ib)
 }
 
 fn s_of(op: &Op) -> u32 {
@@ -137,8 +146,9 @@ pub fn range(w: u32) -> String {
     }
 }
 
-/// The functions and ROMs a module of `g` declares.
-fn preamble(o: &mut String, g: &Graph, d: &Design) {
+/// The functions and ROMs a module of `g` declares (`copies`: per array, the names of its
+/// copies, each declared; `None`: one per array under its own name).
+fn preamble(o: &mut String, g: &Graph, d: &Design, copies: Option<&[Vec<String>]>) {
     let mut log2: Vec<u32> = g
         .nodes
         .iter()
@@ -168,18 +178,36 @@ fn preamble(o: &mut String, g: &Graph, d: &Design) {
             continue;
         }
         let w = a.elem.bits();
-        let name = &d.arrays[k];
-        let _ = writeln!(o, "    // {}", d.array_notes[k]);
-        let _ = writeln!(
-            o,
-            "    reg {}{name} [0:{}];\n    initial begin",
-            range(w),
-            a.values.len() - 1
-        );
-        for (i, v) in a.values.iter().enumerate() {
-            let _ = writeln!(o, "        {name}[{i}] = {}; // {v}", lit(*v as i128, w));
+        let names = match copies {
+            Some(c) => c[k].clone(),
+            None => vec![d.arrays[k].clone()],
+        };
+        for (j, name) in names.iter().enumerate() {
+            if j == 0 {
+                let _ = writeln!(o, "    // {}", d.array_notes[k]);
+            } else {
+                let _ = writeln!(
+                    o,
+                    "    // the same values (a copy for two more reads: a block RAM serves two)"
+                );
+            }
+            // read synchronously (the area core): block RAM, unless it is a few LUTs
+            let attr = if copies.is_some() && a.values.len() as u64 * w as u64 > BLOCK_MIN_BITS {
+                "(* rom_style = \"block\" *) "
+            } else {
+                ""
+            };
+            let _ = writeln!(
+                o,
+                "    {attr}reg {}{name} [0:{}];\n    initial begin",
+                range(w),
+                a.values.len() - 1
+            );
+            for (i, v) in a.values.iter().enumerate() {
+                let _ = writeln!(o, "        {name}[{i}] = {}; // {v}", lit(*v as i128, w));
+            }
+            let _ = writeln!(o, "    end\n");
         }
-        let _ = writeln!(o, "    end\n");
     }
 }
 
@@ -201,8 +229,41 @@ fn ports_text(mut lines: Vec<String>) -> String {
 /// next state registered at `done`.
 pub fn core_area(g: &Graph, d: &Design, s: &Area) -> String {
     let mut o = String::new();
+    core_ports(&mut o, g, d, s);
+    preamble(&mut o, g, d, Some(&d.rom_copies));
+    let cw = super::graph::const_bits(s.last as i128 + 1);
+    let _ = writeln!(
+        o,
+        "    // the clock of the step: 0..{} (outputs and next state at the end of {})\n    reg {}cyc;",
+        s.last,
+        s.last,
+        range(cw)
+    );
+    for (k, &(w, _)) in g.inputs.iter().enumerate() {
+        let _ = writeln!(o, "    reg {}{};", range(w), d.ins_r[k]);
+    }
+    for (k, &(w, _)) in g.states.iter().enumerate() {
+        let _ = writeln!(o, "    reg {}{};", range(w), d.sts_r[k]);
+    }
+    let r = |k: N, x: u32| area_name(g, d, s, k, x);
+    core_units(&mut o, g, d, s, cw, &r);
+    core_nodes(&mut o, g, d, s, cw, &r);
+    core_sequence(&mut o, g, d, s, cw, &r);
+    o
+}
+
+/// Node `k`'s name as read in clock `x`.
+fn area_name(g: &Graph, d: &Design, s: &Area, k: N, x: u32) -> String {
+    match g.nodes[k].op {
+        Op::Input(i) => d.ins_r[i].clone(),
+        Op::State(i) => d.sts_r[i].clone(),
+        _ if s.reg(g, k, x) => d.q[k].clone(),
+        _ => d.nodes[k].clone(),
+    }
+}
+
+fn core_ports(o: &mut String, g: &Graph, d: &Design, s: &Area) {
     let m = &d.modules.core;
-    let cw = super::graph::const_bits(s.cycles as i128 + 1);
     let _ = writeln!(o, "module {m} (");
     let mut ps = vec![
         "    input wire clk,".to_string(),
@@ -217,7 +278,6 @@ pub fn core_area(g: &Graph, d: &Design, s: &Area) -> String {
         port(&mut ps, "input wire", w, &d.sts[k], &d.st_notes[k]);
     }
     ps.push("    output reg busy, // high from the accepted start until done".into());
-    let _ = write!(ps.last_mut().unwrap(), "");
     ps.push(format!(
         "    output reg done, // one clock, {} clocks after the accepted start: outputs and next state valid (held until the next done)",
         s.latency
@@ -241,31 +301,22 @@ pub fn core_area(g: &Graph, d: &Design, s: &Area) -> String {
         );
     }
     let _ = writeln!(o, "{}\n);", ports_text(ps));
-    preamble(&mut o, g, d);
-    let _ = writeln!(
-        o,
-        "    // the clock of the step: products in clocks 0..{}, outputs at {}\n    reg {}cyc;",
-        s.cycles.max(1) - 1,
-        s.cycles,
-        range(cw)
-    );
-    for (k, &(w, _)) in g.inputs.iter().enumerate() {
-        let _ = writeln!(o, "    reg {}{};", range(w), d.ins_r[k]);
-    }
-    for (k, &(w, _)) in g.states.iter().enumerate() {
-        let _ = writeln!(o, "    reg {}{};", range(w), d.sts_r[k]);
-    }
-    let names = &d.nodes;
-    let r = |k: N| match g.nodes[k].op {
-        Op::Input(i) => d.ins_r[i].clone(),
-        Op::State(i) => d.sts_r[i].clone(),
-        _ => names[k].clone(),
-    };
-    // the shared multipliers
+}
+
+/// The shared multipliers: input registers loaded through a multiplexer by clock, the
+/// product of the registers.
+fn core_units(
+    o: &mut String,
+    g: &Graph,
+    d: &Design,
+    s: &Area,
+    cw: u32,
+    r: &dyn Fn(N, u32) -> String,
+) {
     for (u, unit) in s.units.iter().enumerate() {
         let _ = writeln!(
             o,
-            "\n    // multiplier {u}: {} x {} bits signed, {} products",
+            "\n    // multiplier {u}: {} x {} bits signed, {} products; operands loaded at the end of their clock, the product registered at the end of the next",
             unit.wa,
             unit.wb,
             unit.slots.len()
@@ -277,7 +328,10 @@ pub fn core_area(g: &Graph, d: &Design, s: &Area) -> String {
             range(unit.wb),
             range(unit.wa + unit.wb)
         );
-        let _ = writeln!(o, "    always @* begin\n        case (cyc)");
+        let _ = writeln!(
+            o,
+            "    always @(posedge clk) begin\n        if (busy) begin\n            case (cyc)"
+        );
         for &(c, p) in &unit.slots {
             let Op::Mul { a, b, wa, wb } = g.nodes[p].op else {
                 continue;
@@ -287,53 +341,111 @@ pub fn core_area(g: &Graph, d: &Design, s: &Area) -> String {
             } else {
                 (a, b, wa, wb)
             };
-            let ea = operand(&r(a), g.nodes[a].w, g.nodes[a].signed, wa, unit.wa);
-            let eb = operand(&r(b), g.nodes[b].w, g.nodes[b].signed, wb, unit.wb);
+            let ea = operand(&r(a, c), g.nodes[a].w, g.nodes[a].signed, wa, unit.wa);
+            let eb = operand(&r(b, c), g.nodes[b].w, g.nodes[b].signed, wb, unit.wb);
             let _ = writeln!(
                 o,
-                "            {}: begin mul{u}_a = {}; mul{u}_b = {}; end // {}",
+                "                {}: begin mul{u}_a <= {ea}; mul{u}_b <= {eb}; end // {}",
                 lit(c as i128, cw),
-                wrap_paren(&ea),
-                wrap_paren(&eb),
-                names[p]
+                d.nodes[p]
             );
         }
         let _ = writeln!(
             o,
-            "            default: begin mul{u}_a = {}; mul{u}_b = {}; end\n        endcase\n    end",
-            lit(0, unit.wa),
-            lit(0, unit.wb)
+            "                default: begin end\n            endcase\n        end\n    end"
         );
     }
-    // the products' registers and the combinational nodes
+}
+
+/// The nodes: a wire per combinational node, a register per product, table read and held
+/// value, each loaded in its clock.
+fn core_nodes(
+    o: &mut String,
+    g: &Graph,
+    d: &Design,
+    s: &Area,
+    cw: u32,
+    r: &dyn Fn(N, u32) -> String,
+) {
     let _ = writeln!(o);
+    let mut loads: Vec<Vec<String>> = vec![vec![]; s.last as usize + 1];
     for (k, n) in g.nodes.iter().enumerate() {
+        let c = s.clock[k];
         match n.op {
             Op::Input(_) | Op::State(_) => {}
-            Op::Mul { wa, wb, .. } => {
-                let pw = n.w.min(wa + wb);
+            Op::Mul { .. } => {
+                let Some((_, u, _)) = s.slot[k] else { continue };
+                // the unit's product holds the value (at least the product's `wa + wb` bits)
+                let uw = s.units[u].wa + s.units[u].wb;
+                let _ = writeln!(o, "    reg {}{}; // clock {c}", range(n.w), d.q[k]);
+                loads[c as usize].push(format!(
+                    "{} <= {};",
+                    d.q[k],
+                    ext(&format!("mul{u}_p"), uw, true, n.w)
+                ));
+            }
+            Op::Rom { arr, .. } => {
+                // a synchronous read in its own process (block RAM), of its copy of the array
+                let read = format!(
+                    "{}[{}]",
+                    d.rom_copies[arr][d.rom_copy[k]],
+                    rom_index(g, d, k, &|a| r(a, c))
+                );
                 let _ = writeln!(
                     o,
-                    "    reg {}{};\n    wire {}{} = {};",
-                    range(pw),
-                    d.q[k],
+                    "    reg {}{}; // clock {c}\n    always @(posedge clk) begin\n        if (busy && cyc == {}) {} <= {};\n    end",
                     range(n.w),
-                    names[k],
-                    ext(&d.q[k], pw, true, n.w)
+                    d.q[k],
+                    lit(c as i128, cw),
+                    d.q[k],
+                    read
                 );
             }
             _ => {
                 let _ = writeln!(
                     o,
-                    "    wire {}{} = {};",
+                    "    wire {}{} = {}; // clock {c}",
                     range(n.w),
-                    names[k],
-                    rhs(g, d, k, &r)
+                    d.nodes[k],
+                    rhs(g, d, k, &|a| r(a, c))
                 );
+                if s.held[k] {
+                    let _ = writeln!(o, "    reg {}{};", range(n.w), d.q[k]);
+                    loads[c as usize].push(format!("{} <= {};", d.q[k], d.nodes[k]));
+                }
             }
         }
     }
-    // the sequence
+    let _ = writeln!(
+        o,
+        "\n    always @(posedge clk) begin\n        if (busy) begin\n            case (cyc)"
+    );
+    for (c, list) in loads.iter().enumerate() {
+        if list.is_empty() {
+            continue;
+        }
+        let _ = writeln!(o, "                {}: begin", lit(c as i128, cw));
+        for l in list {
+            let _ = writeln!(o, "                    {l}");
+        }
+        let _ = writeln!(o, "                end");
+    }
+    let _ = writeln!(
+        o,
+        "                default: begin end\n            endcase\n        end\n    end"
+    );
+}
+
+/// The handshake: the inputs and the state sampled at the start, the clock counter, the
+/// outputs and the next state registered in the last clock.
+fn core_sequence(
+    o: &mut String,
+    g: &Graph,
+    d: &Design,
+    s: &Area,
+    cw: u32,
+    r: &dyn Fn(N, u32) -> String,
+) {
     let _ = writeln!(
         o,
         "\n    always @(posedge clk) begin\n        if (rst) begin\n            busy <= 1'b0;\n            done <= 1'b0;\n            cyc <= {};",
@@ -356,43 +468,19 @@ pub fn core_area(g: &Graph, d: &Design, s: &Area) -> String {
     for k in 0..g.states.len() {
         let _ = writeln!(o, "                {} <= {};", d.sts_r[k], d.sts[k]);
     }
-    let _ = writeln!(o, "            end\n        end else begin\n            cyc <= cyc + {};\n            case (cyc)", lit(1, cw));
-    let mut by_clock: Vec<Vec<(usize, N)>> = vec![vec![]; s.cycles as usize];
-    for (u, unit) in s.units.iter().enumerate() {
-        for &(c, p) in &unit.slots {
-            by_clock[c as usize].push((u, p));
-        }
-    }
-    for (c, list) in by_clock.iter().enumerate() {
-        let mut line = format!("                {}: begin", lit(c as i128, cw));
-        for &(u, p) in list {
-            let Op::Mul { wa, wb, .. } = g.nodes[p].op else {
-                continue;
-            };
-            let pw = g.nodes[p].w.min(wa + wb);
-            let uw = s.units[u].wa + s.units[u].wb;
-            let _ = write!(
-                line,
-                " {} <= {};",
-                d.q[p],
-                ext(&format!("mul{u}_p"), uw, true, pw)
-            );
-        }
-        let _ = writeln!(o, "{line} end");
-    }
-    let _ = writeln!(o, "                default: begin end\n            endcase\n            if (cyc == {}) begin\n                busy <= 1'b0;\n                done <= 1'b1;", lit(s.cycles as i128, cw));
+    let _ = writeln!(
+        o,
+        "            end\n        end else begin\n            cyc <= cyc + {};\n            if (cyc == {}) begin\n                busy <= 1'b0;\n                done <= 1'b1;",
+        lit(1, cw),
+        lit(s.last as i128, cw)
+    );
     for (k, &n) in g.outputs.iter().enumerate() {
-        let _ = writeln!(o, "                {} <= {};", d.outs[k], r(n));
+        let _ = writeln!(o, "                {} <= {};", d.outs[k], r(n, s.last));
     }
     for (k, &n) in g.next_state.iter().enumerate() {
-        let _ = writeln!(o, "                {} <= {};", d.nxs[k], r(n));
+        let _ = writeln!(o, "                {} <= {};", d.nxs[k], r(n, s.last));
     }
     let _ = writeln!(o, "            end\n        end\n    end\nendmodule");
-    o
-}
-
-fn wrap_paren(s: &str) -> String {
-    s.to_string()
 }
 
 /// A product's operand `x` (`wx` bits, `sx`) narrowed to its `wm` signed bits and
@@ -532,7 +620,7 @@ pub fn pipe(g: &Graph, d: &Design, s: &Pipe) -> String {
         );
     }
     let _ = writeln!(o, "{}\n);", ports_text(ps));
-    preamble(&mut o, g, d);
+    preamble(&mut o, g, d, None);
     let n = g.nodes.len();
     let is_mul = |k: N| matches!(g.nodes[k].op, Op::Mul { .. });
     let is_const = |k: N| matches!(g.nodes[k].op, Op::Const(_));
