@@ -136,6 +136,33 @@ fn closed_loop_trace_bit_exact() {
     }
 }
 
+/// `n` random vectors of `p` (seed `seed`) through the interpreter, the Rust module `rs` and
+/// the C wrapper `c`: outputs and next states agree bit for bit.
+macro_rules! random_vectors_agree {
+    ($p:expr, $rs:ident, $c:ident, $seed:expr, $n:expr) => {{
+        let mut it = Interpreter::new($p);
+        let mut r = rng($seed);
+        for case in 0..$n {
+            let (inp, st) = random_vector($p, &mut r);
+            let mut s_i = st.clone();
+            let o_i = it.step(&mut s_i, &inp);
+            let i = $rs::Inputs::from_raw(&inp);
+            let mut s_r = $rs::State::from_raw(&st);
+            let o_r = $rs::step(&mut s_r, &i);
+            let mut s_c = $rs::State::from_raw(&st);
+            let o_c = $c::step(&mut s_c, &i);
+            assert_eq!(
+                o_r.to_raw()[..],
+                o_i[..],
+                "Rust vs interpreter, case {case}"
+            );
+            assert_eq!(o_c.to_raw()[..], o_i[..], "C vs interpreter, case {case}");
+            assert_eq!(s_r.to_raw()[..], s_i[..], "Rust next state, case {case}");
+            assert_eq!(s_c.to_raw()[..], s_i[..], "C next state, case {case}");
+        }
+    }};
+}
+
 /// The example for a Cortex-M0 (`tests/specs/pm270_m0.toml`): the C and the Rust spell the
 /// 64-bit products with a 16-bit operand from 16-bit halves (`back::lir::split_products`);
 /// both give the interpreter's bits on 20,000 random vectors. The program is checked to have
@@ -155,26 +182,7 @@ fn cortex_m0_products_from_halves_bit_exact() {
         files.source.contains(" * INT64_C(65536)) + (int64_t)(("),
         "the C has products from 16-bit halves"
     );
-    let mut it = Interpreter::new(p);
-    let mut r = rng(0x0b0e);
-    for case in 0..20_000 {
-        let (inp, st) = random_vector(p, &mut r);
-        let mut s_i = st.clone();
-        let o_i = it.step(&mut s_i, &inp);
-        let i = pm270m0::Inputs::from_raw(&inp);
-        let mut s_r = pm270m0::State::from_raw(&st);
-        let o_r = pm270m0::step(&mut s_r, &i);
-        let mut s_c = pm270m0::State::from_raw(&st);
-        let o_c = c_m0::step(&mut s_c, &i);
-        assert_eq!(
-            o_r.to_raw()[..],
-            o_i[..],
-            "Rust vs interpreter, case {case}"
-        );
-        assert_eq!(o_c.to_raw()[..], o_i[..], "C vs interpreter, case {case}");
-        assert_eq!(s_r.to_raw()[..], s_i[..], "Rust next state, case {case}");
-        assert_eq!(s_c.to_raw()[..], s_i[..], "C next state, case {case}");
-    }
+    random_vectors_agree!(p, pm270m0, c_m0, 0x0b0e, 20_000);
 }
 
 /// The high-speed example with the d-axis-first voltage limit
@@ -191,24 +199,5 @@ fn d_axis_first_limit_bit_exact() {
         p.tables.iter().any(|t| t.name.starts_with("vq_room")),
         "the program has the d-axis-first limit's table"
     );
-    let mut it = Interpreter::new(p);
-    let mut r = rng(0xdf1a);
-    for case in 0..20_000 {
-        let (inp, st) = random_vector(p, &mut r);
-        let mut s_i = st.clone();
-        let o_i = it.step(&mut s_i, &inp);
-        let i = pm270df::Inputs::from_raw(&inp);
-        let mut s_r = pm270df::State::from_raw(&st);
-        let o_r = pm270df::step(&mut s_r, &i);
-        let mut s_c = pm270df::State::from_raw(&st);
-        let o_c = c_df::step(&mut s_c, &i);
-        assert_eq!(
-            o_r.to_raw()[..],
-            o_i[..],
-            "Rust vs interpreter, case {case}"
-        );
-        assert_eq!(o_c.to_raw()[..], o_i[..], "C vs interpreter, case {case}");
-        assert_eq!(s_r.to_raw()[..], s_i[..], "Rust next state, case {case}");
-        assert_eq!(s_c.to_raw()[..], s_i[..], "C next state, case {case}");
-    }
+    random_vectors_agree!(p, pm270df, c_df, 0xdf1a, 20_000);
 }

@@ -289,19 +289,18 @@ fn torque_reached_against_the_envelope_at_800_and_560_v() {
     assert_eq!(flagged, 0, "100 Nm at 1000 rpm flagged");
 }
 
-/// `highspeed.toml` with the d-axis-first voltage limit ([`D_FIRST`]) at 3000 rpm and 800 V,
-/// commanded at 80 %
-/// of the envelope, where the least current no longer fits the voltage limit: the plant's
-/// mean torque is within 5 % of the command and |v| stays within the bus's circle. The
-/// torque's range and the mean d-axis current's distance from the command are printed, not
-/// asserted: the torque oscillates at about 5 Hz by tens of Nm around the mean, and the
-/// plant's id stays above id* (README, "Known limits"). Checked against the plant (the FEA's
-/// splines) and the reference's envelope, neither of them the controller's tables. With the
-/// radial limit (the spec as it is) the same run collapses to 48 Nm ([`field_weakening_sweep`]:
-/// the d-axis voltage is scaled away with the q-axis one).
+/// The high-speed example with the d-axis-first voltage limit ([`D_FIRST`]) at 3000 rpm and
+/// 800 V, commanded at 80 % of the envelope, where the least current no longer fits the
+/// voltage limit: the plant's mean torque is within 5 % of the command and |v| stays within
+/// the bus's circle. The torque's range and the mean d-axis current's distance from the
+/// command are printed, not asserted: the torque oscillates by tens of Nm around the mean,
+/// and the plant's id stays above id* (README, "Known limits"). Checked against the plant
+/// (the FEA's splines) and the reference's envelope, neither of them the controller's
+/// tables. With the radial limit (the spec as it is) the same run collapses to 48 Nm
+/// ([`field_weakening_sweep`]: the d-axis voltage is scaled away with the q-axis one).
 #[test]
 fn field_weakening_mean_torque_at_3000_rpm() {
-    let cmp = highspeed_with(&D_FIRST);
+    let cmp = spec_with(D_FIRST, &[]);
     let p = &cmp.program;
     let solve = reference_solve(&cmp);
     let cap = solve.torque_cap(cmp.spec.ranges.torque.hi);
@@ -349,52 +348,53 @@ fn field_weakening_mean_torque_at_3000_rpm() {
 #[test]
 #[ignore]
 fn field_weakening_sweep() {
-    sweep_one("radial (the spec)", &[]);
-    sweep_one("d-axis-first", &D_FIRST);
-    let mut no_inv = D_FIRST.to_vec();
-    no_inv.push(("inversion = true", "inversion = false"));
-    sweep_one("d-axis-first, no torque inversion", &no_inv);
+    sweep_one("radial (the spec)", HIGHSPEED, &[]);
+    sweep_one("d-axis-first", D_FIRST, &[]);
+    sweep_one(
+        "d-axis-first, no torque inversion",
+        D_FIRST,
+        &[("inversion = true", "inversion = false")],
+    );
 }
 
-/// `highspeed.toml` with the replacements `edits` of its text, compiled.
-fn highspeed_with(edits: &[(&str, &str)]) -> pmsmc::Compiled {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/pm270l8");
-    let mut text = std::fs::read_to_string(dir.join("highspeed.toml")).unwrap();
-    text = text.replace(
-        "file = \"data/psidq_theta.csv\"",
-        &format!("file = {:?}", dir.join("data/psidq_theta.csv")),
-    );
+/// The high-speed example with the d-axis-first voltage limit and the budgets its fixed
+/// point meets (the limit passes the d-axis voltage's error to vq with a gain of up to 2.1,
+/// the slope of `sqrt(r^2 - vd^2)` at `0.9 r`), as the differential tests use it.
+const D_FIRST: &str = "specs/highspeed_dfirst.toml";
+/// The high-speed example as it is (the radial voltage limit).
+const HIGHSPEED: &str = "../examples/pm270l8/highspeed.toml";
+
+/// The spec at `spec` (relative to this crate) with the replacements `edits` of its text,
+/// compiled (its table file by absolute path, from a temporary copy).
+fn spec_with(spec: &str, edits: &[(&str, &str)]) -> pmsmc::Compiled {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(spec);
+    if edits.is_empty() {
+        return pmsmc::compile(&path).unwrap_or_else(|e| panic!("{e}"));
+    }
+    let dir = path.parent().unwrap();
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("file = \""))
+        .expect("the spec names its table file")
+        .to_string();
+    let file = line.split('"').nth(1).unwrap();
+    text = text.replace(&line, &format!("file = {:?}", dir.join(file)));
     for (from, to) in edits {
-        assert!(text.contains(from), "highspeed.toml has no {from}");
+        assert!(text.contains(from), "{spec} has no {from}");
         text = text.replace(from, to);
     }
-    let name = format!(
-        "pmsmc-highspeed-{}-{:x}.toml",
-        std::process::id(),
-        text.len()
-    );
-    let path = std::env::temp_dir().join(name);
-    std::fs::write(&path, text).unwrap();
-    let cmp = pmsmc::compile(&path).unwrap_or_else(|e| panic!("{e}"));
-    std::fs::remove_file(&path).ok();
+    let name = format!("pmsmc-spec-{}-{:x}.toml", std::process::id(), text.len());
+    let tmp = std::env::temp_dir().join(name);
+    std::fs::write(&tmp, text).unwrap();
+    let cmp = pmsmc::compile(&tmp).unwrap_or_else(|e| panic!("{e}"));
+    std::fs::remove_file(&tmp).ok();
     cmp
 }
 
-/// The edits that give `highspeed.toml` the d-axis-first voltage limit, with the budgets its
-/// fixed point meets (the limit passes the d-axis voltage's error to vq with a gain of up to
-/// 2.1, the slope of `sqrt(r^2 - vd^2)` at `0.9 r`).
-const D_FIRST: [(&str, &str); 3] = [
-    (
-        "model_tracking = 1.0 ",
-        "voltage_limit = \"d-axis-first\"\nmodel_tracking = 1.0 ",
-    ),
-    ("voltage_v = 1.5 ", "voltage_v = 3.5 "),
-    ("model_current_a = 1.5 ", "model_current_a = 1.7 "),
-];
-
-/// One sweep of [`field_weakening_sweep`]: `highspeed.toml` with the replacements `edits`.
-fn sweep_one(label: &str, edits: &[(&str, &str)]) {
-    let cmp = highspeed_with(edits);
+/// One sweep of [`field_weakening_sweep`]: the spec at `spec` with the replacements `edits`.
+fn sweep_one(label: &str, spec: &str, edits: &[(&str, &str)]) {
+    let cmp = spec_with(spec, edits);
     let limit = label;
     let p = &cmp.program;
     let solve = reference_solve(&cmp);
